@@ -1,0 +1,5 @@
+import sys
+
+from breaker.cli import main
+
+sys.exit(main())

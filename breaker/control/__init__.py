@@ -1,0 +1,5 @@
+"""Layer 3: force estimation, impedance, actuator control, trajectories, the sequence."""
+
+from breaker.control.controller import Controller
+
+__all__ = ["Controller"]

@@ -1,0 +1,137 @@
+<?xml version="1.0"?>
+<!--
+  A smaller boom of the kind mounted on a mobile jaw crusher ("MC compact"): shorter links,
+  a 1.1 t hammer whose centre of mass is off the link line, twin lift cylinders offset from the
+  boom plane (one modelled, eyes 0.06 m out of plane), other eye positions and limits.
+  Same frame convention as x88_540r.urdf (thesis Table 2.1 structure); metadata in README.md.
+-->
+<robot name="mc_compact" xmlns:breaker="https://github.com/breaker-boom/breaker/urdf/1">
+
+  <link name="base"/>
+
+  <joint name="slew" type="revolute">
+    <parent link="base"/>
+    <child link="turret"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-2.618" upper="2.618" velocity="0.6" effort="25000"/>
+  </joint>
+
+  <link name="turret">
+    <inertial>
+      <origin xyz="0 0 0.15" rpy="0 0 0"/>
+      <mass value="450"/>
+      <inertia ixx="100" iyy="100" izz="120" ixy="0" ixz="0" iyz="0"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 0 0.45" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.35" length="0.9"/></geometry>
+    </visual>
+  </link>
+
+  <!-- d1 = 0.90, a1 = -L1 = -0.25, alpha1 = +pi/2 -->
+  <joint name="lift" type="revolute">
+    <parent link="turret"/>
+    <child link="boom"/>
+    <origin xyz="-0.25 0 0.9" rpy="1.5707963267948966 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="0.489" upper="1.753" velocity="0.25" effort="200000"/>
+  </joint>
+
+  <!-- L2 = 2.10, r2 = 1.00 -->
+  <link name="boom">
+    <inertial>
+      <origin xyz="1.0 0 0" rpy="0 0 0"/>
+      <mass value="420"/>
+      <inertia ixx="12" iyy="154.35" izz="154.35" ixy="0" ixz="0" iyz="0"/>
+    </inertial>
+    <visual>
+      <origin xyz="1.05 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><box size="0.25 0.22 2.1"/></geometry>
+    </visual>
+  </link>
+
+  <joint name="tilt" type="revolute">
+    <parent link="boom"/>
+    <child link="arm"/>
+    <origin xyz="2.1 0 0" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-2.085" upper="-0.611" velocity="0.35" effort="100000"/>
+  </joint>
+
+  <!-- L3 = 1.70, r3 = 0.70 -->
+  <link name="arm">
+    <inertial>
+      <origin xyz="0.7 0 0" rpy="0 0 0"/>
+      <mass value="260"/>
+      <inertia ixx="6" iyy="62.62" izz="62.62" ixy="0" ixz="0" iyz="0"/>
+    </inertial>
+    <visual>
+      <origin xyz="0.85 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><box size="0.22 0.2 1.7"/></geometry>
+    </visual>
+  </link>
+
+  <joint name="breaker" type="revolute">
+    <parent link="arm"/>
+    <child link="hammer"/>
+    <origin xyz="1.7 0 0" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-3.416" upper="-1.607" velocity="0.45" effort="50000"/>
+  </joint>
+
+  <!-- L4 = 0.20, L6 = 1.75; COM off the link line (0.45 along x4, 0.50 along y4) -->
+  <link name="hammer">
+    <inertial>
+      <origin xyz="0.45 0.5 0" rpy="0 0 0"/>
+      <mass value="1100"/>
+      <inertia ixx="380" iyy="60" izz="380" ixy="15" ixz="0" iyz="0"/>
+    </inertial>
+    <visual>
+      <origin xyz="0.2 0.7 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.18" length="1.4"/></geometry>
+    </visual>
+    <visual>
+      <origin xyz="0.2 1.575 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.35"/></geometry>
+    </visual>
+  </link>
+
+  <joint name="tool" type="fixed">
+    <parent link="hammer"/>
+    <child link="tool_tip"/>
+    <origin xyz="0.2 1.75 0" rpy="-1.5707963267948966 0 1.5707963267948966"/>
+  </joint>
+  <link name="tool_tip"/>
+
+  <!-- ============ closed-chain metadata (ignored by URDF parsers) ============ -->
+  <breaker:tool link="tool_tip" axis="1 0 0"/>
+
+  <breaker:actuator name="slew_motor" kind="motor" joint="slew">
+    <breaker:motor displacement="1.0e-4" gear_ratio="80"/>
+  </breaker:actuator>
+
+  <breaker:actuator name="lift_cylinder" kind="cylinder" joint="lift">
+    <breaker:eye end="base" link="turret" xyz="0.200534 -0.06 0.584533"/>
+    <breaker:eye end="rod" link="boom" xyz="1.19046 -0.151 0.06"/>
+    <breaker:bore diameter="0.140"/>
+    <breaker:rod diameter="0.090"/>
+    <breaker:stroke min="1.00" max="1.60"/>
+  </breaker:actuator>
+
+  <breaker:actuator name="tilt_cylinder" kind="cylinder" joint="tilt">
+    <breaker:eye end="base" link="boom" xyz="0.877315 0.25989 0"/>
+    <breaker:eye end="rod" link="arm" xyz="-0.430464 0.13115 0"/>
+    <breaker:bore diameter="0.110"/>
+    <breaker:rod diameter="0.070"/>
+    <breaker:stroke min="0.95" max="1.55"/>
+  </breaker:actuator>
+
+  <breaker:actuator name="breaker_cylinder" kind="cylinder" joint="breaker">
+    <breaker:eye end="base" link="arm" xyz="0.808759 0.125256 0"/>
+    <breaker:eye end="rod" link="hammer" xyz="-0.273117 -0.166754 0"/>
+    <breaker:bore diameter="0.100"/>
+    <breaker:rod diameter="0.060"/>
+    <breaker:stroke min="0.75" max="1.20"/>
+  </breaker:actuator>
+</robot>
