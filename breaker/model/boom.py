@@ -8,8 +8,8 @@ Z up and the grid top at Z = 0.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -28,8 +28,7 @@ def _readonly(array: np.ndarray) -> np.ndarray:
     return array
 
 
-@dataclass(frozen=True)
-class BoomState:
+class BoomState(NamedTuple):
     """The model evaluated at one joint configuration (one control cycle's worth).
 
     Attributes:
@@ -100,6 +99,8 @@ class Boom:
         self._cyl = [(k, a) for k, a in enumerate(self.actuators) if isinstance(a, Cylinder)]
         self._mot = [(k, a) for k, a in enumerate(self.actuators) if isinstance(a, RotaryMotor)]
         self.data: pin.Data = model.createData()
+        self._pitch_col = int(model.joints[self._pitch_joint].idx_v)
+        self._init_fast_path()
         self._check_stroke_range()
 
     # ------------------------------------------------------------------ construction
@@ -139,18 +140,17 @@ class Boom:
         raise ModelError(f"joint '{self.model.names[j]}'", short, "only revolute joints are supported")
 
     def _find_pitch_joint(self) -> int:
-        q0 = pin.neutral(self.model)
-        pin.forwardKinematics(self.model, self.data_tmp(), q0)
+        """The first joint whose axis is horizontal at the neutral posture: the boom's lift.
+
+        The pitch is measured about it, in the vertical plane it is normal to.
+        """
+        data = self.model.createData()
+        pin.forwardKinematics(self.model, data, pin.neutral(self.model))
         for j in range(1, self.model.njoints):
-            axis = self._tmp.oMi[j].rotation @ self._joint_axis(j)
+            axis = data.oMi[j].rotation @ self._joint_axis(j)
             if abs(axis[2]) < 1e-6:
-                self._pitch_axis_local = self._joint_axis(j)
                 return j
         raise ModelError("robot", self.joint_names, "needs a joint with a horizontal axis (the boom's lift)")
-
-    def data_tmp(self) -> pin.Data:
-        self._tmp: pin.Data = self.model.createData()
-        return self._tmp
 
     def _build_actuator(self, k: int, spec: object) -> Actuator:
         from breaker.model.description import ActuatorSpec
@@ -203,6 +203,26 @@ class Boom:
         beta = math.atan2(rod @ w, rod @ u)
         branch = 1.0 if math.sin(theta_mid + beta - alpha) >= 0.0 else -1.0
         return Triangle(a, b, alpha, beta, float(rod @ axis - base @ axis), branch, theta_mid)
+
+    def _init_fast_path(self) -> None:
+        """Arrays for the vectorised closed-form strokes used by :meth:`state`."""
+        tris = [(k, a) for k, a in self._cyl if a.triangle is not None]
+        self._fast_strokes = len(tris) == len(self._cyl)
+        self._tri_rows = np.array([k for k, _ in tris], dtype=int)
+        self._tri_idx = np.array([a.index for _, a in tris], dtype=int)
+        t = [a.triangle for _, a in tris]
+        self._tri_off = np.array([x.beta - x.alpha for x in t if x is not None])
+        self._tri_k = np.array([x.a**2 + x.b**2 + x.dz**2 for x in t if x is not None])
+        self._tri_ab = np.array([x.a * x.b for x in t if x is not None])
+        self._tri_2ab = 2.0 * self._tri_ab
+        self._mot_rows = np.array([k for k, _ in self._mot], dtype=int)
+        self._mot_idx = np.array([a.index for _, a in self._mot], dtype=int)
+        self._mot_gear = np.array([a.gear_ratio for _, a in self._mot])
+        self._c_template = np.zeros(len(self.actuators))
+        self._jc_template = np.zeros((len(self.actuators), self.nq))
+        self._jc_template[self._mot_rows, self._mot_idx] = self._mot_gear
+        m = pin.crba(self.model, self.data, self.neutral())
+        self._crba_full = bool(np.allclose(m, m.T))
 
     def _check_stroke_range(self) -> None:
         """Every joint position within the limits must be producible by the strokes."""
@@ -274,18 +294,12 @@ class Boom:
         """Unit tool axis in the base frame, shape (3,); (0, 0, -1) is vertical, down."""
         return np.asarray(self.tool_pose(q).rotation @ self._tool_axis_local)
 
-    def _pitch_from(self, axis: np.ndarray) -> float:
-        n = self.data.oMi[self._pitch_joint].rotation @ self._pitch_axis_local
-        radial = np.cross(_Z, n)
-        return math.atan2(float(axis[2]), float(axis @ radial)) - 0.5 * math.pi
-
     def tool_pitch(self, q: np.ndarray) -> float:
         """The thesis' pitch phi (rad): angle of the tool in the boom plane; -pi is vertical.
 
         For booms of the thesis' structure phi = theta2 + theta3 + theta4.
         """
-        axis = self.tool_axis(q)
-        return self._pitch_from(axis)
+        return self.state(q).pitch
 
     def tool_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Linear Jacobian of the tool tip in base-frame axes (m/rad), shape (3, n)."""
@@ -432,27 +446,40 @@ class Boom:
 
     # ------------------------------------------------------------------ everything at once
     def state(self, q: np.ndarray) -> BoomState:
-        """Evaluate the whole model at ``q``: tool pose and Jacobians, G, M, strokes and J_c."""
+        """Evaluate the whole model at ``q``: tool pose and Jacobians, G, M, strokes and J_c.
+
+        This is the once-per-control-cycle update. Strokes and J_c use the exact closed form of
+        :class:`Triangle` for cylinders that span exactly their joint (the same geometry as the
+        eye frames, tested against them) and the eye-frame Jacobians otherwise.
+        """
         q = self._q(q)
         model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
+        j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
         tool = data.oMf[self.tool_frame]
         rot = tool.rotation.copy()
         axis = rot @ self._tool_axis_local
-        j6 = pin.getFrameJacobian(model, data, self.tool_frame, _WORLD)
-        n = data.oMi[self._pitch_joint].rotation @ self._pitch_axis_local
-        radial = np.cross(_Z, n)
-        pitch = math.atan2(float(axis[2]), float(axis @ radial)) - 0.5 * math.pi
+        n = j6[3:, self._pitch_col]
+        pitch = math.atan2(axis[2], n[0] * axis[1] - n[1] * axis[0]) - 0.5 * math.pi
         j_task = np.empty((4, self.nq))
         j_task[:3] = j6[:3]
         j_task[3] = n @ j6[3:]
-        c = self.strokes_no_fk(q)
-        jc = self._jc_from_data(c)
+        if self._fast_strokes:
+            ang = q[self._tri_idx] + self._tri_off
+            c_cyl = np.sqrt(self._tri_k - self._tri_2ab * np.cos(ang))
+            c = self._c_template.copy()
+            c[self._tri_rows] = c_cyl
+            c[self._mot_rows] = self._mot_gear * q[self._mot_idx]
+            jc = self._jc_template.copy()
+            jc[self._tri_rows, self._tri_idx] = self._tri_ab * np.sin(ang) / c_cyl
+        else:
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            c = self.strokes_no_fk(q)
+            jc = self._jc_from_data(c)
         m = pin.crba(model, data, q)
-        m = np.triu(m) + np.triu(m, 1).T
+        m = m.copy() if self._crba_full else np.triu(m) + np.triu(m, 1).T
         g = pin.computeGeneralizedGravity(model, data, q).copy()
-        return BoomState(q.copy(), tool.translation.copy(), rot, axis, pitch, j6[:3].copy(), j_task, g, m, c, jc)
+        return BoomState(q.copy(), tool.translation.copy(), rot, axis, pitch, j_task[:3], j_task, g, m, c, jc)
 
     def summary(self, q: np.ndarray | None = None) -> dict[str, object]:
         """A plain-data summary of the boom (for ``breaker info`` and ``make demo``)."""
