@@ -19,7 +19,7 @@ from breaker.model.actuator import Actuator, Cylinder, RotaryMotor, Triangle
 from breaker.model.description import BoomDescription, read_description
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-_Z = np.array([0.0, 0.0, 1.0])
+_TWO_PI = 2.0 * math.pi
 
 
 def _readonly(array: np.ndarray) -> np.ndarray:
@@ -36,7 +36,8 @@ class BoomState(NamedTuple):
         tool_position: Tool tip in the base frame (m), shape (3,).
         tool_rotation: Tool frame orientation in the base frame, shape (3, 3).
         tool_axis: Unit tool axis in the base frame, shape (3,).
-        pitch: Tool pitch phi in the boom plane (rad); -pi is vertical, pointing down.
+        pitch: Tool pitch phi in the boom plane (rad); -pi is vertical, pointing down. Measured
+            about the lift joint's axis, unwrapped to within pi of its mid-range value.
         J_tool: Linear tool-tip Jacobian, world-aligned (m/rad), shape (3, n).
         J_task: Task Jacobian of (x, y, z, pitch), shape (4, n).
         gravity: Gravity torques G(q) (N m), shape (n,).
@@ -101,6 +102,8 @@ class Boom:
         self.data: pin.Data = model.createData()
         self._pitch_col = int(model.joints[self._pitch_joint].idx_v)
         self._init_fast_path()
+        self._pitch_ref = 0.0
+        self._pitch_ref = self.state(self.neutral()).pitch
         self._check_stroke_range()
 
     # ------------------------------------------------------------------ construction
@@ -460,6 +463,7 @@ class Boom:
         axis = rot @ self._tool_axis_local
         n = j6[3:, self._pitch_col]
         pitch = math.atan2(axis[2], n[0] * axis[1] - n[1] * axis[0]) - 0.5 * math.pi
+        pitch += _TWO_PI * round((self._pitch_ref - pitch) / _TWO_PI)
         j_task = np.empty((4, self.nq))
         j_task[:3] = j6[:3]
         j_task[3] = n @ j6[3:]
