@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck unit bench clean
+.PHONY: demo test lint typecheck unit bench clean browser
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,16 @@ unit: $(STAMP)
 	$(BIN)/pytest
 
 test: lint typecheck unit
+
+# Headless Chromium for the browser tests (tests/test_web_*.py): Debian's package, never a
+# browser downloaded by a test tool. Needs root (CI runs as root); skipped where it exists.
+CHROMIUM ?= /usr/bin/chromium
+browser:
+	@if [ ! -x $(CHROMIUM) ]; then \
+		apt-get install -y chromium || \
+		{ apt-get update && apt-get install -y chromium; }; \
+	fi
+	@$(CHROMIUM) --version 2>/dev/null || true
 
 bench: $(STAMP)
 	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done

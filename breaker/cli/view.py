@@ -1,0 +1,80 @@
+"""``breaker view [--boom PATH] [--q RAD ...]``: a meshcat preview of a boom and its grid."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from breaker.errors import UnknownName
+from breaker.kinematics import Site, default_site, load_site
+from breaker.model import Boom, load_boom
+from breaker.viz import Preview
+
+NAME = "view"
+HELP = "open a meshcat preview of a boom (posable with --q) and its grid; prints the address"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``breaker view``."""
+    parser.add_argument("--boom", default="x88_540r", help="shipped boom name or URDF path")
+    parser.add_argument(
+        "--q", type=float, nargs="+", metavar="RAD", help="posture (rad, one per joint); default the site's standby"
+    )
+    parser.add_argument("--site", help="site TOML file (default: the shipped site of a shipped boom, if any)")
+    parser.add_argument("--no-grid", action="store_true", help="draw the boom only")
+    parser.add_argument("--html", metavar="FILE", help="write the scene as a standalone HTML file and exit")
+    parser.add_argument(
+        "--seconds", type=float, default=None, help="keep the preview open this long (s); default until Ctrl-C"
+    )
+
+
+def _site(args: argparse.Namespace, boom: Boom) -> Site | None:
+    if args.no_grid:
+        return None
+    if args.site:
+        site = load_site(args.site)
+    else:
+        try:
+            site = default_site(boom.name)
+        except UnknownName:
+            return None
+    site.check_boom(boom)
+    return site
+
+
+def run(args: argparse.Namespace) -> int:
+    """Draw the boom, print the meshcat address and wait."""
+    boom = load_boom(args.boom)
+    site = _site(args, boom)
+    if args.q is not None:
+        q = np.array(args.q, dtype=float)
+        if q.shape != (boom.nq,):
+            raise ValueError(f"--q needs {boom.nq} values (one per joint: {', '.join(boom.joint_names)}), got {q.size}")
+        boom.check_joint_limits(q)
+    elif site is not None:
+        q = np.array(site.standby_q)
+    else:
+        q = boom.neutral()
+    with Preview(boom, q=q) as preview:
+        if site is not None:
+            preview.show_site(site)
+        preview.frame_all()
+        if args.html:
+            Path(args.html).write_text(preview.static_html(), encoding="utf-8")
+            print(f"wrote {args.html}")
+            return 0
+        state = boom.state(q)
+        print(f"meshcat preview of {boom.name}: {preview.url}")
+        print(
+            f"tool tip {np.array2string(state.tool_position, precision=3)} m, pitch {state.pitch:.4f} rad, "
+            f"strokes {np.array2string(state.strokes, precision=4)}"
+        )
+        sys.stdout.flush()
+        deadline = None if args.seconds is None else time.monotonic() + args.seconds
+        while deadline is None or time.monotonic() < deadline:
+            time.sleep(0.2 if deadline is None else max(0.0, min(0.2, deadline - time.monotonic())))
+    return 0
