@@ -1,5 +1,46 @@
 """Layer 3: force estimation, impedance, actuator control, trajectories, the sequence."""
 
+from breaker.control.actuator_controller import ActuatorController
+from breaker.control.contact_detector import ContactDetector
 from breaker.control.controller import Controller
+from breaker.control.deadband import DeadbandCompensation, ValveSpec
+from breaker.control.errors import ControlError, InvalidParameter, UnstableImpedance
+from breaker.control.filtered_p import FilteredP, FilteredPGains
+from breaker.control.force_estimator import ForceEstimator
+from breaker.control.impedance import DiscreteAdmittance, ImpedanceFilter, TargetImpedance
+from breaker.control.stability import (
+    Environment,
+    InnerLoop,
+    WorstEnvironment,
+    check_stable,
+    coupled_poles,
+    realised_admittance,
+    worst_environment,
+)
+from breaker.control.trajectory import Quintic, quintic_duration
 
-__all__ = ["Controller"]
+__all__ = [
+    "ActuatorController",
+    "ContactDetector",
+    "ControlError",
+    "Controller",
+    "DeadbandCompensation",
+    "DiscreteAdmittance",
+    "Environment",
+    "FilteredP",
+    "FilteredPGains",
+    "ForceEstimator",
+    "ImpedanceFilter",
+    "InnerLoop",
+    "InvalidParameter",
+    "Quintic",
+    "TargetImpedance",
+    "UnstableImpedance",
+    "ValveSpec",
+    "WorstEnvironment",
+    "check_stable",
+    "coupled_poles",
+    "quintic_duration",
+    "realised_admittance",
+    "worst_environment",
+]

@@ -1,0 +1,138 @@
+"""Valve deadband (positive overlap) compensation: actuator velocity demand -> spool set-point.
+
+Proportional valves have a large positive overlap: no flow until the spool leaves the deadband.
+The compensation inverts the valve's overlap model (thesis 4., after Nurmi and Mattila 2017):
+the demanded flow ``Q = A v`` is turned into an opening beyond the deadband, scaled by the
+metering-edge pressure drop when the chamber pressures are known (orifice law), and the
+deadband is added on top in the direction of motion. The result is saturated to the valve's
+travel.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from breaker.control.errors import InvalidParameter
+
+
+@dataclass(frozen=True)
+class ValveSpec:
+    """What the compensation needs to know about one actuator's valve section.
+
+    The valve passes ``Q = nominal_flow * x * sqrt(dp / nominal_dp)`` per metering edge, where
+    ``x`` in [0, 1] is the opening beyond the overlap: spool ``u`` > ``overlap_pos`` gives
+    ``x = (u - overlap_pos) / (1 - overlap_pos)`` (positive flow, extending), and symmetric for
+    negative spool with ``overlap_neg``.
+
+    Attributes:
+        nominal_flow_m3_s: Flow at full opening and the nominal drop (m^3/s).
+        nominal_dp_pa: Nominal pressure drop per metering edge (Pa).
+        overlap_pos: Deadband on the positive side (fraction of travel, [0, 1)).
+        overlap_neg: Deadband on the negative side (fraction of travel, [0, 1)).
+        area_in_pos: Area fed when moving positive (m^2; m^3/rad for a motor).
+        area_in_neg: Area fed when moving negative.
+    """
+
+    nominal_flow_m3_s: float
+    nominal_dp_pa: float
+    overlap_pos: float
+    overlap_neg: float
+    area_in_pos: float
+    area_in_neg: float
+
+    def __post_init__(self) -> None:
+        for name in ("nominal_flow_m3_s", "nominal_dp_pa", "area_in_pos", "area_in_neg"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise InvalidParameter(name, v, "finite and positive")
+        for name in ("overlap_pos", "overlap_neg"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 <= v < 1.0):
+                raise InvalidParameter(name, v, "in [0, 1) (fraction of spool travel)")
+
+
+class DeadbandCompensation:
+    """Vectorised inverse valve model for all actuators.
+
+    Args:
+        valves: One spec per actuator (actuator order).
+        supply_pa: Supply pressure (Pa), for the pressure-drop scaling.
+        tank_pa: Tank pressure (Pa).
+        pressure_scaling: Scale the opening with the measured metering-edge drop (orifice law).
+            Off for pressure-compensated valves, whose flow does not depend on the load.
+        min_dp_pa: Floor of the metering-edge drop used in the scaling (Pa).
+        spool_limit: Output saturation (fraction of travel, (0, 1]).
+        threshold: Velocity demands with magnitude below this fraction of the full-opening
+            velocity give spool 0 (no chattering across the deadband at rest).
+    """
+
+    def __init__(
+        self,
+        valves: Sequence[ValveSpec],
+        supply_pa: float,
+        tank_pa: float = 0.0,
+        pressure_scaling: bool = True,
+        min_dp_pa: float = 5e5,
+        spool_limit: float = 1.0,
+        threshold: float = 0.0,
+    ):
+        if not 0.0 < spool_limit <= 1.0:
+            raise InvalidParameter("spool_limit", spool_limit, "in (0, 1]")
+        if not supply_pa > tank_pa:
+            raise InvalidParameter("supply_pa", supply_pa, f"above the tank pressure {tank_pa:g} Pa")
+        if not 0.0 <= threshold < 1.0:
+            raise InvalidParameter("threshold", threshold, "in [0, 1)")
+        self.valves = tuple(valves)
+        self.supply_pa = float(supply_pa)
+        self.tank_pa = float(tank_pa)
+        self.pressure_scaling = pressure_scaling
+        self.min_dp_pa = float(min_dp_pa)
+        self.spool_limit = float(spool_limit)
+        self.threshold = float(threshold)
+        v = self.valves
+        self._qn = np.array([s.nominal_flow_m3_s for s in v])
+        self._dpn = np.array([s.nominal_dp_pa for s in v])
+        self._op = np.array([s.overlap_pos for s in v])
+        self._on = np.array([s.overlap_neg for s in v])
+        self._ap = np.array([s.area_in_pos for s in v])
+        self._an = np.array([s.area_in_neg for s in v])
+
+    def max_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity at full opening and nominal drop, positive and negative (m/s, rad/s)."""
+        return self._qn / self._ap, self._qn / self._an
+
+    def opening(self, velocity: np.ndarray, p1: np.ndarray | None = None, p2: np.ndarray | None = None) -> np.ndarray:
+        """Signed opening beyond the deadband in [-1, 1] that gives ``velocity``."""
+        v = np.asarray(velocity, float)
+        pos = v >= 0.0
+        area = np.where(pos, self._ap, self._an)
+        q = v * area
+        scale = np.ones_like(v)
+        if self.pressure_scaling and p1 is not None and p2 is not None:
+            p1 = np.asarray(p1, float)
+            p2 = np.asarray(p2, float)
+            # meter-in edge: P->A when positive, P->B when negative; meter-out: the other chamber to T
+            dp_in = np.where(pos, self.supply_pa - p1, self.supply_pa - p2)
+            dp_out = np.where(pos, p2 - self.tank_pa, p1 - self.tank_pa)
+            dp = np.maximum(0.5 * (dp_in + dp_out), self.min_dp_pa)
+            scale = np.sqrt(dp / self._dpn)
+        return np.asarray(np.clip(q / (self._qn * scale), -1.0, 1.0))
+
+    def spool(self, velocity: np.ndarray, p1: np.ndarray | None = None, p2: np.ndarray | None = None) -> np.ndarray:
+        """Spool set-point per actuator (fraction of travel) for a velocity demand (m/s, rad/s).
+
+        Args:
+            velocity: Demanded actuator velocity (stroke units per s).
+            p1: Measured piston-side pressures (Pa), for the pressure-drop scaling.
+            p2: Measured rod-side pressures (Pa).
+        """
+        x = self.opening(velocity, p1, p2)
+        mag = np.abs(x)
+        ov = np.where(x >= 0.0, self._op, self._on)
+        u = np.sign(x) * (ov + (1.0 - ov) * mag)
+        u = np.where(mag <= self.threshold, 0.0, u)
+        return np.asarray(np.clip(u, -self.spool_limit, self.spool_limit))

@@ -1,0 +1,186 @@
+"""Coupled stability of a target impedance and an environment (thesis 3.1.3).
+
+An environment is the impedance ``Z_E(s) = m_e s^2 + b_e s + k_e`` (force from penetration).
+The ideal coupled characteristic polynomial is ``m_d s^2 + (b_d + b_e) s + (k_d + k_e)``
+(an ideal inner loop, G_P = 1, S_P = 0). With the inner position loop modelled as a filtered P
+on a velocity-source actuator, ``G_P = K / (tau s^2 + s + K)``, and the position-controlled
+plant's own compliance ``c_h`` (m/N) at the tool, the realised admittance is
+``Y = G_P Z_T^-1 + S_P c_h`` and the coupled poles are the roots of ``den(Y) + Z_E num(Y)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from breaker.control.errors import InvalidParameter, UnstableImpedance
+from breaker.control.impedance import TargetImpedance
+
+P = np.polynomial.polynomial  # coefficients lowest power first inside this module
+
+
+@dataclass(frozen=True)
+class Environment:
+    """A linear environment ``m_e s^2 + b_e s + k_e``.
+
+    Attributes:
+        mass: m_e (kg), >= 0.
+        damping: b_e (N s/m), >= 0.
+        stiffness: k_e (N/m), >= 0.
+    """
+
+    mass: float = 0.0
+    damping: float = 0.0
+    stiffness: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "damping", "stiffness"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise InvalidParameter(name, v, "finite and non-negative (a passive environment)")
+
+    def poly(self) -> np.ndarray:
+        """Coefficients, lowest power first."""
+        return np.array([self.stiffness, self.damping, self.mass])
+
+
+@dataclass(frozen=True)
+class InnerLoop:
+    """A model of the inner position loop along one Cartesian axis.
+
+    Attributes:
+        gain: Filtered-P loop gain K (1/s).
+        tau: Filter time constant (s).
+        compliance: Compliance of the position-controlled boom at the tool (m/N), the S_P P term.
+    """
+
+    gain: float
+    tau: float
+    compliance: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.gain) and self.gain > 0.0):
+            raise InvalidParameter("gain", self.gain, "finite and positive (1/s)")
+        if not (math.isfinite(self.tau) and self.tau > 0.0):
+            raise InvalidParameter("tau", self.tau, "finite and positive (s)")
+        if not (math.isfinite(self.compliance) and self.compliance >= 0.0):
+            raise InvalidParameter("compliance", self.compliance, "finite and non-negative (m/N)")
+
+    def closed_loop(self) -> tuple[np.ndarray, np.ndarray]:
+        """G_P = K / (tau s^2 + s + K): (num, den), lowest power first."""
+        return np.array([self.gain]), np.array([self.gain, 1.0, self.tau])
+
+    def sensitivity(self) -> tuple[np.ndarray, np.ndarray]:
+        """S_P = (tau s^2 + s) / (tau s^2 + s + K)."""
+        return np.array([0.0, 1.0, self.tau]), np.array([self.gain, 1.0, self.tau])
+
+
+def realised_admittance(impedance: TargetImpedance, inner: InnerLoop | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The realised admittance x / F_ext (m/N) as (num, den), highest power first.
+
+    ``Z_T^-1`` itself when ``inner`` is None (ideal inner loop).
+    """
+    za_num = np.array([1.0])
+    za_den = np.array([impedance.stiffness, impedance.damping, impedance.mass])
+    if inner is None:
+        return za_num[::-1], za_den[::-1]
+    g_num, g_den = inner.closed_loop()
+    s_num, _ = inner.sensitivity()
+    # G_P Z^-1 + S_P c_h, both over g_den (= s_den)
+    num = P.polyadd(P.polymul(g_num, za_num), inner.compliance * P.polymul(s_num, za_den))
+    den = P.polymul(g_den, za_den)
+    return np.trim_zeros(num, "b")[::-1], np.trim_zeros(den, "b")[::-1]
+
+
+def coupled_poles(impedance: TargetImpedance, environment: Environment, inner: InnerLoop | None = None) -> np.ndarray:
+    """Poles (1/s) of the target impedance (realised with ``inner``) coupled to ``environment``."""
+    if inner is None:
+        char = np.array(
+            [impedance.stiffness + environment.stiffness, impedance.damping + environment.damping, impedance.mass + environment.mass]
+        )
+    else:
+        num, den = realised_admittance(impedance, inner)
+        char = P.polyadd(den[::-1], P.polymul(environment.poly(), num[::-1]))
+    char = np.trim_zeros(char, "b")
+    return np.asarray(P.polyroots(char))
+
+
+def is_stable(poles: np.ndarray, margin: float = 0.0) -> bool:
+    """All poles with real part below ``-margin`` (1/s)."""
+    return bool(np.all(np.real(poles) < -margin))
+
+
+@dataclass(frozen=True)
+class WorstEnvironment:
+    """Result of the worst-environment test.
+
+    Attributes:
+        stable_masses: Stable against every pure mass in the sweep.
+        stable_springs: Stable against every pure spring in the sweep.
+        max_stable_stiffness: Largest swept spring (N/m) below which every spring is stable.
+        max_stable_mass: Largest swept mass (kg) below which every mass is stable.
+    """
+
+    stable_masses: bool
+    stable_springs: bool
+    max_stable_stiffness: float
+    max_stable_mass: float
+
+    @property
+    def passive(self) -> bool:
+        """Stable against all masses and all springs: against every passive environment."""
+        return self.stable_masses and self.stable_springs
+
+
+def worst_environment(
+    impedance: TargetImpedance,
+    inner: InnerLoop | None = None,
+    springs: Sequence[float] | None = None,
+    masses: Sequence[float] | None = None,
+) -> WorstEnvironment:
+    """The worst-environment root-locus test: sweep pure masses and pure springs.
+
+    Args:
+        impedance: The target impedance.
+        inner: Inner-loop model; None for the ideal realisation.
+        springs: Stiffnesses to sweep (N/m); 1e2..1e12 log-spaced by default.
+        masses: Masses to sweep (kg); 1e-1..1e8 log-spaced by default.
+    """
+    ks = np.logspace(2, 12, 201) if springs is None else np.asarray(springs, float)
+    ms = np.logspace(-1, 8, 181) if masses is None else np.asarray(masses, float)
+
+    def sweep(values: np.ndarray, make: type[Environment], kw: str) -> tuple[bool, float]:
+        last = 0.0
+        for v in np.sort(values):
+            if not is_stable(coupled_poles(impedance, make(**{kw: float(v)}), inner)):
+                return False, last
+            last = float(v)
+        return True, last
+
+    sk, kmax = sweep(ks, Environment, "stiffness")
+    sm, mmax = sweep(ms, Environment, "mass")
+    return WorstEnvironment(sm, sk, kmax, mmax)
+
+
+def check_stable(
+    impedance: TargetImpedance, environment: Environment, inner: InnerLoop | None = None, margin: float = 0.0
+) -> np.ndarray:
+    """Refuse an impedance that is unstable against the expected environment.
+
+    Returns:
+        The coupled poles (1/s).
+
+    Raises:
+        UnstableImpedance: A coupled pole has real part above ``-margin``.
+    """
+    poles = coupled_poles(impedance, environment, inner)
+    if not is_stable(poles, margin):
+        raise UnstableImpedance(
+            (environment.mass, environment.damping, environment.stiffness),
+            poles.tolist(),
+            "lower the natural frequency or the inner-loop gain, or raise the damping",
+        )
+    return poles

@@ -1,0 +1,69 @@
+"""Deadband compensation: the inverse valve model inverts the forward orifice model."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from breaker.control.actuator_controller import ActuatorController
+from breaker.control.deadband import DeadbandCompensation, ValveSpec
+from breaker.control.errors import InvalidParameter
+from breaker.control.filtered_p import FilteredPGains
+
+SPECS = [
+    ValveSpec(1.67e-3, 35e5, 0.20, 0.15, 0.0254, 0.0159),
+    ValveSpec(1.0e-3, 35e5, 0.25, 0.20, 0.0154, 0.0090),
+]
+PS, PT = 210e5, 2e5
+
+
+def _forward_velocity(spool, spec, p1, p2):
+    """Independent forward model: spool -> velocity through the overlap and the meter-in orifice."""
+    if spool >= 0:
+        x = max(0.0, (spool - spec.overlap_pos) / (1 - spec.overlap_pos))
+        dp = 0.5 * ((PS - p1) + (p2 - PT))
+        return spec.nominal_flow_m3_s * x * np.sqrt(dp / spec.nominal_dp_pa) / spec.area_in_pos
+    x = max(0.0, (-spool - spec.overlap_neg) / (1 - spec.overlap_neg))
+    dp = 0.5 * ((PS - p2) + (p1 - PT))
+    return -spec.nominal_flow_m3_s * x * np.sqrt(dp / spec.nominal_dp_pa) / spec.area_in_neg
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    frac=st.floats(-0.9, 0.9),
+    p1=st.floats(20e5, 150e5),
+    p2=st.floats(5e5, 100e5),
+)
+def test_inverse_of_forward_model(frac, p1, p2):
+    comp = DeadbandCompensation(SPECS, PS, PT)
+    vmax_pos, vmax_neg = comp.max_velocity()
+    v = np.array([frac * vmax_pos[0], frac * vmax_neg[1]]) * 0.5
+    u = comp.spool(v, np.array([p1, p1]), np.array([p2, p2]))
+    back = [_forward_velocity(u[i], SPECS[i], p1, p2) for i in range(2)]
+    assert np.allclose(back, v, rtol=1e-9, atol=1e-12)
+    for i, ui in enumerate(u):
+        if v[i] != 0.0:  # always outside the deadband in the direction of motion
+            assert abs(ui) >= (SPECS[i].overlap_pos if v[i] > 0 else SPECS[i].overlap_neg)
+
+
+def test_saturation_and_threshold():
+    comp = DeadbandCompensation(SPECS, PS, PT, pressure_scaling=False, spool_limit=0.9, threshold=0.01)
+    u = comp.spool(np.array([10.0, -10.0]))
+    assert np.allclose(u, [0.9, -0.9])
+    assert np.allclose(comp.spool(np.array([1e-6, -1e-6])), 0.0)
+
+
+def test_actuator_controller_sign_and_feedforward():
+    comp = DeadbandCompensation(SPECS, PS, PT, pressure_scaling=False)
+    ctl = ActuatorController(FilteredPGains.uniform(2, 1.0, 0.2), comp, 0.01, feedforward=1.0)
+    u = ctl.step(np.zeros(2), np.array([0.01, -0.01]))
+    assert u[0] > SPECS[0].overlap_pos and u[1] < -SPECS[1].overlap_neg
+    ctl.reset()
+    for _ in range(400):
+        u = ctl.step(np.array([0.01, 0.0]), np.zeros(2))
+    assert ctl.velocity_demand[0] == pytest.approx(0.01, rel=1e-3)
+
+
+def test_bad_spec():
+    with pytest.raises(InvalidParameter, match="overlap_pos"):
+        ValveSpec(1e-3, 35e5, 1.0, 0.1, 0.01, 0.01)

@@ -1,0 +1,41 @@
+"""Filtered P: Table 4.1 defaults, discretisation against the exact first-order response."""
+
+import math
+
+import numpy as np
+import pytest
+
+from breaker.control.errors import InvalidParameter
+from breaker.control.filtered_p import THESIS_GAIN, THESIS_TAU, FilteredP, FilteredPGains
+
+
+def test_table_4_1_defaults():
+    g = FilteredPGains.for_actuators(4)
+    assert g.gain == (0.5, 0.7, 0.7, 0.6) == THESIS_GAIN
+    assert g.tau == (0.2228,) * 4 == THESIS_TAU
+    with pytest.raises(InvalidParameter, match="gain/tau"):
+        FilteredPGains.for_actuators(3)
+
+
+@pytest.mark.parametrize("method", ["bilinear", "zoh"])
+def test_step_response_matches_first_order(method):
+    dt = 0.01
+    f = FilteredP(FilteredPGains(THESIS_GAIN, THESIS_TAU), dt, method)
+    e = np.array([0.1, -0.2, 0.3, 1.0])
+    out = np.array([f.step(e) for _ in range(200)])
+    t = dt * np.arange(200) if method == "zoh" else dt * np.arange(200) + 0.5 * dt
+    exact = np.outer(1 - np.exp(-t / 0.2228), np.array(THESIS_GAIN) * e)
+    assert np.allclose(out, exact, atol=0.01 * np.abs(np.array(THESIS_GAIN) * e).max())
+    assert np.allclose(out[-1], np.array(THESIS_GAIN) * e, rtol=1e-3)
+
+
+def test_zoh_pole():
+    f = FilteredP(FilteredPGains.uniform(1, 2.0, 0.5), 0.01, "zoh")
+    assert -f._a1[0] == pytest.approx(math.exp(-0.01 / 0.5))
+
+
+def test_bad_gains():
+    with pytest.raises(InvalidParameter, match="gain"):
+        FilteredPGains((0.5, -1.0), (0.2, 0.2))
+    with pytest.raises(InvalidParameter, match="tau"):
+        FilteredPGains((0.5,), (0.2, 0.2))
