@@ -19,12 +19,22 @@ def thesis_tool_position(q: np.ndarray, p: dict[str, float]) -> np.ndarray:
     """Thesis section 2.1: p_x, p_y, p_z of the tool tip."""
     t1, t2, t3, t4 = q
     phi = t2 + t3 + t4
-    reach = -p["L1"] + p["L2"] * cos(t2) + p["L3"] * cos(t2 + t3) + p["L4"] * cos(phi) - p["L6"] * sin(phi)
+    reach = (
+        -p["L1"]
+        + p["L2"] * cos(t2)
+        + p["L3"] * cos(t2 + t3)
+        + p["L4"] * cos(phi)
+        - p["L6"] * sin(phi)
+    )
     return np.array(
         [
             cos(t1) * reach,
             sin(t1) * reach,
-            p["d1"] + p["L2"] * sin(t2) + p["L3"] * sin(t2 + t3) + p["L4"] * sin(phi) + p["L6"] * cos(phi),
+            p["d1"]
+            + p["L2"] * sin(t2)
+            + p["L3"] * sin(t2 + t3)
+            + p["L4"] * sin(phi)
+            + p["L6"] * cos(phi),
         ]
     )
 
@@ -41,7 +51,9 @@ def test_both_urdfs_load_unchanged_in_pinocchio_and_yourdfpy(name: str) -> None:
 def test_reference_boom_matches_the_parameter_sheet() -> None:
     """urdf/x88_540r.urdf carries the numbers of shared/reference-boom.md."""
     xml = Xml("x88_540r")
-    assert xml.dh() == pytest.approx({"L1": 0.40, "d1": 1.20, "L2": 2.80, "L3": 2.20, "L4": 0.30, "L6": 2.45})
+    assert xml.dh() == pytest.approx(
+        {"L1": 0.40, "d1": 1.20, "L2": 2.80, "L3": 2.20, "L4": 0.30, "L6": 2.45}
+    )
     masses = [xml.link_mass(xml.child(j)) for j in ("slew", "lift", "tilt", "breaker")]
     assert masses == [800, 900, 550, 2500]
     assert [xml.link_com(xml.child(j))[0] for j in ("lift", "tilt", "breaker")] == [1.3, 0.9, 0.9]
@@ -73,7 +85,9 @@ def test_pitch_is_sum_of_planar_angles_and_axis_follows(boom: breaker.Boom, u: n
     assert s.pitch == pytest.approx(phi, abs=1e-12)
     # tool axis is y4 = (-sin phi) radial + (cos phi) z, thesis Table 2.1 row 5
     radial = np.array([cos(q[0]), sin(q[0]), 0.0])
-    np.testing.assert_allclose(s.tool_axis, -sin(phi) * radial + cos(phi) * np.array([0, 0, 1.0]), atol=1e-12)
+    np.testing.assert_allclose(
+        s.tool_axis, -sin(phi) * radial + cos(phi) * np.array([0, 0, 1.0]), atol=1e-12
+    )
 
 
 @given(u=unit_cube(4))
@@ -120,8 +134,23 @@ def thesis_inertia(q: np.ndarray, p: dict[str, float]) -> np.ndarray:
     a4 = I4 + m4 * r4**2
     a3 = I3 + m3 * r3**2 + m4 * L3**2
     a2 = I2 + m2 * r2**2 + m3 * L2**2 + m4 * L2**2
-    M22 = a4 + a3 + a2 + 2 * m4 * L2 * r4 * cos(t3 + t4) + 2 * m4 * L2 * L3 * cos(t3) + 2 * m3 * L2 * r3 * cos(t3) + 2 * m4 * L3 * r4 * cos(t4)
-    M23 = a4 + a3 + m4 * L2 * L3 * cos(t3) + 2 * m4 * L3 * r4 * cos(t4) + m3 * L2 * r3 * cos(t3) + m4 * L2 * r4 * cos(t3 + t4)
+    M22 = (
+        a4
+        + a3
+        + a2
+        + 2 * m4 * L2 * r4 * cos(t3 + t4)
+        + 2 * m4 * L2 * L3 * cos(t3)
+        + 2 * m3 * L2 * r3 * cos(t3)
+        + 2 * m4 * L3 * r4 * cos(t4)
+    )
+    M23 = (
+        a4
+        + a3
+        + m4 * L2 * L3 * cos(t3)
+        + 2 * m4 * L3 * r4 * cos(t4)
+        + m3 * L2 * r3 * cos(t3)
+        + m4 * L2 * r4 * cos(t3 + t4)
+    )
     M24 = a4 + m4 * L2 * r4 * cos(t3 + t4) + m4 * L3 * r4 * cos(t4)
     M33 = a4 + a3 + 2 * m4 * L3 * r4 * cos(t4)
     M34 = a4 + m4 * L3 * r4 * cos(t4)
@@ -129,7 +158,9 @@ def thesis_inertia(q: np.ndarray, p: dict[str, float]) -> np.ndarray:
     return np.array([[M22, M23, M24], [M23, M33, M34], [M24, M34, M44]])
 
 
-def appendix_a(q: np.ndarray, v: np.ndarray, a: np.ndarray, p: dict[str, float], corrected: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def appendix_a(
+    q: np.ndarray, v: np.ndarray, a: np.ndarray, p: dict[str, float], corrected: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Thesis Appendix A (Matlab invdyn), transcribed term by term, g = -9.81 as printed.
 
     With ``corrected``: the two slips found by checking it against RNEA are mended: in tau2i
@@ -142,43 +173,88 @@ def appendix_a(q: np.ndarray, v: np.ndarray, a: np.ndarray, p: dict[str, float],
     theta2, theta3, theta4 = q[1:]
     theta2dot, theta3dot, theta4dot = v[1:]
     theta2dotdot, theta3dotdot, theta4dotdot = a[1:]
-    tau4i = ((I4 + m4 * r4**2) * theta2dotdot + (I4 + m4 * r4**2) * theta3dotdot + (I4 + m4 * r4**2) * theta4dotdot
-             + m4 * r4 * L2 * theta2dotdot * cos(theta3 + theta4) + m4 * r4 * L3 * theta2dotdot * cos(theta4)
-             + m4 * r4 * L3 * theta3dotdot * cos(theta4))
-    tau3i = (tau4i + (I3 + m3 * r3**2) * theta2dotdot + (I3 + m3 * r3**2) * theta3dotdot
-             + m4 * r4 * L3 * theta2dotdot * cos(theta4) + m4 * r4 * L3 * theta3dotdot * cos(theta4)
-             + L3**2 * m4 * theta2dotdot + L3**2 * m4 * theta3dotdot + L2 * L3 * m4 * theta2dotdot * cos(theta3)
-             + L2 * m3 * r3 * theta2dotdot * cos(theta3) + m4 * r4 * L3 * theta4dotdot * cos(theta4))
+    tau4i = (
+        (I4 + m4 * r4**2) * theta2dotdot
+        + (I4 + m4 * r4**2) * theta3dotdot
+        + (I4 + m4 * r4**2) * theta4dotdot
+        + m4 * r4 * L2 * theta2dotdot * cos(theta3 + theta4)
+        + m4 * r4 * L3 * theta2dotdot * cos(theta4)
+        + m4 * r4 * L3 * theta3dotdot * cos(theta4)
+    )
+    tau3i = (
+        tau4i
+        + (I3 + m3 * r3**2) * theta2dotdot
+        + (I3 + m3 * r3**2) * theta3dotdot
+        + m4 * r4 * L3 * theta2dotdot * cos(theta4)
+        + m4 * r4 * L3 * theta3dotdot * cos(theta4)
+        + L3**2 * m4 * theta2dotdot
+        + L3**2 * m4 * theta3dotdot
+        + L2 * L3 * m4 * theta2dotdot * cos(theta3)
+        + L2 * m3 * r3 * theta2dotdot * cos(theta3)
+        + m4 * r4 * L3 * theta4dotdot * cos(theta4)
+    )
     slip = (theta2dotdot + theta3dotdot) if corrected else 2 * theta2dotdot
-    tau2i = (tau3i + (I2 + m2 * r2**2) * theta2dotdot + L2**2 * m3 * theta2dotdot + L2**2 * m4 * theta2dotdot
-             + L2 * L3 * m4 * theta2dotdot * cos(theta3) + L2 * m3 * r3 * theta2dotdot * cos(theta3)
-             + L2 * m4 * r4 * slip * cos(theta3 + theta4) + m4 * r4 * L2 * theta4dotdot * cos(theta3 + theta4)
-             + L2 * L3 * m4 * theta3dotdot * cos(theta3) + L2 * m3 * r3 * theta3dotdot * cos(theta3))
-    tau4c = (-m4 * r4 * L2 * theta2dot * sin(theta3 + theta4) * (theta3dot + theta4dot)
-             - m4 * r4 * L3 * theta2dot * theta4dot * sin(theta4) - m4 * r4 * L3 * theta3dot * theta4dot * sin(theta4))
-    tau3c = (-L3 * m4 * r4 * theta4dot**2 * sin(theta4) - L2 * m4 * r4 * theta2dot * sin(theta3 + theta4) * (theta3dot + theta4dot)
-             - L2 * L3 * m4 * theta2dot * theta3dot * sin(theta3) - L2 * m3 * r3 * theta2dot * theta3dot * sin(theta3)
-             - 2 * L3 * m4 * r4 * theta2dot * theta4dot * sin(theta4) - 2 * L3 * m4 * r4 * theta3dot * theta4dot * sin(theta4))
-    tau2c = (-L2 * L3 * m4 * theta3dot**2 * sin(theta3) - L2 * m3 * r3 * theta3dot**2 * sin(theta3)
-             - L3 * m4 * r4 * theta4dot**2 * sin(theta4) - 2 * L2 * m4 * r4 * theta2dot * sin(theta3 + theta4) * (theta3dot + theta4dot)
-             - L2 * m4 * r4 * theta3dot * sin(theta3 + theta4) * (theta3dot + theta4dot)
-             - L2 * m4 * r4 * theta4dot * sin(theta3 + theta4) * (theta3dot + theta4dot)
-             - 2 * L2 * L3 * m4 * theta2dot * theta3dot * sin(theta3) - 2 * L2 * m3 * r3 * theta2dot * theta3dot * sin(theta3)
-             - 2 * L3 * m4 * r4 * theta2dot * theta4dot * sin(theta4) - 2 * L3 * m4 * r4 * theta3dot * theta4dot * sin(theta4))
+    tau2i = (
+        tau3i
+        + (I2 + m2 * r2**2) * theta2dotdot
+        + L2**2 * m3 * theta2dotdot
+        + L2**2 * m4 * theta2dotdot
+        + L2 * L3 * m4 * theta2dotdot * cos(theta3)
+        + L2 * m3 * r3 * theta2dotdot * cos(theta3)
+        + L2 * m4 * r4 * slip * cos(theta3 + theta4)
+        + m4 * r4 * L2 * theta4dotdot * cos(theta3 + theta4)
+        + L2 * L3 * m4 * theta3dotdot * cos(theta3)
+        + L2 * m3 * r3 * theta3dotdot * cos(theta3)
+    )
+    tau4c = (
+        -m4 * r4 * L2 * theta2dot * sin(theta3 + theta4) * (theta3dot + theta4dot)
+        - m4 * r4 * L3 * theta2dot * theta4dot * sin(theta4)
+        - m4 * r4 * L3 * theta3dot * theta4dot * sin(theta4)
+    )
+    tau3c = (
+        -L3 * m4 * r4 * theta4dot**2 * sin(theta4)
+        - L2 * m4 * r4 * theta2dot * sin(theta3 + theta4) * (theta3dot + theta4dot)
+        - L2 * L3 * m4 * theta2dot * theta3dot * sin(theta3)
+        - L2 * m3 * r3 * theta2dot * theta3dot * sin(theta3)
+        - 2 * L3 * m4 * r4 * theta2dot * theta4dot * sin(theta4)
+        - 2 * L3 * m4 * r4 * theta3dot * theta4dot * sin(theta4)
+    )
+    tau2c = (
+        -L2 * L3 * m4 * theta3dot**2 * sin(theta3)
+        - L2 * m3 * r3 * theta3dot**2 * sin(theta3)
+        - L3 * m4 * r4 * theta4dot**2 * sin(theta4)
+        - 2 * L2 * m4 * r4 * theta2dot * sin(theta3 + theta4) * (theta3dot + theta4dot)
+        - L2 * m4 * r4 * theta3dot * sin(theta3 + theta4) * (theta3dot + theta4dot)
+        - L2 * m4 * r4 * theta4dot * sin(theta3 + theta4) * (theta3dot + theta4dot)
+        - 2 * L2 * L3 * m4 * theta2dot * theta3dot * sin(theta3)
+        - 2 * L2 * m3 * r3 * theta2dot * theta3dot * sin(theta3)
+        - 2 * L3 * m4 * r4 * theta2dot * theta4dot * sin(theta4)
+        - 2 * L3 * m4 * r4 * theta3dot * theta4dot * sin(theta4)
+    )
     if corrected:
         h = m4 * L2 * r4 * sin(theta3 + theta4)
         s3 = (m4 * L2 * L3 + m3 * L2 * r3) * sin(theta3)
         s4 = m4 * L3 * r4 * sin(theta4)
         d2, d3, d4 = theta2dot, theta3dot, theta4dot
         dK3 = -(h + s3) * d2**2 - (s3 + h) * d2 * d3 - h * d2 * d4
-        dK4 = -(h + s4) * d2**2 - (2 * s4 + h) * d2 * d3 - (h + s4) * d2 * d4 - s4 * d3**2 - s4 * d3 * d4
+        dK4 = (
+            -(h + s4) * d2**2
+            - (2 * s4 + h) * d2 * d3
+            - (h + s4) * d2 * d4
+            - s4 * d3**2
+            - s4 * d3 * d4
+        )
         tau3c -= dK3
         tau4c -= dK4
     g = -9.81
     tau4g = m4 * g * r4 * cos(theta2 + theta3 + theta4)
     tau3g = tau4g + m4 * g * L3 * cos(theta2 + theta3) + m3 * g * r3 * cos(theta2 + theta3)
     tau2g = tau3g + (m3 + m4) * g * L2 * cos(theta2) + m2 * g * r2 * cos(theta2)
-    return np.array([tau2i, tau3i, tau4i]), np.array([tau2c, tau3c, tau4c]), np.array([tau2g, tau3g, tau4g])
+    return (
+        np.array([tau2i, tau3i, tau4i]),
+        np.array([tau2c, tau3c, tau4c]),
+        np.array([tau2g, tau3g, tau4g]),
+    )
 
 
 @given(u=unit_cube(4))
@@ -198,7 +274,9 @@ def test_inertia_matrix_matches_thesis(reference_boom: breaker.Boom, u: np.ndarr
 
 
 @given(u=unit_cube(4), w=unit_cube(6))
-def test_appendix_a_inverse_dynamics_matches_rnea(reference_boom: breaker.Boom, u: np.ndarray, w: np.ndarray) -> None:
+def test_appendix_a_inverse_dynamics_matches_rnea(
+    reference_boom: breaker.Boom, u: np.ndarray, w: np.ndarray
+) -> None:
     """Planar joints, slew at rest: corrected Appendix A == RNEA to 1e-9 relative."""
     q = within_limits(reference_boom, u)
     v = np.r_[0.0, 2 * w[:3] - 1]  # rad/s
@@ -211,7 +289,7 @@ def test_appendix_a_inverse_dynamics_matches_rnea(reference_boom: breaker.Boom, 
     expected = ti + tc - tg
     np.testing.assert_allclose(tau, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
     # as printed: gravity and tau2c are right, the slips change tau2i and tau3c, tau4c
-    ti0, tc0, tg0 = appendix_a(q, v, a, p, corrected=False)
+    _ti0, tc0, tg0 = appendix_a(q, v, a, p, corrected=False)
     np.testing.assert_allclose(-tg0, reference_boom.gravity(q)[1:], rtol=1e-9)
     zero = np.zeros(4)
     cor = reference_boom.rnea(q, v, zero)[1:] - reference_boom.gravity(q)[1:]
@@ -225,18 +303,32 @@ def _yourdfpy(name: str) -> yourdfpy.URDF:
     return cache[name]
 
 
-def _energies(robot: yourdfpy.URDF, q: np.ndarray, v: np.ndarray, h: float = 1e-6) -> tuple[float, float]:
-    """Potential and kinetic energy from yourdfpy link poses (velocities by central differences)."""
+def _energies(
+    robot: yourdfpy.URDF, q: np.ndarray, v: np.ndarray, h: float = 1e-5
+) -> tuple[float, float]:
+    """Potential and kinetic energy from yourdfpy link poses (velocities by central differences).
+
+    Central differences with h = 1e-5 (error ~ h^2).
+    """
 
     def poses(qq: np.ndarray) -> dict[str, np.ndarray]:
-        robot.update_cfg(qq)
-        out = {}
-        for name, link in robot.link_map.items():
-            if link.inertial is None:
+        # compose yourdfpy's own joint transforms along the tree (its scene graph caches
+        # transforms and does not always see small configuration steps)
+        values = dict(zip(robot.actuated_joint_names, qq, strict=True))
+        world = {robot.base_link: np.eye(4)}
+        pending = list(robot.robot.joints)
+        while pending:
+            joint = pending.pop(0)
+            if joint.parent not in world:
+                pending.append(joint)
                 continue
-            T = robot.get_transform(frame_to=name, frame_from="base") @ link.inertial.origin
-            out[name] = T
-        return out
+            matrix, _ = robot._forward_kinematics_joint(joint, q=values.get(joint.name, 0.0))
+            world[joint.child] = world[joint.parent] @ matrix
+        return {
+            name: world[name] @ link.inertial.origin
+            for name, link in robot.link_map.items()
+            if link.inertial is not None
+        }
 
     now, plus, minus = poses(q), poses(q + h * v), poses(q - h * v)
     potential = kinetic = 0.0
@@ -254,7 +346,9 @@ def _energies(robot: yourdfpy.URDF, q: np.ndarray, v: np.ndarray, h: float = 1e-
 
 
 @given(u=unit_cube(4), w=unit_cube(4))
-def test_gravity_and_inertia_match_energies_from_yourdfpy(boom: breaker.Boom, u: np.ndarray, w: np.ndarray) -> None:
+def test_gravity_and_inertia_match_energies_from_yourdfpy(
+    boom: breaker.Boom, u: np.ndarray, w: np.ndarray
+) -> None:
     """G = dP/dq and 1/2 v^T M v = K, energies from an independent URDF engine (both booms)."""
     q = within_limits(boom, 0.05 + 0.9 * u)
     v = 2 * w - 1
@@ -272,12 +366,16 @@ def test_gravity_and_inertia_match_energies_from_yourdfpy(boom: breaker.Boom, u:
 
 
 @given(u=unit_cube(4), w=unit_cube(8))
-def test_dynamics_algorithms_are_consistent(boom: breaker.Boom, u: np.ndarray, w: np.ndarray) -> None:
+def test_dynamics_algorithms_are_consistent(
+    boom: breaker.Boom, u: np.ndarray, w: np.ndarray
+) -> None:
     q = within_limits(boom, u)
     v, a = 2 * w[:4] - 1, 2 * w[4:] - 1
     tau = boom.rnea(q, v, a)
     np.testing.assert_allclose(boom.mass_matrix(q) @ a + boom.nle(q, v), tau, rtol=1e-9, atol=1e-6)
-    np.testing.assert_allclose(boom.coriolis_matrix(q, v) @ v + boom.gravity(q), boom.nle(q, v), rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(
+        boom.coriolis_matrix(q, v) @ v + boom.gravity(q), boom.nle(q, v), rtol=1e-9, atol=1e-6
+    )
     np.testing.assert_allclose(boom.aba(q, v, tau), a, atol=1e-9)
 
 

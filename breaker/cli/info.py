@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import Any
 
 import numpy as np
 
@@ -18,24 +19,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("urdf", help="path of the URDF file")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument(
-        "--q", type=float, nargs="+", metavar="RAD", help="posture (rad, one per joint); default mid-range"
+        "--q",
+        type=float,
+        nargs="+",
+        metavar="RAD",
+        help="posture (rad, one per joint); default mid-range",
     )
 
 
-def format_summary(summary: dict[str, object]) -> str:
+def format_summary(summary: dict[str, Any]) -> str:
     """The summary as a human-readable table."""
-    lines = [f"boom {summary['name']}  ({summary['path']}), moving mass {summary['mass_kg']:.0f} kg"]
+    lines = [
+        f"boom {summary['name']}  ({summary['path']}), moving mass {summary['mass_kg']:.0f} kg"
+    ]
     lines.append(f"{'joint':<12}{'lower':>10}{'upper':>10}  rad   {'v_max':>7} rad/s")
-    for j in summary["joints"]:  # type: ignore[attr-defined]
-        lines.append(f"{j['name']:<12}{j['lower_rad']:>10.4f}{j['upper_rad']:>10.4f}        {j['velocity_rad_s']:>7.3f}")
+    for j in summary["joints"]:
+        lines.append(
+            f"{j['name']:<12}{j['lower_rad']:>10.4f}{j['upper_rad']:>10.4f}        {j['velocity_rad_s']:>7.3f}"
+        )
     posture = summary["posture"]
-    assert isinstance(posture, dict)
     lines.append("")
     lines.append(
         f"{'actuator':<18}{'kind':<9}{'joint':<9}{'stroke range':>20}{'A1':>10}{'A2':>10}"
         f"{'stroke':>10}{'hold force':>13}"
     )
-    for k, a in enumerate(summary["actuators"]):  # type: ignore[arg-type]
+    for k, a in enumerate(summary["actuators"]):
         unit = "m" if a["kind"] == "cylinder" else "rad"
         area = "m^2" if a["kind"] == "cylinder" else "m^3/rad"
         force = "N" if a["kind"] == "cylinder" else "N m"
@@ -52,7 +60,9 @@ def format_summary(summary: dict[str, object]) -> str:
         f"tool tip {np.array2string(np.array(posture['tool_position_m']), precision=4)} m, "
         f"pitch {posture['tool_pitch_rad']:.4f} rad"
     )
-    lines.append(f"gravity torques G(q) = {np.array2string(np.array(posture['gravity_torque_nm']), precision=1)} N m")
+    lines.append(
+        f"gravity torques G(q) = {np.array2string(np.array(posture['gravity_torque_nm']), precision=1)} N m"
+    )
     return "\n".join(lines)
 
 

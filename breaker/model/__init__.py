@@ -2,7 +2,13 @@
 
 from breaker.model.actuator import Actuator, Cylinder, RotaryMotor, Triangle
 from breaker.model.boom import Boom, BoomState
-from breaker.model.description import NAMESPACE, ActuatorSpec, BoomDescription, EyeSpec, read_description
+from breaker.model.description import (
+    NAMESPACE,
+    ActuatorSpec,
+    BoomDescription,
+    EyeSpec,
+    read_description,
+)
 from breaker.model.resources import boom_names, load_boom, urdf_path
 
 __all__ = [

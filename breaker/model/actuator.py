@@ -58,7 +58,9 @@ class Triangle:
         """
         u = (self.a**2 + self.b**2 + self.dz**2 - length**2) / (2.0 * self.a * self.b)
         if not -1.0 <= u <= 1.0:
-            raise ValueError(f"length {length:.6g} m closes no triangle with a={self.a}, b={self.b}")
+            raise ValueError(
+                f"length {length:.6g} m closes no triangle with a={self.a}, b={self.b}"
+            )
         theta = self.alpha - self.beta + self.branch * math.acos(u)
         return theta + 2.0 * math.pi * round((self.theta_mid - theta) / (2.0 * math.pi))
 
@@ -86,9 +88,19 @@ class Actuator:
         """``"cylinder"`` or ``"motor"``."""
         raise NotImplementedError
 
+    @property
+    def area_1(self) -> float:
+        """Force per pressure on side 1 (piston side / port A): m^2, or m^3/rad for motors."""
+        raise NotImplementedError
+
+    @property
+    def area_2(self) -> float:
+        """Force per pressure on side 2 (rod side / port B): m^2, or m^3/rad for motors."""
+        raise NotImplementedError
+
     def force(self, p1: float, p2: float) -> float:
         """Actuator force (N) or torque (N m) from the two chamber or port pressures (Pa)."""
-        raise NotImplementedError
+        return p1 * self.area_1 - p2 * self.area_2
 
     def check_stroke(self, stroke: float, tol: float = 0.0) -> None:
         """Raise if ``stroke`` lies outside the limits by more than ``tol``.
@@ -142,13 +154,20 @@ class Cylinder(Actuator):
         return math.pi / 4.0 * (self.bore_m**2 - self.rod_m**2)
 
     @property
+    def area_1(self) -> float:
+        """A1 (m^2)."""
+        return self.area_piston
+
+    @property
+    def area_2(self) -> float:
+        """A2 (m^2)."""
+        return self.area_rod
+
+    @property
     def stroke_length(self) -> float:
         """Usable stroke, upper minus lower eye-to-eye length (m)."""
         return self.upper - self.lower
 
-    def force(self, p1: float, p2: float) -> float:
-        """Piston force f = p1 A1 - p2 A2 (N); p1 piston side, p2 rod side (Pa)."""
-        return p1 * self.area_piston - p2 * self.area_rod
 
 
 @dataclass(frozen=True)
@@ -173,7 +192,12 @@ class RotaryMotor(Actuator):
         """Displacement per radian of shaft, D / (2 pi) (m^3/rad)."""
         return self.displacement_m3 / (2.0 * math.pi)
 
-    def force(self, p1: float, p2: float) -> float:
-        """Shaft torque D (p1 - p2) / (2 pi) (N m) from the port pressures (Pa)."""
-        return self.displacement_rad * (p1 - p2)
+    @property
+    def area_1(self) -> float:
+        """D / (2 pi) (m^3/rad): the shaft torque is D (p1 - p2) / (2 pi)."""
+        return self.displacement_rad
 
+    @property
+    def area_2(self) -> float:
+        """D / (2 pi) (m^3/rad)."""
+        return self.displacement_rad

@@ -9,21 +9,21 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
-from breaker.errors import ModelError, OutsideJointLimits, OutsideStrokeLimits
+from breaker.errors import ModelError, OutsideJointLimits
 from breaker.model.actuator import Actuator, Cylinder, RotaryMotor, Triangle
-from breaker.model.description import BoomDescription, read_description
+from breaker.model.description import ActuatorSpec, BoomDescription, read_description
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _TWO_PI = 2.0 * math.pi
 
 
-def _readonly(array: np.ndarray) -> np.ndarray:
-    array = np.array(array, dtype=float)
+def _readonly(values: object) -> np.ndarray:
+    array = np.array(values, dtype=float)
     array.setflags(write=False)
     return array
 
@@ -76,7 +76,9 @@ class Boom:
         model = self.model
         self.joint_names: tuple[str, ...] = tuple(model.names[1:])
         if any(model.joints[j].nq != 1 for j in range(1, model.njoints)):
-            raise ModelError("robot", self.joint_names, "every joint must have one degree of freedom")
+            raise ModelError(
+                "robot", self.joint_names, "every joint must have one degree of freedom"
+            )
         self.nq = int(model.nq)
         self.q_lower = _readonly(model.lowerPositionLimit)
         self.q_upper = _readonly(model.upperPositionLimit)
@@ -85,18 +87,17 @@ class Boom:
         self.tool_frame = self._frame_id(description.tool_link)
         self._tool_axis_local = np.array(description.tool_axis)
         self._pitch_joint = self._find_pitch_joint()
-        self.actuators: tuple[Actuator, ...] = tuple(self._build_actuator(i, spec) for i, spec in enumerate(description.actuators))
+        self.actuators: tuple[Actuator, ...] = tuple(
+            self._build_actuator(i, spec) for i, spec in enumerate(description.actuators)
+        )
         self.actuator_names: tuple[str, ...] = tuple(a.name for a in self.actuators)
-        self.cylinders: tuple[Cylinder, ...] = tuple(a for a in self.actuators if isinstance(a, Cylinder))
+        self.cylinders: tuple[Cylinder, ...] = tuple(
+            a for a in self.actuators if isinstance(a, Cylinder)
+        )
         self.c_lower = _readonly([a.lower for a in self.actuators])
         self.c_upper = _readonly([a.upper for a in self.actuators])
-        self.area_1 = _readonly(
-            [a.area_piston if isinstance(a, Cylinder) else a.displacement_rad for a in self.actuators]  # type: ignore[attr-defined]
-        )
-        self.area_2 = _readonly(
-            [a.area_rod if isinstance(a, Cylinder) else a.displacement_rad for a in self.actuators]  # type: ignore[attr-defined]
-        )
-        self._act_index = np.array([a.index for a in self.actuators])
+        self.area_1 = _readonly([a.area_1 for a in self.actuators])
+        self.area_2 = _readonly([a.area_2 for a in self.actuators])
         self._cyl = [(k, a) for k, a in enumerate(self.actuators) if isinstance(a, Cylinder)]
         self._mot = [(k, a) for k, a in enumerate(self.actuators) if isinstance(a, RotaryMotor)]
         self.data: pin.Data = model.createData()
@@ -134,13 +135,19 @@ class Boom:
     def _joint_axis(self, j: int) -> np.ndarray:
         jm = self.model.joints[j]
         short = jm.shortname()
-        if short.startswith("JointModelR") and short[-1] in "XYZ" and len(short) == len("JointModelRX"):
+        if (
+            short.startswith("JointModelR")
+            and short[-1] in "XYZ"
+            and len(short) == len("JointModelRX")
+        ):
             axis = np.zeros(3)
             axis["XYZ".index(short[-1])] = 1.0
             return axis
         if short == "JointModelRevoluteUnaligned":
             return np.array(jm.extract().axis, dtype=float)
-        raise ModelError(f"joint '{self.model.names[j]}'", short, "only revolute joints are supported")
+        raise ModelError(
+            f"joint '{self.model.names[j]}'", short, "only revolute joints are supported"
+        )
 
     def _find_pitch_joint(self) -> int:
         """The first joint whose axis is horizontal at the neutral posture: the boom's lift.
@@ -153,27 +160,41 @@ class Boom:
             axis = data.oMi[j].rotation @ self._joint_axis(j)
             if abs(axis[2]) < 1e-6:
                 return j
-        raise ModelError("robot", self.joint_names, "needs a joint with a horizontal axis (the boom's lift)")
+        raise ModelError(
+            "robot", self.joint_names, "needs a joint with a horizontal axis (the boom's lift)"
+        )
 
-    def _build_actuator(self, k: int, spec: object) -> Actuator:
-        from breaker.model.description import ActuatorSpec
-
-        assert isinstance(spec, ActuatorSpec)
+    def _build_actuator(self, k: int, spec: ActuatorSpec) -> Actuator:
         j = self.model.getJointId(spec.joint)
         index = int(self.model.joints[j].idx_q)
         lo, hi = float(self.q_lower[index]), float(self.q_upper[index])
         if spec.kind == "motor":
             return RotaryMotor(
-                spec.name, spec.joint, index, spec.gear_ratio * lo, spec.gear_ratio * hi,
-                spec.displacement_m3, spec.gear_ratio,
+                spec.name,
+                spec.joint,
+                index,
+                spec.gear_ratio * lo,
+                spec.gear_ratio * hi,
+                spec.displacement_m3,
+                spec.gear_ratio,
             )
         assert spec.base_eye is not None and spec.rod_eye is not None
         base_frame = self._add_eye(f"{spec.name}_base_eye", spec.base_eye.link, spec.base_eye.xyz)
         rod_frame = self._add_eye(f"{spec.name}_rod_eye", spec.rod_eye.link, spec.rod_eye.xyz)
         cyl = Cylinder(
-            spec.name, spec.joint, index, spec.length_min_m, spec.length_max_m,
-            spec.bore_m, spec.rod_m, spec.base_eye.link, spec.rod_eye.link,
-            spec.base_eye.xyz, spec.rod_eye.xyz, base_frame, rod_frame,
+            spec.name,
+            spec.joint,
+            index,
+            spec.length_min_m,
+            spec.length_max_m,
+            spec.bore_m,
+            spec.rod_m,
+            spec.base_eye.link,
+            spec.rod_eye.link,
+            spec.base_eye.xyz,
+            spec.rod_eye.xyz,
+            base_frame,
+            rod_frame,
             self._triangle(j, base_frame, rod_frame, 0.5 * (lo + hi)),
         )
         return cyl
@@ -181,10 +202,14 @@ class Boom:
     def _add_eye(self, name: str, link: str, xyz: tuple[float, float, float]) -> int:
         body = self.model.frames[self._frame_id(link)]
         placement = body.placement * pin.SE3(np.eye(3), np.array(xyz))
-        frame = pin.Frame(name, body.parentJoint, self._frame_id(link), placement, pin.FrameType.OP_FRAME)
+        frame = pin.Frame(
+            name, body.parentJoint, self._frame_id(link), placement, pin.FrameType.OP_FRAME
+        )
         return int(self.model.addFrame(frame))
 
-    def _triangle(self, j: int, base_frame: int, rod_frame: int, theta_mid: float) -> Triangle | None:
+    def _triangle(
+        self, j: int, base_frame: int, rod_frame: int, theta_mid: float
+    ) -> Triangle | None:
         """Closed-form geometry if the base eye rides on j's parent and the rod eye on j."""
         model = self.model
         fb, fr = model.frames[base_frame], model.frames[rod_frame]
@@ -201,7 +226,9 @@ class Boom:
         a = math.hypot(base @ u, base @ w)
         b = math.hypot(rod @ u, rod @ w)
         if a < 1e-9 or b < 1e-9:
-            raise ModelError(f"joint '{model.names[j]}'", (a, b), "a cylinder eye lies on the joint axis")
+            raise ModelError(
+                f"joint '{model.names[j]}'", (a, b), "a cylinder eye lies on the joint axis"
+            )
         alpha = math.atan2(base @ w, base @ u)
         beta = math.atan2(rod @ w, rod @ u)
         branch = 1.0 if math.sin(theta_mid + beta - alpha) >= 0.0 else -1.0
@@ -238,7 +265,8 @@ class Boom:
             d = np.diff(c)
             if not (np.all(d > 0) or np.all(d < 0)):
                 raise ModelError(
-                    f"actuator '{act.name}'", (float(c.min()), float(c.max())),
+                    f"actuator '{act.name}'",
+                    (float(c.min()), float(c.max())),
                     f"stroke is not monotonic over the limits of joint '{act.joint}' "
                     "(the cylinder passes through a dead point)",
                 )
@@ -254,7 +282,9 @@ class Boom:
                 t = act.triangle
                 s = np.sin(qs[:, i] + t.beta - t.alpha)
                 if np.any(np.sign(s) != t.branch):
-                    raise ModelError(f"actuator '{act.name}'", None, "passes a dead point in its range")
+                    raise ModelError(
+                        f"actuator '{act.name}'", None, "passes a dead point in its range"
+                    )
 
     def _act_pos(self, act: Actuator) -> int:
         return self.actuators.index(act)
@@ -262,7 +292,8 @@ class Boom:
     # ------------------------------------------------------------------ joints
     def neutral(self) -> np.ndarray:
         """Mid-range joint positions (rad)."""
-        return 0.5 * (self.q_lower + self.q_upper)
+        mid: np.ndarray = 0.5 * (self.q_lower + self.q_upper)
+        return mid
 
     def check_joint_limits(self, q: np.ndarray, tol: float = 0.0) -> None:
         """Raise if any joint is outside its limits by more than ``tol`` (rad).
@@ -286,7 +317,8 @@ class Boom:
     def tool_position(self, q: np.ndarray) -> np.ndarray:
         """Tool tip position in the base frame (m), shape (3,)."""
         pin.framesForwardKinematics(self.model, self.data, self._q(q))
-        return self.data.oMf[self.tool_frame].translation.copy()
+        p: np.ndarray = self.data.oMf[self.tool_frame].translation.copy()
+        return p
 
     def tool_pose(self, q: np.ndarray) -> pin.SE3:
         """Tool frame placement ``T_base_tool``."""
@@ -307,12 +339,16 @@ class Boom:
     def tool_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Linear Jacobian of the tool tip in base-frame axes (m/rad), shape (3, n)."""
         q = self._q(q)
-        return np.asarray(pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame, _WORLD)[:3])
+        return np.asarray(
+            pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame, _WORLD)[:3]
+        )
 
     def tool_frame_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Full 6 x n tool frame Jacobian (linear; angular), base-frame axes."""
         q = self._q(q)
-        return np.asarray(pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame, _WORLD))
+        return np.asarray(
+            pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame, _WORLD)
+        )
 
     def task_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Jacobian of (x, y, z, pitch) of the tool, shape (4, n)."""
@@ -326,23 +362,32 @@ class Boom:
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix M(q) (kg m^2), symmetric, shape (n, n)."""
         m = np.asarray(pin.crba(self.model, self.data, self._q(q)))
-        return np.triu(m) + np.triu(m, 1).T
+        full: np.ndarray = np.triu(m) + np.triu(m, 1).T
+        return full
 
     def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Inverse dynamics tau = M a + C v + G (N m)."""
-        return np.asarray(pin.rnea(self.model, self.data, self._q(q), np.asarray(v, float), np.asarray(a, float))).copy()
+        return np.asarray(
+            pin.rnea(self.model, self.data, self._q(q), np.asarray(v, float), np.asarray(a, float))
+        ).copy()
 
     def nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Nonlinear effects C(q, v) v + G(q) (N m)."""
-        return np.asarray(pin.nonLinearEffects(self.model, self.data, self._q(q), np.asarray(v, float))).copy()
+        return np.asarray(
+            pin.nonLinearEffects(self.model, self.data, self._q(q), np.asarray(v, float))
+        ).copy()
 
     def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Coriolis matrix C(q, v) with C v the Coriolis and centrifugal torques."""
-        return np.asarray(pin.computeCoriolisMatrix(self.model, self.data, self._q(q), np.asarray(v, float))).copy()
+        return np.asarray(
+            pin.computeCoriolisMatrix(self.model, self.data, self._q(q), np.asarray(v, float))
+        ).copy()
 
     def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Forward dynamics: joint accelerations (rad/s^2) under torques ``tau`` (N m)."""
-        return np.asarray(pin.aba(self.model, self.data, self._q(q), np.asarray(v, float), np.asarray(tau, float))).copy()
+        return np.asarray(
+            pin.aba(self.model, self.data, self._q(q), np.asarray(v, float), np.asarray(tau, float))
+        ).copy()
 
     # ------------------------------------------------------------------ actuators
     def _strokes_from_data(self) -> np.ndarray:
@@ -428,11 +473,13 @@ class Boom:
 
     def piston_forces(self, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
         """Actuator forces f = p1 A1 - p2 A2 (N; N m for motors) from pressures (Pa)."""
-        return np.asarray(p1, float) * self.area_1 - np.asarray(p2, float) * self.area_2
+        f: np.ndarray = np.asarray(p1, float) * self.area_1 - np.asarray(p2, float) * self.area_2
+        return f
 
     def joint_torques(self, q: np.ndarray, f: np.ndarray) -> np.ndarray:
         """Joint torques tau = J_c^T f (N m) from actuator forces ``f``."""
-        return self.actuator_jacobian(q).T @ np.asarray(f, float)
+        tau: np.ndarray = self.actuator_jacobian(q).T @ np.asarray(f, float)
+        return tau
 
     def actuator_forces(self, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Actuator forces f = J_c^-T tau that produce joint torques ``tau``."""
@@ -483,9 +530,11 @@ class Boom:
         m = pin.crba(model, data, q)
         m = m.copy() if self._crba_full else np.triu(m) + np.triu(m, 1).T
         g = pin.computeGeneralizedGravity(model, data, q).copy()
-        return BoomState(q.copy(), tool.translation.copy(), rot, axis, pitch, j_task[:3], j_task, g, m, c, jc)
+        return BoomState(
+            q.copy(), tool.translation.copy(), rot, axis, pitch, j_task[:3], j_task, g, m, c, jc
+        )
 
-    def summary(self, q: np.ndarray | None = None) -> dict[str, object]:
+    def summary(self, q: np.ndarray | None = None) -> dict[str, Any]:
         """A plain-data summary of the boom (for ``breaker info`` and ``make demo``)."""
         q = self.neutral() if q is None else self._q(q)
         s = self.state(q)
@@ -496,8 +545,15 @@ class Boom:
             "path": self.description.path,
             "mass_kg": total_mass,
             "joints": [
-                {"name": n, "lower_rad": float(lo), "upper_rad": float(hi), "velocity_rad_s": float(v)}
-                for n, lo, hi, v in zip(self.joint_names, self.q_lower, self.q_upper, self.v_max, strict=True)
+                {
+                    "name": n,
+                    "lower_rad": float(lo),
+                    "upper_rad": float(hi),
+                    "velocity_rad_s": float(v),
+                }
+                for n, lo, hi, v in zip(
+                    self.joint_names, self.q_lower, self.q_upper, self.v_max, strict=True
+                )
             ],
             "actuators": [
                 {

@@ -171,7 +171,9 @@ class _Reader:
     def fail(self, element: str, value: object, reason: str) -> ModelError:
         return ModelError(element, value, reason, self.path)
 
-    def number(self, el: ET.Element, attr: str, element: str, default: float | None = None) -> float:
+    def number(
+        self, el: ET.Element, attr: str, element: str, default: float | None = None
+    ) -> float:
         raw = el.get(attr)
         if raw is None:
             if default is not None:
@@ -185,7 +187,9 @@ class _Reader:
             raise self.fail(element, raw, f"attribute '{attr}' must be finite")
         return value
 
-    def vector(self, el: ET.Element, attr: str, element: str, default: str | None = None) -> tuple[float, float, float]:
+    def vector(
+        self, el: ET.Element, attr: str, element: str, default: str | None = None
+    ) -> tuple[float, float, float]:
         raw = el.get(attr, default)
         if raw is None:
             raise self.fail(element, None, f"attribute '{attr}' is missing")
@@ -259,7 +263,10 @@ class _Reader:
         inertia = inertial.find("inertia")
         if inertia is None:
             raise self.fail(element, None, "<inertial> has no <inertia>")
-        v = {k: self.number(inertia, k, element, 0.0) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
+        v = {
+            k: self.number(inertia, k, element, 0.0)
+            for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+        }
         matrix = np.array(
             [
                 [v["ixx"], v["ixy"], v["ixz"]],
@@ -270,14 +277,16 @@ class _Reader:
         principal = np.linalg.eigvalsh(matrix)
         if principal[0] <= 0.0:
             raise self.fail(
-                element, tuple(round(float(x), 6) for x in principal),
+                element,
+                tuple(round(float(x), 6) for x in principal),
                 "inertia must be positive definite (principal moments > 0, kg m^2)",
             )
         a, b, c = principal
         tol = 1e-9 * float(c)
         if a + b < c - tol:
             raise self.fail(
-                element, tuple(round(float(x), 6) for x in principal),
+                element,
+                tuple(round(float(x), 6) for x in principal),
                 "principal moments break the triangle inequality (I1 + I2 >= I3)",
             )
 
@@ -294,7 +303,9 @@ class _Reader:
             names.add(name)
             jtype = el.get("type", "")
             if jtype not in (*_MOVABLE, "fixed", "floating", "planar"):
-                raise self.fail(element, jtype, "type must be revolute, continuous, prismatic or fixed")
+                raise self.fail(
+                    element, jtype, "type must be revolute, continuous, prismatic or fixed"
+                )
             if jtype in ("floating", "planar", "continuous"):
                 raise self.fail(element, jtype, "a boom joint must be revolute, prismatic or fixed")
             ends = []
@@ -304,13 +315,17 @@ class _Reader:
                 if link is None:
                     raise self.fail(element, None, f"has no <{tag} link=...>")
                 if link not in links:
-                    raise self.fail(element, link, f"{tag} link does not exist; links: {', '.join(links)}")
+                    raise self.fail(
+                        element, link, f"{tag} link does not exist; links: {', '.join(links)}"
+                    )
                 ends.append(link)
             lower = upper = velocity = effort = 0.0
             if jtype in _MOVABLE:
                 limit = el.find("limit")
                 if limit is None:
-                    raise self.fail(element, None, "has no <limit>; every moving joint needs position limits")
+                    raise self.fail(
+                        element, None, "has no <limit>; every moving joint needs position limits"
+                    )
                 if limit.get("lower") is None or limit.get("upper") is None:
                     raise self.fail(element, dict(limit.attrib), "<limit> needs lower and upper")
                 lower = self.number(limit, "lower", element)
@@ -336,7 +351,9 @@ class _Reader:
     def read_tool(self, links: list[str]) -> tuple[str, tuple[float, float, float]]:
         tools = self.root.findall(f"{_NS}tool")
         if len(tools) != 1:
-            raise self.fail("breaker:tool", len(tools), "exactly one <breaker:tool link=... axis=...> is needed")
+            raise self.fail(
+                "breaker:tool", len(tools), "exactly one <breaker:tool link=... axis=...> is needed"
+            )
         tool = tools[0]
         link = tool.get("link")
         if link not in links:
@@ -363,7 +380,9 @@ class _Reader:
             kind = el.get("kind")
             joint = el.get("joint")
             if joint not in by_name or joint not in movable:
-                raise self.fail(element, joint, f"joint must be a moving joint: {', '.join(movable)}")
+                raise self.fail(
+                    element, joint, f"joint must be a moving joint: {', '.join(movable)}"
+                )
             if joint in driven:
                 raise self.fail(element, joint, f"joint is already driven by '{driven[joint]}'")
             driven[joint] = name
@@ -378,26 +397,40 @@ class _Reader:
             elif kind == "motor":
                 motor = el.find(f"{_NS}motor")
                 if motor is None:
-                    raise self.fail(element, None, "a motor needs <breaker:motor displacement=... gear_ratio=...>")
+                    raise self.fail(
+                        element,
+                        None,
+                        "a motor needs <breaker:motor displacement=... gear_ratio=...>",
+                    )
                 disp = self.number(motor, "displacement", element)
                 gear = self.number(motor, "gear_ratio", element)
                 if disp <= 0.0:
                     raise self.fail(element, disp, "displacement must be positive (m^3/rev)")
                 if gear <= 0.0:
                     raise self.fail(element, gear, "gear_ratio must be positive")
-                out.append(ActuatorSpec(name, "motor", joint, displacement_m3=disp, gear_ratio=gear, extra=extra))
+                out.append(
+                    ActuatorSpec(
+                        name, "motor", joint, displacement_m3=disp, gear_ratio=gear, extra=extra
+                    )
+                )
             else:
                 raise self.fail(element, kind, "kind must be 'cylinder' or 'motor'")
         for joint_name in movable:
             if joint_name not in driven:
                 raise self.fail(
-                    f"joint '{joint_name}'", None,
+                    f"joint '{joint_name}'",
+                    None,
                     "is actuated but no <breaker:actuator joint=...> drives it",
                 )
         return sorted(out, key=lambda a: movable.index(a.joint))
 
     def read_cylinder(
-        self, el: ET.Element, name: str, joint: str, links: list[str], extra: dict[str, dict[str, str]]
+        self,
+        el: ET.Element,
+        name: str,
+        joint: str,
+        links: list[str],
+        extra: dict[str, dict[str, str]],
     ) -> ActuatorSpec:
         element = f"actuator '{name}'"
         eyes: dict[str, EyeSpec] = {}
@@ -407,7 +440,9 @@ class _Reader:
                 raise self.fail(element, end, "eye end must be 'base' or 'rod'")
             link = eye.get("link")
             if link not in links:
-                raise self.fail(element, link, f"{end} eye link does not exist; links: {', '.join(links)}")
+                raise self.fail(
+                    element, link, f"{end} eye link does not exist; links: {', '.join(links)}"
+                )
             eyes[end] = EyeSpec(str(link), self.vector(eye, "xyz", element))
         for end in ("base", "rod"):
             if end not in eyes:
@@ -422,7 +457,8 @@ class _Reader:
                 raise self.fail(element, sizes[tag], f"{tag} diameter must be positive (m)")
         if sizes["rod"] >= sizes["bore"]:
             raise self.fail(
-                element, (sizes["bore"], sizes["rod"]),
+                element,
+                (sizes["bore"], sizes["rod"]),
                 "rod diameter must be smaller than the bore, else the rod-side area is not positive",
             )
         stroke = el.find(f"{_NS}stroke")
@@ -433,14 +469,25 @@ class _Reader:
         if not 0.0 < lo < hi:
             raise self.fail(element, (lo, hi), "stroke limits need 0 < min < max (m, eye to eye)")
         return ActuatorSpec(
-            name, "cylinder", joint, eyes["base"], eyes["rod"], sizes["bore"], sizes["rod"], lo, hi, extra=extra
+            name,
+            "cylinder",
+            joint,
+            eyes["base"],
+            eyes["rod"],
+            sizes["bore"],
+            sizes["rod"],
+            lo,
+            hi,
+            extra=extra,
         )
 
     def check_tree(self, desc: BoomDescription) -> None:
         children = [j.child for j in desc.joints]
         for link in set(children):
             if children.count(link) > 1:
-                raise self.fail(f"link '{link}'", link, "is the child of more than one joint (not a tree)")
+                raise self.fail(
+                    f"link '{link}'", link, "is the child of more than one joint (not a tree)"
+                )
         roots = [link for link in desc.links if link not in children]
         if len(roots) != 1:
             raise self.fail("robot", roots, "must have exactly one root link")

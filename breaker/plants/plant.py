@@ -68,7 +68,9 @@ class Plant(ABC):
         spool = np.asarray(command.spool, dtype=float)
         n = len(self.boom.actuators)
         if spool.shape != (n,):
-            raise PlantError(f"command spool must have shape ({n},) (one per actuator), got {spool.shape}")
+            raise PlantError(
+                f"command spool must have shape ({n},) (one per actuator), got {spool.shape}"
+            )
         if not np.all(np.isfinite(spool)):
             raise PlantError(f"command spool must be finite, got {spool.tolist()}")
         clipped = Command(np.clip(spool, -1.0, 1.0), bool(command.hammer_on), bool(command.enable))
@@ -104,7 +106,10 @@ class Plant(ABC):
         return self
 
     def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
     ) -> None:
         self.close()
 

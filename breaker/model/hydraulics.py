@@ -1,0 +1,353 @@
+"""The hydraulic parameters of a boom, read from its URDF's ``breaker:`` extension.
+
+The simulator needs them all; the control layer needs the valve overlap (for deadband
+compensation). The elements are documented in ``urdf/README.md`` (section "Hydraulics"):
+
+* one top-level ``<breaker:hydraulics supply_pressure=... tank_pressure=... relief_pressure=...
+  pump_flow=... bulk_modulus=.../>``,
+* one top-level ``<breaker:hammer blow_frequency=... percussive_force=... min_feed_force=.../>``,
+* inside every ``<breaker:actuator>``: ``<breaker:valve .../>``, ``<breaker:chambers .../>``
+  and ``<breaker:friction .../>``.
+
+For a cylinder, friction is a force (N) against the stroke velocity (m/s); for a motor it is a
+torque on the motor shaft (N m) against the shaft speed (rad/s), the motor's "stroke" being its
+shaft angle. SI units throughout.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from breaker.errors import ModelError
+from breaker.model.description import BoomDescription
+
+
+@dataclass(frozen=True)
+class ValveParams:
+    """One proportional 4/3 valve section (closed centre, positive overlap).
+
+    Attributes:
+        nominal_flow: Flow through one fully open metering edge at ``nominal_pressure_drop``
+            (m^3/s).
+        nominal_pressure_drop: Pressure drop across one edge at which ``nominal_flow`` is rated
+            (Pa).
+        overlap_extend: Positive overlap for positive spool (extend / joint positive), a
+            fraction of full spool travel in [0, 1).
+        overlap_retract: Positive overlap for negative spool, a fraction in [0, 1).
+        bandwidth: Natural frequency of the second-order spool dynamics (rad/s).
+        damping: Damping ratio of the spool dynamics.
+    """
+
+    nominal_flow: float
+    nominal_pressure_drop: float
+    overlap_extend: float
+    overlap_retract: float
+    bandwidth: float
+    damping: float
+
+    def __post_init__(self) -> None:
+        _positive("breaker:valve", "nominal_flow", self.nominal_flow)
+        _positive("breaker:valve", "nominal_pressure_drop", self.nominal_pressure_drop)
+        _positive("breaker:valve", "bandwidth", self.bandwidth)
+        _positive("breaker:valve", "damping", self.damping)
+        for name in ("overlap_extend", "overlap_retract"):
+            value = getattr(self, name)
+            if not 0.0 <= value < 1.0:
+                raise ModelError("breaker:valve", value, f"{name} must lie in [0, 1) (fraction of spool travel)")
+
+    @property
+    def flow_coefficient(self) -> float:
+        """K_v = Q_n / sqrt(dp_n) of one fully open edge (m^3/(s Pa^0.5))."""
+        return self.nominal_flow / math.sqrt(self.nominal_pressure_drop)
+
+    def opening(self, spool: float) -> float:
+        """Signed effective opening in [-1, 1] for a spool position in [-1, 1] (0 inside the overlap)."""
+        if spool > self.overlap_extend:
+            return (spool - self.overlap_extend) / (1.0 - self.overlap_extend)
+        if spool < -self.overlap_retract:
+            return (spool + self.overlap_retract) / (1.0 - self.overlap_retract)
+        return 0.0
+
+
+@dataclass(frozen=True)
+class ChamberParams:
+    """The two chambers (ports) of an actuator.
+
+    Attributes:
+        dead_volume_a: Volume of the piston-side (port A) chamber at its smallest, hoses
+            included (m^3). For a motor, the whole (constant) volume on port A.
+        dead_volume_b: Same for the rod side (port B) (m^3).
+        leakage: Internal leakage coefficient from A to B (m^3/(s Pa)).
+    """
+
+    dead_volume_a: float
+    dead_volume_b: float
+    leakage: float
+
+    def __post_init__(self) -> None:
+        _positive("breaker:chambers", "dead_volume_a", self.dead_volume_a)
+        _positive("breaker:chambers", "dead_volume_b", self.dead_volume_b)
+        _non_negative("breaker:chambers", "leakage", self.leakage)
+
+
+@dataclass(frozen=True)
+class FrictionParams:
+    """Seal friction with a Stribeck curve, smooth at zero velocity.
+
+    ``F(v) = (F_c + (F_s - F_c) exp(-(v / v_s)^2)) tanh(v / v_eps) + b v`` opposing the
+    motion. Units: N and m/s for cylinders, N m and rad/s of the motor shaft for motors.
+
+    Attributes:
+        coulomb: Coulomb (sliding) friction F_c.
+        static: Static (breakaway) friction F_s >= F_c.
+        stribeck_velocity: Stribeck velocity v_s.
+        viscous: Viscous coefficient b.
+        smoothing_velocity: Velocity v_eps of the tanh smoothing at zero.
+    """
+
+    coulomb: float
+    static: float
+    stribeck_velocity: float
+    viscous: float
+    smoothing_velocity: float
+
+    def __post_init__(self) -> None:
+        _non_negative("breaker:friction", "coulomb", self.coulomb)
+        _non_negative("breaker:friction", "static", self.static)
+        _positive("breaker:friction", "stribeck_velocity", self.stribeck_velocity)
+        _non_negative("breaker:friction", "viscous", self.viscous)
+        _positive("breaker:friction", "smoothing_velocity", self.smoothing_velocity)
+        if self.static < self.coulomb:
+            raise ModelError(
+                "breaker:friction", (self.coulomb, self.static), "static friction must be >= coulomb friction"
+            )
+
+    def force(self, velocity: float) -> float:
+        """Friction force opposing ``velocity`` (N or N m), the sign of ``velocity``."""
+        c = self.coulomb + (self.static - self.coulomb) * math.exp(-((velocity / self.stribeck_velocity) ** 2))
+        return c * math.tanh(velocity / self.smoothing_velocity) + self.viscous * velocity
+
+
+@dataclass(frozen=True)
+class ActuatorHydraulics:
+    """The hydraulic parameters of one actuator.
+
+    Attributes:
+        name: The actuator's name.
+        valve: Its valve section.
+        chambers: Its chambers.
+        friction: Its friction.
+    """
+
+    name: str
+    valve: ValveParams
+    chambers: ChamberParams
+    friction: FrictionParams
+
+
+@dataclass(frozen=True)
+class HammerParams:
+    """The hydraulic hammer.
+
+    Attributes:
+        blow_frequency: Blows per second while on (Hz).
+        percussive_force: Amplitude of the percussive reaction on the boom along the tool axis
+            (N).
+        min_feed_force: Feed force (tool on rock) above which blows break rock (N).
+    """
+
+    blow_frequency: float
+    percussive_force: float
+    min_feed_force: float
+
+    def __post_init__(self) -> None:
+        _positive("breaker:hammer", "blow_frequency", self.blow_frequency)
+        _non_negative("breaker:hammer", "percussive_force", self.percussive_force)
+        _non_negative("breaker:hammer", "min_feed_force", self.min_feed_force)
+
+
+@dataclass(frozen=True)
+class Hydraulics:
+    """The hydraulic system of a boom.
+
+    Attributes:
+        supply_pressure: Pump (supply) pressure of the boom circuit (Pa).
+        tank_pressure: Tank (return) pressure (Pa).
+        relief_pressure: Opening pressure of the relief / port relief valves (Pa).
+        pump_flow: Largest pump flow, shared by all sections (m^3/s).
+        bulk_modulus: Effective bulk modulus of oil, hoses and air (Pa).
+        actuators: Per-actuator parameters, in the boom's actuator order.
+        hammer: The hammer.
+    """
+
+    supply_pressure: float
+    tank_pressure: float
+    relief_pressure: float
+    pump_flow: float
+    bulk_modulus: float
+    actuators: tuple[ActuatorHydraulics, ...]
+    hammer: HammerParams
+
+    def __post_init__(self) -> None:
+        for name in ("supply_pressure", "relief_pressure", "pump_flow", "bulk_modulus"):
+            _positive("breaker:hydraulics", name, getattr(self, name))
+        _non_negative("breaker:hydraulics", "tank_pressure", self.tank_pressure)
+        if not self.tank_pressure < self.supply_pressure <= self.relief_pressure:
+            raise ModelError(
+                "breaker:hydraulics",
+                (self.tank_pressure, self.supply_pressure, self.relief_pressure),
+                "pressures need tank_pressure < supply_pressure <= relief_pressure (Pa)",
+            )
+
+    def actuator(self, name: str) -> ActuatorHydraulics:
+        """The parameters of the actuator called ``name``.
+
+        Raises:
+            UnknownName: No such actuator.
+        """
+        from breaker.errors import UnknownName
+
+        for act in self.actuators:
+            if act.name == name:
+                return act
+        raise UnknownName("actuator", name, [a.name for a in self.actuators])
+
+    @classmethod
+    def from_description(cls, description: BoomDescription) -> Hydraulics:
+        """Read the hydraulic parameters from a boom's URDF extension.
+
+        Raises:
+            ModelError: An element or attribute is missing, not a number, or out of range; the
+                message names the element and the value.
+        """
+        return read_hydraulics(description)
+
+
+def _positive(element: str, name: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0.0):
+        raise ModelError(element, value, f"{name} must be a positive finite number")
+
+
+def _non_negative(element: str, name: str, value: float) -> None:
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ModelError(element, value, f"{name} must be a finite number >= 0")
+
+
+def _number(attrs: dict[str, str], attr: str, element: str, path: str | None, default: float | None = None) -> float:
+    raw = attrs.get(attr)
+    if raw is None:
+        if default is not None:
+            return default
+        raise ModelError(element, None, f"attribute '{attr}' is missing", path)
+    try:
+        value = float(raw)
+    except ValueError as err:
+        raise ModelError(element, raw, f"attribute '{attr}' must be a number", path) from err
+    if not math.isfinite(value):
+        raise ModelError(element, raw, f"attribute '{attr}' must be finite", path)
+    return value
+
+
+def _rethrow(err: ModelError, element: str, path: str | None) -> ModelError:
+    return ModelError(element, err.value, err.reason, path)
+
+
+def read_hydraulics(description: BoomDescription) -> Hydraulics:
+    """Read and validate the hydraulic parameters of a boom.
+
+    Args:
+        description: The parsed URDF (``boom.description``).
+
+    Returns:
+        The parameters, actuators in the boom's actuator order.
+
+    Raises:
+        ModelError: An element or attribute is missing, not a number, or out of range; the
+            message names the element and the value.
+    """
+    path = description.path
+    ext = description.extension
+    top = ext.get("hydraulics", ())
+    if len(top) != 1:
+        raise ModelError(
+            "breaker:hydraulics", len(top),
+            "exactly one <breaker:hydraulics supply_pressure=... tank_pressure=... relief_pressure=... "
+            "pump_flow=... bulk_modulus=.../> is needed", path,
+        )
+    h = top[0]
+    el = "breaker:hydraulics"
+    values = {k: _number(h, k, el, path) for k in ("supply_pressure", "tank_pressure", "relief_pressure", "pump_flow", "bulk_modulus")}
+    hammers = ext.get("hammer", ())
+    if len(hammers) != 1:
+        raise ModelError(
+            "breaker:hammer", len(hammers),
+            "exactly one <breaker:hammer blow_frequency=... percussive_force=... min_feed_force=.../> is needed", path,
+        )
+    hm = hammers[0]
+    try:
+        hammer = HammerParams(
+            _number(hm, "blow_frequency", "breaker:hammer", path),
+            _number(hm, "percussive_force", "breaker:hammer", path),
+            _number(hm, "min_feed_force", "breaker:hammer", path),
+        )
+    except ModelError as err:
+        raise _rethrow(err, err.element, path) from None
+    actuators = []
+    for spec in description.actuators:
+        where = f"actuator '{spec.name}'"
+        parts: dict[str, dict[str, str]] = {}
+        for tag in ("valve", "chambers", "friction"):
+            if tag not in spec.extra:
+                raise ModelError(f"{where} breaker:{tag}", None, f"<breaker:{tag} .../> is missing", path)
+            parts[tag] = spec.extra[tag]
+        try:
+            v = parts["valve"]
+            e = f"{where} breaker:valve"
+            ov_ext = _number(v, "overlap_extend", e, path, _number(v, "overlap", e, path, -1.0))
+            ov_ret = _number(v, "overlap_retract", e, path, _number(v, "overlap", e, path, -1.0))
+            if ov_ext < 0.0 or ov_ret < 0.0:
+                raise ModelError(e, (ov_ext, ov_ret), "needs overlap (or overlap_extend and overlap_retract) in [0, 1)", path)
+            valve = ValveParams(
+                _number(v, "nominal_flow", e, path),
+                _number(v, "nominal_pressure_drop", e, path),
+                ov_ext,
+                ov_ret,
+                _number(v, "bandwidth", e, path),
+                _number(v, "damping", e, path),
+            )
+            c = parts["chambers"]
+            e = f"{where} breaker:chambers"
+            dead = _number(c, "dead_volume", e, path, -1.0)
+            dead_a = _number(c, "dead_volume_a", e, path, dead)
+            dead_b = _number(c, "dead_volume_b", e, path, dead)
+            if dead_a == -1.0 or dead_b == -1.0:
+                raise ModelError(e, None, "needs dead_volume (or dead_volume_a and dead_volume_b) (m^3)", path)
+            chambers = ChamberParams(dead_a, dead_b, _number(c, "leakage", e, path))
+            f = parts["friction"]
+            e = f"{where} breaker:friction"
+            coulomb = _number(f, "coulomb", e, path)
+            stribeck = _number(f, "stribeck_velocity", e, path)
+            friction = FrictionParams(
+                coulomb,
+                _number(f, "static", e, path, coulomb),
+                stribeck,
+                _number(f, "viscous", e, path),
+                _number(f, "smoothing_velocity", e, path, 0.1 * stribeck),
+            )
+        except ModelError as err:
+            element = err.element if err.element.startswith(where) else f"{where} {err.element}"
+            raise _rethrow(err, element, path) from None
+        actuators.append(ActuatorHydraulics(spec.name, valve, chambers, friction))
+    try:
+        return Hydraulics(
+            values["supply_pressure"],
+            values["tank_pressure"],
+            values["relief_pressure"],
+            values["pump_flow"],
+            values["bulk_modulus"],
+            tuple(actuators),
+            hammer,
+        )
+    except ModelError as err:
+        raise _rethrow(err, err.element, path) from None
