@@ -16,7 +16,7 @@ vec = st.lists(st.floats(-5, 5), min_size=3, max_size=3).map(np.array)
 def test_boundary_conditions(a, b, T, t0):
     q = Quintic(a, b, T, t0)
     for t, p in ((t0, a), (t0 + T, b)):
-        _, v, acc = q.sample(t)
+        x, v, acc = q.sample(t)
         assert np.allclose(x, p, atol=1e-12)
         assert np.allclose(v, 0.0, atol=1e-12)
         assert np.allclose(acc, 0.0, atol=1e-9)
