@@ -1,0 +1,25 @@
+"""Shared timing helper for the benchmarks: medians of many short batches."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+
+
+def per_call(fn: Callable[[], object], batches: int = 200, batch: int = 50) -> list[float]:
+    """Seconds per call, one value per batch (after a warm-up batch)."""
+    for _ in range(batch):
+        fn()
+    out = []
+    for _ in range(batches):
+        t0 = time.perf_counter()
+        for _ in range(batch):
+            fn()
+        out.append((time.perf_counter() - t0) / batch)
+    return out
+
+
+def median_us(fn: Callable[[], object], **kw: int) -> float:
+    """Median time per call (us)."""
+    return 1e6 * statistics.median(per_call(fn, **kw))

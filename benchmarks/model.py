@@ -1,0 +1,72 @@
+"""Full model update (Boom.state) beside the raw Pinocchio calls it needs.
+
+Run: .venv/bin/python benchmarks/model.py
+
+Prints the median time per update for each shipped boom, the raw-call baselines measured in the
+same run, and the ratios. Target (issue 2): within 2x of the raw calls, under 50 us.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _timing import median_us
+
+import breaker
+
+W = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def bench(name: str) -> None:
+    """Time one boom and print its row."""
+    boom = breaker.load_boom(name)
+    m, d = boom.model, boom.data
+    rng = np.random.default_rng(0)
+    qs = boom.q_lower + rng.uniform(0, 1, (64, boom.nq)) * (boom.q_upper - boom.q_lower)
+    it = iter(np.tile(qs, (10_000, 1)))
+    eyes = [f for c in boom.cylinders for f in (c.base_frame, c.rod_frame)]
+    tool = boom.tool_frame
+
+    def update() -> object:
+        return boom.state(next(it))
+
+    def raw_fast() -> None:
+        # what Boom.state calls: one frame Jacobian pass (FK included), CRBA, gravity
+        q = next(it)
+        pin.computeFrameJacobian(m, d, q, tool, W)
+        pin.crba(m, d, q)
+        pin.computeGeneralizedGravity(m, d, q)
+
+    def raw_eyes() -> None:
+        # the general path: all joint Jacobians, frame placements, tool + every eye
+        q = next(it)
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        pin.getFrameJacobian(m, d, tool, W)
+        for f in eyes:
+            pin.getFrameJacobian(m, d, f, W)
+        pin.crba(m, d, q)
+        pin.computeGeneralizedGravity(m, d, q)
+
+    t_state = median_us(update)
+    t_fast = median_us(raw_fast)
+    t_eyes = median_us(raw_eyes)
+    print(
+        f"{name:<12}{t_state:>12.2f}{t_fast:>12.2f}{t_state / t_fast:>8.2f}"
+        f"{t_eyes:>12.2f}{t_state / t_eyes:>8.2f}"
+    )
+
+
+def main() -> None:
+    print(f"{'boom':<12}{'Boom.state':>12}{'raw (fast)':>12}{'ratio':>8}{'raw (eyes)':>12}{'ratio':>8}   us, median")
+    for name in breaker.model.boom_names():
+        bench(name)
+
+
+if __name__ == "__main__":
+    main()
