@@ -20,11 +20,12 @@ def main(urdf: str | None = None) -> None:
     print("tool tip (m):", np.round(s.tool_position, 4), " pitch (rad):", round(s.pitch, 4))
     for act, c, f in zip(boom.actuators, s.strokes, np.linalg.solve(s.J_c.T, s.gravity), strict=True):
         print(f"  {act.name:<18} stroke {c:9.4f}  holding force {f:12.1f}")
-    # pressures that produce those forces with 20 bar on the other side
-    p2 = np.full(boom.nq, 20e5)
-    p1 = (np.linalg.solve(s.J_c.T, s.gravity) + p2 * boom.area_2) / boom.area_1
-    print("piston-side pressures (bar):", np.round(p1 / 1e5, 1))
-
+    # chamber pressures that produce those forces, 20 bar on the unloaded side
+    f = np.linalg.solve(s.J_c.T, s.gravity)
+    low = 20e5
+    p1 = np.where(f >= 0, (f + low * boom.area_2) / boom.area_1, low)
+    p2 = np.where(f >= 0, low, (low * boom.area_1 - f) / boom.area_2)
+    print("p1 (bar):", np.round(p1 / 1e5, 1), " p2 (bar):", np.round(p2 / 1e5, 1))
 
 if __name__ == "__main__":
     main(sys.argv[1] if len(sys.argv) > 1 else None)
