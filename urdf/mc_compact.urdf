@@ -109,6 +109,11 @@
 
   <breaker:actuator name="slew_motor" kind="motor" joint="slew">
     <breaker:motor displacement="1.0e-4" gear_ratio="80"/>
+    <!-- hydraulics of this actuator (README.md, "Hydraulics"); friction in N m and rad/s of the motor shaft -->
+    <breaker:valve nominal_flow="1.0e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.20"
+                   overlap_retract="0.16" bandwidth="45" damping="0.75"/>
+    <breaker:chambers dead_volume="2.0e-3" leakage="1e-13"/>
+    <breaker:friction coulomb="10" static="15" stribeck_velocity="1.0" viscous="0.3"/>
   </breaker:actuator>
 
   <breaker:actuator name="lift_cylinder" kind="cylinder" joint="lift">
@@ -117,6 +122,11 @@
     <breaker:bore diameter="0.140"/>
     <breaker:rod diameter="0.090"/>
     <breaker:stroke min="1.00" max="1.60"/>
+    <!-- hydraulics of this actuator (README.md, "Hydraulics"); friction in N, m/s -->
+    <breaker:valve nominal_flow="1.0e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.18"
+                   overlap_retract="0.22" bandwidth="45" damping="0.75"/>
+    <breaker:chambers dead_volume="0.8e-3" leakage="1e-13"/>
+    <breaker:friction coulomb="3000" static="4500" stribeck_velocity="0.01" viscous="6000"/>
   </breaker:actuator>
 
   <breaker:actuator name="tilt_cylinder" kind="cylinder" joint="tilt">
@@ -125,6 +135,11 @@
     <breaker:bore diameter="0.110"/>
     <breaker:rod diameter="0.070"/>
     <breaker:stroke min="0.95" max="1.55"/>
+    <!-- hydraulics of this actuator (README.md, "Hydraulics"); friction in N, m/s -->
+    <breaker:valve nominal_flow="1.0e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.19"
+                   overlap_retract="0.19" bandwidth="45" damping="0.75"/>
+    <breaker:chambers dead_volume="0.8e-3" leakage="1e-13"/>
+    <breaker:friction coulomb="2000" static="3000" stribeck_velocity="0.01" viscous="6000"/>
   </breaker:actuator>
 
   <breaker:actuator name="breaker_cylinder" kind="cylinder" joint="breaker">
@@ -133,5 +148,17 @@
     <breaker:bore diameter="0.100"/>
     <breaker:rod diameter="0.060"/>
     <breaker:stroke min="0.75" max="1.20"/>
+    <!-- hydraulics of this actuator (README.md, "Hydraulics"); friction in N, m/s -->
+    <breaker:valve nominal_flow="1.0e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.20"
+                   overlap_retract="0.18" bandwidth="45" damping="0.75"/>
+    <breaker:chambers dead_volume="0.7e-3" leakage="1e-13"/>
+    <breaker:friction coulomb="1200" static="1800" stribeck_velocity="0.01" viscous="6000"/>
   </breaker:actuator>
+
+  <!-- hydraulic circuit (see README.md, "Hydraulics"): 200 bar supply, 220 bar relief, 2 bar tank,
+       80 l/min pump shared by all sections, effective bulk modulus 1.0 GPa -->
+  <breaker:hydraulics supply_pressure="20.0e6" tank_pressure="2.0e5" relief_pressure="22.0e6"
+                      pump_flow="1.3333e-3" bulk_modulus="1.0e9"/>
+  <!-- hydraulic hammer: blows per second, percussive reaction amplitude (N), feed force that breaks rock (N) -->
+  <breaker:hammer blow_frequency="10" percussive_force="4000" min_feed_force="10000"/>
 </robot>

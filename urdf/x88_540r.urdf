@@ -112,6 +112,11 @@
 
   <breaker:actuator name="slew_motor" kind="motor" joint="slew">
     <breaker:motor displacement="1.6e-4" gear_ratio="100"/>
+    <!-- hydraulics of this actuator (README.md, "Hydraulics"); friction in N m and rad/s of the motor shaft -->
+    <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.22"
+                   overlap_retract="0.18" bandwidth="40" damping="0.8"/>
+    <breaker:chambers dead_volume="3.0e-3" leakage="1e-13"/>
+    <breaker:friction coulomb="20" static="30" stribeck_velocity="1.0" viscous="0.5"/>
   </breaker:actuator>
 
   <!-- lift cylinder: a = 0.70, b = 1.60, 180/110 mm, 1.30 .. 2.10 m eye to eye -->
@@ -121,6 +126,11 @@
     <breaker:bore diameter="0.180"/>
     <breaker:rod diameter="0.110"/>
     <breaker:stroke min="1.30" max="2.10"/>
+    <!-- hydraulics of this actuator (README.md, "Hydraulics"); friction in N, m/s -->
+    <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.20"
+                   overlap_retract="0.20" bandwidth="40" damping="0.8"/>
+    <breaker:chambers dead_volume="1.2e-3" leakage="1e-13"/>
+    <breaker:friction coulomb="5000" static="7500" stribeck_velocity="0.01" viscous="10000"/>
   </breaker:actuator>
 
   <!-- tilt (arm) cylinder: a = 1.60, b = 0.55, 140/90 mm, 1.25 .. 2.05 m -->
@@ -130,6 +140,11 @@
     <breaker:bore diameter="0.140"/>
     <breaker:rod diameter="0.090"/>
     <breaker:stroke min="1.25" max="2.05"/>
+    <!-- hydraulics of this actuator (README.md, "Hydraulics"); friction in N, m/s -->
+    <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.21"
+                   overlap_retract="0.19" bandwidth="40" damping="0.8"/>
+    <breaker:chambers dead_volume="1.2e-3" leakage="1e-13"/>
+    <breaker:friction coulomb="3500" static="5250" stribeck_velocity="0.01" viscous="10000"/>
   </breaker:actuator>
 
   <!-- breaker (hammer) cylinder: a = 1.20, b = 0.40, 125/80 mm, 0.95 .. 1.55 m -->
@@ -139,5 +154,17 @@
     <breaker:bore diameter="0.125"/>
     <breaker:rod diameter="0.080"/>
     <breaker:stroke min="0.95" max="1.55"/>
+    <!-- hydraulics of this actuator (README.md, "Hydraulics"); friction in N, m/s -->
+    <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.20"
+                   overlap_retract="0.20" bandwidth="40" damping="0.8"/>
+    <breaker:chambers dead_volume="1.0e-3" leakage="1e-13"/>
+    <breaker:friction coulomb="2000" static="3000" stribeck_velocity="0.01" viscous="10000"/>
   </breaker:actuator>
+
+  <!-- hydraulic circuit (see README.md, "Hydraulics"): 210 bar supply, 230 bar relief, 2 bar tank,
+       120 l/min pump shared by all sections, effective bulk modulus 1.0 GPa -->
+  <breaker:hydraulics supply_pressure="21.0e6" tank_pressure="2.0e5" relief_pressure="23.0e6"
+                      pump_flow="2.0e-3" bulk_modulus="1.0e9"/>
+  <!-- hydraulic hammer: blows per second, percussive reaction amplitude (N), feed force that breaks rock (N) -->
+  <breaker:hammer blow_frequency="8" percussive_force="8000" min_feed_force="20000"/>
 </robot>

@@ -1,0 +1,93 @@
+"""Rocks lying on the grid: unilateral contacts with the tool tip that break under hammering."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from breaker.errors import PlantError
+
+
+@dataclass(frozen=True)
+class Rock:
+    """A rock on the grid, seen by the tool tip as a flat-topped cylinder.
+
+    The tool tip touches the rock when it is within ``radius`` of the rock's vertical axis and
+    below ``top_z``; the rock then pushes up on the tip with ``stiffness * depth + damping *
+    depth_rate`` (never pulling). The rock breaks once it has been hammered (hammer on, contact
+    force at least the feed-force threshold) for ``break_time`` seconds in total, drawn from
+    the simulator's seeded generator when a range is given; its contact then vanishes.
+
+    Attributes:
+        x: Axis position in the base frame (m).
+        y: Axis position in the base frame (m).
+        top_z: Height of the top face, base frame (m); the grid top is at Z = 0.
+        radius: Radius of the top face (m).
+        stiffness: Contact stiffness (N/m).
+        damping: Contact damping (N s/m).
+        break_time: Hammering time to break (s): a number, or a ``(low, high)`` range drawn
+            uniformly.
+        min_feed_force: Feed force that counts as hammering (N); None takes the hammer's
+            ``min_feed_force`` from the boom's URDF.
+    """
+
+    x: float
+    y: float
+    top_z: float
+    radius: float = 0.3
+    stiffness: float = 3.0e7
+    damping: float = 2.0e5
+    break_time: float | tuple[float, float] = (2.0, 8.0)
+    min_feed_force: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "top_z"):
+            if not math.isfinite(getattr(self, name)):
+                raise PlantError(f"Rock.{name} must be finite (m), got {getattr(self, name)!r}")
+        for name in ("radius", "stiffness"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise PlantError(f"Rock.{name} must be positive, got {value!r}")
+        if not (math.isfinite(self.damping) and self.damping >= 0.0):
+            raise PlantError(f"Rock.damping must be >= 0 (N s/m), got {self.damping!r}")
+        lo, hi = self.break_range
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi):
+            raise PlantError(f"Rock.break_time must be positive, a low <= high range (s), got {self.break_time!r}")
+        if self.min_feed_force is not None and not self.min_feed_force >= 0.0:
+            raise PlantError(f"Rock.min_feed_force must be >= 0 (N), got {self.min_feed_force!r}")
+
+    @property
+    def break_range(self) -> tuple[float, float]:
+        """The break time range (low, high) (s)."""
+        if isinstance(self.break_time, tuple):
+            return float(self.break_time[0]), float(self.break_time[1])
+        return float(self.break_time), float(self.break_time)
+
+    def covers(self, x: float, y: float) -> bool:
+        """Whether the point (x, y) (m) lies over the rock's top face."""
+        return (x - self.x) ** 2 + (y - self.y) ** 2 <= self.radius**2
+
+
+@dataclass(frozen=True)
+class RockState:
+    """What happened to one rock (ground truth).
+
+    Attributes:
+        rock: The rock.
+        break_time: Its drawn hammering time to break (s).
+        hammered_time: Hammering with enough feed force so far (s).
+        broken: Whether it has broken.
+        broken_at: Simulation time it broke (s), or None.
+        in_contact: Whether the tool touches it now.
+        first_contact_time: Simulation time the tool first touched it (s), or None.
+        contact_force: Its force on the tool tip now, upwards (N).
+    """
+
+    rock: Rock
+    break_time: float
+    hammered_time: float
+    broken: bool
+    broken_at: float | None
+    in_contact: bool
+    first_contact_time: float | None
+    contact_force: float
