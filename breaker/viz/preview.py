@@ -106,6 +106,18 @@ def _translation(p: np.ndarray) -> np.ndarray:
     return m
 
 
+class _Plane(mg.Geometry):  # type: ignore[misc]
+    """A flat rectangle in its XY plane, facing +Z (three.js PlaneGeometry)."""
+
+    def __init__(self, width: float, height: float):
+        super().__init__()
+        self.width = width
+        self.height = height
+
+    def lower(self, object_data: Any) -> dict[str, Any]:
+        return {"uuid": self.uuid, "type": "PlaneGeometry", "width": self.width, "height": self.height}
+
+
 def _line(points: np.ndarray, color: int) -> mg.Line:
     pts = np.asarray(points, dtype=np.float32)
     return mg.Line(mg.PointsGeometry(pts.T), mg.LineBasicMaterial(color=_rgb(color), linewidth=3))
@@ -151,6 +163,8 @@ class Preview:
         self._cells: dict[str, np.ndarray] = {}
         self._cell_pitch = 0.0
         self._cell_state: dict[str, str] = {}
+        # the grizzly grid is the ground of interest: meshcat's own floor grid would hide it
+        self.vis["/Grid"].set_property("visible", False)
         self._draw_boom()
         self._draw_cylinders()
         self.q = boom.neutral() if q is None else np.asarray(q, dtype=float)
@@ -333,8 +347,8 @@ class Preview:
             texture = mg.GenericTexture({"type": "_text", "text": cid, "font_size": 140, "font_face": "sans-serif"})
             side = 0.8 * self._cell_pitch
             label.set_object(
-                mg.Box([side, side, 0.001]),
-                mg.MeshBasicMaterial(color=0xFFFFFF, map=texture, transparent=True, opacity=1.0),
+                _Plane(side, side),
+                mg.MeshBasicMaterial(color=0xFFFFFF, map=texture, transparent=True, opacity=1.0, side=0),
             )
             label.set_transform(_translation(c + np.array([0.0, 0.0, 0.01])))
 
@@ -476,7 +490,7 @@ class Preview:
         lo, hi = np.min(pts, axis=0), np.max(pts, axis=0)
         target = 0.5 * (lo + hi)
         span = float(np.max(hi - lo)) + 2.0
-        eye = target + np.array([0.3, -1.1, 0.8]) * span * 1.1
+        eye = target + np.array([0.35, -1.0, 0.7]) * span * 0.8
         self.look_at(target, eye)
 
     def pitch_deg(self) -> float:

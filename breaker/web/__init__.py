@@ -1,0 +1,15 @@
+"""Layer 5: the operator's web page, served by the process that runs the sequence."""
+
+from breaker.web.app import create_app
+from breaker.web.server import OperatorServer, ServerError
+from breaker.web.session import Event, SequenceBackend, Session, SessionError
+
+__all__ = [
+    "Event",
+    "OperatorServer",
+    "SequenceBackend",
+    "ServerError",
+    "Session",
+    "SessionError",
+    "create_app",
+]

@@ -1,0 +1,428 @@
+"""The operator session: one thread closes the control loop, the web page reads and commands it.
+
+The loop thread is the only one that touches the plant, the sequence and the meshcat preview.
+The web server's threads hand it operator requests through a queue and read a status snapshot.
+Stop is special: it sets a flag the loop checks before every cycle (and, should the loop have
+died, drives the plant's safe state itself), so it is always reachable.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+from types import TracebackType
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from breaker.errors import BreakerError
+from breaker.kinematics import Site
+from breaker.plants.plant import Plant
+from breaker.signals import Command, SensorSample
+from breaker.viz import Preview
+
+log = logging.getLogger(__name__)
+
+
+class SessionError(BreakerError):
+    """An operator request was refused; the message says why."""
+
+
+@runtime_checkable
+class SequenceBackend(Protocol):
+    """What the session drives: the rock-breaking sequence in front of a plant.
+
+    A controller (``step``) with operator requests and read-only state. Requests raise a
+    :class:`~breaker.errors.BreakerError` when refused (unreachable cell, busy, ...).
+    """
+
+    def step(self, sample: SensorSample) -> Command:
+        """This cycle's command."""
+        ...
+
+    def start(self, cell: int) -> None:
+        """Break the rock on ``cell``: standby, above the cell, approach, hammer, return."""
+        ...
+
+    def stop(self, reason: str) -> None:
+        """Go to the safe hold now: valves neutral, hammer off."""
+        ...
+
+    def rest(self) -> None:
+        """Return to the rest pose."""
+        ...
+
+    @property
+    def state(self) -> str:
+        """The sequence state's name."""
+        ...
+
+    @property
+    def target(self) -> int | None:
+        """The cell being worked on."""
+        ...
+
+    @property
+    def busy(self) -> bool:
+        """True while the boom moves on its own (a start or rest is under way)."""
+        ...
+
+    @property
+    def force_estimate(self) -> np.ndarray | None:
+        """The estimated contact force on the tool (N, base frame), shape (3,)."""
+        ...
+
+    @property
+    def report(self) -> Mapping[str, Any] | None:
+        """The last finished run's report (SI units), if any."""
+        ...
+
+    def reachability(self) -> Mapping[int, str | None]:
+        """Per cell number: None if reachable, else the reason it is not."""
+        ...
+
+
+@dataclass
+class Event:
+    """Something the operator sees in the history, in order.
+
+    Attributes:
+        n: Sequence number (1, 2, ...).
+        time: Plant time (s).
+        kind: ``"state"``, ``"hammer"``, ``"fault"``, ``"operator"``, ``"report"``.
+        text: What happened.
+    """
+
+    n: int
+    time: float
+    kind: str
+    text: str
+
+
+@dataclass
+class Status:
+    """A snapshot of the session for the page."""
+
+    time: float = 0.0
+    state: str = "starting"
+    target: int | None = None
+    busy: bool = False
+    hammer_on: bool = False
+    force: list[float] | None = None
+    fault: str | None = None
+    q: list[float] = field(default_factory=list)
+    report: dict[str, Any] | None = None
+    cycles: int = 0
+
+
+class Session:
+    """Runs one sequence against one plant in a background thread, for the operator page.
+
+    A context manager: leaving it stops the loop, drives the plant's safe state and closes the
+    plant and the preview.
+
+    Args:
+        plant: The plant (simulator now, CAN driver later).
+        backend: The sequence in front of it.
+        site: The site (grid layout for the page).
+        preview: A meshcat preview to update live, or None.
+        speed: Plant seconds per wall second while the boom is busy; 0 runs as fast as the
+            machine allows (simulator only; idle time always runs at real time).
+        viz_period: Wall time between preview updates (s).
+    """
+
+    def __init__(
+        self,
+        plant: Plant,
+        backend: SequenceBackend,
+        site: Site,
+        *,
+        preview: Preview | None = None,
+        speed: float = 1.0,
+        viz_period: float = 0.1,
+    ):
+        if not (speed >= 0.0 and np.isfinite(speed)):
+            raise SessionError(f"speed must be a finite number >= 0 (0: as fast as possible), got {speed!r}")
+        self.plant = plant
+        self.backend = backend
+        self.site = site
+        self.preview = preview
+        self.speed = float(speed)
+        self.viz_period = float(viz_period)
+        self.boom = plant.boom
+        self._requests: queue.Queue[tuple[Callable[[], None], Future[None], str]] = queue.Queue()
+        self._stop_flag = threading.Event()
+        self._stop_reason = ""
+        self._quit = threading.Event()
+        self._lock = threading.Lock()
+        self._events: list[Event] = []
+        self._status = Status()
+        self._thread: threading.Thread | None = None
+        self._closed = False
+        self._hold = False
+        self._reachability = {int(k): v for k, v in backend.reachability().items()}
+
+    # ------------------------------------------------------------------ lifecycle
+    def start_loop(self) -> None:
+        """Start the control loop thread."""
+        if self._thread is not None:
+            return
+        self._thread = threading.Thread(target=self._run, name="breaker-session", daemon=True)
+        self._thread.start()
+
+    @property
+    def alive(self) -> bool:
+        """Whether the loop thread runs."""
+        return self._thread is not None and self._thread.is_alive()
+
+    def close(self) -> None:
+        """Stop the loop, drive the safe state, close plant and preview. Safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        self._quit.set()
+        if self._thread is not None:
+            self._thread.join(timeout=10.0)
+        try:
+            if not self.plant.closed:
+                self.plant.safe_stop("operator session closed")
+                self.plant.close()
+        finally:
+            if self.preview is not None:
+                self.preview.close()
+
+    def __enter__(self) -> Session:
+        self.start_loop()
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ for the page
+    def cells(self) -> list[dict[str, Any]]:
+        """The grid cells: number, row, column, centre (m), reachable, reason."""
+        out = []
+        for n in self.site.cell_numbers():
+            reason = self._reachability.get(n, "not reported by the sequence")
+            x, y = self.site.cell_center(n)
+            out.append(
+                {"number": n, "row": n // 10, "column": n % 10, "center_m": [x, y],
+                 "reachable": reason is None, "reason": reason}
+            )
+        return out
+
+    def status(self, since: int = 0) -> dict[str, Any]:
+        """The status snapshot plus the events after number ``since``."""
+        with self._lock:
+            s = self._status
+            events = [e for e in self._events if e.n > since]
+            force = s.force
+            return {
+                "time": s.time, "state": s.state, "target": s.target, "busy": s.busy,
+                "hammer_on": s.hammer_on, "force": force,
+                "force_n": None if force is None else float(np.linalg.norm(force)),
+                "fault": s.fault, "q": s.q, "report": s.report, "cycles": s.cycles,
+                "hold": self._hold, "alive": self.alive,
+                "events": [e.__dict__ for e in events],
+            }
+
+    def events(self) -> list[Event]:
+        """Every event so far, in order."""
+        with self._lock:
+            return list(self._events)
+
+    def request_start(self, cell: int, timeout: float = 5.0) -> None:
+        """Start the sequence on ``cell``.
+
+        Raises:
+            SessionError: Unknown or unreachable cell, or the sequence refused (message says why).
+        """
+        if cell not in self._reachability:
+            raise SessionError(f"no cell {cell}; cells are {sorted(self._reachability)}")
+        reason = self._reachability[cell]
+        if reason is not None:
+            raise SessionError(f"cell {cell} is unreachable: {reason}")
+        self._call(lambda: self._do_start(cell), f"start on cell {cell}", timeout)
+
+    def request_rest(self, timeout: float = 5.0) -> None:
+        """Return to the rest pose.
+
+        Raises:
+            SessionError: The sequence refused.
+        """
+        self._call(self._do_rest, "return to rest", timeout)
+
+    def request_stop(self, reason: str = "operator stop") -> None:
+        """Safe hold now: valves neutral, hammer off. Never refused, never waits on the loop."""
+        self._stop_reason = reason
+        self._stop_flag.set()
+        if not self.alive and not self.plant.closed:
+            self.plant.safe_stop(f"{reason} (control loop not running)")
+            self._hold = True
+
+    def _call(self, fn: Callable[[], None], what: str, timeout: float) -> None:
+        if not self.alive:
+            raise SessionError(f"{what}: the control loop is not running")
+        done: Future[None] = Future()
+        self._requests.put((fn, done, what))
+        try:
+            done.result(timeout=timeout)
+        except BreakerError as err:
+            raise SessionError(f"{what} refused: {err}") from err
+        except TimeoutError as err:
+            raise SessionError(f"{what}: the control loop did not answer within {timeout} s") from err
+
+    def _do_start(self, cell: int) -> None:
+        self.backend.start(cell)
+        self._hold = False
+        self._stop_flag.clear()
+        if self.preview is not None:
+            for n in self.site.cell_numbers():
+                if self._reachability.get(n) is None:
+                    self.preview.mark_cell(str(n), "selected" if n == cell else "cell")
+
+    def _do_rest(self) -> None:
+        self.backend.rest()
+        self._hold = False
+        self._stop_flag.clear()
+
+    # ------------------------------------------------------------------ the loop
+    def _event(self, t: float, kind: str, text: str) -> None:
+        with self._lock:
+            self._events.append(Event(len(self._events) + 1, t, kind, text))
+        log.info("%8.2f s %s: %s", t, kind, text)
+
+    def _run(self) -> None:
+        period = self.plant.control_period
+        wall0 = time.monotonic()
+        sim0: float | None = None
+        last_viz = -1e9
+        last_state = None
+        last_hammer = False
+        last_fault: str | None = None
+        reported: Mapping[str, Any] | None = None
+        try:
+            while not self._quit.is_set():
+                sample = self.plant.read()
+                if sim0 is None:
+                    sim0 = sample.time
+                if self._stop_flag.is_set() and not self._hold:
+                    self._stop_flag.clear()
+                    self.backend.stop(self._stop_reason)
+                    self.plant.safe_stop(self._stop_reason)
+                    self._hold = True
+                    self._event(sample.time, "operator", f"stop: {self._stop_reason}")
+                self._serve_requests(sample.time)
+                try:
+                    command = Command.neutral(len(self.boom.actuators)) if self._hold else self.backend.step(sample)
+                except BreakerError as err:
+                    reason = f"sequence fault: {err}"
+                    self.plant.safe_stop(reason)
+                    self._hold = True
+                    self._event(sample.time, "fault", reason)
+                    command = Command.neutral(len(self.boom.actuators))
+                    with self._lock:
+                        self._status.fault = reason
+                self.plant.write(command)
+                state = self.backend.state
+                if state != last_state:
+                    self._event(sample.time, "state", state)
+                    last_state = state
+                if sample.hammer_on != last_hammer:
+                    self._event(sample.time, "hammer", "on" if sample.hammer_on else "off")
+                    last_hammer = sample.hammer_on
+                if sample.fault != last_fault:
+                    if sample.fault is not None:
+                        self._event(sample.time, "fault", sample.fault)
+                    last_fault = sample.fault
+                report = self.backend.report
+                if report is not None and report is not reported:
+                    reported = report
+                    summary = ", ".join(f"{k}={v}" for k, v in list(report.items())[:3])
+                    self._event(sample.time, "report", summary)
+                force = self.backend.force_estimate
+                with self._lock:
+                    st = self._status
+                    st.time = sample.time
+                    st.state = state
+                    st.target = self.backend.target
+                    st.busy = self.backend.busy and not self._hold
+                    st.hammer_on = bool(sample.hammer_on)
+                    st.force = None if force is None else [float(f) for f in force]
+                    st.fault = sample.fault or (st.fault if self._hold else None)
+                    st.q = [float(v) for v in sample.q]
+                    st.report = None if reported is None else _plain(reported)
+                    st.cycles += 1
+                now = time.monotonic()
+                if self.preview is not None and now - last_viz >= self.viz_period:
+                    last_viz = now
+                    self._draw(sample, force)
+                self.plant.advance()
+                # pacing: real time when idle; the configured speed while the boom works
+                speed = self.speed if (self.backend.busy and not self._hold) else 1.0
+                if speed > 0.0:
+                    ahead = (sample.time + period - sim0) / speed - (time.monotonic() - wall0)
+                    if ahead > 0.0:
+                        time.sleep(ahead)
+                    elif ahead < -0.5:  # fell behind (a slow cycle): do not try to catch up
+                        wall0 = time.monotonic() - (sample.time + period - sim0) / speed
+                else:
+                    wall0 = time.monotonic()
+                    sim0 = sample.time + period
+                    time.sleep(0)
+        except Exception as err:  # the loop died: the machine must be left safe
+            log.exception("operator session loop failed")
+            with self._lock:
+                self._status.fault = f"control loop failed: {err}"
+            self._event(self._status.time, "fault", f"control loop failed: {err}")
+            if not self.plant.closed:
+                self.plant.safe_stop(f"control loop failed: {err}")
+            self._hold = True
+
+    def _serve_requests(self, t: float) -> None:
+        while True:
+            try:
+                fn, done, what = self._requests.get_nowait()
+            except queue.Empty:
+                return
+            try:
+                fn()
+            except BreakerError as err:
+                self._event(t, "operator", f"{what} refused: {err}")
+                done.set_exception(err)
+            else:
+                self._event(t, "operator", what)
+                done.set_result(None)
+
+    def _draw(self, sample: SensorSample, force: np.ndarray | None) -> None:
+        preview = self.preview
+        if preview is None:
+            return
+        preview.set_q(np.asarray(sample.q))
+        tip = self.boom.tool_position(np.asarray(sample.q))
+        preview.show_force(tip, np.zeros(3) if force is None else np.asarray(force))
+        paths = getattr(self.backend, "paths", None)
+        if callable(paths):
+            for name, points in paths().items():
+                if len(points) >= 2:
+                    preview.show_path(name, np.asarray(points))
+
+
+def _plain(value: Any) -> Any:
+    """JSON-friendly copy: numpy scalars and arrays to Python numbers and lists."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        return [_plain(v) for v in value]
+    return value
