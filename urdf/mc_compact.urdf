@@ -155,6 +155,9 @@
     <breaker:friction coulomb="1200" static="1800" stribeck_velocity="0.01" viscous="6000"/>
   </breaker:actuator>
 
+  <!-- CAN message layout of this boom's sensors and valves (file beside this URDF) -->
+  <breaker:can dbc="breaker_canopen.dbc"/>
+
   <!-- hydraulic circuit (see README.md, "Hydraulics"): 200 bar supply, 220 bar relief, 2 bar tank,
        80 l/min pump shared by all sections, effective bulk modulus 1.0 GPa -->
   <breaker:hydraulics supply_pressure="20.0e6" tank_pressure="2.0e5" relief_pressure="22.0e6"

@@ -161,6 +161,9 @@
     <breaker:friction coulomb="2000" static="3000" stribeck_velocity="0.01" viscous="10000"/>
   </breaker:actuator>
 
+  <!-- CAN message layout of this boom's sensors and valves (file beside this URDF) -->
+  <breaker:can dbc="breaker_canopen.dbc"/>
+
   <!-- hydraulic circuit (see README.md, "Hydraulics"): 210 bar supply, 230 bar relief, 2 bar tank,
        120 l/min pump shared by all sections, effective bulk modulus 1.0 GPa -->
   <breaker:hydraulics supply_pressure="21.0e6" tank_pressure="2.0e5" relief_pressure="23.0e6"

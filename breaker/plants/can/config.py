@@ -1,0 +1,62 @@
+"""Settings of the CAN driver and the virtual boom node: which bus, how strict the watchdogs."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from breaker.errors import PlantError
+
+
+@dataclass(frozen=True)
+class CanConfig:
+    """How to reach the boom's bus and when to give up on it.
+
+    Attributes:
+        interface: Any python-can interface name (``"socketcan"``, ``"pcan"``, ``"kvaser"``,
+            ``"virtual"``, ...).
+        channel: The interface's channel (``"can0"``, ``"PCAN_USBBUS1"``, ``0``, a virtual
+            bus name).
+        bitrate: Bit rate (bit/s); the DBC's ``Baudrate`` when None. Ignored by interfaces
+            that do not set it (virtual, socketcan).
+        realtime: Pace the cycle by the wall clock (a real machine). False runs lock-step:
+            each cycle sends SYNC and goes on as soon as every node answered (a simulated node
+            in the same process or on the same host), so tests do not wait real time.
+        stale_cycles: A frame due every cycle may be missing, late or repeat its alive counter
+            for at most this many cycles; one more latches the fault.
+        reply_timeout_s: Longest wait for the answers to one SYNC (s). In real time the wait
+            also ends at the next cycle's start.
+        startup_timeout_s: Longest wait for the first complete set of answers (s).
+        heartbeat_timeout_s: Heartbeat consumer time (s): a node silent for longer is lost.
+        jump_margin: An encoder may move at most ``jump_margin`` times the joint's URDF
+            velocity limit between two samples (plus two counts).
+        joint_margin_rad: An encoder may read at most this far outside its joint's limits (rad).
+        log_path: Record all traffic to this file (``.blf``, ``.asc``, ``.log`` candump, ...).
+        bus_kwargs: Further keyword arguments for ``can.Bus``.
+    """
+
+    interface: str = "virtual"
+    channel: str | int = "breaker"
+    bitrate: int | None = None
+    realtime: bool = True
+    stale_cycles: int = 2
+    reply_timeout_s: float = 0.5
+    startup_timeout_s: float = 2.0
+    heartbeat_timeout_s: float = 0.3
+    jump_margin: float = 2.0
+    joint_margin_rad: float = 0.1
+    log_path: str | None = None
+    bus_kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.stale_cycles, int) or self.stale_cycles < 0:
+            raise PlantError(f"stale_cycles must be an integer >= 0, got {self.stale_cycles!r}")
+        for name in ("reply_timeout_s", "startup_timeout_s", "heartbeat_timeout_s", "jump_margin"):
+            value = getattr(self, name)
+            if not value > 0.0:
+                raise PlantError(f"{name} must be positive, got {value!r}")
+        if not self.joint_margin_rad >= 0.0:
+            raise PlantError(f"joint_margin_rad must be >= 0 (rad), got {self.joint_margin_rad!r}")
+        if self.bitrate is not None and self.bitrate <= 0:
+            raise PlantError(f"bitrate must be positive (bit/s), got {self.bitrate!r}")

@@ -1,0 +1,433 @@
+"""A boom's CAN message database: the DBC file beside its URDF, bound to its joints and actuators.
+
+The DBC is read and frames are encoded and decoded by cantools. A string signal attribute
+``BreakerRole`` binds each signal to what it carries:
+
+=========================  ==========================================================
+``q:<joint>``              joint angle (rad) of a URDF joint
+``p1:<actuator>``          port A (piston side) pressure (Pa)
+``p2:<actuator>``          port B (rod side) pressure (Pa)
+``spool:<actuator>``       spool set-point, fraction of travel in [-1, 1] (controller)
+``enable`` / ``hammer``    valve enable and hammer on bits (controller)
+``extra:<key>``            any further value, reported in ``SensorSample.extra[key]``
+``valve_enabled``,         valve node state bits
+``hammer_actual``,
+``valve_fault``
+``error_code``             the valve node's latched error code (0 = healthy)
+``device_status``          a sensor node's error flags (0 = healthy)
+``sync_counter``           the CANopen SYNC counter (1..240)
+``counter``                4-bit alive counter: low bits of the SYNC counter answered
+``crc``                    CRC-8 SAE J1850 (:mod:`breaker.plants.can.crc`), one whole byte
+``nmt_state``              heartbeat (CiA 301), the node's NMT state
+``emcy_code``              emergency message (CiA 301) error code
+=========================  ==========================================================
+
+Messages sent by the DBC node ``Controller`` are transmitted by the driver; all others are
+received. ``GenMsgCycleTime`` gives each periodic message's period; the SYNC period is the
+control period.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, cast
+
+import cantools
+from cantools.database.can import Database, Message, Signal
+
+from breaker.errors import ModelError
+from breaker.model import Boom
+from breaker.plants.can.crc import frame_crc
+
+#: The DBC node that the driver (the controller) is.
+CONTROLLER = "Controller"
+#: Name of the signal attribute carrying the role.
+ROLE_ATTRIBUTE = "BreakerRole"
+
+#: CiA 301 NMT state of an operational node.
+NMT_OPERATIONAL = 5
+
+_PLAIN_ROLES = frozenset(
+    {
+        "enable",
+        "hammer",
+        "valve_enabled",
+        "hammer_actual",
+        "valve_fault",
+        "error_code",
+        "device_status",
+        "sync_counter",
+        "counter",
+        "crc",
+        "nmt_state",
+        "emcy_code",
+        "emcy_register",
+        "emcy_data",
+    }
+)
+_TARGET_ROLES = frozenset({"q", "p1", "p2", "spool", "extra"})
+
+
+class MalformedFrame(Exception):
+    """A frame that does not fit the database: unknown identifier, wrong length, bad content.
+
+    Internal to the CAN package: the driver counts these and ignores the frame.
+
+    Attributes:
+        kind: ``"unknown_id"``, ``"length"`` or ``"decode"``.
+    """
+
+    def __init__(self, kind: str, text: str):
+        self.kind = kind
+        super().__init__(text)
+
+
+@dataclass(frozen=True)
+class Binding:
+    """One signal and what it carries.
+
+    Attributes:
+        message: The message name.
+        signal: The signal name.
+        role: The role (see the module docstring).
+        target: The joint, actuator or extra key, for roles that name one.
+    """
+
+    message: str
+    signal: str
+    role: str
+    target: str | None
+
+
+@dataclass(frozen=True)
+class Decoded:
+    """A received frame, decoded.
+
+    Attributes:
+        message: The DBC message.
+        values: Physical signal values by signal name (SI units as in the DBC).
+        crc_ok: Whether the CRC matches (True for messages without a CRC).
+        counter: The alive counter, or None for messages without one.
+    """
+
+    message: Message
+    values: Mapping[str, float]
+    crc_ok: bool
+    counter: int | None
+
+
+def raw_range(signal: Signal) -> tuple[int, int]:
+    """The raw integers a signal's bits can hold."""
+    if signal.is_signed:
+        return -(1 << (signal.length - 1)), (1 << (signal.length - 1)) - 1
+    return 0, (1 << signal.length) - 1
+
+
+def physical_range(signal: Signal) -> tuple[float, float]:
+    """The physical values a signal's bits can represent (lowest, highest)."""
+    lo, hi = raw_range(signal)
+    a = lo * signal.scale + signal.offset
+    b = hi * signal.scale + signal.offset
+    return (min(a, b), max(a, b))
+
+
+def plausible_range(signal: Signal) -> tuple[float, float]:
+    """The DBC's [minimum, maximum] of a signal, or its representable range where unset."""
+    lo, hi = physical_range(signal)
+    mn = lo if signal.minimum is None else float(signal.minimum)
+    mx = hi if signal.maximum is None else float(signal.maximum)
+    return mn, mx
+
+
+class CanDatabase:
+    """The boom's DBC, checked against the boom and indexed for the driver and the node.
+
+    Args:
+        db: The cantools database.
+        boom: The boom whose joints and actuators the roles name.
+        path: Where the DBC came from (for messages).
+
+    Raises:
+        ModelError: A role names an unknown joint or actuator, a joint or actuator has no
+            signal, a CRC or counter signal has the wrong shape, or there is no SYNC.
+    """
+
+    def __init__(self, db: Database, boom: Boom, path: str | None = None):
+        self.db = db
+        self.boom = boom
+        self.path = path
+        self._by_id: dict[int, Message] = {m.frame_id: m for m in db.messages}
+        self.bindings: tuple[Binding, ...] = tuple(self._bindings())
+        self._check()
+        roles = {(b.role, b.target): b for b in self.bindings}
+        self.sync: Message = self._message_with("sync_counter")
+        self.command: Message = self._message_with("spool")
+        self.sync_counter_signal = roles[("sync_counter", None)].signal
+        #: Joint angle signal per joint, URDF joint order: (message, signal).
+        self.q_signals = tuple(
+            (roles[("q", j)].message, roles[("q", j)].signal) for j in boom.joint_names
+        )
+        self.p1_signals = tuple(
+            (roles[("p1", a)].message, roles[("p1", a)].signal) for a in boom.actuator_names
+        )
+        self.p2_signals = tuple(
+            (roles[("p2", a)].message, roles[("p2", a)].signal) for a in boom.actuator_names
+        )
+        self.spool_signals = tuple(roles[("spool", a)].signal for a in boom.actuator_names)
+        self.enable_signal = self._signal_of(self.command, "enable")
+        self.hammer_signal = self._signal_of(self.command, "hammer")
+        self.extra_signals = tuple(
+            (b.message, b.signal, str(b.target)) for b in self.bindings if b.role == "extra"
+        )
+        sync_ms = self.sync.cycle_time
+        if not sync_ms:
+            raise ModelError(f"message '{self.sync.name}'", sync_ms, "the SYNC needs a GenMsgCycleTime (ms)", path)
+        #: The control period (s): the SYNC period.
+        self.period = sync_ms / 1000.0
+        tx = [m for m in db.messages if CONTROLLER in m.senders]
+        rx = [m for m in db.messages if CONTROLLER not in m.senders]
+        #: Messages the driver sends / receives.
+        self.transmitted: tuple[Message, ...] = tuple(tx)
+        self.received: tuple[Message, ...] = tuple(rx)
+        self.heartbeats: tuple[Message, ...] = tuple(m for m in rx if self._has_role(m, "nmt_state"))
+        self.controller_heartbeat: Message | None = next(
+            (m for m in tx if self._has_role(m, "nmt_state")), None
+        )
+        self.controller_emcy: Message | None = next(
+            (m for m in tx if self._has_role(m, "emcy_code")), None
+        )
+        self.emergencies: tuple[Message, ...] = tuple(m for m in rx if self._has_role(m, "emcy_code"))
+        #: Periodic received messages other than heartbeats, with their period in cycles.
+        self.periodic: tuple[tuple[Message, int], ...] = tuple(
+            (m, max(1, round(m.cycle_time / sync_ms)))
+            for m in rx
+            if m.cycle_time and m not in self.heartbeats
+        )
+        #: Received messages that answer every SYNC (they carry the echoed SYNC counter).
+        self.on_sync: tuple[Message, ...] = tuple(
+            m for m, n in self.periodic if n == 1 and self._has_role(m, "counter")
+        )
+        self._crc_byte = {m.frame_id: self._crc_index(m) for m in db.messages}
+        self._counter = {m.frame_id: self._signal_of(m, "counter") for m in db.messages}
+        self._crc_sig = {m.frame_id: self._signal_of(m, "crc") for m in db.messages}
+        bitrate = db.dbc.attributes.get("Baudrate") if db.dbc is not None else None
+        #: Bit rate (bit/s) from the DBC attribute ``Baudrate`` (250 kbit/s if unset).
+        self.bitrate = int(bitrate.value) if bitrate is not None else 250_000
+
+    # ------------------------------------------------------------ construction
+    @classmethod
+    def from_file(cls, path: str | Path, boom: Boom) -> CanDatabase:
+        """Load a DBC file for a boom.
+
+        Raises:
+            ModelError: The file is missing, not a valid DBC, or does not fit the boom.
+        """
+        try:
+            db = cantools.database.load_file(str(path), database_format="dbc")
+        except FileNotFoundError as err:
+            raise ModelError("DBC file", str(path), "no such file") from err
+        except Exception as err:  # cantools raises its own ParseError / Error / ValueError
+            raise ModelError("DBC file", str(path), f"cantools cannot read it: {err}") from err
+        if not isinstance(db, Database):
+            raise ModelError("DBC file", str(path), "is not a CAN database")
+        return cls(db, boom, str(path))
+
+    @classmethod
+    def for_boom(cls, boom: Boom) -> CanDatabase:
+        """The DBC the boom's URDF names in ``<breaker:can dbc="..."/>`` (relative to the URDF).
+
+        Raises:
+            ModelError: The URDF has no such element, or the DBC is invalid.
+        """
+        return cls.from_file(dbc_path(boom), boom)
+
+    # ------------------------------------------------------------ checks
+    def _bindings(self) -> list[Binding]:
+        out = []
+        for m in self.db.messages:
+            for s in m.signals:
+                attr = s.dbc.attributes.get(ROLE_ATTRIBUTE) if s.dbc is not None else None
+                text = "" if attr is None else str(attr.value)
+                if not text:
+                    continue
+                role, _, target = text.partition(":")
+                where = f"message '{m.name}' signal '{s.name}'"
+                if role in _TARGET_ROLES:
+                    if not target:
+                        raise ModelError(where, text, f"role '{role}' needs a name, '{role}:<name>'", self.path)
+                    out.append(Binding(m.name, s.name, role, target))
+                elif role in _PLAIN_ROLES and not target:
+                    out.append(Binding(m.name, s.name, role, None))
+                else:
+                    allowed = ", ".join(sorted(_PLAIN_ROLES | {f"{r}:<name>" for r in _TARGET_ROLES}))
+                    raise ModelError(where, text, f"unknown {ROLE_ATTRIBUTE}; allowed: {allowed}", self.path)
+        return out
+
+    def _check(self) -> None:
+        seen: dict[tuple[str, str | None], Binding] = {}
+        for b in self.bindings:
+            key = (b.role, b.target)
+            unique = b.role in _TARGET_ROLES or b.role in {"sync_counter", "enable", "hammer"}
+            if unique and key in seen:
+                raise ModelError(
+                    f"message '{b.message}' signal '{b.signal}'",
+                    f"{b.role}:{b.target}",
+                    f"role already carried by message '{seen[key].message}' signal '{seen[key].signal}'",
+                    self.path,
+                )
+            seen[key] = b
+        names = {"q": self.boom.joint_names, "p1": self.boom.actuator_names,
+                 "p2": self.boom.actuator_names, "spool": self.boom.actuator_names}
+        for b in self.bindings:
+            if b.role in names and b.target not in names[b.role]:
+                kind = "joint" if b.role == "q" else "actuator"
+                raise ModelError(
+                    f"message '{b.message}' signal '{b.signal}'",
+                    f"{b.role}:{b.target}",
+                    f"no {kind} of that name in boom '{self.boom.name}'; valid: {', '.join(names[b.role])}",
+                    self.path,
+                )
+        for role, valid in names.items():
+            for name in valid:
+                if (role, name) not in seen:
+                    raise ModelError("DBC", f"{role}:{name}", f"no signal has this {ROLE_ATTRIBUTE}", self.path)
+        for role in ("sync_counter", "enable", "hammer"):
+            if (role, None) not in seen:
+                raise ModelError("DBC", role, f"no signal has this {ROLE_ATTRIBUTE}", self.path)
+        for m in self.db.messages:
+            for s in m.signals:
+                srole = self._role(m, s.name)
+                if srole == "crc" and not (s.length == 8 and s.start % 8 == 0 and not s.is_signed):
+                    raise ModelError(f"message '{m.name}' signal '{s.name}'", f"{s.start}|{s.length}",
+                                     "a crc signal must be one whole unsigned byte", self.path)
+                if srole == "counter" and (s.length != 4 or s.is_signed):
+                    raise ModelError(f"message '{m.name}' signal '{s.name}'", f"{s.start}|{s.length}",
+                                     "a counter signal must be 4 unsigned bits", self.path)
+
+    def _role(self, m: Message, signal: str) -> str | None:
+        for b in self.bindings:
+            if b.message == m.name and b.signal == signal:
+                return b.role
+        return None
+
+    def _has_role(self, m: Message, role: str) -> bool:
+        return any(b.message == m.name and b.role == role for b in self.bindings)
+
+    def _signal_of(self, m: Message, role: str) -> str | None:
+        for b in self.bindings:
+            if b.message == m.name and b.role == role:
+                return b.signal
+        return None
+
+    def _message_with(self, role: str) -> Message:
+        for b in self.bindings:
+            if b.role == role:
+                return self.db.get_message_by_name(b.message)
+        raise ModelError("DBC", role, f"no message has a signal with this {ROLE_ATTRIBUTE}", self.path)
+
+    def _crc_index(self, m: Message) -> int | None:
+        name = self._signal_of(m, "crc")
+        return None if name is None else m.get_signal_by_name(name).start // 8
+
+    # ------------------------------------------------------------ lookup
+    def message(self, name_or_id: str | int) -> Message:
+        """A message by name or frame identifier.
+
+        Raises:
+            UnknownName: No such message.
+        """
+        from breaker.errors import UnknownName
+
+        try:
+            if isinstance(name_or_id, int):
+                return self._by_id[name_or_id]
+            return self.db.get_message_by_name(name_or_id)
+        except KeyError as err:
+            raise UnknownName("CAN message", str(name_or_id), [m.name for m in self.db.messages]) from err
+
+    def signal_role(self, message: str, signal: str) -> Binding | None:
+        """The binding of one signal, if it has a role."""
+        for b in self.bindings:
+            if b.message == message and b.signal == signal:
+                return b
+        return None
+
+    def has_counter(self, m: Message) -> bool:
+        """Whether a message carries an alive counter."""
+        return self._counter[m.frame_id] is not None
+
+    # ------------------------------------------------------------ encode / decode
+    def encode(self, m: Message, values: Mapping[str, float], counter: int | None = None) -> bytes:
+        """Encode a frame; fills in the alive counter and the CRC where the message has them.
+
+        Values are clipped to what the signal's bits can represent (not to the DBC's
+        plausible minimum/maximum, so implausible readings can still be sent); signals not
+        given are sent as 0 (raw) where 0 is representable.
+
+        Args:
+            m: The message.
+            values: Physical values by signal name.
+            counter: The alive counter (0..15), for messages with one.
+        """
+        full: dict[str, Any] = {}
+        for s in m.signals:
+            v = values.get(s.name)
+            if v is None:
+                v = s.offset if not s.is_float else 0.0
+            lo, hi = physical_range(s)
+            full[s.name] = min(max(float(v), lo), hi) if math.isfinite(v) else s.offset
+        cname = self._counter[m.frame_id]
+        if cname is not None:
+            full[cname] = int(counter or 0) & 0x0F
+        crc_name = self._crc_sig[m.frame_id]
+        if crc_name is not None:
+            full[crc_name] = 0
+        data = bytearray(m.encode(full, scaling=True, padding=False, strict=False))
+        idx = self._crc_byte[m.frame_id]
+        if idx is not None:
+            data[idx] = frame_crc(m.frame_id, data, idx)
+        return bytes(data)
+
+    def decode(self, frame_id: int, data: bytes | bytearray, is_extended: bool = False) -> Decoded:
+        """Decode a received frame.
+
+        Raises:
+            MalformedFrame: Unknown identifier, wrong length, or undecodable content.
+        """
+        m = None if is_extended else self._by_id.get(frame_id)
+        if m is None:
+            raise MalformedFrame("unknown_id", f"unknown identifier 0x{frame_id:X}")
+        if len(data) != m.length:
+            raise MalformedFrame("length", f"{m.name}: {len(data)} bytes, expected {m.length}")
+        try:
+            values = cast(dict[str, float], m.decode(bytes(data), decode_choices=False, scaling=True))
+        except Exception as err:  # cantools DecodeError and friends
+            raise MalformedFrame("decode", f"{m.name}: {err}") from err
+        idx = self._crc_byte[frame_id]
+        crc_ok = True
+        if idx is not None:
+            crc_ok = data[idx] == frame_crc(frame_id, data, idx)
+        cname = self._counter[frame_id]
+        counter = None if cname is None else int(values[cname])
+        return Decoded(m, values, crc_ok, counter)
+
+
+def dbc_path(boom: Boom) -> Path:
+    """The DBC file named by the boom's ``<breaker:can dbc="..."/>``, relative to its URDF.
+
+    Raises:
+        ModelError: The URDF has no ``<breaker:can>`` element with a ``dbc`` attribute.
+    """
+    elements = boom.description.extension.get("can", ())
+    if not elements or "dbc" not in elements[0]:
+        raise ModelError(
+            "<breaker:can>", None, "the URDF names no CAN database; add <breaker:can dbc=\"FILE.dbc\"/>",
+            boom.description.path,
+        )
+    name = Path(elements[0]["dbc"])
+    if name.is_absolute() or boom.description.path is None:
+        return name
+    return Path(boom.description.path).resolve().parent / name

@@ -1,0 +1,266 @@
+"""The boom on a CAN bus as a :class:`~breaker.plants.plant.Plant`, on python-can.
+
+Each cycle: :meth:`CanPlant.advance` sends SYNC (CANopen), waits for every node's answer (or the
+reply timeout), and runs the watchdogs; :meth:`read` returns the newest values; :meth:`write`
+sends the valve command frame with its alive counter and CRC. Reception runs on a python-can
+``Notifier`` thread and never blocks the control loop. Any watchdog fault drives the safe state
+at once (neutral spools, valves disabled, hammer off), latches, and is reported in
+``SensorSample.fault``; commands are ignored from then on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import threading
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import can
+
+from breaker.errors import PlantError, PlantFault
+from breaker.model import Boom
+from breaker.plants.can.config import CanConfig
+from breaker.plants.can.database import NMT_OPERATIONAL, CanDatabase
+from breaker.plants.can.log import TrafficLog
+from breaker.plants.can.watchdog import Freshness, Watchdog
+from breaker.plants.plant import Plant
+from breaker.signals import Command, SensorSample
+
+log = logging.getLogger(__name__)
+
+#: CiA 301 emergency code the controller sends when it latches a fault (generic communication).
+EMCY_COMMUNICATION = 0x8100
+
+
+def open_bus(config: CanConfig, bitrate: int) -> can.BusABC:
+    """A python-can bus for the configuration.
+
+    Raises:
+        PlantError: python-can cannot open the interface (python-can's error is chained).
+    """
+    kwargs: dict[str, Any] = dict(config.bus_kwargs)
+    if config.interface not in ("virtual", "socketcan"):
+        kwargs.setdefault("bitrate", bitrate)
+    try:
+        return can.Bus(interface=config.interface, channel=config.channel, **kwargs)
+    except (can.CanError, ImportError, ValueError, OSError) as err:
+        raise PlantError(
+            f"cannot open CAN interface {config.interface!r} channel {config.channel!r}: {err}"
+        ) from err
+
+
+class CanPlant(Plant):
+    """The boom behind a CAN bus.
+
+    Args:
+        boom: The boom model.
+        config: Bus and watchdog settings.
+        database: The message database; the one the boom's URDF names when None.
+        bus: An already open bus to use (not shut down by :meth:`close`); opened from
+            ``config`` when None.
+
+    Raises:
+        PlantError: The interface cannot be opened.
+        PlantFault: No complete set of answers to the first SYNC within
+            ``config.startup_timeout_s``.
+        ModelError: The DBC does not fit the boom.
+    """
+
+    def __init__(
+        self,
+        boom: Boom,
+        config: CanConfig | None = None,
+        database: CanDatabase | None = None,
+        bus: can.BusABC | None = None,
+    ):
+        self.config = config or CanConfig()
+        self.database = database or CanDatabase.for_boom(boom)
+        super().__init__(boom, self.database.period)
+        self._own_bus = bus is None
+        self.bus = bus if bus is not None else open_bus(self.config, self.config.bitrate or self.database.bitrate)
+        self.watchdog = Watchdog(self.database, self.config)
+        self._cond = threading.Condition()
+        self._sync_counter = 0
+        self._cycle_start = 0.0
+        self._t0 = time.monotonic()
+        self._faulted_sent = False
+        self._periodic: list[can.broadcastmanager.CyclicSendTaskABC] = []
+        self.traffic: TrafficLog | None = None
+        self.notifier: can.Notifier | None = None
+        self.sent = 0
+        try:
+            if self.config.log_path is not None:
+                self.traffic = TrafficLog(self.config.log_path)
+            self.notifier = can.Notifier(self.bus, [self._on_message], timeout=0.05)
+            self._start_heartbeat()
+            self._startup()
+        except BaseException:
+            self._release()
+            self._closed = True
+            raise
+
+    # ------------------------------------------------------------ reception (Notifier thread)
+    def _on_message(self, msg: can.Message) -> None:
+        with self._cond:
+            if self.traffic is not None:
+                self.traffic.on_message_received(msg)
+            self.watchdog.on_frame(msg)
+            self._cond.notify_all()
+
+    # ------------------------------------------------------------ transmission
+    def _send(self, name_or_id: str | int, values: Mapping[str, float], counter: int | None = None) -> None:
+        m = self.database.message(name_or_id)
+        data = self.database.encode(m, values, counter)
+        msg = can.Message(
+            arbitration_id=m.frame_id, data=data, is_extended_id=m.is_extended_frame, is_rx=False
+        )
+        try:
+            self.bus.send(msg, timeout=self.control_period)
+        except can.CanError as err:
+            self.watchdog.trip(f"CAN send of {m.name} failed: {err}")
+            return
+        msg.timestamp = time.time()
+        self.sent += 1
+        if self.traffic is not None:
+            with self._cond:
+                self.traffic.on_message_received(msg)
+
+    def _start_heartbeat(self) -> None:
+        hb = self.database.controller_heartbeat
+        if hb is None or not self.config.realtime:
+            return
+        data = self.database.encode(hb, {s.name: NMT_OPERATIONAL for s in hb.signals})
+        msg = can.Message(arbitration_id=hb.frame_id, data=data, is_extended_id=False, is_rx=False)
+        task = self.bus.send_periodic(msg, (hb.cycle_time or 100) / 1000.0, store_task=False)
+        self._periodic.append(task)
+
+    def _heartbeat_lockstep(self) -> None:
+        hb = self.database.controller_heartbeat
+        if hb is None or self.config.realtime:
+            return
+        every = max(1, round((hb.cycle_time or 100) / 1000.0 / self.control_period))
+        if self.watchdog.cycle % every == 0:
+            self._send(hb.name, {s.name: NMT_OPERATIONAL for s in hb.signals})
+
+    def _sync(self) -> None:
+        """Send the next SYNC and start a cycle."""
+        self._sync_counter = self._sync_counter % 240 + 1
+        with self._cond:
+            self.watchdog.begin_cycle(self._sync_counter)
+        self._cycle_start = time.monotonic()
+        self._send(self.database.sync.name, {self.database.sync_counter_signal: self._sync_counter})
+        self._heartbeat_lockstep()
+
+    def _wait_replies(self, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        if self.config.realtime:
+            deadline = min(deadline, self._cycle_start + self.control_period * 0.9)
+        with self._cond:
+            while not self.watchdog.complete():
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._cond.wait(left)
+            was = self.watchdog.fault
+            self.watchdog.end_cycle()
+            tripped = was is None and self.watchdog.fault is not None
+        if tripped:
+            self._enter_safe_state()
+
+    def _startup(self) -> None:
+        self._sync()
+        deadline = time.monotonic() + self.config.startup_timeout_s
+        with self._cond:
+            while not self.watchdog.complete():
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    missing = [
+                        m.name for m in self.database.on_sync
+                        if m.name not in self.watchdog.freshness() or self.watchdog.freshness()[m.name].age_cycles != 0
+                    ]
+                    raise PlantFault(
+                        f"no complete answer to the first SYNC on {self.config.interface} "
+                        f"{self.config.channel!r} within {self.config.startup_timeout_s} s; missing: "
+                        f"{', '.join(missing)}"
+                    )
+                self._cond.wait(left)
+            self.watchdog.end_cycle()
+        if self.watchdog.fault is not None:
+            self._enter_safe_state()
+
+    def _enter_safe_state(self) -> None:
+        reason = self.watchdog.fault
+        log.warning("CAN plant safe stop: %s", reason)
+        self._send_command(Command.neutral(len(self.boom.actuators)))
+        emcy = self.database.controller_emcy
+        if emcy is not None and not self._faulted_sent:
+            self._faulted_sent = True
+            code_sig = next(b.signal for b in self.database.bindings if b.message == emcy.name and b.role == "emcy_code")
+            self._send(emcy.name, {code_sig: EMCY_COMMUNICATION})
+
+    def _send_command(self, command: Command) -> None:
+        db = self.database
+        values: dict[str, float] = dict(zip(db.spool_signals, (float(x) for x in command.spool), strict=True))
+        ok = command.enable and self.watchdog.fault is None
+        if not ok:
+            values = dict.fromkeys(db.spool_signals, 0.0)
+        values[str(db.enable_signal)] = 1.0 if ok else 0.0
+        values[str(db.hammer_signal)] = 1.0 if ok and command.hammer_on else 0.0
+        self._send(db.command.name, values, counter=self._sync_counter & 0x0F)
+
+    # ------------------------------------------------------------ Plant hooks
+    def _read(self) -> SensorSample:
+        with self._cond:
+            return self.watchdog.sample()
+
+    def _write(self, command: Command) -> None:
+        self._send_command(command)
+
+    def _advance(self) -> None:
+        if self.config.realtime:
+            target = self._t0 + (self.watchdog.cycle + 1) * self.control_period
+            delay = target - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        self._sync()
+        self._wait_replies(self.config.reply_timeout_s)
+
+    def _release(self) -> None:
+        for task in self._periodic:
+            with contextlib.suppress(can.CanError):
+                task.stop()
+        self._periodic.clear()
+        if self.notifier is not None:
+            self.notifier.stop()
+            self.notifier = None
+        if self._own_bus:
+            self.bus.shutdown()
+        if self.traffic is not None:
+            self.traffic.stop()
+
+    def _close(self) -> None:
+        self._release()
+
+    # ------------------------------------------------------------ extras
+    @property
+    def fault(self) -> str | None:
+        """The latched fault, or None."""
+        return self.watchdog.fault
+
+    @property
+    def cycle(self) -> int:
+        """Index of the current cycle (0 after the first SYNC)."""
+        return self.watchdog.cycle
+
+    @property
+    def ignored(self) -> dict[str, int]:
+        """Malformed frames counted and ignored, by kind."""
+        with self._cond:
+            return dict(self.watchdog.ignored)
+
+    def freshness(self) -> dict[str, Freshness]:
+        """Age of every received message's newest value, by message name."""
+        with self._cond:
+            return self.watchdog.freshness()

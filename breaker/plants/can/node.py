@@ -1,0 +1,270 @@
+"""A simulated boom standing on a CAN bus: any :class:`~breaker.plants.plant.Plant` as the nodes.
+
+:class:`VirtualBoomNode` plays every device of the boom's layout (encoders, analog input node,
+valve node) over one python-can bus. On each SYNC it applies the newest valve command to the
+plant, advances the plant one control period (not on the very first SYNC, which is answered with
+the initial state), reads the plant and answers with every frame due on that SYNC, echoing the
+SYNC counter and protected by CRC-8. Like a real valve node it has its own watchdog: a command
+frame missing, repeating its alive counter or failing its CRC for more than ``stale_cycles``
+SYNCs, or a lost controller heartbeat, drives the spools to neutral and the hammer off,
+latches, reports the CiA 301 error code in the status frame and sends one EMCY.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+from collections.abc import Mapping
+from typing import Any
+
+import can
+import numpy as np
+
+from breaker.plants.can.config import CanConfig
+from breaker.plants.can.database import NMT_OPERATIONAL, CanDatabase, MalformedFrame
+from breaker.plants.can.driver import open_bus
+from breaker.plants.plant import Plant
+from breaker.signals import Command, SensorSample
+
+log = logging.getLogger(__name__)
+
+#: CiA 301 error codes the valve node reports.
+ERROR_RPDO_TIMEOUT = 0x8250
+ERROR_HEARTBEAT = 0x8130
+ERROR_PROTOCOL = 0x8200
+ERROR_DEVICE = 0x5000
+
+
+class VirtualBoomNode:
+    """A plant made to answer on a CAN bus exactly as the real boom's nodes do.
+
+    Args:
+        plant: The simulated boom (its control period should equal the SYNC period).
+        database: The message database; the one the plant's boom names when None.
+        config: Bus settings and watchdog limits (``stale_cycles``, ``heartbeat_timeout_s``).
+        bus: An already open bus (not shut down by :meth:`close`); opened from ``config``
+            when None.
+        close_plant: Close the plant in :meth:`close`.
+
+    Attributes:
+        offsets: Added to a signal's physical value before encoding, by signal name
+            (fault injection: a sensor offset).
+        frozen: Messages whose frame is repeated unchanged from now on (a stuck device).
+        silent: Messages no longer sent (a dead device).
+        fault: The node's latched fault, or None.
+    """
+
+    def __init__(
+        self,
+        plant: Plant,
+        database: CanDatabase | None = None,
+        config: CanConfig | None = None,
+        bus: can.BusABC | None = None,
+        close_plant: bool = False,
+    ):
+        self.plant = plant
+        self.db = database or CanDatabase.for_boom(plant.boom)
+        self.config = config or CanConfig()
+        self._own_bus = bus is None
+        self.bus = bus if bus is not None else open_bus(self.config, self.config.bitrate or self.db.bitrate)
+        self._close_plant = close_plant
+        self.offsets: dict[str, float] = {}
+        self.frozen: set[str] = set()
+        self.silent: set[str] = set()
+        self.fault: str | None = None
+        self.error_code = 0
+        self.syncs = 0
+        self.sample: SensorSample | None = None
+        self.applied = Command.neutral(len(plant.boom.actuators))
+        self._lock = threading.RLock()
+        self._command: Mapping[str, float] | None = None
+        self._command_counter: int | None = None
+        self._command_counter_since = 0
+        self._command_fresh_sync = 1  # no command is due before the first SYNC's answers
+        self._prev_low = 0
+        self._hb_sync = 0
+        self._hb_limit = max(1, math.ceil(self.config.heartbeat_timeout_s / self.db.period - 1e-9))
+        self._frozen_data: dict[str, bytes] = {}
+        self._closed = False
+        self._by_name = {m.name: m for m in self.db.db.messages}
+        self._tx_names = {m.name for m in self.db.transmitted}
+        self._hb_controller = None if self.db.controller_heartbeat is None else self.db.controller_heartbeat.name
+        self._emcy_valve = next(
+            (m for m in self.db.emergencies if any(b.message == m.name and b.role == "emcy_code" for b in self.db.bindings)
+             and "Valve" in m.name),
+            self.db.emergencies[0] if self.db.emergencies else None,
+        )
+        self._status = next(
+            (self._by_name[b.message] for b in self.db.bindings if b.role == "valve_fault"), None
+        )
+        self.notifier = can.Notifier(self.bus, [self._on_message], timeout=0.05)
+
+    # ------------------------------------------------------------ reception
+    def _on_message(self, msg: can.Message) -> None:
+        try:
+            with self._lock:
+                if self._closed:
+                    return
+                self._handle(msg)
+        except Exception as err:  # a node must never die on a frame
+            log.exception("virtual boom node: error handling %s", msg)
+            self._trip(f"internal error: {err}", ERROR_DEVICE)
+
+    def _handle(self, msg: can.Message) -> None:
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+            return
+        try:
+            d = self.db.decode(msg.arbitration_id, msg.data)
+        except MalformedFrame:
+            return
+        name = d.message.name
+        if name not in self._tx_names:
+            return  # another node's frame
+        if name == self.db.sync.name:
+            self._on_sync(int(d.values[self.db.sync_counter_signal]))
+        elif name == self.db.command.name:
+            if not d.crc_ok:
+                self._trip(f"{name}: bad CRC", ERROR_PROTOCOL)
+                return
+            self._command = d.values
+            if d.counter != self._command_counter:
+                self._command_counter = d.counter
+                self._command_counter_since = self.syncs
+            if d.counter == self._prev_low:
+                self._command_fresh_sync = self.syncs
+        elif name == self._hb_controller:
+            self._hb_sync = self.syncs
+
+    def _trip(self, reason: str, code: int) -> None:
+        with self._lock:
+            if self.fault is not None:
+                return
+            self.fault = reason
+            self.error_code = code
+            log.warning("virtual boom node: safe state: %s", reason)
+            self.applied = Command.neutral(len(self.plant.boom.actuators))
+            if self._emcy_valve is not None:
+                code_sig = next(
+                    b.signal for b in self.db.bindings if b.message == self._emcy_valve.name and b.role == "emcy_code"
+                )
+                self._transmit(self._emcy_valve.name, {code_sig: code})
+
+    def _check_watchdog(self) -> None:
+        limit = self.config.stale_cycles
+        if self.syncs <= 1:
+            return
+        late = self.syncs - 1 - self._command_fresh_sync  # cycles without a fresh command
+        if late > limit:
+            if self._command is not None and self.syncs - self._command_counter_since > limit:
+                why = f"alive counter stopped at {self._command_counter}"
+            else:
+                why = "missing"
+            self._trip(f"{self.db.command.name} {why} for {late} SYNCs (limit {limit})", ERROR_RPDO_TIMEOUT)
+        if self._hb_controller is not None and self.syncs - self._hb_sync > self._hb_limit:
+            self._trip(
+                f"controller heartbeat lost for {(self.syncs - self._hb_sync) * self.db.period * 1e3:.0f} ms",
+                ERROR_HEARTBEAT,
+            )
+
+    def _command_from_frame(self) -> Command:
+        n = len(self.plant.boom.actuators)
+        if self.fault is not None or self._command is None:
+            return Command.neutral(n)
+        v = self._command
+        enable = v[str(self.db.enable_signal)] == 1
+        spool = np.array([v[s] for s in self.db.spool_signals]) if enable else np.zeros(n)
+        return Command(spool, hammer_on=enable and v[str(self.db.hammer_signal)] == 1, enable=enable)
+
+    def _on_sync(self, counter: int) -> None:
+        self.syncs += 1
+        self._check_watchdog()
+        first = self.sample is None
+        if not first:
+            self.applied = self._command_from_frame()
+            self.plant.write(self.applied)
+            self.plant.advance()
+        self.sample = self.plant.read()
+        if self.sample.fault is not None:
+            self._trip(f"plant fault: {self.sample.fault}", ERROR_DEVICE)
+        self._prev_low = counter & 0x0F
+        self._answer(self.sample, counter)
+
+    # ------------------------------------------------------------ transmission
+    def _transmit(self, name: str, values: Mapping[str, float], counter: int | None = None) -> None:
+        if name in self.silent:
+            return
+        m = self._by_name[name]
+        if name in self.frozen and name in self._frozen_data:
+            data = self._frozen_data[name]
+        else:
+            vals = {k: v + self.offsets.get(k, 0.0) for k, v in values.items()}
+            data = self.db.encode(m, vals, counter)
+            self._frozen_data[name] = data
+        try:
+            self.bus.send(can.Message(arbitration_id=m.frame_id, data=data, is_extended_id=False))
+        except can.CanError as err:
+            log.warning("virtual boom node: send of %s failed: %s", name, err)
+
+    def _answer(self, s: SensorSample, counter: int) -> None:
+        db = self.db
+        values: dict[str, dict[str, float]] = {}
+        for (msg, sig), x in zip(db.q_signals, s.q, strict=True):
+            values.setdefault(msg, {})[sig] = float(x)
+        for (msg, sig), x in zip(db.p1_signals + db.p2_signals, list(s.p1) + list(s.p2), strict=True):
+            values.setdefault(msg, {})[sig] = float(x)
+        spool_actual = {f"spool_actual_{a}": float(x) for a, x in zip(self.plant.boom.actuator_names, self.applied.spool, strict=True)}
+        for msg, sig, key in db.extra_signals:
+            x = s.extra.get(key, spool_actual.get(key))
+            if x is not None:
+                values.setdefault(msg, {})[sig] = float(x)
+        for b in db.bindings:
+            if b.role == "valve_enabled":
+                values.setdefault(b.message, {})[b.signal] = 1.0 if self.applied.enable else 0.0
+            elif b.role == "hammer_actual":
+                values.setdefault(b.message, {})[b.signal] = 1.0 if self.applied.hammer_on else 0.0
+            elif b.role == "valve_fault":
+                values.setdefault(b.message, {})[b.signal] = 0.0 if self.fault is None else 1.0
+            elif b.role == "error_code":
+                values.setdefault(b.message, {})[b.signal] = float(self.error_code)
+            elif b.role == "nmt_state":
+                values.setdefault(b.message, {})[b.signal] = float(NMT_OPERATIONAL)
+        k = self.syncs - 1
+        for m, every in db.periodic:
+            if k % every == 0:
+                self._transmit(m.name, values.get(m.name, {}), counter & 0x0F)
+        for m in db.heartbeats:
+            every = max(1, round((m.cycle_time or 100) / 1000.0 / db.period))
+            if k % every == 0:
+                self._transmit(m.name, values.get(m.name, {}))
+
+    # ------------------------------------------------------------ life cycle
+    @property
+    def closed(self) -> bool:
+        """Whether the node has stopped."""
+        return self._closed
+
+    def kill(self) -> None:
+        """Stop answering at once, as a node that lost power (the bus stays open)."""
+        with self._lock:
+            self._closed = True
+
+    def close(self) -> None:
+        """Stop the node and release the bus. Safe to call twice."""
+        with self._lock:
+            already = self.notifier is None
+            self._closed = True
+        if already:
+            return
+        self.notifier.stop()
+        self.notifier = None  # type: ignore[assignment]
+        if self._own_bus:
+            self.bus.shutdown()
+        if self._close_plant:
+            self.plant.close()
+
+    def __enter__(self) -> VirtualBoomNode:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

@@ -1,0 +1,301 @@
+"""The controller-side view of the bus: decoded frames, their freshness, and the watchdogs.
+
+The :class:`Watchdog` is fed every received frame and told when a SYNC goes out; at the end of
+each cycle it checks freshness, alive counters, heartbeats, node status and plausibility, and
+latches the first fault with its reason. It has no thread and no bus of its own, so the live
+driver and the offline log replay share it and judge a run identically.
+
+Cycle bookkeeping: cycle ``k`` starts when SYNC ``k`` is sent. Every frame due on SYNC carries
+the low four bits of the SYNC counter it answers, so the watchdog knows which cycle a value
+belongs to even when it arrives late; a value is fresh in cycle ``k`` when it answers SYNC
+``k``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+import can
+import numpy as np
+
+from breaker.plants.can.config import CanConfig
+from breaker.plants.can.database import (
+    NMT_OPERATIONAL,
+    CanDatabase,
+    MalformedFrame,
+    plausible_range,
+)
+from breaker.signals import SensorSample
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Freshness:
+    """How old one received message's newest value is.
+
+    Attributes:
+        message: Message name.
+        age_cycles: Cycles since the SYNC its newest value answers (received at all: else None).
+        age_s: The same in seconds.
+        timestamp: Reception time stamp of the newest frame (s, the bus's clock), or None.
+    """
+
+    message: str
+    age_cycles: int | None
+    age_s: float | None
+    timestamp: float | None
+
+
+class Watchdog:
+    """Decodes frames for the controller and latches the first fault.
+
+    Args:
+        database: The boom's message database.
+        config: Limits of the watchdogs.
+    """
+
+    def __init__(self, database: CanDatabase, config: CanConfig):
+        self.db = database
+        self.cfg = config
+        self.period = database.period
+        self.cycle = -1
+        self.sync_counter = 0
+        #: Malformed and ignored frames by kind (``unknown_id``, ``length``, ``decode``,
+        #: ``error_frame``, ``remote``, ``own_id``).
+        self.ignored: Counter[str] = Counter()
+        self.frames = 0
+        self.fault: str | None = None
+        self.fault_cycle: int | None = None
+        self._values: dict[str, dict[str, float]] = {}
+        self._value_cycle: dict[str, int] = {}
+        self._rx_cycle: dict[str, int] = {}
+        self._rx_time: dict[str, float] = {}
+        self._counter: dict[str, int] = {}
+        self._counter_since: dict[str, int] = {}
+        self._on_sync = {m.name for m in database.on_sync}
+        self._every = {m.name: n for m, n in database.periodic}
+        self._heartbeats = {m.name for m in database.heartbeats}
+        self._emcy = {m.name for m in database.emergencies}
+        self._tx_ids = {m.frame_id for m in database.transmitted}
+        self._hb_limit = max(1, math.ceil(config.heartbeat_timeout_s / self.period - 1e-9))
+        self._q_prev: np.ndarray | None = None
+        self._q_prev_cycle: np.ndarray | None = None
+        enc_scale = []
+        for msg, sig in database.q_signals:
+            enc_scale.append(abs(database.message(msg).get_signal_by_name(sig).scale))
+        self._q_count = np.array(enc_scale)
+        self._ranges = {}
+        for b in database.bindings:
+            if b.role in ("p1", "p2", "extra"):
+                s = database.message(b.message).get_signal_by_name(b.signal)
+                self._ranges[(b.message, b.signal)] = plausible_range(s)
+
+    # ------------------------------------------------------------ feeding
+    def begin_cycle(self, sync_counter: int) -> None:
+        """A SYNC with this counter (1..240) was sent: cycle ``k + 1`` starts."""
+        self.cycle += 1
+        self.sync_counter = int(sync_counter)
+        if self.cycle == 0:
+            for name in self._heartbeats:
+                self._rx_cycle.setdefault(name, 0)
+
+    def on_frame(self, msg: can.Message) -> None:
+        """Take one received frame. Malformed frames are counted in :attr:`ignored`."""
+        self.frames += 1
+        if msg.is_error_frame:
+            self.ignored["error_frame"] += 1
+            return
+        if msg.is_remote_frame:
+            self.ignored["remote"] += 1
+            return
+        if not msg.is_extended_id and msg.arbitration_id in self._tx_ids:
+            self.ignored["own_id"] += 1
+            return
+        try:
+            d = self.db.decode(msg.arbitration_id, msg.data, msg.is_extended_id)
+        except MalformedFrame as err:
+            self.ignored[err.kind] += 1
+            return
+        name = d.message.name
+        cycle = max(self.cycle, 0)
+        if not d.crc_ok:
+            self.trip(f"{name} (0x{d.message.frame_id:03X}): bad CRC")
+            return
+        self._rx_cycle[name] = cycle
+        self._rx_time[name] = float(msg.timestamp)
+        if name in self._heartbeats:
+            state = int(next(iter(d.values.values())))
+            if state != NMT_OPERATIONAL:
+                self.trip(f"{name} (0x{d.message.frame_id:03X}): node in NMT state {state}, not operational (5)")
+            return
+        if name in self._emcy:
+            code = int(d.values[self._role_signal(name, "emcy_code")])
+            if code != 0:
+                self.trip(f"{name} (0x{d.message.frame_id:03X}): emergency, error code 0x{code:04X}")
+            return
+        answered = cycle
+        if d.counter is not None and name in self._on_sync:
+            if self._counter.get(name) != d.counter:
+                self._counter[name] = d.counter
+                self._counter_since[name] = cycle
+            answered = cycle - ((self.sync_counter - d.counter) & 0x0F)
+        if answered >= self._value_cycle.get(name, -(1 << 30)):
+            self._values[name] = dict(d.values)
+            self._value_cycle[name] = answered
+
+    def _role_signal(self, message: str, role: str) -> str:
+        for b in self.db.bindings:
+            if b.message == message and b.role == role:
+                return b.signal
+        raise KeyError(role)
+
+    def complete(self) -> bool:
+        """Whether every frame due on this SYNC has answered it."""
+        c = self.cycle
+        return all(self._value_cycle.get(n) == c for n in self._on_sync)
+
+    def trip(self, reason: str) -> None:
+        """Latch a fault (the first reason is kept)."""
+        if self.fault is None:
+            self.fault = reason
+            self.fault_cycle = self.cycle
+            log.warning("CAN fault in cycle %d: %s", self.cycle, reason)
+
+    # ------------------------------------------------------------ checks
+    def end_cycle(self) -> None:
+        """Run every check for the current cycle; latches the first fault found."""
+        c = self.cycle
+        limit = self.cfg.stale_cycles
+        for name in sorted(self._on_sync):
+            got = self._value_cycle.get(name)
+            missing = c + 1 if got is None else c - got
+            if missing <= limit:
+                continue
+            frame_id = self.db.message(name).frame_id
+            last_rx = self._rx_cycle.get(name)
+            if last_rx is None or c - last_rx > limit:
+                n = c + 1 if last_rx is None else c - last_rx
+                self.trip(f"{name} (0x{frame_id:03X}): missing for {n} cycles (limit {limit})")
+            elif c - self._counter_since.get(name, c) > limit:
+                self.trip(
+                    f"{name} (0x{frame_id:03X}): alive counter stopped at {self._counter[name]} "
+                    f"for {c - self._counter_since[name]} cycles (limit {limit})"
+                )
+            else:
+                self.trip(
+                    f"{name} (0x{frame_id:03X}): stale, newest frame answers the SYNC {missing} "
+                    f"cycles ago (limit {limit})"
+                )
+        for name, every in self._every.items():
+            if name in self._on_sync:
+                continue
+            last = self._rx_cycle.get(name, 0)
+            if c - last > (limit + 1) * every:
+                frame_id = self.db.message(name).frame_id
+                self.trip(
+                    f"{name} (0x{frame_id:03X}): missing for {c - last} cycles "
+                    f"(period {every}, limit {(limit + 1) * every})"
+                )
+        for name in sorted(self._heartbeats):
+            last = self._rx_cycle.get(name, 0)
+            if c - last > self._hb_limit:
+                frame_id = self.db.message(name).frame_id
+                self.trip(
+                    f"{name} (0x{frame_id:03X}): heartbeat lost, none for {(c - last) * self.period * 1e3:.0f} ms "
+                    f"(limit {self.cfg.heartbeat_timeout_s * 1e3:.0f} ms)"
+                )
+        self._check_status()
+        self._check_plausible()
+
+    def _check_status(self) -> None:
+        for b in self.db.bindings:
+            vals = self._values.get(b.message)
+            if vals is None:
+                continue
+            v = int(vals[b.signal])
+            if b.role == "device_status" and v != 0:
+                self.trip(f"{b.message}: device reports error flags 0x{v:X}")
+            elif b.role == "valve_fault" and v != 0:
+                code = self._values[b.message].get(self._role_signal(b.message, "error_code"), 0)
+                self.trip(f"{b.message}: valve node latched its safe state, error code 0x{int(code):04X}")
+            elif b.role == "error_code" and v != 0:
+                self.trip(f"{b.message}: valve node error code 0x{v:04X}")
+
+    def _check_plausible(self) -> None:
+        for (msg, sig), (lo, hi) in self._ranges.items():
+            vals = self._values.get(msg)
+            if vals is None or (self._value_cycle.get(msg) != self.cycle and msg in self._on_sync):
+                continue
+            v = vals[sig]
+            if not lo <= v <= hi:
+                self.trip(f"{msg}.{sig} = {v:.6g} outside the plausible range [{lo:.6g}, {hi:.6g}]")
+        q, q_cycle = self._q_with_cycles()
+        boom = self.db.boom
+        have = np.isfinite(q)
+        m = self.cfg.joint_margin_rad
+        for j in np.flatnonzero(have):
+            if not boom.q_lower[j] - m <= q[j] <= boom.q_upper[j] + m:
+                self.trip(
+                    f"encoder of joint '{boom.joint_names[j]}' reads {q[j]:.4f} rad, outside the joint "
+                    f"limits [{boom.q_lower[j]:.4f}, {boom.q_upper[j]:.4f}] rad by more than {m} rad"
+                )
+        if self._q_prev is not None and self._q_prev_cycle is not None:
+            for j in np.flatnonzero(have & np.isfinite(self._q_prev)):
+                dc = q_cycle[j] - self._q_prev_cycle[j]
+                if dc <= 0:
+                    continue
+                allowed = self.cfg.jump_margin * boom.v_max[j] * dc * self.period + 2 * self._q_count[j]
+                step = abs(q[j] - self._q_prev[j])
+                if step > allowed:
+                    self.trip(
+                        f"encoder of joint '{boom.joint_names[j]}' jumped {step:.4f} rad in {dc} cycle(s); "
+                        f"at most {allowed:.4f} rad ({self.cfg.jump_margin} x v_max {boom.v_max[j]:.3g} rad/s)"
+                    )
+        self._q_prev, self._q_prev_cycle = q, q_cycle
+
+    # ------------------------------------------------------------ results
+    def _value(self, msg: str, sig: str) -> float:
+        vals = self._values.get(msg)
+        return float("nan") if vals is None else float(vals[sig])
+
+    def _q_with_cycles(self) -> tuple[np.ndarray, np.ndarray]:
+        q = np.array([self._value(m, s) for m, s in self.db.q_signals])
+        cyc = np.array([self._value_cycle.get(m, -1) for m, _ in self.db.q_signals])
+        return q, cyc
+
+    def sample(self) -> SensorSample:
+        """The newest values as a sensor sample, timed by the current cycle."""
+        q = np.array([self._value(m, s) for m, s in self.db.q_signals])
+        p1 = np.array([self._value(m, s) for m, s in self.db.p1_signals])
+        p2 = np.array([self._value(m, s) for m, s in self.db.p2_signals])
+        hammer = False
+        for b in self.db.bindings:
+            if b.role == "hammer_actual":
+                hammer = self._value(b.message, b.signal) == 1.0
+        extra = {key: self._value(m, s) for m, s, key in self.db.extra_signals}
+        return SensorSample(
+            time=max(self.cycle, 0) * self.period,
+            q=q,
+            p1=p1,
+            p2=p2,
+            hammer_on=hammer,
+            fault=self.fault,
+            extra=extra,
+        )
+
+    def freshness(self) -> dict[str, Freshness]:
+        """Age of every received message's newest value, by message name."""
+        out = {}
+        for m in self.db.received:
+            got = self._value_cycle.get(m.name, self._rx_cycle.get(m.name))
+            if m.name in self._heartbeats or m.name in self._emcy:
+                got = self._rx_cycle.get(m.name) if m.name in self._rx_time else None
+            age = None if got is None else self.cycle - got
+            out[m.name] = Freshness(
+                m.name, age, None if age is None else age * self.period, self._rx_time.get(m.name)
+            )
+        return out
