@@ -169,7 +169,6 @@ class Cylinder(Actuator):
         return self.upper - self.lower
 
 
-
 @dataclass(frozen=True)
 class RotaryMotor(Actuator):
     """A hydraulic motor driving its joint through a gear.

@@ -178,7 +178,10 @@ class Boom:
                 spec.displacement_m3,
                 spec.gear_ratio,
             )
-        assert spec.base_eye is not None and spec.rod_eye is not None
+        if spec.base_eye is None or spec.rod_eye is None:
+            raise ModelError(
+                f"actuator '{spec.name}'", None, "a cylinder needs a base and a rod eye"
+            )
         base_frame = self._add_eye(f"{spec.name}_base_eye", spec.base_eye.link, spec.base_eye.xyz)
         rod_frame = self._add_eye(f"{spec.name}_rod_eye", spec.rod_eye.link, spec.rod_eye.xyz)
         cyl = Cylinder(

@@ -230,11 +230,11 @@ class _Reader:
 
     def read_links(self) -> list[str]:
         links: list[str] = []
-        movable_children = {
-            (j.find("child").get("link") if j.find("child") is not None else None)  # type: ignore[union-attr]
-            for j in self.root.findall("joint")
-            if j.get("type") in _MOVABLE
-        }
+        movable_children = set()
+        for joint in self.root.findall("joint"):
+            child = joint.find("child")
+            if joint.get("type") in _MOVABLE and child is not None:
+                movable_children.add(child.get("link"))
         for el in self.root.findall("link"):
             name = el.get("name")
             if not name:
@@ -496,7 +496,8 @@ class _Reader:
         for act in desc.actuators:
             if act.kind != "cylinder":
                 continue
-            assert act.base_eye is not None and act.rod_eye is not None
+            if act.base_eye is None or act.rod_eye is None:  # read_cylinder guarantees both
+                continue
             base_chain = desc.chain(act.base_eye.link)
             rod_chain = desc.chain(act.rod_eye.link)
             if act.joint in base_chain or act.joint not in rod_chain:

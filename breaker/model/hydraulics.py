@@ -54,7 +54,9 @@ class ValveParams:
         for name in ("overlap_extend", "overlap_retract"):
             value = getattr(self, name)
             if not 0.0 <= value < 1.0:
-                raise ModelError("breaker:valve", value, f"{name} must lie in [0, 1) (fraction of spool travel)")
+                raise ModelError(
+                    "breaker:valve", value, f"{name} must lie in [0, 1) (fraction of spool travel)"
+                )
 
     @property
     def flow_coefficient(self) -> float:
@@ -120,12 +122,16 @@ class FrictionParams:
         _positive("breaker:friction", "smoothing_velocity", self.smoothing_velocity)
         if self.static < self.coulomb:
             raise ModelError(
-                "breaker:friction", (self.coulomb, self.static), "static friction must be >= coulomb friction"
+                "breaker:friction",
+                (self.coulomb, self.static),
+                "static friction must be >= coulomb friction",
             )
 
     def force(self, velocity: float) -> float:
         """Friction force opposing ``velocity`` (N or N m), the sign of ``velocity``."""
-        c = self.coulomb + (self.static - self.coulomb) * math.exp(-((velocity / self.stribeck_velocity) ** 2))
+        c = self.coulomb + (self.static - self.coulomb) * math.exp(
+            -((velocity / self.stribeck_velocity) ** 2)
+        )
         return c * math.tanh(velocity / self.smoothing_velocity) + self.viscous * velocity
 
 
@@ -234,7 +240,9 @@ def _non_negative(element: str, name: str, value: float) -> None:
         raise ModelError(element, value, f"{name} must be a finite number >= 0")
 
 
-def _number(attrs: dict[str, str], attr: str, element: str, path: str | None, default: float | None = None) -> float:
+def _number(
+    attrs: dict[str, str], attr: str, element: str, path: str | None, default: float | None = None
+) -> float:
     raw = attrs.get(attr)
     if raw is None:
         if default is not None:
@@ -271,18 +279,31 @@ def read_hydraulics(description: BoomDescription) -> Hydraulics:
     top = ext.get("hydraulics", ())
     if len(top) != 1:
         raise ModelError(
-            "breaker:hydraulics", len(top),
+            "breaker:hydraulics",
+            len(top),
             "exactly one <breaker:hydraulics supply_pressure=... tank_pressure=... relief_pressure=... "
-            "pump_flow=... bulk_modulus=.../> is needed", path,
+            "pump_flow=... bulk_modulus=.../> is needed",
+            path,
         )
     h = top[0]
     el = "breaker:hydraulics"
-    values = {k: _number(h, k, el, path) for k in ("supply_pressure", "tank_pressure", "relief_pressure", "pump_flow", "bulk_modulus")}
+    values = {
+        k: _number(h, k, el, path)
+        for k in (
+            "supply_pressure",
+            "tank_pressure",
+            "relief_pressure",
+            "pump_flow",
+            "bulk_modulus",
+        )
+    }
     hammers = ext.get("hammer", ())
     if len(hammers) != 1:
         raise ModelError(
-            "breaker:hammer", len(hammers),
-            "exactly one <breaker:hammer blow_frequency=... percussive_force=... min_feed_force=.../> is needed", path,
+            "breaker:hammer",
+            len(hammers),
+            "exactly one <breaker:hammer blow_frequency=... percussive_force=... min_feed_force=.../> is needed",
+            path,
         )
     hm = hammers[0]
     try:
@@ -299,7 +320,9 @@ def read_hydraulics(description: BoomDescription) -> Hydraulics:
         parts: dict[str, dict[str, str]] = {}
         for tag in ("valve", "chambers", "friction"):
             if tag not in spec.extra:
-                raise ModelError(f"{where} breaker:{tag}", None, f"<breaker:{tag} .../> is missing", path)
+                raise ModelError(
+                    f"{where} breaker:{tag}", None, f"<breaker:{tag} .../> is missing", path
+                )
             parts[tag] = spec.extra[tag]
         try:
             v = parts["valve"]
@@ -307,7 +330,12 @@ def read_hydraulics(description: BoomDescription) -> Hydraulics:
             ov_ext = _number(v, "overlap_extend", e, path, _number(v, "overlap", e, path, -1.0))
             ov_ret = _number(v, "overlap_retract", e, path, _number(v, "overlap", e, path, -1.0))
             if ov_ext < 0.0 or ov_ret < 0.0:
-                raise ModelError(e, (ov_ext, ov_ret), "needs overlap (or overlap_extend and overlap_retract) in [0, 1)", path)
+                raise ModelError(
+                    e,
+                    (ov_ext, ov_ret),
+                    "needs overlap (or overlap_extend and overlap_retract) in [0, 1)",
+                    path,
+                )
             valve = ValveParams(
                 _number(v, "nominal_flow", e, path),
                 _number(v, "nominal_pressure_drop", e, path),
@@ -322,7 +350,9 @@ def read_hydraulics(description: BoomDescription) -> Hydraulics:
             dead_a = _number(c, "dead_volume_a", e, path, dead)
             dead_b = _number(c, "dead_volume_b", e, path, dead)
             if dead_a == -1.0 or dead_b == -1.0:
-                raise ModelError(e, None, "needs dead_volume (or dead_volume_a and dead_volume_b) (m^3)", path)
+                raise ModelError(
+                    e, None, "needs dead_volume (or dead_volume_a and dead_volume_b) (m^3)", path
+                )
             chambers = ChamberParams(dead_a, dead_b, _number(c, "leakage", e, path))
             f = parts["friction"]
             e = f"{where} breaker:friction"

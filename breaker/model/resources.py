@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from breaker.errors import UnknownName
+
+if TYPE_CHECKING:
+    from breaker.model.boom import Boom
 
 #: The reference boom of the thesis.
 DEFAULT_BOOM = "x88_540r"
@@ -36,7 +40,7 @@ def urdf_path(name: str = DEFAULT_BOOM) -> Path:
     return path
 
 
-def load_boom(name_or_path: str | Path = DEFAULT_BOOM):  # type: ignore[no-untyped-def]
+def load_boom(name_or_path: str | Path = DEFAULT_BOOM) -> Boom:
     """Load a shipped boom by name, or any boom by URDF path.
 
     Raises:
