@@ -62,6 +62,7 @@ from breaker.signals import Command, SensorSample
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _THETA = 0.5
+_WORLD = pin.Convention.WORLD  # ABA that also leaves the joint placements oMi in data
 
 
 @dataclass(frozen=True)
@@ -313,6 +314,8 @@ class Simulator(Plant):
         self._cd = np.zeros(m)
         self._jc = np.zeros((m, n))
         self._kin(self._q, self._v)
+        self._fast = self._closed_form
+        self._fast_setup()
         self._sample = self._take_sample()
 
     # ------------------------------------------------------------------ set-up helpers
@@ -432,8 +435,12 @@ class Simulator(Plant):
         self._hammer = bool(command.hammer_on)
 
     def _advance(self) -> None:
-        for _ in range(self._n_sub):
-            self._step()
+        if self._fast:
+            self._run_fast(self._n_sub)
+        else:
+            for _ in range(self._n_sub):
+                self._step()
+        self._kin(self._q, self._v)
         if not (np.all(np.isfinite(self._q)) and np.all(np.isfinite(self._p))):
             self._fault = "simulation diverged (non-finite state)"
             raise PlantFault(self._fault)
@@ -545,7 +552,7 @@ class Simulator(Plant):
             r_act = r_act - ks * h * cd
 
         tau = jc.T @ f
-        a = pin.aba(self.model, self.data, q, v, tau)
+        a = pin.aba(self.model, self.data, q, v, tau, _WORLD)
 
         # environment at the tool tip (kinematics of q from ABA's forward pass)
         oMi = self.data.oMi[self._tool_joint]
@@ -585,6 +592,232 @@ class Simulator(Plant):
         self._account(h)
         self._t += h
         self._steps += 1
+
+    # ------------------------------------------------------------------ fast path
+    def _fast_setup(self) -> None:
+        """Per-actuator constants as Python floats for the scalar step.
+
+        For booms whose actuator Jacobian is diagonal (every cylinder spans exactly its joint,
+        motors drive theirs through a gear), the implicit term ``h/2 J_c^T D J_c`` is diagonal
+        in joint space and is handed to ABA as a joint armature: one ABA call then returns
+        ``(M + h/2 D)^-1 (tau - C v - G)``, the whole linearly implicit velocity step. With four
+        actuators, plain floats are faster than numpy arrays.
+        """
+        m = self.nm
+        self._valve_rows = [
+            (float(self._kv[k]), float(self._ov_ext[k]), float(self._inv_ext[k]),
+             float(self._ov_ret[k]), float(self._inv_ret[k]))
+            for k in range(m)
+        ]
+        rows = []
+        for k in range(m):
+            rows.append((
+                int(self._idx[k]), bool(self._is_cyl[k]), float(self._gear[k]),
+                float(self._k0[k]), float(self._k1[k]), float(self._off[k]),
+                float(self._area_1[k]), float(self._area_2[k]),
+                float(self._v_const[k]), float(self._v_slope[k]),
+                float(self._v_const[m + k]), float(-self._v_slope[m + k]),
+                float(self._c_lower[k]), float(self._c_upper[k]), float(self._leak[k]),
+                float(self._fc[k]), float(self._fs[k]), float(self._vs[k]), float(self._ve[k]),
+                float(self._fv[k]), float(self._ks[k]), float(self._ds[k]),
+            ))
+        self._rows = rows
+        self._spool_rows = [
+            (float(self._phi[k, 0, 0]), float(self._phi[k, 0, 1]), float(self._phi[k, 1, 0]),
+             float(self._phi[k, 1, 1]), float(self._gam[k, 0]), float(self._gam[k, 1]))
+            for k in range(m)
+        ]
+        self._armature = self.model.armature  # a view: writes reach the model
+
+    def _run_fast(self, steps: int) -> None:
+        h = self._h
+        th = _THETA
+        thh = th * h
+        ps, pt, pr, kr, qp = self._ps, self._pt, self._pr, self._kr, self._qp
+        d0sq, bulk = self._d0sq, self._bulk
+        model, data = self.model, self.data
+        arm = self._armature
+        m, n = self.nm, self.nq
+        rows, vrows, srows = self._rows, self._valve_rows, self._spool_rows
+        q, v = self._q, self._v
+        p = self._p.tolist()
+        x = self._x.tolist()
+        xd = self._xd.tolist()
+        u = self._u.tolist()
+        top = self._top_z + 0.05
+        tj, tl = self._tool_joint, self._tool_local
+        sqrt, cos, sin, tanh, exp = math.sqrt, math.cos, math.sin, math.tanh, math.exp
+        op_a = [0.0] * m
+        op_b = [0.0] * m
+        qs_a = [0.0] * m
+        qs_b = [0.0] * m
+        ss_a = [0.0] * m
+        ss_b = [0.0] * m
+        jac = [0.0] * m
+        gam_a = [0.0] * m
+        gam_b = [0.0] * m
+        dp_a = [0.0] * m
+        dp_b = [0.0] * m
+        tau = [0.0] * n
+        armd = [0.0] * n
+        for _ in range(steps):
+            # supply edges first: the pump's flow limit is shared by all sections
+            total = 0.0
+            for k in range(m):
+                kv, ove, ie, ovr, ir = vrows[k]
+                xk = x[k]
+                oa = (xk - ove) * ie * kv if xk > ove else 0.0
+                ob = (-xk - ovr) * ir * kv if -xk > ovr else 0.0
+                op_a[k] = oa
+                op_b[k] = ob
+                qa_ = qb_ = sa_ = sb_ = 0.0
+                if oa > 0.0:
+                    d = ps - p[k]
+                    if d > 0.0:
+                        r = d * d + d0sq
+                        r4 = r**-0.25
+                        qa_ = oa * d * r4
+                        sa_ = oa * (0.5 * d * d + d0sq) * r4 / r
+                if ob > 0.0:
+                    d = ps - p[m + k]
+                    if d > 0.0:
+                        r = d * d + d0sq
+                        r4 = r**-0.25
+                        qb_ = ob * d * r4
+                        sb_ = ob * (0.5 * d * d + d0sq) * r4 / r
+                qs_a[k], qs_b[k], ss_a[k], ss_b[k] = qa_, qb_, sa_, sb_
+                total += qa_ + qb_
+            scale = qp / total if total > qp else 1.0
+            qv = q.tolist()
+            vv = v.tolist()
+            for k in range(m):
+                (i, cyl, gear, k0, k1, off, a1, a2, va0, sva, vb0, svb, clo, cup, leak,
+                 fc, fs, vs, ve, fv, ks, ds) = rows[k]
+                if cyl:
+                    arg = qv[i] + off
+                    c = sqrt(k0 - k1 * cos(arg))
+                    j = 0.5 * k1 * sin(arg) / c
+                else:
+                    c = gear * qv[i]
+                    j = gear
+                cd = j * vv[i]
+                pa = p[k]
+                pb = p[m + k]
+                fa = scale * qs_a[k]
+                fb = scale * qs_b[k]
+                sa = -scale * ss_a[k]
+                sb = -scale * ss_b[k]
+                oa = op_a[k]
+                if oa > 0.0:  # B -> T
+                    d = pb - pt
+                    r = d * d + d0sq
+                    r4 = r**-0.25
+                    fb -= oa * d * r4
+                    sb -= oa * (0.5 * d * d + d0sq) * r4 / r
+                ob = op_b[k]
+                if ob > 0.0:  # A -> T
+                    d = pa - pt
+                    r = d * d + d0sq
+                    r4 = r**-0.25
+                    fa -= ob * d * r4
+                    sa -= ob * (0.5 * d * d + d0sq) * r4 / r
+                if pa > pr:
+                    fa -= kr * (pa - pr)
+                    sa -= kr
+                elif pa < pt:
+                    fa += kr * (pt - pa)
+                    sa -= kr
+                if pb > pr:
+                    fb -= kr * (pb - pr)
+                    sb -= kr
+                elif pb < pt:
+                    fb += kr * (pt - pb)
+                    sb -= kr
+                if leak:
+                    ql = leak * (pa - pb)
+                    fa -= ql
+                    fb += ql
+                    sa -= leak
+                    sb -= leak
+                ga = bulk / (va0 + sva * c)
+                ga = ga / (1.0 - h * ga * sa)
+                gb = bulk / (vb0 - svb * c)
+                gb = gb / (1.0 - h * gb * sb)
+                da = h * ga * (fa - a1 * cd)
+                db = h * gb * (fb + a2 * cd)
+                f = a1 * pa - a2 * pb
+                df0 = a1 * da - a2 * db
+                dd = thh * (a1 * a1 * ga + a2 * a2 * gb)
+                if fc or fv:
+                    t = tanh(cd / ve)
+                    lev = fc + (fs - fc) * exp(-(cd / vs) ** 2)
+                    f -= lev * t + fv * cd
+                    dd += lev * (1.0 - t * t) / ve + fv
+                if c > cup:
+                    f -= ks * (c - cup) + ds * cd
+                    dd += ds + thh * ks
+                    df0 -= ks * h * cd
+                elif c < clo:
+                    f += ks * (clo - c) - ds * cd
+                    dd += ds + thh * ks
+                    df0 -= ks * h * cd
+                jac[k] = j
+                gam_a[k] = ga
+                gam_b[k] = gb
+                dp_a[k] = da
+                dp_b[k] = db
+                tau[i] = j * (f + th * df0)
+                armd[i] = thh * j * j * dd
+            arm[:] = armd
+            tau_in = np.array(tau)
+            acc = pin.aba(model, data, q, v, tau_in, _WORLD)
+            tool = data.oMi[tj].act(tl)
+            if self._hammer or self._ext_on or tool[2] < top:
+                acc = self._fast_environment(q, v, tau_in, acc, tool)
+            else:
+                self._no_contact()
+            dv = h * acc
+            dvl = dv.tolist()
+            for k in range(m):
+                (i, cyl, gear, k0, k1, off, a1, a2, va0, sva, vb0, svb, clo, cup, leak,
+                 fc, fs, vs, ve, fv, ks, ds) = rows[k]
+                dcd = jac[k] * dvl[i]
+                p[k] += dp_a[k] - thh * gam_a[k] * a1 * dcd
+                p[m + k] += dp_b[k] + thh * gam_b[k] * a2 * dcd
+                p11, p12, p21, p22, g1, g2 = srows[k]
+                xk, xdk, uk = x[k], xd[k], u[k]
+                xn = p11 * xk + p12 * xdk + g1 * uk
+                xd[k] = p21 * xk + p22 * xdk + g2 * uk
+                x[k] = 1.0 if xn > 1.0 else (-1.0 if xn < -1.0 else xn)
+            q += h * (v + th * dv)
+            v += dv
+            self._account(h)
+            self._t += h
+            self._steps += 1
+        self._p[:] = p
+        self._x[:] = x
+        self._xd[:] = xd
+
+    def _fast_environment(
+        self, q: np.ndarray, v: np.ndarray, tau_in: np.ndarray, acc: np.ndarray, tool: np.ndarray
+    ) -> np.ndarray:
+        """Add the tool-tip forces to a fast step: ``(A + s u u^T)^-1 b`` by Sherman-Morrison."""
+        h, th = self._h, _THETA
+        jt = pin.computeFrameJacobian(self.model, self._jdata, q, self._tool_frame, _LWA)[:3]
+        tool_v = jt @ v
+        f_env, kz, cz = self._contacts(tool, tool_v)
+        force = f_env + self._f_ext
+        if self._hammer:
+            axis = self.data.oMi[self._tool_joint].rotation @ self._tool_axis_joint
+            force = force + (self._perc * math.sin(self._blow_w * self._t)) * axis
+        jz = jt[2]
+        tau_env = jt.T @ force - (th * kz * h * float(jz @ v)) * jz
+        z = pin.aba(self.model, self.data, q, v, tau_in + tau_env, _WORLD)
+        if kz > 0.0 or cz > 0.0:
+            s = th * h * (cz + th * h * kz)
+            y = pin.aba(self.model, self.data, q, v, tau_in + jz) - acc
+            z = z - (s * float(jz @ z) / (1.0 + s * float(jz @ y))) * y
+        return np.asarray(z)
 
     # ------------------------------------------------------------------ environment
     def _no_contact(self) -> None:
