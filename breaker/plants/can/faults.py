@@ -72,6 +72,7 @@ class FaultyBus(can.BusABC):
             self._wake.notify()
 
     def _put(self, msg: can.Message) -> None:
+        msg.timestamp = time.time()
         self.inner.send(msg)
         self.delivered.append(msg)
 

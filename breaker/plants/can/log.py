@@ -38,7 +38,22 @@ class TrafficLog(can.Listener):
         self.frames = 0
 
     def on_message_received(self, msg: can.Message) -> None:
-        """Write one frame (received, or sent with ``is_rx=False``)."""
+        """Write one frame (received, or sent with ``is_rx=False``).
+
+        Bus names (a virtual channel's string) are dropped: the binary formats number channels.
+        """
+        if msg.channel is not None and not isinstance(msg.channel, int):
+            msg = can.Message(
+                timestamp=msg.timestamp,
+                arbitration_id=msg.arbitration_id,
+                is_extended_id=msg.is_extended_id,
+                is_remote_frame=msg.is_remote_frame,
+                is_error_frame=msg.is_error_frame,
+                dlc=msg.dlc,
+                data=msg.data,
+                is_rx=msg.is_rx,
+                check=False,
+            )
         with self._lock:
             if self._stopped:
                 return

@@ -48,7 +48,7 @@ class VirtualBoomNode:
         close_plant: Close the plant in :meth:`close`.
 
     Attributes:
-        offsets: Added to a signal's physical value before encoding, by signal name
+        offsets: Added to a signal's physical value before encoding, by ``"Message.Signal"``
             (fault injection: a sensor offset).
         frozen: Messages whose frame is repeated unchanged from now on (a stuck device).
         silent: Messages no longer sent (a dead device).
@@ -198,7 +198,7 @@ class VirtualBoomNode:
         if name in self.frozen and name in self._frozen_data:
             data = self._frozen_data[name]
         else:
-            vals = {k: v + self.offsets.get(k, 0.0) for k, v in values.items()}
+            vals = {k: v + self.offsets.get(f"{name}.{k}", 0.0) for k, v in values.items()}
             data = self.db.encode(m, vals, counter)
             self._frozen_data[name] = data
         try:
@@ -213,7 +213,7 @@ class VirtualBoomNode:
             values.setdefault(msg, {})[sig] = float(x)
         for (msg, sig), x in zip(db.p1_signals + db.p2_signals, list(s.p1) + list(s.p2), strict=True):
             values.setdefault(msg, {})[sig] = float(x)
-        spool_actual = {f"spool_actual_{a}": float(x) for a, x in zip(self.plant.boom.actuator_names, self.applied.spool, strict=True)}
+        spool_actual = {f"spool_{a}": float(x) for a, x in zip(self.plant.boom.actuator_names, self.applied.spool, strict=True)}
         for msg, sig, key in db.extra_signals:
             x = s.extra.get(key, spool_actual.get(key))
             if x is not None:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections import Counter
 from dataclasses import dataclass
 
@@ -70,6 +71,8 @@ class Watchdog:
         self.frames = 0
         self.fault: str | None = None
         self.fault_cycle: int | None = None
+        #: Wall-clock time (``time.time()``, the python-can time stamp clock) of the fault.
+        self.fault_time: float | None = None
         self._values: dict[str, dict[str, float]] = {}
         self._value_cycle: dict[str, int] = {}
         self._rx_cycle: dict[str, int] = {}
@@ -163,6 +166,7 @@ class Watchdog:
         if self.fault is None:
             self.fault = reason
             self.fault_cycle = self.cycle
+            self.fault_time = time.time()
             log.warning("CAN fault in cycle %d: %s", self.cycle, reason)
 
     # ------------------------------------------------------------ checks

@@ -1,0 +1,182 @@
+"""The CAN driver against a virtual boom node on python-can's in-process virtual bus."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import can
+import cantools
+import numpy as np
+import pytest
+from can_support import ScriptedPlant, SineController, channel, no_open_buses  # noqa: F401
+
+import breaker
+from breaker.cli import main as cli_main
+from breaker.errors import PlantError, PlantFault
+from breaker.plants import run_loop
+from breaker.plants.can import CanConfig, CanDatabase, CanPlant, VirtualBoomNode, bus_load, read_log
+from breaker.signals import Command
+
+BOOMS = ("x88_540r", "mc_compact")
+
+
+def _lockstep(**kw: object) -> CanConfig:
+    return CanConfig(channel=channel(), realtime=False, **kw)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("name", BOOMS)
+def test_lockstep_loop_matches_direct_loop(name: str) -> None:
+    """Same controller, same plant: over CAN the samples differ only by the frames' quantisation."""
+    boom = breaker.load_boom(name)
+    cfg = _lockstep()
+    n = 200
+    with VirtualBoomNode(ScriptedPlant(boom), config=cfg), CanPlant(boom, cfg) as plant:
+        over_can = run_loop(plant, SineController(boom.nq), n)
+        assert plant.fault is None
+        assert plant.ignored == {}
+    direct = run_loop(ScriptedPlant(boom), SineController(boom.nq), n)
+    db = CanDatabase.for_boom(boom)
+    count = max(abs(db.message(m).get_signal_by_name(s).scale) for m, s in db.q_signals)
+    spool_lsb = abs(db.command.get_signal_by_name(db.spool_signals[0]).scale)
+    # each cycle the spool is rounded to half an LSB; joints integrate spool * v_max * dt
+    bound = n * 0.5 * spool_lsb * float(np.max(boom.v_max)) * 0.01 + 2 * count
+    for a, b in zip(over_can.samples, direct.samples, strict=True):
+        assert a.time == pytest.approx(b.time)
+        np.testing.assert_allclose(a.q, b.q, atol=bound)
+        np.testing.assert_allclose(a.p1, b.p1, atol=0.06e5 + 2e5 * bound)
+        np.testing.assert_allclose(a.p2, b.p2, atol=0.06e5 + 2e5 * bound)
+        assert a.extra["supply_pressure_pa"] == pytest.approx(b.extra["supply_pressure_pa"], abs=2000)
+
+
+def test_lockstep_with_the_simulator() -> None:
+    sim_mod = pytest.importorskip("breaker.plants.sim")
+    boom = breaker.load_boom("x88_540r")
+    cfg = _lockstep()
+    n = 150
+    with VirtualBoomNode(sim_mod.Simulator(boom, seed=3), config=cfg), CanPlant(boom, cfg) as plant:
+        over_can = run_loop(plant, SineController(boom.nq, 0.6), n)
+        assert plant.fault is None
+    direct = run_loop(sim_mod.Simulator(boom, seed=3), SineController(boom.nq, 0.6), n)
+    dq = max(float(np.max(np.abs(a.q - b.q))) for a, b in zip(over_can.samples, direct.samples, strict=True))
+    dp = max(float(np.max(np.abs(a.p1 - b.p1))) for a, b in zip(over_can.samples, direct.samples, strict=True))
+    assert dq < 1e-3  # rad: a few encoder counts of the simulator's own resolution
+    assert dp < 1e5  # Pa: 1 bar, against the 0.1 bar frame resolution and 0.3 bar sensor noise
+
+
+def test_time_freshness_and_counts() -> None:
+    boom = breaker.load_boom("x88_540r")
+    cfg = _lockstep()
+    with VirtualBoomNode(ScriptedPlant(boom), config=cfg) as node, CanPlant(boom, cfg) as plant:
+        for k in range(25):
+            s = plant.read()
+            assert s.time == pytest.approx(k * plant.control_period)
+            plant.write(Command(np.full(4, 0.1)))
+            plant.advance()
+        fresh = plant.freshness()
+        db = plant.database
+        for m in db.on_sync:
+            assert fresh[m.name].age_cycles == 0
+            assert fresh[m.name].timestamp is not None
+        assert fresh["Hydraulics"].age_cycles is not None and fresh["Hydraulics"].age_cycles < 10
+        assert fresh["HeartbeatValveNode"].age_cycles is not None
+        assert fresh["EmcyValveNode"].age_cycles is None  # never sent
+        assert node.syncs == 26
+        assert node.applied.enable and node.applied.spool[0] == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc", ".log"])
+def test_traffic_log_formats(tmp_path: Path, suffix: str) -> None:
+    """Every frame sent and received is in the log; python-can and cantools both read it."""
+    boom = breaker.load_boom("x88_540r")
+    path = tmp_path / f"run{suffix}"
+    cfg = _lockstep(log_path=str(path))
+    with VirtualBoomNode(ScriptedPlant(boom), config=cfg), CanPlant(boom, cfg) as plant:
+        run_loop(plant, SineController(boom.nq), 30)
+    sent, received = plant.sent, plant.watchdog.frames
+    frames = list(read_log(path))
+    assert len(frames) == sent + received
+    ids = [f.arbitration_id for f in frames]
+    assert ids.count(0x080) == 31  # the start-up SYNC and one per advance
+    db = cantools.database.load_file(str(plant.database.path))
+    for f in frames:
+        db.decode_message(f.arbitration_id, bytes(f.data))
+    if suffix == ".log":
+        # cantools' own log parser (what `cantools decode` uses) reads candump text
+        from cantools.logreader import Parser
+
+        with open(path) as fh:
+            parsed = [frame for _, frame in Parser(fh).iterlines() if frame is not None]
+        assert len(parsed) == len(frames)
+        assert [p.frame_id for p in parsed] == ids
+
+
+def test_realtime_paces_the_cycle() -> None:
+    boom = breaker.load_boom("mc_compact")
+    cfg = CanConfig(channel=channel(), realtime=True)
+    n = 30
+    with VirtualBoomNode(ScriptedPlant(boom), config=cfg), CanPlant(boom, cfg) as plant:
+        t0 = time.monotonic()
+        run_loop(plant, SineController(boom.nq), n)
+        elapsed = time.monotonic() - t0
+        assert plant.fault is None, plant.fault
+    assert elapsed >= (n - 1) * plant.control_period  # waits for the cycle, never runs ahead
+
+
+def test_no_node_fails_at_startup_and_closes_the_bus() -> None:
+    boom = breaker.load_boom("x88_540r")
+    with pytest.raises(PlantFault, match=r"no complete answer to the first SYNC.*EncoderSlewPosition"):
+        CanPlant(boom, _lockstep(startup_timeout_s=0.1))
+
+
+def test_unknown_interface_is_a_plant_error() -> None:
+    boom = breaker.load_boom("x88_540r")
+    with pytest.raises(PlantError, match=r"cannot open CAN interface 'no_such_iface'"):
+        CanPlant(boom, CanConfig(interface="no_such_iface", channel="x"))
+
+
+def test_close_twice_and_closed_use() -> None:
+    boom = breaker.load_boom("x88_540r")
+    cfg = _lockstep()
+    with VirtualBoomNode(ScriptedPlant(boom), config=cfg) as node:
+        plant = CanPlant(boom, cfg)
+        plant.close()
+        plant.close()
+        with pytest.raises(PlantError, match="closed"):
+            plant.read()
+        node.close()
+
+
+def test_bad_config_values() -> None:
+    with pytest.raises(PlantError, match="stale_cycles"):
+        CanConfig(stale_cycles=-1)
+    with pytest.raises(PlantError, match="reply_timeout_s"):
+        CanConfig(reply_timeout_s=0.0)
+
+
+def test_cli_can_load(capsys: pytest.CaptureFixture[str]) -> None:
+    boom = breaker.load_boom("x88_540r")
+    total = bus_load(CanDatabase.for_boom(boom)).total * 100
+    assert cli_main(["can-load"]) == 0
+    out = capsys.readouterr().out
+    assert f"{total:.1f} % of 250 kbit/s" in out
+    assert cli_main(["can-load", "mc_compact", "--bitrate", "125000"]) == 1
+    assert cli_main(["can-load", "--dbc", "/nonexistent.dbc"]) == 1
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_log_readable_by_python_can_player(tmp_path: Path) -> None:
+    """A recorded log replays onto a bus with python-can's MessageSync (what can.player does)."""
+    boom = breaker.load_boom("x88_540r")
+    path = tmp_path / "run.blf"
+    cfg = _lockstep(log_path=str(path))
+    with VirtualBoomNode(ScriptedPlant(boom), config=cfg), CanPlant(boom, cfg):
+        pass
+    ch = channel()
+    with can.Bus(interface="virtual", channel=ch) as tx, can.Bus(interface="virtual", channel=ch) as rx:
+        for msg in can.MessageSync(can.LogReader(str(path)), timestamps=False):
+            tx.send(msg)
+        got = 0
+        while rx.recv(0.0) is not None:
+            got += 1
+    assert got == len(list(read_log(path)))
