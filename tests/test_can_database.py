@@ -125,7 +125,7 @@ def test_unknown_and_extended_identifiers_are_malformed() -> None:
 def test_encode_clips_to_representable_and_keeps_implausible() -> None:
     m = REF.message("ChamberPressures1")
     sig = m.signals[0]
-    lo, hi = plausible_range(sig)
+    _, hi = plausible_range(sig)
     d = REF.decode(m.frame_id, REF.encode(m, {sig.name: hi + 5e6}))
     assert d.values[sig.name] > hi  # an implausible reading still goes on the wire
     d = REF.decode(m.frame_id, REF.encode(m, {sig.name: 1e12}))

@@ -170,23 +170,28 @@ class CanPlant(Plant):
             self._enter_safe_state()
 
     def _startup(self) -> None:
-        self._sync()
+        """SYNC until every frame due on SYNC has answered one (frames may be lost at start)."""
         deadline = time.monotonic() + self.config.startup_timeout_s
-        with self._cond:
-            while not self.watchdog.complete():
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    missing = [
-                        m.name for m in self.database.on_sync
-                        if m.name not in self.watchdog.freshness() or self.watchdog.freshness()[m.name].age_cycles != 0
-                    ]
+        while True:
+            self._sync()
+            retry = min(deadline, time.monotonic() + self.config.reply_timeout_s)
+            with self._cond:
+                while not self.watchdog.complete() and time.monotonic() < retry:
+                    self._cond.wait(max(0.0, retry - time.monotonic()))
+                if self.watchdog.complete():
+                    self.watchdog.end_cycle()
+                    break
+                if time.monotonic() >= deadline:
+                    fresh = self.watchdog.freshness()
+                    missing = [m.name for m in self.database.on_sync if fresh[m.name].age_cycles != 0]
                     raise PlantFault(
                         f"no complete answer to the first SYNC on {self.config.interface} "
                         f"{self.config.channel!r} within {self.config.startup_timeout_s} s; missing: "
                         f"{', '.join(missing)}"
                     )
-                self._cond.wait(left)
-            self.watchdog.end_cycle()
+            if self.config.realtime:
+                time.sleep(max(0.0, self._cycle_start + self.control_period - time.monotonic()))
+        self._t0 = self._cycle_start - self.watchdog.cycle * self.control_period
         if self.watchdog.fault is not None:
             self._enter_safe_state()
 

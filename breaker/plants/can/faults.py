@@ -29,6 +29,7 @@ class FaultyBus(can.BusABC):
     Attributes:
         delivered: Every frame put on the wire, in order.
         dropped: Every frame lost.
+        history: Every frame given to :meth:`send`, in order, and whether it was passed on.
     """
 
     def __init__(self, inner: can.BusABC, drop_rate: float = 0.0, delay_s: float = 0.0, seed: int = 0, **kwargs: Any):
@@ -41,6 +42,7 @@ class FaultyBus(can.BusABC):
         self.delay_s = float(delay_s)
         self.delivered: list[can.Message] = []
         self.dropped: list[can.Message] = []
+        self.history: list[tuple[can.Message, bool]] = []
         self._rng = random.Random(seed)
         self._lock = threading.Lock()
         self._queue: list[tuple[float, int, can.Message]] = []
@@ -60,7 +62,9 @@ class FaultyBus(can.BusABC):
         with self._lock:
             if self._rng.random() < self.drop_rate:
                 self.dropped.append(msg)
+                self.history.append((msg, False))
                 return
+            self.history.append((msg, True))
             if self.delay_s <= 0.0:
                 self._put(msg)
                 return

@@ -82,6 +82,7 @@ class VirtualBoomNode:
         self._command_counter: int | None = None
         self._command_counter_since = 0
         self._command_fresh_sync = 1  # no command is due before the first SYNC's answers
+        self._command_rx_sync = 1
         self._prev_low = 0
         self._hb_sync = 0
         self._hb_limit = max(1, math.ceil(self.config.heartbeat_timeout_s / self.db.period - 1e-9))
@@ -128,6 +129,7 @@ class VirtualBoomNode:
                 self._trip(f"{name}: bad CRC", ERROR_PROTOCOL)
                 return
             self._command = d.values
+            self._command_rx_sync = self.syncs
             if d.counter != self._command_counter:
                 self._command_counter = d.counter
                 self._command_counter_since = self.syncs
@@ -156,7 +158,7 @@ class VirtualBoomNode:
             return
         late = self.syncs - 1 - self._command_fresh_sync  # cycles without a fresh command
         if late > limit:
-            if self._command is not None and self.syncs - self._command_counter_since > limit:
+            if self.syncs - 1 - self._command_rx_sync <= limit:
                 why = f"alive counter stopped at {self._command_counter}"
             else:
                 why = "missing"
