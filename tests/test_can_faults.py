@@ -9,11 +9,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import can
-import pytest
 from can_support import ScriptedPlant, SineController, channel, no_open_buses  # noqa: F401
 
 import breaker
-from breaker.plants.can import CanConfig, CanDatabase, CanPlant, FaultyBus, VirtualBoomNode, read_log
+from breaker.plants.can import (
+    CanConfig,
+    CanDatabase,
+    CanPlant,
+    FaultyBus,
+    VirtualBoomNode,
+    read_log,
+)
 from breaker.plants.can.node import ERROR_RPDO_TIMEOUT
 from breaker.signals import Command
 
