@@ -1,0 +1,319 @@
+"""QP backends for the differential IK: ``min 0.5 x^T H x + c^T x  s.t.  G x <= h``.
+
+One small class per solver, each keeping its warm-start state across control cycles:
+
+* ``daqp``: dual active-set solver, called directly; warm-started with the previous active set.
+  The default (measured fastest on this problem, and exact: ``benchmarks/ik.py``).
+* ``quadprog``: Goldfarb-Idnani dual active set, called directly (it cannot be warm-started).
+* ``proxqp``: proxsuite's dense ProxQP, a persistent problem warm-started with the previous
+  primal and dual solution.
+* ``osqp``: OSQP (ADMM), a persistent problem with a fixed dense pattern, warm-started; its
+  answer is only accurate to its tolerances (the IK's exact check cuts back any overshoot).
+* ``qpsolvers:<name>``: any solver through :func:`qpsolvers.solve_qp` (with ``initvals``).
+
+Backend exceptions are re-raised as :class:`QpSolverError`; a solver that finds no solution
+returns ``None``.
+"""
+
+from __future__ import annotations
+
+import abc
+import importlib.util
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from breaker.errors import BreakerError, UnknownName
+
+#: Preference order of the default backend (fastest exact first, as measured).
+PREFERENCE = ("daqp", "quadprog", "proxqp", "osqp")
+
+_INF = 1e20
+
+
+class QpSolverError(BreakerError):
+    """A QP backend failed with an error of its own.
+
+    Attributes:
+        solver: The backend's name.
+        reason: The backend's message.
+    """
+
+    def __init__(self, solver: str, reason: str):
+        self.solver = solver
+        self.reason = reason
+        super().__init__(f"QP solver {solver!r} failed: {reason}")
+
+
+class QpBackend(abc.ABC):
+    """A QP solver for problems of one fixed shape, reused across control cycles."""
+
+    #: The backend's name.
+    name: str = ""
+
+    #: True if the backend's solution satisfies the constraints to machine precision.
+    exact: bool = True
+
+    @abc.abstractmethod
+    def solve(
+        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray
+    ) -> np.ndarray | None:
+        """Minimise ``0.5 x^T H x + c^T x`` subject to ``G x <= h``; None if infeasible.
+
+        Raises:
+            QpSolverError: The solver raised an error.
+        """
+
+    def reset(self) -> None:  # noqa: B027 - optional hook
+        """Forget the warm start."""
+
+
+class DaqpBackend(QpBackend):
+    """daqp, called directly, warm-started with the previous active set."""
+
+    name = "daqp"
+
+    def __init__(self) -> None:
+        import daqp
+
+        self._solve = daqp.solve
+        self._sense: np.ndarray | None = None
+        self._blower = np.full(0, -_INF)
+
+    def reset(self) -> None:
+        """Forget the warm start."""
+        self._sense = None
+
+    def solve(
+        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray
+    ) -> np.ndarray | None:
+        """Solve with daqp (see :meth:`QpBackend.solve`)."""
+        m = h.size
+        sense = self._sense
+        if sense is None or sense.size != m:
+            sense = np.zeros(m, dtype=np.int32)
+        if self._blower.size != m:
+            self._blower = np.full(m, -_INF)
+        try:
+            x, _, flag, info = self._solve(H, c, G, h, self._blower, sense)
+        except Exception as err:  # daqp raises plain exceptions
+            raise QpSolverError(self.name, str(err)) from err
+        if flag < 1:
+            self._sense = None
+            return None
+        self._sense = (info["lam"] != 0.0).astype(np.int32)
+        return x  # type: ignore[no-any-return]
+
+
+class QuadprogBackend(QpBackend):
+    """quadprog, called directly (no warm start: the dual method starts unconstrained)."""
+
+    name = "quadprog"
+
+    def __init__(self) -> None:
+        import quadprog
+
+        self._solve = quadprog.solve_qp
+
+    def solve(
+        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray
+    ) -> np.ndarray | None:
+        """Solve with quadprog (see :meth:`QpBackend.solve`)."""
+        try:
+            x = self._solve(H, -c, -G.T, -h, 0)[0]
+        except ValueError as err:
+            if "constraints are inconsistent" in str(err):
+                return None
+            raise QpSolverError(self.name, str(err)) from err
+        return np.asarray(x)
+
+
+class ProxqpBackend(QpBackend):
+    """proxsuite's dense ProxQP: a persistent problem, warm-started with the last solution."""
+
+    name = "proxqp"
+    exact = False
+
+    def __init__(self, eps_abs: float = 1e-9) -> None:
+        from proxsuite import proxqp
+
+        self._proxqp = proxqp
+        self._eps = eps_abs
+        self._qp: Any = None
+        self._shape: tuple[int, int] = (0, 0)
+
+    def reset(self) -> None:
+        """Forget the warm start."""
+        self._qp = None
+
+    def solve(
+        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray
+    ) -> np.ndarray | None:
+        """Solve with ProxQP (see :meth:`QpBackend.solve`)."""
+        px = self._proxqp
+        n, m = c.size, h.size
+        lower = np.full(m, -_INF)
+        try:
+            if self._qp is None or self._shape != (n, m):
+                qp = px.dense.QP(n, 0, m)
+                qp.settings.eps_abs = self._eps
+                qp.settings.eps_rel = 0.0
+                qp.settings.initial_guess = px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                qp.settings.verbose = False
+                qp.init(H, c, None, None, G, lower, h)
+                self._qp, self._shape = qp, (n, m)
+            else:
+                qp = self._qp
+                qp.update(H, c, None, None, G, lower, h)
+            qp.solve()
+        except Exception as err:  # proxsuite raises plain exceptions
+            raise QpSolverError(self.name, str(err)) from err
+        status = qp.results.info.status
+        if status != px.QPSolverOutput.PROXQP_SOLVED:
+            self._qp = None
+            return None
+        return np.array(qp.results.x)
+
+
+class OsqpBackend(QpBackend):
+    """OSQP with a fixed dense sparsity pattern, updated and warm-started every cycle."""
+
+    name = "osqp"
+    exact = False
+
+    def __init__(self, eps_abs: float = 1e-6) -> None:
+        import osqp
+        from scipy import sparse
+
+        self._osqp = osqp
+        self._sparse = sparse
+        self._eps = eps_abs
+        self._prob: Any = None
+        self._shape: tuple[int, int] = (0, 0)
+
+    def reset(self) -> None:
+        """Forget the warm start."""
+        self._prob = None
+
+    def solve(
+        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray
+    ) -> np.ndarray | None:
+        """Solve with OSQP (see :meth:`QpBackend.solve`)."""
+        n, m = c.size, h.size
+        sp = self._sparse
+        # values in column-major order of the full upper triangle / the full matrix
+        iu = np.triu_indices(n)
+        order = np.lexsort((iu[0], iu[1]))
+        p_rows, p_cols = iu[0][order], iu[1][order]
+        px = H[p_rows, p_cols]
+        ax = G.T.reshape(-1)
+        lower = np.full(m, -np.inf)
+        try:
+            if self._prob is None or self._shape != (n, m):
+                P = sp.csc_matrix((np.ones_like(px), (p_rows, p_cols)), shape=(n, n))
+                P.data[:] = px
+                A = sp.csc_matrix(np.ones((m, n)))
+                A.data[:] = ax
+                prob = self._osqp.OSQP()
+                prob.setup(P, c, A, lower, h, verbose=False, warm_starting=True, eps_abs=self._eps,
+                           eps_rel=0.0, polishing=True)  # fmt: skip
+                self._prob, self._shape = prob, (n, m)
+            else:
+                prob = self._prob
+                prob.update(Px=px, Ax=ax, q=c, l=lower, u=h)
+            res = prob.solve()
+        except Exception as err:  # OSQP raises plain exceptions
+            raise QpSolverError(self.name, str(err)) from err
+        if res.info.status_val not in (1, 2):  # solved, solved inaccurate
+            self._prob = None
+            return None
+        return np.asarray(res.x)
+
+
+class QpsolversBackend(QpBackend):
+    """Any solver through :func:`qpsolvers.solve_qp`, warm-started with ``initvals``.
+
+    Args:
+        solver: A name in :data:`qpsolvers.available_solvers`.
+    """
+
+    exact = False
+
+    def __init__(self, solver: str) -> None:
+        import qpsolvers
+
+        self._qpsolvers = qpsolvers
+        self.solver = solver
+        self.name = f"qpsolvers:{solver}"
+        self._x: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget the warm start."""
+        self._x = None
+
+    def solve(
+        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray
+    ) -> np.ndarray | None:
+        """Solve through qpsolvers (see :meth:`QpBackend.solve`)."""
+        init = self._x if self._x is not None and self._x.size == c.size else None
+        try:
+            x = self._qpsolvers.solve_qp(H, c, G, h, solver=self.solver, initvals=init)
+        except Exception as err:  # qpsolvers re-raises backend errors as its own types
+            raise QpSolverError(self.name, str(err)) from err
+        self._x = None if x is None else np.asarray(x)
+        return self._x
+
+
+_DIRECT: dict[str, tuple[str, Callable[[], QpBackend]]] = {
+    "daqp": ("daqp", DaqpBackend),
+    "quadprog": ("quadprog", QuadprogBackend),
+    "proxqp": ("proxsuite", ProxqpBackend),
+    "osqp": ("osqp", OsqpBackend),
+}
+
+
+def available_backends() -> tuple[str, ...]:
+    """Names of the backends whose solver is installed (direct ones, then ``qpsolvers:*``)."""
+    names = [
+        name
+        for name, (module, _) in _DIRECT.items()
+        if importlib.util.find_spec(module) is not None
+    ]
+    try:
+        import qpsolvers
+
+        names += [f"qpsolvers:{s}" for s in qpsolvers.available_solvers]
+    except ImportError:  # pragma: no cover - qpsolvers is a dependency
+        pass
+    return tuple(names)
+
+
+def default_backend_name() -> str:
+    """The preferred installed backend (see :data:`PREFERENCE`).
+
+    Raises:
+        UnknownName: No QP solver is installed.
+    """
+    available = available_backends()
+    for name in PREFERENCE:
+        if name in available:
+            return name
+    if available:
+        return available[0]
+    raise UnknownName("QP solver", "(default)", PREFERENCE)
+
+
+def make_backend(name: str | None = None) -> QpBackend:
+    """A fresh backend by name; None picks :func:`default_backend_name`.
+
+    Raises:
+        UnknownName: The solver is not known or not installed; lists the available ones.
+    """
+    name = default_backend_name() if name is None else name
+    available = available_backends()
+    if name not in available:
+        raise UnknownName("QP solver", name, available)
+    if name in _DIRECT:
+        return _DIRECT[name][1]()
+    return QpsolversBackend(name.split(":", 1)[1])

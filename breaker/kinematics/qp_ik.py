@@ -1,0 +1,384 @@
+"""QP differential inverse kinematics under joint, stroke, velocity and floor limits.
+
+Each control cycle solves one QP in the joint step ``dq`` (rad)::
+
+    min  sum_tasks 0.5 dq^T H_t dq + c_t^T dq  +  0.5 damping |dq|^2
+    s.t. G_l dq <= h_l  for every limit
+
+The tasks (:mod:`breaker.kinematics.tasks`) and limits (:mod:`breaker.kinematics.limits`) each
+return their term; the solver only stacks them. Limits hold exactly, not just to the QP
+solver's tolerance: the step's end point is checked with the exact (nonlinear) strokes, tool
+height and joint positions, and the step is cut back until every limit holds. A configuration
+that starts outside a limit is driven back toward it (rows already violated are asked to
+recover, or at worst not to get worse), so the QP never becomes infeasible.
+
+The joint step is the optimisation variable; a step of one control cycle ``dt`` is bounded by
+the velocity limits. Tasks have gains (fraction of the error removed per step) and weights; the
+vertical-axis task's weight dominates the position task's by orders of magnitude.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from breaker.errors import UnreachableTarget
+from breaker.kinematics.backends import QpBackend, make_backend
+from breaker.kinematics.configuration import Configuration
+from breaker.kinematics.limits import (
+    FloorLimit,
+    JointLimit,
+    Limit,
+    StrokeLimit,
+    StrokeRateLimit,
+    VelocityLimit,
+)
+from breaker.kinematics.limits.floor_limit import tool_reach
+from breaker.kinematics.stroke_map import StrokeMap
+from breaker.kinematics.tasks import AxisTask, PositionTask, PostureTask, Task
+from breaker.kinematics.tasks.task import TaskError
+from breaker.model import Boom
+
+#: Axis error below which the hammer counts as vertical (rad): 0.1 degree.
+VERTICAL_TOLERANCE = math.radians(0.1)
+
+
+class IkStep(NamedTuple):
+    """One control cycle of the differential IK.
+
+    Attributes:
+        q_next: Joint positions after the step (rad).
+        dq: The step taken, ``q_next - q`` (rad).
+        scale: Fraction of the QP's step kept after the exact limit check (1 if none cut).
+        status: ``"ok"``, ``"cut back"``, ``"recovering"`` (started outside a limit),
+            ``"held"`` (no safe step; stayed at q) or ``"solver failed"``.
+    """
+
+    q_next: np.ndarray
+    dq: np.ndarray
+    scale: float
+    status: str
+
+
+class IkResult(NamedTuple):
+    """The result of iterating the IK to convergence.
+
+    Attributes:
+        q: Final joint positions (rad).
+        reached: True if the position is within tolerance and the tool axis within
+            :data:`VERTICAL_TOLERANCE` of the commanded axis.
+        position_error: Distance from the tool tip to the target (m).
+        axis_error: Angle of the tool axis from the commanded axis (rad).
+        iterations: Steps taken.
+        tool_position: Final tool tip (m): the nearest reachable pose when not reached.
+    """
+
+    q: np.ndarray
+    reached: bool
+    position_error: float
+    axis_error: float
+    iterations: int
+    tool_position: np.ndarray
+
+
+class QpIK:
+    """Differential IK of a boom: stacked task objectives under hard linear limits.
+
+    Args:
+        boom: The boom.
+        tasks: Objectives (e.g. :class:`PositionTask`, :class:`AxisTask`, :class:`PostureTask`).
+        limits: Hard limits (e.g. :class:`JointLimit`, :class:`StrokeLimit`, :class:`FloorLimit`).
+        solver: QP backend name (:func:`breaker.kinematics.backends.available_backends`);
+            None picks the fastest exact one installed.
+        damping: Levenberg-Marquardt damping on the step (1/rad^2), keeps the QP strictly convex.
+        recovery_gain: Fraction of a violation to recover in one step, in (0, 1].
+
+    Raises:
+        UnknownName: The solver is not installed.
+        TaskError: ``damping`` or ``recovery_gain`` is out of range.
+    """
+
+    def __init__(
+        self,
+        boom: Boom,
+        tasks: Sequence[Task],
+        limits: Sequence[Limit],
+        solver: str | None = None,
+        damping: float = 1e-8,
+        recovery_gain: float = 0.5,
+    ):
+        if not (math.isfinite(damping) and damping >= 0.0):
+            raise TaskError("damping", damping, "a finite number >= 0")
+        if not (math.isfinite(recovery_gain) and 0.0 < recovery_gain <= 1.0):
+            raise TaskError("recovery_gain", recovery_gain, "a number in (0, 1]")
+        self.boom = boom
+        self.tasks = list(tasks)
+        self.limits = list(limits)
+        self.backend: QpBackend = make_backend(solver)
+        self.damping = float(damping)
+        self.recovery_gain = float(recovery_gain)
+        self.stroke_map = StrokeMap(boom)
+        self._data = boom.model.createData()
+        self._damping_H = self.damping * np.eye(boom.nq)
+        self._zeros = np.zeros(boom.nq)
+        self._groups_key: tuple[bool, ...] = ()
+        self._groups_cache: tuple[list[Limit], list[Limit], list[Limit]] = ([], [], [])
+        # set by vertical(); None for custom task lists
+        self.position: PositionTask | None = None
+        self.axis: AxisTask | None = None
+        self.posture: PostureTask | None = None
+        self.floor: FloorLimit | None = None
+
+    @classmethod
+    def vertical(
+        cls,
+        boom: Boom,
+        *,
+        floor_z: float | None = None,
+        q_posture: np.ndarray | None = None,
+        pump_flow_m3_s: float | None = None,
+        solver: str | None = None,
+        position_weight: float = 1.0,
+        axis_weight: float = 1e4,
+        posture_weight: float = 1e-6,
+    ) -> QpIK:
+        """The boom's standard IK: tool position, hammer vertical (dominant), posture; joint,
+        stroke and velocity limits, an optional stroke-rate limit and an optional floor.
+
+        Args:
+            boom: The boom.
+            floor_z: Lowest tool tip height (m); None for no floor.
+            q_posture: Posture reference (rad); the joint mid-range if None.
+            pump_flow_m3_s: Pump flow for the cylinder speed limit (m^3/s); None for none.
+            solver: QP backend name; None for the default.
+            position_weight: Weight of the position task (1/m^2).
+            axis_weight: Weight of the vertical-axis task (1/rad^2).
+            posture_weight: Weight of the posture task (1/rad^2).
+
+        Raises:
+            UnknownName: The solver is not installed.
+            TaskError: A parameter is out of range.
+        """
+        position = PositionTask(weight=position_weight)
+        axis = AxisTask(weight=axis_weight)
+        posture = PostureTask(
+            boom.neutral() if q_posture is None else q_posture, weight=posture_weight
+        )
+        limits: list[Limit] = [JointLimit(boom), StrokeLimit(boom), VelocityLimit(boom)]
+        if pump_flow_m3_s is not None:
+            limits.append(StrokeRateLimit(boom, pump_flow_m3_s))
+        floor = None if floor_z is None else FloorLimit(floor_z, reach=tool_reach(boom))
+        if floor is not None:
+            limits.append(floor)
+        ik = cls(boom, [position, axis, posture], limits, solver=solver)
+        ik.position, ik.axis, ik.posture, ik.floor = position, axis, posture, floor
+        return ik
+
+    # ------------------------------------------------------------------ one control cycle
+    def configuration(self, q: np.ndarray) -> Configuration:
+        """The kinematics at ``q`` that the tasks and limits read."""
+        return Configuration(self.boom, q, self.stroke_map, self._data)
+
+    def _groups(self) -> tuple[list[Limit], list[Limit], list[Limit]]:
+        """Active limits ordered rate, linear state, nonlinear state (cached while unchanged)."""
+        key = tuple(lim.active for lim in self.limits)
+        if key != self._groups_key:
+            on = [lim for lim in self.limits if lim.active]
+            self._groups_cache = (
+                [lim for lim in on if lim.is_rate_limit],
+                [lim for lim in on if not lim.is_rate_limit and lim.is_linear],
+                [lim for lim in on if not lim.is_rate_limit and not lim.is_linear],
+            )
+            self._groups_key = key
+        return self._groups_cache
+
+    def step(self, q: np.ndarray, dt: float, target: np.ndarray | None = None) -> IkStep:
+        """One control cycle: the joint step over ``dt`` toward the tasks' targets.
+
+        Args:
+            q: Current joint positions (rad).
+            dt: Cycle time (s); scales the velocity limits.
+            target: New tool tip target (m) for the position task, if any.
+
+        Raises:
+            TaskError: ``dt`` is not positive, or ``target`` is malformed.
+            QpSolverError: The QP backend raised an error.
+        """
+        if not dt > 0.0:
+            raise TaskError("dt", dt, "a positive time step (s)")
+        if target is not None:
+            if self.position is None:
+                raise TaskError("target", target, "only with a PositionTask set (QpIK.vertical)")
+            self.position.set_target(target)
+        config = Configuration(self.boom, q, self.stroke_map, self._data)
+        q0 = config.q
+        H = self._damping_H.copy()
+        c = self._zeros.copy()
+        for task in self.tasks:
+            if task.weight > 0.0:
+                obj = task.objective(config)
+                H += obj.H
+                c += obj.c
+        rate, linear, nonlinear = self._groups()
+        cons = [lim.constraint(config, dt) for lim in rate]
+        n_rate = sum(k.h.size for k in cons)
+        cons += [lim.constraint(config, dt) for lim in linear]
+        n_state = sum(k.h.size for k in cons)
+        cons += [lim.constraint(config, dt) for lim in nonlinear]
+        G = np.concatenate([k.G for k in cons])
+        h = np.concatenate([k.h for k in cons])
+        h_state = h[n_rate:]
+        violated = h_state < 0.0
+        recovering = bool(violated.any())
+        if recovering:
+            # ask violated rows to recover part of the way; if that is infeasible, not to worsen
+            h_try = h.copy()
+            h_try[n_rate:] = np.where(violated, self.recovery_gain * h_state, h_state)
+            dq = self.backend.solve(H, c, G, h_try)
+            if dq is None:
+                h_try[n_rate:] = np.maximum(h_state, 0.0)
+                dq = self.backend.solve(H, c, G, h_try)
+        else:
+            dq = self.backend.solve(H, c, G, h)
+        if dq is None or not np.isfinite(dq).all():
+            self.backend.reset()
+            return IkStep(q0.copy(), np.zeros_like(q0), 0.0, "solver failed")
+        if n_rate:
+            # rate rows hold on the step itself: scale down an overshoot at solver tolerance
+            g = G[:n_rate] @ dq
+            over = g > h[:n_rate]
+            if over.any():
+                dq = dq * max(0.0, float((h[:n_rate][over] / g[over]).min()))
+        m_start = h[n_state:]
+        if not recovering and nonlinear:
+            # skip the end-point evaluation when every row provably holds (second-order bounds)
+            bounds = [lim.linearization_bound(dq) for lim in nonlinear]
+            if all(b is not None for b in bounds):
+                m_lin = m_start + G[n_state:] @ dq
+                if (m_lin >= np.concatenate(bounds)).all():  # type: ignore[arg-type]
+                    q1 = self._end_point(q0, dq, 1.0, False)
+                    return IkStep(q1, q1 - q0, 1.0, "ok")
+        scale, end = self._cut_back(q0, dq, nonlinear, m_start, recovering)
+        if end is None:
+            return IkStep(q0.copy(), np.zeros_like(q0), 0.0, "held")
+        status = "recovering" if recovering else ("ok" if scale == 1.0 else "cut back")
+        return IkStep(end, end - q0, scale, status)
+
+    def _end_point(
+        self, q0: np.ndarray, dq: np.ndarray, scale: float, recovering: bool
+    ) -> np.ndarray:
+        """``q0 + scale dq`` with the joint limits held exactly (or, outside, not worsened)."""
+        lower, upper = self.boom.q_lower, self.boom.q_upper
+        q1 = q0 + scale * dq
+        if recovering:
+            lower = np.minimum(lower, q0)
+            upper = np.maximum(upper, q0)
+        out: np.ndarray = np.minimum(np.maximum(q1, lower), upper)
+        return out
+
+    def _cut_back(
+        self,
+        q0: np.ndarray,
+        dq: np.ndarray,
+        nonlinear: list[Limit],
+        m_start: np.ndarray,
+        recovering: bool,
+    ) -> tuple[float, np.ndarray | None]:
+        """The largest fraction of ``dq`` whose end point keeps every limit exactly.
+
+        ``m_start`` are the nonlinear rows' margins at ``q0``; each row must end with a margin
+        >= 0, or, if it started violated, no smaller than it started. Tries the whole step,
+        then secant estimates of the violated rows' roots between 0 (where every row holds by
+        construction) and the last trial, then halves. Returns the fraction and the end
+        point, or ``(0, None)``.
+        """
+        scale = 1.0
+        need = np.minimum(m_start, 0.0) if recovering else None
+        for attempt in range(40):
+            q1 = self._end_point(q0, dq, scale, recovering)
+            if not nonlinear:
+                return scale, q1
+            end = Configuration(self.boom, q1, self.stroke_map, self._data, jacobians=False)
+            m = (
+                nonlinear[0].margin(end)
+                if len(nonlinear) == 1
+                else np.concatenate([lim.margin(end) for lim in nonlinear])
+            )
+            if need is not None:
+                m = m - need
+            bad = m < 0.0
+            if not bad.any():
+                return scale, q1
+            if attempt < 4:
+                m0 = m_start[bad] if need is None else (m_start - need)[bad]
+                root = scale * float((m0 / np.maximum(m0 - m[bad], 1e-300)).min())
+                scale = root * (1.0 - 1e-9) if attempt < 2 else min(0.5 * scale, root)
+            else:
+                scale *= 0.5
+            if scale < 1e-12:
+                break
+        return 0.0, None
+
+    # ------------------------------------------------------------------ to convergence
+    def solve(
+        self,
+        target: np.ndarray,
+        q0: np.ndarray,
+        *,
+        dt: float = 0.1,
+        max_iterations: int = 300,
+        tolerance: float = 1e-4,
+        raise_unreachable: bool = False,
+    ) -> IkResult:
+        """Iterate :meth:`step` until the target is reached or no more progress is made.
+
+        Args:
+            target: Tool tip target (m).
+            q0: Start joint positions (rad).
+            dt: Pseudo time step (s) per iteration (scales the velocity limits).
+            max_iterations: Most steps to take.
+            tolerance: Position tolerance (m).
+            raise_unreachable: Raise instead of returning an unreached result.
+
+        Raises:
+            UnreachableTarget: ``raise_unreachable`` and the target was not reached; carries
+                the nearest pose's tool position and its distance.
+            TaskError: The IK has no position task, or a parameter is malformed.
+        """
+        if self.position is None:
+            raise TaskError("target", target, "only with a PositionTask set (QpIK.vertical)")
+        self.position.set_target(target)
+        q = np.array(q0, dtype=float)
+        best = math.inf
+        stall = 0
+        it = 0
+        config = self.configuration(q)
+        for it in range(1, max_iterations + 1):  # noqa: B007 - reported below
+            res = self.step(q, dt)
+            q = res.q_next
+            config = self.configuration(q)
+            err = self.position.error(config)
+            axis_err = self.axis.error(config) if self.axis is not None else 0.0
+            if err < tolerance and axis_err < VERTICAL_TOLERANCE and np.linalg.norm(res.dq) < 1e-7:
+                break
+            if err < best - 1e-7:
+                best, stall = err, 0
+            else:
+                stall += 1
+                if stall > 20:
+                    break
+        err = self.position.error(config)
+        axis_err = self.axis.error(config) if self.axis is not None else 0.0
+        reached = err < tolerance and axis_err < VERTICAL_TOLERANCE
+        result = IkResult(q, reached, err, axis_err, it, config.tool_position.copy())
+        if raise_unreachable and not reached:
+            raise UnreachableTarget(
+                self.position.target.tolist(),
+                f"the IK stopped {err:.4f} m away, axis {math.degrees(axis_err):.3f} deg off, after {it} steps",
+                err,
+                config.tool_position.tolist(),
+            )
+        return result

@@ -1,0 +1,72 @@
+"""Tool axis task: keep the hammer along a commanded direction (vertical by default)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from breaker.kinematics.configuration import Configuration
+from breaker.kinematics.objective import Objective
+from breaker.kinematics.tasks.task import Task, TaskError
+
+#: Downward vertical in the base frame: the hammer at 90 degrees to the grid.
+DOWN = (0.0, 0.0, -1.0)
+
+
+class AxisTask(Task):
+    """Align the unit tool axis ``a`` with a direction ``a*``.
+
+    To first order ``a(q + dq) = a - [a]x J_rot dq``, so the task is
+    ``-[a]x J_rot dq = gain (a* - a)``; rotation about the tool axis itself is left free. With
+    a weight well above the position task's, it dominates: the axis is held whenever the
+    limits allow it and the position is only approached as closely as that permits.
+
+    Args:
+        axis: Commanded direction in the base frame (normalised here).
+        weight: Cost weight per unit (rad^2) of axis error.
+        gain: Fraction of the error to remove in one step, in (0, 1].
+
+    Raises:
+        TaskError: A parameter is out of range.
+    """
+
+    def __init__(
+        self,
+        axis: np.ndarray | tuple[float, float, float] = DOWN,
+        weight: float = 1e4,
+        gain: float = 1.0,
+    ):
+        super().__init__(weight, gain)
+        self.axis = np.array(DOWN)
+        self.set_axis(axis)
+
+    def set_axis(self, axis: np.ndarray | tuple[float, float, float]) -> None:
+        """Set the commanded direction.
+
+        Raises:
+            TaskError: Not three finite numbers of non-zero length.
+        """
+        a = np.asarray(axis, dtype=float)
+        n = float(np.linalg.norm(a)) if a.shape == (3,) else 0.0
+        if not (math.isfinite(n) and n > 1e-9):
+            raise TaskError("axis", axis, "three finite numbers, not all zero")
+        self.axis = a / n
+
+    def objective(self, configuration: Configuration) -> Objective:
+        """The cost ``weight |-[a]x J_rot dq - gain (a* - a)|^2`` (constant dropped)."""
+        a0, a1, a2 = configuration.tool_axis.tolist()
+        # -[a]x J_rot: each column w of J_rot becomes w x a
+        skew = np.array([[0.0, a2, -a1], [-a2, 0.0, a0], [a1, -a0, 0.0]])
+        A = skew @ configuration.J_rot
+        At = A.T
+        H = At @ A
+        H *= self.weight
+        c = At @ (configuration.tool_axis - self.axis)
+        c *= self.weight * self.gain
+        return Objective(H, c)
+
+    def error(self, configuration: Configuration) -> float:
+        """Angle between the tool axis and the commanded direction (rad)."""
+        c = float(np.clip(configuration.tool_axis @ self.axis, -1.0, 1.0))
+        return math.acos(c)

@@ -1,0 +1,52 @@
+"""Tool tip position task."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from breaker.kinematics.configuration import Configuration
+from breaker.kinematics.objective import Objective
+from breaker.kinematics.tasks.task import Task, TaskError
+
+
+class PositionTask(Task):
+    """Bring the tool tip to a target position: ``J_tool dq = gain (p* - p)``.
+
+    Args:
+        target: Tool tip target (x, y, z) in the base frame (m).
+        weight: Cost weight per m^2 of error.
+        gain: Fraction of the error to remove in one step, in (0, 1].
+
+    Raises:
+        TaskError: A parameter is out of range.
+    """
+
+    def __init__(self, target: np.ndarray | None = None, weight: float = 1.0, gain: float = 1.0):
+        super().__init__(weight, gain)
+        self.target = np.zeros(3)
+        if target is not None:
+            self.set_target(target)
+
+    def set_target(self, target: np.ndarray) -> None:
+        """Set the target (x, y, z) (m).
+
+        Raises:
+            TaskError: Not three finite numbers.
+        """
+        t = np.asarray(target, dtype=float)
+        if t.shape != (3,) or not np.all(np.isfinite(t)):
+            raise TaskError("target", target, "three finite numbers (x, y, z) in m")
+        self.target = t.copy()
+
+    def objective(self, configuration: Configuration) -> Objective:
+        """The cost ``weight |J_tool dq - gain e|^2`` (constant dropped)."""
+        Jt = configuration.J_tool.T
+        H = Jt @ configuration.J_tool
+        H *= self.weight
+        c = Jt @ (configuration.tool_position - self.target)
+        c *= self.weight * self.gain
+        return Objective(H, c)
+
+    def error(self, configuration: Configuration) -> float:
+        """Distance from the tool tip to the target (m)."""
+        return float(np.linalg.norm(self.target - configuration.tool_position))

@@ -1,0 +1,45 @@
+"""Posture regulariser: a weak pull toward a reference joint configuration."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from breaker.kinematics.configuration import Configuration
+from breaker.kinematics.objective import Objective
+from breaker.kinematics.tasks.task import Task, TaskError
+
+
+class PostureTask(Task):
+    """Pull the joints toward ``q_ref``: ``dq = gain (q_ref - q)``, with a small weight.
+
+    It resolves the redundancy left by the other tasks (and keeps the QP strictly convex).
+
+    Args:
+        q_ref: Reference joint positions (rad).
+        weight: Cost weight per rad^2.
+        gain: Fraction of the error to remove in one step, in (0, 1].
+
+    Raises:
+        TaskError: A parameter is out of range.
+    """
+
+    def __init__(self, q_ref: np.ndarray, weight: float = 1e-6, gain: float = 0.1):
+        super().__init__(weight, gain)
+        q = np.asarray(q_ref, dtype=float)
+        if q.ndim != 1 or not np.all(np.isfinite(q)):
+            raise TaskError("q_ref", q_ref, "a vector of finite joint angles (rad)")
+        self.q_ref = q.copy()
+        self._H: np.ndarray | None = None
+
+    def objective(self, configuration: Configuration) -> Objective:
+        """The cost ``weight |dq - gain (q_ref - q)|^2`` (constant dropped)."""
+        n = configuration.q.size
+        if self._H is None or self._H.shape[0] != n:
+            self._H = self.weight * np.eye(n)
+        c = configuration.q - self.q_ref
+        c *= self.weight * self.gain
+        return Objective(self._H, c)
+
+    def error(self, configuration: Configuration) -> float:
+        """Norm of ``q_ref - q`` (rad)."""
+        return float(np.linalg.norm(self.q_ref - configuration.q))
