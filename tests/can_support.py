@@ -94,3 +94,16 @@ class SineController:
         self.k += 1
         spool = self.amplitude * np.sin(2 * np.pi * 0.5 * self.k * self.period + np.arange(self.n))
         return Command(spool, hammer_on=False, enable=True)
+
+
+class HoldController:
+    """Drives every joint to a goal with a saturated P law on the measured angles."""
+
+    def __init__(self, goal: np.ndarray, gain: float = 2.0):
+        self.goal = np.asarray(goal, dtype=float)
+        self.gain = gain
+
+    def step(self, sample: SensorSample) -> Command:
+        if sample.fault is not None or not np.all(np.isfinite(sample.q)):
+            return Command(np.zeros(self.goal.size), enable=False)
+        return Command(np.clip(self.gain * (self.goal - sample.q), -1.0, 1.0), hammer_on=False, enable=True)

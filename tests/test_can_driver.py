@@ -111,9 +111,9 @@ def test_traffic_log_formats(tmp_path: Path, suffix: str) -> None:
         assert [p.frame_id for p in parsed] == ids
 
 
-def test_realtime_paces_the_cycle() -> None:
+def test_realtime_paces_the_cycle(tmp_path: Path) -> None:
     boom = breaker.load_boom("mc_compact")
-    cfg = CanConfig(channel=channel(), realtime=True)
+    cfg = CanConfig(channel=channel(), realtime=True, log_path=str(tmp_path / "rt.asc"))
     n = 30
     with VirtualBoomNode(ScriptedPlant(boom), config=cfg), CanPlant(boom, cfg) as plant:
         t0 = time.monotonic()
@@ -121,6 +121,9 @@ def test_realtime_paces_the_cycle() -> None:
         elapsed = time.monotonic() - t0
         assert plant.fault is None, plant.fault
     assert elapsed >= (n - 1) * plant.control_period  # waits for the cycle, never runs ahead
+    # the controller heartbeat goes out from python-can's periodic task, and is logged too
+    ids = [f.arbitration_id for f in read_log(tmp_path / "rt.asc")]
+    assert ids.count(0x701) >= 2
 
 
 def test_no_node_fails_at_startup_and_closes_the_bus() -> None:

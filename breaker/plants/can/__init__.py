@@ -14,6 +14,7 @@ from breaker.plants.can.driver import CanPlant, open_bus
 from breaker.plants.can.faults import FaultyBus
 from breaker.plants.can.log import TrafficLog, read_log
 from breaker.plants.can.node import VirtualBoomNode
+from breaker.plants.can.replay import LogReplayPlant
 from breaker.plants.can.watchdog import Freshness, Watchdog
 
 __all__ = [
@@ -24,6 +25,7 @@ __all__ = [
     "CanPlant",
     "Decoded",
     "FaultyBus",
+    "LogReplayPlant",
     "Freshness",
     "MalformedFrame",
     "MessageLoad",

@@ -133,8 +133,20 @@ class CanPlant(Plant):
             return
         data = self.database.encode(hb, {s.name: NMT_OPERATIONAL for s in hb.signals})
         msg = can.Message(arbitration_id=hb.frame_id, data=data, is_extended_id=False, is_rx=False)
-        task = self.bus.send_periodic(msg, (hb.cycle_time or 100) / 1000.0, store_task=False)
+        task = self.bus.send_periodic(
+            msg, (hb.cycle_time or 100) / 1000.0, store_task=False, modifier_callback=self._log_periodic
+        )
         self._periodic.append(task)
+
+    def _log_periodic(self, msg: can.Message) -> None:
+        """python-can's periodic task calls this before each transmission: log the frame."""
+        if self.traffic is not None:
+            copy = can.Message(
+                timestamp=time.time(), arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
+                data=msg.data, is_rx=False,
+            )
+            with self._cond:
+                self.traffic.on_message_received(copy)
 
     def _heartbeat_lockstep(self) -> None:
         hb = self.database.controller_heartbeat
