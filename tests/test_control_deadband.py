@@ -21,10 +21,10 @@ def _forward_velocity(spool, spec, p1, p2):
     """Independent forward model: spool -> velocity through the overlap and the meter-in orifice."""
     if spool >= 0:
         x = max(0.0, (spool - spec.overlap_pos) / (1 - spec.overlap_pos))
-        dp = 0.5 * ((PS - p1) + (p2 - PT))
+        dp = PS - p1
         return spec.nominal_flow_m3_s * x * np.sqrt(dp / spec.nominal_dp_pa) / spec.area_in_pos
     x = max(0.0, (-spool - spec.overlap_neg) / (1 - spec.overlap_neg))
-    dp = 0.5 * ((PS - p2) + (p1 - PT))
+    dp = PS - p2
     return -spec.nominal_flow_m3_s * x * np.sqrt(dp / spec.nominal_dp_pa) / spec.area_in_neg
 
 

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from breaker.control.errors import InvalidParameter
+from breaker.model import Boom
+from breaker.model.hydraulics import Hydraulics, read_hydraulics
 
 
 @dataclass(frozen=True)
@@ -115,11 +117,10 @@ class DeadbandCompensation:
         if self.pressure_scaling and p1 is not None and p2 is not None:
             p1 = np.asarray(p1, float)
             p2 = np.asarray(p2, float)
-            # meter-in edge: P->A when positive, P->B when negative; meter-out: the other chamber to T
+            # meter-in edge: P->A when positive, P->B when negative (in steady motion the
+            # meter-out edge passes the matching flow at the pressures it sets)
             dp_in = np.where(pos, self.supply_pa - p1, self.supply_pa - p2)
-            dp_out = np.where(pos, p2 - self.tank_pa, p1 - self.tank_pa)
-            dp = np.maximum(0.5 * (dp_in + dp_out), self.min_dp_pa)
-            scale = np.sqrt(dp / self._dpn)
+            scale = np.sqrt(np.maximum(dp_in, self.min_dp_pa) / self._dpn)
         return np.asarray(np.clip(q / (self._qn * scale), -1.0, 1.0))
 
     def spool(self, velocity: np.ndarray, p1: np.ndarray | None = None, p2: np.ndarray | None = None) -> np.ndarray:
@@ -136,3 +137,41 @@ class DeadbandCompensation:
         u = np.sign(x) * (ov + (1.0 - ov) * mag)
         u = np.where(mag <= self.threshold, 0.0, u)
         return np.asarray(np.clip(u, -self.spool_limit, self.spool_limit))
+
+
+def compensation_for(
+    boom: Boom,
+    hydraulics: Hydraulics | None = None,
+    pressure_scaling: bool = True,
+    spool_limit: float = 1.0,
+    threshold: float = 0.0,
+) -> DeadbandCompensation:
+    """The deadband compensation of a boom, from the valve overlap model in its URDF.
+
+    Args:
+        boom: The boom (actuator areas, motor displacements).
+        hydraulics: Its hydraulic parameters; read from the URDF when None.
+        pressure_scaling: Scale with the measured metering-edge drop.
+        spool_limit: Output saturation.
+        threshold: Dead zone of the demand (fraction of the full-opening velocity).
+
+    Raises:
+        ModelError: The URDF lacks the hydraulic elements.
+    """
+    h = read_hydraulics(boom.description) if hydraulics is None else hydraulics
+    specs = []
+    for k, _act in enumerate(boom.actuators):
+        v = h.actuators[k].valve
+        specs.append(
+            ValveSpec(
+                v.nominal_flow,
+                v.nominal_pressure_drop,
+                v.overlap_extend,
+                v.overlap_retract,
+                float(boom.area_1[k]),
+                float(boom.area_2[k]),
+            )
+        )
+    return DeadbandCompensation(
+        specs, h.supply_pressure, h.tank_pressure, pressure_scaling, spool_limit=spool_limit, threshold=threshold
+    )

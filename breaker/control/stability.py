@@ -18,6 +18,8 @@ import numpy as np
 
 from breaker.control.errors import InvalidParameter, UnstableImpedance
 from breaker.control.impedance import TargetImpedance
+from breaker.model import Boom, Cylinder
+from breaker.model.hydraulics import Hydraulics, read_hydraulics
 
 P = np.polynomial.polynomial  # coefficients lowest power first inside this module
 
@@ -184,3 +186,30 @@ def check_stable(
             "lower the natural frequency or the inner-loop gain, or raise the damping",
         )
     return poles
+
+
+def tool_compliance(boom: Boom, q: np.ndarray, hydraulics: Hydraulics | None = None) -> np.ndarray:
+    """Compliance of the oil columns seen at the tool, (x, y, z, pitch) task space, at ``q``.
+
+    Each actuator's hydraulic stiffness is ``B (A1^2 / V1 + A2^2 / V2)`` (N/m; N m/rad for a
+    motor shaft) with the chamber volumes at the strokes of ``q``; the task-space compliance is
+    ``J_x J_c^-1 diag(1 / k_h) J_c^-T J_x^T`` (m/N on the diagonal's first three entries).
+
+    Raises:
+        ModelError: The URDF lacks the hydraulic elements.
+    """
+    h = read_hydraulics(boom.description) if hydraulics is None else hydraulics
+    s = boom.state(q)
+    kh = np.empty(len(boom.actuators))
+    for k, act in enumerate(boom.actuators):
+        ch = h.actuators[k].chambers
+        a1, a2 = float(boom.area_1[k]), float(boom.area_2[k])
+        if isinstance(act, Cylinder):
+            v1 = ch.dead_volume_a + a1 * (s.strokes[k] - act.lower)
+            v2 = ch.dead_volume_b + a2 * (act.upper - s.strokes[k])
+        else:
+            v1, v2 = ch.dead_volume_a, ch.dead_volume_b
+        kh[k] = h.bulk_modulus * (a1 * a1 / v1 + a2 * a2 / v2)
+    jci = np.linalg.inv(s.J_c)
+    j = s.J_task @ jci
+    return np.asarray(j @ np.diag(1.0 / kh) @ j.T)

@@ -1,0 +1,128 @@
+"""One closed-loop run: the rock-breaking sequence against the simulator with a rock on a cell."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from breaker.control.sequence import BreakingSequence, SequenceConfig
+from breaker.kinematics.site import Site
+from breaker.model import Boom
+from breaker.plants.sim import Rock, SimConfig, SimTruth, Simulator
+
+
+@dataclass
+class RunRecord:
+    """Everything a run saw: the controller's own log and the simulator's ground truth.
+
+    Attributes:
+        boom: The boom.
+        site: The site.
+        target: The cell served.
+        sequence: The controller after the run (its ``log``, ``events``, ``result``).
+        time: Sample times (s), one per control cycle.
+        q: True joint positions (rad), shape (N, n).
+        tool_position: True tool tip (m), shape (N, 3).
+        tool_force_z: True upward force of rocks and grid on the tool (N), shape (N,).
+        rock_contact: Whether the tool touched the rock, shape (N,).
+        hammer_on: Whether the hammer ran, shape (N,).
+        final: The simulator's ground truth at the end.
+        first_contact_time: First true contact with the rock (s), or None.
+        timed_out: The run hit its time limit before the sequence finished.
+    """
+
+    boom: Boom
+    site: Site
+    target: int
+    sequence: BreakingSequence
+    time: np.ndarray
+    q: np.ndarray
+    tool_position: np.ndarray
+    tool_force_z: np.ndarray
+    rock_contact: np.ndarray
+    hammer_on: np.ndarray
+    final: SimTruth
+    first_contact_time: float | None
+    timed_out: bool = False
+    extra: dict[str, float] = field(default_factory=dict)
+
+
+def default_rock(site: Site, target: int, **overrides: object) -> Rock:
+    """A rock on the target cell with its top at the site's expected rock-top height."""
+    x, y = site.cell_center(target)
+    values: dict[str, object] = {"x": x, "y": y, "top_z": site.rock_top_z_m, "radius": 0.45 * site.cell_pitch_m}
+    values.update(overrides)
+    return Rock(**values)  # type: ignore[arg-type]
+
+
+def run_target(
+    boom: Boom,
+    site: Site,
+    target: int,
+    *,
+    seed: int = 0,
+    sim_config: SimConfig | None = None,
+    config: SequenceConfig | None = None,
+    rock: Rock | None = None,
+    max_time_s: float = 400.0,
+    progress: Callable[[float], None] | None = None,
+) -> RunRecord:
+    """Serve one target from rest to standby in closed loop on the simulator.
+
+    The target is checked before anything moves (:meth:`BreakingSequence.start` raises
+    :class:`~breaker.errors.UnreachableTarget` for an unreachable cell).
+
+    Args:
+        boom: The boom.
+        site: Its site.
+        target: The cell number.
+        seed: Seed of the sensor noise and the rock's break time.
+        sim_config: Simulator settings (realistic sensors by default).
+        config: Sequence settings.
+        rock: The rock; one on the cell at the expected height by default.
+        max_time_s: Give up after this much simulated time (s).
+        progress: Called with the simulated time after each cycle.
+    """
+    sequence = BreakingSequence(boom, site, config=config)
+    sequence.start(target)
+    the_rock = default_rock(site, target) if rock is None else rock
+    dt = sequence.config.dt
+    cycles = round(max_time_s / dt)
+    times = np.empty(cycles)
+    qs = np.empty((cycles, boom.nq))
+    tool = np.empty((cycles, 3))
+    fz = np.empty(cycles)
+    contact = np.zeros(cycles, dtype=bool)
+    hammer = np.zeros(cycles, dtype=bool)
+    timed_out = True
+    k = 0
+    sim = Simulator(boom, sim_config, rocks=[the_rock], seed=seed, q0=site.rest_q, control_period=dt)
+    with sim:
+        for k in range(cycles):
+            sample = sim.read()
+            truth = sim.truth
+            times[k] = truth.time
+            qs[k] = truth.q
+            tool[k] = truth.tool_position
+            fz[k] = truth.tool_force[2]
+            contact[k] = truth.rocks[0].in_contact
+            hammer[k] = truth.hammer_on
+            command = sequence.step(sample)
+            sim.write(command)
+            sim.advance()
+            if progress is not None:
+                progress(sim.time)
+            res = sequence.result
+            if sequence.phase.value == "hold" or (
+                res is not None and res.outcome is not None and res.standby_at is not None and not sequence.busy
+            ):
+                timed_out = False
+                break
+        final = sim.truth
+    n = k + 1
+    return RunRecord(
+        boom, site, int(target), sequence, times[:n], qs[:n], tool[:n], fz[:n], contact[:n], hammer[:n], final,
+        final.rocks[0].first_contact_time, timed_out,
+    )
