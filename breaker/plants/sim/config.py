@@ -34,6 +34,8 @@ class SimConfig:
         pressure_offset: Standard deviation of the fixed pressure sensor offsets (Pa).
         hold_low_pressure: Pressure of the low side when the initial pressures are the static
             hold (Pa); None takes the tank pressure.
+        fast_path: Use the scalar step with the implicit term as ABA armature where the
+            actuator Jacobian is diagonal; False forces the general matrix step (a cross-check).
     """
 
     physics_step: float = 0.0025
@@ -53,6 +55,7 @@ class SimConfig:
     pressure_noise: float = 0.3e5
     pressure_offset: float = 0.2e5
     hold_low_pressure: float | None = None
+    fast_path: bool = True
 
     def __post_init__(self) -> None:
         positive = (

@@ -314,7 +314,10 @@ class Simulator(Plant):
         self._cd = np.zeros(m)
         self._jc = np.zeros((m, n))
         self._kin(self._q, self._v)
-        self._fast = self._closed_form
+        self._fast = self._closed_form and cfg.fast_path
+        self._spool_keys = [f"spool_{name}" for name in boom.actuator_names]
+        self._ps = float(self._ps)
+        self._pt = float(self._pt)
         self._fast_setup()
         self._sample = self._take_sample()
 
@@ -388,6 +391,7 @@ class Simulator(Plant):
     def truth(self) -> SimTruth:
         """Ground truth now (a snapshot)."""
         m = self.nm
+        self._kin(self._q, self._v)
         p = self._p
         pin.forwardKinematics(self.model, self._jdata, self._q)
         tool = self._jdata.oMi[self._tool_joint].act(self._tool_local)
@@ -418,6 +422,7 @@ class Simulator(Plant):
 
     def chamber_volumes(self) -> tuple[np.ndarray, np.ndarray]:
         """True chamber volumes (V_A, V_B) now (m^3), actuator order."""
+        self._kin(self._q, self._v)
         c2 = self._c[self._dup]
         vol = self._v_const + self._v_slope * c2
         return vol[: self.nm].copy(), vol[self.nm :].copy()
@@ -440,7 +445,6 @@ class Simulator(Plant):
         else:
             for _ in range(self._n_sub):
                 self._step()
-        self._kin(self._q, self._v)
         if not (np.all(np.isfinite(self._q)) and np.all(np.isfinite(self._p))):
             self._fault = "simulation diverged (non-finite state)"
             raise PlantFault(self._fault)
@@ -459,9 +463,8 @@ class Simulator(Plant):
             p = self._p + self._p_offset
             if cfg.pressure_noise > 0:
                 p = p + self._rng.normal(0.0, cfg.pressure_noise, 2 * m)
-        extra = {"supply_pressure_pa": float(self._ps), "tank_pressure_pa": float(self._pt)}
-        for k, name in enumerate(self.boom.actuator_names):
-            extra[f"spool_{name}"] = float(self._x[k])
+        extra = {"supply_pressure_pa": self._ps, "tank_pressure_pa": self._pt}
+        extra.update(zip(self._spool_keys, self._x.tolist(), strict=True))
         return SensorSample(
             time=self._t, q=q, p1=p[:m].copy(), p2=p[m:].copy(), hammer_on=self._hammer,
             fault=self._fault, extra=extra,
@@ -581,9 +584,18 @@ class Simulator(Plant):
         delta = np.linalg.solve(mass + th * h * w, h * rhs)
         dv = h * a + delta
         dcd = jc @ dv
+        c_pred = c + h * (jc @ (v + th * dv))
         p += dp0 - th * h * gam * asg * dcd[self._dup]
         q += h * (v + th * dv)
         v += dv
+        # the stroke the pressures saw is corrected to the exact stroke change (oil is conserved)
+        c_old = c
+        self._kin(q, v)
+        err = np.where(self._is_cyl, self._c - c_pred, 0.0)
+        p -= gam * asg * err[self._dup]
+        # and the linear compression -B dV / V to the exact -B ln(1 + dV / V)
+        xv = self._v_slope * (self._c - c_old)[self._dup] / vol
+        p += gam * vol * (xv - np.log1p(xv))
         # spool: exact second-order response to the held set-point
         phi, gm = self._phi, self._gam
         x_new = phi[:, 0, 0] * x + phi[:, 0, 1] * self._xd + gm[:, 0] * self._u
@@ -622,6 +634,10 @@ class Simulator(Plant):
                 float(self._fv[k]), float(self._ks[k]), float(self._ds[k]),
             ))
         self._rows = rows
+        self._kin_rows = [r[:8] for r in rows]
+        self._kin(self._q, self._v)
+        self._fast_c: list[float] = self._c.tolist()
+        self._fast_j: list[float] = [float(self._jc[k, self._idx[k]]) for k in range(m)]
         self._spool_rows = [
             (float(self._phi[k, 0, 0]), float(self._phi[k, 0, 1]), float(self._phi[k, 1, 0]),
              float(self._phi[k, 1, 1]), float(self._gam[k, 0]), float(self._gam[k, 1]))
@@ -646,20 +662,23 @@ class Simulator(Plant):
         u = self._u.tolist()
         top = self._top_z + 0.05
         tj, tl = self._tool_joint, self._tool_local
-        sqrt, cos, sin, tanh, exp = math.sqrt, math.cos, math.sin, math.tanh, math.exp
+        sqrt, cos, sin, tanh, exp, log1p = math.sqrt, math.cos, math.sin, math.tanh, math.exp, math.log1p
         op_a = [0.0] * m
         op_b = [0.0] * m
         qs_a = [0.0] * m
         qs_b = [0.0] * m
         ss_a = [0.0] * m
         ss_b = [0.0] * m
-        jac = [0.0] * m
+        vol_a = [0.0] * m
+        vol_b = [0.0] * m
         gam_a = [0.0] * m
         gam_b = [0.0] * m
         dp_a = [0.0] * m
         dp_b = [0.0] * m
         tau = [0.0] * n
         armd = [0.0] * n
+        cs, jac = self._fast_c, self._fast_j  # strokes and dc/dq at the current q, kept across calls
+        krows = self._kin_rows
         for _ in range(steps):
             # supply edges first: the pump's flow limit is shared by all sections
             total = 0.0
@@ -688,18 +707,12 @@ class Simulator(Plant):
                 qs_a[k], qs_b[k], ss_a[k], ss_b[k] = qa_, qb_, sa_, sb_
                 total += qa_ + qb_
             scale = qp / total if total > qp else 1.0
-            qv = q.tolist()
             vv = v.tolist()
             for k in range(m):
                 (i, cyl, gear, k0, k1, off, a1, a2, va0, sva, vb0, svb, clo, cup, leak,
                  fc, fs, vs, ve, fv, ks, ds) = rows[k]
-                if cyl:
-                    arg = qv[i] + off
-                    c = sqrt(k0 - k1 * cos(arg))
-                    j = 0.5 * k1 * sin(arg) / c
-                else:
-                    c = gear * qv[i]
-                    j = gear
+                c = cs[k]
+                j = jac[k]
                 cd = j * vv[i]
                 pa = p[k]
                 pb = p[m + k]
@@ -739,10 +752,14 @@ class Simulator(Plant):
                     fb += ql
                     sa -= leak
                     sb -= leak
-                ga = bulk / (va0 + sva * c)
+                vola = va0 + sva * c
+                volb = vb0 - svb * c
+                ga = bulk / vola
                 ga = ga / (1.0 - h * ga * sa)
-                gb = bulk / (vb0 - svb * c)
+                gb = bulk / volb
                 gb = gb / (1.0 - h * gb * sb)
+                vol_a[k] = vola
+                vol_b[k] = volb
                 da = h * ga * (fa - a1 * cd)
                 db = h * gb * (fb + a2 * cd)
                 f = a1 * pa - a2 * pb
@@ -778,19 +795,42 @@ class Simulator(Plant):
                 self._no_contact()
             dv = h * acc
             dvl = dv.tolist()
+            q += h * (v + th * dv)
+            v += dv
+            qv = q.tolist()
             for k in range(m):
-                (i, cyl, gear, k0, k1, off, a1, a2, va0, sva, vb0, svb, clo, cup, leak,
-                 fc, fs, vs, ve, fv, ks, ds) = rows[k]
-                dcd = jac[k] * dvl[i]
-                p[k] += dp_a[k] - thh * gam_a[k] * a1 * dcd
-                p[m + k] += dp_b[k] + thh * gam_b[k] * a2 * dcd
+                i, cyl, gear, k0, k1, off, a1, a2 = krows[k]
+                j = jac[k]
+                dcd = j * dvl[i]
+                ga = gam_a[k]
+                gb = gam_b[k]
+                pa = p[k] + dp_a[k] - thh * ga * a1 * dcd
+                pb = p[m + k] + dp_b[k] + thh * gb * a2 * dcd
+                if cyl:
+                    # kinematics at the new q; the stroke the pressures saw (h J_c v_mid) is
+                    # corrected to the exact stroke change, so closed chambers conserve oil
+                    arg = qv[i] + off
+                    c = sqrt(k0 - k1 * cos(arg))
+                    dc = c - cs[k]
+                    err = dc - h * j * (vv[i] + th * dvl[i])
+                    pa -= ga * a1 * err
+                    pb += gb * a2 * err
+                    # and the linear compression -B dV / V to the exact -B ln(1 + dV / V)
+                    xa = a1 * dc / vol_a[k]
+                    xb = -a2 * dc / vol_b[k]
+                    pa += ga * vol_a[k] * (xa - log1p(xa))
+                    pb += gb * vol_b[k] * (xb - log1p(xb))
+                    cs[k] = c
+                    jac[k] = 0.5 * k1 * sin(arg) / c
+                else:
+                    cs[k] = gear * qv[i]
+                p[k] = pa
+                p[m + k] = pb
                 p11, p12, p21, p22, g1, g2 = srows[k]
                 xk, xdk, uk = x[k], xd[k], u[k]
                 xn = p11 * xk + p12 * xdk + g1 * uk
                 xd[k] = p21 * xk + p22 * xdk + g2 * uk
                 x[k] = 1.0 if xn > 1.0 else (-1.0 if xn < -1.0 else xn)
-            q += h * (v + th * dv)
-            v += dv
             self._account(h)
             self._t += h
             self._steps += 1
@@ -821,6 +861,8 @@ class Simulator(Plant):
 
     # ------------------------------------------------------------------ environment
     def _no_contact(self) -> None:
+        if self._contact is None and not self._grid_contact:
+            return
         self._grid_contact = False
         for r in self._rocks:
             r.in_contact = False

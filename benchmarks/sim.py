@@ -1,0 +1,78 @@
+"""Real-time factor of the hydraulic simulator on a 60 s closed-valve-command scenario.
+
+For each boom: the simulator (fast path and, as a baseline, the general matrix path) runs 60 s
+of simulated time with every spool commanded to neutral, sensors on; beside it, in the same
+process, the raw Pinocchio ABA calls that the same number of physics steps need. Medians of a
+few repeats. Run: ``.venv/bin/python benchmarks/sim.py``.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+import pinocchio as pin
+
+import breaker
+from breaker.model import boom_names
+from breaker.plants.sim import SimConfig, Simulator
+from breaker.signals import Command
+
+SIM_TIME = 60.0
+REPEATS = 3
+
+
+def run_sim(boom: breaker.Boom, config: SimConfig, seconds: float) -> tuple[float, int]:
+    """Wall time (s) of ``seconds`` of closed-valve simulation and the physics steps taken."""
+    sim = Simulator(boom, config=config, seed=1, initial_pressures="tank")
+    command = Command(np.zeros(len(boom.actuators)), hammer_on=False, enable=True)
+    cycles = round(seconds / sim.control_period)
+    start = time.perf_counter()
+    for _ in range(cycles):
+        sim.read()
+        sim.write(command)
+        sim.advance()
+    wall = time.perf_counter() - start
+    steps = round(sim.time / sim.physics_step)
+    sim.close()
+    return wall, steps
+
+
+def run_aba(boom: breaker.Boom, steps: int) -> float:
+    """Wall time (s) of ``steps`` raw ABA calls on the boom's model."""
+    model = pin.Model(boom.model)
+    data = model.createData()
+    q = boom.neutral()
+    v = np.full(boom.nq, 0.01)
+    tau = boom.gravity(q)
+    start = time.perf_counter()
+    for _ in range(steps):
+        pin.aba(model, data, q, v, tau)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    print(f"hydraulic simulator, {SIM_TIME:.0f} s closed-valve scenario, median of {REPEATS}")
+    header = (
+        f"{'boom':<11} {'path':<8} {'step ms':>7} {'steps':>6} {'wall s':>7} {'x real time':>11} "
+        f"{'ABA wall s':>10} {'ABA share':>9}"
+    )
+    print(header)
+    for name in boom_names():
+        boom = breaker.load_boom(name)
+        for label, fast in (("fast", True), ("general", False)):
+            config = SimConfig(fast_path=fast)
+            seconds = SIM_TIME if fast else SIM_TIME / 6.0
+            runs = [run_sim(boom, config, seconds) for _ in range(REPEATS)]
+            wall = statistics.median(r[0] for r in runs) * SIM_TIME / seconds
+            steps = round(runs[0][1] * SIM_TIME / seconds)
+            aba = statistics.median(run_aba(boom, steps) for _ in range(REPEATS))
+            print(
+                f"{name:<11} {label:<8} {config.physics_step * 1e3:7.2f} {steps:6d} {wall:7.3f} "
+                f"{SIM_TIME / wall:11.1f} {aba:10.3f} {aba / wall:9.1%}"
+            )
+
+
+if __name__ == "__main__":
+    main()
