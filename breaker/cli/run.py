@@ -1,0 +1,86 @@
+"""``breaker run --target 23``: the rock-breaking sequence in closed loop on the simulator."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from breaker.kinematics.site import Site, default_site, load_site
+from breaker.model import Boom, load_boom
+from breaker.runs.report import REPORT_KEYS, REPORT_TARGETS, build_report, meets
+from breaker.runs.scenario import run_target
+
+NAME = "run"
+HELP = "run the rock-breaking sequence on the simulator for one grid cell; report and plots"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``breaker run``."""
+    parser.add_argument("--target", type=int, required=True, help="grid cell, row digit then column digit (11..66)")
+    parser.add_argument("--boom", default="x88_540r", help="shipped boom name or URDF path")
+    parser.add_argument("--site", metavar="FILE", help="site TOML; the shipped site of the boom by default")
+    parser.add_argument("--report", metavar="FILE", help="write the JSON report here")
+    parser.add_argument("--plot", metavar="DIR", help="write PNG plots into this folder")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the rock")
+    parser.add_argument("--max-time", type=float, default=400.0, help="simulated time limit (s)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def boom_and_site(boom_arg: str, site_arg: str | None) -> tuple[Boom, Site]:
+    """Load the boom and its site (the shipped one for a shipped boom when no file is given).
+
+    Raises:
+        UnknownName: No shipped site for this boom and no ``--site``.
+        SiteError: The site file is invalid or does not fit the boom.
+    """
+    boom = load_boom(boom_arg)
+    site = default_site(boom.name) if site_arg is None else load_site(site_arg)
+    site.check_boom(boom)
+    return boom, site
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """The report keys with value, target and verdict, one per line."""
+    lines = [f"target {report['target']} on {report['boom']}: {report['outcome']} ({report['reason']})"]
+    for key in REPORT_KEYS:
+        op, target, _ = REPORT_TARGETS[key]
+        value = report[key]
+        verdict = {True: "ok", False: "MISSED", None: ""}[meets(key, value)]
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        goal = "" if op == "report" else f"{op} {target}"
+        lines.append(f"  {key:<30}{shown:>12}  {goal:<10}{verdict}")
+    if report["faults"]:
+        lines.append(f"  faults: {'; '.join(report['faults'])}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run, print the report, write the files; exit 0 when the sequence completed."""
+    from tqdm import tqdm
+
+    boom, site = boom_and_site(args.boom, args.site)
+    bar = None if args.quiet else tqdm(total=None, unit="sim s", desc=f"target {args.target}", leave=False)
+    last = [0.0]
+
+    def progress(t: float) -> None:
+        if bar is not None and t - last[0] >= 0.5:
+            bar.update(t - last[0])
+            last[0] = t
+
+    try:
+        record = run_target(boom, site, args.target, seed=args.seed, max_time_s=args.max_time, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    report = build_report(record)
+    print(format_report(report))
+    if args.report:
+        Path(args.report).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    if args.plot:
+        from breaker.runs.plots import write_plots
+
+        files = write_plots(record, args.plot)
+        print(f"plots: {', '.join(str(f) for f in files)}")
+    return 0 if report["completed"] else 1
