@@ -183,3 +183,30 @@ def test_log_readable_by_python_can_player(tmp_path: Path) -> None:
         while rx.recv(0.0) is not None:
             got += 1
     assert got == len(list(read_log(path)))
+
+
+def test_cli_sim_node_serves_a_driver(capsys: pytest.CaptureFixture[str]) -> None:
+    """`breaker sim-node` on a virtual channel answers a driver in the same process."""
+    import threading
+
+    pytest.importorskip("breaker.plants.sim")
+    ch = channel()
+    status: list[int] = []
+    th = threading.Thread(
+        target=lambda: status.append(cli_main(["sim-node", "--channel", ch, "--duration", "1.5", "--rock", "35"]))
+    )
+    th.start()
+    try:
+        boom = breaker.load_boom("x88_540r")
+        deadline = time.monotonic() + 1.0
+        while "answering SYNC" not in capsys.readouterr().out and time.monotonic() < deadline:
+            time.sleep(0.02)
+        with CanPlant(boom, CanConfig(channel=ch, realtime=False, startup_timeout_s=0.5)) as plant:
+            run_loop(plant, SineController(boom.nq, 0.2), 20)
+            assert plant.fault is None
+            q = plant.read().q
+        assert np.all(np.isfinite(q))
+    finally:
+        th.join(5.0)
+    assert status == [0]
+    assert "SYNCs served" in capsys.readouterr().out

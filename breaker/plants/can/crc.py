@@ -50,7 +50,9 @@ def frame_crc(frame_id: int, data: bytes | bytearray, crc_byte: int) -> int:
         data: The frame's data bytes.
         crc_byte: Index of the byte that carries the CRC.
     """
-    covered = bytes((frame_id & 0xFF, (frame_id >> 8) & 0xFF)) + bytes(
-        b for i, b in enumerate(data) if i != crc_byte
-    )
-    return crc8(covered)
+    crc = _TABLE[INIT ^ (frame_id & 0xFF)]
+    crc = _TABLE[crc ^ ((frame_id >> 8) & 0xFF)]
+    for i, b in enumerate(data):
+        if i != crc_byte:
+            crc = _TABLE[crc ^ b]
+    return crc ^ XOR_OUT

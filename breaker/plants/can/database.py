@@ -213,6 +213,12 @@ class CanDatabase:
         self._crc_byte = {m.frame_id: self._crc_index(m) for m in db.messages}
         self._counter = {m.frame_id: self._signal_of(m, "counter") for m in db.messages}
         self._crc_sig = {m.frame_id: self._signal_of(m, "crc") for m in db.messages}
+        self._encode_plan = {
+            m.frame_id: tuple(
+                (s.name, *physical_range(s), 0.0 if s.is_float else float(s.offset)) for s in m.signals
+            )
+            for m in db.messages
+        }
         bitrate = db.dbc.attributes.get("Baudrate") if db.dbc is not None else None
         #: Bit rate (bit/s) from the DBC attribute ``Baudrate`` (250 kbit/s if unset).
         self.bitrate = int(bitrate.value) if bitrate is not None else 250_000
@@ -373,12 +379,13 @@ class CanDatabase:
             counter: The alive counter (0..15), for messages with one.
         """
         full: dict[str, Any] = {}
-        for s in m.signals:
-            v = values.get(s.name)
+        for name, lo, hi, default in self._encode_plan[m.frame_id]:
+            v = values.get(name)
             if v is None:
-                v = s.offset if not s.is_float else 0.0
-            lo, hi = physical_range(s)
-            full[s.name] = min(max(float(v), lo), hi) if math.isfinite(v) else s.offset
+                full[name] = default
+            else:
+                v = float(v)
+                full[name] = (lo if v < lo else hi if v > hi else v) if math.isfinite(v) else default
         cname = self._counter[m.frame_id]
         if cname is not None:
             full[cname] = int(counter or 0) & 0x0F

@@ -91,6 +91,10 @@ class Watchdog:
         for msg, sig in database.q_signals:
             enc_scale.append(abs(database.message(msg).get_signal_by_name(sig).scale))
         self._q_count = np.array(enc_scale)
+        self._status_bindings = [
+            b for b in database.bindings if b.role in ("device_status", "valve_fault", "error_code")
+        ]
+        self._hammer = [(b.message, b.signal) for b in database.bindings if b.role == "hammer_actual"]
         self._ranges = {}
         for b in database.bindings:
             if b.role in ("p1", "p2", "extra"):
@@ -216,7 +220,7 @@ class Watchdog:
         self._check_plausible()
 
     def _check_status(self) -> None:
-        for b in self.db.bindings:
+        for b in self._status_bindings:
             vals = self._values.get(b.message)
             if vals is None:
                 continue
@@ -276,10 +280,7 @@ class Watchdog:
         q = np.array([self._value(m, s) for m, s in self.db.q_signals])
         p1 = np.array([self._value(m, s) for m, s in self.db.p1_signals])
         p2 = np.array([self._value(m, s) for m, s in self.db.p2_signals])
-        hammer = False
-        for b in self.db.bindings:
-            if b.role == "hammer_actual":
-                hammer = self._value(b.message, b.signal) == 1.0
+        hammer = any(self._value(m, s) == 1.0 for m, s in self._hammer)
         extra = {key: self._value(m, s) for m, s, key in self.db.extra_signals}
         return SensorSample(
             time=max(self.cycle, 0) * self.period,

@@ -1,0 +1,103 @@
+"""Control-cycle time over the virtual CAN bus beside the direct simulator loop.
+
+Run: .venv/bin/python benchmarks/can.py
+
+For each shipped boom: the median time of one control cycle (read, controller step, write,
+advance) with the simulator called directly, and with the same simulator standing on python-can's
+in-process virtual bus as a VirtualBoomNode behind the CanPlant driver (lock-step clocking: SYNC
+out, every node's answer back). Also the encode/decode cost of one cycle's frames. The ratio is
+what the bus path costs on top of the simulation; the real machine's cycle is 10 ms.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import statistics
+import sys
+import time
+import uuid
+from pathlib import Path
+
+# this file is named can.py: keep its folder off the path, or it would shadow python-can
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
+_spec = importlib.util.spec_from_file_location("_timing", _HERE / "_timing.py")
+assert _spec is not None and _spec.loader is not None
+_timing = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_timing)
+median_us = _timing.median_us
+
+import numpy as np  # noqa: E402
+
+import breaker  # noqa: E402
+from breaker.plants.can import CanConfig, CanDatabase, CanPlant, VirtualBoomNode  # noqa: E402
+from breaker.plants.plant import Plant  # noqa: E402
+from breaker.plants.sim import Simulator  # noqa: E402
+from breaker.signals import Command, SensorSample  # noqa: E402
+
+
+class Hold:
+    """A saturated P law towards a posture on the measured angles."""
+
+    def __init__(self, goal: np.ndarray):
+        self.goal = goal
+
+    def step(self, s: SensorSample) -> Command:
+        return Command(np.clip(2.0 * (self.goal - s.q), -1.0, 1.0), enable=True)
+
+
+def cycle_times(plant: Plant, ctrl: Hold, n: int) -> list[float]:
+    """Seconds per cycle, one value per cycle (after 20 warm-up cycles)."""
+    out = []
+    for k in range(n + 20):
+        t0 = time.perf_counter()
+        plant.write(ctrl.step(plant.read()))
+        plant.advance()
+        if k >= 20:
+            out.append(time.perf_counter() - t0)
+    return out
+
+
+def bench(name: str, n: int = 400) -> None:
+    """Time one boom and print its row."""
+    boom = breaker.load_boom(name)
+    goal = boom.q_lower + 0.4 * (boom.q_upper - boom.q_lower)
+    direct = cycle_times(Simulator(boom, seed=0), Hold(goal), n)
+    cfg = CanConfig(channel=f"bench-{uuid.uuid4().hex[:8]}", realtime=False)
+    with VirtualBoomNode(Simulator(boom, seed=0), config=cfg), CanPlant(boom, cfg) as plant:
+        over_can = cycle_times(plant, Hold(goal), n)
+        assert plant.fault is None, plant.fault
+    d_us = 1e6 * statistics.median(direct)
+    c_us = 1e6 * statistics.median(over_can)
+    p95 = 1e6 * float(np.percentile(over_can, 95))
+    print(f"{name:<12}{d_us:>12.0f}{c_us:>12.0f}{p95:>12.0f}{c_us / d_us:>9.2f}x{(c_us - d_us):>12.0f}")
+
+
+def bench_codec() -> None:
+    """Encode and decode of one cycle's frames (the driver's and the node's share)."""
+    boom = breaker.load_boom("x88_540r")
+    db = CanDatabase.for_boom(boom)
+    frames = [(m, db.encode(m, {}, 3)) for m in db.on_sync]
+
+    def encode() -> None:
+        for m, _ in frames:
+            db.encode(m, {}, 3)
+
+    def decode() -> None:
+        for m, data in frames:
+            db.decode(m.frame_id, data)
+
+    print(f"codec: {len(frames)} frames due per SYNC: encode {median_us(encode, batches=50):.0f} us, "
+          f"decode {median_us(decode, batches=50):.0f} us per cycle")
+
+
+def main() -> None:
+    """Print the table."""
+    print(f"{'boom':<12}{'direct us':>12}{'CAN us':>12}{'CAN p95':>12}{'ratio':>10}{'bus us':>12}")
+    for name in ("x88_540r", "mc_compact"):
+        bench(name)
+    bench_codec()
+
+
+if __name__ == "__main__":
+    main()
