@@ -36,6 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--site", metavar="FILE", help="site TOML; the shipped site of the boom by default")
     parser.add_argument("--targets", type=int, nargs="+", default=list(THESIS_TARGETS), help="grid cells")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the rocks")
+    parser.add_argument("--can", action="store_true", help="run over the virtual CAN bus (simulator as the boom's nodes)")
 
 
 def _cell(key: str, fmt: str, value: Any) -> str:
@@ -51,12 +52,12 @@ def run(args: argparse.Namespace) -> int:
     widths = [max(len(h), 8) for _, h, _ in _COLUMNS]
     head = f"{'target':>6}  {'outcome':<10}" + "".join(f"{h:>{w + 1}}" for (_, h, _), w in zip(_COLUMNS, widths, strict=True))
     print(f"boom {boom.name}, site {site.name}: sequence closed loop on the simulator (encoder quantisation, "
-          "pressure noise and offsets, valve overlap, friction on)")
+          "pressure noise and offsets, valve overlap, friction on)" + (", over the virtual CAN bus" if args.can else ""))
     print(head)
     ok = True
     missed: list[str] = []
     for target in args.targets:
-        report = build_report(run_target(boom, site, target, seed=args.seed + target))
+        report = build_report(run_target(boom, site, target, seed=args.seed + target, can=args.can))
         row = f"{target:>6}  {report['outcome'] or '-':<10}" + "".join(
             f"{_cell(key, fmt, report[key]):>{w + 1}}" for (key, _, fmt), w in zip(_COLUMNS, widths, strict=True)
         )

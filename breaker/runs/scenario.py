@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -10,6 +11,7 @@ import numpy as np
 from breaker.control.sequence import BreakingSequence, SequenceConfig
 from breaker.kinematics.site import Site
 from breaker.model import Boom
+from breaker.plants.can import virtual_can
 from breaker.plants.sim import Rock, SimConfig, SimTruth, Simulator
 
 
@@ -68,6 +70,8 @@ def run_target(
     rock: Rock | None = None,
     max_time_s: float = 400.0,
     progress: Callable[[float], None] | None = None,
+    can: bool = False,
+    can_log: str | None = None,
 ) -> RunRecord:
     """Serve one target from rest to standby in closed loop on the simulator.
 
@@ -84,6 +88,9 @@ def run_target(
         rock: The rock; one on the cell at the expected height by default.
         max_time_s: Give up after this much simulated time (s).
         progress: Called with the simulated time after each cycle.
+        can: Run the controller over the virtual CAN bus (the simulator as the boom's nodes,
+            the CAN driver in front), exactly as it would talk to the machine.
+        can_log: With ``can``, record all bus traffic to this file (``.blf``, ``.asc``, ``.log``).
     """
     sequence = BreakingSequence(boom, site, config=config)
     sequence.start(target)
@@ -99,9 +106,9 @@ def run_target(
     timed_out = True
     k = 0
     sim = Simulator(boom, sim_config, rocks=[the_rock], seed=seed, q0=site.rest_q, control_period=dt)
-    with sim:
+    with sim, (virtual_can(sim, log_path=can_log) if can else nullcontext(sim)) as plant:
         for k in range(cycles):
-            sample = sim.read()
+            sample = plant.read()
             truth = sim.truth
             times[k] = truth.time
             qs[k] = truth.q
@@ -110,8 +117,8 @@ def run_target(
             contact[k] = truth.rocks[0].in_contact
             hammer[k] = truth.hammer_on
             command = sequence.step(sample)
-            sim.write(command)
-            sim.advance()
+            plant.write(command)
+            plant.advance()
             if progress is not None:
                 progress(sim.time)
             res = sequence.result

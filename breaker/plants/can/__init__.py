@@ -15,6 +15,7 @@ from breaker.plants.can.faults import FaultyBus
 from breaker.plants.can.log import TrafficLog, read_log
 from breaker.plants.can.node import VirtualBoomNode
 from breaker.plants.can.replay import LogReplayPlant
+from breaker.plants.can.virtual import virtual_can
 from breaker.plants.can.watchdog import Freshness, Watchdog
 
 __all__ = [
@@ -40,4 +41,5 @@ __all__ = [
     "frame_crc",
     "open_bus",
     "read_log",
+    "virtual_can",
 ]

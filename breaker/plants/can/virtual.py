@@ -1,0 +1,65 @@
+"""A plant put behind the virtual CAN bus in one call: the simulator as nodes, the driver in front."""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from breaker.errors import PlantError
+from breaker.plants.can.config import CanConfig
+from breaker.plants.can.database import CanDatabase
+from breaker.plants.can.driver import CanPlant
+from breaker.plants.can.node import VirtualBoomNode
+from breaker.plants.plant import Plant
+
+
+@contextmanager
+def virtual_can(
+    plant: Plant,
+    *,
+    log_path: str | Path | None = None,
+    channel: str | None = None,
+    config: CanConfig | None = None,
+) -> Iterator[CanPlant]:
+    """Stand ``plant`` on a fresh in-process virtual bus and yield the CAN driver talking to it.
+
+    The controller then runs on the driver exactly as on the machine, lock-step clocked (SYNC
+    out, every node's answer back) so it runs as fast as the plant allows. Both ends are closed
+    on exit; ``plant`` itself is not.
+
+    Args:
+        plant: The simulated boom (its control period must be the DBC's SYNC period).
+        log_path: Record all traffic to this file (``.blf``, ``.asc``, ``.log``).
+        channel: The virtual bus name; a fresh unique one when None.
+        config: Further settings; ``channel``, ``log_path`` and lock-step clocking override it.
+
+    Raises:
+        PlantError: The plant's control period differs from the SYNC period.
+    """
+    db = CanDatabase.for_boom(plant.boom)
+    if abs(plant.control_period - db.period) > 1e-12:
+        raise PlantError(
+            f"the plant's control period {plant.control_period} s differs from the CAN layout's "
+            f"SYNC period {db.period} s ({db.path})"
+        )
+    base = config or CanConfig()
+    cfg = CanConfig(
+        interface="virtual",
+        channel=channel or f"breaker-{uuid.uuid4().hex[:12]}",
+        bitrate=base.bitrate,
+        realtime=False,
+        stale_cycles=base.stale_cycles,
+        reply_timeout_s=base.reply_timeout_s,
+        startup_timeout_s=base.startup_timeout_s,
+        heartbeat_timeout_s=base.heartbeat_timeout_s,
+        jump_margin=base.jump_margin,
+        joint_margin_rad=base.joint_margin_rad,
+        log_path=None if log_path is None else str(log_path),
+        bus_kwargs=base.bus_kwargs,
+    )
+    with VirtualBoomNode(plant, database=db, config=cfg):
+        driver = CanPlant(plant.boom, cfg, database=db)
+        with driver:
+            yield driver
