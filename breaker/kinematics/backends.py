@@ -222,7 +222,7 @@ class OsqpBackend(QpBackend):
             else:
                 prob = self._prob
                 prob.update(Px=px, Ax=ax, q=c, l=lower, u=h)
-            res = prob.solve()
+            res = prob.solve(raise_error=False)
         except Exception as err:  # OSQP raises plain exceptions
             raise QpSolverError(self.name, str(err)) from err
         if res.info.status_val not in (1, 2):  # solved, solved inaccurate

@@ -267,6 +267,8 @@ class ClosedFormIK:
         zw = z - g.d1 - g.L4 * math.sin(pitch) - g.L6 * math.cos(pitch)
         d2 = xw * xw + zw * zw
         c3 = (d2 - g.L2**2 - g.L3**2) / (2.0 * g.L2 * g.L3)
+        if 1.0 < abs(c3) <= 1.0 + 1e-12:  # on the reach boundary up to rounding
+            c3 = math.copysign(1.0, c3)
         if not -1.0 <= c3 <= 1.0:
             d = math.sqrt(d2)
             d_near = min(max(d, abs(g.L2 - g.L3)), g.L2 + g.L3)

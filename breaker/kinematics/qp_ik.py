@@ -255,12 +255,13 @@ class QpIK:
         m_start = h[n_state:]
         if not recovering and nonlinear:
             # skip the end-point evaluation when every row provably holds (second-order bounds)
-            bounds = [lim.linearization_bound(dq) for lim in nonlinear]
+            q1 = self._end_point(q0, dq, 1.0, False)
+            step = q1 - q0
+            bounds = [lim.linearization_bound(step) for lim in nonlinear]
             if all(b is not None for b in bounds):
-                m_lin = m_start + G[n_state:] @ dq
+                m_lin = m_start - G[n_state:] @ step  # margins h - G dq after the step
                 if (m_lin >= np.concatenate(bounds)).all():  # type: ignore[arg-type]
-                    q1 = self._end_point(q0, dq, 1.0, False)
-                    return IkStep(q1, q1 - q0, 1.0, "ok")
+                    return IkStep(q1, step, 1.0, "ok")
         scale, end = self._cut_back(q0, dq, nonlinear, m_start, recovering)
         if end is None:
             return IkStep(q0.copy(), np.zeros_like(q0), 0.0, "held")
