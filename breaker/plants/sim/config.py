@@ -26,8 +26,11 @@ class SimConfig:
         motor_stop_stiffness: End-stop stiffness of motor-driven joints, on the motor shaft
             (N m/rad).
         motor_stop_damping: Their damping (N m s/rad of shaft).
+        grid: Whether the grid top at Z = 0 exists (off for pure hydraulic tests).
         grid_stiffness: Stiffness of the grid top at Z = 0 (N/m).
         grid_damping: Its damping (N s/m).
+        impact_separation: Height above the grid the tool tip must regain before a new touch
+            counts as another grid impact (m); bounces within it are one impact.
         ideal_sensors: Report true joint angles and pressures (no quantisation, noise, offset).
         encoder_resolution: Joint encoder resolution (rad per count).
         pressure_noise: Standard deviation of the pressure sensor noise (Pa).
@@ -48,8 +51,10 @@ class SimConfig:
     end_stop_damping: float = 1.0e7
     motor_stop_stiffness: float = 1.0e6
     motor_stop_damping: float = 1.0e4
+    grid: bool = True
     grid_stiffness: float = 1.0e8
     grid_damping: float = 1.0e6
+    impact_separation: float = 0.005
     ideal_sensors: bool = False
     encoder_resolution: float = 2.0 * math.pi / 2**16
     pressure_noise: float = 0.3e5
@@ -67,7 +72,7 @@ class SimConfig:
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
                 raise PlantError(f"SimConfig.{name} must be positive, got {value!r}")
         non_negative = (
-            "end_stop_damping", "motor_stop_damping", "grid_damping", "encoder_resolution",
+            "end_stop_damping", "motor_stop_damping", "grid_damping", "impact_separation", "encoder_resolution",
             "pressure_noise", "pressure_offset",
         )
         for name in non_negative:

@@ -83,7 +83,8 @@ class SimTruth:
         tool_force: Force of rocks and grid on the tool tip, base frame (N).
         contact: What the tool touches: ``"rock <i>"``, ``"grid"``, or None.
         rocks: State of every rock, in the order given.
-        grid_impacts: Number of times the tool has touched the grid.
+        grid_impacts: Number of times the tool has touched the grid (a touch counts again only
+            after the tip has risen ``SimConfig.impact_separation`` above it).
         blank_firing_time: Time the hammer was on while the tool touched nothing (s).
         first_contact_time: Time the tool first touched a rock or the grid (s), or None.
         hammer_on: Whether the hammer runs.
@@ -280,8 +281,10 @@ class Simulator(Plant):
             bt = lo if hi == lo else float(self._rng.uniform(lo, hi))
             thr = hyd.hammer.min_feed_force if rock.min_feed_force is None else rock.min_feed_force
             self._rocks.append(_RockRuntime(rock, bt, thr))
-        self._top_z = max([0.0] + [r.rock.top_z for r in self._rocks])
+        floor = 0.0 if cfg.grid else -math.inf
+        self._top_z = max([floor] + [r.rock.top_z for r in self._rocks])
         self._grid_contact = False
+        self._grid_armed = True
         self._grid_impacts = 0
         self._blank = 0.0
         self._first_contact: float | None = None
@@ -477,7 +480,10 @@ class Simulator(Plant):
         m = self.nm
         q, v, p = self._q, self._v, self._p
         self._kin(q, v)
-        c, cd, jc = self._c, self._cd, self._jc
+        c = self._c.copy()  # strokes at q_n: the chamber volumes
+        qm = q + (0.5 * h) * v  # position Verlet: forces and Jacobians at the half step
+        self._kin(qm, v)
+        c_mid, cd, jc = self._c, self._cd, self._jc
         c2 = c[self._dup]
         cd2 = cd[self._dup]
 
@@ -544,40 +550,39 @@ class Simulator(Plant):
         f = f_hyd - f_fr
         d_act = th * h * kh + d_fr
         r_act = df0
-        hi = c - self._c_upper
-        lo = self._c_lower - c
+        hi = c_mid - self._c_upper
+        lo = self._c_lower - c_mid
         if hi.max() > 0.0 or lo.max() > 0.0:
             act = (hi > 0.0) | (lo > 0.0)
             ks = self._ks * act
             ds = self._ds * act
             f = f - self._ks * np.maximum(hi, 0.0) + self._ks * np.maximum(lo, 0.0) - ds * cd
             d_act = d_act + ds + th * h * ks
-            r_act = r_act - ks * h * cd
 
         tau = jc.T @ f
-        a = pin.aba(self.model, self.data, q, v, tau, _WORLD)
+        a = pin.aba(self.model, self.data, qm, v, tau, _WORLD)
 
         # environment at the tool tip (kinematics of q from ABA's forward pass)
         oMi = self.data.oMi[self._tool_joint]
         tool = oMi.act(self._tool_local)
         w = jc.T * d_act @ jc
         rhs = th * (jc.T @ r_act) - th * h * (w @ a)
-        mass = pin.crba(self.model, self.data, q)
+        mass = pin.crba(self.model, self.data, qm)
         mass = np.triu(mass) + np.triu(mass, 1).T
         env = self._hammer or self._ext_on or tool[2] < self._top_z + 0.05
         if env:
-            jt = pin.computeFrameJacobian(self.model, self._jdata, q, self._tool_frame, _LWA)[:3]
+            jt = pin.computeFrameJacobian(self.model, self._jdata, qm, self._tool_frame, _LWA)[:3]
             tool_v = jt @ v
             f_env, kz, cz = self._contacts(tool, tool_v)
             force = f_env + self._f_ext
             if self._hammer:
                 axis = oMi.rotation @ self._tool_axis_joint
-                force = force + (self._perc * math.sin(self._blow_w * self._t)) * axis
+                force = force + (self._perc * math.sin(self._blow_w * (self._t + 0.5 * h))) * axis
             jz = jt[2]
             rhs = rhs + jt.T @ force
             if kz > 0.0 or cz > 0.0:
                 dz = cz + th * h * kz
-                rhs = rhs - th * (kz * h * (jz @ v)) * jz - th * h * dz * (jz @ a) * jz
+                rhs = rhs - th * h * dz * (jz @ a) * jz
                 w = w + dz * np.outer(jz, jz)
         else:
             self._no_contact()
@@ -596,6 +601,7 @@ class Simulator(Plant):
         # and the linear compression -B dV / V to the exact -B ln(1 + dV / V)
         xv = self._v_slope * (self._c - c_old)[self._dup] / vol
         p += gam * vol * (xv - np.log1p(xv))
+        np.maximum(p, 0.0, out=p)
         # spool: exact second-order response to the held set-point
         phi, gm = self._phi, self._gam
         x_new = phi[:, 0, 0] * x + phi[:, 0, 1] * self._xd + gm[:, 0] * self._u
@@ -637,7 +643,6 @@ class Simulator(Plant):
         self._kin_rows = [r[:8] for r in rows]
         self._kin(self._q, self._v)
         self._fast_c: list[float] = self._c.tolist()
-        self._fast_j: list[float] = [float(self._jc[k, self._idx[k]]) for k in range(m)]
         self._spool_rows = [
             (float(self._phi[k, 0, 0]), float(self._phi[k, 0, 1]), float(self._phi[k, 1, 0]),
              float(self._phi[k, 1, 1]), float(self._gam[k, 0]), float(self._gam[k, 1]))
@@ -677,7 +682,8 @@ class Simulator(Plant):
         dp_b = [0.0] * m
         tau = [0.0] * n
         armd = [0.0] * n
-        cs, jac = self._fast_c, self._fast_j  # strokes and dc/dq at the current q, kept across calls
+        cs = self._fast_c  # strokes at the current q, kept across calls
+        jac = [0.0] * m
         krows = self._kin_rows
         for _ in range(steps):
             # supply edges first: the pump's flow limit is shared by all sections
@@ -708,11 +714,19 @@ class Simulator(Plant):
                 total += qa_ + qb_
             scale = qp / total if total > qp else 1.0
             vv = v.tolist()
+            qm = q + (0.5 * h) * v  # position Verlet: forces and Jacobians at the half step
+            qml = qm.tolist()
             for k in range(m):
                 (i, cyl, gear, k0, k1, off, a1, a2, va0, sva, vb0, svb, clo, cup, leak,
                  fc, fs, vs, ve, fv, ks, ds) = rows[k]
-                c = cs[k]
-                j = jac[k]
+                c = cs[k]  # at q_n: the chamber volumes
+                if cyl:
+                    arg = qml[i] + off
+                    cm = sqrt(k0 - k1 * cos(arg))
+                    j = 0.5 * k1 * sin(arg) / cm
+                else:
+                    cm = gear * qml[i]
+                    j = gear
                 cd = j * vv[i]
                 pa = p[k]
                 pb = p[m + k]
@@ -770,14 +784,12 @@ class Simulator(Plant):
                     lev = fc + (fs - fc) * exp(-(cd / vs) ** 2)
                     f -= lev * t + fv * cd
                     dd += lev * (1.0 - t * t) / ve + fv
-                if c > cup:
-                    f -= ks * (c - cup) + ds * cd
+                if cm > cup:
+                    f -= ks * (cm - cup) + ds * cd
                     dd += ds + thh * ks
-                    df0 -= ks * h * cd
-                elif c < clo:
-                    f += ks * (clo - c) - ds * cd
+                elif cm < clo:
+                    f += ks * (clo - cm) - ds * cd
                     dd += ds + thh * ks
-                    df0 -= ks * h * cd
                 jac[k] = j
                 gam_a[k] = ga
                 gam_b[k] = gb
@@ -787,10 +799,10 @@ class Simulator(Plant):
                 armd[i] = thh * j * j * dd
             arm[:] = armd
             tau_in = np.array(tau)
-            acc = pin.aba(model, data, q, v, tau_in, _WORLD)
+            acc = pin.aba(model, data, qm, v, tau_in, _WORLD)
             tool = data.oMi[tj].act(tl)
             if self._hammer or self._ext_on or tool[2] < top:
-                acc = self._fast_environment(q, v, tau_in, acc, tool)
+                acc = self._fast_environment(qm, v, tau_in, acc, tool)
             else:
                 self._no_contact()
             dv = h * acc
@@ -821,11 +833,10 @@ class Simulator(Plant):
                     pa += ga * vol_a[k] * (xa - log1p(xa))
                     pb += gb * vol_b[k] * (xb - log1p(xb))
                     cs[k] = c
-                    jac[k] = 0.5 * k1 * sin(arg) / c
                 else:
                     cs[k] = gear * qv[i]
-                p[k] = pa
-                p[m + k] = pb
+                p[k] = pa if pa > 0.0 else 0.0
+                p[m + k] = pb if pb > 0.0 else 0.0
                 p11, p12, p21, p22, g1, g2 = srows[k]
                 xk, xdk, uk = x[k], xd[k], u[k]
                 xn = p11 * xk + p12 * xdk + g1 * uk
@@ -849,9 +860,9 @@ class Simulator(Plant):
         force = f_env + self._f_ext
         if self._hammer:
             axis = self.data.oMi[self._tool_joint].rotation @ self._tool_axis_joint
-            force = force + (self._perc * math.sin(self._blow_w * self._t)) * axis
+            force = force + (self._perc * math.sin(self._blow_w * (self._t + 0.5 * h))) * axis
         jz = jt[2]
-        tau_env = jt.T @ force - (th * kz * h * float(jz @ v)) * jz
+        tau_env = jt.T @ force
         z = pin.aba(self.model, self.data, q, v, tau_in + tau_env, _WORLD)
         if kz > 0.0 or cz > 0.0:
             s = th * h * (cz + th * h * kz)
@@ -861,6 +872,7 @@ class Simulator(Plant):
 
     # ------------------------------------------------------------------ environment
     def _no_contact(self) -> None:
+        self._grid_armed = True
         if self._contact is None and not self._grid_contact:
             return
         self._grid_contact = False
@@ -895,7 +907,7 @@ class Simulator(Plant):
             cz += rock.damping
             contact = f"rock {i}"
         grid = False
-        if z < 0.0:
+        if z < 0.0 and self.config.grid:
             fg = -self.config.grid_stiffness * z - self.config.grid_damping * zd
             if fg > 0.0:
                 grid = True
@@ -903,8 +915,11 @@ class Simulator(Plant):
                 kz += self.config.grid_stiffness
                 cz += self.config.grid_damping
                 contact = "grid" if contact is None else contact
-        if grid and not self._grid_contact:
+        if grid and self._grid_armed:
             self._grid_impacts += 1
+            self._grid_armed = False
+        elif z > self.config.impact_separation:
+            self._grid_armed = True
         self._grid_contact = grid
         if contact is not None and self._first_contact is None:
             self._first_contact = self._t

@@ -1,0 +1,332 @@
+"""Validation of the hydraulic simulator against physics formulas, on both booms.
+
+References: the static balance p1 A1 - p2 A2 = J_c^-T G(q); the hydraulic natural frequency
+omega_h^2 = B (A1^2 / V1 + A2^2 / V2) / m_eq; conservation of mechanical plus compression
+energy; the steady flow of a turbulent orifice pair Q = K_v x sqrt(dp); a tool force mapped to
+the actuators through J^T; zero flow inside the valve overlap.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+import breaker
+from breaker.model import NAMESPACE, Cylinder, RotaryMotor
+from breaker.model.hydraulics import FrictionParams, Hydraulics, read_hydraulics
+from breaker.plants.sim import SimConfig, Simulator
+from breaker.signals import Command
+
+# ------------------------------------------------------------------------------------ helpers
+
+
+def damped(hyd: Hydraulics, cylinder_viscous: float, motor_viscous: float, boom: breaker.Boom) -> Hydraulics:
+    """The same hydraulics with Coulomb and static friction removed and strong viscous damping."""
+    acts = []
+    for spec, act in zip(boom.actuators, hyd.actuators, strict=True):
+        visc = motor_viscous if isinstance(spec, RotaryMotor) else cylinder_viscous
+        fr = FrictionParams(0.0, 0.0, act.friction.stribeck_velocity, visc, act.friction.smoothing_velocity)
+        acts.append(dataclasses.replace(act, friction=fr))
+    return dataclasses.replace(hyd, actuators=tuple(acts))
+
+
+def welded(boom: breaker.Boom, joint: str, q: np.ndarray) -> breaker.Boom:
+    """The boom with every joint but ``joint`` and the slew welded (made fixed) at ``q``.
+
+    The slew stays free (its valve closed): it is inertially decoupled from the boom-plane
+    joints of both booms, and the model layer needs two joints.
+    """
+    ET.register_namespace("breaker", NAMESPACE)
+    root = ET.fromstring(boom.description.xml)
+    keep = {joint, boom.joint_names[next(a.index for a in boom.actuators if isinstance(a, RotaryMotor))]}
+    for el in root.findall("joint"):
+        name = el.get("name")
+        if el.get("type") == "fixed" or name in keep:
+            continue
+        angle = float(q[boom.joint_names.index(str(name))])
+        origin = el.find("origin")
+        if origin is None:
+            origin = ET.SubElement(el, "origin")
+        rpy = [float(x) for x in origin.get("rpy", "0 0 0").split()]
+        axis_el = el.find("axis")
+        axis = np.array([float(x) for x in (axis_el.get("xyz", "1 0 0") if axis_el is not None else "1 0 0").split()])
+        rot = pin.rpy.rpyToMatrix(*rpy) @ pin.exp3(axis / np.linalg.norm(axis) * angle)
+        origin.set("rpy", " ".join(repr(float(x)) for x in pin.rpy.matrixToRpy(rot)))
+        el.set("type", "fixed")
+        for tag in ("axis", "limit"):
+            sub = el.find(tag)
+            if sub is not None:
+                el.remove(sub)
+    for act in root.findall(f"{{{NAMESPACE}}}actuator"):
+        if act.get("joint") not in keep:
+            root.remove(act)
+    return breaker.Boom.from_xml(ET.tostring(root, encoding="unicode"))
+
+
+def crossings_frequency(t: np.ndarray, s: np.ndarray) -> float:
+    """Angular frequency (rad/s) of an oscillation from its mean-level crossings."""
+    s = s - s.mean()
+    idx = np.flatnonzero(np.sign(s[:-1]) * np.sign(s[1:]) < 0)
+    times = t[idx] - s[idx] * (t[idx + 1] - t[idx]) / (s[idx + 1] - s[idx])
+    assert len(times) >= 5, "too few oscillations to measure"
+    half_period = float(np.mean(np.diff(times)))
+    return math.pi / half_period
+
+
+def compression_energy(p: np.ndarray, vol: np.ndarray, p0: np.ndarray, vol0: np.ndarray, bulk: float, motor: np.ndarray) -> float:
+    """Energy stored in the oil since the reference state (J).
+
+    A chamber whose volume changes (cylinder) follows p = p0 - B ln(V / V0), so its energy is
+    -int p dV = B (V0 - V) + p0 V0 - p V. A constant-volume chamber (motor port) fed by the
+    displacement flow stores (p - p0) p0 V / B + (p - p0)^2 V / (2 B).
+    """
+    cyl = bulk * (vol0 - vol) + p0 * vol0 - p * vol
+    dp = p - p0
+    mot = dp * p0 * vol / bulk + dp * dp * vol / (2.0 * bulk)
+    return float(np.sum(np.where(motor, mot, cyl)))
+
+
+def posture(boom: breaker.Boom, u: np.ndarray) -> np.ndarray:
+    return boom.q_lower + (0.15 + 0.7 * u) * (boom.q_upper - boom.q_lower)
+
+
+QUIET = SimConfig(friction=False, leakage=False, ideal_sensors=True, grid=False)
+
+# ------------------------------------------------------------------------------------ static hold
+
+
+@settings(max_examples=4, deadline=None)
+@given(u=st.lists(st.floats(0.0, 1.0), min_size=4, max_size=4).map(np.array))
+def test_static_hold_pressures_balance_gravity(boom: breaker.Boom, u: np.ndarray) -> None:
+    q0 = posture(boom, u)
+    assume(boom.tool_position(q0)[2] > 0.5)
+    hyd = damped(read_hydraulics(boom.description), 3.0e6, 30.0, boom)
+    sim = Simulator(boom, SimConfig(leakage=False, ideal_sensors=True), hydraulics=hyd, q0=q0, initial_pressures="tank")
+    for _ in range(800):
+        sim.advance()
+    sample = sim.read()
+    truth = sim.truth
+    assert np.max(np.abs(truth.v)) < 1e-5
+    f_sim = sample.p1 * boom.area_1 - sample.p2 * boom.area_2
+    f_ref = boom.actuator_forces(sample.q, boom.gravity(sample.q))  # J_c^-T G(q)
+    assert np.allclose(f_sim, f_ref, rtol=1e-3, atol=20.0), (f_sim, f_ref)
+
+
+# ------------------------------------------------------------------------------------ natural frequency
+
+
+@pytest.mark.parametrize("name", ["lift_cylinder", "tilt_cylinder", "breaker_cylinder"])
+@pytest.mark.parametrize("fraction", [0.2, 0.5, 0.8])
+def test_cylinder_natural_frequency(boom: breaker.Boom, name: str, fraction: float) -> None:
+    k = boom.actuator_names.index(name)
+    act = boom.actuators[k]
+    assert isinstance(act, Cylinder)
+    q = boom.neutral()
+    i = act.index
+    q[i] = boom.q_lower[i] + fraction * (boom.q_upper[i] - boom.q_lower[i])
+    one = welded(boom, act.joint, q)
+    qj = np.array([q[0], q[i]])
+    hyd = read_hydraulics(one.description)
+    ch = hyd.actuators[1].chambers
+    c = float(one.strokes(qj)[1])
+    jc = float(one.actuator_jacobian(qj)[1, 1])
+    m_eq = float(one.mass_matrix(qj)[1, 1]) / jc**2
+    v1 = ch.dead_volume_a + act.area_piston * (c - act.lower)
+    v2 = ch.dead_volume_b + act.area_rod * (act.upper - c)
+    omega = math.sqrt(hyd.bulk_modulus * (act.area_piston**2 / v1 + act.area_rod**2 / v2) / m_eq)
+    # ring from an initial velocity that moves the piston about 0.2 mm
+    step = QUIET.physics_step
+    cfg = dataclasses.replace(QUIET, hold_low_pressure=5e6)
+    sim = Simulator(one, cfg, q0=qj, v0=[0.0, 2e-4 * omega / jc], control_period=step)
+    t, s = [], []
+    for _ in range(round(1.0 / step)):
+        sim.advance()
+        truth = sim.truth
+        t.append(truth.time)
+        s.append(truth.strokes[1])
+    measured = crossings_frequency(np.array(t), np.array(s))
+    assert measured == pytest.approx(omega, rel=0.10), (measured, omega)
+
+
+def test_slew_motor_natural_frequency(boom: breaker.Boom) -> None:
+    k = next(k for k, a in enumerate(boom.actuators) if isinstance(a, RotaryMotor))
+    motor = boom.actuators[k]
+    assert isinstance(motor, RotaryMotor)
+    hyd = read_hydraulics(boom.description)
+    ch = hyd.actuators[k].chambers
+    q = boom.neutral()
+    area = motor.displacement_rad  # shaft "area" D / (2 pi)
+    m_eq = float(boom.mass_matrix(q)[motor.index, motor.index]) / motor.gear_ratio**2
+    omega = math.sqrt(hyd.bulk_modulus * (area**2 / ch.dead_volume_a + area**2 / ch.dead_volume_b) / m_eq)
+    v0 = np.zeros(boom.nq)
+    v0[motor.index] = 2e-3
+    step = QUIET.physics_step
+    sim = Simulator(boom, dataclasses.replace(QUIET, hold_low_pressure=5e6), q0=q, v0=v0, control_period=step)
+    t, s = [], []
+    for _ in range(round(2.0 / step)):
+        sim.advance()
+        truth = sim.truth
+        t.append(truth.time)
+        s.append(truth.q[motor.index])
+    measured = crossings_frequency(np.array(t), np.array(s))
+    assert measured == pytest.approx(omega, rel=0.10), (measured, omega)
+
+
+# ------------------------------------------------------------------------------------ energy
+
+
+@settings(max_examples=3, deadline=None)
+@given(
+    u=st.lists(st.floats(0.0, 1.0), min_size=4, max_size=4).map(np.array),
+    w=st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).map(np.array),
+)
+def test_energy_is_conserved_with_valves_closed(boom: breaker.Boom, u: np.ndarray, w: np.ndarray) -> None:
+    q0 = posture(boom, u)
+    assume(boom.tool_position(q0)[2] > 0.5)
+    assume(np.max(np.abs(w)) > 0.3)
+    # joint speeds that move every actuator by about a millimetre (or a milliradian of slew)
+    v0 = w * np.array([5e-3, 1e-2, 1.5e-2, 2e-2])
+    hyd = read_hydraulics(boom.description)
+    sim = Simulator(boom, dataclasses.replace(QUIET, hold_low_pressure=4e6), q0=q0, v0=v0)
+    motor = np.array([isinstance(a, RotaryMotor) for a in boom.actuators] * 2)
+    model, data = boom.model, boom.model.createData()
+
+    def state() -> tuple[float, np.ndarray, np.ndarray]:
+        truth = sim.truth
+        mech = pin.computeKineticEnergy(model, data, truth.q, truth.v) + pin.computePotentialEnergy(model, data, truth.q)
+        va, vb = sim.chamber_volumes()
+        return float(mech), np.concatenate([truth.p1, truth.p2]), np.concatenate([va, vb])
+
+    mech0, p0, vol0 = state()
+    kinetic0 = 0.5 * v0 @ boom.mass_matrix(q0) @ v0
+    errors = []
+    for _ in range(300):
+        sim.advance()
+        mech, p, vol = state()
+        assert np.all(p > hyd.tank_pressure) and np.all(p < hyd.relief_pressure)  # no valve opened
+        errors.append(mech + compression_energy(p, vol, p0, vol0, hyd.bulk_modulus, motor) - mech0)
+    assert max(abs(e) for e in errors) < 0.01 * kinetic0 + 1e-3, (max(errors), min(errors), kinetic0)
+
+
+# ------------------------------------------------------------------------------------ flow
+
+
+def orifice_speed(a_in: float, a_out: float, k: float, ps: float, pt: float, load: float, pump: float) -> float:
+    """Steady speed of a cylinder fed through one orifice and drained through another.
+
+    a_in v = k sqrt(ps - p_in), a_out v = k sqrt(p_out - pt), p_in a_in - p_out a_out = load;
+    the pump flow caps a_in v.
+    """
+    v = math.sqrt(max(a_in * ps - a_out * pt - load, 0.0) * k * k / (a_in**3 + a_out**3))
+    return min(v, pump / a_in)
+
+
+@pytest.mark.parametrize("name", ["lift_cylinder", "tilt_cylinder", "breaker_cylinder"])
+@pytest.mark.parametrize("spool", [1.0, 0.55, -1.0, -0.55])
+def test_open_valve_moves_a_cylinder_at_the_orifice_flow(boom: breaker.Boom, name: str, spool: float) -> None:
+    k = boom.actuator_names.index(name)
+    act = boom.actuators[k]
+    assert isinstance(act, Cylinder) and act.triangle is not None
+    # start a quarter into the stroke, on the side the spool moves away from
+    c_start = act.lower + (0.25 if spool > 0 else 0.75) * (act.upper - act.lower)
+    q = boom.neutral()
+    q[act.index] = act.triangle.joint_angle(c_start)
+    q = np.clip(q, boom.q_lower + 1e-6, boom.q_upper - 1e-6)
+    one = welded(boom, act.joint, q)
+    hyd = read_hydraulics(one.description)
+    valve = hyd.actuators[1].valve
+    sim = Simulator(one, dataclasses.replace(QUIET, gravity=False), q0=[q[0], q[act.index]])  # no load
+    sim.write(Command(np.array([0.0, spool]), enable=True))
+    c_mid = 0.5 * (act.lower + act.upper)
+    speeds = []
+    for _ in range(400):
+        sim.advance()
+        truth = sim.truth
+        if sim.time > 0.4 and (truth.strokes[1] - c_mid) * np.sign(spool) > -0.05 * (act.upper - act.lower):
+            speeds.append(truth.stroke_rates[1])
+        if len(speeds) >= 5:
+            break
+    assert len(speeds) >= 5, "the cylinder did not reach mid-stroke"
+    k_open = valve.flow_coefficient * abs(valve.opening(spool))
+    a1, a2 = act.area_piston, act.area_rod
+    if spool > 0:
+        expected = orifice_speed(a1, a2, k_open, hyd.supply_pressure, hyd.tank_pressure, 0.0, hyd.pump_flow)
+    else:
+        expected = -orifice_speed(a2, a1, k_open, hyd.supply_pressure, hyd.tank_pressure, 0.0, hyd.pump_flow)
+    assert float(np.mean(speeds)) == pytest.approx(expected, rel=0.03)
+    assert np.std(speeds) < 0.03 * abs(expected)  # steady
+
+
+def test_open_valve_turns_the_unloaded_slew_motor_at_the_orifice_flow(boom: breaker.Boom) -> None:
+    k = next(k for k, a in enumerate(boom.actuators) if isinstance(a, RotaryMotor))
+    motor = boom.actuators[k]
+    assert isinstance(motor, RotaryMotor)
+    hyd = read_hydraulics(boom.description)
+    valve = hyd.actuators[k].valve
+    spool = np.zeros(boom.nq)
+    spool[k] = -0.6
+    sim = Simulator(boom, QUIET)
+    sim.write(Command(spool, enable=True))
+    for _ in range(100):
+        sim.advance()
+    # no load: both edges see half the supply-to-tank drop, in series
+    flow = valve.flow_coefficient * abs(valve.opening(-0.6)) * math.sqrt(0.5 * (hyd.supply_pressure - hyd.tank_pressure))
+    flow = min(flow, hyd.pump_flow)
+    expected = -flow / motor.displacement_rad / motor.gear_ratio
+    assert sim.truth.v[motor.index] == pytest.approx(expected, rel=0.03)
+
+
+# ------------------------------------------------------------------------------------ tool force
+
+
+def test_tool_force_appears_in_the_pressures(boom: breaker.Boom) -> None:
+    hyd = damped(read_hydraulics(boom.description), 3.0e6, 30.0, boom)
+    force = np.array([2000.0, 1500.0, -12000.0])
+    sim = Simulator(boom, SimConfig(leakage=False, ideal_sensors=True), hydraulics=hyd)
+    sim.set_tool_force(force)
+    for _ in range(800):
+        sim.advance()
+    sample = sim.read()
+    q = sample.q
+    f_c = sample.p1 * boom.area_1 - sample.p2 * boom.area_2
+    # J_c^T f_c + J^T F = G  ->  the task force F_x = J_x^-T (J_c^T f_c - G) seen from the boom
+    wrench = boom.tool_wrench(q, boom.gravity(q) - boom.actuator_jacobian(q).T @ f_c)
+    assert np.allclose(wrench[:3], force, rtol=0, atol=0.005 * np.linalg.norm(force)), wrench
+    assert abs(wrench[3]) < 0.005 * np.linalg.norm(force)
+    f_ref = boom.actuator_forces(q, boom.gravity(q) - boom.tool_jacobian(q).T @ force)
+    assert np.allclose(f_c, f_ref, rtol=1e-3, atol=20.0)
+
+
+# ------------------------------------------------------------------------------------ deadband
+
+
+def test_spool_inside_the_overlap_moves_nothing(boom: breaker.Boom) -> None:
+    hyd = read_hydraulics(boom.description)
+    ext = np.array([a.valve.overlap_extend for a in hyd.actuators])
+    ret = np.array([a.valve.overlap_retract for a in hyd.actuators])
+    signs = np.array([1.0, -1.0] * (len(ext) // 2) + [1.0] * (len(ext) % 2))
+
+    def run(spool: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sim = Simulator(boom, SimConfig(ideal_sensors=True))
+        sim.write(Command(spool, enable=True))
+        for _ in range(150):
+            sim.advance()
+        truth = sim.truth
+        return truth.q, np.concatenate([truth.p1, truth.p2])
+
+    q_ref, p_ref = run(np.zeros(len(ext)))
+    for sign in (1.0, -1.0):
+        s = sign * signs
+        inside = np.where(s > 0, 0.9 * ext, -0.9 * ret)
+        q_in, p_in = run(inside)
+        assert np.array_equal(q_in, q_ref) and np.array_equal(p_in, p_ref)
+        outside = np.where(s > 0, ext + 0.3, -(ret + 0.3))
+        q_out, _ = run(outside)
+        assert np.all(np.abs(q_out - q_ref) > 1e-3), q_out - q_ref
