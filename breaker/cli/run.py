@@ -61,18 +61,22 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     boom, site = boom_and_site(args.boom, args.site)
-    bar = None if args.quiet else tqdm(total=None, unit="sim s", desc=f"target {args.target}", leave=False)
-    last = [0.0]
+    bars: list[Any] = []
 
     def progress(t: float) -> None:
-        if bar is not None and t - last[0] >= 0.5:
-            bar.update(t - last[0])
-            last[0] = t
+        if args.quiet:
+            return
+        if not bars:
+            fmt = "{desc}: {n:.0f} s simulated [{elapsed}, {rate_fmt}]"
+            bars.append(tqdm(total=None, unit="sim s", desc=f"target {args.target}", leave=False, bar_format=fmt))
+        bar = bars[0]
+        if t - bar.n >= 0.5:
+            bar.update(t - bar.n)
 
     try:
         record = run_target(boom, site, args.target, seed=args.seed, max_time_s=args.max_time, progress=progress)
     finally:
-        if bar is not None:
+        for bar in bars:
             bar.close()
     report = build_report(record)
     print(format_report(report))

@@ -85,7 +85,12 @@ class SequenceConfig:
 
     Attributes:
         dt: Control period (s).
-        gains: Actuator filtered-P gains; None takes thesis Table 4.1.
+        gains: Actuator filtered-P gains (1/s, s); None takes thesis Table 4.1 times
+            ``gain_scale``.
+        gain_scale: Factor on the Table 4.1 gains when ``gains`` is None. Our gains are loop
+            gains in 1/s (stroke error to velocity demand); twice the thesis' numbers keep the
+            filtered-P loop well damped (zeta about 0.7 with tau = 0.2228 s) and meet the
+            tracking targets on both shipped booms in simulation.
         feedforward: Velocity feedforward weight.
         impedance_stiffness: k_d along Z (N/m).
         impedance_frequency: Natural frequency of the coupled Z impedance (rad/s).
@@ -112,6 +117,7 @@ class SequenceConfig:
 
     dt: float = 0.01
     gains: FilteredPGains | None = None
+    gain_scale: float = 2.0
     feedforward: float = 1.0
     impedance_stiffness: float = 1.0e6
     impedance_frequency: float = 4.0
@@ -134,7 +140,7 @@ class SequenceConfig:
 
     def __post_init__(self) -> None:
         positive = (
-            "dt", "impedance_stiffness", "impedance_frequency", "impedance_damping_ratio", "force_cutoff_hz",
+            "dt", "gain_scale", "impedance_stiffness", "impedance_frequency", "impedance_damping_ratio", "force_cutoff_hz",
             "settle_s", "force_ramp_s", "stop_s", "cartesian_accel_m_s2", "min_move_s", "max_tracking_error_m",
         )
         for name in positive:
@@ -227,7 +233,12 @@ class BreakingSequence:
             ik = ClosedFormIK(boom)
         self.ik: PoseSolver = ik
         n = len(boom.actuators)
-        gains = cfg.gains or FilteredPGains.for_actuators(n)
+        if cfg.gains is None:
+            table = FilteredPGains.for_actuators(n)
+            gains = FilteredPGains(tuple(cfg.gain_scale * k for k in table.gain), table.tau)
+        else:
+            gains = cfg.gains
+        self.gains = gains
         self.valves = valves or compensation_for(boom)
         self.actuator = ActuatorController(gains, self.valves, cfg.dt, cfg.feedforward)
         self.estimator = ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz)
@@ -412,6 +423,7 @@ class BreakingSequence:
     def _initialise(self, t: float, q: np.ndarray) -> None:
         self._initialised = True
         self._q_ref = q.copy()
+        self._x0 = np.array([*self.boom.tool_position(q), VERTICAL_PITCH])
         near_rest = np.max(np.abs(q - self.rest_q)) < 0.02
         near_standby = np.max(np.abs(q - self.standby_q)) < 0.02
         self._set_phase(t, Phase.REST if near_rest or not near_standby else Phase.STANDBY)
@@ -652,19 +664,35 @@ class BreakingSequence:
         path = Quintic(start, goal, T)
         hint = float(self._q_ref[0])
         ratio = 0.0
-        for tau in np.linspace(0.05, 0.95, 10):
+        for tau in np.linspace(0.02, 0.98, 25):
             x, xd, _ = path.sample(tau * T)
             q = self.ik.solve(x[:3], float(x[3]), hint, False)
             hint = float(q[0])
-            qd = np.linalg.solve(self.boom.state(q).J_task, xd)
-            ratio = max(ratio, float(np.max(np.abs(qd) / (cfg.joint_speed_fraction * self.boom.v_max))))
+            s = self.boom.state(q)
+            qd = np.linalg.solve(s.J_task, xd)
+            ratio = max(ratio, self._speed_ratio(qd, s.J_c))
         return T * max(1.0, ratio)
+
+    def _speed_ratio(self, qd: np.ndarray, J_c: np.ndarray) -> float:
+        """How far joint velocities ``qd`` exceed the allowed fraction of the joint limits and of
+        the actuator speeds the valves give at full opening and nominal pressure drop."""
+        frac = self.config.joint_speed_fraction
+        cd = J_c @ qd
+        v_pos, v_neg = self.valves.max_velocity()
+        cap = np.where(cd >= 0.0, v_pos, v_neg)
+        return max(float(np.max(np.abs(qd) / (frac * self.boom.v_max))), float(np.max(np.abs(cd) / (frac * cap))))
 
     def _joint_move(self, t: float, q_from: np.ndarray, q_to: np.ndarray, phase: Phase) -> None:
         cfg = self.config
         dq = np.abs(np.asarray(q_to) - np.asarray(q_from))
         v = cfg.joint_speed_fraction * self.boom.v_max
         T = max(quintic_duration(float(d), float(vm), float(vm), cfg.min_move_s) for d, vm in zip(dq, v, strict=True))
+        path = Quintic(np.asarray(q_from, float), np.asarray(q_to, float), T)
+        ratio = 0.0
+        for tau in np.linspace(0.02, 0.98, 25):
+            q, qd, _ = path.sample(tau * T)
+            ratio = max(ratio, self._speed_ratio(qd, self.boom.state(q).J_c))
+        T *= max(1.0, ratio)
         self._joint_traj = Quintic(np.asarray(q_from, float), np.asarray(q_to, float), T, t)
         self._cart_traj = None
         self._x0 = self.standby_x.copy()

@@ -1,0 +1,154 @@
+"""The rock-breaking sequence closed loop on the simulator (realistic sensors, overlap, friction).
+
+A representative subset of cells runs by default (near corners and the centre on both booms);
+set ``BREAKER_FULL_SWEEP=1`` to run every reachable cell of both booms (a few minutes).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from breaker.control.errors import ControlError
+from breaker.control.sequence import BreakingSequence, Phase, SequenceConfig
+from breaker.errors import UnknownName, UnreachableTarget
+from breaker.kinematics.site import default_site
+from breaker.model import load_boom
+from breaker.plants.sim import Rock, SimConfig, Simulator
+from breaker.runs.report import REPORT_KEYS, build_report, meets
+from breaker.runs.scenario import default_rock, run_target
+
+BOOMS = {name: (load_boom(name), default_site(name)) for name in ("x88_540r", "mc_compact")}
+SUBSET = {"x88_540r": (11, 35, 64), "mc_compact": (12, 46, 63)}
+
+
+def _reachable(name: str) -> list[int]:
+    boom, site = BOOMS[name]
+    seq = BreakingSequence(boom, site)
+    out = []
+    for cell in site.cell_numbers():
+        try:
+            seq.plan_target(cell)
+            out.append(cell)
+        except UnreachableTarget:
+            pass
+    return out
+
+
+def _cases() -> list[tuple[str, int]]:
+    if os.environ.get("BREAKER_FULL_SWEEP"):
+        return [(name, cell) for name in BOOMS for cell in _reachable(name)]
+    return [(name, cell) for name, cells in SUBSET.items() for cell in cells]
+
+
+@pytest.mark.parametrize(("name", "cell"), _cases())
+def test_target_completes_without_grid_impact(name, cell):
+    boom, site = BOOMS[name]
+    report = build_report(run_target(boom, site, cell, seed=cell))
+    assert report["completed"], report
+    assert report["grid_impacts"] == 0
+    missed = {k: report[k] for k in REPORT_KEYS if meets(k, report[k]) is False}
+    assert not missed, missed
+
+
+@pytest.mark.parametrize("name", sorted(BOOMS))
+def test_unreachable_target_refused_before_moving(name):
+    boom, site = BOOMS[name]
+    unreachable = sorted(set(site.cell_numbers()) - set(_reachable(name)))
+    assert unreachable, "the shipped sites have cells beyond reach"
+    seq = BreakingSequence(boom, site)
+    with Simulator(boom, rocks=[default_rock(site, unreachable[0])], q0=site.rest_q) as sim:
+        with pytest.raises(UnreachableTarget, match=f"cell {unreachable[0]}"):
+            seq.start(unreachable[0])
+        q0 = sim.truth.q.copy()
+        for _ in range(100):
+            sim.write(seq.step(sim.read()))
+            sim.advance()
+        assert seq.phase is Phase.REST
+        assert np.max(np.abs(sim.truth.q - q0)) < 1e-3
+    with pytest.raises(UnknownName):
+        seq.start(77)
+
+
+def test_unbreakable_rock_lifts_and_reports():
+    boom, site = BOOMS["mc_compact"]
+    cell = 34
+    x, y = site.cell_center(cell)
+    rock = Rock(x, y, site.rock_top_z_m, radius=0.15, break_time=1e9)
+    run = run_target(boom, site, cell, rock=rock, max_time_s=200.0)
+    report = build_report(run)
+    assert report["outcome"] == "no_break"
+    assert not report["completed"] and not run.timed_out
+    assert run.sequence.phase is Phase.STANDBY  # lifted and back at standby
+    assert report["grid_impacts"] == 0
+    res = run.sequence.result
+    assert res is not None and res.contact_at is not None
+    hammer_time = np.sum(np.asarray(run.sequence.log.hammer)) * 0.01
+    assert hammer_time == pytest.approx(site.hammer_time_limit_s, abs=0.1)
+    assert report["blank_firing_s"] <= 0.2
+
+
+def test_operator_stop_holds_safely_and_resumes():
+    boom, site = BOOMS["x88_540r"]
+    seq = BreakingSequence(boom, site)
+    seq.start(23)
+    with Simulator(boom, rocks=[default_rock(site, 23)], q0=site.rest_q) as sim:
+        for k in range(3000):
+            cmd = seq.step(sim.read())
+            sim.write(cmd)
+            sim.advance()
+            if seq.phase is Phase.MOVE and k > 100:
+                break
+        seq.stop()
+        cmd = seq.step(sim.read())
+        assert seq.phase is Phase.HOLD and seq.state_name == "hold"
+        assert not cmd.enable and not cmd.hammer_on and np.all(cmd.spool == 0.0)
+        with pytest.raises(ControlError, match="resume"):
+            seq.start(11)
+        seq.return_to_rest()  # leaves the hold along a joint move to standby, then folds
+        for _ in range(6000):
+            sim.write(seq.step(sim.read()))
+            sim.advance()
+            if seq.phase is Phase.REST:
+                break
+        assert seq.phase is Phase.REST
+        assert np.max(np.abs(sim.truth.q - site.rest_q)) < 0.02
+        assert seq.result is not None and seq.result.outcome == "stopped"
+
+
+def test_plant_fault_goes_to_safe_hold():
+    boom, site = BOOMS["mc_compact"]
+    seq = BreakingSequence(boom, site)
+    seq.start(23)
+    with Simulator(boom, q0=site.rest_q) as sim:
+        for _ in range(50):
+            sim.write(seq.step(sim.read()))
+            sim.advance()
+        sample = sim.read()
+        faulty = type(sample)(sample.time, sample.q, sample.p1, sample.p2, False, "encoder 0x21 stale")
+        cmd = seq.step(faulty)
+    assert seq.phase is Phase.HOLD and not cmd.enable and not seq.hammer_on
+    assert seq.faults == ["plant fault: encoder 0x21 stale"]
+
+
+@pytest.mark.parametrize("name", sorted(BOOMS))
+def test_force_estimate_recovers_injected_force_at_rest(name):
+    """Thesis Eq. 3.3 in the loop: a force pushed up at the tool tip of the boom held at standby."""
+    boom, site = BOOMS[name]
+    seq = BreakingSequence(boom, site, config=SequenceConfig(), record=False)
+    force = np.array([0.0, 0.0, 0.8 * site.feed_force_n])
+    with Simulator(boom, SimConfig(), q0=site.standby_q, seed=3) as sim:
+        est = []
+        for k in range(700):
+            if k == 100:
+                sim.set_tool_force(force)
+            sim.write(seq.step(sim.read()))
+            sim.advance()
+            if k >= 500:
+                est.append(seq.force[:3].copy())
+    assert seq.phase is Phase.STANDBY
+    mean = np.mean(est, axis=0)
+    assert abs(mean[2] - force[2]) <= 0.05 * force[2]
+    assert np.all(np.abs(mean[:2]) <= 0.05 * force[2])
