@@ -253,3 +253,31 @@ def test_close_is_safe_twice_and_stops_the_server() -> None:
     assert proc.poll() is not None
     with pytest.raises(VizError, match="closed"):
         preview.set_q(preview.boom.neutral())
+
+
+def test_vertical_workspace_outline_from_a_known_region(setup: tuple[Boom, Preview, yourdfpy.URDF]) -> None:
+    from breaker.kinematics.workspace import VerticalWorkspace
+
+    _, preview, _ = setup
+    r = np.linspace(0.0, 6.0, 61)
+    z = np.linspace(-1.0, 2.0, 31)
+    rr, zz = np.meshgrid(r, z)
+    # an annulus section 2 m <= r <= 5 m for -0.5 m <= z <= 1.5 m
+    mask = (rr >= 2.0 - 1e-9) & (rr <= 5.0 + 1e-9) & (zz >= -0.5 - 1e-9) & (zz <= 1.5 + 1e-9)
+    ws = VerticalWorkspace("synthetic", 0.0, r, z, mask)
+    preview.show_vertical_workspace(ws, [-0.3, 0.4], [0.5])
+    scene = preview.scene()
+    sections = [scene[f"{ROOT}/workspace/{k}"].points() for k in (0, 1)]
+    for a, pts in zip((-0.3, 0.4), sections, strict=True):
+        radial = np.hypot(pts[:, 0], pts[:, 1])
+        np.testing.assert_allclose(np.arctan2(pts[:, 1], pts[:, 0]), a, atol=1e-6)
+        assert radial.min() == pytest.approx(2.0, abs=1e-5) and radial.max() == pytest.approx(5.0, abs=1e-5)
+        assert pts[:, 2].min() == pytest.approx(-0.5, abs=1e-5) and pts[:, 2].max() == pytest.approx(1.5, abs=1e-5)
+    arc = scene[f"{ROOT}/workspace/2"].points()
+    np.testing.assert_allclose(arc[:, 2], 0.5, atol=1e-6)
+    radial = np.hypot(arc[:, 0], arc[:, 1])
+    assert set(np.round(radial, 4)) == {2.0, 5.0}
+    angles = np.arctan2(arc[:, 1], arc[:, 0])
+    assert angles.min() == pytest.approx(-0.3, abs=1e-5) and angles.max() == pytest.approx(0.4, abs=1e-5)
+    with pytest.raises(VizError, match="no reachable point"):
+        preview.show_vertical_workspace(VerticalWorkspace("empty", 0.0, r, z, np.zeros_like(mask)), [0.0])

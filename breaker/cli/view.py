@@ -62,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
     with Preview(boom, q=q) as preview:
         if site is not None:
             preview.show_site(site)
+            preview.show_site_workspace(site)
         preview.frame_all()
         if args.html:
             Path(args.html).write_text(preview.static_html(), encoding="utf-8")

@@ -32,6 +32,7 @@ import pinocchio as pin
 
 from breaker.errors import BreakerError, ModelError
 from breaker.kinematics import Site
+from breaker.kinematics.workspace import VerticalWorkspace, vertical_workspace
 from breaker.model import Boom
 from breaker.viz.scene import Scene
 
@@ -472,6 +473,63 @@ class Preview:
             closed = np.vstack([pts, pts[:1]])
             self.root["workspace"][str(k)].set_object(_line(closed, COLORS["workspace"]))
 
+    def show_vertical_workspace(
+        self, workspace: VerticalWorkspace, azimuths: Sequence[float], heights: Sequence[float] = ()
+    ) -> None:
+        """Draw the vertical-hammer workspace: its section at each azimuth, arcs at each height.
+
+        The section is the outline of the reachable radial range per height (holes inside are
+        not drawn); the arcs run over the span of ``azimuths`` at the inner and outer reach.
+
+        Args:
+            workspace: The sampled workspace (:func:`breaker.kinematics.workspace.vertical_workspace`).
+            azimuths: Azimuths of the sections (rad, about base Z from +X).
+            heights: Heights of the arcs (m).
+
+        Raises:
+            VizError: The workspace has no reachable point.
+        """
+        rows = [(float(z), workspace.r[m]) for z, m in zip(workspace.z, workspace.reachable, strict=True) if m.any()]
+        if not rows:
+            raise VizError(f"the vertical-hammer workspace of {workspace.boom} has no reachable point")
+        inner = [(float(r.min()), z) for z, r in rows]
+        outer = [(float(r.max()), z) for z, r in rows]
+        section = inner + outer[::-1]
+        outlines: list[np.ndarray] = []
+        for a in azimuths:
+            ca, sa = math.cos(a), math.sin(a)
+            outlines.append(np.array([[r * ca, r * sa, z] for r, z in section]))
+        if len(azimuths) >= 1:
+            a0, a1 = float(min(azimuths)), float(max(azimuths))
+            arc = np.linspace(a0, a1, 48)
+            for h in heights:
+                span = workspace.radial_range(float(h))
+                if span is None:
+                    continue
+                r_in, r_out = span
+                ring = [[r_out * math.cos(a), r_out * math.sin(a), h] for a in arc]
+                ring += [[r_in * math.cos(a), r_in * math.sin(a), h] for a in arc[::-1]]
+                outlines.append(np.array(ring))
+        self.show_workspace(outlines)
+
+    def show_site_workspace(self, site: Site, resolution: float = 0.08) -> VerticalWorkspace:
+        """Sample the boom's vertical-hammer workspace and draw it over the site's grid.
+
+        Sections at the grid's extreme azimuths, arcs at the rock top and the travel height.
+
+        Args:
+            site: The site.
+            resolution: Sampling step of the workspace (m).
+
+        Returns:
+            The sampled workspace.
+        """
+        corners = site.outline()
+        azimuths = [math.atan2(float(y), float(x)) for x, y in corners]
+        workspace = vertical_workspace(self.boom, resolution=resolution, azimuth=0.5 * (min(azimuths) + max(azimuths)))
+        self.show_vertical_workspace(workspace, [min(azimuths), max(azimuths)], [site.rock_top_z_m, site.travel_z_m])
+        return workspace
+
     def look_at(self, target: np.ndarray, eye: np.ndarray) -> None:
         """Place meshcat's camera at ``eye`` looking at ``target`` (m, base frame, Z up)."""
         self._check_open()
@@ -486,11 +544,13 @@ class Preview:
     def frame_all(self) -> None:
         """Aim the camera at the boom and the grid from the side and above."""
         pts = [self.boom.tool_position(self.q), np.zeros(3)]
+        pts += [np.asarray(m.translation) for m in self.geom_data.oMg]
+        pts += [b for segs in self.cylinder_segments(self.q).values() for b in segs]
         pts += list(self._cells.values())
         lo, hi = np.min(pts, axis=0), np.max(pts, axis=0)
         target = 0.5 * (lo + hi)
         span = float(np.max(hi - lo)) + 2.0
-        eye = target + np.array([0.35, -1.0, 0.7]) * span * 0.8
+        eye = target + np.array([0.35, -1.0, 0.6]) * span * 0.95
         self.look_at(target, eye)
 
     def pitch_deg(self) -> float:

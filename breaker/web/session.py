@@ -131,8 +131,8 @@ class Session:
         backend: The sequence in front of it.
         site: The site (grid layout for the page).
         preview: A meshcat preview to update live, or None.
-        speed: Plant seconds per wall second while the boom is busy; 0 runs as fast as the
-            machine allows (simulator only; idle time always runs at real time).
+        speed: Plant seconds per wall second (simulator only); 0 runs as fast as the machine
+            allows while the boom works and at real time while it is idle.
         viz_period: Wall time between preview updates (s).
     """
 
@@ -165,6 +165,7 @@ class Session:
         self._thread: threading.Thread | None = None
         self._closed = False
         self._hold = False
+        self._rocks_drawn = -1
         self._reachability = {int(k): v for k, v in backend.reachability().items()}
 
     # ------------------------------------------------------------------ lifecycle
@@ -321,7 +322,11 @@ class Session:
                     self._event(sample.time, "operator", f"stop: {self._stop_reason}")
                 self._serve_requests(sample.time)
                 try:
-                    command = Command.neutral(len(self.boom.actuators)) if self._hold else self.backend.step(sample)
+                    # in the hold the sequence still sees every sample (it holds too and stays
+                    # consistent), but only neutral commands reach the valves
+                    command = self.backend.step(sample)
+                    if self._hold:
+                        command = Command.neutral(len(self.boom.actuators))
                 except BreakerError as err:
                     reason = f"sequence fault: {err}"
                     self.plant.safe_stop(reason)
@@ -365,8 +370,9 @@ class Session:
                     last_viz = now
                     self._draw(sample, force)
                 self.plant.advance()
-                # pacing: real time when idle; the configured speed while the boom works
-                speed = self.speed if (self.backend.busy and not self._hold) else 1.0
+                # pacing at the configured speed; "as fast as possible" only while the boom works
+                # (idle, it runs at real time rather than spin)
+                speed = self.speed if (self.speed > 0.0 or (self.backend.busy and not self._hold)) else 1.0
                 if speed > 0.0:
                     ahead = (sample.time + period - sim0) / speed - (time.monotonic() - wall0)
                     if ahead > 0.0:
@@ -408,6 +414,12 @@ class Session:
         preview.set_q(np.asarray(sample.q))
         tip = self.boom.tool_position(np.asarray(sample.q))
         preview.show_force(tip, np.zeros(3) if force is None else np.asarray(force))
+        rocks = getattr(self.backend, "rocks", None)
+        if callable(rocks):
+            drawn = rocks()
+            if len(drawn) != self._rocks_drawn:
+                preview.show_rocks(drawn)
+                self._rocks_drawn = len(drawn)
         paths = getattr(self.backend, "paths", None)
         if callable(paths):
             for name, points in paths().items():

@@ -135,7 +135,9 @@ async function main() {
   config = await (await fetch("api/config")).json();
   $("boom-name").textContent = config.boom + " at " + config.site;
   buildGrid(config);
-  if (config.meshcat_url) { $("meshcat").src = config.meshcat_url; }
+  // ?view=0 leaves the 3-D view out (a low-power terminal; the state is all on the page)
+  const wantView = new URLSearchParams(window.location.search).get("view") !== "0";
+  if (config.meshcat_url && wantView) { $("meshcat").src = config.meshcat_url; }
   poll();
 }
 

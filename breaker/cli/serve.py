@@ -1,0 +1,68 @@
+"""``breaker serve [--boom PATH] [--site FILE]``: the operator page over the simulated boom."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from breaker.kinematics import Site, default_site, load_site
+from breaker.model import Boom, load_boom
+from breaker.viz import Preview
+from breaker.web import OperatorServer, Session
+from breaker.web.operator import simulated_machine
+
+NAME = "serve"
+HELP = "serve the operator page (grid, start, stop, live state, 3-D view) over the simulated boom"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``breaker serve``."""
+    parser.add_argument("--boom", default="x88_540r", help="shipped boom name or URDF path")
+    parser.add_argument("--site", help="site TOML file (default: the shipped site of a shipped boom)")
+    parser.add_argument("--host", default="127.0.0.1", help="address to listen on")
+    parser.add_argument("--port", type=int, default=8000, help="TCP port (0: any free port)")
+    parser.add_argument(
+        "--speed", type=float, default=1.0,
+        help="simulated seconds per wall second while the boom works (0: as fast as possible)",
+    )
+    parser.add_argument(
+        "--rocks", type=int, nargs="*", metavar="CELL", help="cells with a rock (default: every cell)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="simulator seed (noise, break times)")
+    parser.add_argument("--no-view", action="store_true", help="no meshcat view")
+
+
+def _site(args: argparse.Namespace, boom: Boom) -> Site:
+    site = load_site(args.site) if args.site else default_site(boom.name)
+    site.check_boom(boom)
+    return site
+
+
+def run(args: argparse.Namespace) -> int:
+    """Serve until interrupted."""
+    boom = load_boom(args.boom)
+    site = _site(args, boom)
+    cells = None if args.rocks is None else tuple(args.rocks)
+    for cell in cells or ():
+        site.cell_center(cell)  # UnknownName lists the valid cells
+    plant, backend = simulated_machine(boom, site, cells=cells, seed=args.seed)
+    preview = None
+    if not args.no_view:
+        preview = Preview(boom, q=np.array(site.rest_q))
+        unreachable = [n for n, why in backend.reachability().items() if why is not None]
+        preview.show_site(site, unreachable=unreachable)
+        preview.show_site_workspace(site)
+        preview.frame_all()
+    with Session(plant, backend, site, preview=preview, speed=args.speed) as session:
+        server = OperatorServer(
+            session, host=args.host, port=args.port, meshcat_url=None if preview is None else preview.url
+        )
+        with server:
+            print(f"operator page: {server.url}")
+            if preview is not None:
+                print(f"meshcat view:  {preview.url}")
+            sys.stdout.flush()
+            server.serve_forever()
+    return 0

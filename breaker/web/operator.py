@@ -1,0 +1,223 @@
+"""The rock-breaking sequence as the operator session's backend, and a simulated machine.
+
+:class:`SequenceOperator` adapts :class:`~breaker.control.sequence.BreakingSequence` to the
+:class:`~breaker.web.session.SequenceBackend` protocol: the page's requests become the
+sequence's commands, its public state becomes the page's status, and a finished target becomes
+a report (the controller's own view, plus the simulator's ground truth when the plant is one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from breaker.control.sequence import BreakingSequence, CycleLog, TargetResult
+from breaker.errors import BreakerError, UnreachableTarget
+from breaker.kinematics import Site
+from breaker.model import Boom
+from breaker.plants.sim import SimConfig, Simulator
+from breaker.runs import RunRecord, build_report
+from breaker.runs.scenario import default_rock
+from breaker.signals import Command, SensorSample
+
+#: Length of the recent tool trace and references drawn in the preview (cycles).
+TRACE_CYCLES = 3000
+
+
+class SequenceOperator:
+    """A :class:`BreakingSequence` behind the operator session's backend protocol.
+
+    With a simulator, each cycle's ground truth is recorded from the start of a target, and a
+    finished target gets the same report as ``breaker run`` (:func:`breaker.runs.build_report`);
+    on a real machine the report is the controller's own :class:`TargetResult`.
+
+    Args:
+        sequence: The sequence (its ``record`` must be on for the drawn paths and the report).
+        sim: The simulator it drives, if it is one (ground truth for the report and the rocks).
+        rock_of: Index of the simulator's rock on each cell.
+    """
+
+    def __init__(
+        self,
+        sequence: BreakingSequence,
+        sim: Simulator | None = None,
+        rock_of: Mapping[int, int] | None = None,
+    ):
+        self.sequence = sequence
+        self.sim = sim
+        self.rock_of = dict(rock_of or {})
+        self._report: dict[str, Any] | None = None
+        self._reported: object = None
+        self._reach: dict[int, str | None] | None = None
+        self._rows: list[tuple[float, np.ndarray, np.ndarray, float, bool, bool]] = []
+        self._base: tuple[int, float] = (0, 0.0)
+
+    # ------------------------------------------------------------------ controller
+    def step(self, sample: SensorSample) -> Command:
+        """One cycle of the sequence; a finished target becomes the report."""
+        seq = self.sequence
+        if self.sim is not None and seq.target is not None:
+            t = self.sim.truth
+            k = self.rock_of.get(seq.target)
+            contact = bool(k is not None and t.rocks[k].in_contact)
+            self._rows.append((t.time, t.q, t.tool_position, float(t.tool_force[2]), contact, t.hammer_on))
+        command = seq.step(sample)
+        result = seq.result
+        finished = result is not None and result.outcome is not None and (
+            result.standby_at is not None or result.outcome in ("stopped", "fault")
+        )
+        if finished and result is not self._reported:
+            assert result is not None
+            self._reported = result
+            self._report = self._build_report(result)
+        return command
+
+    def _build_report(self, result: TargetResult) -> dict[str, Any]:
+        own: dict[str, Any] = {"completed": result.outcome == "broken" and result.standby_at is not None}
+        own.update(dataclasses.asdict(result))
+        if self.sim is None or not self._rows or result.target not in self.rock_of:
+            return own
+        final = self.sim.truth
+        impacts0, blank0 = self._base
+        final = dataclasses.replace(
+            final,
+            rocks=(final.rocks[self.rock_of[result.target]],),
+            grid_impacts=final.grid_impacts - impacts0,
+            blank_firing_time=final.blank_firing_time - blank0,
+        )
+        time_, q, tool, fz, contact, hammer = (np.array(col) for col in zip(*self._rows, strict=True))
+        record = RunRecord(
+            self.sequence.boom, self.sequence.site, result.target, self.sequence, time_, q, tool, fz,
+            contact.astype(bool), hammer.astype(bool), final, final.rocks[0].first_contact_time,
+        )
+        try:
+            report = build_report(record)
+        except (ValueError, IndexError, BreakerError) as err:  # a stopped run may lack phases
+            own["report_error"] = str(err)
+            return own
+        report.setdefault("outcome", result.outcome)
+        report.setdefault("reason", result.reason)
+        return dict(report)
+
+    # ------------------------------------------------------------------ operator requests
+    def start(self, cell: int) -> None:
+        """Serve a cell (the boom unfolds first from rest).
+
+        Raises:
+            BreakerError: The sequence refuses (unreachable, in the safe hold, ...).
+        """
+        seq = self.sequence
+        idle = not seq.busy
+        seq.start(cell)
+        if idle:  # a new run: its report covers this target only
+            seq.log = CycleLog()
+            self._rows = []
+            if self.sim is not None:
+                t = self.sim.truth
+                self._base = (t.grid_impacts, t.blank_firing_time)
+
+    def stop(self, reason: str) -> None:
+        """Safe hold at the next cycle."""
+        self.sequence.stop(reason)
+
+    def rest(self) -> None:
+        """Fold to rest (leaves the safe hold)."""
+        self.sequence.return_to_rest()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def state(self) -> str:
+        """The sequence phase's name."""
+        return self.sequence.state_name
+
+    @property
+    def target(self) -> int | None:
+        """The cell being served."""
+        return self.sequence.target
+
+    @property
+    def busy(self) -> bool:
+        """Whether the boom works on its own (serving a target, returning or folding)."""
+        return bool(self.sequence.busy)
+
+    @property
+    def force_estimate(self) -> np.ndarray:
+        """Estimated force of the rock on the tool (N, base frame), shape (3,)."""
+        return np.asarray(self.sequence.force[:3], dtype=float)
+
+    @property
+    def report(self) -> Mapping[str, Any] | None:
+        """The last finished target's report."""
+        return self._report
+
+    def reachability(self) -> Mapping[int, str | None]:
+        """Per cell: None if the whole sequence can serve it, else why not (computed once)."""
+        if self._reach is None:
+            reach: dict[int, str | None] = {}
+            for n in self.sequence.site.cell_numbers():
+                try:
+                    self.sequence.plan_target(n)
+                except UnreachableTarget as err:
+                    reach[n] = str(err.reason) if getattr(err, "reason", None) else str(err)
+                except BreakerError as err:
+                    reach[n] = str(err)
+                else:
+                    reach[n] = None
+            self._reach = reach
+        return self._reach
+
+    def rocks(self) -> list[tuple[np.ndarray, float]]:
+        """The simulator's unbroken rocks to draw: (centre (m), radius (m)) each."""
+        if self.sim is None:
+            return []
+        return [
+            (np.array([r.rock.x, r.rock.y, r.rock.top_z - r.rock.radius]), r.rock.radius)
+            for r in self.sim.truth.rocks
+            if not r.broken
+        ]
+
+    def paths(self) -> dict[str, np.ndarray]:
+        """Recent tool trace and references (m, (N, 3)): ``tool``, ``nominal``, ``modified``."""
+        lg = self.sequence.log
+        k = len(lg.time)
+        if k < 2:
+            return {}
+        lo = max(0, k - TRACE_CYCLES)
+        step = max(1, (k - lo) // 400)
+        sel = slice(lo, k, step)
+        return {
+            "tool": np.array([x[:3] for x in lg.x[sel]]),
+            "nominal": np.array([x[:3] for x in lg.x0[sel]]),
+            "modified": np.array([x[:3] for x in lg.x_ref[sel]]),
+        }
+
+
+def simulated_machine(
+    boom: Boom,
+    site: Site,
+    *,
+    cells: tuple[int, ...] | None = None,
+    seed: int = 0,
+    sim_config: SimConfig | None = None,
+) -> tuple[Simulator, SequenceOperator]:
+    """The simulator with a rock on each given cell (every cell by default), at rest, and the
+    sequence in front of it.
+
+    Rocks are those of ``breaker run`` (:func:`breaker.runs.scenario.default_rock`): on the
+    cell centre, top at the site's expected rock height.
+
+    Args:
+        boom: The boom.
+        site: The site.
+        cells: Cells that carry a rock; None puts one on every cell.
+        seed: Seed of the simulator (noise, break times).
+        sim_config: Simulator settings.
+    """
+    numbers = site.cell_numbers() if cells is None else cells
+    rocks = [default_rock(site, n) for n in numbers]
+    sim = Simulator(boom, sim_config, rocks=rocks, seed=seed, q0=np.array(site.rest_q))
+    sequence = BreakingSequence(boom, site)
+    return sim, SequenceOperator(sequence, sim, {n: k for k, n in enumerate(numbers)})

@@ -1,0 +1,295 @@
+"""The operator page in a real browser (Debian's headless Chromium, driven by Playwright).
+
+The page is served by the process that runs the rock-breaking sequence on the simulator, as
+``breaker serve`` does; the simulator runs faster than real time here (the session's ``speed``).
+Checks: the grid shows every cell with the unreachable ones disabled and their reasons; a click
+on a cell and on Start runs the sequence, the history shows its states in order and the report
+arrives; STOP in the middle of a move holds the boom (valves neutral, hammer off, boom still).
+Screenshots of the page and the meshcat view go to ``artifacts/`` and must not be blank.
+
+Needs ``/usr/bin/chromium`` (``make browser`` installs it); set ``BREAKER_SKIP_BROWSER=1`` to
+skip these tests on a machine without it.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import pytest
+from PIL import Image
+
+from breaker import load_boom
+from breaker.kinematics import default_site
+from breaker.plants.sim import Simulator
+from breaker.viz import COLORS, Preview
+from breaker.web import OperatorServer, Session
+from breaker.web.operator import SequenceOperator, simulated_machine
+
+CHROMIUM = "/usr/bin/chromium"
+ARTIFACTS = Path(__file__).resolve().parent.parent / "artifacts"
+FLAGS = [
+    "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--enable-unsafe-swiftshader",
+]
+BOOM = "x88_540r"
+CELL = 35  # a thesis target (Fig. 4.2)
+
+if not Path(CHROMIUM).exists():
+    if os.environ.get("BREAKER_SKIP_BROWSER"):
+        pytest.skip("no Chromium (BREAKER_SKIP_BROWSER set)", allow_module_level=True)
+    raise RuntimeError(f"{CHROMIUM} is missing: run `make browser` (Debian's chromium package)")
+
+from playwright.sync_api import Browser, Page, sync_playwright  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=FLAGS)
+        yield b
+        b.close()
+
+
+class Served:
+    """A simulated machine, its session, preview and page server."""
+
+    def __init__(self, speed: float, cells: tuple[int, ...] = (CELL,)):
+        self.boom = load_boom(BOOM)
+        self.site = default_site(BOOM)
+        plant, backend = simulated_machine(self.boom, self.site, cells=cells, seed=3)
+        assert isinstance(plant, Simulator)
+        self.sim: Simulator = plant
+        self.backend: SequenceOperator = backend
+        self.preview = Preview(self.boom, q=np.array(self.site.rest_q))
+        unreachable = [n for n, why in backend.reachability().items() if why]
+        self.preview.show_site(self.site, unreachable=unreachable)
+        self.preview.frame_all()
+        self.session = Session(plant, backend, self.site, preview=self.preview, speed=speed)
+        self.session.start_loop()
+        self.server = OperatorServer(self.session, port=0, meshcat_url=self.preview.url)
+        self.server.start()
+
+    def close(self) -> None:
+        self.server.close()
+        self.session.close()
+
+
+@pytest.fixture()
+def fast() -> Iterator[Served]:
+    served = Served(speed=0.0)
+    yield served
+    served.close()
+    assert served.sim.closed
+    assert served.preview.vis.window.server_proc.poll() is not None
+
+
+def _pixels(path: Path) -> np.ndarray:
+    return np.asarray(Image.open(path).convert("RGB"), dtype=float)
+
+
+def _history(page: Page) -> list[dict[str, str]]:
+    items: list[dict[str, str]] = page.eval_on_selector_all(
+        "#history li", "els => els.map(e => ({kind: e.dataset.kind, text: e.dataset.text}))"
+    )
+    return items
+
+
+def test_grid_buttons_show_reachability(fast: Served, browser: Browser) -> None:
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page.goto(fast.server.url + "?view=0")
+    page.wait_for_selector(f"#cell-{CELL}")
+    assert page.locator("#meshcat").get_attribute("src") == "about:blank"
+    reach = fast.backend.reachability()
+    assert len(reach) == fast.site.rows * fast.site.columns == 36
+    buttons = {
+        int(b["cell"]): b
+        for b in page.eval_on_selector_all(
+            "#grid button",
+            "els => els.map(e => ({cell: e.dataset.cell, text: e.textContent, disabled: e.disabled,"
+            " title: e.title}))",
+        )
+    }
+    assert set(buttons) == set(reach)
+    for n, why in reach.items():
+        assert buttons[n]["text"] == str(n)
+        assert buttons[n]["disabled"] == (why is not None)
+        if why is not None:
+            assert why in buttons[n]["title"]
+    assert any(why for why in reach.values()), "the shipped site has cells out of reach"
+    # the page's layout: row 1 nearest the operator (bottom), columns left to right
+    box11 = page.locator("#cell-11").bounding_box()
+    box61 = page.locator("#cell-61").bounding_box()
+    box16 = page.locator("#cell-16").bounding_box()
+    assert box11 and box61 and box16
+    assert box61["y"] < box11["y"] and box16["x"] > box11["x"]
+    page.close()
+
+
+def test_unreachable_cell_is_refused_before_the_boom_moves(fast: Served) -> None:
+    bad = next(n for n, why in fast.backend.reachability().items() if why)
+    q0 = np.array(fast.session.status()["q"])
+    response = httpx.post(fast.server.url + "api/start", json={"cell": bad}, timeout=10)
+    assert response.status_code == 409
+    assert f"cell {bad}" in response.json()["detail"] and "outside" in response.json()["detail"]
+    missing = httpx.post(fast.server.url + "api/start", json={"cell": 77}, timeout=10)
+    assert missing.status_code == 409 and "no cell 77" in missing.json()["detail"]
+    time.sleep(0.3)
+    status = fast.session.status()
+    assert status["state"] == "rest" and not status["busy"]
+    assert np.max(np.abs(np.array(status["q"]) - q0)) < 1e-3
+
+
+def _wait_state(page: Page, state: str, timeout_ms: float) -> None:
+    page.wait_for_function(
+        "s => document.getElementById('seq-state').textContent === s", arg=state, timeout=timeout_ms
+    )
+
+
+def test_click_a_cell_and_the_sequence_breaks_the_rock(fast: Served, browser: Browser) -> None:
+    ARTIFACTS.mkdir(exist_ok=True)
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page.goto(fast.server.url)
+    page.wait_for_selector(f"#cell-{CELL}")
+    assert page.locator("#start").is_disabled()  # nothing selected yet
+    page.click(f"#cell-{CELL}")
+    assert "selected" in (page.locator(f"#cell-{CELL}").get_attribute("class") or "")
+    page.click("#start")
+    page.wait_for_selector("#report td[data-key=completed]", timeout=120_000)
+    _wait_state(page, "standby", 30_000)
+    report_cells: dict[str, str] = page.eval_on_selector_all(
+        "#report td", "els => Object.fromEntries(els.map(e => [e.dataset.key, e.textContent]))"
+    )
+    assert report_cells["completed"] == "true", report_cells
+    assert report_cells["outcome"] == '"broken"'
+    assert report_cells["grid_impacts"] == "0"
+    history = _history(page)
+    states = [h["text"] for h in history if h["kind"] == "state"]
+    want = ["rest", "unfold", "standby", "move_above", "settle", "approach", "hammering", "stop",
+            "retract", "return", "standby"]
+    assert states == want, states
+    kinds = [(h["kind"], h["text"]) for h in history]
+    on = kinds.index(("hammer", "on"))
+    off = kinds.index(("hammer", "off"))
+    assert kinds.index(("state", "hammering")) <= on + 1 < off
+    assert kinds.index(("operator", f"start on cell {CELL}")) < kinds.index(("state", "unfold"))
+    assert any(k == "report" for k, _ in kinds)
+    # the server's own record agrees with what the page shows
+    truth = fast.sim.truth
+    assert truth.rocks[0].broken and truth.grid_impacts == 0
+    assert page.locator("#hammer").text_content() == "off"
+    page.screenshot(path=str(ARTIFACTS / "operator_page.png"))
+    # the embedded meshcat view, and the same view on its own
+    frame = page.frame_locator("#meshcat").locator("canvas")
+    frame.wait_for(timeout=20_000)
+    view = browser.new_page(viewport={"width": 1000, "height": 700})
+    view.goto(fast.preview.url)
+    view.wait_for_selector("canvas")
+    view.wait_for_timeout(1500)
+    view.screenshot(path=str(ARTIFACTS / "meshcat_view.png"))
+    view.close()
+    page.close()
+    shot = _pixels(ARTIFACTS / "operator_page.png")
+    assert shot.std() > 20.0
+    view_px = _pixels(ARTIFACTS / "meshcat_view.png")
+    assert view_px.std() > 10.0
+    # the boom itself is on the picture: pixels near its colour (lit, so allow for shading)
+    boom_rgb = np.array([(COLORS["boom"] >> 16) & 255, (COLORS["boom"] >> 8) & 255, COLORS["boom"] & 255])
+    hue = view_px / np.maximum(view_px.sum(axis=2, keepdims=True), 1.0)
+    want_hue = boom_rgb / boom_rgb.sum()
+    close = np.linalg.norm(hue - want_hue, axis=2) < 0.05
+    assert close.mean() > 0.005, f"boom-coloured pixels: {close.mean():.4f}"
+
+
+def test_stop_mid_motion_holds_the_boom(browser: Browser) -> None:
+    served = Served(speed=3.0)
+    try:
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.goto(served.server.url + "?view=0")
+        page.wait_for_selector(f"#cell-{CELL}")
+        page.click(f"#cell-{CELL}")
+        page.click("#start")
+        _wait_state(page, "move_above", 60_000)
+        page.wait_for_timeout(700)
+        v_before = float(np.linalg.norm(served.sim.truth.v))
+        assert v_before > 1e-3, "the boom should be moving when stopped"
+        page.click("#stop")
+        _wait_state(page, "hold", 10_000)
+        t_stop = served.sim.truth.time
+        while served.sim.truth.time < t_stop + 1.0:
+            time.sleep(0.05)
+        tool_a = served.sim.truth.tool_position.copy()
+        while served.sim.truth.time < t_stop + 3.0:
+            time.sleep(0.05)
+        truth = served.sim.truth
+        command = served.sim.last_command
+        assert not command.enable and not command.hammer_on and not np.any(command.spool)
+        assert not truth.hammer_on
+        assert np.linalg.norm(truth.tool_position - tool_a) < 0.01  # held: under 1 cm in 2 s
+        assert float(np.linalg.norm(truth.v)) < 0.02
+        status: dict[str, Any] = served.session.status()
+        assert status["state"] == "hold" and status["hold"] and not status["busy"]
+        history = _history(page)
+        assert ("operator", "stop: operator stop") in [(h["kind"], h["text"]) for h in history]
+        assert page.locator("#hammer").text_content() == "off"
+        # stop stays reachable: a second press is accepted
+        assert httpx.post(served.server.url + "api/stop", json={}, timeout=10).status_code == 200
+        # start is refused in the hold
+        refused = httpx.post(served.server.url + "api/start", json={"cell": CELL}, timeout=10)
+        assert refused.status_code == 409 and "hold" in refused.json()["detail"]
+        # return to rest leaves the hold: the boom returns to standby and folds to rest
+        page.click("#rest")
+        page.wait_for_function(
+            "() => [...document.querySelectorAll('#history li')].some(e => e.dataset.text === 'rest'"
+            " && e.dataset.kind === 'state' && e !== document.querySelector('#history li'))",
+            timeout=60_000,
+        )
+        after = _history(page)
+        i_rest = [(h["kind"], h["text"]) for h in after].index(("operator", "return to rest"))
+        later = [(h["kind"], h["text"]) for h in after[i_rest:]]
+        assert ("state", "return") in later and ("state", "fold") in later
+        assert not any(kind == "fault" for kind, _ in later), later
+        page.close()
+    finally:
+        served.close()
+
+
+def test_breaker_serve_prints_the_address_and_serves() -> None:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "breaker.cli", "serve", "--port", "0", "--no-view", "--speed", "0"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        line = proc.stdout.readline() if proc.stdout else ""
+        assert line.startswith("operator page: http://127.0.0.1:"), line
+        url = line.split(": ", 1)[1].strip()
+        config = httpx.get(url + "api/config", timeout=10).json()
+        assert config["boom"] == BOOM and len(config["cells"]) == 36 and config["meshcat_url"] is None
+        assert "<button id=\"stop\"" in httpx.get(url, timeout=10).text
+    finally:
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(timeout=20)
+        err = proc.stderr.read() if proc.stderr else ""
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()
+    # Ctrl-C ends the server; the CLI reports it in one line with the usual status 130
+    assert rc == 130 and "Traceback" not in err and "interrupted" in err, err
+
+
+def test_breaker_serve_bad_site_is_one_line() -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "breaker.cli", "serve", "--site", "/nonexistent.toml"],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert result.returncode == 1
+    assert result.stderr.count("\n") == 1 and "no such file" in result.stderr
