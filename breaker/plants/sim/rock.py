@@ -15,7 +15,7 @@ class Rock:
     The tool tip touches the rock when it is within ``radius`` of the rock's vertical axis and
     below ``top_z``; the rock then pushes up on the tip with ``stiffness * depth + damping *
     depth_rate`` (never pulling). The rock breaks once it has been hammered (hammer on, contact
-    force at least the feed-force threshold) for ``break_time`` seconds in total, drawn from
+    force, low-passed over one blow period, at least the feed-force threshold) for ``break_time`` seconds in total, drawn from
     the simulator's seeded generator when a range is given; its contact then vanishes.
 
     Attributes:
@@ -81,6 +81,8 @@ class RockState:
         in_contact: Whether the tool touches it now.
         first_contact_time: Simulation time the tool first touched it (s), or None.
         contact_force: Its force on the tool tip now, upwards (N).
+        feed_force: The contact force low-passed over one blow period (N), which the
+            hammering threshold is compared with.
     """
 
     rock: Rock
@@ -91,3 +93,4 @@ class RockState:
     in_contact: bool
     first_contact_time: float | None
     contact_force: float
+    feed_force: float

@@ -112,7 +112,7 @@ class SimTruth:
 
 
 class _RockRuntime:
-    __slots__ = ("break_time", "broken", "broken_at", "first_contact", "force", "hammered", "in_contact", "rock", "threshold")
+    __slots__ = ("break_time", "broken", "broken_at", "feed", "first_contact", "force", "hammered", "in_contact", "rock", "threshold")
 
     def __init__(self, rock: Rock, break_time: float, threshold: float):
         self.rock = rock
@@ -124,6 +124,7 @@ class _RockRuntime:
         self.in_contact = False
         self.first_contact: float | None = None
         self.force = 0.0
+        self.feed = 0.0
 
 
 class Simulator(Plant):
@@ -274,6 +275,8 @@ class Simulator(Plant):
 
         # ---------------------------------------------------------------- hammer and environment
         self._blow_w = 2.0 * math.pi * hyd.hammer.blow_frequency
+        # feed force: the contact force low-passed over one blow period
+        self._feed_alpha = h / (h + 1.0 / hyd.hammer.blow_frequency)
         self._perc = hyd.hammer.percussive_force
         self._rocks: list[_RockRuntime] = []
         for rock in rocks:
@@ -399,7 +402,9 @@ class Simulator(Plant):
         pin.forwardKinematics(self.model, self._jdata, self._q)
         tool = self._jdata.oMi[self._tool_joint].act(self._tool_local)
         rocks = tuple(
-            RockState(r.rock, r.break_time, r.hammered, r.broken, r.broken_at, r.in_contact, r.first_contact, r.force)
+            RockState(
+                r.rock, r.break_time, r.hammered, r.broken, r.broken_at, r.in_contact, r.first_contact, r.force, r.feed
+            )
             for r in self._rocks
         )
         return SimTruth(
@@ -928,13 +933,16 @@ class Simulator(Plant):
         return self._tool_force.copy(), kz, cz
 
     def _account(self, h: float) -> None:
+        alpha = self._feed_alpha
+        for r in self._rocks:
+            r.feed += alpha * (r.force - r.feed)
         if not self._hammer:
             return
         if self._contact is None:
             self._blank += h
             return
         for r in self._rocks:
-            if r.in_contact and not r.broken and r.force >= r.threshold:
+            if r.in_contact and not r.broken and r.feed >= r.threshold:
                 r.hammered += h
                 if r.hammered >= r.break_time:
                     r.broken = True
