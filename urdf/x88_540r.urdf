@@ -115,7 +115,7 @@
     <!-- hydraulics of this actuator (README.md, "Hydraulics"); friction in N m and rad/s of the motor shaft -->
     <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.22"
                    overlap_retract="0.18" bandwidth="40" damping="0.8"/>
-    <breaker:chambers dead_volume="3.0e-3" leakage="1e-13"/>
+    <breaker:chambers dead_volume="4.5e-3" leakage="1e-13"/>
     <breaker:friction coulomb="20" static="30" stribeck_velocity="1.0" viscous="0.5"/>
   </breaker:actuator>
 
