@@ -113,7 +113,8 @@ def test_traffic_log_formats(tmp_path: Path, suffix: str) -> None:
 
 def test_realtime_paces_the_cycle(tmp_path: Path) -> None:
     boom = breaker.load_boom("mc_compact")
-    cfg = CanConfig(channel=channel(), realtime=True, log_path=str(tmp_path / "rt.asc"))
+    # generous staleness: this test is about pacing, on a machine that may be busy
+    cfg = CanConfig(channel=channel(), realtime=True, stale_cycles=10, log_path=str(tmp_path / "rt.asc"))
     n = 30
     with VirtualBoomNode(ScriptedPlant(boom), config=cfg), CanPlant(boom, cfg) as plant:
         t0 = time.monotonic()

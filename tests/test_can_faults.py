@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import can
+import pytest
 from can_support import ScriptedPlant, SineController, channel, no_open_buses  # noqa: F401
 
 import breaker
@@ -62,6 +63,9 @@ def _run(
                 for k in range(cycles):
                     if k == at:
                         inject(run)
+                    fc = plant.watchdog.fault_cycle
+                    if fc is not None and plant.watchdog.cycle > fc + 5:
+                        break  # the safe state has been held for five cycles
                     s = plant.read()
                     cmd = ctrl.step(s)
                     if skip_write is None or not skip_write(k):
@@ -182,6 +186,7 @@ def test_delayed_frames_in_real_time(tmp_path: Path) -> None:
 
     run = _run(tmp_path, delay, realtime=True, cycles=30, reply_timeout_s=0.5)
     assert "(limit 2)" in str(run.plant.fault)
+    assert (run.plant.watchdog.fault_cycle or 0) >= run.inject_cycle  # nothing before the delay
     _check_safe_and_logged(run)
 
 
@@ -205,10 +210,11 @@ def _expected_first_loss_fault(bus: FaultyBus, stale: int) -> int | None:
     return first
 
 
-def test_random_frame_loss(tmp_path: Path) -> None:
+@pytest.mark.parametrize("seed", [3, 7])  # seed 3: a triple loss in cycle 273; seed 7: none in 300
+def test_random_frame_loss(tmp_path: Path, seed: int) -> None:
     """10 % of the node's frames lost: tolerated until a frame due on SYNC is lost three times in a
     row; then exactly that cycle latches the fault."""
-    run = _run(tmp_path, lambda r: None, at=0, cycles=400, drop_rate=0.1, seed=7)
+    run = _run(tmp_path, lambda r: None, at=0, cycles=300, drop_rate=0.1, seed=seed, reply_timeout_s=0.02)
     bus = run.node_bus
     assert 0.07 < len(bus.dropped) / (len(bus.dropped) + len(bus.delivered)) < 0.13
     expected = _expected_first_loss_fault(bus, stale=run.plant.config.stale_cycles)
@@ -222,7 +228,7 @@ def test_random_frame_loss(tmp_path: Path) -> None:
         run.inject_cycle = expected
         _check_safe_and_logged(run, within=0 if wd.fault_cycle == expected else 3)
     # before the fault the loop ran on: losses of one or two frames in a row were tolerated
-    assert (wd.fault_cycle or 400) > 20
+    assert (wd.fault_cycle or 300) > 20
 
 
 def test_hammer_request_is_dropped_in_the_safe_state(tmp_path: Path) -> None:
@@ -232,3 +238,16 @@ def test_hammer_request_is_dropped_in_the_safe_state(tmp_path: Path) -> None:
     assert any(v[str(DB.hammer_signal)] == 1 for v in cmds)  # the controller did ask
     tail = cmds[-5:]
     assert all(v[str(DB.hammer_signal)] == 0 for v in tail)
+
+
+def test_hammer_running_uncommanded(tmp_path: Path) -> None:
+    """The valve node reports the hammer on although the controller never asked: a fault."""
+    run = _run(tmp_path, lambda r: r.node.offsets.update({"ValveStatus.HammerOnActual": 1.0}), hammer=False)
+    assert "ValveStatus: hammer valve reports on although not commanded" in str(run.plant.fault)
+    _check_safe_and_logged(run, within=1)
+
+
+def test_hammer_feedback_when_commanded_is_healthy(tmp_path: Path) -> None:
+    run = _run(tmp_path, lambda r: None, hammer=True)
+    assert run.plant.fault is None
+    assert run.plant.watchdog.sample().hammer_on  # the node's feedback of the commanded hammer

@@ -104,9 +104,14 @@ class CanPlant(Plant):
     # ------------------------------------------------------------ reception (Notifier thread)
     def _on_message(self, msg: can.Message) -> None:
         with self._cond:
-            if self.traffic is not None:
-                self.traffic.on_message_received(msg)
-            self.watchdog.on_frame(msg)
+            try:
+                if self.traffic is not None:
+                    self.traffic.on_message_received(msg)
+                self.watchdog.on_frame(msg)
+            except Exception as err:  # never let the reception thread die on one frame
+                log.exception("CAN reception failed on %s", msg)
+                self.watchdog.ignored["internal"] += 1
+                self.watchdog.trip(f"CAN reception failed: {err}")
             self._cond.notify_all()
 
     # ------------------------------------------------------------ transmission
@@ -225,6 +230,8 @@ class CanPlant(Plant):
             values = dict.fromkeys(db.spool_signals, 0.0)
         values[str(db.enable_signal)] = 1.0 if ok else 0.0
         values[str(db.hammer_signal)] = 1.0 if ok and command.hammer_on else 0.0
+        with self._cond:
+            self.watchdog.note_command(bool(ok), bool(ok and command.hammer_on))
         self._send(db.command.name, values, counter=self._sync_counter & 0x0F)
 
     # ------------------------------------------------------------ Plant hooks

@@ -116,6 +116,7 @@ class LogReplayPlant(Plant):
             if self._is_tx(f):
                 if f.arbitration_id == self._cmd_id:
                     last = self._command_of(f)
+                    self.watchdog.note_command(last.enable, last.hammer_on)
                 elif f.arbitration_id == self._sync_id:
                     self._sync(f)
                     break

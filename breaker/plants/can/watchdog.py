@@ -95,6 +95,9 @@ class Watchdog:
             b for b in database.bindings if b.role in ("device_status", "valve_fault", "error_code")
         ]
         self._hammer = [(b.message, b.signal) for b in database.bindings if b.role == "hammer_actual"]
+        self._enabled = [(b.message, b.signal) for b in database.bindings if b.role == "valve_enabled"]
+        self._last_hammer_cmd = -(1 << 30)
+        self._last_enable_cmd = -(1 << 30)
         self._ranges = {}
         for b in database.bindings:
             if b.role in ("p1", "p2", "extra"):
@@ -160,6 +163,13 @@ class Watchdog:
                 return b.signal
         raise KeyError(role)
 
+    def note_command(self, enable: bool, hammer_on: bool) -> None:
+        """The controller sent a valve command in the current cycle (as it went on the wire)."""
+        if enable:
+            self._last_enable_cmd = self.cycle
+        if enable and hammer_on:
+            self._last_hammer_cmd = self.cycle
+
     def complete(self) -> bool:
         """Whether every frame due on this SYNC has answered it."""
         c = self.cycle
@@ -217,7 +227,20 @@ class Watchdog:
                     f"(limit {self.cfg.heartbeat_timeout_s * 1e3:.0f} ms)"
                 )
         self._check_status()
+        self._check_feedback()
         self._check_plausible()
+
+    def _check_feedback(self) -> None:
+        """The valve node must not run the hammer or the valves that nobody asked for."""
+        window = self.cfg.stale_cycles + 1
+        for (msg, sig), last, what in (
+            *((h, self._last_hammer_cmd, "hammer valve reports on") for h in self._hammer),
+            *((e, self._last_enable_cmd, "valves report enabled") for e in self._enabled),
+        ):
+            if self._value_cycle.get(msg) != self.cycle:
+                continue
+            if self._values[msg][sig] == 1 and self.cycle - last > window:
+                self.trip(f"{msg}: {what} although not commanded for {self.cycle - max(last, -1)} cycles")
 
     def _check_status(self) -> None:
         for b in self._status_bindings:
