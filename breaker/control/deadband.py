@@ -111,17 +111,14 @@ class DeadbandCompensation:
         """Signed opening beyond the deadband in [-1, 1] that gives ``velocity``."""
         v = np.asarray(velocity, float)
         pos = v >= 0.0
-        area = np.where(pos, self._ap, self._an)
-        q = v * area
-        scale = np.ones_like(v)
+        q = v * np.where(pos, self._ap, self._an)
         if self.pressure_scaling and p1 is not None and p2 is not None:
-            p1 = np.asarray(p1, float)
-            p2 = np.asarray(p2, float)
             # meter-in edge: P->A when positive, P->B when negative (in steady motion the
             # meter-out edge passes the matching flow at the pressures it sets)
-            dp_in = np.where(pos, self.supply_pa - p1, self.supply_pa - p2)
-            scale = np.sqrt(np.maximum(dp_in, self.min_dp_pa) / self._dpn)
-        return np.asarray(np.clip(q / (self._qn * scale), -1.0, 1.0))
+            dp_in = self.supply_pa - np.where(pos, p1, p2)
+            q = q / np.sqrt(np.maximum(dp_in, self.min_dp_pa) / self._dpn)
+        x: np.ndarray = np.clip(q / self._qn, -1.0, 1.0)
+        return x
 
     def spool(self, velocity: np.ndarray, p1: np.ndarray | None = None, p2: np.ndarray | None = None) -> np.ndarray:
         """Spool set-point per actuator (fraction of travel) for a velocity demand (m/s, rad/s).
@@ -135,8 +132,10 @@ class DeadbandCompensation:
         mag = np.abs(x)
         ov = np.where(x >= 0.0, self._op, self._on)
         u = np.sign(x) * (ov + (1.0 - ov) * mag)
-        u = np.where(mag <= self.threshold, 0.0, u)
-        return np.asarray(np.clip(u, -self.spool_limit, self.spool_limit))
+        if self.threshold > 0.0:
+            u[mag <= self.threshold] = 0.0
+        out: np.ndarray = np.clip(u, -self.spool_limit, self.spool_limit)
+        return out
 
 
 def compensation_for(

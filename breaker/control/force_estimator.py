@@ -54,18 +54,42 @@ class ForceEstimator:
         self.raw = np.zeros(4)
         self.force = np.zeros(4)
 
-    def instantaneous(self, state: BoomState, p1: np.ndarray, p2: np.ndarray, a: np.ndarray | None = None) -> np.ndarray:
-        """The unfiltered estimate (N, N m) for one sample, Eq. 3.3."""
+    def instantaneous(
+        self,
+        state: BoomState,
+        p1: np.ndarray,
+        p2: np.ndarray,
+        a: np.ndarray | None = None,
+        J_task_inv: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The unfiltered estimate (N, N m) for one sample, Eq. 3.3.
+
+        Args:
+            state: The model at the sample's joint positions.
+            p1: Piston-side pressures (Pa).
+            p2: Rod-side pressures (Pa).
+            a: Joint accelerations (rad/s^2) for the inertial term.
+            J_task_inv: The inverse of ``state.J_task`` when the caller has it already.
+        """
         f = p1 * self._a1 - p2 * self._a2
         tau = state.J_c.T @ f - state.gravity
         if self.inertia and a is not None:
             tau = tau - state.mass_matrix @ a
         # the force the environment exerts: tau_actuators + J^T F_ext = G (+ M a)
+        if J_task_inv is not None:
+            return np.asarray(-(J_task_inv.T @ tau))
         return np.asarray(-np.linalg.solve(state.J_task.T, tau))
 
-    def update(self, state: BoomState, p1: np.ndarray, p2: np.ndarray, a: np.ndarray | None = None) -> np.ndarray:
+    def update(
+        self,
+        state: BoomState,
+        p1: np.ndarray,
+        p2: np.ndarray,
+        a: np.ndarray | None = None,
+        J_task_inv: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Filter in one sample; returns the filtered estimate (N, N m)."""
-        u = self.instantaneous(state, np.asarray(p1, float), np.asarray(p2, float), a)
+        u = self.instantaneous(state, np.asarray(p1, float), np.asarray(p2, float), a, J_task_inv)
         self.raw = u
         if self._u_prev is None:
             self.force = u.copy()

@@ -297,6 +297,9 @@ class BreakingSequence:
         self._ramp_from = 0.0
         self._feed_established = False
         self._last_state: BoomState | None = None
+        self._J_inv = np.eye(boom.nq)
+        self._q_lo = boom.q_lower - 1e-6
+        self._q_hi = boom.q_upper + 1e-6
 
     # ================================================================== operator API
     @property
@@ -388,7 +391,8 @@ class BreakingSequence:
         self._last_state = state
         p1 = np.asarray(sample.p1, float)
         p2 = np.asarray(sample.p2, float)
-        self.force = self.estimator.update(state, p1, p2)
+        self._J_inv = np.linalg.inv(state.J_task)
+        self.force = self.estimator.update(state, p1, p2, J_task_inv=self._J_inv)
         if not self._initialised:
             self._initialise(t, q)
         if self.phase is Phase.HOLD:
@@ -413,7 +417,7 @@ class BreakingSequence:
             return self._neutral(n)
         e_q = self._q_ref - q
         spool = self.actuator.step(state.J_c @ e_q, state.J_c @ self._qd_ref, p1, p2)
-        if not np.all(np.isfinite(spool)):
+        if not np.isfinite(spool).all():
             self._fault("non-finite valve command")
             return self._neutral(n)
         self._record(t, state, spool)
@@ -634,12 +638,12 @@ class BreakingSequence:
 
     def _solve(self, x: np.ndarray, xd: np.ndarray, state: BoomState) -> None:
         q = self.ik.solve(x[:3], float(x[3]), float(self._q_ref[0]), False)
-        lo, hi = self.boom.q_lower, self.boom.q_upper
-        if np.any(q < lo - 1e-6) or np.any(q > hi + 1e-6):
-            i = int(np.flatnonzero((q < lo - 1e-6) | (q > hi + 1e-6))[0])
+        bad = (q < self._q_lo) | (q > self._q_hi)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
             raise UnreachableTarget(x[:3].tolist(), f"joint {self.boom.joint_names[i]!r} would leave its limits")
         self._q_ref = q
-        self._qd_ref = np.linalg.solve(state.J_task, xd)
+        self._qd_ref = self._J_inv @ xd
 
     def _hold_reference(self) -> None:
         self._qd_ref = np.zeros(self.boom.nq)
