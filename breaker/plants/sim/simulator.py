@@ -22,19 +22,31 @@ Model
 
 Integration
     Fixed step ``SimConfig.physics_step`` (2.5 ms, four steps per 10 ms control period), a
-    linearly implicit scheme built for the stiff parts:
+    linearly implicit scheme built for the stiff parts, one ABA call per step:
 
+    * position Verlet for the multibody: forces, Jacobians, gravity and Coriolis terms are
+      evaluated at the half step ``q + h/2 v``, then ``q += h (v + dv / 2)`` (symplectic, so
+      gravity and the static cylinder forces do not pump energy in),
     * the mechanical-hydraulic coupling (hydraulic stiffness ``B A^2 / V``), friction slopes,
-      end stops and contacts are taken implicitly with weight 1/2 (the implicit midpoint /
-      trapezoidal rule of the linearised step: A-stable and free of numerical damping, so
-      hydraulic ringing keeps its amplitude and energy is conserved for the linear part),
-    * the orifice, relief and leakage flows are linearised in the chamber's own pressure and
+      end stops and contacts are taken implicitly with weight 1/2 (the implicit midpoint rule
+      of the linearised step: A-stable and free of numerical damping, so hydraulic ringing keeps
+      its amplitude and energy is conserved),
+    * the orifice, relief and leakage flows are linearised in each chamber's own pressure and
       taken backward-Euler (L-stable: a wide-open valve at a small pressure drop does not ring),
-    * gravity, Coriolis forces, the pressure-to-volume dependence and the spool position are
-      explicit within a step (one ABA call per step gives the explicit acceleration),
-    * the spool's second-order dynamics are integrated exactly for the held set-point.
+    * after the step, each cylinder chamber's pressure is corrected from the stroke change the
+      step assumed (``h J_c v``) to the exact one and from the linear compression
+      ``-B dV / V`` to the exact ``-B ln(1 + dV / V)``, so a closed chamber stays on its
+      ``p(V)`` curve however long it is held,
+    * the spool's second-order dynamics are integrated exactly for the held set-point; the
+      spool position is explicit within a step.
 
-    Each step solves one n x n system ``(M + h/2 D) dv = r`` with ``M`` from CRBA.
+    The implicit velocity step is ``(M + h/2 D) dv = h (tau - C v - G)`` with ``D`` the
+    linearised actuator, friction and stop terms mapped through ``J_c``. Where ``J_c`` is
+    diagonal (every cylinder spans exactly its joint, as in both shipped booms) ``D`` is a
+    joint-space diagonal and is handed to Pinocchio as joint armature, so one ABA call solves
+    it; a tool contact adds a rank-one term (Sherman-Morrison, two more ABA calls). Other booms
+    take the general path (CRBA and a dense solve). The per-actuator arithmetic of the fast
+    path runs on Python floats, faster than numpy for four actuators.
 
 Sensors
     Sampled once per control period at its end: joint angles quantised to the encoder
