@@ -854,10 +854,15 @@ class Simulator(Plant):
                     cs[k] = gear * qv[i]
                 p[k] = pa if pa > 0.0 else 0.0
                 p[m + k] = pb if pb > 0.0 else 0.0
-                p11, p12, p21, p22, g1, g2 = srows[k]
                 xk, xdk, uk = x[k], xd[k], u[k]
+                if xdk == 0.0 and xk == uk:
+                    continue  # spool at rest on its set-point
+                p11, p12, p21, p22, g1, g2 = srows[k]
                 xn = p11 * xk + p12 * xdk + g1 * uk
-                xd[k] = p21 * xk + p22 * xdk + g2 * uk
+                xdn = p21 * xk + p22 * xdk + g2 * uk
+                if -1e-12 < xn - uk < 1e-12 and -1e-9 < xdn < 1e-9:
+                    xn, xdn = uk, 0.0  # settled: snap to rest
+                xd[k] = xdn
                 x[k] = 1.0 if xn > 1.0 else (-1.0 if xn < -1.0 else xn)
             self._account(h)
             self._t += h
