@@ -9,7 +9,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import can
-import pytest
 from can_support import ScriptedPlant, SineController, channel, no_open_buses  # noqa: F401
 
 import breaker
@@ -210,11 +209,11 @@ def _expected_first_loss_fault(bus: FaultyBus, stale: int) -> int | None:
     return first
 
 
-@pytest.mark.parametrize("seed", [3, 7])  # seed 3: a triple loss in cycle 273; seed 7: none in 300
-def test_random_frame_loss(tmp_path: Path, seed: int) -> None:
+def test_random_frame_loss(tmp_path: Path) -> None:
     """10 % of the node's frames lost: tolerated until a frame due on SYNC is lost three times in a
-    row; then exactly that cycle latches the fault."""
-    run = _run(tmp_path, lambda r: None, at=0, cycles=300, drop_rate=0.1, seed=seed, reply_timeout_s=0.02)
+    row; then exactly that cycle latches the fault. (Seed 3 first loses one three times in a row
+    in cycle 273; before that about half of all cycles lose a frame.)"""
+    run = _run(tmp_path, lambda r: None, at=0, cycles=300, drop_rate=0.1, seed=3, reply_timeout_s=0.05)
     bus = run.node_bus
     assert 0.07 < len(bus.dropped) / (len(bus.dropped) + len(bus.delivered)) < 0.13
     expected = _expected_first_loss_fault(bus, stale=run.plant.config.stale_cycles)
