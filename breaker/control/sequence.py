@@ -617,7 +617,9 @@ class BreakingSequence:
     def _x_ref(self) -> np.ndarray:
         x = self._x0.copy()
         if self._impedance_on:
-            x[2] += float(self.impedance.output[2])
+            # the admittance may push the reference down (feed force, a vanished rock), never
+            # below the site's floor height
+            x[2] = max(x[2] + float(self.impedance.output[2]), min(self.site.floor_z_m, x[2]))
         return x
 
     def _impedance_reference(self, state: BoomState, force_ref: float) -> None:
