@@ -1,0 +1,76 @@
+"""Identification of the boom's inertial and friction parameters (thesis section 2.2, Eq. 2.13).
+
+Layering: everything here except :mod:`.experiment` imports only the model layer (layer 1),
+``breaker.errors`` and ``breaker.signals``, so it sits with the model: the regressor
+(:mod:`.regressor`), base parameters (:mod:`.base_parameters`), physically consistent least
+squares (:mod:`.physical`, :mod:`.estimate`), signal processing (:mod:`.log`,
+:mod:`.processing`), excitation design (:mod:`.excitation`) and the URDF write-back
+(:mod:`.urdf_io`). :mod:`.experiment` runs an excitation on a plant and reads CAN logs; it is
+layer 4 (it imports ``breaker.plants`` and ``breaker.control``) and is not imported here, so
+``import breaker.identification`` stays model-only.
+
+Typical use::
+
+    data = prepare(boom, ExperimentLog.load("run.npz"))
+    result = identify(boom, data)
+    write_results(boom, result.bodies, result.friction, "out/", result.summary())
+"""
+
+from breaker.identification.base_parameters import BaseParameters, base_parameters
+from breaker.identification.errors import IdentificationError
+from breaker.identification.estimate import (
+    BodyInertia,
+    FrictionEstimate,
+    IdentificationResult,
+    identify,
+)
+from breaker.identification.log import ExperimentLog
+from breaker.identification.processing import (
+    FilterSettings,
+    IdentificationData,
+    default_min_speed,
+    prepare,
+    split_segments,
+)
+from breaker.identification.regressor import (
+    ParameterLayout,
+    friction_regressor,
+    full_regressor,
+    inertial_parameters,
+    layout,
+    rigid_body_regressor,
+    torque_difference_matrix,
+)
+from breaker.identification.urdf_io import (
+    friction_toml,
+    perturbed_urdf,
+    urdf_with_inertials,
+    write_results,
+)
+
+__all__ = [
+    "BaseParameters",
+    "BodyInertia",
+    "ExperimentLog",
+    "FilterSettings",
+    "FrictionEstimate",
+    "IdentificationData",
+    "IdentificationError",
+    "IdentificationResult",
+    "ParameterLayout",
+    "base_parameters",
+    "default_min_speed",
+    "friction_regressor",
+    "friction_toml",
+    "full_regressor",
+    "identify",
+    "inertial_parameters",
+    "layout",
+    "perturbed_urdf",
+    "prepare",
+    "rigid_body_regressor",
+    "split_segments",
+    "torque_difference_matrix",
+    "urdf_with_inertials",
+    "write_results",
+]
