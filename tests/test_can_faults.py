@@ -218,16 +218,11 @@ def test_random_frame_loss(tmp_path: Path) -> None:
     assert 0.07 < len(bus.dropped) / (len(bus.dropped) + len(bus.delivered)) < 0.13
     expected = _expected_first_loss_fault(bus, stale=run.plant.config.stale_cycles)
     wd = run.plant.watchdog
-    if expected is None:
-        assert wd.fault is None or "heartbeat" in wd.fault or "ValveSpoolActual" in wd.fault or "Hydraulics" in wd.fault
-    else:
-        assert wd.fault is not None
-        if "missing for 3 cycles" in wd.fault:
-            assert wd.fault_cycle == expected
-        run.inject_cycle = expected
-        _check_safe_and_logged(run, within=0 if wd.fault_cycle == expected else 3)
-    # before the fault the loop ran on: losses of one or two frames in a row were tolerated
-    assert (wd.fault_cycle or 300) > 20
+    assert expected is not None  # this seed does lose a frame three times in a row
+    assert wd.fault is not None and "missing for 3 cycles (limit 2)" in wd.fault
+    assert wd.fault_cycle == expected  # not a cycle earlier: one or two losses are tolerated
+    run.inject_cycle = expected
+    _check_safe_and_logged(run, within=0)
 
 
 def test_hammer_request_is_dropped_in_the_safe_state(tmp_path: Path) -> None:
