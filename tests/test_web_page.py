@@ -63,7 +63,7 @@ def browser() -> Iterator[Browser]:
 class Served:
     """A simulated machine, its session, preview and page server."""
 
-    def __init__(self, speed: float, cells: tuple[int, ...] = (CELL,)):
+    def __init__(self, speed: float, cells: tuple[int, ...] = (CELL,), workspace: bool = False):
         self.boom = load_boom(BOOM)
         self.site = default_site(BOOM)
         plant, backend = simulated_machine(self.boom, self.site, cells=cells, seed=3)
@@ -73,6 +73,8 @@ class Served:
         self.preview = Preview(self.boom, q=np.array(self.site.rest_q))
         unreachable = [n for n, why in backend.reachability().items() if why]
         self.preview.show_site(self.site, unreachable=unreachable)
+        if workspace:
+            self.preview.show_site_workspace(self.site)
         self.preview.frame_all()
         self.session = Session(plant, backend, self.site, preview=self.preview, speed=speed)
         self.session.start_loop()
@@ -86,7 +88,8 @@ class Served:
 
 @pytest.fixture()
 def fast() -> Iterator[Served]:
-    served = Served(speed=0.0)
+    # rocks on the thesis' targets (Fig. 4.2); the one on CELL is broken
+    served = Served(speed=0.0, cells=(CELL, 11, 15, 31, 23), workspace=True)
     yield served
     served.close()
     assert served.sim.closed
@@ -158,7 +161,7 @@ def _wait_state(page: Page, state: str, timeout_ms: float) -> None:
 def test_click_a_cell_and_the_sequence_breaks_the_rock(fast: Served, browser: Browser) -> None:
     ARTIFACTS.mkdir(exist_ok=True)
     page = browser.new_page(viewport={"width": 1400, "height": 900})
-    page.goto(fast.server.url)
+    page.goto(fast.server.url + "?view=0")  # the 3-D view is loaded below, after the run
     page.wait_for_selector(f"#cell-{CELL}")
     assert page.locator("#start").is_disabled()  # nothing selected yet
     page.click(f"#cell-{CELL}")
@@ -186,8 +189,15 @@ def test_click_a_cell_and_the_sequence_breaks_the_rock(fast: Served, browser: Br
     # the server's own record agrees with what the page shows
     truth = fast.sim.truth
     assert truth.rocks[0].broken and truth.grid_impacts == 0
+    assert not any(r.broken for r in truth.rocks[1:])
     assert page.locator("#hammer").text_content() == "off"
-    page.screenshot(path=str(ARTIFACTS / "operator_page.png"))
+    # a page opened now (with the 3-D view) recovers the whole history and the report
+    page.goto(fast.server.url)
+    page.wait_for_selector("#report td[data-key=completed]", timeout=20_000)
+    page.wait_for_function("n => document.querySelectorAll('#history li').length >= n", arg=len(history))
+    assert _history(page)[: len(history)] == history
+    page.wait_for_timeout(1500)
+    page.screenshot(path=str(ARTIFACTS / "operator_page.png"), full_page=True)
     # the embedded meshcat view, and the same view on its own
     frame = page.frame_locator("#meshcat").locator("canvas")
     frame.wait_for(timeout=20_000)
@@ -211,7 +221,7 @@ def test_click_a_cell_and_the_sequence_breaks_the_rock(fast: Served, browser: Br
 
 
 def test_stop_mid_motion_holds_the_boom(browser: Browser) -> None:
-    served = Served(speed=3.0)
+    served = Served(speed=4.0)
     try:
         page = browser.new_page(viewport={"width": 1400, "height": 900})
         page.goto(served.server.url + "?view=0")

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -46,6 +48,10 @@ def _site(args: argparse.Namespace, boom: Boom) -> Site | None:
     return site
 
 
+def _terminate(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
 def run(args: argparse.Namespace) -> int:
     """Draw the boom, print the meshcat address and wait."""
     boom = load_boom(args.boom)
@@ -59,6 +65,9 @@ def run(args: argparse.Namespace) -> int:
         q = np.array(site.standby_q)
     else:
         q = boom.neutral()
+    # a terminated preview still stops its meshcat server (the with block's exit runs)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     with Preview(boom, q=q) as preview:
         if site is not None:
             preview.show_site(site)

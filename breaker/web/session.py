@@ -228,7 +228,7 @@ class Session:
             return {
                 "time": s.time, "state": s.state, "target": s.target, "busy": s.busy,
                 "hammer_on": s.hammer_on, "force": force,
-                "force_n": None if force is None else float(np.linalg.norm(force)),
+                "force_n": None if force is None else float(force[2]),
                 "fault": s.fault, "q": s.q, "report": s.report, "cycles": s.cycles,
                 "hold": self._hold, "alive": self.alive,
                 "events": [e.__dict__ for e in events],
@@ -350,7 +350,8 @@ class Session:
                 report = self.backend.report
                 if report is not None and report is not reported:
                     reported = report
-                    summary = ", ".join(f"{k}={v}" for k, v in list(report.items())[:3])
+                    keys = [k for k in ("completed", "outcome", "reason") if k in report]
+                    summary = ", ".join(f"{k}={report[k]}" for k in keys) or f"{len(report)} values"
                     self._event(sample.time, "report", summary)
                 force = self.backend.force_estimate
                 with self._lock:
@@ -413,7 +414,9 @@ class Session:
             return
         preview.set_q(np.asarray(sample.q))
         tip = self.boom.tool_position(np.asarray(sample.q))
-        preview.show_force(tip, np.zeros(3) if force is None else np.asarray(force))
+        preview.show_force(
+            tip, np.zeros(3) if force is None else np.asarray(force), min_force=0.05 * self.site.feed_force_n
+        )
         rocks = getattr(self.backend, "rocks", None)
         if callable(rocks):
             drawn = rocks()
