@@ -26,6 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the rock")
     parser.add_argument("--max-time", type=float, default=400.0, help="simulated time limit (s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--can", action="store_true", help="run over the virtual CAN bus (simulator as the boom's nodes)")
+    parser.add_argument("--can-log", metavar="FILE", help="with --can, record all bus traffic (.blf, .asc, .log)")
 
 
 def boom_and_site(boom_arg: str, site_arg: str | None) -> tuple[Boom, Site]:
@@ -74,7 +76,10 @@ def run(args: argparse.Namespace) -> int:
             bar.update(t - bar.n)
 
     try:
-        record = run_target(boom, site, args.target, seed=args.seed, max_time_s=args.max_time, progress=progress)
+        record = run_target(
+            boom, site, args.target, seed=args.seed, max_time_s=args.max_time, progress=progress,
+            can=args.can or args.can_log is not None, can_log=args.can_log,
+        )
     finally:
         for bar in bars:
             bar.close()
