@@ -169,3 +169,23 @@ def test_rock_parameters_are_checked() -> None:
         Rock(0.0, 0.0, float("nan"))
     assert Rock(1.0, 2.0, 0.3, radius=0.5).covers(1.3, 2.3)
     assert not Rock(1.0, 2.0, 0.3, radius=0.5).covers(1.5, 2.3)
+
+
+def test_a_tool_moving_in_from_the_side_below_the_top_does_not_engage(boom: breaker.Boom) -> None:
+    q = boom.neutral()
+    k = next(k for k, a in enumerate(boom.actuators) if isinstance(a, RotaryMotor))
+    q_side = q.copy()
+    q_side[boom.actuators[k].index] += 0.25  # where the slew will carry the tip
+    x, y, _ = boom.tool_position(q_side)
+    rock = Rock(float(x), float(y), float(boom.tool_position(q)[2]) + 0.2, radius=0.3)
+    sim = Simulator(boom, SimConfig(ideal_sensors=True), rocks=[rock])
+    spool = np.zeros(len(boom.actuators))
+    spool[k] = 0.5
+    sim.write(Command(spool, enable=True))
+    over = 0
+    for _ in range(150):
+        sim.advance()
+        tip = boom.tool_position(sim.truth.q)
+        over += rock.covers(float(tip[0]), float(tip[1]))
+        assert sim.truth.contact is None
+    assert over > 5  # the tip did pass under the rock's top face

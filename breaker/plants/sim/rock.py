@@ -14,9 +14,12 @@ class Rock:
 
     The tool tip touches the rock when it is within ``radius`` of the rock's vertical axis and
     below ``top_z``; the rock then pushes up on the tip with ``stiffness * depth + damping *
-    depth_rate`` (never pulling). The rock breaks once it has been hammered (hammer on, contact
-    force, low-passed over one blow period, at least the feed-force threshold) for ``break_time`` seconds in total, drawn from
-    the simulator's seeded generator when a range is given; its contact then vanishes.
+    depth_rate`` (never pulling). Contact engages only when the tip came over the top face from
+    above; a tip that moves in from the side below the top passes through (rock sides are not
+    modelled). The rock breaks once it has been hammered (hammer on, contact force low-passed
+    over one blow period at least the feed-force threshold) for ``break_time`` seconds in
+    total, drawn from the simulator's seeded generator when a range is given; its contact then
+    vanishes.
 
     Attributes:
         x: Axis position in the base frame (m).

@@ -124,7 +124,10 @@ class SimTruth:
 
 
 class _RockRuntime:
-    __slots__ = ("break_time", "broken", "broken_at", "feed", "first_contact", "force", "hammered", "in_contact", "rock", "threshold")
+    __slots__ = (
+        "above", "break_time", "broken", "broken_at", "feed", "first_contact", "force", "hammered",
+        "in_contact", "rock", "threshold",
+    )
 
     def __init__(self, rock: Rock, break_time: float, threshold: float):
         self.rock = rock
@@ -137,6 +140,7 @@ class _RockRuntime:
         self.first_contact: float | None = None
         self.force = 0.0
         self.feed = 0.0
+        self.above = True  # the tip came over the top face from above (contact may engage)
 
 
 class Simulator(Plant):
@@ -895,6 +899,8 @@ class Simulator(Plant):
     # ------------------------------------------------------------------ environment
     def _no_contact(self) -> None:
         self._grid_armed = True
+        for r in self._rocks:
+            r.above = True
         if self._contact is None and not self._grid_contact:
             return
         self._grid_contact = False
@@ -915,7 +921,13 @@ class Simulator(Plant):
             rock = r.rock
             r.in_contact = False
             r.force = 0.0
-            if r.broken or z >= rock.top_z or not rock.covers(float(tool[0]), float(tool[1])):
+            if z >= rock.top_z:
+                r.above = True
+                continue
+            if not rock.covers(float(tool[0]), float(tool[1])):
+                r.above = False  # below the top beside the rock: it cannot engage from the side
+                continue
+            if r.broken or not r.above:
                 continue
             fk = rock.stiffness * (rock.top_z - z) - rock.damping * zd
             if fk <= 0.0:
