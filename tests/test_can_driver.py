@@ -81,6 +81,12 @@ def test_time_freshness_and_counts() -> None:
         assert fresh["Hydraulics"].age_cycles is not None and fresh["Hydraulics"].age_cycles < 10
         assert fresh["HeartbeatValveNode"].age_cycles is not None
         assert fresh["EmcyValveNode"].age_cycles is None  # never sent
+        per_signal = plant.signal_freshness()
+        for j in boom.joint_names:
+            assert per_signal[f"q:{j}"].age_s == 0.0
+        for a in boom.actuator_names:
+            assert per_signal[f"p1:{a}"].age_cycles == per_signal[f"p2:{a}"].age_cycles == 0
+        assert per_signal["extra:supply_pressure_pa"].age_cycles == fresh["Hydraulics"].age_cycles
         assert node.syncs == 26
         assert node.applied.enable and node.applied.spool[0] == pytest.approx(0.1)
 

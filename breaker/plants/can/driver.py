@@ -288,3 +288,8 @@ class CanPlant(Plant):
         """Age of every received message's newest value, by message name."""
         with self._cond:
             return self.watchdog.freshness()
+
+    def signal_freshness(self) -> dict[str, Freshness]:
+        """Age of every bound signal's newest value, by role (``"q:lift"``, ``"p2:tilt_cylinder"``)."""
+        with self._cond:
+            return self.watchdog.signal_freshness()

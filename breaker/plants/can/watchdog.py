@@ -315,6 +315,17 @@ class Watchdog:
             extra=extra,
         )
 
+    def signal_freshness(self) -> dict[str, Freshness]:
+        """Age of every bound signal's newest value, by role (``"q:lift"``, ``"p1:lift_cylinder"``,
+        ``"extra:supply_pressure_pa"``, ...); a signal is as fresh as the frame that carries it."""
+        per_message = self.freshness()
+        out = {}
+        for b in self.db.bindings:
+            if b.role in ("q", "p1", "p2", "extra", "hammer_actual", "valve_enabled") and b.message in per_message:
+                key = b.role if b.target is None else f"{b.role}:{b.target}"
+                out[key] = per_message[b.message]
+        return out
+
     def freshness(self) -> dict[str, Freshness]:
         """Age of every received message's newest value, by message name."""
         out = {}
