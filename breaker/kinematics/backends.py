@@ -217,7 +217,7 @@ class OsqpBackend(QpBackend):
                 A.data[:] = ax
                 prob = self._osqp.OSQP()
                 prob.setup(P, c, A, lower, h, verbose=False, warm_starting=True, eps_abs=self._eps,
-                           eps_rel=0.0, polishing=True)  # fmt: skip
+                           eps_rel=0.0, polishing=False)  # fmt: skip
                 self._prob, self._shape = prob, (n, m)
             else:
                 prob = self._prob

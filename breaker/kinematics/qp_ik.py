@@ -42,6 +42,10 @@ from breaker.kinematics.tasks import AxisTask, PositionTask, PostureTask, Task
 from breaker.kinematics.tasks.task import TaskError
 from breaker.model import Boom
 
+#: Rounding of an exact margin evaluation (m or rad): nonlinear limits (strokes, floor) hold to
+#: this; joint limits hold exactly.
+_ROUNDING = 1e-12
+
 #: Axis error below which the hammer counts as vertical (rad): 0.1 degree.
 VERTICAL_TOLERANCE = math.radians(0.1)
 
@@ -122,10 +126,11 @@ class QpIK:
         self.recovery_gain = float(recovery_gain)
         self.stroke_map = StrokeMap(boom)
         self._data = boom.model.createData()
-        self._damping_H = self.damping * np.eye(boom.nq)
+        self._damping_A = math.sqrt(self.damping) * np.eye(boom.nq)
         self._zeros = np.zeros(boom.nq)
         self._groups_key: tuple[bool, ...] = ()
         self._groups_cache: tuple[list[Limit], list[Limit], list[Limit]] = ([], [], [])
+        self._rows: tuple[int, int] | None = None  # rows of the rate, then rate + linear limits
         # set by vertical(); None for custom task lists
         self.position: PositionTask | None = None
         self.axis: AxisTask | None = None
@@ -193,6 +198,7 @@ class QpIK:
                 [lim for lim in on if not lim.is_rate_limit and not lim.is_linear],
             )
             self._groups_key = key
+            self._rows = None
         return self._groups_cache
 
     def step(self, q: np.ndarray, dt: float, target: np.ndarray | None = None) -> IkStep:
@@ -215,58 +221,104 @@ class QpIK:
             self.position.set_target(target)
         config = Configuration(self.boom, q, self.stroke_map, self._data)
         q0 = config.q
-        H = self._damping_H.copy()
-        c = self._zeros.copy()
+        # least-squares tasks are stacked and H, c formed once; other tasks add their (H, c)
+        A_rows = [self._damping_A]
+        b_rows = [self._zeros]
+        extra = []
         for task in self.tasks:
             if task.weight > 0.0:
-                obj = task.objective(config)
-                H += obj.H
-                c += obj.c
+                r = task.residual(config)
+                if r is None:
+                    extra.append(task.objective(config))
+                else:
+                    A_rows.append(r.A)
+                    b_rows.append(r.b)
+        A = np.concatenate(A_rows)
+        At = A.T
+        H = At @ A
+        c = At @ np.concatenate(b_rows)
+        for obj in extra:
+            H += obj.H
+            c += obj.c
         rate, linear, nonlinear = self._groups()
         cons = [lim.constraint(config, dt) for lim in rate]
-        n_rate = sum(k.h.size for k in cons)
         cons += [lim.constraint(config, dt) for lim in linear]
-        n_state = sum(k.h.size for k in cons)
         cons += [lim.constraint(config, dt) for lim in nonlinear]
+        if self._rows is None:
+            sizes = [k.h.size for k in cons]
+            self._rows = (sum(sizes[: len(rate)]), sum(sizes[: len(rate) + len(linear)]))
+        n_rate, n_state = self._rows
         G = np.concatenate([k.G for k in cons])
         h = np.concatenate([k.h for k in cons])
-        h_state = h[n_rate:]
-        violated = h_state < 0.0
-        recovering = bool(violated.any())
+        # rate rows are >= 0: only state rows can be violated (beyond the margins' rounding)
+        recovering = bool(h.min() < -_ROUNDING)
+        h_used = h
         if recovering:
+            h_state = h[n_rate:]
+            violated = h_state < 0.0
             # ask violated rows to recover part of the way; if that is infeasible, not to worsen
-            h_try = h.copy()
-            h_try[n_rate:] = np.where(violated, self.recovery_gain * h_state, h_state)
-            dq = self.backend.solve(H, c, G, h_try)
+            h_used = h.copy()
+            h_used[n_rate:] = np.where(violated, self.recovery_gain * h_state, h_state)
+            dq = self.backend.solve(H, c, G, h_used)
             if dq is None:
-                h_try[n_rate:] = np.maximum(h_state, 0.0)
-                dq = self.backend.solve(H, c, G, h_try)
+                h_used[n_rate:] = np.maximum(h_state, 0.0)
+                dq = self.backend.solve(H, c, G, h_used)
         else:
             dq = self.backend.solve(H, c, G, h)
         if dq is None or not np.isfinite(dq).all():
             self.backend.reset()
             return IkStep(q0.copy(), np.zeros_like(q0), 0.0, "solver failed")
-        if n_rate:
-            # rate rows hold on the step itself: scale down an overshoot at solver tolerance
-            g = G[:n_rate] @ dq
-            over = g > h[:n_rate]
-            if over.any():
-                dq = dq * max(0.0, float((h[:n_rate][over] / g[over]).min()))
+        dq = self._hold_rates(G, h, n_rate, dq)
         m_start = h[n_state:]
         if not recovering and nonlinear:
             # skip the end-point evaluation when every row provably holds (second-order bounds)
             q1 = self._end_point(q0, dq, 1.0, False)
             step = q1 - q0
-            bounds = [lim.linearization_bound(step) for lim in nonlinear]
-            if all(b is not None for b in bounds):
-                m_lin = m_start - G[n_state:] @ step  # margins h - G dq after the step
-                if (m_lin >= np.concatenate(bounds)).all():  # type: ignore[arg-type]
-                    return IkStep(q1, step, 1.0, "ok")
+            l1 = float(np.abs(step).sum())
+            worst = 0.0
+            for lim in nonlinear:
+                bound = lim.linearization_bound(l1)
+                if bound is None:
+                    worst = math.inf
+                    break
+                worst = max(worst, bound)
+            if worst < math.inf and float((m_start - G[n_state:] @ step).min()) >= worst:
+                return IkStep(q1, step, 1.0, "ok")
         scale, end = self._cut_back(q0, dq, nonlinear, m_start, recovering)
+        # A step along a curved limit (the floor, a stroke) is cut back to almost nothing: tighten
+        # the linearised rows by the curvature overshoot seen at the whole step and solve again.
+        h_ref = h_used.copy()
+        for _ in range(2):
+            if not nonlinear or scale >= 0.5:
+                break
+            q_full = self._end_point(q0, dq, 1.0, recovering)
+            full = Configuration(self.boom, q_full, self.stroke_map, self._data, jacobians=False)
+            m_exact = np.concatenate([lim.margin(full) for lim in nonlinear])
+            m_lin = m_start - G[n_state:] @ (q_full - q0)
+            h_ref[n_state:] -= 2.0 * np.maximum(m_lin - m_exact, 0.0) + _ROUNDING
+            dq2 = self.backend.solve(H, c, G, h_ref)
+            if dq2 is None or not np.isfinite(dq2).all():
+                break
+            dq2 = self._hold_rates(G, h, n_rate, dq2)
+            scale2, end2 = self._cut_back(q0, dq2, nonlinear, m_start, recovering)
+            if end2 is None or scale2 <= scale:
+                break
+            dq, scale, end = dq2, scale2, end2
         if end is None:
             return IkStep(q0.copy(), np.zeros_like(q0), 0.0, "held")
         status = "recovering" if recovering else ("ok" if scale == 1.0 else "cut back")
         return IkStep(end, end - q0, scale, status)
+
+    @staticmethod
+    def _hold_rates(G: np.ndarray, h: np.ndarray, n_rate: int, dq: np.ndarray) -> np.ndarray:
+        """Scale ``dq`` down if it overshoots a rate row (the first ``n_rate``) at solver tolerance."""
+        if not n_rate:
+            return dq
+        g = G[:n_rate] @ dq
+        over = g > h[:n_rate]
+        if over.any():
+            return dq * max(0.0, float((h[:n_rate][over] / g[over]).min()))
+        return dq
 
     def _end_point(
         self, q0: np.ndarray, dq: np.ndarray, scale: float, recovering: bool
@@ -291,13 +343,17 @@ class QpIK:
         """The largest fraction of ``dq`` whose end point keeps every limit exactly.
 
         ``m_start`` are the nonlinear rows' margins at ``q0``; each row must end with a margin
-        >= 0, or, if it started violated, no smaller than it started. Tries the whole step,
+        >= 0, or, if it started violated, no smaller than it started (both up to
+        ``_ROUNDING``). Tries the whole step,
         then secant estimates of the violated rows' roots between 0 (where every row holds by
         construction) and the last trial, then halves. Returns the fraction and the end
         point, or ``(0, None)``.
         """
         scale = 1.0
-        need = np.minimum(m_start, 0.0) if recovering else None
+        # each row must end >= 0, or no worse than it started, up to the margins' rounding;
+        # the secant aims at the allowance, so a row starting on its limit can still move
+        floor = np.minimum(m_start, 0.0) if recovering else np.zeros(m_start.size)
+        accept = aim = floor - _ROUNDING
         for attempt in range(40):
             q1 = self._end_point(q0, dq, scale, recovering)
             if not nonlinear:
@@ -308,14 +364,13 @@ class QpIK:
                 if len(nonlinear) == 1
                 else np.concatenate([lim.margin(end) for lim in nonlinear])
             )
-            if need is not None:
-                m = m - need
-            bad = m < 0.0
+            bad = m < accept
             if not bad.any():
                 return scale, q1
             if attempt < 4:
-                m0 = m_start[bad] if need is None else (m_start - need)[bad]
-                root = scale * float((m0 / np.maximum(m0 - m[bad], 1e-300)).min())
+                m0 = (m_start - aim)[bad]  # >= 0 at scale 0
+                m1 = (m - aim)[bad]  # < 0 at this scale
+                root = scale * float((m0 / np.maximum(m0 - m1, 1e-300)).min())
                 scale = root * (1.0 - 1e-9) if attempt < 2 else min(0.5 * scale, root)
             else:
                 scale *= 0.5

@@ -42,13 +42,12 @@ class FloorLimit(Limit):
             -configuration.J_tool[2:3], np.array([configuration.tool_position[2] - self.z_min])
         )
 
-    def linearization_bound(self, dq: np.ndarray) -> np.ndarray | None:
-        """``0.5 reach (sum |dq_i|)^2`` (m): the second derivatives of a point on a chain of
+    def linearization_bound(self, step_l1: float) -> float | None:
+        """``0.5 reach step_l1^2`` (m): the second derivatives of a point on a chain of
         revolute joints are bounded by its distance from the axes; None without ``reach``."""
         if self.reach is None:
             return None
-        s = float(np.abs(dq).sum())
-        return np.array([0.5 * self.reach * s * s])
+        return 0.5 * self.reach * step_l1 * step_l1
 
     def margin(self, end: Configuration) -> np.ndarray:
         """Exact ``z - z_min`` at ``end`` (m)."""

@@ -44,12 +44,13 @@ class Limit(abc.ABC):
         """
         raise NotImplementedError(f"{type(self).__name__} is not a nonlinear state limit")
 
-    def linearization_bound(self, dq: np.ndarray) -> np.ndarray | None:
-        """An upper bound on ``|exact margin - (h + G dq)|`` per row after the step ``dq``.
+    def linearization_bound(self, step_l1: float) -> float | None:
+        """An upper bound on ``|exact margin - (h - G dq)|`` over this limit's rows, for any
+        step ``dq`` with ``sum |dq_i| <= step_l1`` (rad).
 
-        A row whose linearised margin exceeds its bound holds exactly without evaluating the
-        end point. None (the default) means no bound is known: the end point is evaluated.
-        Only called for nonlinear state limits.
+        When every nonlinear row's linearised margin exceeds the largest bound, the step holds
+        exactly without evaluating its end point. None (the default) means no bound is known:
+        the end point is evaluated. Only called for nonlinear state limits.
         """
         return None
 

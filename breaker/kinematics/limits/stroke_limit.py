@@ -36,30 +36,25 @@ class StrokeLimit(Limit):
         self._bounds = np.concatenate([self.upper, -self.lower])
         # For a cylinder spanning one joint (law of cosines) |c''| <= 2 a b / c, and
         # c >= sqrt((a - b)^2 + dz^2) everywhere, so a step dq_i is linear to within
-        # (a b / c_floor) dq_i^2
-        cyls = [a for a in boom.actuators if isinstance(a, Cylinder)]
-        self._curv_col = np.array([a.index for a in cyls], dtype=int)
+        # (a b / c_floor) dq_i^2 <= (a b / c_floor) (sum |dq|)^2
         curv = []
-        for a in cyls:
-            t = a.triangle
-            c_floor = 0.0 if t is None else math.sqrt((t.a - t.b) ** 2 + t.dz**2)
-            curv.append(np.inf if t is None or c_floor < 1e-6 else t.a * t.b / c_floor)
-        self._half_curv = np.concatenate([curv, curv])
-        self._curv_cols = np.concatenate([self._curv_col, self._curv_col])
-        self._bounded = bool(np.all(np.isfinite(self._half_curv)))
+        for a in boom.actuators:
+            if isinstance(a, Cylinder):
+                t = a.triangle
+                c_floor = 0.0 if t is None else math.sqrt((t.a - t.b) ** 2 + t.dz**2)
+                curv.append(math.inf if t is None or c_floor < 1e-6 else t.a * t.b / c_floor)
+        self._curvature = max(curv, default=0.0)
 
     def constraint(self, configuration: Configuration, dt: float) -> Constraint:
         """Rows ``J_c dq <= c_max - c`` and ``-J_c dq <= c - c_min``."""
         pick = self._pick
         return Constraint(pick @ configuration.J_c, self._bounds - pick @ configuration.strokes)
 
-    def linearization_bound(self, dq: np.ndarray) -> np.ndarray | None:
-        """``(a b / c_floor) dq_i^2`` per row; None if a cylinder spans more than one joint."""
-        if not self._bounded:
+    def linearization_bound(self, step_l1: float) -> float | None:
+        """``max (a b / c_floor) * step_l1^2`` (m); None if a cylinder spans several joints."""
+        if math.isinf(self._curvature):
             return None
-        d = dq[self._curv_cols]
-        out: np.ndarray = self._half_curv * d * d
-        return out
+        return self._curvature * step_l1 * step_l1
 
     def margin(self, end: Configuration) -> np.ndarray:
         """Exact ``c_max - c`` and ``c - c_min`` at ``end`` (m)."""

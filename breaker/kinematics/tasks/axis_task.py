@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from breaker.kinematics.configuration import Configuration
-from breaker.kinematics.objective import Objective
+from breaker.kinematics.residual import Residual
 from breaker.kinematics.tasks.task import Task, TaskError
 
 #: Downward vertical in the base frame: the hammer at 90 degrees to the grid.
@@ -53,18 +53,15 @@ class AxisTask(Task):
             raise TaskError("axis", axis, "three finite numbers, not all zero")
         self.axis = a / n
 
-    def objective(self, configuration: Configuration) -> Objective:
-        """The cost ``weight |-[a]x J_rot dq - gain (a* - a)|^2`` (constant dropped)."""
-        a0, a1, a2 = configuration.tool_axis.tolist()
+    def residual(self, configuration: Configuration) -> Residual:
+        """``sqrt(w) (-[a]x J_rot dq - gain (a* - a))``."""
+        sw = self._sqrt_w
+        a0, a1, a2 = (sw * configuration.tool_axis).tolist()
         # -[a]x J_rot: each column w of J_rot becomes w x a
         skew = np.array([[0.0, a2, -a1], [-a2, 0.0, a0], [a1, -a0, 0.0]])
-        A = skew @ configuration.J_rot
-        At = A.T
-        H = At @ A
-        H *= self.weight
-        c = At @ (configuration.tool_axis - self.axis)
-        c *= self.weight * self.gain
-        return Objective(H, c)
+        return Residual(
+            skew @ configuration.J_rot, (sw * self.gain) * (configuration.tool_axis - self.axis)
+        )
 
     def error(self, configuration: Configuration) -> float:
         """Angle between the tool axis and the commanded direction (rad)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from breaker.kinematics.configuration import Configuration
-from breaker.kinematics.objective import Objective
+from breaker.kinematics.residual import Residual
 from breaker.kinematics.tasks.task import Task, TaskError
 
 
@@ -38,14 +38,13 @@ class PositionTask(Task):
             raise TaskError("target", target, "three finite numbers (x, y, z) in m")
         self.target = t.copy()
 
-    def objective(self, configuration: Configuration) -> Objective:
-        """The cost ``weight |J_tool dq - gain e|^2`` (constant dropped)."""
-        Jt = configuration.J_tool.T
-        H = Jt @ configuration.J_tool
-        H *= self.weight
-        c = Jt @ (configuration.tool_position - self.target)
-        c *= self.weight * self.gain
-        return Objective(H, c)
+    def residual(self, configuration: Configuration) -> Residual:
+        """``sqrt(w) (J_tool dq - gain (p* - p))``."""
+        sw = self._sqrt_w
+        return Residual(
+            sw * configuration.J_tool,
+            (sw * self.gain) * (configuration.tool_position - self.target),
+        )
 
     def error(self, configuration: Configuration) -> float:
         """Distance from the tool tip to the target (m)."""

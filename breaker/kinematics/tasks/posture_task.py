@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from breaker.kinematics.configuration import Configuration
-from breaker.kinematics.objective import Objective
+from breaker.kinematics.residual import Residual
 from breaker.kinematics.tasks.task import Task, TaskError
 
 
@@ -29,16 +29,15 @@ class PostureTask(Task):
         if q.ndim != 1 or not np.all(np.isfinite(q)):
             raise TaskError("q_ref", q_ref, "a vector of finite joint angles (rad)")
         self.q_ref = q.copy()
-        self._H: np.ndarray | None = None
+        self._A: np.ndarray | None = None
 
-    def objective(self, configuration: Configuration) -> Objective:
-        """The cost ``weight |dq - gain (q_ref - q)|^2`` (constant dropped)."""
+    def residual(self, configuration: Configuration) -> Residual:
+        """``sqrt(w) (dq - gain (q_ref - q))``."""
         n = configuration.q.size
-        if self._H is None or self._H.shape[0] != n:
-            self._H = self.weight * np.eye(n)
-        c = configuration.q - self.q_ref
-        c *= self.weight * self.gain
-        return Objective(self._H, c)
+        if self._A is None or self._A.shape[0] != n:
+            self._A = self._sqrt_w * np.eye(n)
+            self._A.setflags(write=False)
+        return Residual(self._A, (self._sqrt_w * self.gain) * (configuration.q - self.q_ref))
 
     def error(self, configuration: Configuration) -> float:
         """Norm of ``q_ref - q`` (rad)."""

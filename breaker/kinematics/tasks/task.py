@@ -8,10 +8,11 @@ import math
 from breaker.errors import BreakerError
 from breaker.kinematics.configuration import Configuration
 from breaker.kinematics.objective import Objective
+from breaker.kinematics.residual import Residual
 
 
 class TaskError(BreakerError):
-    """A task parameter is invalid.
+    """An IK parameter is invalid.
 
     Attributes:
         name: The parameter.
@@ -23,14 +24,18 @@ class TaskError(BreakerError):
         self.name = name
         self.value = value
         self.allowed = allowed
-        super().__init__(f"task parameter {name!r} is {value!r}; allowed: {allowed}")
+        super().__init__(f"IK parameter {name!r} is {value!r}; allowed: {allowed}")
 
 
 class Task(abc.ABC):
-    """A weighted least-squares objective ``weight * |A dq - gain * e|^2`` on the step ``dq``.
+    """A weighted least-squares objective ``weight * |J dq - gain * e|^2`` on the step ``dq``.
+
+    Subclasses implement :meth:`residual` (``A = sqrt(weight) J``, ``b = -sqrt(weight) gain e``);
+    :meth:`objective` follows from it. A task that is not a least-squares term may override
+    :meth:`objective` instead and return None from :meth:`residual`.
 
     Args:
-        weight: Cost weight (>= 0, in units that make the cost dimensionless per unit error).
+        weight: Cost weight (>= 0, per unit of the task's error squared).
         gain: Fraction of the error to remove in one step, in (0, 1].
 
     Raises:
@@ -44,10 +49,22 @@ class Task(abc.ABC):
             raise TaskError("gain", gain, "a number in (0, 1]")
         self.weight = float(weight)
         self.gain = float(gain)
+        self._sqrt_w = math.sqrt(self.weight)
 
     @abc.abstractmethod
+    def residual(self, configuration: Configuration) -> Residual | None:
+        """The task as a residual ``A dq + b`` (weights folded in), or None."""
+
     def objective(self, configuration: Configuration) -> Objective:
-        """The task's cost on the joint step at ``configuration``."""
+        """The task's cost ``0.5 dq^T H dq + c^T dq`` at ``configuration`` (twice the residual's
+        squared norm, constant dropped)."""
+        r = self.residual(configuration)
+        if r is None:
+            raise NotImplementedError(
+                f"{type(self).__name__} defines neither residual nor objective"
+            )
+        At = r.A.T
+        return Objective(At @ r.A, At @ r.b)
 
     @abc.abstractmethod
     def error(self, configuration: Configuration) -> float:
