@@ -15,6 +15,7 @@ from breaker.errors import UnknownName
 from breaker.kinematics import Site, default_site, load_site
 from breaker.model import Boom, load_boom
 from breaker.viz import Preview
+from breaker.viz.replay import replay
 
 NAME = "view"
 HELP = "open a meshcat preview of a boom (posable with --q) and its grid; prints the address"
@@ -28,6 +29,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--site", help="site TOML file (default: the shipped site of a shipped boom, if any)")
     parser.add_argument("--no-grid", action="store_true", help="draw the boom only")
+    parser.add_argument(
+        "--replay", metavar="LOG", help="replay a recorded run's CAN log (breaker run --can --can-log FILE)"
+    )
+    parser.add_argument(
+        "--speed", type=float, default=1.0, help="replay: recorded seconds per wall second (0: at once)"
+    )
     parser.add_argument("--html", metavar="FILE", help="write the scene as a standalone HTML file and exit")
     parser.add_argument(
         "--seconds", type=float, default=None, help="keep the preview open this long (s); default until Ctrl-C"
@@ -46,6 +53,21 @@ def _site(args: argparse.Namespace, boom: Boom) -> Site | None:
             return None
     site.check_boom(boom)
     return site
+
+
+def _replay(args: argparse.Namespace, preview: Preview) -> None:
+    from breaker.plants.can import LogReplayPlant
+
+    if not args.html:
+        print(f"meshcat preview of {preview.boom.name}: {preview.url}  (replaying {args.replay})")
+        sys.stdout.flush()
+    with LogReplayPlant(preview.boom, args.replay) as plant:
+        summary = replay(preview, plant, speed=args.speed)
+    faults = "; ".join(summary.faults) or "none"
+    print(
+        f"replayed {summary.cycles} cycles ({summary.duration_s:.2f} s), hammer on {summary.hammer_on_s:.2f} s, "
+        f"faults: {faults}"
+    )
 
 
 def _terminate(signum: int, frame: object) -> None:
@@ -73,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
             preview.show_site(site)
             preview.show_site_workspace(site)
         preview.frame_all()
+        if args.replay:
+            _replay(args, preview)
         if args.html:
             Path(args.html).write_text(preview.static_html(), encoding="utf-8")
             print(f"wrote {args.html}")

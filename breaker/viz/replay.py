@@ -1,0 +1,104 @@
+"""Watching a recorded run again: any plant that replays a log, drawn cycle by cycle.
+
+:class:`~breaker.plants.can.LogReplayPlant` turns a CAN traffic log (``breaker run --can
+--can-log FILE``) back into the sensor samples the controller saw; :func:`replay` poses the
+preview at each sample's joint angles and draws the tool's trace, at any speed.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from breaker.errors import PlantError
+from breaker.plants.plant import Plant
+from breaker.signals import SensorSample
+from breaker.viz.preview import Preview
+
+
+@dataclass
+class ReplaySummary:
+    """What a replay showed.
+
+    Attributes:
+        cycles: Samples drawn.
+        duration_s: Recorded time covered (s).
+        tool_trace: Tool tip at every sample (m), shape (cycles, 3).
+        faults: Distinct plant faults seen, in order.
+        hammer_on_s: Recorded time with the hammer reported on (s).
+    """
+
+    cycles: int = 0
+    duration_s: float = 0.0
+    tool_trace: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    faults: list[str] = field(default_factory=list)
+    hammer_on_s: float = 0.0
+
+
+def replay(
+    preview: Preview,
+    plant: Plant,
+    *,
+    speed: float = 1.0,
+    draw_every: int = 5,
+    max_cycles: int | None = None,
+    on_sample: Callable[[SensorSample], None] | None = None,
+) -> ReplaySummary:
+    """Play a replaying plant's samples into the preview until its log ends.
+
+    Args:
+        preview: The preview of the plant's boom.
+        plant: A plant that replays a log (it has a ``finished`` flag, e.g. ``LogReplayPlant``).
+        speed: Recorded seconds per wall second; 0 draws as fast as possible.
+        draw_every: Pose the boom every this many samples (the trace keeps all of them).
+        max_cycles: Stop after this many samples.
+        on_sample: Called with every sample.
+
+    Raises:
+        PlantError: The plant does not replay a log.
+    """
+    if not hasattr(plant, "finished"):
+        raise PlantError(f"{type(plant).__name__} does not replay a log (it has no 'finished' flag)")
+    if not speed >= 0.0:
+        raise PlantError(f"replay speed must be >= 0 (0: as fast as possible), got {speed!r}")
+    boom = preview.boom
+    summary = ReplaySummary()
+    trace: list[np.ndarray] = []
+    t_first: float | None = None
+    wall0 = time.monotonic()
+    sample: SensorSample | None = None
+    while not plant.finished and (max_cycles is None or summary.cycles < max_cycles):
+        sample = plant.read()
+        if t_first is None:
+            t_first = sample.time
+        q = np.asarray(sample.q, dtype=float)
+        trace.append(boom.tool_position(q))
+        if sample.fault is not None and sample.fault not in summary.faults:
+            summary.faults.append(sample.fault)
+        if sample.hammer_on:
+            summary.hammer_on_s += plant.control_period
+        if summary.cycles % draw_every == 0:
+            preview.set_q(q)
+            if len(trace) >= 2:
+                preview.show_path("tool", np.array(trace))
+        if on_sample is not None:
+            on_sample(sample)
+        summary.cycles += 1
+        try:
+            plant.advance()
+        except PlantError:
+            break
+        if speed > 0.0:
+            ahead = (sample.time - t_first) / speed - (time.monotonic() - wall0)
+            if ahead > 0.0:
+                time.sleep(ahead)
+    if sample is not None:
+        preview.set_q(np.asarray(sample.q, dtype=float))
+        if len(trace) >= 2:
+            preview.show_path("tool", np.array(trace))
+        summary.duration_s = float(sample.time - (sample.time if t_first is None else t_first))
+    summary.tool_trace = np.array(trace) if trace else np.zeros((0, 3))
+    return summary
