@@ -152,3 +152,21 @@ def test_force_estimate_recovers_injected_force_at_rest(name):
     mean = np.mean(est, axis=0)
     assert abs(mean[2] - force[2]) <= 0.05 * force[2]
     assert np.all(np.abs(mean[:2]) <= 0.05 * force[2])
+
+
+def test_front_end_view_during_a_run():
+    """What the operator page reads: state name, hammer, force estimate, faults, own report."""
+    boom, site = BOOMS["x88_540r"]
+    run = run_target(boom, site, 35, seed=5)
+    seq = run.sequence
+    assert seq.state == "standby" and not seq.busy and not seq.hammer_on and seq.faults == []
+    assert seq.force_estimate.shape == (3,)
+    own = seq.report
+    assert own is not None and own["outcome"] == "broken" and own["target"] == 35
+    truth = build_report(run)
+    # the controller's measured errors agree with the ground truth's to encoder resolution
+    assert own["measured_static_error_m"] == pytest.approx(truth["static_error_m"], abs=2e-3)
+    assert abs(own["estimated_feed_force_n"] - site.feed_force_n) < 0.1 * site.feed_force_n
+    assert own["contact_at_s"] - run.first_contact_time == pytest.approx(truth["contact_detection_delay_s"])
+    reach = seq.reachability()
+    assert reach[35] is None and reach[61] is not None and "tilt" in reach[61]

@@ -12,10 +12,13 @@ Each cycle (:meth:`BreakingSequence.step`): model update (``Boom.state``), conta
 ``x_ref = x0 + Z_T^-1 (F_ext - F_ref)`` along Z, IK to joint references, the actuator
 controller (filtered P + velocity feedforward + deadband compensation) to spool commands.
 
-For an operator front end the state is plain attributes: :attr:`phase` (its name),
-:attr:`hammer_on`, :attr:`force` (the estimate, N), :attr:`faults`, :attr:`target`,
-:attr:`events`, :attr:`result` (the controller's own summary of the last target), and the
-commands :meth:`start`, :meth:`stop`, :meth:`return_to_rest`, :meth:`resume`.
+For an operator front end the state is plain attributes: :attr:`phase` (:attr:`state` is its
+name), :attr:`hammer_on`, :attr:`force` (the estimate, N; :attr:`force_estimate` its (x, y, z)),
+:attr:`force_ref`, :attr:`faults`, :attr:`target`, :attr:`busy`, :attr:`events`,
+:attr:`result` / :attr:`report` (the controller's own summary of the last target, from encoders
+and pressures; the ground-truth report is :func:`breaker.runs.build_report`), and the commands
+:meth:`start`, :meth:`stop`, :meth:`rest` (= :meth:`return_to_rest`), :meth:`resume`,
+:meth:`reachability`.
 """
 
 from __future__ import annotations
@@ -179,6 +182,29 @@ class TargetResult:
     standby_at: float | None = None
     outcome: str | None = None
     reason: str = ""
+    max_tracking_error_m: float = 0.0
+    static_error_m: float | None = None
+    feed_force_n: float | None = None
+    hammer_time_s: float = 0.0
+    _force_sum: float = field(default=0.0, repr=False)
+    _force_n: int = field(default=0, repr=False)
+
+    def as_dict(self) -> dict[str, object]:
+        """Plain data (SI units): the controller's own view, from encoders and pressures."""
+        return {
+            "target": self.target,
+            "outcome": self.outcome,
+            "reason": self.reason,
+            "started_at_s": self.started_at,
+            "contact_at_s": self.contact_at,
+            "broken_at_s": self.broken_at,
+            "settled_at_s": self.settled_at,
+            "standby_at_s": self.standby_at,
+            "measured_max_tracking_error_m": self.max_tracking_error_m,
+            "measured_static_error_m": self.static_error_m,
+            "estimated_feed_force_n": self.feed_force_n,
+            "hammer_time_s": self.hammer_time_s,
+        }
 
 
 @dataclass
@@ -362,6 +388,36 @@ class BreakingSequence:
         self._stop_requested = None
         self._resume_requested = True
 
+    def rest(self) -> None:
+        """Return to the rest pose (same as :meth:`return_to_rest`)."""
+        self.return_to_rest()
+
+    @property
+    def state(self) -> str:
+        """The current phase's name (for front ends)."""
+        return self.phase.value
+
+    @property
+    def force_estimate(self) -> np.ndarray:
+        """The estimated contact force on the tool (N, base frame: Fz > 0 pushes up), shape (3,)."""
+        return np.asarray(self.force[:3]).copy()
+
+    @property
+    def report(self) -> dict[str, object] | None:
+        """The controller's own summary of the last target (see :meth:`TargetResult.as_dict`)."""
+        return None if self.result is None else self.result.as_dict()
+
+    def reachability(self) -> dict[int, str | None]:
+        """Per cell number: None if the sequence can serve it, else why not."""
+        out: dict[int, str | None] = {}
+        for cell in self.site.cell_numbers():
+            try:
+                self.plan_target(cell)
+                out[cell] = None
+            except UnreachableTarget as err:
+                out[cell] = str(err)
+        return out
+
     @property
     def busy(self) -> bool:
         """Whether a target is being served or queued."""
@@ -411,10 +467,13 @@ class BreakingSequence:
         if self.phase in (Phase.HOLD, Phase.REST):
             self._record(t, state, np.zeros(n))
             return self._neutral(n)
-        x = np.array([*state.tool_position, state.pitch])
-        if self.phase in FREE_MOTION and np.linalg.norm(self._x_ref()[:3] - x[:3]) > self.config.max_tracking_error_m:
-            self._fault(f"tracking error above {self.config.max_tracking_error_m} m")
-            return self._neutral(n)
+        if self.phase in FREE_MOTION:
+            e_track = float(np.linalg.norm(self._x_ref()[:3] - state.tool_position))
+            if self.result is not None and self.result.outcome is None:
+                self.result.max_tracking_error_m = max(self.result.max_tracking_error_m, e_track)
+            if e_track > self.config.max_tracking_error_m:
+                self._fault(f"tracking error {e_track:.3f} m above {self.config.max_tracking_error_m} m")
+                return self._neutral(n)
         e_q = self._q_ref - q
         spool = self.actuator.step(state.J_c @ e_q, state.J_c @ self._qd_ref, p1, p2)
         if not np.isfinite(spool).all():
@@ -473,6 +532,7 @@ class BreakingSequence:
             if t - self._phase_t0 >= cfg.settle_s:
                 if self.result is not None:
                     self.result.settled_at = t
+                    self.result.static_error_m = float(np.linalg.norm(self._x0[:3] - state.tool_position))
                 self._begin_approach(t)
             return
         if ph is Phase.APPROACH:
@@ -576,6 +636,13 @@ class BreakingSequence:
         self.force_ref = self._ramp_from + s * (feed - self._ramp_from)
         self._impedance_reference(state, self.force_ref)
         fz = float(self.force[2])
+        res = self.result
+        if res is not None:
+            res.hammer_time_s = t - self._hammer_t0
+            if self._feed_established:
+                res._force_sum += fz
+                res._force_n += 1
+                res.feed_force_n = res._force_sum / res._force_n
         if not self._feed_established and fz >= 0.8 * feed:
             self._feed_established = True
         # a break: the force falls below the contact release threshold, or, once the feed force

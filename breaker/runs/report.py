@@ -158,6 +158,7 @@ def build_report(run: RunRecord) -> dict[str, Any]:
         "duration_s": float(run.time[-1] - run.time[0]) if run.time.size else 0.0,
         "feed_force_n": feed,
         "timed_out": run.timed_out,
+        "controller": seq.report,
     }
     report["meets_targets"] = all(meets(k, report[k]) is not False for k in REPORT_KEYS)
     return report
