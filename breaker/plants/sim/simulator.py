@@ -703,6 +703,8 @@ class Simulator(Plant):
         dp_b = [0.0] * m
         tau = [0.0] * n
         armd = [0.0] * n
+        vn = [0.0] * n
+        rocks_or_hammer = bool(self._rocks)
         cs = self._fast_c  # strokes at the current q, kept across calls
         jac = [0.0] * m
         krows = self._kin_rows
@@ -826,11 +828,15 @@ class Simulator(Plant):
                 acc = self._fast_environment(qm, v, tau_in, acc, tool)
             else:
                 self._no_contact()
-            dv = h * acc
-            dvl = dv.tolist()
-            q += h * (v + th * dv)
-            v += dv
+            dvl = acc.tolist()
             qv = q.tolist()
+            for i in range(n):
+                dvi = h * dvl[i]
+                dvl[i] = dvi
+                qv[i] += h * (vv[i] + th * dvi)
+                vn[i] = vv[i] + dvi
+            q[:] = qv
+            v[:] = vn
             for k in range(m):
                 i, cyl, gear, k0, k1, off, a1, a2 = krows[k]
                 j = jac[k]
@@ -868,7 +874,8 @@ class Simulator(Plant):
                     xn, xdn = uk, 0.0  # settled: snap to rest
                 xd[k] = xdn
                 x[k] = 1.0 if xn > 1.0 else (-1.0 if xn < -1.0 else xn)
-            self._account(h)
+            if rocks_or_hammer or self._hammer:
+                self._account(h)
             self._t += h
             self._steps += 1
         self._p[:] = p
