@@ -20,6 +20,7 @@ from breaker.signals import Command, SensorSample
 from breaker.web import Session, SessionError
 from breaker.web.operator import SequenceOperator, simulated_machine
 
+
 class Injected(SequenceOperator):
     """The real sequence, with a fault raised from its cycle once ``when`` says so."""
 
