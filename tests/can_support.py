@@ -27,16 +27,27 @@ def _tracking_init(self: can.BusABC, *args: object, **kwargs: object) -> None:
 can.interfaces.virtual.VirtualBus.__init__ = _tracking_init  # type: ignore[method-assign]
 
 
-@pytest.fixture(autouse=True)
-def no_open_buses() -> Iterator[None]:
-    """Fail a test that leaves a python-can bus open (as python-can's own test suite does)."""
-    before = {id(b) for b in _BUSES if not b._is_shutdown}
-    yield
+def open_buses() -> set[int]:
+    """Ids of the virtual buses open now."""
+    return {id(b) for b in _BUSES if not b._is_shutdown}
+
+
+def close_leaked(before: set[int]) -> list[str]:
+    """Shut down every bus opened since ``before`` and still open; return their channels."""
     left = [b for b in _BUSES if not b._is_shutdown and id(b) not in before]
     for b in left:
         b.shutdown()
+    return [str(b.channel_info) for b in left]
+
+
+@pytest.fixture(autouse=True)
+def no_open_buses() -> Iterator[None]:
+    """Fail a test that leaves a python-can bus open (as python-can's own test suite does)."""
+    before = open_buses()
+    yield
+    left = close_leaked(before)
     if left:
-        pytest.fail(f"test left {len(left)} CAN bus(es) open: {[b.channel_info for b in left]}")
+        pytest.fail(f"test left {len(left)} CAN bus(es) open: {left}")
 
 
 def channel() -> str:

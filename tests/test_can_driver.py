@@ -9,7 +9,14 @@ import can
 import cantools
 import numpy as np
 import pytest
-from can_support import ScriptedPlant, SineController, channel, no_open_buses  # noqa: F401
+from can_support import (  # noqa: F401
+    ScriptedPlant,
+    SineController,
+    channel,
+    close_leaked,
+    no_open_buses,
+    open_buses,
+)
 
 import breaker
 from breaker.cli import main as cli_main
@@ -217,3 +224,14 @@ def test_cli_sim_node_serves_a_driver(capsys: pytest.CaptureFixture[str]) -> Non
         th.join(5.0)
     assert status == [0]
     assert "SYNCs served" in capsys.readouterr().out
+
+
+def test_open_bus_guard_sees_a_leak() -> None:
+    """The guard behind the autouse fixture notices a bus left open (and closes it)."""
+    before = open_buses()
+    bus = can.Bus(interface="virtual", channel=channel())
+    assert close_leaked(before) == [bus.channel_info]
+    assert close_leaked(before) == []
+    with can.Bus(interface="virtual", channel=channel()):
+        pass
+    assert close_leaked(before) == []  # closed by its context manager
