@@ -26,16 +26,15 @@ def main() -> None:
     dt = 0.01
     for cell in (11, 35, 15, 31, 23):
         target = site.cell_target(cell)  # cell centre at travel height
-        for cycle in range(3000):
-            step = ik.step(q, dt, target)
-            q = step.q_next
-            if np.linalg.norm(boom.tool_position(q) - target) < 1e-4:
-                break
+        cycles = 0
+        while cycles < 3000 and np.linalg.norm(boom.tool_position(q) - target) >= 1e-4:
+            q = ik.step(q, dt, target).q_next
+            cycles += 1
         tilt = math.degrees(math.acos(-boom.tool_axis(q)[2]))
         gap = np.abs(q - closed.solve(target)).max()
         print(
-            f"cell {cell}: tool at {np.round(boom.tool_position(q), 4)} m after {cycle + 1} cycles "
-            f"({(cycle + 1) * dt:.1f} s), hammer {tilt:.4f} deg off vertical, "
+            f"cell {cell}: tool at {np.round(boom.tool_position(q), 4)} m after {cycles} cycles "
+            f"({cycles * dt:.1f} s), hammer {tilt:.4f} deg off vertical, "
             f"closed form differs by {gap:.1e} rad"
         )
 

@@ -279,7 +279,10 @@ class ClosedFormIK:
             nearest = (c * r_near - s * g.lateral, s * r_near + c * g.lateral, z_near)
             why = "beyond the arm's reach" if c3 > 1.0 else "too close for the folded arm"
             raise UnreachableTarget(
-                p.tolist(), f"{why} at pitch {pitch:.4f} rad", abs(d - d_near), nearest
+                p.tolist(),
+                f"{why} at pitch {pitch:.4f} rad (nearest: the arm's reach boundary, joint limits not applied)",
+                abs(d - d_near),
+                nearest,
             )
         t3 = math.atan2(-math.sqrt(1.0 - c3 * c3), c3)  # elbow up
         k1 = g.L2 + g.L3 * math.cos(t3)
