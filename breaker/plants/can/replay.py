@@ -61,14 +61,16 @@ class LogReplayPlant(Plant):
         self._sync_id = self.database.sync.frame_id
         self._cmd_id = self.database.command.frame_id
         self._i = 0
-        if not any(f.arbitration_id == self._sync_id for f in self.frames):
+        syncs = [i for i, f in enumerate(self.frames) if self._is_tx(f) and f.arbitration_id == self._sync_id]
+        if not syncs:
             raise PlantError(f"CAN log {str(path)!r} holds no SYNC frame")
+        self._last_sync = syncs[-1]
         self._read_phase()
 
     @property
     def finished(self) -> bool:
         """Whether the log has no further cycle."""
-        return not any(f.arbitration_id == self._sync_id for f in self.frames[self._i :])
+        return self._i > self._last_sync
 
     def _is_tx(self, f: can.Message) -> bool:
         return not f.is_extended_id and f.arbitration_id in self._tx
