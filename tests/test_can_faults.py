@@ -245,3 +245,19 @@ def test_hammer_feedback_when_commanded_is_healthy(tmp_path: Path) -> None:
     run = _run(tmp_path, lambda r: None, hammer=True)
     assert run.plant.fault is None
     assert run.plant.watchdog.sample().hammer_on  # the node's feedback of the commanded hammer
+
+
+def test_corrupt_command_trips_the_valve_node(tmp_path: Path) -> None:
+    """The valve node checks the command's CRC too: a corrupt frame -> its safe state, reported."""
+    from breaker.plants.can.node import ERROR_PROTOCOL
+
+    def corrupt(r: Run) -> None:
+        frame = bytearray(DB.encode(DB.command, {str(DB.enable_signal): 1, str(DB.hammer_signal): 1}, 0))
+        frame[0] ^= 0x40
+        r.plant.bus.send(can.Message(arbitration_id=DB.command.frame_id, data=bytes(frame), is_extended_id=False))
+
+    run = _run(tmp_path, corrupt)
+    assert run.node.fault == "ValveCommand: bad CRC"
+    assert run.node.error_code == ERROR_PROTOCOL
+    assert f"error code 0x{ERROR_PROTOCOL:04X}" in str(run.plant.fault)
+    _check_safe_and_logged(run, within=2)
