@@ -95,3 +95,65 @@ def test_refuses_unstable_configuration():
 def test_environment_must_be_passive():
     with pytest.raises(InvalidParameter, match="stiffness"):
         Environment(stiffness=-1.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    w=st.floats(0.5, 10.0),
+    zeta=st.floats(0.5, 2.0),
+    K=st.floats(0.3, 4.0),
+    kh=st.floats(5e5, 1e7),
+)
+def test_rigid_contact_limit_matches_routh_hurwitz(w, zeta, K, kh):
+    """Against a very stiff rock the coupled poles tend to the admittance's zeros:
+    c_h s (tau s + 1)(m s^2 + b s + k) + K = 0, whose stability Routh-Hurwitz decides."""
+    tau, c = 0.2228, 1.0 / kh
+    imp = TargetImpedance.design(1e6, w, zeta, env_stiffness=kh)
+    m, b, k = imp.mass, imp.damping, imp.stiffness
+    rh = _routh_hurwitz_quartic(c * tau * m, c * (tau * b + m), c * (tau * k + b), c * k, K)
+    poles = coupled_poles(imp, Environment(stiffness=1e13), InnerLoop(K, tau, compliance=c))
+    margin = float(np.max(np.real(poles)))
+    if abs(margin) > 1e-3:
+        assert (margin < 0) == rh
+
+
+def test_sequence_refuses_an_unstable_contact_loop():
+    from breaker.control.sequence import BreakingSequence, SequenceConfig
+    from breaker.kinematics.site import default_site
+    from breaker.model import load_boom
+
+    boom, site = load_boom("x88_540r"), default_site("x88_540r")
+    BreakingSequence(boom, site)  # the defaults are stable
+    with pytest.raises(UnstableImpedance, match="right half-plane"):
+        BreakingSequence(boom, site, config=SequenceConfig(gain_scale=4.0, impedance_frequency=2.0))
+
+
+def test_tool_compliance_against_the_simulator():
+    """Static deflection of the boom with closed valves under a tool force (simulator, an
+    independent engine) against the oil-column compliance J_x J_c^-1 diag(1/k_h) J_c^-T J_x^T."""
+    from breaker.control.stability import tool_compliance
+    from breaker.kinematics.site import default_site
+    from breaker.model import load_boom
+    from breaker.plants.sim import SimConfig, Simulator
+    from breaker.signals import Command
+
+    for name in ("x88_540r", "mc_compact"):
+        boom, site = load_boom(name), default_site(name)
+        q = np.array(site.standby_q)
+        # both chambers pre-loaded, so that neither reaches tank pressure (the anti-cavitation
+        # valves would feed it) and the oil columns act as linear springs
+        cfg = SimConfig(friction=False, leakage=False, ideal_sensors=True, hold_low_pressure=60e5)
+        with Simulator(boom, cfg, q0=q) as sim:
+            force = np.array([0.0, 0.0, 2e4])
+            sim.set_tool_force(force)
+            hold = Command(np.zeros(len(boom.actuators)))
+            z0 = sim.truth.tool_position.copy()
+            track = []
+            for _ in range(300):
+                sim.write(hold)
+                sim.advance()
+                track.append(sim.truth.tool_position.copy())
+        # undamped oscillation about the new equilibrium: its mean is the static deflection
+        mean = np.mean(track[100:], axis=0) - z0
+        c = tool_compliance(boom, q)
+        assert mean[2] == pytest.approx(c[2, 2] * force[2], rel=0.05)

@@ -168,5 +168,12 @@ def test_front_end_view_during_a_run():
     assert own["measured_static_error_m"] == pytest.approx(truth["static_error_m"], abs=2e-3)
     assert abs(own["estimated_feed_force_n"] - site.feed_force_n) < 0.1 * site.feed_force_n
     assert own["contact_at_s"] - run.first_contact_time == pytest.approx(truth["contact_detection_delay_s"])
+    # the hammer runs before the feed force reaches the hammer's breaking threshold
+    from breaker.model.hydraulics import read_hydraulics
+
+    threshold = read_hydraulics(boom.description).hammer.min_feed_force
+    first_on = int(np.flatnonzero(run.hammer_on)[0])
+    first_above = int(np.flatnonzero(run.tool_force_z > threshold)[0])
+    assert first_on < first_above
     reach = seq.reachability()
     assert reach[35] is None and reach[61] is not None and "tilt" in reach[61]
