@@ -330,3 +330,73 @@ def test_spool_inside_the_overlap_moves_nothing(boom: breaker.Boom) -> None:
         outside = np.where(s > 0, ext + 0.3, -(ret + 0.3))
         q_out, _ = run(outside)
         assert np.all(np.abs(q_out - q_ref) > 1e-3), q_out - q_ref
+
+
+# ------------------------------------------------------------------------------------ pump and relief
+
+
+def test_open_sections_share_the_pump_flow(boom: breaker.Boom) -> None:
+    hyd = read_hydraulics(boom.description)
+    q = boom.neutral()
+    spool = np.zeros(len(boom.actuators))
+    for k, act in enumerate(boom.actuators):
+        if isinstance(act, Cylinder) and act.triangle is not None:
+            q[act.index] = act.triangle.joint_angle(act.lower + 0.75 * (act.upper - act.lower))
+            spool[k] = -1.0  # retract: fed on the rod side, no cavitation without load
+    q = np.clip(q, boom.q_lower + 1e-6, boom.q_upper - 1e-6)
+    sim = Simulator(boom, dataclasses.replace(QUIET, gravity=False), q0=q)
+    sim.write(Command(spool, enable=True))
+    open_ = spool < 0
+    supplied = []
+    for i in range(60):
+        sim.advance()
+        if i >= 20:  # the boom rings as the sections share the flow: average over 0.4 s
+            supplied.append(float(np.sum(boom.area_2[open_] * -sim.truth.stroke_rates[open_])))
+    truth = sim.truth
+    assert np.all(truth.stroke_rates[open_] < 0.0)
+    assert np.all(truth.strokes[open_] > np.array(boom.c_lower)[open_])
+    # the open sections ask for more than the pump gives: together they get just that
+    demand = 0.0
+    for k in np.flatnonzero(open_):
+        act = boom.actuators[k]
+        assert isinstance(act, Cylinder)
+        valve = hyd.actuators[k].valve
+        demand += act.area_rod * orifice_speed(
+            act.area_rod, act.area_piston, valve.flow_coefficient, hyd.supply_pressure, hyd.tank_pressure, 0.0, np.inf
+        )
+    assert demand > 1.2 * hyd.pump_flow
+    assert float(np.mean(supplied)) == pytest.approx(hyd.pump_flow, rel=0.03)
+
+
+@pytest.mark.parametrize("overload", [0.9, 1.1])
+def test_relief_valve_holds_below_its_setting_and_yields_above(boom: breaker.Boom, overload: float) -> None:
+    k = next(k for k, a in enumerate(boom.actuators) if a.joint == "lift")
+    act = boom.actuators[k]
+    assert isinstance(act, Cylinder)
+    q = boom.neutral()
+    one = welded(boom, act.joint, q)
+    qj = np.array([q[0], q[act.index]])
+    hyd = damped(read_hydraulics(one.description), 3.0e6, 30.0, one)
+    # the downward tool force that asks the lift's piston side for `overload` x the relief setting
+    jz = one.tool_jacobian(qj)[2]
+    g = one.gravity(qj)
+    f_g = one.actuator_forces(qj, g)[1]
+    f_unit = one.actuator_forces(qj, jz)[1]  # piston force per newton of downward tool force
+    target = overload * hyd.relief_pressure * act.area_piston - hyd.tank_pressure * act.area_rod
+    push = (target - f_g) / f_unit
+    assert push > 0.0
+    cfg = SimConfig(leakage=False, ideal_sensors=True, grid=False, hold_low_pressure=hyd.tank_pressure)
+    sim = Simulator(one, cfg, hydraulics=hyd, q0=qj)
+    sim.set_tool_force([0.0, 0.0, -push])
+    for _ in range(150):
+        sim.advance()
+    truth = sim.truth
+    if overload < 1.0:
+        assert abs(truth.stroke_rates[1]) < 1e-4
+        assert truth.p1[1] < hyd.relief_pressure
+    else:
+        # yielding: the relief passes the pump flow at relief_override above its setting
+        k_relief = hyd.pump_flow / cfg.relief_override
+        assert truth.p1[1] > hyd.relief_pressure
+        expected = -k_relief * (truth.p1[1] - hyd.relief_pressure) / act.area_piston
+        assert truth.stroke_rates[1] == pytest.approx(expected, rel=0.05)
