@@ -296,10 +296,12 @@ def test_breaker_serve_prints_the_address_and_serves() -> None:
     assert rc == 130 and "Traceback" not in err and "interrupted" in err, err
 
 
-def test_breaker_serve_bad_site_is_one_line() -> None:
-    result = subprocess.run(
-        [sys.executable, "-m", "breaker.cli", "serve", "--site", "/nonexistent.toml"],
-        capture_output=True, text=True, timeout=60,
-    )
-    assert result.returncode == 1
-    assert result.stderr.count("\n") == 1 and "no such file" in result.stderr
+def test_breaker_serve_bad_site_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    from breaker.cli import main
+
+    assert main(["serve", "--site", "/nonexistent.toml", "--no-view"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no such file" in err
+    assert main(["serve", "--rocks", "77", "--no-view"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "77" in err and "11" in err

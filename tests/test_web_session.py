@@ -66,7 +66,7 @@ def test_a_fault_in_the_cycle_goes_to_the_safe_hold(name: str) -> None:
         command = sim.last_command
         assert not command.enable and not command.hammer_on and not np.any(command.spool)
         assert not sim.truth.hammer_on
-        # stop is still accepted, start still refused while the fault persists
+        # stop is still accepted in the hold
         session.request_stop("again")
     assert sim.closed
 
