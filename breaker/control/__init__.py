@@ -3,11 +3,12 @@
 from breaker.control.actuator_controller import ActuatorController
 from breaker.control.contact_detector import ContactDetector
 from breaker.control.controller import Controller
-from breaker.control.deadband import DeadbandCompensation, ValveSpec
+from breaker.control.deadband import DeadbandCompensation, ValveSpec, compensation_for
 from breaker.control.errors import ControlError, InvalidParameter, UnstableImpedance
 from breaker.control.filtered_p import FilteredP, FilteredPGains
 from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import DiscreteAdmittance, ImpedanceFilter, TargetImpedance
+from breaker.control.sequence import BreakingSequence, Phase, PoseSolver, SequenceConfig, TargetResult
 from breaker.control.stability import (
     Environment,
     InnerLoop,
@@ -15,12 +16,14 @@ from breaker.control.stability import (
     check_stable,
     coupled_poles,
     realised_admittance,
+    tool_compliance,
     worst_environment,
 )
 from breaker.control.trajectory import Quintic, quintic_duration
 
 __all__ = [
     "ActuatorController",
+    "BreakingSequence",
     "ContactDetector",
     "ControlError",
     "Controller",
@@ -33,14 +36,20 @@ __all__ = [
     "ImpedanceFilter",
     "InnerLoop",
     "InvalidParameter",
+    "Phase",
+    "PoseSolver",
     "Quintic",
+    "SequenceConfig",
     "TargetImpedance",
+    "TargetResult",
     "UnstableImpedance",
     "ValveSpec",
     "WorstEnvironment",
     "check_stable",
+    "compensation_for",
     "coupled_poles",
     "quintic_duration",
     "realised_admittance",
+    "tool_compliance",
     "worst_environment",
 ]

@@ -131,6 +131,8 @@ def build_report(run: RunRecord) -> dict[str, Any]:
         peak_raw = float(np.max(f_true[hi]))
     in_contact = run.rock_contact[idx]
     rms = float(np.sqrt(np.mean((f_est[in_contact] - f_true[in_contact]) ** 2))) if in_contact.any() else math.nan
+    # against the blow-period mean: the error left once the percussion is averaged out
+    rms_mean = float(np.sqrt(np.mean((f_est[in_contact] - f_mean[in_contact]) ** 2))) if in_contact.any() else math.nan
 
     completed = bool(
         res is not None and res.outcome == "broken" and res.standby_at is not None and run.final.rocks[0].broken
@@ -154,6 +156,7 @@ def build_report(run: RunRecord) -> dict[str, Any]:
         "faults": list(seq.faults),
         "break_lunge_m": _nan_to_none(lunge),
         "peak_contact_force_n": _nan_to_none(peak_raw),
+        "force_estimate_error_vs_blow_mean_n": _nan_to_none(rms_mean),
         "time_to_break_s": None if res is None or res.broken_at is None or res.contact_at is None else res.broken_at - res.contact_at,
         "duration_s": float(run.time[-1] - run.time[0]) if run.time.size else 0.0,
         "feed_force_n": feed,
