@@ -8,7 +8,13 @@ from breaker.control.errors import ControlError, InvalidParameter, UnstableImped
 from breaker.control.filtered_p import FilteredP, FilteredPGains
 from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import DiscreteAdmittance, ImpedanceFilter, TargetImpedance
-from breaker.control.sequence import BreakingSequence, Phase, PoseSolver, SequenceConfig, TargetResult
+from breaker.control.sequence import (
+    BreakingSequence,
+    Phase,
+    PoseSolver,
+    SequenceConfig,
+    TargetResult,
+)
 from breaker.control.stability import (
     Environment,
     InnerLoop,
