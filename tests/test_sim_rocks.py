@@ -189,3 +189,24 @@ def test_a_tool_moving_in_from_the_side_below_the_top_does_not_engage(boom: brea
         over += rock.covers(float(tip[0]), float(tip[1]))
         assert sim.truth.contact is None
     assert over > 5  # the tip did pass under the rock's top face
+
+
+def test_hammer_shakes_the_contact_at_its_blow_frequency(boom: breaker.Boom) -> None:
+    hammer = read_hydraulics(boom.description).hammer
+    step = SimConfig().physics_step
+    sim = Simulator(
+        boom, SimConfig(ideal_sensors=True), rocks=[rock_under_tool(boom, break_time=100.0)],
+        hydraulics=damped(boom), control_period=step,
+    )
+    sim.set_tool_force([0.0, 0.0, -2.0 * hammer.min_feed_force])
+    run(sim, 1.0, idle(boom, hammer=True))
+    force = []
+    for _ in range(round(2.0 / step)):
+        sim.advance()
+        force.append(sim.truth.tool_force[2])
+    f = np.array(force) - np.mean(force)
+    spectrum = np.abs(np.fft.rfft(f * np.hanning(len(f))))
+    freqs = np.fft.rfftfreq(len(f), step)
+    assert freqs[np.argmax(spectrum)] == pytest.approx(hammer.blow_frequency, abs=0.6)
+    assert np.ptp(f) > 0.5 * hammer.percussive_force
+    assert sim.truth.rocks[0].in_contact
