@@ -66,11 +66,12 @@ class SequenceOperator:
             self._rows.append((t.time, t.q, t.tool_position, float(t.tool_force[2]), contact, t.hammer_on))
         command = seq.step(sample)
         result = seq.result
-        finished = result is not None and result.outcome is not None and (
-            result.standby_at is not None or result.outcome in ("stopped", "fault")
-        )
-        if finished and result is not self._reported:
-            assert result is not None
+        if (
+            result is not None
+            and result is not self._reported
+            and result.outcome is not None
+            and (result.standby_at is not None or result.outcome in ("stopped", "fault"))
+        ):
             self._reported = result
             self._report = self._build_report(result)
         return command

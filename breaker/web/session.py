@@ -166,6 +166,7 @@ class Session:
         self._closed = False
         self._hold = False
         self._rocks_drawn = -1
+        self._paths_drawn: dict[str, tuple[int, tuple[float, ...]]] = {}
         self._reachability = {int(k): v for k, v in backend.reachability().items()}
 
     # ------------------------------------------------------------------ lifecycle
@@ -426,8 +427,11 @@ class Session:
         paths = getattr(self.backend, "paths", None)
         if callable(paths):
             for name, points in paths().items():
-                if len(points) >= 2:
-                    preview.show_path(name, np.asarray(points))
+                pts = np.asarray(points)
+                key = (len(pts), tuple(pts[-1]) if len(pts) else ())
+                if len(pts) >= 2 and self._paths_drawn.get(name) != key:
+                    preview.show_path(name, pts)
+                    self._paths_drawn[name] = key
 
 
 def _plain(value: Any) -> Any:
