@@ -191,6 +191,19 @@ def test_click_a_cell_and_the_sequence_breaks_the_rock(fast: Served, browser: Br
     assert truth.rocks[0].broken and truth.grid_impacts == 0
     assert not any(r.broken for r in truth.rocks[1:])
     assert page.locator("#hammer").text_content() == "off"
+    # the 3-D scene: the planned path to the cell, the tool's trace down onto the rock, the
+    # references, and the rocks still lying (the broken one is gone)
+    time.sleep(0.3)  # one preview update after the last state
+    scene = fast.preview.scene()
+    root = "/meshcat/breaker"
+    planned = scene[f"{root}/paths/planned"].points()
+    np.testing.assert_allclose(planned[-1], fast.site.cell_target(CELL, fast.site.rock_top_z_m), atol=1e-5)
+    trace = scene[f"{root}/paths/tool"].points()
+    low = trace[np.argmin(trace[:, 2])]
+    np.testing.assert_allclose(low[:2], fast.site.cell_center(CELL), atol=0.05)
+    assert low[2] < fast.site.rock_top_z_m
+    assert f"{root}/paths/nominal" in scene and f"{root}/paths/modified" in scene
+    assert len(scene.under(f"{root}/rocks/")) == len(truth.rocks) - 1
     # a page opened now (with the 3-D view) recovers the whole history and the report
     page.goto(fast.server.url)
     page.wait_for_selector("#report td[data-key=completed]", timeout=20_000)

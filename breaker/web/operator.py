@@ -180,20 +180,35 @@ class SequenceOperator:
             if not r.broken
         ]
 
+    def planned_path(self) -> np.ndarray | None:
+        """The planned tool path for the current target (m, (3, 3)): standby, above the cell,
+        the expected rock top (the approach goes down from there until contact)."""
+        seq = self.sequence
+        if seq.target is None:
+            return None
+        site = seq.site
+        return np.array(
+            [seq.standby_x[:3], site.cell_target(seq.target), site.cell_target(seq.target, site.rock_top_z_m)]
+        )
+
     def paths(self) -> dict[str, np.ndarray]:
-        """Recent tool trace and references (m, (N, 3)): ``tool``, ``nominal``, ``modified``."""
+        """Paths to draw (m, (N, 3)): ``planned``, and the recent ``tool`` trace with the
+        ``nominal`` (x0) and ``modified`` (x_ref, impedance) references."""
+        out: dict[str, np.ndarray] = {}
+        planned = self.planned_path()
+        if planned is not None:
+            out["planned"] = planned
         lg = self.sequence.log
         k = len(lg.time)
         if k < 2:
-            return {}
+            return out
         lo = max(0, k - TRACE_CYCLES)
         step = max(1, (k - lo) // 400)
         sel = slice(lo, k, step)
-        return {
-            "tool": np.array([x[:3] for x in lg.x[sel]]),
-            "nominal": np.array([x[:3] for x in lg.x0[sel]]),
-            "modified": np.array([x[:3] for x in lg.x_ref[sel]]),
-        }
+        out["tool"] = np.array([x[:3] for x in lg.x[sel]])
+        out["nominal"] = np.array([x[:3] for x in lg.x0[sel]])
+        out["modified"] = np.array([x[:3] for x in lg.x_ref[sel]])
+        return out
 
 
 def simulated_machine(
