@@ -177,3 +177,23 @@ def test_front_end_view_during_a_run():
     assert first_on < first_above
     reach = seq.reachability()
     assert reach[35] is None and reach[61] is not None and "tilt" in reach[61]
+
+
+@pytest.mark.parametrize(("name", "dz"), [("x88_540r", 0.2), ("mc_compact", -0.12)])
+def test_rock_taller_or_lower_than_expected(name, dz):
+    boom, site = BOOMS[name]
+    cell = 33
+    rock = default_rock(site, cell, top_z=site.rock_top_z_m + dz)
+    report = build_report(run_target(boom, site, cell, rock=rock, seed=2))
+    assert report["completed"] and report["grid_impacts"] == 0
+    assert report["contact_force_overshoot_rel"] <= 0.25
+    assert report["contact_detection_delay_s"] <= 0.1
+
+
+def test_thesis_times_of_flight():
+    boom, site = BOOMS["x88_540r"]
+    run = run_target(boom, site, 11, config=SequenceConfig(travel_time_s=15.0), seed=11)
+    ev = {text: t for t, text in run.sequence.events}
+    assert ev["phase settle"] - ev["phase move_above"] == pytest.approx(15.0, abs=0.02)
+    report = build_report(run)
+    assert report["completed"] and report["max_cartesian_error_m"] <= 0.05

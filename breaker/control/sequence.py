@@ -106,7 +106,12 @@ class SequenceConfig:
         contact_on_fraction: Contact is declared above this fraction of the feed force.
         contact_off_fraction: The rock counts as broken (or the tool lifted) when the force falls
             below this fraction of the force reference.
-        precontact_margin_m: The search descent starts this far above the expected rock top (m).
+        precontact_margin_m: The descent slows to the site's approach speed this far above the
+            expected rock top (m), so rocks up to this much taller are met at approach speed.
+        travel_time_s: Fixed time of flight of the moves between standby and above a cell (s),
+            like the thesis' 15 s and 20 s; None computes it from the distance, the site's
+            travel speed, the acceleration limit, the joint velocity limits and the valves'
+            speed (the thesis left this open).
         settle_s: Dwell above the cell before the approach (s); static error is taken at its end.
         force_ramp_s: Ramp time of the force reference to the feed force (s).
         stop_s: Dwell after the break before retracting (s).
@@ -130,7 +135,8 @@ class SequenceConfig:
     force_cutoff_hz: float = 5.0
     contact_on_fraction: float = 0.15
     contact_off_fraction: float = 0.4
-    precontact_margin_m: float = 0.1
+    precontact_margin_m: float = 0.25
+    travel_time_s: float | None = None
     settle_s: float = 2.0
     force_ramp_s: float = 0.6
     stop_s: float = 0.5
@@ -154,6 +160,8 @@ class SequenceConfig:
             raise InvalidParameter("contact_on_fraction/contact_off_fraction", (self.contact_on_fraction, self.contact_off_fraction), "in (0, 1)")
         if not 0.0 < self.joint_speed_fraction <= 1.0:
             raise InvalidParameter("joint_speed_fraction", self.joint_speed_fraction, "in (0, 1]")
+        if self.travel_time_s is not None and not (math.isfinite(self.travel_time_s) and self.travel_time_s > 0.0):
+            raise InvalidParameter("travel_time_s", self.travel_time_s, "None or finite and positive (s)")
         if not self.precontact_margin_m >= 0.0:
             raise InvalidParameter("precontact_margin_m", self.precontact_margin_m, "non-negative (m)")
 
@@ -722,7 +730,9 @@ class BreakingSequence:
 
     def _cartesian_move(self, t: float, goal: np.ndarray, phase: Phase) -> None:
         start = self._x0.copy()
-        self._cart_traj = Quintic(start, goal, self._cartesian_duration(start, goal), t)
+        fixed = self.config.travel_time_s if phase in (Phase.MOVE, Phase.RETURN) else None
+        T = fixed if fixed is not None else self._cartesian_duration(start, goal)
+        self._cart_traj = Quintic(start, goal, T, t)
         self._joint_traj = None
         self._x0 = start
         self._set_phase(t, phase)
