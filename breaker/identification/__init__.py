@@ -3,11 +3,13 @@
 Layering: everything here except :mod:`.experiment` imports only the model layer (layer 1),
 ``breaker.errors`` and ``breaker.signals``, so it sits with the model: the regressor
 (:mod:`.regressor`), base parameters (:mod:`.base_parameters`), physically consistent least
-squares (:mod:`.physical`, :mod:`.estimate`), signal processing (:mod:`.log`,
-:mod:`.processing`), excitation design (:mod:`.excitation`) and the URDF write-back
-(:mod:`.urdf_io`). :mod:`.experiment` runs an excitation on a plant and reads CAN logs; it is
-layer 4 (it imports ``breaker.plants`` and ``breaker.control``) and is not imported here, so
-``import breaker.identification`` stays model-only.
+squares (:mod:`.estimate` with the log-det barrier solver :mod:`.barrier`; log-Cholesky helpers
+in :mod:`.physical`), signal processing (:mod:`.log`, :mod:`.processing`), excitation design
+(:mod:`.excitation`), synthetic logs for tests (:mod:`.synthetic`) and the URDF write-back
+(:mod:`.urdf_io`). Two modules are layer 4 (they import ``breaker.plants`` and
+``breaker.control``) and are not imported here, so ``import breaker.identification`` stays
+model-only: :mod:`.experiment` (runs an excitation closed loop on a plant, decodes CAN logs)
+and :mod:`.force_check` (the force-estimation comparison on the simulator).
 
 Typical use::
 

@@ -5,13 +5,15 @@ consistent full parameter set.
    then rows weighted by the inverse residual standard deviation of their joint). This gives
    the base parameters, their standard deviations ``sigma_beta = sqrt(diag(s^2 (W^T W)^-1))``
    and the condition number of the weighted base regressor.
-2. A physically consistent solution: the same weighted residual over the full parameters, each
-   body's 10 parameters written in log-Cholesky form (see :mod:`.physical`), friction
-   coefficients bounded to be >= 0, each pseudo-inertia kept at least a small fraction of the
-   prior's (strictly realisable, not on the boundary), plus a small ridge term pulling the unidentifiable
-   combinations towards the prior model (the URDF). Solved with
-   ``scipy.optimize.least_squares`` (trust-region reflective) on the QR-compressed residual
-   with the exact Jacobian.
+2. A physically consistent solution: the same weighted residual over the full parameters
+   (QR-compressed), plus a small ridge term pulling the combinations the data cannot see
+   towards the prior model (the URDF), subject to every body's pseudo-inertia being positive
+   definite with a margin (positive mass, positive definite inertia, triangle inequalities and
+   full density realisability; Wensing, Kim and Slotine 2017) and friction coefficients > 0.
+   This convex problem (least squares over linear matrix inequalities) is solved by the
+   log-det barrier interior-point method of :mod:`.barrier`, so the result is feasible by
+   construction. (:mod:`.physical` has the equivalent LMI-free log-Cholesky map, used for
+   checks.)
 """
 
 from __future__ import annotations

@@ -96,9 +96,9 @@ class IdentificationData:
 def default_min_speed(boom: Boom) -> np.ndarray:
     """Slowest stroke speed per actuator whose friction counts as Coulomb + viscous.
 
-    Three Stribeck velocities of the URDF's nominal ``breaker:friction`` where it has them (the
-    Stribeck term has then decayed to ``e^-9``), else 5 % of the stroke speed at the joint's
-    velocity limit.
+    Two Stribeck velocities of the URDF's nominal ``breaker:friction`` where it has them (the
+    Stribeck excess has then decayed to ``e^-4``, under 2 % of it), else 5 % of the stroke speed
+    at the joint's velocity limit.
     """
     jc = boom.state(boom.neutral()).J_c
     fallback = 0.05 * np.abs(jc) @ boom.v_max
@@ -106,7 +106,7 @@ def default_min_speed(boom: Boom) -> np.ndarray:
         hyd = read_hydraulics(boom.description)
     except ModelError:
         return np.asarray(fallback)
-    return np.array([3.0 * a.friction.stribeck_velocity for a in hyd.actuators])
+    return np.array([2.0 * a.friction.stribeck_velocity for a in hyd.actuators])
 
 
 def split_segments(log: ExperimentLog, gap_factor: float = 1.5) -> tuple[list[tuple[int, int]], list[str], float]:

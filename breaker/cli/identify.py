@@ -1,0 +1,91 @@
+"""``breaker identify LOG [--boom PATH] [--out DIR]``: identify inertials and friction from a log.
+
+LOG is a CAN traffic log recorded by the CAN driver (``.blf``, ``.asc``, ``.log`` ...; decoded
+with the boom's DBC) or an experiment log (``.npz``). With ``--simulate`` the excitation is
+first designed and run on the simulator (over the virtual CAN bus when LOG has a CAN suffix)
+and LOG is written, then identified. Writes ``<boom>_identified.urdf``,
+``<boom>_friction.toml`` and a report into DIR.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from breaker.identification import FilterSettings, identify, prepare, write_results
+from breaker.identification.errors import IdentificationError
+from breaker.identification.excitation import ExcitationLimits, design_excitation
+from breaker.identification.experiment import load_log, run_excitation
+from breaker.identification.log import ExperimentLog
+from breaker.model import Boom, boom_names, load_boom
+
+NAME = "identify"
+HELP = "identify a boom's inertial and friction parameters from a CAN or simulator log"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``breaker identify``."""
+    parser.add_argument("log", help="the log: CAN traffic (.blf/.asc/.log) or experiment (.npz)")
+    parser.add_argument(
+        "--boom",
+        help=f"the prior model: a URDF path or a shipped boom ({', '.join(boom_names())}); "
+        "default: the boom named in an .npz log",
+    )
+    parser.add_argument("--out", default="identified", help="output directory (default: identified)")
+    parser.add_argument("--directional", action="store_true", help="separate friction for extension and retraction")
+    parser.add_argument("--torque-difference", action="store_true", help="regress on tau_i - tau_{i+1} (thesis 2.2)")
+    parser.add_argument("--cutoff", type=float, default=FilterSettings.cutoff_hz, metavar="HZ", help="low-pass corner (Hz)")
+    parser.add_argument(
+        "--simulate",
+        action="store_true",
+        help="first run an optimised excitation on the simulator and record LOG (over virtual CAN for CAN suffixes)",
+    )
+    parser.add_argument("--periods", type=int, default=9, help="with --simulate: excitation periods (20 s each)")
+    parser.add_argument("--seed", type=int, default=0, help="with --simulate: sensor noise seed")
+
+
+def _boom(arg: str | None, log: ExperimentLog | None) -> Boom:
+    name = arg or (log.boom if log is not None else "")
+    if not name:
+        raise IdentificationError("option '--boom'", "is needed for this log (it names no boom)")
+    return load_boom(name) if not name.endswith(".urdf") else Boom.from_urdf(name)
+
+
+def simulate(boom: Boom, path: Path, periods: int, seed: int) -> None:
+    """Design an excitation, run it on the simulator and record ``path``."""
+    from contextlib import nullcontext
+
+    from breaker.plants.can import virtual_can
+    from breaker.plants.sim import Simulator
+
+    design = design_excitation(
+        boom, period=20.0, harmonics=4, points=40, maxiter=0, limits=ExcitationLimits(velocity_fraction=0.6, joint_margin=0.1)
+    )
+    q0 = design.trajectory.position(np.array([0.0]))[0]
+    can = path.suffix != ".npz"
+    sim = Simulator(boom, seed=seed, q0=q0)
+    with sim, virtual_can(sim, log_path=str(path)) if can else nullcontext(sim) as plant:
+        log = run_excitation(plant, design.trajectory, periods=periods, lead_in=2.0)
+    if not can:
+        log.save(path)
+    print(f"excitation: condition number {design.condition_number:.4g}, {len(log)} samples recorded to {path}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Identify and write the results."""
+    path = Path(args.log)
+    if args.simulate:
+        simulate(_boom(args.boom, None), path, args.periods, args.seed)
+    pre = ExperimentLog.load(path) if path.suffix == ".npz" else None
+    boom = _boom(args.boom, pre)
+    log = pre if pre is not None else load_log(boom, path)
+    data = prepare(boom, log, FilterSettings(cutoff_hz=args.cutoff))
+    result = identify(boom, data, directional=args.directional, torque_difference=args.torque_difference)
+    report = result.summary()
+    print(report)
+    paths = write_results(boom, result.bodies, result.friction, args.out, report)
+    for kind, p in paths.items():
+        print(f"wrote {kind}: {p}")
+    return 0
