@@ -112,9 +112,16 @@ def main() -> None:
     problems = []
     real_solve = ik.backend.solve
 
-    def record(H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray) -> np.ndarray | None:
-        problems.append((H.copy(), c.copy(), G.copy(), h.copy()))
-        return real_solve(H, c, G, h)
+    def record(
+        H: np.ndarray,
+        c: np.ndarray,
+        G: np.ndarray,
+        h: np.ndarray,
+        lb: np.ndarray | None,
+        ub: np.ndarray | None,
+    ) -> np.ndarray | None:
+        problems.append((H.copy(), c.copy(), G.copy(), h.copy(), lb, ub))
+        return real_solve(H, c, G, h, lb, ub)
 
     ik.backend.solve = record  # type: ignore[method-assign]
     q = q0.copy()
@@ -128,12 +135,14 @@ def main() -> None:
         times = []
         worst = 0.0
         for _ in range(REPEATS):
-            for H, c, G, h in problems:
+            for H, c, G, h, lb, ub in problems:
                 t = time.perf_counter_ns()
-                x = be.solve(H, c, G, h)
+                x = be.solve(H, c, G, h, lb, ub)
                 times.append(time.perf_counter_ns() - t)
                 if x is not None:
                     worst = max(worst, float(np.max(G @ x - h)))
+                    if lb is not None and ub is not None:
+                        worst = max(worst, float(np.max(lb - x)), float(np.max(x - ub)))
         backend_rows.append((name, statistics.median(times) / 1e3, worst))
 
     # ---------------------------------------------------------------- report
@@ -157,7 +166,7 @@ def main() -> None:
     print(
         f"QP backends alone on the {len(problems)} QPs of our run ({problems[0][2].shape[0]} rows, n = {boom.nq}):"
     )
-    print(f"  {'backend':<22}{'median us':>10}{'max(G x - h)':>16}")
+    print(f"  {'backend':<22}{'median us':>10}{'max violation':>16}")
     for name, t, worst in backend_rows:
         print(f"  {name:<22}{t:>10.2f}{worst:>16.2e}")
 

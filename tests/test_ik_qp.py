@@ -259,7 +259,7 @@ def test_floor_holds_and_can_be_switched_off(name: str) -> None:
     res = ik.solve(below, np.array(site.standby_q))
     assert not res.reached
     assert b.tool_position(res.q)[2] == pytest.approx(site.floor_z_m, abs=1e-6)
-    assert b.tool_position(res.q)[2] >= site.floor_z_m
+    assert b.tool_position(res.q)[2] >= site.floor_z_m - 1e-12  # the rounding allowance
     assert ik.floor is not None
     ik.floor.active = False  # contact approach
     res2 = ik.solve(below, res.q)

@@ -57,9 +57,15 @@ class QpBackend(abc.ABC):
 
     @abc.abstractmethod
     def solve(
-        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray
+        self,
+        H: np.ndarray,
+        c: np.ndarray,
+        G: np.ndarray,
+        h: np.ndarray,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
     ) -> np.ndarray | None:
-        """Minimise ``0.5 x^T H x + c^T x`` subject to ``G x <= h``; None if infeasible.
+        """Minimise ``0.5 x^T H x + c^T x`` s.t. ``G x <= h``, ``lb <= x <= ub``; None if infeasible.
 
         Raises:
             QpSolverError: The solver raised an error.
@@ -86,17 +92,32 @@ class DaqpBackend(QpBackend):
         self._sense = None
 
     def solve(
-        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray
+        self,
+        H: np.ndarray,
+        c: np.ndarray,
+        G: np.ndarray,
+        h: np.ndarray,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
     ) -> np.ndarray | None:
-        """Solve with daqp (see :meth:`QpBackend.solve`)."""
+        """Solve with daqp (see :meth:`QpBackend.solve`); a box is passed as simple bounds."""
         m = h.size
+        if lb is not None and ub is not None:
+            m += lb.size
+            upper = np.concatenate([ub, h])
+            if self._blower.size != h.size:
+                self._blower = np.full(h.size, -_INF)
+            lower = np.concatenate([lb, self._blower])
+        else:
+            upper = h
+            if self._blower.size != m:
+                self._blower = np.full(m, -_INF)
+            lower = self._blower
         sense = self._sense
         if sense is None or sense.size != m:
             sense = np.zeros(m, dtype=np.int32)
-        if self._blower.size != m:
-            self._blower = np.full(m, -_INF)
         try:
-            x, _, flag, info = self._solve(H, c, G, h, self._blower, sense)
+            x, _, flag, info = self._solve(H, c, G, upper, lower, sense)
         except Exception as err:  # daqp raises plain exceptions
             raise QpSolverError(self.name, str(err)) from err
         if flag < 1:
@@ -117,9 +138,16 @@ class QuadprogBackend(QpBackend):
         self._solve = quadprog.solve_qp
 
     def solve(
-        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray
+        self,
+        H: np.ndarray,
+        c: np.ndarray,
+        G: np.ndarray,
+        h: np.ndarray,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
     ) -> np.ndarray | None:
         """Solve with quadprog (see :meth:`QpBackend.solve`)."""
+        G, h = _box_rows(G, h, lb, ub)
         try:
             x = self._solve(H, -c, -G.T, -h, 0)[0]
         except ValueError as err:
@@ -148,9 +176,16 @@ class ProxqpBackend(QpBackend):
         self._qp = None
 
     def solve(
-        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray
+        self,
+        H: np.ndarray,
+        c: np.ndarray,
+        G: np.ndarray,
+        h: np.ndarray,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
     ) -> np.ndarray | None:
         """Solve with ProxQP (see :meth:`QpBackend.solve`)."""
+        G, h = _box_rows(G, h, lb, ub)
         px = self._proxqp
         n, m = c.size, h.size
         lower = np.full(m, -_INF)
@@ -197,9 +232,16 @@ class OsqpBackend(QpBackend):
         self._prob = None
 
     def solve(
-        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray
+        self,
+        H: np.ndarray,
+        c: np.ndarray,
+        G: np.ndarray,
+        h: np.ndarray,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
     ) -> np.ndarray | None:
         """Solve with OSQP (see :meth:`QpBackend.solve`)."""
+        G, h = _box_rows(G, h, lb, ub)
         n, m = c.size, h.size
         sp = self._sparse
         # values in column-major order of the full upper triangle / the full matrix
@@ -253,16 +295,41 @@ class QpsolversBackend(QpBackend):
         self._x = None
 
     def solve(
-        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray
+        self,
+        H: np.ndarray,
+        c: np.ndarray,
+        G: np.ndarray,
+        h: np.ndarray,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
     ) -> np.ndarray | None:
         """Solve through qpsolvers (see :meth:`QpBackend.solve`)."""
         init = self._x if self._x is not None and self._x.size == c.size else None
         try:
-            x = self._qpsolvers.solve_qp(H, c, G, h, solver=self.solver, initvals=init)
+            x = self._qpsolvers.solve_qp(
+                H,
+                c,
+                G if G.size else None,
+                h if h.size else None,
+                lb=lb,
+                ub=ub,
+                solver=self.solver,
+                initvals=init,
+            )
         except Exception as err:  # qpsolvers re-raises backend errors as its own types
             raise QpSolverError(self.name, str(err)) from err
         self._x = None if x is None else np.asarray(x)
         return self._x
+
+
+def _box_rows(
+    G: np.ndarray, h: np.ndarray, lb: np.ndarray | None, ub: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``G x <= h`` with the box ``lb <= x <= ub`` appended as rows."""
+    if lb is None or ub is None:
+        return G, h
+    eye = np.eye(lb.size)
+    return np.concatenate([G, eye, -eye]), np.concatenate([h, ub, -lb])
 
 
 _DIRECT: dict[str, tuple[str, Callable[[], QpBackend]]] = {

@@ -129,8 +129,16 @@ class QpIK:
         self._damping_A = math.sqrt(self.damping) * np.eye(boom.nq)
         self._zeros = np.zeros(boom.nq)
         self._groups_key: tuple[bool, ...] = ()
-        self._groups_cache: tuple[list[Limit], list[Limit], list[Limit]] = ([], [], [])
+        self._groups_cache: tuple[list[Limit], list[Limit], list[Limit], list[Limit]] = (
+            [],
+            [],
+            [],
+            [],
+        )
         self._rows: tuple[int, int] | None = None  # rows of the rate, then rate + linear limits
+        self._no_rows = np.zeros((0, boom.nq))
+        self._no_h = np.zeros(0)
+        self._joint_limit = next((lim for lim in self.limits if isinstance(lim, JointLimit)), None)
         # set by vertical(); None for custom task lists
         self.position: PositionTask | None = None
         self.axis: AxisTask | None = None
@@ -187,19 +195,58 @@ class QpIK:
         """The kinematics at ``q`` that the tasks and limits read."""
         return Configuration(self.boom, q, self.stroke_map, self._data)
 
-    def _groups(self) -> tuple[list[Limit], list[Limit], list[Limit]]:
-        """Active limits ordered rate, linear state, nonlinear state (cached while unchanged)."""
+    def _groups(self) -> tuple[list[Limit], list[Limit], list[Limit], list[Limit]]:
+        """Active limits: boxes, general rate rows, linear state rows, nonlinear state rows
+        (cached while the ``active`` flags are unchanged)."""
         key = tuple(lim.active for lim in self.limits)
         if key != self._groups_key:
             on = [lim for lim in self.limits if lim.active]
+            rows = [lim for lim in on if not lim.is_box]
             self._groups_cache = (
-                [lim for lim in on if lim.is_rate_limit],
-                [lim for lim in on if not lim.is_rate_limit and lim.is_linear],
-                [lim for lim in on if not lim.is_rate_limit and not lim.is_linear],
+                [lim for lim in on if lim.is_box],
+                [lim for lim in rows if lim.is_rate_limit],
+                [lim for lim in rows if not lim.is_rate_limit and lim.is_linear],
+                [lim for lim in rows if not lim.is_rate_limit and not lim.is_linear],
             )
             self._groups_key = key
             self._rows = None
         return self._groups_cache
+
+    def _box(
+        self, boxes: list[Limit], config: Configuration, dt: float
+    ) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
+        """Intersect the box limits into ``lower <= dq <= upper``; True if a state box (joint
+        limits) starts violated, in which case it is asked to recover part of the way, at
+        most as fast as the rate boxes allow."""
+        if not boxes:
+            return None, None, False
+        state = [lim.bounds(config, dt) for lim in boxes if not lim.is_rate_limit]
+        rates = [lim.bounds(config, dt) for lim in boxes if lim.is_rate_limit]
+        r_lo = r_hi = None
+        if rates:
+            r_lo, r_hi = rates[0]
+            for lo, hi in rates[1:]:
+                r_lo, r_hi = np.maximum(r_lo, lo), np.minimum(r_hi, hi)
+        if not state:
+            return r_lo, r_hi, False
+        s_lo, s_hi = state[0]
+        for lo, hi in state[1:]:
+            s_lo, s_hi = np.maximum(s_lo, lo), np.minimum(s_hi, hi)
+        violated = bool(s_lo.max() > 0.0 or s_hi.min() < 0.0)
+        if violated:
+            g = self.recovery_gain
+            s_lo = np.where(s_lo > 0.0, g * s_lo, s_lo)
+            s_hi = np.where(s_hi < 0.0, g * s_hi, s_hi)
+        if r_lo is None or r_hi is None:
+            return s_lo, s_hi, violated
+        lo, hi = np.maximum(s_lo, r_lo), np.minimum(s_hi, r_hi)
+        if violated:
+            # a violation beyond one step's reach: recover at the full rate
+            down = (lo > hi) & (s_hi < 0.0)
+            up = (lo > hi) & (s_lo > 0.0)
+            lo = np.where(down, r_lo, np.where(up, r_hi, lo))
+            hi = np.where(down, r_lo, np.where(up, r_hi, hi))
+        return lo, hi, violated
 
     def step(self, q: np.ndarray, dt: float, target: np.ndarray | None = None) -> IkStep:
         """One control cycle: the joint step over ``dt`` toward the tasks' targets.
@@ -240,7 +287,8 @@ class QpIK:
         for obj in extra:
             H += obj.H
             c += obj.c
-        rate, linear, nonlinear = self._groups()
+        boxes, rate, linear, nonlinear = self._groups()
+        lb, ub, box_violated = self._box(boxes, config, dt)
         cons = [lim.constraint(config, dt) for lim in rate]
         cons += [lim.constraint(config, dt) for lim in linear]
         cons += [lim.constraint(config, dt) for lim in nonlinear]
@@ -248,31 +296,37 @@ class QpIK:
             sizes = [k.h.size for k in cons]
             self._rows = (sum(sizes[: len(rate)]), sum(sizes[: len(rate) + len(linear)]))
         n_rate, n_state = self._rows
-        G = np.concatenate([k.G for k in cons])
-        h = np.concatenate([k.h for k in cons])
+        if cons:
+            G = np.concatenate([k.G for k in cons])
+            h = np.concatenate([k.h for k in cons])
+        else:
+            G, h = self._no_rows, self._no_h
         # rate rows are >= 0: only state rows can be violated (beyond the margins' rounding)
-        recovering = bool(h.min() < -_ROUNDING)
+        rows_violated = bool(h.size and h.min() < -_ROUNDING)
+        recovering = rows_violated or box_violated
         h_used = h
-        if recovering:
+        if rows_violated:
             h_state = h[n_rate:]
             violated = h_state < 0.0
             # ask violated rows to recover part of the way; if that is infeasible, not to worsen
             h_used = h.copy()
             h_used[n_rate:] = np.where(violated, self.recovery_gain * h_state, h_state)
-            dq = self.backend.solve(H, c, G, h_used)
+            dq = self.backend.solve(H, c, G, h_used, lb, ub)
             if dq is None:
                 h_used[n_rate:] = np.maximum(h_state, 0.0)
-                dq = self.backend.solve(H, c, G, h_used)
+                dq = self.backend.solve(H, c, G, h_used, lb, ub)
         else:
-            dq = self.backend.solve(H, c, G, h)
-        if dq is None or not np.isfinite(dq).all():
+            dq = self.backend.solve(H, c, G, h, lb, ub)
+        if dq is None or (not self.backend.exact and not np.isfinite(dq).all()):
             self.backend.reset()
             return IkStep(q0.copy(), np.zeros_like(q0), 0.0, "solver failed")
-        dq = self._hold_rates(G, h, n_rate, dq)
+        dq = self._hold_rates(G, h, n_rate, dq, lb, ub)
         m_start = h[n_state:]
-        if not recovering and nonlinear:
-            # skip the end-point evaluation when every row provably holds (second-order bounds)
+        if not recovering:
             q1 = self._end_point(q0, dq, 1.0, False)
+            if not nonlinear:
+                return IkStep(q1, q1 - q0, 1.0, "ok")
+            # skip the end-point evaluation when every row provably holds (second-order bounds)
             step = q1 - q0
             l1 = float(np.abs(step).sum())
             worst = 0.0
@@ -296,10 +350,10 @@ class QpIK:
             m_exact = np.concatenate([lim.margin(full) for lim in nonlinear])
             m_lin = m_start - G[n_state:] @ (q_full - q0)
             h_ref[n_state:] -= 2.0 * np.maximum(m_lin - m_exact, 0.0) + _ROUNDING
-            dq2 = self.backend.solve(H, c, G, h_ref)
+            dq2 = self.backend.solve(H, c, G, h_ref, lb, ub)
             if dq2 is None or not np.isfinite(dq2).all():
                 break
-            dq2 = self._hold_rates(G, h, n_rate, dq2)
+            dq2 = self._hold_rates(G, h, n_rate, dq2, lb, ub)
             scale2, end2 = self._cut_back(q0, dq2, nonlinear, m_start, recovering)
             if end2 is None or scale2 <= scale:
                 break
@@ -310,8 +364,18 @@ class QpIK:
         return IkStep(end, end - q0, scale, status)
 
     @staticmethod
-    def _hold_rates(G: np.ndarray, h: np.ndarray, n_rate: int, dq: np.ndarray) -> np.ndarray:
-        """Scale ``dq`` down if it overshoots a rate row (the first ``n_rate``) at solver tolerance."""
+    def _hold_rates(
+        G: np.ndarray,
+        h: np.ndarray,
+        n_rate: int,
+        dq: np.ndarray,
+        lb: np.ndarray | None,
+        ub: np.ndarray | None,
+    ) -> np.ndarray:
+        """Hold the box exactly (clip) and the general rate rows (the first ``n_rate``; scale
+        down) against an overshoot at solver tolerance."""
+        if lb is not None and ub is not None:
+            dq = np.minimum(np.maximum(dq, lb), ub)
         if not n_rate:
             return dq
         g = G[:n_rate] @ dq
@@ -323,9 +387,13 @@ class QpIK:
     def _end_point(
         self, q0: np.ndarray, dq: np.ndarray, scale: float, recovering: bool
     ) -> np.ndarray:
-        """``q0 + scale dq`` with the joint limits held exactly (or, outside, not worsened)."""
-        lower, upper = self.boom.q_lower, self.boom.q_upper
+        """``q0 + scale dq``; with a joint limit, its bounds held exactly (or, for a joint that
+        starts outside, not worsened)."""
         q1 = q0 + scale * dq
+        joint = self._joint_limit
+        if joint is None or not joint.active:
+            return q1
+        lower, upper = joint.lower, joint.upper
         if recovering:
             lower = np.minimum(lower, q0)
             upper = np.maximum(upper, q0)

@@ -18,6 +18,7 @@ class JointLimit(Limit):
     """
 
     is_linear = True
+    is_box = True
 
     def __init__(self, boom: Boom):
         self.lower = boom.q_lower
@@ -30,3 +31,8 @@ class JointLimit(Limit):
     def constraint(self, configuration: Configuration, dt: float) -> Constraint:
         """Rows ``dq <= q_upper - q`` and ``-dq <= q - q_lower``."""
         return Constraint(self._G, self._bounds - self._G @ configuration.q)
+
+    def bounds(self, configuration: Configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """``q_lower - q <= dq <= q_upper - q``."""
+        q = configuration.q
+        return self.lower - q, self.upper - q

@@ -30,8 +30,16 @@ class Limit(abc.ABC):
     #: True if the limit is linear in q (exact for any step).
     is_linear: bool = False
 
+    #: True if the limit is a box on the step, given by :meth:`bounds` (the solver passes it
+    #: to the QP as variable bounds instead of the rows of :meth:`constraint`).
+    is_box: bool = False
+
     #: Set False to switch the limit off (e.g. the floor during a contact approach).
     active: bool = True
+
+    def bounds(self, configuration: Configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The box ``lower <= dq <= upper`` of a box limit (same set as :meth:`constraint`)."""
+        raise NotImplementedError(f"{type(self).__name__} is not a box limit")
 
     @abc.abstractmethod
     def constraint(self, configuration: Configuration, dt: float) -> Constraint:

@@ -23,6 +23,7 @@ class VelocityLimit(Limit):
     """
 
     is_rate_limit = True
+    is_box = True
 
     def __init__(self, boom: Boom, scale: float = 1.0):
         if not 0.0 < scale <= 1.0:
@@ -33,6 +34,8 @@ class VelocityLimit(Limit):
         self._G.setflags(write=False)
         self._cache = Constraint(self._G, np.concatenate([self.v_max, self.v_max]))
         self._dt = 1.0
+        self._box = (-self.v_max, self.v_max)
+        self._box_dt = 1.0
 
     def constraint(self, configuration: Configuration, dt: float) -> Constraint:
         """Rows ``dq <= v_max dt`` and ``-dq <= v_max dt``."""
@@ -41,3 +44,11 @@ class VelocityLimit(Limit):
             h.setflags(write=False)
             self._cache, self._dt = Constraint(self._G, h), dt
         return self._cache
+
+    def bounds(self, configuration: Configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """``-v_max dt <= dq <= v_max dt``."""
+        if dt != self._box_dt:
+            hi = self.v_max * dt
+            hi.setflags(write=False)
+            self._box, self._box_dt = (-hi, hi), dt
+        return self._box
