@@ -428,13 +428,10 @@ class BreakingSequence:
 
     @property
     def busy(self) -> bool:
-        """Whether a target is being served or queued."""
-        return bool(self._pending) or self.phase not in (Phase.REST, Phase.STANDBY, Phase.HOLD)
-
-    @property
-    def idle(self) -> bool:
-        """At rest or standby with nothing queued (or in the hold)."""
-        return not self.busy and not (self._fold_requested and self.phase is Phase.STANDBY)
+        """Whether the boom moves on its own: a target served or queued, or a fold under way."""
+        if self._pending or (self._fold_requested and self.phase is Phase.STANDBY):
+            return True
+        return self.phase not in (Phase.REST, Phase.STANDBY, Phase.HOLD)
 
     # ================================================================== control cycle
     def step(self, sample: SensorSample) -> Command:
@@ -447,15 +444,15 @@ class BreakingSequence:
             self._hold(self._stop_requested, outcome="stopped")
             self._stop_requested = None
         q = np.asarray(sample.q, float)
+        p1 = np.asarray(sample.p1, float)
+        p2 = np.asarray(sample.p2, float)
         try:
             state = self.boom.state(q)
-        except (BreakerError, ValueError) as err:
+            self._J_inv = np.linalg.inv(state.J_task)
+        except (BreakerError, ValueError) as err:  # numpy's LinAlgError is a ValueError
             self._fault(f"model update failed: {err}")
             return self._neutral(n)
         self._last_state = state
-        p1 = np.asarray(sample.p1, float)
-        p2 = np.asarray(sample.p2, float)
-        self._J_inv = np.linalg.inv(state.J_task)
         self.force = self.estimator.update(state, p1, p2, J_task_inv=self._J_inv)
         if not self._initialised:
             self._initialise(t, q)
