@@ -173,7 +173,7 @@ def test_click_a_cell_and_the_sequence_breaks_the_rock(fast: Served, browser: Br
         "#report td", "els => Object.fromEntries(els.map(e => [e.dataset.key, e.textContent]))"
     )
     assert report_cells["completed"] == "true", report_cells
-    assert report_cells["outcome"] == '"broken"'
+    assert report_cells["outcome"] == "broken"
     assert report_cells["grid_impacts"] == "0"
     history = _history(page)
     states = [h["text"] for h in history if h["kind"] == "state"]

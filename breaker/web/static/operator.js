@@ -57,16 +57,29 @@ function selectCell(number) {
   setMessage("");
 }
 
+function flatten(object, prefix, out) {
+  for (const [key, value] of Object.entries(object)) {
+    const name = prefix ? prefix + "." + key : key;
+    if (value !== null && typeof value === "object" && !Array.isArray(value)) {
+      flatten(value, name, out);
+    } else {
+      out.push([name, value]);
+    }
+  }
+  return out;
+}
+
 function renderReport(report) {
   const table = $("report");
   if (!report) { return; }
   table.innerHTML = "";
-  for (const [key, value] of Object.entries(report)) {
+  for (const [key, value] of flatten(report, "", [])) {
     const tr = document.createElement("tr");
     const th = document.createElement("th");
     const td = document.createElement("td");
     th.textContent = key;
-    td.textContent = typeof value === "number" ? Number(value.toPrecision(4)).toString() : JSON.stringify(value);
+    td.textContent = typeof value === "number" ? Number(value.toPrecision(4)).toString()
+      : typeof value === "string" ? value : JSON.stringify(value);
     td.dataset.key = key;
     tr.append(th, td);
     table.appendChild(tr);
