@@ -3,7 +3,8 @@
 For each boom: the simulator (fast path and, as a baseline, the general matrix path) runs 60 s
 of simulated time with every spool commanded to neutral, sensors on; beside it, in the same
 process, the raw Pinocchio ABA calls that the same number of physics steps need. Medians of a
-few repeats. Run: ``.venv/bin/python benchmarks/sim.py``.
+few repeats; the real-time factor from wall time and, beside it, from CPU time (less sensitive to
+other processes on a shared machine). Run: ``.venv/bin/python benchmarks/sim.py``.
 """
 
 from __future__ import annotations
@@ -23,20 +24,20 @@ SIM_TIME = 60.0
 REPEATS = 3
 
 
-def run_sim(boom: breaker.Boom, config: SimConfig, seconds: float) -> tuple[float, int]:
-    """Wall time (s) of ``seconds`` of closed-valve simulation and the physics steps taken."""
+def run_sim(boom: breaker.Boom, config: SimConfig, seconds: float) -> tuple[float, float, int]:
+    """Wall and CPU time (s) of ``seconds`` of closed-valve simulation, and the steps taken."""
     sim = Simulator(boom, config=config, seed=1, initial_pressures="tank")
     command = Command(np.zeros(len(boom.actuators)), hammer_on=False, enable=True)
     cycles = round(seconds / sim.control_period)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for _ in range(cycles):
         sim.read()
         sim.write(command)
         sim.advance()
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     steps = round(sim.time / sim.physics_step)
     sim.close()
-    return wall, steps
+    return wall, cpu, steps
 
 
 def run_aba(boom: breaker.Boom, steps: int) -> float:
@@ -56,7 +57,7 @@ def main() -> None:
     print(f"hydraulic simulator, {SIM_TIME:.0f} s closed-valve scenario, median of {REPEATS}")
     header = (
         f"{'boom':<11} {'path':<8} {'step ms':>7} {'steps':>6} {'wall s':>7} {'x real time':>11} "
-        f"{'ABA wall s':>10} {'ABA share':>9}"
+        f"{'(CPU)':>7} {'ABA wall s':>10} {'ABA share':>9}"
     )
     print(header)
     for name in boom_names():
@@ -66,11 +67,12 @@ def main() -> None:
             seconds = SIM_TIME if fast else SIM_TIME / 6.0
             runs = [run_sim(boom, config, seconds) for _ in range(REPEATS)]
             wall = statistics.median(r[0] for r in runs) * SIM_TIME / seconds
-            steps = round(runs[0][1] * SIM_TIME / seconds)
+            cpu = statistics.median(r[1] for r in runs) * SIM_TIME / seconds
+            steps = round(runs[0][2] * SIM_TIME / seconds)
             aba = statistics.median(run_aba(boom, steps) for _ in range(REPEATS))
             print(
                 f"{name:<11} {label:<8} {config.physics_step * 1e3:7.2f} {steps:6d} {wall:7.3f} "
-                f"{SIM_TIME / wall:11.1f} {aba:10.3f} {aba / wall:9.1%}"
+                f"{SIM_TIME / wall:11.1f} {SIM_TIME / cpu:7.1f} {aba:10.3f} {aba / wall:9.1%}"
             )
 
 

@@ -77,9 +77,17 @@ _THETA = 0.5
 _WORLD = pin.Convention.WORLD  # ABA that also leaves the joint placements oMi in data
 
 
+def _frozen(array: np.ndarray) -> np.ndarray:
+    out = np.array(array, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
 @dataclass(frozen=True)
 class SimTruth:
     """The simulator's ground truth at one instant (for tests and reports, not controllers).
+
+    Arrays are read-only copies.
 
     Attributes:
         time: Simulation time (s).
@@ -332,6 +340,7 @@ class Simulator(Plant):
         self._t = 0.0
         self._steps = 0
         self._fault: str | None = None
+        self._truth_cache: tuple[tuple[int, bool, bytes], SimTruth] | None = None
         self._c = np.zeros(m)
         self._cd = np.zeros(m)
         self._jc = np.zeros((m, n))
@@ -411,7 +420,15 @@ class Simulator(Plant):
 
     @property
     def truth(self) -> SimTruth:
-        """Ground truth now (a snapshot)."""
+        """Ground truth now (a snapshot; the same object until the simulator changes)."""
+        key = (self._steps, self._hammer, self._f_ext.tobytes())
+        if self._truth_cache is not None and self._truth_cache[0] == key:
+            return self._truth_cache[1]
+        truth = self._make_truth()
+        self._truth_cache = (key, truth)
+        return truth
+
+    def _make_truth(self) -> SimTruth:
         m = self.nm
         self._kin(self._q, self._v)
         p = self._p
@@ -425,23 +442,23 @@ class Simulator(Plant):
         )
         return SimTruth(
             time=self._t,
-            q=self._q.copy(),
-            v=self._v.copy(),
-            p1=p[:m].copy(),
-            p2=p[m:].copy(),
-            spool=self._x.copy(),
-            strokes=self._c.copy(),
-            stroke_rates=self._cd.copy(),
-            actuator_forces=self._area_1 * p[:m] - self._area_2 * p[m:],
-            tool_position=np.array(tool),
-            tool_force=self._tool_force.copy(),
+            q=_frozen(self._q),
+            v=_frozen(self._v),
+            p1=_frozen(p[:m]),
+            p2=_frozen(p[m:]),
+            spool=_frozen(self._x),
+            strokes=_frozen(self._c),
+            stroke_rates=_frozen(self._cd),
+            actuator_forces=_frozen(self._area_1 * p[:m] - self._area_2 * p[m:]),
+            tool_position=_frozen(tool),
+            tool_force=_frozen(self._tool_force),
             contact=self._contact,
             rocks=rocks,
             grid_impacts=self._grid_impacts,
             blank_firing_time=self._blank,
             first_contact_time=self._first_contact,
             hammer_on=self._hammer,
-            external_force=self._f_ext.copy(),
+            external_force=_frozen(self._f_ext),
         )
 
     def chamber_volumes(self) -> tuple[np.ndarray, np.ndarray]:
