@@ -85,7 +85,8 @@ def test_fault_while_hammering_stops_the_hammer(fault: str, reason: str) -> None
     seq = BreakingSequence(boom, site)
     seq.start(TARGET)
     rock = default_rock(site, TARGET, break_time=60.0)  # long enough to hammer when the fault hits
-    cfg = CanConfig(channel=channel(), realtime=False, reply_timeout_s=0.05)
+    # generous: lock-step returns as soon as the node answers; only dead nodes wait it out
+    cfg = CanConfig(channel=channel(), realtime=False, reply_timeout_s=0.3)
     sim = Simulator(boom, rocks=[rock], seed=2, q0=site.rest_q, control_period=seq.config.dt)
     injected = None
     hammering = 0
