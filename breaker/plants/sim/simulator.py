@@ -170,6 +170,10 @@ class Simulator(Plant):
     Raises:
         PlantError: Bad settings (the message names the value and what is allowed).
         ModelError: The boom's URDF lacks valid hydraulic parameters.
+
+    :meth:`advance` raises :class:`~breaker.errors.PlantFault` if the state ever turns
+    non-finite; the fault is latched (valves neutral, hammer off, in every later sample).
+    Ground truth is :attr:`truth`; :meth:`set_tool_force` injects a force at the tool tip.
     """
 
     def __init__(
@@ -487,7 +491,10 @@ class Simulator(Plant):
             for _ in range(self._n_sub):
                 self._step()
         if not (np.all(np.isfinite(self._q)) and np.all(np.isfinite(self._p))):
-            self._fault = "simulation diverged (non-finite state)"
+            self._fault = f"simulation diverged at t = {self._t:.4f} s (non-finite state)"
+            self._u = np.zeros(self.nm)
+            self._hammer = False
+            self._sample = self._take_sample()
             raise PlantFault(self._fault)
         self._sample = self._take_sample()
 
