@@ -163,8 +163,10 @@ def main() -> None:
         f"(target <= 0.5; ours {'under' if t_ours < 50 else 'OVER'} the 50 us target)"
     )
     print()
+    n_box = 0 if problems[0][4] is None else problems[0][4].size
     print(
-        f"QP backends alone on the {len(problems)} QPs of our run ({problems[0][2].shape[0]} rows, n = {boom.nq}):"
+        f"QP backends alone on the {len(problems)} QPs of our run "
+        f"({problems[0][2].shape[0]} rows + {n_box} variable bounds, n = {boom.nq}):"
     )
     print(f"  {'backend':<22}{'median us':>10}{'max violation':>16}")
     for name, t, worst in backend_rows:

@@ -36,7 +36,7 @@ def cells(name: str) -> tuple:
     return _CELLS[name]
 
 
-def _vertical_samples(b: Boom, n: int = 260) -> np.ndarray:
+def _vertical_samples(b: Boom, n: int = 200) -> np.ndarray:
     """(r, z) of vertical-hammer tool tips over a grid of lift and tilt angles, with the
     breaker angle closing phi = -pi (thesis Eq. 2.4), inside all joint and stroke limits;
     positions from Pinocchio."""

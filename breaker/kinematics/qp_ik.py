@@ -2,19 +2,24 @@
 
 Each control cycle solves one QP in the joint step ``dq`` (rad)::
 
-    min  sum_tasks 0.5 dq^T H_t dq + c_t^T dq  +  0.5 damping |dq|^2
-    s.t. G_l dq <= h_l  for every limit
+    min  sum_tasks |A_t dq + b_t|^2 (or 0.5 dq^T H_t dq + c_t^T dq)  +  damping |dq|^2
+    s.t. lower <= dq <= upper        (box limits: joint positions, joint velocities)
+         G_l dq <= h_l               (every other limit: strokes through J_c, floor, ...)
 
 The tasks (:mod:`breaker.kinematics.tasks`) and limits (:mod:`breaker.kinematics.limits`) each
-return their term; the solver only stacks them. Limits hold exactly, not just to the QP
-solver's tolerance: the step's end point is checked with the exact (nonlinear) strokes, tool
-height and joint positions, and the step is cut back until every limit holds. A configuration
-that starts outside a limit is driven back toward it (rows already violated are asked to
-recover, or at worst not to get worse), so the QP never becomes infeasible.
+return their term; the solver only stacks them. Limits hold beyond the QP solver's tolerance:
+the box is clipped exactly, rate rows are scaled exactly, and the step's end point is checked
+against the exact (nonlinear) strokes and tool height -- skipped only when second-order bounds
+prove the step safe -- and cut back (or re-solved with tightened rows, along a curved limit)
+until every limit holds. Joint limits then hold exactly; strokes and the floor to the rounding
+of their evaluation (``_ROUNDING`` = 1e-12 m). A configuration that starts outside a limit is
+driven back toward it (violated rows are asked to recover part of the way, or at worst not to
+get worse), so the QP never becomes infeasible.
 
-The joint step is the optimisation variable; a step of one control cycle ``dt`` is bounded by
-the velocity limits. Tasks have gains (fraction of the error removed per step) and weights; the
-vertical-axis task's weight dominates the position task's by orders of magnitude.
+A step of one control cycle ``dt`` is bounded by the velocity limits. Tasks have gains (the
+fraction of the error removed per step) and weights; the vertical-axis task's weight dominates
+the position task's by orders of magnitude, so the hammer stays vertical whenever the limits
+allow it and the position is approached as closely as that permits.
 """
 
 from __future__ import annotations

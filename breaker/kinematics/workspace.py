@@ -152,7 +152,7 @@ class CellReach:
 
 
 def cell_reachability(
-    boom: Boom, site: Site, dz: float = 0.01, z_span: tuple[float, float] = (0.0, 4.0)
+    boom: Boom, site: Site, dz: float = 0.02, z_span: tuple[float, float] = (0.0, 4.0)
 ) -> tuple[CellReach, ...]:
     """Vertical reachability of every cell centre of ``site`` for ``boom``.
 
