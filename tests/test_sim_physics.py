@@ -400,3 +400,27 @@ def test_relief_valve_holds_below_its_setting_and_yields_above(boom: breaker.Boo
         assert truth.p1[1] > hyd.relief_pressure
         expected = -k_relief * (truth.p1[1] - hyd.relief_pressure) / act.area_piston
         assert truth.stroke_rates[1] == pytest.approx(expected, rel=0.05)
+
+
+def test_the_default_step_is_converged_for_moderate_valve_commands(boom: breaker.Boom) -> None:
+    """Against a ten times finer step: millimetres over a 15 cm move, a few bar."""
+    m = len(boom.actuators)
+    runs = []
+    for step in (SimConfig().physics_step, SimConfig().physics_step / 10):
+        sim = Simulator(boom, SimConfig(ideal_sensors=True, physics_step=step))
+        tool, p = [], []
+        for i in range(300):
+            if i == 10:
+                sim.write(Command(np.array([0.35, 0.4, -0.35, 0.4])[:m], enable=True))
+            if i == 110:
+                sim.write(Command(np.array([-0.35, -0.3, 0.4, -0.4])[:m], enable=True))
+            if i == 200:
+                sim.write(Command(np.zeros(m), enable=True))
+            sim.advance()
+            tool.append(sim.truth.tool_position)
+            p.append(np.concatenate([sim.truth.p1, sim.truth.p2]))
+        runs.append((np.array(tool), np.array(p)))
+    (tool_a, p_a), (tool_b, p_b) = runs
+    assert np.linalg.norm(tool_b[-1] - tool_b[0]) > 0.1
+    assert np.max(np.linalg.norm(tool_a - tool_b, axis=1)) < 0.005
+    assert np.max(np.abs(p_a - p_b)) < 8e5
