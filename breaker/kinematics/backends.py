@@ -86,6 +86,7 @@ class DaqpBackend(QpBackend):
         self._solve = daqp.solve
         self._sense: np.ndarray | None = None
         self._blower = np.full(0, -_INF)
+        self._sense_buf = np.zeros(0, dtype=np.int32)
 
     def reset(self) -> None:
         """Forget the warm start."""
@@ -123,7 +124,11 @@ class DaqpBackend(QpBackend):
         if flag < 1:
             self._sense = None
             return None
-        self._sense = (info["lam"] != 0.0).astype(np.int32)
+        sense = self._sense_buf
+        if sense.size != m:
+            sense = self._sense_buf = np.zeros(m, dtype=np.int32)
+        np.not_equal(info["lam"], 0.0, out=sense, casting="unsafe")
+        self._sense = sense
         return x  # type: ignore[no-any-return]
 
 

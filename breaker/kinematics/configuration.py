@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import weakref
-
 import numpy as np
 import pinocchio as pin
 
@@ -71,15 +69,7 @@ class Configuration:
             self.J_tool = self.J_rot = self.J_c = _NO_JACOBIAN
             self.strokes = smap.strokes(q)
         self.tool_position: np.ndarray = tool.translation.copy()
-        self.tool_axis: np.ndarray = tool.rotation @ _tool_axis_local(boom)
-
-
-_AXES: weakref.WeakKeyDictionary[Boom, np.ndarray] = weakref.WeakKeyDictionary()
-
-
-def _tool_axis_local(boom: Boom) -> np.ndarray:
-    """The boom's tool axis in the tool frame (cached per boom)."""
-    axis = _AXES.get(boom)
-    if axis is None:
-        axis = _AXES[boom] = np.asarray(boom.description.tool_axis, dtype=float)
-    return axis
+        axis = smap.tool_axis_column
+        self.tool_axis: np.ndarray = (
+            tool.rotation[:, axis].copy() if axis >= 0 else tool.rotation @ smap.tool_axis_local
+        )

@@ -141,6 +141,7 @@ class QpIK:
             [],
         )
         self._rows: tuple[int, int] | None = None  # rows of the rate, then rate + linear limits
+        self._box_kinds: tuple[list[Limit], list[Limit]] = ([], [])
         self._no_rows = np.zeros((0, boom.nq))
         self._no_h = np.zeros(0)
         self._joint_limit = next((lim for lim in self.limits if isinstance(lim, JointLimit)), None)
@@ -215,6 +216,11 @@ class QpIK:
             )
             self._groups_key = key
             self._rows = None
+            boxes = self._groups_cache[0]
+            self._box_kinds = (
+                [lim for lim in boxes if not lim.is_rate_limit],
+                [lim for lim in boxes if lim.is_rate_limit],
+            )
         return self._groups_cache
 
     def _box(
@@ -225,8 +231,9 @@ class QpIK:
         most as fast as the rate boxes allow."""
         if not boxes:
             return None, None, False
-        state = [lim.bounds(config, dt) for lim in boxes if not lim.is_rate_limit]
-        rates = [lim.bounds(config, dt) for lim in boxes if lim.is_rate_limit]
+        state_boxes, rate_boxes = self._box_kinds
+        state = [lim.bounds(config, dt) for lim in state_boxes]
+        rates = [lim.bounds(config, dt) for lim in rate_boxes]
         r_lo = r_hi = None
         if rates:
             r_lo, r_hi = rates[0]

@@ -45,6 +45,16 @@ class StrokeMap:
         for k, i, gear in self._mot:
             self._jc_template[k, i] = gear
         self._tri_flat = [k * n + i for k, i, *_ in self._tri]
+        #: The tool axis in the tool frame, and its column index if it is a unit basis vector
+        #: (else -1): the per-boom constants :class:`Configuration` needs besides the strokes.
+        self.tool_axis_local = np.asarray(boom.description.tool_axis, dtype=float)
+        unit = np.flatnonzero(np.abs(self.tool_axis_local) == 1.0)
+        basis = (
+            unit.size == 1
+            and self.tool_axis_local[unit[0]] == 1.0
+            and np.count_nonzero(self.tool_axis_local) == 1
+        )
+        self.tool_axis_column = int(unit[0]) if basis else -1
 
     def strokes(self, q: np.ndarray) -> np.ndarray:
         """Strokes at ``q``, shape (m,)."""
