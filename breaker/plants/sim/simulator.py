@@ -12,7 +12,9 @@ Model
       sqrt(dp)`` on each metering edge, smoothed to a linear law below ``orifice_smoothing``;
       load-check valves on the supply edges; a pressure-compensated pump at the supply pressure
       whose flow limit is shared by the sections (flow sharing: all supply edges are scaled
-      down together); port relief and anti-cavitation valves on every chamber.
+      down together); port relief and anti-cavitation valves on every chamber, which pass the
+      pump flow at ``relief_override`` beyond their setting; pressures (gauge) floor at zero
+      where a chamber cavitates.
     * Environment: the grid top at Z = 0 (a stiff spring-damper, touches counted as grid
       impacts), rocks (:class:`~breaker.plants.sim.rock.Rock`) as unilateral spring-dampers on
       the tool tip, which break after their drawn hammering time with enough feed force; the
@@ -47,6 +49,12 @@ Integration
     it; a tool contact adds a rank-one term (Sherman-Morrison, two more ABA calls). Other booms
     take the general path (CRBA and a dense solve). The per-actuator arithmetic of the fast
     path runs on Python floats, faster than numpy for four actuators.
+
+    Accuracy of the 2.5 ms step against a ten times finer one (tests/test_sim_physics.py):
+    about 1.5 mm of tool position over a 15 cm move under moderate valve commands; hydraulic
+    natural frequencies within 1 %. Fast overrunning motions that cavitate chambers are
+    sensitive to the step (centimetres after seconds), as the trapped oil then depends on
+    the refill history.
 
 Sensors
     Sampled once per control period at its end: joint angles quantised to the encoder
