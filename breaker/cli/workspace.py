@@ -51,7 +51,9 @@ def run(args: argparse.Namespace) -> int:
         try:
             site = default_site(boom.name)
         except UnknownName as err:
-            raise UnknownName("site for boom", boom.name, err.choices) from err
+            raise UnknownName(
+                "site (give one with --site FILE.toml) for boom", boom.name, err.choices
+            ) from err
     site.check_boom(boom)
     cells = cell_reachability(boom, site)
     print(f"boom {boom.name!r} ({boom.description.path})")
