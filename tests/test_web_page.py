@@ -181,9 +181,12 @@ def test_click_a_cell_and_the_sequence_breaks_the_rock(fast: Served, browser: Br
             "retract", "return", "standby"]
     assert states == want, states
     kinds = [(h["kind"], h["text"]) for h in history]
-    on = kinds.index(("hammer", "on"))
-    off = kinds.index(("hammer", "off"))
-    assert kinds.index(("state", "hammering")) <= on + 1 < off
+    # the hammer runs only in the hammering phase (reported by the plant one cycle late at most)
+    # and is off again before the retract
+    hammer = [i for i, (k, _) in enumerate(kinds) if k == "hammer"]
+    assert hammer and kinds[hammer[0]] == ("hammer", "on") and kinds[hammer[-1]] == ("hammer", "off")
+    assert kinds.index(("state", "hammering")) < hammer[0]
+    assert hammer[-1] < kinds.index(("state", "retract"))
     assert kinds.index(("operator", f"start on cell {CELL}")) < kinds.index(("state", "unfold"))
     assert any(k == "report" for k, _ in kinds)
     # the server's own record agrees with what the page shows
