@@ -212,7 +212,7 @@ def test_energy_is_conserved_with_valves_closed(boom: breaker.Boom, u: np.ndarra
         mech, p, vol = state()
         assert np.all(p > hyd.tank_pressure) and np.all(p < hyd.relief_pressure)  # no valve opened
         errors.append(mech + compression_energy(p, vol, p0, vol0, hyd.bulk_modulus, motor) - mech0)
-    assert max(abs(e) for e in errors) < 0.01 * kinetic0 + 1e-3, (max(errors), min(errors), kinetic0)
+    assert max(abs(e) for e in errors) < 1e-3 * kinetic0 + 1e-5, (max(errors), min(errors), kinetic0)
 
 
 # ------------------------------------------------------------------------------------ flow
