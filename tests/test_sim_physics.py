@@ -424,3 +424,67 @@ def test_the_default_step_is_converged_for_moderate_valve_commands(boom: breaker
     assert np.linalg.norm(tool_b[-1] - tool_b[0]) > 0.1
     assert np.max(np.linalg.norm(tool_a - tool_b, axis=1)) < 0.005
     assert np.max(np.abs(p_a - p_b)) < 8e5
+
+
+def spanning_two_joints(boom: breaker.Boom) -> breaker.Boom:
+    """The boom with its last cylinder's base eye moved one link up (same place at neutral).
+
+    The cylinder then spans two joints: no closed form, a full J_c row, the general step.
+    """
+    ET.register_namespace("breaker", NAMESPACE)
+    root = ET.fromstring(boom.description.xml)
+    cyl = boom.cylinders[-1]
+    q = boom.neutral()
+    pin.framesForwardKinematics(boom.model, boom.data, q)
+    world = boom.data.oMf[cyl.base_frame].translation
+    parent = boom.description.parent_map()[cyl.base_link][1]
+    local = boom.data.oMf[boom.model.getFrameId(parent)].actInv(world)
+    for act in root.findall(f"{{{NAMESPACE}}}actuator"):
+        if act.get("name") != cyl.name:
+            continue
+        for eye in act.findall(f"{{{NAMESPACE}}}eye"):
+            if eye.get("end") == "base":
+                eye.set("link", parent)
+                eye.set("xyz", " ".join(repr(float(x)) for x in local))
+        stroke = act.find(f"{{{NAMESPACE}}}stroke")
+        assert stroke is not None
+        stroke.set("min", repr(0.5 * cyl.lower))
+        stroke.set("max", repr(2.0 * cyl.upper))
+    return breaker.Boom.from_xml(ET.tostring(root, encoding="unicode"))
+
+
+def test_general_step_for_a_cylinder_spanning_two_joints(boom: breaker.Boom) -> None:
+    two = spanning_two_joints(boom)
+    assert two.cylinders[-1].triangle is None
+    jc = two.actuator_jacobian(two.neutral())
+    assert np.count_nonzero(np.abs(jc[-1]) > 1e-9) == 2
+    # static hold
+    hyd = damped(read_hydraulics(two.description), 3.0e6, 30.0, two)
+    sim = Simulator(two, SimConfig(leakage=False, ideal_sensors=True), hydraulics=hyd, initial_pressures="tank")
+    for _ in range(800):
+        sim.advance()
+    s = sim.read()
+    f_sim = s.p1 * two.area_1 - s.p2 * two.area_2
+    assert np.allclose(f_sim, two.actuator_forces(s.q, two.gravity(s.q)), rtol=1e-3, atol=20.0)
+    # energy with valves closed
+    v0 = np.array([5e-3, 1e-2, -1.5e-2, 2e-2])
+    sim = Simulator(two, dataclasses.replace(QUIET, hold_low_pressure=4e6), v0=v0)
+    motor = np.array([isinstance(a, RotaryMotor) for a in two.actuators] * 2)
+    model, data = two.model, two.model.createData()
+
+    def energy(p0: np.ndarray, vol0: np.ndarray) -> float:
+        t = sim.truth
+        va, vb = sim.chamber_volumes()
+        mech = pin.computeKineticEnergy(model, data, t.q, t.v) + pin.computePotentialEnergy(model, data, t.q)
+        return float(mech) + compression_energy(np.concatenate([t.p1, t.p2]), np.concatenate([va, vb]), p0, vol0, hyd.bulk_modulus, motor)
+
+    t0 = sim.truth
+    p0 = np.concatenate([t0.p1, t0.p2])
+    vol0 = np.concatenate(sim.chamber_volumes())
+    e0 = energy(p0, vol0)
+    kinetic0 = 0.5 * v0 @ two.mass_matrix(two.neutral()) @ v0
+    worst = 0.0
+    for _ in range(200):
+        sim.advance()
+        worst = max(worst, abs(energy(p0, vol0) - e0))
+    assert worst < 1e-3 * kinetic0 + 1e-5
