@@ -281,3 +281,30 @@ def test_vertical_workspace_outline_from_a_known_region(setup: tuple[Boom, Previ
     assert angles.min() == pytest.approx(-0.3, abs=1e-5) and angles.max() == pytest.approx(0.4, abs=1e-5)
     with pytest.raises(VizError, match="no reachable point"):
         preview.show_vertical_workspace(VerticalWorkspace("empty", 0.0, r, z, np.zeros_like(mask)), [0.0])
+
+
+def test_preview_is_safe_from_several_threads(setup: tuple[Boom, Preview, yourdfpy.URDF]) -> None:
+    import threading
+
+    boom, preview, _ = setup
+    errors: list[BaseException] = []
+    stop = threading.Event()
+
+    def pose() -> None:
+        k = 0
+        try:
+            while not stop.is_set():
+                k += 1
+                preview.set_q(_q_in_limits(boom, [0.5 + 0.4 * math.sin(0.1 * k + i) for i in range(4)]))
+        except BaseException as err:  # pragma: no cover - reported below
+            errors.append(err)
+
+    thread = threading.Thread(target=pose)
+    thread.start()
+    try:
+        for _ in range(20):
+            assert len(preview.scene().under(f"{ROOT}/boom/")) > 0
+    finally:
+        stop.set()
+        thread.join()
+    assert not errors, errors

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import threading
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
@@ -128,6 +129,7 @@ class Preview:
     """A meshcat scene of one boom, posable and updatable once per cycle.
 
     A context manager; :meth:`close` stops the meshcat server it started (and is safe twice).
+    Safe to use from several threads (one lock guards the meshcat socket).
 
     Args:
         boom: The boom to draw.
@@ -158,6 +160,7 @@ class Preview:
             except Exception as err:  # meshcat raises RuntimeError / zmq errors
                 raise VizError(f"cannot start or reach the meshcat server ({zmq_url or 'new'}): {err}") from err
         self.vis: meshcat.Visualizer = visualizer
+        self._guard_socket()
         self.root = self.vis[ROOT]
         self.geom_model = pin.buildGeomFromUrdfString(boom.model, boom.description.xml, pin.GeometryType.VISUAL)
         self.geom_data = self.geom_model.createData()
@@ -170,6 +173,27 @@ class Preview:
         self._draw_cylinders()
         self.q = boom.neutral() if q is None else np.asarray(q, dtype=float)
         self.set_q(self.q)
+
+    def _guard_socket(self) -> None:
+        """One lock around the meshcat REQ socket: a live view drawn by a control loop can be
+        read back (``scene()``) or drawn into from another thread."""
+        window = self.vis.window
+        if getattr(window, "_breaker_lock", None) is not None:
+            return
+        lock = threading.RLock()
+        send, get_scene = window.send, window.get_scene
+
+        def locked_send(command: Any) -> Any:
+            with lock:
+                return send(command)
+
+        def locked_get_scene() -> Any:
+            with lock:
+                return get_scene()
+
+        window.send = locked_send
+        window.get_scene = locked_get_scene
+        window._breaker_lock = lock
 
     # ------------------------------------------------------------------ lifecycle
     @property
@@ -188,7 +212,7 @@ class Preview:
             return
         self._closed = True
         window = self.vis.window
-        with contextlib.suppress(Exception):
+        with window._breaker_lock, contextlib.suppress(Exception):
             window.zmq_socket.close(linger=0)
         proc = getattr(window, "server_proc", None)
         if self._own_server and proc is not None and proc.poll() is None:

@@ -166,6 +166,7 @@ class Session:
         self._closed = False
         self._hold = False
         self._rocks_drawn = -1
+        self._view_ok = True
         self._paths_drawn: dict[str, tuple[int, tuple[float, ...]]] = {}
         self._reachability = {int(k): v for k, v in backend.reachability().items()}
 
@@ -368,9 +369,14 @@ class Session:
                     st.report = None if reported is None else _plain(reported)
                     st.cycles += 1
                 now = time.monotonic()
-                if self.preview is not None and now - last_viz >= self.viz_period:
+                if self.preview is not None and self._view_ok and now - last_viz >= self.viz_period:
                     last_viz = now
-                    self._draw(sample, force)
+                    try:
+                        self._draw(sample, force)
+                    except Exception as err:  # the view is not worth the machine: drop it
+                        log.exception("preview update failed; the live 3-D view stops")
+                        self._event(sample.time, "fault", f"3-D view stopped: {err}")
+                        self._view_ok = False
                 self.plant.advance()
                 # pacing at the configured speed; "as fast as possible" only while the boom works
                 # (idle, it runs at real time rather than spin)
