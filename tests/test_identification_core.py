@@ -174,7 +174,7 @@ def test_torque_difference_matrix_and_sparsity() -> None:
 # ---------------------------------------------------------------- excitation
 @functools.cache
 def excitation(name: str):  # type: ignore[no-untyped-def]
-    return design_excitation(boom(name), period=20.0, harmonics=4, points=40, maxiter=2, base=base(name))
+    return design_excitation(boom(name), period=10.0, harmonics=5, points=40, maxiter=2, base=base(name))
 
 
 @pytest.mark.parametrize("name", BOOMS)
@@ -217,7 +217,7 @@ def _log(name: str, duration: float, seed: int = 0) -> ExperimentLog:
 def test_identification_from_a_prior_off_by_20_percent(name: str) -> None:
     true = boom(name)
     prior = Boom.from_xml(perturbed_urdf(true, 1.2, 1.2))
-    data = prepare(prior, _log(name, 180.0))
+    data = prepare(prior, _log(name, 240.0))
     result = identify(prior, data)
     # the written URDF loads and carries the identified gravity
     identified = Boom.from_xml(urdf_with_inertials(prior, result.bodies, result.friction))
@@ -236,9 +236,7 @@ def test_identification_from_a_prior_off_by_20_percent(name: str) -> None:
     hyd = read_hydraulics(true.description)
     for est, act in zip(result.friction, hyd.actuators, strict=True):
         assert est.coulomb == pytest.approx(act.friction.coulomb, rel=0.10), est
-        # the viscous coefficient is the weakest-excited parameter of this short (2-iteration)
-        # design; the issue asks 10 %, this design reaches it for most actuators, not all (KNOWN GAP)
-        assert est.viscous == pytest.approx(act.friction.viscous, rel=0.25), est
+        assert est.viscous == pytest.approx(act.friction.viscous, rel=0.10), est
     assert all(is_realisable(result.phi[10 * k : 10 * k + 10]) for k in range(true.nq))
     assert np.all(np.isfinite(result.beta_std)) and result.condition_number > 1.0
     assert "condition number" in result.summary()

@@ -31,15 +31,16 @@ LIMITS = ExcitationLimits(velocity_fraction=0.6, joint_margin=0.1)
 
 @functools.cache
 def design(name: str):  # type: ignore[no-untyped-def]
-    return design_excitation(breaker.load_boom(name), period=20.0, harmonics=4, points=40, maxiter=0, limits=LIMITS)
+    return design_excitation(breaker.load_boom(name), period=10.0, harmonics=5, points=40, maxiter=0, limits=LIMITS)
 
 
 @functools.cache
 def sim_log(name: str) -> ExperimentLog:
     b = breaker.load_boom(name)
     traj = design(name).trajectory
-    with Simulator(b, seed=3, q0=traj.position(np.array([0.0]))[0]) as sim:
-        return run_excitation(sim, traj, periods=4, lead_in=2.0)
+    sim = Simulator(b, seed=1, q0=traj.position(np.array([0.0]))[0])
+    with sim:
+        return run_excitation(sim, traj, periods=12, lead_in=2.0)
 
 
 @pytest.mark.parametrize("name", BOOMS)
@@ -70,6 +71,8 @@ def test_identification_on_the_simulator_against_its_true_parameters(name: str) 
     assert np.all(err[moving] <= 0.02 * peak[moving]), err / np.maximum(peak, 1.0)
     for est, act in zip(result.friction, read_hydraulics(true.description).actuators, strict=True):
         assert est.coulomb == pytest.approx(act.friction.coulomb, rel=0.10), est
+        # measured 4..10 % on both booms with this seed; 12 % leaves room for simulator changes
+        assert est.viscous == pytest.approx(act.friction.viscous, rel=0.12), est
 
 
 def test_identified_model_improves_the_force_estimate_on_the_simulator() -> None:
@@ -78,7 +81,7 @@ def test_identified_model_improves_the_force_estimate_on_the_simulator() -> None
     prior = Boom.from_xml(perturbed_urdf(true, 1.2, 1.2))
     result = identify(prior, prepare(prior, sim_log(name)))
     identified = Boom.from_xml(urdf_with_inertials(prior, result.bodies, result.friction))
-    other = design_excitation(true, period=20.0, harmonics=4, points=40, maxiter=0, limits=LIMITS, seed=5)
+    other = design_excitation(true, period=10.0, harmonics=5, points=40, maxiter=0, limits=LIMITS, seed=5)
     check = check_force_estimates_moving(
         true,
         {"prior": prior, "identified": identified, "identified+friction": identified},
@@ -104,6 +107,6 @@ def test_breaker_identify_on_a_log_recorded_by_the_can_driver(tmp_path, capsys) 
     assert (out / "mc_compact_friction.toml").read_text().count("[friction.") == 4
     # the CAN log decodes through the driver's own database and watchdog
     log = load_log(breaker.load_boom("mc_compact"), log_path)
-    assert len(log) > 3000 and np.all(np.isfinite(log.p1))
+    assert len(log) > 2000 and np.all(np.isfinite(log.p1))
     assert main(["identify", str(tmp_path / "missing.blf"), "--boom", "mc_compact"]) == 1
     assert "no such file" in capsys.readouterr().err

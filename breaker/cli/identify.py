@@ -42,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="first run an optimised excitation on the simulator and record LOG (over virtual CAN for CAN suffixes)",
     )
-    parser.add_argument("--periods", type=int, default=9, help="with --simulate: excitation periods (20 s each)")
+    parser.add_argument("--periods", type=int, default=12, help="with --simulate: excitation periods (10 s each)")
     parser.add_argument("--seed", type=int, default=0, help="with --simulate: sensor noise seed")
 
 
@@ -61,7 +61,7 @@ def simulate(boom: Boom, path: Path, periods: int, seed: int) -> None:
     from breaker.plants.sim import Simulator
 
     design = design_excitation(
-        boom, period=20.0, harmonics=4, points=40, maxiter=0, limits=ExcitationLimits(velocity_fraction=0.6, joint_margin=0.1)
+        boom, period=10.0, harmonics=5, points=40, maxiter=0, limits=ExcitationLimits(velocity_fraction=0.6, joint_margin=0.1)
     )
     q0 = design.trajectory.position(np.array([0.0]))[0]
     can = path.suffix != ".npz"

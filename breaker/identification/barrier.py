@@ -1,7 +1,7 @@
 """A log-det barrier interior-point solver for the physically consistent least squares.
 
 ``min ||A phi - b||^2`` subject to ``J_i(phi) - margin J_i(prior) > 0`` for each body's 4 x 4
-pseudo-inertia (linear in phi, Wensing et al. 2017) and ``f > 0`` for friction coefficients.
+pseudo-inertia (linear in phi, Wensing et al. 2017) and ``f > 0`` for friction coefficients (other trailing variables, e.g. force offsets, free).
 The problem is convex (a quadratic over linear matrix inequalities); the barrier
 ``t ||A phi - b||^2 - sum log det(J_i - margin J0_i) - sum log f_k`` is minimised by damped
 Newton steps for increasing ``t`` (Boyd and Vandenberghe, ch. 11) until the duality gap bound
@@ -34,6 +34,7 @@ def solve_consistent(
     scale: np.ndarray,
     tol: float = 1e-10,
     max_newton: int = 2000,
+    positive: np.ndarray | None = None,
 ) -> np.ndarray:
     """Minimise ``||a x - b||^2`` with realisable bodies and positive friction.
 
@@ -46,12 +47,15 @@ def solve_consistent(
         scale: Typical magnitude of each variable (for a well-scaled Newton system).
         tol: Relative duality-gap tolerance.
         max_newton: Newton steps in all.
+        positive: Which variables after the rigid-body ones must be positive (all if None).
 
     Returns:
         The solution, shape (P,).
     """
     nb = n_inertial // 10
-    nf = x0.size - n_inertial
+    pos = np.ones(x0.size - n_inertial, bool) if positive is None else np.asarray(positive, bool)
+    ip = n_inertial + np.flatnonzero(pos)  # indices of the positive variables
+    nf = int(ip.size)
     j_floor = pseudo_inertias(floor)
     a_s = a * scale  # in scaled variables y = x / scale
     h0 = 2.0 * a_s.T @ a_s
@@ -64,12 +68,12 @@ def solve_consistent(
             np.linalg.cholesky(js)
         except np.linalg.LinAlgError:
             return False, js
-        return bool(np.all(x[n_inertial:] > 0.0)), js
+        return bool(np.all(x[ip] > 0.0)), js
 
     def value(y: np.ndarray, t: float, js: np.ndarray) -> float:
         r = a_s @ y - b
         logdet = float(np.sum(np.linalg.slogdet(js)[1]))
-        return t * float(r @ r) - logdet - float(np.sum(np.log(y[n_inertial:] * scale[n_inertial:])))
+        return t * float(r @ r) - logdet - float(np.sum(np.log(y[ip] * scale[ip])))
 
     ok, js = feasible(y)
     if not ok:
@@ -91,9 +95,9 @@ def solve_consistent(
                 mp = np.einsum("ij,pjk->pik", jinv[i], _BASIS) * scale[sl, None, None]
                 grad[sl] -= np.einsum("pii->p", mp)
                 hess[sl, sl] += np.einsum("pij,qji->pq", mp, mp)
-            yf = y[n_inertial:]
-            grad[n_inertial:] -= 1.0 / yf
-            hess[n_inertial:, n_inertial:] += np.diag(1.0 / yf**2)
+            yf = y[ip]
+            grad[ip] -= 1.0 / yf
+            hess[ip, ip] += 1.0 / yf**2
             try:
                 step = -np.linalg.solve(hess, grad)
             except np.linalg.LinAlgError:

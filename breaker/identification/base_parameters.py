@@ -69,6 +69,7 @@ class BaseParameters:
 def base_parameters(
     boom: Boom,
     directional: bool = False,
+    offsets: bool = False,
     samples: int = 200,
     seed: int = 0,
     tol: float = 1e-8,
@@ -78,6 +79,7 @@ def base_parameters(
     Args:
         boom: The boom (only its kinematics matter).
         directional: Separate friction for extension and retraction.
+        offsets: A constant force column per actuator.
         samples: Number of random (q, v, a) samples stacked.
         seed: Random seed.
         tol: Relative rank tolerance on the diagonal of R (unit-norm columns).
@@ -85,7 +87,7 @@ def base_parameters(
     Raises:
         IdentificationError: ``samples`` is too small for the number of parameters.
     """
-    lay = layout(boom, directional)
+    lay = layout(boom, directional, offsets)
     if samples * boom.nq < lay.size:
         raise IdentificationError(
             "option 'samples'", f"{samples} samples give {samples * boom.nq} rows, need >= {lay.size}"
@@ -94,7 +96,7 @@ def base_parameters(
     q = rng.uniform(boom.q_lower, boom.q_upper, (samples, boom.nq))
     v = rng.uniform(-1.0, 1.0, (samples, boom.nq)) * boom.v_max
     a = rng.uniform(-1.0, 1.0, (samples, boom.nq)) * boom.v_max
-    w = full_regressor(boom, q, v, a, directional).reshape(-1, lay.size)
+    w = full_regressor(boom, q, v, a, directional, offsets=offsets).reshape(-1, lay.size)
     norms = np.linalg.norm(w, axis=0)
     nonzero = norms > 1e-10 * norms.max()  # numerically zero columns stay zero
     scaled = np.zeros_like(w)

@@ -30,6 +30,7 @@ from breaker.identification.errors import IdentificationError
 from breaker.identification.physical import is_realisable
 from breaker.identification.processing import IdentificationData
 from breaker.identification.regressor import (
+    ParameterLayout,
     friction_regressor,
     full_regressor,
     inertial_parameters,
@@ -73,6 +74,8 @@ class FrictionEstimate:
         coulomb_retract: Coulomb force magnitude while retracting.
         viscous_retract: Viscous coefficient while retracting.
         std: Standard deviations of the four, from the least-squares step.
+        offset: Identified constant force (N; N m), e.g. pressure sensor offsets; 0 if not
+            identified. Not friction: :meth:`force` leaves it out.
     """
 
     actuator: str
@@ -81,6 +84,7 @@ class FrictionEstimate:
     coulomb_retract: float
     viscous_retract: float
     std: tuple[float, float, float, float]
+    offset: float = 0.0
 
     @property
     def coulomb(self) -> float:
@@ -149,9 +153,16 @@ class IdentificationResult:
         return out
 
     def torques(self, boom: Boom, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """Identified joint torques with friction (N m) for samples of shape (N, n)."""
-        w = full_regressor(boom, q, v, a, self.base.layout.directional)
-        out: np.ndarray = w @ self.phi
+        """Identified joint torques with friction (N m) for samples of shape (N, n).
+
+        Force offsets are left out: they are taken for sensor offsets, not forces on the boom.
+        """
+        lay = self.base.layout
+        w = full_regressor(boom, q, v, a, lay.directional, offsets=lay.offsets)
+        phi = self.phi.copy()
+        if lay.offsets:
+            phi[lay.n_inertial :][~lay.positive] = 0.0
+        out: np.ndarray = w @ phi
         return out
 
     def summary(self) -> str:
@@ -169,11 +180,11 @@ class IdentificationResult:
         for body in self.bodies:
             lines.append(f"{body.joint:<12}{body.mass:>10.2f}  {np.array2string(body.com, precision=4)}")
         lines.append("")
-        lines.append(f"{'actuator':<18}{'Fc+':>10}{'Fc-':>10}{'Fv+':>12}{'Fv-':>12}")
+        lines.append(f"{'actuator':<18}{'Fc+':>10}{'Fc-':>10}{'Fv+':>12}{'Fv-':>12}{'offset':>10}")
         for f in self.friction:
             lines.append(
                 f"{f.actuator:<18}{f.coulomb_extend:>10.4g}{f.coulomb_retract:>10.4g}"
-                f"{f.viscous_extend:>12.4g}{f.viscous_retract:>12.4g}"
+                f"{f.viscous_extend:>12.4g}{f.viscous_retract:>12.4g}{f.offset:>10.4g}"
             )
         lines.append("residual RMS per joint (N m): " + np.array2string(self.residual_rms, precision=4))
         lines.extend(self.skipped)
@@ -198,6 +209,7 @@ def identify(
     data: IdentificationData,
     *,
     directional: bool = False,
+    offsets: bool = False,
     torque_difference: bool = False,
     regularization: float = 1.0,
     margin: float = 0.01,
@@ -210,6 +222,8 @@ def identify(
             that the ridge term pulls unidentifiable combinations towards.
         data: Output of :func:`breaker.identification.prepare` (or synthetic).
         directional: Separate friction for extension and retraction.
+        offsets: Identify a constant force per actuator too (pressure sensor offsets); not
+            with ``directional``, which then turns it off.
         torque_difference: Regress on ``tau_i - tau_{i+1}`` (thesis section 2.2).
         regularization: Weight of the ridge term relative to one whitened residual row.
         margin: Each body's pseudo-inertia is at least ``margin`` times the prior's, so the
@@ -220,13 +234,14 @@ def identify(
         IdentificationError: Too few rows, or the excitation does not determine the base
             parameters (rank-deficient regressor).
     """
-    base = base or base_parameters(boom, directional)
+    offsets = offsets and not directional
+    base = base or base_parameters(boom, directional, offsets)
     lay = base.layout
-    if base.layout.directional != directional:
+    if base.layout.directional != directional or base.layout.offsets != offsets:
         raise IdentificationError("option 'base'", "was computed with a different friction layout")
     n = boom.nq
     y = np.concatenate(
-        [rigid_body_regressor(boom, data.q, data.v, data.a), friction_regressor(data.jc, data.c_dot, directional)],
+        [rigid_body_regressor(boom, data.q, data.v, data.a), friction_regressor(data.jc, data.c_dot, directional, offsets)],
         axis=2,
     )  # (N, n, P)
     tau = np.asarray(data.tau, float)
@@ -277,13 +292,14 @@ def identify(
     # pseudo-inertia J >= margin J_prior: realisable with a margin, not on the boundary
     floor = margin * phi_prior
     fric_ls = base_friction_guess(base, beta)
-    fric0 = np.maximum(np.abs(fric_ls), 1e-6 * (np.abs(fric_ls).max() + 1.0))
+    positive = lay.positive
+    fric0 = np.where(positive, np.maximum(np.abs(fric_ls), 1e-6 * (np.abs(fric_ls).max() + 1.0)), fric_ls)
     x0 = np.concatenate([phi_prior, fric0])
     sq = math.sqrt(regularization)
     a_obj = np.vstack([r_mat, np.hstack([sq * np.diag(1.0 / scale), np.zeros((lay.n_inertial, lay.n_friction))])])
     b_obj = np.concatenate([rhs, sq * phi_prior / scale])
-    x_scale = np.concatenate([scale, fric0])
-    sol = solve_consistent(a_obj, b_obj, lay.n_inertial, x0, floor, x_scale)
+    x_scale = np.concatenate([scale, np.maximum(np.abs(fric0), 1e-3 * (np.abs(fric0).max() + 1.0))])
+    sol = solve_consistent(a_obj, b_obj, lay.n_inertial, x0, floor, x_scale, positive=positive)
     phi_rb, fr = sol[: lay.n_inertial], sol[lay.n_inertial :]
     phi = np.concatenate([phi_rb, fr])
     for b in range(nb):
@@ -293,7 +309,7 @@ def identify(
         BodyInertia.from_dynamic_parameters(lay.bodies[b], phi_rb[10 * b : 10 * b + 10]) for b in range(nb)
     )
     std_full = _friction_std(base, beta_std)
-    friction = tuple(_friction(lay.actuators[k], fr, std_full, k, directional) for k in range(len(lay.actuators)))
+    friction = tuple(_friction(lay, k, fr, std_full) for k in range(len(lay.actuators)))
     res_c = t_vec - w_full @ phi
     rms = np.array(
         [float(np.sqrt(np.mean(res_c[joint_of_row == j] ** 2))) if np.any(joint_of_row == j) else 0.0 for j in range(n)]
@@ -317,11 +333,12 @@ def _friction_std(base: BaseParameters, beta_std: np.ndarray) -> np.ndarray:
     return base_friction_guess(base, beta_std)
 
 
-def _friction(name: str, fr: np.ndarray, std: np.ndarray, k: int, directional: bool) -> FrictionEstimate:
-    if directional:
-        c_p, v_p, c_n, v_n = fr[4 * k : 4 * k + 4]
-        s = std[4 * k : 4 * k + 4]
-        return FrictionEstimate(name, float(c_p), float(v_p), float(c_n), float(v_n), (s[0], s[1], s[2], s[3]))
-    c, v = fr[2 * k : 2 * k + 2]
-    s = std[2 * k : 2 * k + 2]
-    return FrictionEstimate(name, float(c), float(v), float(c), float(v), (s[0], s[1], s[0], s[1]))
+def _friction(lay: ParameterLayout, k: int, fr: np.ndarray, std: np.ndarray) -> FrictionEstimate:
+    p = lay.per_actuator
+    block, sd = fr[p * k : p * k + p], std[p * k : p * k + p]
+    offset = float(block[-1]) if lay.offsets else 0.0
+    if lay.directional:
+        c_p, v_p, c_n, v_n = block[:4]
+        return FrictionEstimate(lay.actuators[k], float(c_p), float(v_p), float(c_n), float(v_n), (sd[0], sd[1], sd[2], sd[3]), offset)
+    c, v = block[:2]
+    return FrictionEstimate(lay.actuators[k], float(c), float(v), float(c), float(v), (sd[0], sd[1], sd[0], sd[1]), offset)

@@ -139,7 +139,12 @@ def regressor_condition(
 ) -> float:
     """Condition number of the base regressor stacked over ``times``."""
     w = full_regressor(
-        boom, traj.position(times), traj.velocity(times), traj.acceleration(times), base.layout.directional
+        boom,
+        traj.position(times),
+        traj.velocity(times),
+        traj.acceleration(times),
+        base.layout.directional,
+        offsets=base.layout.offsets,
     )
     wb = base.reduce(w.reshape(-1, base.layout.size))
     sv = np.linalg.svd(wb, compute_uv=False)

@@ -8,7 +8,8 @@ zero-phase Butterworth filter (``scipy.signal.sosfiltfilt``, so angles and torqu
 relative timing), velocities and accelerations are central differences of the filtered angles,
 joint torques are ``J_c^T f`` and the filter's edge transients are trimmed off. Rows whose
 actuator moves slower than ``min_speed`` are masked: friction there is not Coulomb + viscous
-(stiction, Stribeck dip); so are rows within the filter's memory of such a sample, which the
+(stiction, Stribeck dip); so are rows where a chamber of the actuator cavitates (reads below
+``min_pressure_pa``), and rows within the filter's memory of such a sample, which the
 low-pass has mixed with the friction reversal.
 """
 
@@ -37,6 +38,8 @@ class FilterSettings:
         gap_factor: A time step longer than this many nominal periods is a gap.
         guard_periods: Rows closer than this many filter periods (``1 / cutoff_hz``) to a
             slow sample of an actuator are masked too.
+        min_pressure_pa: Rows where a chamber of the actuator reads below this (cavitation,
+            the sensor at its floor) are masked like slow ones (Pa).
         decimate: Keep every k-th filtered sample, k = fs / (4 cutoff): the filtered noise is
             correlated over about 1 / cutoff, so the kept rows are nearly independent and the
             least-squares standard deviations honest.
@@ -48,6 +51,7 @@ class FilterSettings:
     gap_factor: float = 1.5
     guard_periods: float = 0.5
     decimate: bool = True
+    min_pressure_pa: float = 1.0e5
 
     def __post_init__(self) -> None:
         if not self.cutoff_hz > 0.0:
@@ -216,6 +220,8 @@ def prepare(
         t = log.time[start:end]
         qf = scipy.signal.sosfiltfilt(sos, log.q[start:end], axis=0)
         f = boom.piston_forces(log.p1[start:end], log.p2[start:end])
+        # a chamber at the sensor's floor is cavitating: its pressure says little of the force
+        low = (np.minimum(log.p1[start:end], log.p2[start:end]) < settings.min_pressure_pa)
         ff = scipy.signal.sosfiltfilt(sos, f, axis=0)
         v = np.gradient(qf, t, axis=0)
         a = np.gradient(v, t, axis=0)
@@ -226,7 +232,8 @@ def prepare(
         # rows within the filter's memory of a slow (friction reversal) sample are not Coulomb +
         # viscous either: the low-pass smears the friction jump over about 1 / cutoff
         c_dot = np.einsum("tkn,tn->tk", jc, v[keep])
-        slow = (np.abs(c_dot) < min_speed).astype(float)
+        slow = (np.abs(c_dot) < min_speed) | low[keep]
+        slow = slow.astype(float)
         kernel = np.ones(2 * half + 1)
         slow = np.stack([np.convolve(slow[:, k], kernel, mode="same") > 0 for k in range(slow.shape[1])], axis=1)
         parts.append({"t": t[keep], "q": qk, "v": v[keep], "a": a[keep], "tau": tau, "jc": jc, "slow": slow})

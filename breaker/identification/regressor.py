@@ -35,11 +35,15 @@ class ParameterLayout:
         actuators: Actuator names, one block of friction parameters each.
         directional: Separate friction for extension and retraction (4 per actuator:
             ``Fc+``, ``Fv+``, ``Fc-``, ``Fv-``) instead of 2 (``Fc``, ``Fv``).
+        offsets: One more column per actuator, a constant force ``f0`` (N; N m): pressure
+            sensor offsets, or anything else constant in actuator space. Not with
+            ``directional`` (where it is the difference of the two Coulomb forces).
     """
 
     bodies: tuple[str, ...]
     actuators: tuple[str, ...]
     directional: bool = False
+    offsets: bool = False
 
     @property
     def n_inertial(self) -> int:
@@ -49,7 +53,7 @@ class ParameterLayout:
     @property
     def per_actuator(self) -> int:
         """Friction parameters per actuator."""
-        return 4 if self.directional else 2
+        return (4 if self.directional else 2) + (1 if self.offsets else 0)
 
     @property
     def n_friction(self) -> int:
@@ -62,17 +66,32 @@ class ParameterLayout:
         return self.n_inertial + self.n_friction
 
     @property
+    def positive(self) -> np.ndarray:
+        """Which friction-block parameters must be positive (all but the offsets)."""
+        per = [True] * (4 if self.directional else 2) + ([False] if self.offsets else [])
+        return np.array(per * len(self.actuators), dtype=bool)
+
+    @property
     def names(self) -> tuple[str, ...]:
         """One name per column, e.g. ``"boom.mx"`` or ``"lift_cylinder.Fc+"``."""
         out = [f"{b}.{p}" for b in self.bodies for p in INERTIAL_NAMES]
         kinds = ("Fc+", "Fv+", "Fc-", "Fv-") if self.directional else ("Fc", "Fv")
+        kinds = (*kinds, "f0") if self.offsets else kinds
         out += [f"{a}.{k}" for a in self.actuators for k in kinds]
         return tuple(out)
 
 
-def layout(boom: Boom, directional: bool = False) -> ParameterLayout:
-    """The parameter layout of ``boom``'s regressor."""
-    return ParameterLayout(tuple(boom.joint_names), tuple(boom.actuator_names), directional)
+def layout(boom: Boom, directional: bool = False, offsets: bool = False) -> ParameterLayout:
+    """The parameter layout of ``boom``'s regressor.
+
+    Raises:
+        IdentificationError: Both ``directional`` and ``offsets``.
+    """
+    if directional and offsets:
+        raise IdentificationError(
+            "options 'directional' and 'offsets'", "cannot be combined: the offset is the difference of the directional Coulomb forces"
+        )
+    return ParameterLayout(tuple(boom.joint_names), tuple(boom.actuator_names), directional, offsets)
 
 
 def inertial_parameters(boom: Boom) -> np.ndarray:
@@ -103,7 +122,7 @@ def actuator_jacobians(boom: Boom, q: np.ndarray) -> np.ndarray:
 
 
 def friction_regressor(
-    jc: np.ndarray, c_dot: np.ndarray, directional: bool = False
+    jc: np.ndarray, c_dot: np.ndarray, directional: bool = False, offsets: bool = False
 ) -> np.ndarray:
     """The friction block ``J_c^T Y_f(c_dot)`` for N samples.
 
@@ -111,6 +130,7 @@ def friction_regressor(
         jc: Actuator Jacobians, shape (N, m, n).
         c_dot: Stroke velocities (m/s, rad/s of a motor shaft), shape (N, m).
         directional: Separate coefficients for extension (c_dot > 0) and retraction.
+        offsets: Add a constant-force column per actuator.
 
     Returns:
         Array of shape (N, n, p m), p = 2 or 4, columns per actuator as in
@@ -127,6 +147,8 @@ def friction_regressor(
         per = np.stack([pos * 1.0, pos * c_dot, -(neg * 1.0), neg * c_dot], axis=-1)  # (N, m, 4)
     else:
         per = np.stack([s, c_dot], axis=-1)  # (N, m, 2)
+    if offsets:
+        per = np.concatenate([per, np.ones((*c_dot.shape, 1))], axis=-1)
     p = per.shape[-1]
     # column (k, i) of sample t is J_c[t, k, :] * per[t, k, i]
     out = jc.transpose(0, 2, 1)[:, :, :, None] * per[:, None, :, :]  # (N, n, m, p)
@@ -141,6 +163,7 @@ def full_regressor(
     a: np.ndarray,
     directional: bool = False,
     jc: np.ndarray | None = None,
+    offsets: bool = False,
 ) -> np.ndarray:
     """Rigid-body and friction regressor side by side, shape (N, n, size of the layout)."""
     q2 = np.atleast_2d(np.asarray(q, float))
@@ -148,7 +171,7 @@ def full_regressor(
     jc = actuator_jacobians(boom, q2) if jc is None else jc
     c_dot = np.einsum("tkn,tn->tk", jc, v2)
     return np.concatenate(
-        [rigid_body_regressor(boom, q2, v2, a), friction_regressor(jc, c_dot, directional)], axis=2
+        [rigid_body_regressor(boom, q2, v2, a), friction_regressor(jc, c_dot, directional, offsets)], axis=2
     )
 
 

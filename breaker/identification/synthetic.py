@@ -2,8 +2,8 @@
 
 Joint torques are ``boom.rnea(q, v, a)`` along a trajectory plus the seal friction of the
 URDF's ``breaker:friction`` (Stribeck curve, :class:`breaker.model.hydraulics.FrictionParams`)
-mapped through ``J_c^T``. The actuator force is split into chamber pressures with the rod side
-(or port B) held at ``back_pressure``; then encoder quantisation and pressure noise are added.
+mapped through ``J_c^T``. The actuator force is split into chamber pressures, the unloaded side held
+at ``back_pressure``; then encoder quantisation and pressure noise are added.
 """
 
 from __future__ import annotations
@@ -51,15 +51,17 @@ def synthetic_log(
         dt: Sample period (s).
         encoder_resolution: Encoder quantisation step (rad); 0 for none.
         pressure_noise: Standard deviation of the pressure noise (Pa).
-        back_pressure: Pressure of the rod side / port B (Pa).
+        back_pressure: Pressure of the unloaded chamber (Pa).
         seed: Random seed of the noise.
     """
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, duration, dt)
     q, v, a = trajectory(t)
     _, f = true_torques(boom, q, v, a)
-    p2 = np.full_like(f, back_pressure)
-    p1 = (f + p2 * boom.area_2) / boom.area_1
+    # the loaded side carries the force, the other stays at the back pressure
+    push = f >= 0.0
+    p1 = np.where(push, (f + back_pressure * boom.area_2) / boom.area_1, back_pressure)
+    p2 = np.where(push, back_pressure, (back_pressure * boom.area_1 - f) / boom.area_2)
     p1 = p1 + rng.normal(0.0, pressure_noise, p1.shape)
     p2 = p2 + rng.normal(0.0, pressure_noise, p2.shape)
     qm = np.round(q / encoder_resolution) * encoder_resolution if encoder_resolution > 0 else q

@@ -113,6 +113,7 @@ def friction_toml(friction: Sequence[FrictionEstimate], boom_name: str) -> str:
             f"viscous_extend = {_fmt(f.viscous_extend)}",
             f"viscous_retract = {_fmt(f.viscous_retract)}",
             "std = [" + ", ".join(_fmt(s) for s in f.std) + "]  # same order",
+            f"offset = {_fmt(f.offset)}  # constant force (sensor offsets), not friction",
             "",
         ]
     return "\n".join(lines)
