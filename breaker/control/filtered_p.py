@@ -9,6 +9,8 @@ import numpy as np
 from scipy import signal
 
 from breaker.control.errors import InvalidParameter
+from breaker.errors import ModelError
+from breaker.model import Boom
 
 #: Thesis Table 4.1 (theta1..theta4): gains and filter time constants, the method's defaults.
 THESIS_GAIN = (0.5, 0.7, 0.7, 0.6)
@@ -62,6 +64,44 @@ class FilteredPGains:
         if len(g) != n or len(t) != n:
             raise InvalidParameter("gain/tau", (g, t), f"{n} values each (one per actuator)")
         return cls(tuple(g), tuple(t))
+
+
+def gains_from_boom(boom: Boom, scale: float = 1.0) -> FilteredPGains:
+    """Per-actuator gains from the boom's URDF, thesis Table 4.1 (times ``scale``) elsewhere.
+
+    An actuator may carry ``<breaker:position_control gain="..." tau="..."/>`` (1/s, s); an
+    actuator without it takes the Table 4.1 entry of its position (times ``scale``) and the
+    Table 4.1 time constant.
+
+    Raises:
+        ModelError: An attribute is not a positive number.
+        InvalidParameter: The boom has more actuators than Table 4.1 entries and lacks gains.
+    """
+    n = len(boom.actuators)
+    gains: list[float] = []
+    taus: list[float] = []
+    for k, spec in enumerate(boom.description.actuators):
+        el = spec.extra.get("position_control", {})
+        default_k = scale * THESIS_GAIN[k] if k < len(THESIS_GAIN) else None
+        default_t = THESIS_TAU[k] if k < len(THESIS_TAU) else None
+        values = []
+        for attr, default in (("gain", default_k), ("tau", default_t)):
+            raw = el.get(attr)
+            if raw is None:
+                if default is None:
+                    raise InvalidParameter("gain/tau", n, f"<breaker:position_control> on actuator '{spec.name}'")
+                values.append(default)
+                continue
+            try:
+                v = float(raw)
+            except ValueError as err:
+                raise ModelError(f"actuator '{spec.name}' breaker:position_control", raw, f"{attr} must be a number") from err
+            if not (np.isfinite(v) and v > 0.0):
+                raise ModelError(f"actuator '{spec.name}' breaker:position_control", raw, f"{attr} must be positive")
+            values.append(v)
+        gains.append(values[0])
+        taus.append(values[1])
+    return FilteredPGains(tuple(gains), tuple(taus))
 
 
 class FilteredP:

@@ -36,7 +36,7 @@ from breaker.control.actuator_controller import ActuatorController
 from breaker.control.contact_detector import ContactDetector
 from breaker.control.deadband import DeadbandCompensation, compensation_for
 from breaker.control.errors import ControlError, InvalidParameter
-from breaker.control.filtered_p import FilteredPGains
+from breaker.control.filtered_p import FilteredPGains, gains_from_boom
 from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import ImpedanceFilter, TargetImpedance
 from breaker.control.stability import Environment, InnerLoop, check_stable, tool_compliance
@@ -88,9 +88,10 @@ class SequenceConfig:
 
     Attributes:
         dt: Control period (s).
-        gains: Actuator filtered-P gains (1/s, s); None takes thesis Table 4.1 times
-            ``gain_scale``.
-        gain_scale: Factor on the Table 4.1 gains when ``gains`` is None. Our gains are loop
+        gains: Actuator filtered-P gains (1/s, s); None reads them from the boom's URDF
+            (``<breaker:position_control gain tau/>`` in an actuator) and takes thesis Table 4.1
+            times ``gain_scale`` where absent.
+        gain_scale: Factor on the Table 4.1 gains used by default. Our gains are loop
             gains in 1/s (stroke error to velocity demand); twice the thesis' numbers keep the
             filtered-P loop well damped (zeta about 0.7 with tau = 0.2228 s) and meet the
             tracking targets on both shipped booms in simulation.
@@ -266,12 +267,7 @@ class BreakingSequence:
 
             ik = ClosedFormIK(boom)
         self.ik: PoseSolver = ik
-        n = len(boom.actuators)
-        if cfg.gains is None:
-            table = FilteredPGains.for_actuators(n)
-            gains = FilteredPGains(tuple(cfg.gain_scale * k for k in table.gain), table.tau)
-        else:
-            gains = cfg.gains
+        gains = gains_from_boom(boom, cfg.gain_scale) if cfg.gains is None else cfg.gains
         self.gains = gains
         self.valves = valves or compensation_for(boom)
         self.actuator = ActuatorController(gains, self.valves, cfg.dt, cfg.feedforward)
