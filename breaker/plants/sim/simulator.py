@@ -329,7 +329,9 @@ class Simulator(Plant):
         self._first_contact: float | None = None
         self._contact: str | None = None
         self._tool_force = np.zeros(3)
+        self._rock_names = [f"rock {i}" for i in range(len(self._rocks))]
         self._f_ext = np.zeros(3)
+        self._f_ext_xyz = (0.0, 0.0, 0.0)
         self._ext_on = False
 
         # ---------------------------------------------------------------- sensors
@@ -412,12 +414,14 @@ class Simulator(Plant):
         """
         if force is None:
             self._f_ext = np.zeros(3)
+            self._f_ext_xyz = (0.0, 0.0, 0.0)
             self._ext_on = False
             return
         f = np.asarray(force, dtype=float)
         if f.shape != (3,) or not np.all(np.isfinite(f)):
             raise PlantError(f"tool force must be three finite numbers (N), got {force!r}")
         self._f_ext = f.copy()
+        self._f_ext_xyz = (float(f[0]), float(f[1]), float(f[2]))
         self._ext_on = bool(np.any(f != 0.0))
 
     @property
@@ -625,9 +629,8 @@ class Simulator(Plant):
         env = self._hammer or self._ext_on or tool[2] < self._top_z + 0.05
         if env:
             jt = pin.computeFrameJacobian(self.model, self._jdata, qm, self._tool_frame, _LWA)[:3]
-            tool_v = jt @ v
-            f_env, kz, cz = self._contacts(tool, tool_v)
-            force = f_env + self._f_ext
+            fz, kz, cz = self._contacts(float(tool[0]), float(tool[1]), float(tool[2]), float(jt[2] @ v))
+            force = np.array([0.0, 0.0, fz]) + self._f_ext
             if self._hammer:
                 axis = oMi.rotation @ self._tool_axis_joint
                 force = force + (self._perc * math.sin(self._blow_w * (self._t + 0.5 * h))) * axis
@@ -917,23 +920,40 @@ class Simulator(Plant):
     def _fast_environment(
         self, q: np.ndarray, v: np.ndarray, tau_in: np.ndarray, acc: np.ndarray, tool: np.ndarray
     ) -> np.ndarray:
-        """Add the tool-tip forces to a fast step: ``(A + s u u^T)^-1 b`` by Sherman-Morrison."""
+        """Add the tool-tip forces to a fast step: ``(A + s u u^T)^-1 b`` by Sherman-Morrison.
+
+        ``A^-1`` is applied by ABA (with the step's armature): ``A^-1 x`` is the difference of
+        two ABA calls whose torques differ by ``x``.
+        """
         h, th = self._h, _THETA
-        jt = pin.computeFrameJacobian(self.model, self._jdata, q, self._tool_frame, _LWA)[:3]
-        tool_v = jt @ v
-        f_env, kz, cz = self._contacts(tool, tool_v)
-        force = f_env + self._f_ext
-        if self._hammer:
-            axis = self.data.oMi[self._tool_joint].rotation @ self._tool_axis_joint
-            force = force + (self._perc * math.sin(self._blow_w * (self._t + 0.5 * h))) * axis
+        model, data = self.model, self.data
+        jt = pin.computeFrameJacobian(model, self._jdata, q, self._tool_frame, _LWA)
         jz = jt[2]
-        tau_env = jt.T @ force
-        z = pin.aba(self.model, self.data, q, v, tau_in + tau_env, _WORLD)
-        if kz > 0.0 or cz > 0.0:
-            s = th * h * (cz + th * h * kz)
-            y = pin.aba(self.model, self.data, q, v, tau_in + jz) - acc
-            z = z - (s * float(jz @ z) / (1.0 + s * float(jz @ y))) * y
-        return np.asarray(z)
+        fz, kz, cz = self._contacts(float(tool[0]), float(tool[1]), float(tool[2]), float(jz @ v))
+        fx, fy, fz_ext = self._f_ext_xyz
+        fz += fz_ext
+        if self._hammer:
+            axis = data.oMi[self._tool_joint].rotation @ self._tool_axis_joint
+            a = self._perc * math.sin(self._blow_w * (self._t + 0.5 * h))
+            fx += a * float(axis[0])
+            fy += a * float(axis[1])
+            fz += a * float(axis[2])
+        stiff = kz > 0.0 or cz > 0.0
+        if fx == 0.0 and fy == 0.0:
+            if not stiff:
+                if fz == 0.0:
+                    return acc
+                return np.asarray(pin.aba(model, data, q, v, tau_in + fz * jz, _WORLD))
+            y = pin.aba(model, data, q, v, tau_in + jz, _WORLD) - acc  # A^-1 J_z^T
+            z = acc + fz * y
+        else:
+            tau_env = fx * jt[0] + fy * jt[1] + fz * jz
+            z = pin.aba(model, data, q, v, tau_in + tau_env, _WORLD)
+            if not stiff:
+                return np.asarray(z)
+            y = pin.aba(model, data, q, v, tau_in + jz, _WORLD) - acc
+        s = th * h * (cz + th * h * kz)
+        return np.asarray(z - (s * float(jz @ z) / (1.0 + s * float(jz @ y))) * y)
 
     # ------------------------------------------------------------------ environment
     def _no_contact(self) -> None:
@@ -949,9 +969,9 @@ class Simulator(Plant):
         self._tool_force[:] = 0.0
         self._contact = None
 
-    def _contacts(self, tool: np.ndarray, tool_v: np.ndarray) -> tuple[np.ndarray, float, float]:
-        """Contact force on the tool tip (N), and its stiffness and damping along Z."""
-        z, zd = float(tool[2]), float(tool_v[2])
+    def _contacts(self, x: float, y: float, z: float, zd: float) -> tuple[float, float, float]:
+        """Vertical contact force on the tool tip at (x, y, z) moving at zd (N), and its
+        stiffness (N/m) and damping (N s/m) along Z; updates the contact bookkeeping."""
         fz = 0.0
         kz = 0.0
         cz = 0.0
@@ -963,7 +983,7 @@ class Simulator(Plant):
             if z >= rock.top_z:
                 r.above = True
                 continue
-            if not rock.covers(float(tool[0]), float(tool[1])):
+            if (x - rock.x) ** 2 + (y - rock.y) ** 2 > rock.radius**2:
                 r.above = False  # below the top beside the rock: it cannot engage from the side
                 continue
             if r.broken or not r.above:
@@ -978,27 +998,28 @@ class Simulator(Plant):
             fz += fk
             kz += rock.stiffness
             cz += rock.damping
-            contact = f"rock {i}"
+            contact = self._rock_names[i]
         grid = False
-        if z < 0.0 and self.config.grid:
-            fg = -self.config.grid_stiffness * z - self.config.grid_damping * zd
+        cfg = self.config
+        if z < 0.0 and cfg.grid:
+            fg = -cfg.grid_stiffness * z - cfg.grid_damping * zd
             if fg > 0.0:
                 grid = True
                 fz += fg
-                kz += self.config.grid_stiffness
-                cz += self.config.grid_damping
+                kz += cfg.grid_stiffness
+                cz += cfg.grid_damping
                 contact = "grid" if contact is None else contact
         if grid and self._grid_armed:
             self._grid_impacts += 1
             self._grid_armed = False
-        elif z > self.config.impact_separation:
+        elif z > cfg.impact_separation:
             self._grid_armed = True
         self._grid_contact = grid
         if contact is not None and self._first_contact is None:
             self._first_contact = self._t
         self._contact = contact
-        self._tool_force[:] = (0.0, 0.0, fz)
-        return self._tool_force.copy(), kz, cz
+        self._tool_force[2] = fz
+        return fz, kz, cz
 
     def _account(self, h: float) -> None:
         alpha = self._feed_alpha
