@@ -100,6 +100,13 @@ def _pixels(path: Path) -> np.ndarray:
     return np.asarray(Image.open(path).convert("RGB"), dtype=float)
 
 
+def _boom_fraction(pixels: np.ndarray) -> float:
+    """Fraction of pixels with the boom's hue (any shading)."""
+    boom_rgb = np.array([(COLORS["boom"] >> 16) & 255, (COLORS["boom"] >> 8) & 255, COLORS["boom"] & 255])
+    hue = pixels / np.maximum(pixels.sum(axis=2, keepdims=True), 1.0)
+    return float((np.linalg.norm(hue - boom_rgb / boom_rgb.sum(), axis=2) < 0.05).mean())
+
+
 def _history(page: Page) -> list[dict[str, str]]:
     items: list[dict[str, str]] = page.eval_on_selector_all(
         "#history li", "els => els.map(e => ({kind: e.dataset.kind, text: e.dataset.text}))"
@@ -212,11 +219,12 @@ def test_click_a_cell_and_the_sequence_breaks_the_rock(fast: Served, browser: Br
     page.wait_for_selector("#report td[data-key=completed]", timeout=20_000)
     page.wait_for_function("n => document.querySelectorAll('#history li').length >= n", arg=len(history))
     assert _history(page)[: len(history)] == history
-    page.wait_for_timeout(1500)
-    page.screenshot(path=str(ARTIFACTS / "operator_page.png"), full_page=True)
     # the embedded meshcat view, and the same view on its own
     frame = page.frame_locator("#meshcat").locator("canvas")
     frame.wait_for(timeout=20_000)
+    page.wait_for_timeout(1500)
+    page.screenshot(path=str(ARTIFACTS / "operator_page.png"), full_page=True)
+    page.locator("#meshcat").screenshot(path=str(ARTIFACTS / "operator_page_view.png"))
     view = browser.new_page(viewport={"width": 1000, "height": 700})
     view.goto(fast.preview.url)
     view.wait_for_selector("canvas")
@@ -226,14 +234,11 @@ def test_click_a_cell_and_the_sequence_breaks_the_rock(fast: Served, browser: Br
     page.close()
     shot = _pixels(ARTIFACTS / "operator_page.png")
     assert shot.std() > 20.0
-    view_px = _pixels(ARTIFACTS / "meshcat_view.png")
-    assert view_px.std() > 10.0
-    # the boom itself is on the picture: pixels near its colour (lit, so allow for shading)
-    boom_rgb = np.array([(COLORS["boom"] >> 16) & 255, (COLORS["boom"] >> 8) & 255, COLORS["boom"] & 255])
-    hue = view_px / np.maximum(view_px.sum(axis=2, keepdims=True), 1.0)
-    want_hue = boom_rgb / boom_rgb.sum()
-    close = np.linalg.norm(hue - want_hue, axis=2) < 0.05
-    assert close.mean() > 0.005, f"boom-coloured pixels: {close.mean():.4f}"
+    for name in ("meshcat_view.png", "operator_page_view.png"):
+        view_px = _pixels(ARTIFACTS / name)
+        assert view_px.std() > 10.0, name
+        # the boom itself is on the picture: pixels near its colour (lit, so allow for shading)
+        assert _boom_fraction(view_px) > 0.005, f"{name}: boom-coloured pixels {_boom_fraction(view_px):.4f}"
 
 
 def test_stop_mid_motion_holds_the_boom(browser: Browser) -> None:
