@@ -216,8 +216,7 @@ def _log(name: str, duration: float, seed: int = 0) -> ExperimentLog:
 @pytest.mark.parametrize("name", BOOMS)
 def test_identification_from_a_prior_off_by_20_percent(name: str) -> None:
     true = boom(name)
-    prior = Boom.from_xml(perturbed_urdf(true, 1.2, 1.2))
-    data = prepare(prior, _log(name, 240.0))
+    prior, data = _data(name)
     result = identify(prior, data)
     # the written URDF loads and carries the identified gravity
     identified = Boom.from_xml(urdf_with_inertials(prior, result.bodies, result.friction))
@@ -240,6 +239,29 @@ def test_identification_from_a_prior_off_by_20_percent(name: str) -> None:
     assert all(is_realisable(result.phi[10 * k : 10 * k + 10]) for k in range(true.nq))
     assert np.all(np.isfinite(result.beta_std)) and result.condition_number > 1.0
     assert "condition number" in result.summary()
+
+
+@functools.cache
+def _data(name: str):  # type: ignore[no-untyped-def]
+    prior = Boom.from_xml(perturbed_urdf(boom(name), 1.2, 1.2))
+    return prior, prepare(prior, _log(name, 240.0))
+
+
+def test_torque_difference_form_identifies_the_same_model() -> None:
+    name = "x88_540r"
+    true = boom(name)
+    prior, data = _data(name)
+    plain = identify(prior, data)
+    diff = identify(prior, data, torque_difference=True)
+    assert diff.torque_difference and "torque-difference" in diff.summary()
+    rng = np.random.default_rng(4)
+    for q in rng.uniform(true.q_lower, true.q_upper, (50, true.nq)):
+        g = true.gravity(q)
+        scale = np.abs(g).max()
+        assert np.abs(diff.gravity(prior, q) - g).max() <= 0.02 * scale
+        assert np.abs(diff.gravity(prior, q) - plain.gravity(prior, q)).max() <= 0.01 * scale
+    for a, b in zip(plain.friction, diff.friction, strict=True):
+        assert b.coulomb == pytest.approx(a.coulomb, rel=0.05)
 
 
 def test_identified_torques_match_the_true_ones_on_fresh_data() -> None:

@@ -110,3 +110,32 @@ def test_breaker_identify_on_a_log_recorded_by_the_can_driver(tmp_path, capsys) 
     assert len(log) > 2000 and np.all(np.isfinite(log.p1))
     assert main(["identify", str(tmp_path / "missing.blf"), "--boom", "mc_compact"]) == 1
     assert "no such file" in capsys.readouterr().err
+
+
+def test_a_can_log_with_lost_encoder_frames_is_cut_at_the_fault(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import can
+
+    from breaker.cli.identify import simulate
+    from breaker.plants.can import CanDatabase
+
+    b = breaker.load_boom("mc_compact")
+    full = tmp_path / "run.asc"
+    simulate(b, full, periods=1, seed=2)
+    cut = tmp_path / "cut.asc"
+    db = CanDatabase.for_boom(b)
+    sync = db.sync.frame_id
+    encoders = {db.message(message).frame_id for message, _ in db.q_signals}
+    assert len(encoders) == b.nq
+    cycle = -1
+    with can.Logger(str(cut)) as writer:
+        for msg in can.LogReader(str(full)):
+            if msg.arbitration_id == sync:
+                cycle += 1
+            if msg.arbitration_id in encoders and 700 <= cycle < 710:
+                continue  # encoders lost for 10 cycles
+            writer.on_message_received(msg)
+    log = load_log(b, cut)
+    assert np.any(log.fault != "")
+    data = prepare(b, log)
+    assert any("plant fault" in m and "missing for" in m for m in data.skipped), data.skipped
+    assert data.time.max() < log.time[np.flatnonzero(log.fault != "")[0]]
