@@ -19,7 +19,13 @@ from pathlib import Path
 import numpy as np
 
 import breaker
-from breaker.identification import identify, perturbed_urdf, prepare, urdf_with_inertials, write_results
+from breaker.identification import (
+    identify,
+    perturbed_urdf,
+    prepare,
+    urdf_with_inertials,
+    write_results,
+)
 from breaker.identification.excitation import ExcitationLimits, design_excitation
 from breaker.identification.experiment import run_excitation
 from breaker.identification.force_check import (
