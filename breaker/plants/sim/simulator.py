@@ -739,7 +739,7 @@ class Simulator(Plant):
         tau = [0.0] * n
         armd = [0.0] * n
         vn = [0.0] * n
-        rocks_or_hammer = bool(self._rocks)
+        has_rocks = bool(self._rocks)
         cs = self._fast_c  # strokes at the current q, kept across calls
         jac = [0.0] * m
         krows = self._kin_rows
@@ -909,7 +909,7 @@ class Simulator(Plant):
                     xn, xdn = uk, 0.0  # settled: snap to rest
                 xd[k] = xdn
                 x[k] = 1.0 if xn > 1.0 else (-1.0 if xn < -1.0 else xn)
-            if rocks_or_hammer or self._hammer:
+            if has_rocks or self._hammer:
                 self._account(h)
             self._t += h
             self._steps += 1
