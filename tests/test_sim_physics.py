@@ -488,3 +488,29 @@ def test_general_step_for_a_cylinder_spanning_two_joints(boom: breaker.Boom) -> 
         sim.advance()
         worst = max(worst, abs(energy(p0, vol0) - e0))
     assert worst < 1e-3 * kinetic0 + 1e-5
+
+
+def test_internal_leakage_lets_a_loaded_motor_creep(boom: breaker.Boom) -> None:
+    """Closed ports, a steady torque: the leakage flow C_L dp is the displacement flow A w."""
+    k = next(k for k, a in enumerate(boom.actuators) if isinstance(a, RotaryMotor))
+    motor = boom.actuators[k]
+    assert isinstance(motor, RotaryMotor)
+    hyd = read_hydraulics(boom.description)
+    leak = hyd.actuators[k].chambers.leakage
+    force = np.array([0.0, 4000.0, 0.0])  # sideways at the tool: a slew torque
+    q = boom.neutral()
+    torque = float((boom.tool_jacobian(q).T @ force)[motor.index])
+    cfg = SimConfig(ideal_sensors=True, hold_low_pressure=5e6)
+    damp = damped(hyd, 3.0e6, 30.0, boom)  # viscous only: the ringing dies, the creep stays
+    sim = Simulator(boom, cfg, q0=q, hydraulics=damp)
+    sim.set_tool_force(force)
+    for _ in range(300):  # let the ringing settle into the creep
+        sim.advance()
+    q1, t1 = sim.truth.q[motor.index], sim.time
+    for _ in range(200):
+        sim.advance()
+    rate = (sim.truth.q[motor.index] - q1) / (sim.time - t1)
+    area = motor.displacement_rad
+    dp = torque / (motor.gear_ratio * area)  # port pressure difference carrying the torque
+    expected = leak * dp / area / motor.gear_ratio  # joint speed, towards the torque
+    assert rate == pytest.approx(expected, rel=0.05)
