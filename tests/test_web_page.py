@@ -326,3 +326,46 @@ def test_breaker_serve_bad_site_is_one_line(capsys: pytest.CaptureFixture[str]) 
     assert main(["serve", "--rocks", "77", "--no-view"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "77" in err and "11" in err
+
+
+def test_breaker_serve_over_the_can_driver(tmp_path: Path) -> None:
+    """The same page and sequence with the boom behind the CAN driver (virtual bus, simulated
+    nodes): the run completes and its bus traffic is a log that replays."""
+    from breaker.plants.can import LogReplayPlant
+
+    log = tmp_path / "serve.blf"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "breaker.cli", "serve", "--port", "0", "--no-view", "--speed", "0",
+         "--rocks", str(CELL), "--can-log", str(log)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        line = proc.stdout.readline() if proc.stdout else ""
+        assert line.startswith("operator page: "), line
+        url = line.split(": ", 1)[1].strip()
+        plant_line = proc.stdout.readline() if proc.stdout else ""
+        assert plant_line.startswith("plant: CanPlant"), plant_line
+        assert httpx.post(url + "api/start", json={"cell": CELL}, timeout=30).status_code == 200
+        deadline = time.monotonic() + 120
+        status: dict[str, Any] = {}
+        while time.monotonic() < deadline:
+            status = httpx.get(url + "api/status", timeout=10).json()
+            if status["report"] and status["state"] == "standby":
+                break
+            time.sleep(0.2)
+        assert status["report"] and status["report"]["completed"] is True, status
+        assert status["report"]["grid_impacts"] == 0
+        states = [e["text"] for e in status["events"] if e["kind"] == "state"]
+        assert states[:3] == ["rest", "unfold", "standby"] and "hammering" in states
+    finally:
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(timeout=30)
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()
+    assert rc == 130
+    boom = load_boom(BOOM)
+    with LogReplayPlant(boom, log) as replay:
+        assert not replay.finished
+        first = replay.read()
+        np.testing.assert_allclose(first.q, default_site(BOOM).rest_q, atol=1e-3)

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 
 import numpy as np
 
 from breaker.kinematics import Site, default_site, load_site
 from breaker.model import Boom, load_boom
+from breaker.plants.plant import Plant
 from breaker.viz import Preview
 from breaker.web import OperatorServer, Session
 from breaker.web.operator import simulated_machine
@@ -32,6 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="simulator seed (noise, break times)")
     parser.add_argument("--no-view", action="store_true", help="no meshcat view")
+    parser.add_argument(
+        "--can", action="store_true",
+        help="drive the boom through the CAN driver (the simulator as the boom's nodes on a virtual bus)",
+    )
+    parser.add_argument("--can-log", metavar="FILE", help="with --can, record all bus traffic (.blf, .asc, .log)")
 
 
 def _site(args: argparse.Namespace, boom: Boom) -> Site:
@@ -47,22 +54,30 @@ def run(args: argparse.Namespace) -> int:
     cells = None if args.rocks is None else tuple(args.rocks)
     for cell in cells or ():
         site.cell_center(cell)  # UnknownName lists the valid cells
-    plant, backend = simulated_machine(boom, site, cells=cells, seed=args.seed)
-    preview = None
-    if not args.no_view:
-        preview = Preview(boom, q=np.array(site.rest_q))
-        unreachable = [n for n, why in backend.reachability().items() if why is not None]
-        preview.show_site(site, unreachable=unreachable)
-        preview.show_site_workspace(site)
-        preview.frame_all()
-    with Session(plant, backend, site, preview=preview, speed=args.speed) as session:
-        server = OperatorServer(
-            session, host=args.host, port=args.port, meshcat_url=None if preview is None else preview.url
+    sim, backend = simulated_machine(boom, site, cells=cells, seed=args.seed)
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(sim)
+        plant: Plant = sim
+        if args.can or args.can_log:
+            # the controller talks CAN to the simulated boom's nodes, exactly as to the machine
+            from breaker.plants.can import virtual_can
+
+            plant = stack.enter_context(virtual_can(sim, log_path=args.can_log))
+        preview = None
+        if not args.no_view:
+            preview = stack.enter_context(Preview(boom, q=np.array(site.rest_q)))
+            unreachable = [n for n, why in backend.reachability().items() if why is not None]
+            preview.show_site(site, unreachable=unreachable)
+            preview.show_site_workspace(site)
+            preview.frame_all()
+        session = stack.enter_context(Session(plant, backend, site, preview=preview, speed=args.speed))
+        server = stack.enter_context(
+            OperatorServer(session, host=args.host, port=args.port, meshcat_url=None if preview is None else preview.url)
         )
-        with server:
-            print(f"operator page: {server.url}")
-            if preview is not None:
-                print(f"meshcat view:  {preview.url}")
-            sys.stdout.flush()
-            server.serve_forever()
+        print(f"operator page: {server.url}")
+        if preview is not None:
+            print(f"meshcat view:  {preview.url}")
+        print(f"plant: {type(plant).__name__}" + (f", bus traffic to {args.can_log}" if args.can_log else ""))
+        sys.stdout.flush()
+        server.serve_forever()
     return 0
