@@ -152,3 +152,20 @@ def test_bad_settings_are_refused(boom: breaker.Boom) -> None:
         sim.set_tool_force([1.0, 2.0])
     with pytest.raises(PlantError, match="shape"):
         sim.write(Command(np.zeros(len(boom.actuators) + 1)))
+
+
+def test_tool_force_can_follow_a_function_of_time(boom: breaker.Boom) -> None:
+    sim = Simulator(boom, SimConfig(ideal_sensors=True))
+    sim.set_tool_force(lambda t: [0.0, 0.0, -5000.0 if 0.1 <= t < 0.2 else 0.0])
+    seen = []
+    for _ in range(30):
+        sim.advance()
+        seen.append(sim.truth.external_force[2])
+    # evaluated at the start of each period: on for the ten periods starting in [0.1, 0.2)
+    assert sum(1 for f in seen if f == -5000.0) == 10
+    assert seen[-1] == 0.0
+    with pytest.raises(PlantError, match="tool force"):
+        sim.set_tool_force(lambda t: [1.0])
+    sim.set_tool_force([0.0, 0.0, -1.0])
+    sim.advance()
+    assert sim.truth.external_force[2] == -1.0

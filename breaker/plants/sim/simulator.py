@@ -65,7 +65,7 @@ Sensors
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -332,6 +332,7 @@ class Simulator(Plant):
         self._rock_names = [f"rock {i}" for i in range(len(self._rocks))]
         self._f_ext = np.zeros(3)
         self._f_ext_xyz = (0.0, 0.0, 0.0)
+        self._f_ext_fn: Callable[[float], Sequence[float]] | None = None
         self._ext_on = False
 
         # ---------------------------------------------------------------- sensors
@@ -406,12 +407,26 @@ class Simulator(Plant):
             self._cd = self._jc @ v
 
     # ------------------------------------------------------------------ public extras
-    def set_tool_force(self, force: np.ndarray | Sequence[float] | None) -> None:
-        """Inject a constant force at the tool tip (N, base frame); None removes it.
+    def set_tool_force(
+        self, force: np.ndarray | Sequence[float] | Callable[[float], Sequence[float]] | None
+    ) -> None:
+        """Inject a force at the tool tip (N, base frame); None removes it.
+
+        Args:
+            force: A constant force, or a function of simulation time (s) returning one,
+                evaluated at the start of every control period.
 
         Raises:
-            PlantError: Not three finite numbers.
+            PlantError: Not three finite numbers (also when the function returns such).
         """
+        if callable(force):
+            self._f_ext_fn = force
+            self._apply_tool_force(force(self._t))
+            return
+        self._f_ext_fn = None
+        self._apply_tool_force(force)
+
+    def _apply_tool_force(self, force: np.ndarray | Sequence[float] | None) -> None:
         if force is None:
             self._f_ext = np.zeros(3)
             self._f_ext_xyz = (0.0, 0.0, 0.0)
@@ -497,6 +512,8 @@ class Simulator(Plant):
         self._hammer = bool(command.hammer_on)
 
     def _advance(self) -> None:
+        if self._f_ext_fn is not None:
+            self._apply_tool_force(self._f_ext_fn(self._t))
         if self._fast:
             self._run_fast(self._n_sub)
         else:
