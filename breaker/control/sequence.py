@@ -104,6 +104,8 @@ class SequenceConfig:
             environment.
         environment_damping: Expected environment damping (N s/m).
         force_cutoff_hz: Low-pass corner of the force estimate (Hz).
+        detection_cutoff_hz: Low-pass corner of the estimate the contact detector sees (Hz),
+            faster than the regulation's to keep the detection delay short.
         contact_on_fraction: Contact is declared above this fraction of the feed force.
         contact_off_fraction: The rock counts as broken (or the tool lifted) when the force falls
             below this fraction of the force reference.
@@ -134,6 +136,7 @@ class SequenceConfig:
     environment_stiffness: float = 3.0e7
     environment_damping: float = 0.0
     force_cutoff_hz: float = 5.0
+    detection_cutoff_hz: float = 12.0
     contact_on_fraction: float = 0.15
     contact_off_fraction: float = 0.4
     precontact_margin_m: float = 0.25
@@ -151,7 +154,7 @@ class SequenceConfig:
     def __post_init__(self) -> None:
         positive = (
             "dt", "gain_scale", "impedance_stiffness", "impedance_frequency", "impedance_damping_ratio", "force_cutoff_hz",
-            "settle_s", "force_ramp_s", "stop_s", "cartesian_accel_m_s2", "min_move_s", "max_tracking_error_m",
+            "detection_cutoff_hz", "settle_s", "force_ramp_s", "stop_s", "cartesian_accel_m_s2", "min_move_s", "max_tracking_error_m",
         )
         for name in positive:
             v = getattr(self, name)
@@ -229,6 +232,7 @@ class CycleLog:
     q_ref: list[np.ndarray] = field(default_factory=list)
     force: list[np.ndarray] = field(default_factory=list)
     force_ref: list[float] = field(default_factory=list)
+    detection_force: list[float] = field(default_factory=list)
     hammer: list[bool] = field(default_factory=list)
     spool: list[np.ndarray] = field(default_factory=list)
 
@@ -272,6 +276,11 @@ class BreakingSequence:
         self.valves = valves or compensation_for(boom)
         self.actuator = ActuatorController(gains, self.valves, cfg.dt, cfg.feedforward)
         self.estimator = ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz)
+        w = 2.0 * math.pi * cfg.detection_cutoff_hz
+        kd = 2.0 / (w * cfg.dt)
+        self._det_alpha, self._det_beta = 1.0 / (1.0 + kd), (kd - 1.0) / (kd + 1.0)
+        self._det_prev = 0.0
+        self.detection_force = 0.0
         # the oil columns' compliance at the tool, at the grid centre on the rock top
         centre = np.array([*site.grid_center_m, site.rock_top_z_m])
         q_centre = ik.solve(centre, VERTICAL_PITCH, float(site.standby_q[0]), False)
@@ -450,6 +459,9 @@ class BreakingSequence:
             return self._neutral(n)
         self._last_state = state
         self.force = self.estimator.update(state, p1, p2, J_task_inv=self._J_inv)
+        raw_z = float(self.estimator.raw[2])
+        self.detection_force = self._det_beta * self.detection_force + self._det_alpha * (raw_z + self._det_prev)
+        self._det_prev = raw_z
         if not self._initialised:
             self._initialise(t, q)
         if self.phase is Phase.HOLD:
@@ -608,7 +620,7 @@ class BreakingSequence:
         self._x0[2] = max(z - self._descent_v * cfg.dt, self._z_stop)
         self._xd0 = np.array([0.0, 0.0, -self._descent_v, 0.0])
         self._impedance_reference(state, 0.0)
-        if self.detector.update(float(self.force[2])):
+        if self.detector.update(self.detection_force):
             self._contact(t, state)
             return
         if self._x0[2] <= self._z_stop + 1e-9 and self._descent_v < 1e-6:
@@ -820,6 +832,7 @@ class BreakingSequence:
         lg.q_ref.append(self._q_ref.copy())
         lg.force.append(self.force.copy())
         lg.force_ref.append(self.force_ref)
+        lg.detection_force.append(self.detection_force)
         lg.hammer.append(self.hammer_on)
         lg.spool.append(np.asarray(spool, float).copy())
 
