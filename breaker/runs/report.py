@@ -1,7 +1,26 @@
 """The run report: the issue's performance figures from the controller's log and the ground truth.
 
 Every key is in SI units. The targets (in simulation) are those of the issue; the thesis'
-results on the real boom are in brackets in :data:`REPORT_TARGETS`.
+results on the real boom are in :data:`REPORT_TARGETS`. Definitions (x0 the nominal reference,
+x the true tool tip, F the true upward force of rock and grid on the tool):
+
+* ``max_cartesian_error_m``: max |x0 - x| in the free-motion phases (move above the cell,
+  settle, approach until contact, retract, return).
+* ``static_error_m``: |x0 - x| at the end of the settle dwell above the cell.
+* ``approach_overshoot_m``: the largest excursion past the nominal at the turning points:
+  below it for 1.5 s after the stop at the break (the nominal is frozen where the break was
+  detected), above it for 1.5 s after the retract ends (the top), below it while settling above
+  the cell. The drop between the true break and its detection is ``break_lunge_m``.
+* ``max_tool_tilt_deg``: the tool axis against the vertical while the tool is over the grid.
+* ``contact_detection_delay_s``: detection minus the simulator's first rock contact.
+* ``contact_force_error_rel``: |mean F from 2 s after contact to the break - F_ref| / F_ref.
+* ``contact_force_overshoot_rel``: max over the hammering of F averaged over one blow period,
+  over F_ref, minus 1 (0 if never above).
+* ``force_estimate_error_n``: RMS of the estimate minus F while the tool touches the rock (F
+  includes the hammer's percussion; ``force_estimate_error_vs_blow_mean_n`` compares with F
+  averaged over a blow period instead).
+* ``grid_impacts``, ``blank_firing_s``: the simulator's counts.
+* ``completed``: the rock broke (simulator) and the sequence reached standby again.
 """
 
 from __future__ import annotations
