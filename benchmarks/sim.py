@@ -1,7 +1,8 @@
 """Real-time factor of the hydraulic simulator on a 60 s closed-valve-command scenario.
 
 For each boom: the simulator (fast path and, as a baseline, the general matrix path) runs 60 s
-of simulated time with every spool commanded to neutral, sensors on; beside it, in the same
+of simulated time with every spool commanded to neutral, sensors on (and, for information, the
+tool held on a rock with the hammer on: the contact path); beside it, in the same
 process, the raw Pinocchio ABA calls that the same number of physics steps need. Medians of a
 few repeats; the real-time factor from wall time and, beside it, from CPU time (less sensitive to
 other processes on a shared machine). Run: ``.venv/bin/python benchmarks/sim.py``.
@@ -17,17 +18,29 @@ import pinocchio as pin
 
 import breaker
 from breaker.model import boom_names
-from breaker.plants.sim import SimConfig, Simulator
+from breaker.plants.sim import Rock, SimConfig, Simulator
 from breaker.signals import Command
 
 SIM_TIME = 60.0
 REPEATS = 3
 
 
-def run_sim(boom: breaker.Boom, config: SimConfig, seconds: float) -> tuple[float, float, int]:
-    """Wall and CPU time (s) of ``seconds`` of closed-valve simulation, and the steps taken."""
-    sim = Simulator(boom, config=config, seed=1, initial_pressures="tank")
-    command = Command(np.zeros(len(boom.actuators)), hammer_on=False, enable=True)
+def run_sim(
+    boom: breaker.Boom, config: SimConfig, seconds: float, on_rock: bool = False
+) -> tuple[float, float, int]:
+    """Wall and CPU time (s) of ``seconds`` of closed-valve simulation, and the steps taken.
+
+    With ``on_rock`` the tool is pushed onto an unbreakable rock with the hammer on (the
+    contact path of every step).
+    """
+    rocks = []
+    if on_rock:
+        x, y, z = boom.tool_position(boom.neutral())
+        rocks = [Rock(float(x), float(y), float(z) - 0.002, break_time=1e9)]
+    sim = Simulator(boom, config=config, seed=1, initial_pressures="tank", rocks=rocks)
+    if on_rock:
+        sim.set_tool_force([0.0, 0.0, -3.0e4])
+    command = Command(np.zeros(len(boom.actuators)), hammer_on=on_rock, enable=True)
     cycles = round(seconds / sim.control_period)
     start, cpu = time.perf_counter(), time.process_time()
     for _ in range(cycles):
@@ -62,10 +75,10 @@ def main() -> None:
     print(header)
     for name in boom_names():
         boom = breaker.load_boom(name)
-        for label, fast in (("fast", True), ("general", False)):
+        for label, fast, on_rock in (("fast", True, False), ("general", False, False), ("on rock", True, True)):
             config = SimConfig(fast_path=fast)
-            seconds = SIM_TIME if fast else SIM_TIME / 6.0
-            runs = [run_sim(boom, config, seconds) for _ in range(REPEATS)]
+            seconds = SIM_TIME if fast and not on_rock else SIM_TIME / 6.0
+            runs = [run_sim(boom, config, seconds, on_rock) for _ in range(REPEATS)]
             wall = statistics.median(r[0] for r in runs) * SIM_TIME / seconds
             cpu = statistics.median(r[1] for r in runs) * SIM_TIME / seconds
             steps = round(runs[0][2] * SIM_TIME / seconds)
