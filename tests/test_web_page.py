@@ -242,7 +242,7 @@ def test_click_a_cell_and_the_sequence_breaks_the_rock(fast: Served, browser: Br
 
 
 def test_stop_mid_motion_holds_the_boom(browser: Browser) -> None:
-    served = Served(speed=4.0)
+    served = Served(speed=6.0)
     try:
         page = browser.new_page(viewport={"width": 1400, "height": 900})
         page.goto(served.server.url + "?view=0")
@@ -250,7 +250,7 @@ def test_stop_mid_motion_holds_the_boom(browser: Browser) -> None:
         page.click(f"#cell-{CELL}")
         page.click("#start")
         _wait_state(page, "move_above", 60_000)
-        page.wait_for_timeout(700)
+        page.wait_for_timeout(400)
         v_before = float(np.linalg.norm(served.sim.truth.v))
         assert v_before > 1e-3, "the boom should be moving when stopped"
         page.click("#stop")
