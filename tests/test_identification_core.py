@@ -198,6 +198,15 @@ def test_excitation_stays_inside_every_limit_and_starts_at_rest(name: str) -> No
     assert np.allclose((traj.position(t + h) - traj.position(t - h)) / (2 * h), traj.velocity(t), atol=1e-6)
     assert np.allclose((traj.velocity(t + h) - traj.velocity(t - h)) / (2 * h), traj.acceleration(t), atol=1e-6)
     assert np.isfinite(design.condition_number) and design.violation == 0.0
+    assert design.condition_number <= design.initial_condition_number * (1 + 1e-9)
+
+
+def test_optimising_the_excitation_lowers_the_condition_number() -> None:
+    b = boom("mc_compact")
+    design = design_excitation(b, period=10.0, harmonics=5, points=30, maxiter=8, base=base("mc_compact"), seed=3)
+    assert design.condition_number < 0.8 * design.initial_condition_number
+    t = np.linspace(0.0, design.trajectory.period, 1500)
+    assert np.min(constraint_values(b, design.trajectory, ExcitationLimits(), t)) >= -1e-6
 
 
 # ---------------------------------------------------------------- synthetic identification

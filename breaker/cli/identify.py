@@ -44,6 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--periods", type=int, default=12, help="with --simulate: excitation periods (10 s each)")
     parser.add_argument("--seed", type=int, default=0, help="with --simulate: sensor noise seed")
+    parser.add_argument(
+        "--optimise", type=int, default=0, metavar="N",
+        help="with --simulate: SLSQP iterations on the condition number (0: the scaled random start)",
+    )
 
 
 def _boom(arg: str | None, log: ExperimentLog | None) -> Boom:
@@ -53,7 +57,7 @@ def _boom(arg: str | None, log: ExperimentLog | None) -> Boom:
     return load_boom(name) if not name.endswith(".urdf") else Boom.from_urdf(name)
 
 
-def simulate(boom: Boom, path: Path, periods: int, seed: int) -> None:
+def simulate(boom: Boom, path: Path, periods: int, seed: int, optimise: int = 0) -> None:
     """Design an excitation, run it on the simulator and record ``path``."""
     from contextlib import nullcontext
 
@@ -61,7 +65,7 @@ def simulate(boom: Boom, path: Path, periods: int, seed: int) -> None:
     from breaker.plants.sim import Simulator
 
     design = design_excitation(
-        boom, period=10.0, harmonics=5, points=40, maxiter=0, limits=ExcitationLimits(velocity_fraction=0.6, joint_margin=0.1)
+        boom, period=10.0, harmonics=5, points=40, maxiter=optimise, limits=ExcitationLimits(velocity_fraction=0.6, joint_margin=0.1)
     )
     q0 = design.trajectory.position(np.array([0.0]))[0]
     can = path.suffix != ".npz"
@@ -77,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     """Identify and write the results."""
     path = Path(args.log)
     if args.simulate:
-        simulate(_boom(args.boom, None), path, args.periods, args.seed)
+        simulate(_boom(args.boom, None), path, args.periods, args.seed, args.optimise)
     pre = ExperimentLog.load(path) if path.suffix == ".npz" else None
     boom = _boom(args.boom, pre)
     log = pre if pre is not None else load_log(boom, path)

@@ -265,19 +265,24 @@ def design_excitation(
         ],
         options={"maxiter": maxiter, "ftol": 1e-6},
     )
-    x = res.x
-    viol = float(max(0.0, -np.min(constraint_values(boom, unpack(x), limits, times))))
-    if viol > 1e-6 or not np.isfinite(res.fun):
-        x, viol = x0, 0.0  # keep the feasible start if SLSQP ended outside
-    traj = unpack(x)
-    # dense check between the check points; shrink the oscillation about its mean until it
-    # holds there too
     dense = np.linspace(0.0, period, 25 * points, endpoint=False)
-    for _ in range(100):
-        viol = float(max(0.0, -np.min(constraint_values(boom, traj, limits, dense))))
-        if viol == 0.0:
-            break
-        traj = FourierTrajectory(period, traj.q0, 0.98 * traj.a, 0.98 * traj.b)
-    else:
-        raise IdentificationError("excitation", f"violates the limits by {viol:.3g} between check points")
-    return ExcitationDesign(traj, regressor_condition(boom, base, traj, times), cond0, viol)
+
+    def made_feasible(traj: FourierTrajectory) -> FourierTrajectory | None:
+        """Shrink the oscillation about its mean until the dense check holds."""
+        for _ in range(150):
+            if np.min(constraint_values(boom, traj, limits, dense)) >= 0.0:
+                return traj
+            traj = FourierTrajectory(period, traj.q0, 0.97 * traj.a, 0.97 * traj.b)
+        return None
+
+    candidates = [made_feasible(unpack(x0))]
+    if np.all(np.isfinite(res.x)):
+        candidates.append(made_feasible(unpack(res.x)))
+    feasible = [c for c in candidates if c is not None]
+    if not feasible:
+        raise IdentificationError("excitation", "no trajectory inside the limits was found")
+    conds = [regressor_condition(boom, base, c, times) for c in feasible]
+    best = int(np.argmin(conds))
+    traj = feasible[best]
+    viol = float(max(0.0, -np.min(constraint_values(boom, traj, limits, dense))))
+    return ExcitationDesign(traj, conds[best], cond0, viol)
