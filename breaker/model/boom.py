@@ -343,14 +343,18 @@ class Boom:
         """Linear Jacobian of the tool tip in base-frame axes (m/rad), shape (3, n)."""
         q = self._q(q)
         return np.asarray(
-            pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame, _WORLD)[:3]
+            pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame, _WORLD).reshape(
+                6, self.nq
+            )[:3]
         )
 
     def tool_frame_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Full 6 x n tool frame Jacobian (linear; angular), base-frame axes."""
         q = self._q(q)
         return np.asarray(
-            pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame, _WORLD)
+            pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame, _WORLD).reshape(
+                6, self.nq
+            )
         )
 
     def task_jacobian(self, q: np.ndarray) -> np.ndarray:
@@ -414,8 +418,12 @@ class Boom:
         oMf = self.data.oMf
         for k, cyl in self._cyl:
             d = (oMf[cyl.rod_frame].translation - oMf[cyl.base_frame].translation) / c[k]
-            jr = pin.getFrameJacobian(self.model, self.data, cyl.rod_frame, _WORLD)[:3]
-            jb = pin.getFrameJacobian(self.model, self.data, cyl.base_frame, _WORLD)[:3]
+            jr = pin.getFrameJacobian(self.model, self.data, cyl.rod_frame, _WORLD).reshape(
+                6, self.nq
+            )[:3]
+            jb = pin.getFrameJacobian(self.model, self.data, cyl.base_frame, _WORLD).reshape(
+                6, self.nq
+            )[:3]
             jc[k] = d @ (jr - jb)
         for k, mot in self._mot:
             jc[k, mot.index] = mot.gear_ratio
@@ -507,7 +515,8 @@ class Boom:
         """
         q = self._q(q)
         model, data = self.model, self.data
-        j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
+        # (6, n); Pinocchio hands back a flat (6,) array when n = 1
+        j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD).reshape(6, self.nq)
         tool = data.oMf[self.tool_frame]
         rot = tool.rotation.copy()
         axis = rot @ self._tool_axis_local
