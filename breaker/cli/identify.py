@@ -17,7 +17,6 @@ import numpy as np
 from breaker.identification import FilterSettings, identify, prepare, write_results
 from breaker.identification.errors import IdentificationError
 from breaker.identification.excitation import ExcitationLimits, design_excitation
-from breaker.identification.experiment import load_log, run_excitation
 from breaker.identification.log import ExperimentLog
 from breaker.model import Boom, boom_names, load_boom
 
@@ -61,6 +60,7 @@ def simulate(boom: Boom, path: Path, periods: int, seed: int, optimise: int = 0)
     """Design an excitation, run it on the simulator and record ``path``."""
     from contextlib import nullcontext
 
+    from breaker.identification.experiment import run_excitation
     from breaker.plants.can import virtual_can
     from breaker.plants.sim import Simulator
 
@@ -79,6 +79,8 @@ def simulate(boom: Boom, path: Path, periods: int, seed: int, optimise: int = 0)
 
 def run(args: argparse.Namespace) -> int:
     """Identify and write the results."""
+    from breaker.identification.experiment import load_log  # layer 4 (plants): only when run
+
     path = Path(args.log)
     if args.simulate:
         simulate(_boom(args.boom, None), path, args.periods, args.seed, args.optimise)
