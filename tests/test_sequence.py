@@ -197,3 +197,15 @@ def test_thesis_times_of_flight():
     assert ev["phase settle"] - ev["phase move_above"] == pytest.approx(15.0, abs=0.02)
     report = build_report(run)
     assert report["completed"] and report["max_cartesian_error_m"] <= 0.05
+
+
+def test_sequence_on_the_qp_ik():
+    """The sequence on the QP differential IK (what a boom without a closed form gets)."""
+    from breaker.control.qp_pose_solver import QpPoseSolver
+
+    boom, site = BOOMS["mc_compact"]
+    ik = QpPoseSolver(boom, np.array(site.standby_q), 0.01, site.floor_z_m - 0.01)
+    report = build_report(run_target(boom, site, 34, seed=4, ik=ik))
+    assert report["completed"] and report["grid_impacts"] == 0
+    missed = {k: report[k] for k in REPORT_KEYS if meets(k, report[k]) is False}
+    assert not missed, missed

@@ -41,7 +41,7 @@ from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import ImpedanceFilter, TargetImpedance
 from breaker.control.stability import Environment, InnerLoop, check_stable, tool_compliance
 from breaker.control.trajectory import Quintic, quintic_duration
-from breaker.errors import BreakerError, UnreachableTarget
+from breaker.errors import BreakerError, ModelError, UnreachableTarget
 from breaker.kinematics.site import Site
 from breaker.model import Boom, BoomState
 from breaker.signals import Command, SensorSample
@@ -269,7 +269,12 @@ class BreakingSequence:
         if ik is None:
             from breaker.kinematics.closed_form import ClosedFormIK
 
-            ik = ClosedFormIK(boom)
+            try:
+                ik = ClosedFormIK(boom)
+            except ModelError:  # not of the thesis' structure: the QP IK serves any boom
+                from breaker.control.qp_pose_solver import QpPoseSolver
+
+                ik = QpPoseSolver(boom, np.array(site.standby_q, float), cfg.dt, site.floor_z_m - 0.01)
         self.ik: PoseSolver = ik
         gains = gains_from_boom(boom, cfg.gain_scale) if cfg.gains is None else cfg.gains
         self.gains = gains
@@ -283,7 +288,7 @@ class BreakingSequence:
         self.detection_force = 0.0
         # the oil columns' compliance at the tool, at the grid centre on the rock top
         centre = np.array([*site.grid_center_m, site.rock_top_z_m])
-        q_centre = ik.solve(centre, VERTICAL_PITCH, float(site.standby_q[0]), False)
+        q_centre = ik.solve(centre, VERTICAL_PITCH, float(site.standby_q[0]), True)
         self.tool_compliance_z = float(tool_compliance(boom, q_centre)[2, 2])
         k_series = 1.0 / (1.0 / cfg.environment_stiffness + self.tool_compliance_z)
         self.impedance_z = TargetImpedance.design(
@@ -598,6 +603,7 @@ class BreakingSequence:
         self.impedance.reset()
         self.force_ref = 0.0
         self._xd0 = np.zeros(4)
+        self._reset_ik()
         self._event("approach")
 
     def _approach(self, t: float, state: BoomState) -> None:
@@ -727,6 +733,12 @@ class BreakingSequence:
         self._q_ref = q
         self._qd_ref = self._J_inv @ xd
 
+    def _reset_ik(self) -> None:
+        """Start a tracking IK (one with ``reset``) from the current joint reference."""
+        reset = getattr(self.ik, "reset", None)
+        if reset is not None:
+            reset(self._q_ref)
+
     def _hold_reference(self) -> None:
         self._qd_ref = np.zeros(self.boom.nq)
 
@@ -738,6 +750,7 @@ class BreakingSequence:
         fixed = self.config.travel_time_s if phase in (Phase.MOVE, Phase.RETURN) else None
         T = fixed if fixed is not None else self._cartesian_duration(start, goal)
         self._cart_traj = Quintic(start, goal, T, t)
+        self._reset_ik()
         self._joint_traj = None
         self._x0 = start
         self._set_phase(t, phase)
@@ -754,7 +767,7 @@ class BreakingSequence:
         ratio = 0.0
         for tau in np.linspace(0.02, 0.98, 25):
             x, xd, _ = path.sample(tau * T)
-            q = self.ik.solve(x[:3], float(x[3]), hint, False)
+            q = self.ik.solve(x[:3], float(x[3]), hint, True)
             hint = float(q[0])
             s = self.boom.state(q)
             qd = np.linalg.solve(s.J_task, xd)

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from breaker.control.sequence import BreakingSequence, SequenceConfig
+from breaker.control.sequence import BreakingSequence, PoseSolver, SequenceConfig
 from breaker.kinematics.site import Site
 from breaker.model import Boom
 from breaker.plants.can import virtual_can
@@ -72,6 +72,7 @@ def run_target(
     progress: Callable[[float], None] | None = None,
     can: bool = False,
     can_log: str | None = None,
+    ik: PoseSolver | None = None,
 ) -> RunRecord:
     """Serve one target from rest to standby in closed loop on the simulator.
 
@@ -91,8 +92,10 @@ def run_target(
         can: Run the controller over the virtual CAN bus (the simulator as the boom's nodes,
             the CAN driver in front), exactly as it would talk to the machine.
         can_log: With ``can``, record all bus traffic to this file (``.blf``, ``.asc``, ``.log``).
+        ik: The sequence's inverse kinematics; the boom's closed form by default (the QP IK
+            for booms without one).
     """
-    sequence = BreakingSequence(boom, site, config=config)
+    sequence = BreakingSequence(boom, site, ik=ik, config=config)
     sequence.start(target)
     the_rock = default_rock(site, target) if rock is None else rock
     dt = sequence.config.dt
