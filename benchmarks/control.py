@@ -29,6 +29,7 @@ _spec.loader.exec_module(_timing)
 median_us = _timing.median_us
 
 import breaker  # noqa: E402
+from breaker.control.qp_pose_solver import QpPoseSolver  # noqa: E402
 from breaker.control.sequence import BreakingSequence  # noqa: E402
 from breaker.kinematics.site import default_site  # noqa: E402
 from breaker.plants.sim import Simulator  # noqa: E402
@@ -77,6 +78,9 @@ def bench(name: str, target: int = 23) -> None:
         "IK (closed form)": lambda: seq.ik.solve(x[:3], float(x[3]), float(s.q[0]), False),
         "actuator controller": lambda: seq.actuator.step(e, e, s.p1, s.p2),
     }
+    qp = QpPoseSolver(boom, np.array(site.standby_q), 0.01, site.floor_z_m - 0.01)
+    qp.reset(np.asarray(s.q, float))
+    parts["IK (QP step, the fallback)"] = lambda: qp.solve(x[:3], -np.pi, 0.0, False)
 
     def raw() -> None:
         pin.computeFrameJacobian(m, d, s.q, tool, W)

@@ -8,6 +8,7 @@ from breaker.control.errors import ControlError, InvalidParameter, UnstableImped
 from breaker.control.filtered_p import FilteredP, FilteredPGains
 from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import DiscreteAdmittance, ImpedanceFilter, TargetImpedance
+from breaker.control.qp_pose_solver import QpPoseSolver
 from breaker.control.sequence import (
     BreakingSequence,
     Phase,
@@ -44,6 +45,7 @@ __all__ = [
     "InvalidParameter",
     "Phase",
     "PoseSolver",
+    "QpPoseSolver",
     "Quintic",
     "SequenceConfig",
     "TargetImpedance",
