@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import signal
 import sys
 
 import numpy as np
@@ -79,5 +80,31 @@ def run(args: argparse.Namespace) -> int:
             print(f"meshcat view:  {preview.url}")
         print(f"plant: {type(plant).__name__}" + (f", bus traffic to {args.can_log}" if args.can_log else ""))
         sys.stdout.flush()
-        server.serve_forever()
+        interrupted = _serve_until_signal(server)
+    # the stack has closed: session stopped (valves neutral, hammer off), logs flushed
+    if interrupted:
+        print("breaker serve: interrupted", file=sys.stderr)
+        return 130
     return 0
+
+
+def _serve_until_signal(server: OperatorServer) -> bool:
+    """Serve until SIGINT or SIGTERM; whether a signal ended it.
+
+    Our own handlers (uvicorn takes them over while it serves and hands the signal back when it
+    stops) make Ctrl-C a clean shutdown whatever moment it lands in, never a stray
+    KeyboardInterrupt inside the clean-up.
+    """
+    received: list[int] = []
+
+    def on_signal(signum: int, frame: object) -> None:
+        received.append(signum)
+        server.request_exit()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        server.serve_forever()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return bool(received)

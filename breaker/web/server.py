@@ -56,8 +56,12 @@ class OperatorServer:
         return f"http://{self.host}:{self.port}/"
 
     def serve_forever(self) -> None:
-        """Serve in this thread until interrupted or :meth:`close` is called."""
+        """Serve in this thread until interrupted, :meth:`request_exit` or :meth:`close`."""
         self._server.run(sockets=[self._sock])
+
+    def request_exit(self) -> None:
+        """Ask a serving loop to finish (safe from a signal handler)."""
+        self._server.should_exit = True
 
     def start(self, timeout: float = 10.0) -> None:
         """Serve in a background thread; returns once the server accepts connections.
