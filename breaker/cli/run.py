@@ -63,6 +63,11 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     boom, site = boom_and_site(args.boom, args.site)
+    # make the output places before a minutes-long run, so a bad path fails at once
+    if args.report:
+        Path(args.report).parent.mkdir(parents=True, exist_ok=True)
+    if args.plot:
+        Path(args.plot).mkdir(parents=True, exist_ok=True)
     bars: list[Any] = []
 
     def progress(t: float) -> None:
