@@ -85,7 +85,11 @@ class DaqpBackend(QpBackend):
 
         self._solve = daqp.solve
         self._sense: np.ndarray | None = None
-        self._blower = np.full(0, -_INF)
+        # bound vectors (simple bounds first), reused while the problem's shape is unchanged
+        self._n_box = -1
+        self._no_box = np.zeros(0)
+        self._upper = np.zeros(0)
+        self._lower = np.zeros(0)
         self._sense_buf = np.zeros(0, dtype=np.int32)
 
     def reset(self) -> None:
@@ -102,18 +106,19 @@ class DaqpBackend(QpBackend):
         ub: np.ndarray | None = None,
     ) -> np.ndarray | None:
         """Solve with daqp (see :meth:`QpBackend.solve`); a box is passed as simple bounds."""
-        m = h.size
-        if lb is not None and ub is not None:
-            m += lb.size
-            upper = np.concatenate([ub, h])
-            if self._blower.size != h.size:
-                self._blower = np.full(h.size, -_INF)
-            lower = np.concatenate([lb, self._blower])
-        else:
-            upper = h
-            if self._blower.size != m:
-                self._blower = np.full(m, -_INF)
-            lower = self._blower
+        if lb is None or ub is None:
+            lb = ub = self._no_box
+        nb = lb.size
+        m = nb + h.size
+        upper, lower = self._upper, self._lower
+        if upper.size != m or self._n_box != nb:
+            upper = self._upper = np.zeros(m)
+            lower = self._lower = np.full(m, -_INF)
+            self._n_box = nb
+        if nb:
+            upper[:nb] = ub
+            lower[:nb] = lb
+        upper[nb:] = h
         sense = self._sense
         if sense is None or sense.size != m:
             sense = np.zeros(m, dtype=np.int32)

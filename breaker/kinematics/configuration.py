@@ -16,8 +16,9 @@ _NO_JACOBIAN.setflags(write=False)
 class Configuration:
     """The boom's tool kinematics, strokes and J_c at ``q`` (computed once per IK step).
 
-    One Pinocchio call (the tool frame Jacobian, which also runs the forward kinematics) plus
-    the exact stroke map. Arrays are owned by this object; do not modify them.
+    One Pinocchio call (the tool frame Jacobian, which also runs the forward kinematics), the
+    tool frame's placement, and the exact stroke map. Arrays are owned by this object; do not
+    modify them.
 
     Args:
         boom: The boom.
@@ -59,17 +60,18 @@ class Configuration:
         smap = StrokeMap(boom) if stroke_map is None else stroke_map
         if jacobians:
             j6 = pin.computeFrameJacobian(model, data, q, boom.tool_frame, _WORLD)
-            tool = data.oMf[boom.tool_frame]
             self.J_tool: np.ndarray = j6[:3]
             self.J_rot: np.ndarray = j6[3:]
             self.strokes, self.J_c = smap.strokes_and_jacobian(q)
         else:
             pin.forwardKinematics(model, data, q)
-            tool = pin.updateFramePlacement(model, data, boom.tool_frame)
             self.J_tool = self.J_rot = self.J_c = _NO_JACOBIAN
             self.strokes = smap.strokes(q)
-        self.tool_position: np.ndarray = tool.translation.copy()
+        # the tool frame's homogeneous matrix, transposed into a fresh array: its rows are the
+        # (contiguous) axes and translation, owned here without further copies
+        T = pin.updateFramePlacement(model, data, boom.tool_frame).homogeneous.T.copy()
+        self.tool_position: np.ndarray = T[3, :3]
         axis = smap.tool_axis_column
         self.tool_axis: np.ndarray = (
-            tool.rotation[:, axis].copy() if axis >= 0 else tool.rotation @ smap.tool_axis_local
+            T[axis, :3] if axis >= 0 else T[:3, :3].T @ smap.tool_axis_local
         )

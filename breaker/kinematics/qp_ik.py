@@ -133,7 +133,7 @@ class QpIK:
         self._data = boom.model.createData()
         self._damping_A = math.sqrt(self.damping) * np.eye(boom.nq)
         self._zeros = np.zeros(boom.nq)
-        self._groups_key: tuple[bool, ...] = ()
+        self._groups_key: list[bool] | None = None
         self._groups_cache: tuple[list[Limit], list[Limit], list[Limit], list[Limit]] = (
             [],
             [],
@@ -142,6 +142,7 @@ class QpIK:
         )
         self._rows: tuple[int, int] | None = None  # rows of the rate, then rate + linear limits
         self._box_kinds: tuple[list[Limit], list[Limit]] = ([], [])
+        self._row_limits: list[Limit] = []  # the rate, linear and nonlinear rows, in this order
         self._no_rows = np.zeros((0, boom.nq))
         self._no_h = np.zeros(0)
         self._joint_limit = next((lim for lim in self.limits if isinstance(lim, JointLimit)), None)
@@ -204,7 +205,7 @@ class QpIK:
     def _groups(self) -> tuple[list[Limit], list[Limit], list[Limit], list[Limit]]:
         """Active limits: boxes, general rate rows, linear state rows, nonlinear state rows
         (cached while the ``active`` flags are unchanged)."""
-        key = tuple(lim.active for lim in self.limits)
+        key = [lim.active for lim in self.limits]
         if key != self._groups_key:
             on = [lim for lim in self.limits if lim.active]
             rows = [lim for lim in on if not lim.is_box]
@@ -216,11 +217,12 @@ class QpIK:
             )
             self._groups_key = key
             self._rows = None
-            boxes = self._groups_cache[0]
+            boxes, rate, linear, nonlinear = self._groups_cache
             self._box_kinds = (
                 [lim for lim in boxes if not lim.is_rate_limit],
                 [lim for lim in boxes if lim.is_rate_limit],
             )
+            self._row_limits = rate + linear + nonlinear
         return self._groups_cache
 
     def _box(
@@ -232,19 +234,21 @@ class QpIK:
         if not boxes:
             return None, None, False
         state_boxes, rate_boxes = self._box_kinds
-        state = [lim.bounds(config, dt) for lim in state_boxes]
-        rates = [lim.bounds(config, dt) for lim in rate_boxes]
-        r_lo = r_hi = None
-        if rates:
-            r_lo, r_hi = rates[0]
-            for lo, hi in rates[1:]:
+        r_lo: np.ndarray | None = None
+        r_hi: np.ndarray | None = None
+        if rate_boxes:
+            r_lo, r_hi = rate_boxes[0].bounds(config, dt)
+            for lim in rate_boxes[1:]:
+                lo, hi = lim.bounds(config, dt)
                 r_lo, r_hi = np.maximum(r_lo, lo), np.minimum(r_hi, hi)
-        if not state:
+        if not state_boxes:
             return r_lo, r_hi, False
-        s_lo, s_hi = state[0]
-        for lo, hi in state[1:]:
+        s_lo, s_hi = state_boxes[0].bounds(config, dt)
+        for lim in state_boxes[1:]:
+            lo, hi = lim.bounds(config, dt)
             s_lo, s_hi = np.maximum(s_lo, lo), np.minimum(s_hi, hi)
-        violated = bool(s_lo.max() > 0.0 or s_hi.min() < 0.0)
+        # (reductions of a few numbers are faster on Python floats than in numpy)
+        violated = max(s_lo.tolist()) > 0.0 or min(s_hi.tolist()) < 0.0
         if violated:
             g = self.recovery_gain
             s_lo = np.where(s_lo > 0.0, g * s_lo, s_lo)
@@ -301,20 +305,20 @@ class QpIK:
             c += obj.c
         boxes, rate, linear, nonlinear = self._groups()
         lb, ub, box_violated = self._box(boxes, config, dt)
-        cons = [lim.constraint(config, dt) for lim in rate]
-        cons += [lim.constraint(config, dt) for lim in linear]
-        cons += [lim.constraint(config, dt) for lim in nonlinear]
+        cons = [lim.constraint(config, dt) for lim in self._row_limits]
         if self._rows is None:
             sizes = [k.h.size for k in cons]
             self._rows = (sum(sizes[: len(rate)]), sum(sizes[: len(rate) + len(linear)]))
         n_rate, n_state = self._rows
-        if cons:
+        if len(cons) > 1:
             G = np.concatenate([k.G for k in cons])
             h = np.concatenate([k.h for k in cons])
+        elif cons:
+            G, h = cons[0]  # only read below (a copy is made before any change)
         else:
             G, h = self._no_rows, self._no_h
         # rate rows are >= 0: only state rows can be violated (beyond the margins' rounding)
-        rows_violated = bool(h.size and h.min() < -_ROUNDING)
+        rows_violated = bool(h.size) and min(h.tolist()) < -_ROUNDING
         recovering = rows_violated or box_violated
         h_used = h
         if rows_violated:
@@ -333,14 +337,16 @@ class QpIK:
             self.backend.reset()
             return IkStep(q0.copy(), np.zeros_like(q0), 0.0, "solver failed")
         dq = self._hold_rates(G, h, n_rate, dq, lb, ub)
-        m_start = h[n_state:]
+        m_start = h[n_state:] if n_state else h
         if not recovering:
             q1 = self._end_point(q0, dq, 1.0, False)
-            if not nonlinear:
-                return IkStep(q1, q1 - q0, 1.0, "ok")
-            # skip the end-point evaluation when every row provably holds (second-order bounds)
             step = q1 - q0
-            l1 = float(np.abs(step).sum())
+            if not nonlinear:
+                return IkStep(q1, step, 1.0, "ok")
+            # skip the end-point evaluation when every row provably holds (second-order bounds)
+            l1 = 0.0
+            for x in step.tolist():
+                l1 += abs(x)
             worst = 0.0
             for lim in nonlinear:
                 bound = lim.linearization_bound(l1)
@@ -348,8 +354,10 @@ class QpIK:
                     worst = math.inf
                     break
                 worst = max(worst, bound)
-            if worst < math.inf and float((m_start - G[n_state:] @ step).min()) >= worst:
-                return IkStep(q1, step, 1.0, "ok")
+            if worst < math.inf:
+                G_state = G[n_state:] if n_state else G
+                if min((m_start - G_state @ step).tolist()) >= worst:
+                    return IkStep(q1, step, 1.0, "ok")
         scale, end = self._cut_back(q0, dq, nonlinear, m_start, recovering)
         # A step along a curved limit (the floor, a stroke) is cut back to almost nothing: tighten
         # the linearised rows by the curvature overshoot seen at the whole step and solve again.
@@ -401,7 +409,7 @@ class QpIK:
     ) -> np.ndarray:
         """``q0 + scale dq``; with a joint limit, its bounds held exactly (or, for a joint that
         starts outside, not worsened)."""
-        q1 = q0 + scale * dq
+        q1 = q0 + dq if scale == 1.0 else q0 + scale * dq
         joint = self._joint_limit
         if joint is None or not joint.active:
             return q1

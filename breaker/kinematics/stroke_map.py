@@ -44,7 +44,6 @@ class StrokeMap:
         self._jc_template = np.zeros((self.n_actuators, n))
         for k, i, gear in self._mot:
             self._jc_template[k, i] = gear
-        self._tri_flat = [k * n + i for k, i, *_ in self._tri]
         #: The tool axis in the tool frame, and its column index if it is a unit basis vector
         #: (else -1): the per-boom constants :class:`Configuration` needs besides the strokes.
         self.tool_axis_local = np.asarray(boom.description.tool_axis, dtype=float)
@@ -75,17 +74,15 @@ class StrokeMap:
     def strokes_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Strokes, shape (m,), and J_c with ``c_dot = J_c q_dot``, shape (m, n), at ``q``."""
         c = [0.0] * self.n_actuators
-        dc = []
+        jc = self._jc_template.copy()
         qs = q.tolist()
         for k, i, off, kk, ab in self._tri:
             ang = qs[i] + off
             ck = math.sqrt(kk - 2.0 * ab * math.cos(ang))
             c[k] = ck
-            dc.append(ab * math.sin(ang) / ck)
+            jc[k, i] = ab * math.sin(ang) / ck
         for k, i, gear in self._mot:
             c[k] = gear * qs[i]
-        jc = self._jc_template.copy()
-        jc.flat[self._tri_flat] = dc
         if self._general:
             model, data = self.boom.model, self._data
             pin.computeJointJacobians(model, data, q)

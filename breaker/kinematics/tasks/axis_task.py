@@ -39,6 +39,7 @@ class AxisTask(Task):
     ):
         super().__init__(weight, gain)
         self.axis = np.array(DOWN)
+        self._skew = np.zeros((3, 3))  # scratch for residual(), overwritten on every call
         self.set_axis(axis)
 
     def set_axis(self, axis: np.ndarray | tuple[float, float, float]) -> None:
@@ -56,9 +57,13 @@ class AxisTask(Task):
     def residual(self, configuration: Configuration) -> Residual:
         """``sqrt(w) (-[a]x J_rot dq - gain (a* - a))``."""
         sw = self._sqrt_w
-        a0, a1, a2 = (sw * configuration.tool_axis).tolist()
-        # -[a]x J_rot: each column w of J_rot becomes w x a
-        skew = np.array([[0.0, a2, -a1], [-a2, 0.0, a0], [a1, -a0, 0.0]])
+        a0, a1, a2 = configuration.tool_axis.tolist()
+        a0, a1, a2 = sw * a0, sw * a1, sw * a2
+        # -[a]x J_rot: each column w of J_rot becomes w x a (the zero diagonal is never written)
+        skew = self._skew
+        skew[0, 1], skew[0, 2] = a2, -a1
+        skew[1, 0], skew[1, 2] = -a2, a0
+        skew[2, 0], skew[2, 1] = a1, -a0
         return Residual(
             skew @ configuration.J_rot, (sw * self.gain) * (configuration.tool_axis - self.axis)
         )

@@ -40,11 +40,10 @@ class PositionTask(Task):
 
     def residual(self, configuration: Configuration) -> Residual:
         """``sqrt(w) (J_tool dq - gain (p* - p))``."""
-        sw = self._sqrt_w
-        return Residual(
-            sw * configuration.J_tool,
-            (sw * self.gain) * (configuration.tool_position - self.target),
-        )
+        sw, k = self._sqrt_w, self._sqrt_w * self.gain
+        A, e = configuration.J_tool, configuration.tool_position - self.target
+        # a factor of exactly 1 (the default weight and gain) changes nothing: skip its product
+        return Residual(A if sw == 1.0 else sw * A, e if k == 1.0 else k * e)
 
     def error(self, configuration: Configuration) -> float:
         """Distance from the tool tip to the target (m)."""
