@@ -2,7 +2,8 @@
 
 One small class per solver, each keeping its warm-start state across control cycles:
 
-* ``daqp``: dual active-set solver, called directly; warm-started with the previous active set.
+* ``daqp``: dual active-set solver, called directly: a persistent model, warm-started with the
+  previous working set.
   The default (measured fastest on this problem, and exact: ``benchmarks/ik.py``).
 * ``quadprog``: Goldfarb-Idnani dual active set, called directly (it cannot be warm-started).
 * ``proxqp``: proxsuite's dense ProxQP, a persistent problem warm-started with the previous
@@ -76,24 +77,32 @@ class QpBackend(abc.ABC):
 
 
 class DaqpBackend(QpBackend):
-    """daqp, called directly, warm-started with the previous active set."""
+    """daqp, called directly, warm-started with the previous solve's working set.
+
+    A persistent ``daqp.Model`` keeps its workspace and its final working set between control
+    cycles; a problem of a new shape (or after a failed solve) is set up afresh. With a daqp
+    older than its ``Model``, each cycle calls ``daqp.solve`` with the previous active set.
+    """
 
     name = "daqp"
 
     def __init__(self) -> None:
         import daqp
 
+        self._daqp = daqp
         self._solve = daqp.solve
+        self._persistent = hasattr(daqp, "Model")
+        self._model: Any = None
         self._sense: np.ndarray | None = None
         # bound vectors (simple bounds first), reused while the problem's shape is unchanged
-        self._n_box = -1
+        self._shape = (-1, -1, -1)  # variables, simple bounds, rows
         self._no_box = np.zeros(0)
         self._upper = np.zeros(0)
         self._lower = np.zeros(0)
-        self._sense_buf = np.zeros(0, dtype=np.int32)
 
     def reset(self) -> None:
         """Forget the warm start."""
+        self._model = None
         self._sense = None
 
     def solve(
@@ -109,31 +118,49 @@ class DaqpBackend(QpBackend):
         if lb is None or ub is None:
             lb = ub = self._no_box
         nb = lb.size
-        m = nb + h.size
+        shape = (c.size, nb, h.size)
         upper, lower = self._upper, self._lower
-        if upper.size != m or self._n_box != nb:
-            upper = self._upper = np.zeros(m)
-            lower = self._lower = np.full(m, -_INF)
-            self._n_box = nb
+        if shape != self._shape:
+            upper = self._upper = np.zeros(nb + h.size)
+            lower = self._lower = np.full(nb + h.size, -_INF)
+            self._shape = shape
+            self.reset()
         if nb:
             upper[:nb] = ub
             lower[:nb] = lb
         upper[nb:] = h
-        sense = self._sense
-        if sense is None or sense.size != m:
-            sense = np.zeros(m, dtype=np.int32)
         try:
-            x, _, flag, info = self._solve(H, c, G, upper, lower, sense)
+            if not self._persistent or not upper.size:
+                return self._solve_once(H, c, G, upper, lower)
+            model = self._model
+            if model is None:
+                model = self._daqp.Model()
+                if model.setup(H, c, G, upper, lower)[0] < 0:
+                    return None
+                self._model = model
+            else:
+                model.update(H=H, f=c, A=G, bupper=upper, blower=lower)
+            x, _, flag, _ = model.solve()
         except Exception as err:  # daqp raises plain exceptions
+            self.reset()
             raise QpSolverError(self.name, str(err)) from err
+        if flag < 1:
+            self._model = None
+            return None
+        return x  # type: ignore[no-any-return]
+
+    def _solve_once(
+        self, H: np.ndarray, c: np.ndarray, G: np.ndarray, upper: np.ndarray, lower: np.ndarray
+    ) -> np.ndarray | None:
+        """One ``daqp.solve``, warm-started with the previous solve's active set."""
+        sense = self._sense
+        if sense is None:
+            sense = np.zeros(upper.size, dtype=np.int32)
+        x, _, flag, info = self._solve(H, c, G, upper, lower, sense)
         if flag < 1:
             self._sense = None
             return None
-        sense = self._sense_buf
-        if sense.size != m:
-            sense = self._sense_buf = np.zeros(m, dtype=np.int32)
-        np.not_equal(info["lam"], 0.0, out=sense, casting="unsafe")
-        self._sense = sense
+        self._sense = (info["lam"] != 0.0).astype(np.int32)
         return x  # type: ignore[no-any-return]
 
 
