@@ -67,11 +67,8 @@ class Configuration:
             pin.forwardKinematics(model, data, q)
             self.J_tool = self.J_rot = self.J_c = _NO_JACOBIAN
             self.strokes = smap.strokes(q)
-        # the tool frame's homogeneous matrix, transposed into a fresh array: its rows are the
-        # (contiguous) axes and translation, owned here without further copies
-        T = pin.updateFramePlacement(model, data, boom.tool_frame).homogeneous.T.copy()
-        self.tool_position: np.ndarray = T[3, :3]
+        # views of the tool frame's homogeneous matrix, a fresh array: no further copies
+        T = pin.updateFramePlacement(model, data, boom.tool_frame).homogeneous
+        self.tool_position: np.ndarray = T[:3, 3]
         axis = smap.tool_axis_column
-        self.tool_axis: np.ndarray = (
-            T[axis, :3] if axis >= 0 else T[:3, :3].T @ smap.tool_axis_local
-        )
+        self.tool_axis: np.ndarray = T[:3, axis] if axis >= 0 else T[:3, :3] @ smap.tool_axis_local

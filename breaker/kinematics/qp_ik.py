@@ -298,8 +298,8 @@ class QpIK:
                     b_rows.append(r.b)
         A = np.concatenate(A_rows)
         At = A.T
-        H = At @ A
-        c = At @ np.concatenate(b_rows)
+        H = At.dot(A)
+        c = At.dot(np.concatenate(b_rows))
         for obj in extra:
             H += obj.H
             c += obj.c
@@ -356,7 +356,7 @@ class QpIK:
                 worst = max(worst, bound)
             if worst < math.inf:
                 G_state = G[n_state:] if n_state else G
-                if min((m_start - G_state @ step).tolist()) >= worst:
+                if min((m_start - G_state.dot(step)).tolist()) >= worst:
                     return IkStep(q1, step, 1.0, "ok")
         scale, end = self._cut_back(q0, dq, nonlinear, m_start, recovering)
         # A step along a curved limit (the floor, a stroke) is cut back to almost nothing: tighten
@@ -368,7 +368,7 @@ class QpIK:
             q_full = self._end_point(q0, dq, 1.0, recovering)
             full = Configuration(self.boom, q_full, self.stroke_map, self._data, jacobians=False)
             m_exact = np.concatenate([lim.margin(full) for lim in nonlinear])
-            m_lin = m_start - G[n_state:] @ (q_full - q0)
+            m_lin = m_start - G[n_state:].dot(q_full - q0)
             h_ref[n_state:] -= 2.0 * np.maximum(m_lin - m_exact, 0.0) + _ROUNDING
             dq2 = self.backend.solve(H, c, G, h_ref, lb, ub)
             if dq2 is None or not np.isfinite(dq2).all():
@@ -398,7 +398,7 @@ class QpIK:
             dq = np.minimum(np.maximum(dq, lb), ub)
         if not n_rate:
             return dq
-        g = G[:n_rate] @ dq
+        g = G[:n_rate].dot(dq)
         over = g > h[:n_rate]
         if over.any():
             return dq * max(0.0, float((h[:n_rate][over] / g[over]).min()))

@@ -30,7 +30,7 @@ class JointLimit(Limit):
 
     def constraint(self, configuration: Configuration, dt: float) -> Constraint:
         """Rows ``dq <= q_upper - q`` and ``-dq <= q - q_lower``."""
-        return Constraint(self._G, self._bounds - self._G @ configuration.q)
+        return Constraint(self._G, self._bounds - self._G.dot(configuration.q))
 
     def bounds(self, configuration: Configuration, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """``q_lower - q <= dq <= q_upper - q``."""

@@ -48,7 +48,7 @@ class StrokeLimit(Limit):
     def constraint(self, configuration: Configuration, dt: float) -> Constraint:
         """Rows ``J_c dq <= c_max - c`` and ``-J_c dq <= c - c_min``."""
         pick = self._pick
-        return Constraint(pick @ configuration.J_c, self._bounds - pick @ configuration.strokes)
+        return Constraint(pick.dot(configuration.J_c), self._bounds - pick.dot(configuration.strokes))
 
     def linearization_bound(self, step_l1: float) -> float | None:
         """``max (a b / c_floor) * step_l1^2`` (m); None if a cylinder spans several joints."""
@@ -58,5 +58,5 @@ class StrokeLimit(Limit):
 
     def margin(self, end: Configuration) -> np.ndarray:
         """Exact ``c_max - c`` and ``c - c_min`` at ``end`` (m)."""
-        out: np.ndarray = self._bounds - self._pick @ end.strokes
+        out: np.ndarray = self._bounds - self._pick.dot(end.strokes)
         return out

@@ -43,4 +43,4 @@ class StrokeRateLimit(Limit):
 
     def constraint(self, configuration: Configuration, dt: float) -> Constraint:
         """Rows ``J_c dq <= Q/A_piston dt`` and ``-J_c dq <= Q/A_rod dt``."""
-        return Constraint(self._pick @ configuration.J_c, self._rates * dt)
+        return Constraint(self._pick.dot(configuration.J_c), self._rates * dt)

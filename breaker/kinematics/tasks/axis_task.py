@@ -56,17 +56,18 @@ class AxisTask(Task):
 
     def residual(self, configuration: Configuration) -> Residual:
         """``sqrt(w) (-[a]x J_rot dq - gain (a* - a))``."""
-        sw = self._sqrt_w
-        a0, a1, a2 = configuration.tool_axis.tolist()
-        a0, a1, a2 = sw * a0, sw * a1, sw * a2
+        sw, k = self._sqrt_w, self._sqrt_w * self.gain
+        # on Python floats: three numbers, cheaper than numpy calls
+        x0, x1, x2 = configuration.tool_axis.tolist()
+        t0, t1, t2 = self.axis.tolist()
+        a0, a1, a2 = sw * x0, sw * x1, sw * x2
         # -[a]x J_rot: each column w of J_rot becomes w x a (the zero diagonal is never written)
         skew = self._skew
         skew[0, 1], skew[0, 2] = a2, -a1
         skew[1, 0], skew[1, 2] = -a2, a0
         skew[2, 0], skew[2, 1] = a1, -a0
-        return Residual(
-            skew @ configuration.J_rot, (sw * self.gain) * (configuration.tool_axis - self.axis)
-        )
+        b = np.array((k * (x0 - t0), k * (x1 - t1), k * (x2 - t2)))
+        return Residual(skew.dot(configuration.J_rot), b)
 
     def error(self, configuration: Configuration) -> float:
         """Angle between the tool axis and the commanded direction (rad)."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from breaker.kinematics.configuration import Configuration
@@ -30,6 +32,8 @@ class PostureTask(Task):
             raise TaskError("q_ref", q_ref, "a vector of finite joint angles (rad)")
         self.q_ref = q.copy()
         self._A: np.ndarray | None = None
+        self._k = math.nan
+        self._k_array = np.array(math.nan)
 
     def residual(self, configuration: Configuration) -> Residual:
         """``sqrt(w) (dq - gain (q_ref - q))``."""
@@ -37,7 +41,11 @@ class PostureTask(Task):
         if self._A is None or self._A.shape[0] != n:
             self._A = self._sqrt_w * np.eye(n)
             self._A.setflags(write=False)
-        return Residual(self._A, (self._sqrt_w * self.gain) * (configuration.q - self.q_ref))
+        k = self._sqrt_w * self.gain
+        if k != self._k:
+            # a 0-d array multiplies a small array faster than a Python float (same product)
+            self._k, self._k_array = k, np.array(k)
+        return Residual(self._A, self._k_array * (configuration.q - self.q_ref))
 
     def error(self, configuration: Configuration) -> float:
         """Norm of ``q_ref - q`` (rad)."""

@@ -64,7 +64,7 @@ class Task(abc.ABC):
                 f"{type(self).__name__} defines neither residual nor objective"
             )
         At = r.A.T
-        return Objective(At @ r.A, At @ r.b)
+        return Objective(At.dot(r.A), At.dot(r.b))
 
     @abc.abstractmethod
     def error(self, configuration: Configuration) -> float:
