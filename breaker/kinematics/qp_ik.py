@@ -25,6 +25,7 @@ allow it and the position is approached as closely as that permits.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -50,6 +51,9 @@ from breaker.model import Boom
 #: Rounding of an exact margin evaluation (m or rad): nonlinear limits (strokes, floor) hold to
 #: this; joint limits hold exactly.
 _ROUNDING = 1e-12
+
+#: The ``active`` flag of a limit (the key of the cached limit groups).
+_ACTIVE = operator.attrgetter("active")
 
 #: Axis error below which the hammer counts as vertical (rad): 0.1 degree.
 VERTICAL_TOLERANCE = math.radians(0.1)
@@ -205,7 +209,7 @@ class QpIK:
     def _groups(self) -> tuple[list[Limit], list[Limit], list[Limit], list[Limit]]:
         """Active limits: boxes, general rate rows, linear state rows, nonlinear state rows
         (cached while the ``active`` flags are unchanged)."""
-        key = [lim.active for lim in self.limits]
+        key = list(map(_ACTIVE, self.limits))
         if key != self._groups_key:
             on = [lim for lim in self.limits if lim.active]
             rows = [lim for lim in on if not lim.is_box]
@@ -238,15 +242,17 @@ class QpIK:
         r_hi: np.ndarray | None = None
         if rate_boxes:
             r_lo, r_hi = rate_boxes[0].bounds(config, dt)
-            for lim in rate_boxes[1:]:
-                lo, hi = lim.bounds(config, dt)
-                r_lo, r_hi = np.maximum(r_lo, lo), np.minimum(r_hi, hi)
+            if len(rate_boxes) > 1:
+                for lim in rate_boxes[1:]:
+                    lo, hi = lim.bounds(config, dt)
+                    r_lo, r_hi = np.maximum(r_lo, lo), np.minimum(r_hi, hi)
         if not state_boxes:
             return r_lo, r_hi, False
         s_lo, s_hi = state_boxes[0].bounds(config, dt)
-        for lim in state_boxes[1:]:
-            lo, hi = lim.bounds(config, dt)
-            s_lo, s_hi = np.maximum(s_lo, lo), np.minimum(s_hi, hi)
+        if len(state_boxes) > 1:
+            for lim in state_boxes[1:]:
+                lo, hi = lim.bounds(config, dt)
+                s_lo, s_hi = np.maximum(s_lo, lo), np.minimum(s_hi, hi)
         # (reductions of a few numbers are faster on Python floats than in numpy)
         violated = max(s_lo.tolist()) > 0.0 or min(s_hi.tolist()) < 0.0
         if violated:
@@ -294,8 +300,9 @@ class QpIK:
                 if r is None:
                     extra.append(task.objective(config))
                 else:
-                    A_rows.append(r.A)
-                    b_rows.append(r.b)
+                    A_task, b_task = r
+                    A_rows.append(A_task)
+                    b_rows.append(b_task)
         A = np.concatenate(A_rows)
         At = A.T
         H = At.dot(A)
@@ -304,7 +311,17 @@ class QpIK:
             H += obj.H
             c += obj.c
         boxes, rate, linear, nonlinear = self._groups()
-        lb, ub, box_violated = self._box(boxes, config, dt)
+        state_boxes, rate_boxes = self._box_kinds
+        if len(state_boxes) == 1 and len(rate_boxes) == 1:
+            # the usual box (joint positions and velocities), unless the joints start outside
+            s_lo, s_hi = state_boxes[0].bounds(config, dt)
+            if max(s_lo.tolist()) > 0.0 or min(s_hi.tolist()) < 0.0:
+                lb, ub, box_violated = self._box(boxes, config, dt)
+            else:
+                r_lo, r_hi = rate_boxes[0].bounds(config, dt)
+                lb, ub, box_violated = np.maximum(s_lo, r_lo), np.minimum(s_hi, r_hi), False
+        else:
+            lb, ub, box_violated = self._box(boxes, config, dt)
         cons = [lim.constraint(config, dt) for lim in self._row_limits]
         if self._rows is None:
             sizes = [k.h.size for k in cons]
@@ -318,7 +335,8 @@ class QpIK:
         else:
             G, h = self._no_rows, self._no_h
         # rate rows are >= 0: only state rows can be violated (beyond the margins' rounding)
-        rows_violated = bool(h.size) and min(h.tolist()) < -_ROUNDING
+        h_min = min(h.tolist()) if h.size else math.inf
+        rows_violated = h_min < -_ROUNDING
         recovering = rows_violated or box_violated
         h_used = h
         if rows_violated:
@@ -336,10 +354,16 @@ class QpIK:
         if dq is None or (not self.backend.exact and not np.isfinite(dq).all()):
             self.backend.reset()
             return IkStep(q0.copy(), np.zeros_like(q0), 0.0, "solver failed")
-        dq = self._hold_rates(G, h, n_rate, dq, lb, ub)
+        if n_rate:
+            dq = self._hold_rates(G, h, n_rate, dq, lb, ub)
+        elif lb is not None and ub is not None:
+            dq = np.minimum(np.maximum(dq, lb), ub)  # (what _hold_rates does without rate rows)
         m_start = h[n_state:] if n_state else h
         if not recovering:
-            q1 = self._end_point(q0, dq, 1.0, False)
+            q1 = q0 + dq  # (what _end_point does for the whole step)
+            joint = self._joint_limit
+            if joint is not None and joint.active:
+                q1 = np.minimum(np.maximum(q1, joint.lower), joint.upper)
             step = q1 - q0
             if not nonlinear:
                 return IkStep(q1, step, 1.0, "ok")
@@ -348,13 +372,19 @@ class QpIK:
             for x in step.tolist():
                 l1 += abs(x)
             worst = 0.0
+            slope = 0.0
             for lim in nonlinear:
                 bound = lim.linearization_bound(l1)
                 if bound is None:
                     worst = math.inf
                     break
                 worst = max(worst, bound)
+                grad = lim.gradient_bound()
+                slope = math.inf if grad is None else max(slope, grad)
             if worst < math.inf:
+                # every linearised margin is >= h_min - slope * l1; else evaluate them
+                if h_min - slope * l1 >= worst:
+                    return IkStep(q1, step, 1.0, "ok")
                 G_state = G[n_state:] if n_state else G
                 if min((m_start - G_state.dot(step)).tolist()) >= worst:
                     return IkStep(q1, step, 1.0, "ok")

@@ -49,6 +49,11 @@ class FloorLimit(Limit):
             return None
         return 0.5 * self.reach * step_l1 * step_l1
 
+    def gradient_bound(self) -> float | None:
+        """``reach`` (m/rad): a revolute joint moves the tool tip at most at its distance from
+        the joint's axis; None without ``reach``."""
+        return self.reach
+
     def margin(self, end: Configuration) -> np.ndarray:
         """Exact ``z - z_min`` at ``end`` (m)."""
         return np.array([end.tool_position[2] - self.z_min])

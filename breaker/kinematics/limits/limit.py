@@ -62,6 +62,17 @@ class Limit(abc.ABC):
         """
         return None
 
+    def gradient_bound(self) -> float | None:
+        """An upper bound on ``|G_ij|`` over this limit's rows in every configuration (the
+        margins' rate of change per rad of any one joint), or None (the default) if none is
+        known.
+
+        With it a step ``dq`` changes each row's linearised margin by at most
+        ``gradient_bound() * sum |dq_i|``, so the end-point check can be skipped without even
+        evaluating ``G dq``. Only called for nonlinear state limits.
+        """
+        return None
+
     @property
     def name(self) -> str:
         """The limit's name, for reports."""

@@ -56,6 +56,13 @@ class StrokeLimit(Limit):
             return None
         return self._curvature * step_l1 * step_l1
 
+    def gradient_bound(self) -> float | None:
+        """``max a b / c_floor`` (m/rad): ``|dc/dq| = a b |sin| / c`` for a cylinder spanning one
+        joint; None if a cylinder spans several joints."""
+        if math.isinf(self._curvature):
+            return None
+        return self._curvature
+
     def margin(self, end: Configuration) -> np.ndarray:
         """Exact ``c_max - c`` and ``c - c_min`` at ``end`` (m)."""
         out: np.ndarray = self._bounds - self._pick.dot(end.strokes)
