@@ -24,9 +24,10 @@ allow it and the position is approached as closely as that permits.
 
 from __future__ import annotations
 
+import importlib
 import math
 import operator
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -51,6 +52,27 @@ from breaker.model import Boom
 #: Rounding of an exact margin evaluation (m or rad): nonlinear limits (strokes, floor) hold to
 #: this; joint limits hold exactly.
 _ROUNDING = 1e-12
+
+def _clip_py(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """``minimum(maximum(x, lower), upper)``."""
+    out: np.ndarray = np.minimum(np.maximum(x, lower), upper)
+    return out
+
+
+def _clip_ufunc() -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """numpy's ``clip`` ufunc (the same element-wise ``minimum(maximum())`` in one call instead
+    of two: half the cost on a few numbers), or :func:`_clip_py` where it is not found."""
+    for module in ("numpy._core.umath", "numpy.core.umath"):
+        try:
+            found = getattr(importlib.import_module(module), "clip", None)
+        except ImportError:
+            continue
+        if isinstance(found, np.ufunc):
+            return found
+    return _clip_py
+
+
+_clip = _clip_ufunc()
 
 #: The ``active`` flag of a limit (the key of the cached limit groups).
 _ACTIVE = operator.attrgetter("active")
@@ -357,13 +379,13 @@ class QpIK:
         if n_rate:
             dq = self._hold_rates(G, h, n_rate, dq, lb, ub)
         elif lb is not None and ub is not None:
-            dq = np.minimum(np.maximum(dq, lb), ub)  # (what _hold_rates does without rate rows)
+            dq = _clip(dq, lb, ub)  # (what _hold_rates does without rate rows)
         m_start = h[n_state:] if n_state else h
         if not recovering:
             q1 = q0 + dq  # (what _end_point does for the whole step)
             joint = self._joint_limit
             if joint is not None and joint.active:
-                q1 = np.minimum(np.maximum(q1, joint.lower), joint.upper)
+                q1 = _clip(q1, joint.lower, joint.upper)
             step = q1 - q0
             if not nonlinear:
                 return IkStep(q1, step, 1.0, "ok")
@@ -425,7 +447,7 @@ class QpIK:
         """Hold the box exactly (clip) and the general rate rows (the first ``n_rate``; scale
         down) against an overshoot at solver tolerance."""
         if lb is not None and ub is not None:
-            dq = np.minimum(np.maximum(dq, lb), ub)
+            dq = _clip(dq, lb, ub)
         if not n_rate:
             return dq
         g = G[:n_rate].dot(dq)
@@ -447,7 +469,7 @@ class QpIK:
         if recovering:
             lower = np.minimum(lower, q0)
             upper = np.maximum(upper, q0)
-        out: np.ndarray = np.minimum(np.maximum(q1, lower), upper)
+        out: np.ndarray = _clip(q1, lower, upper)
         return out
 
     def _cut_back(
