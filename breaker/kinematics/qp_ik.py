@@ -10,8 +10,8 @@ The tasks (:mod:`breaker.kinematics.tasks`) and limits (:mod:`breaker.kinematics
 return their term; the solver only stacks them. Limits hold beyond the QP solver's tolerance:
 the box is clipped exactly, rate rows are scaled exactly, and the step's end point is checked
 against the exact (nonlinear) strokes and tool height -- skipped only when second-order bounds
-prove the step safe -- and cut back (or re-solved with tightened rows, along a curved limit)
-until every limit holds. Joint limits then hold exactly; strokes and the floor to the rounding
+(with the rows' gradient bounds, or with ``G dq`` itself) prove the step safe -- and cut back
+(or re-solved with tightened rows, along a curved limit) until every limit holds. Joint limits then hold exactly; strokes and the floor to the rounding
 of their evaluation (``_ROUNDING`` = 1e-12 m). A configuration that starts outside a limit is
 driven back toward it (violated rows are asked to recover part of the way, or at worst not to
 get worse), so the QP never becomes infeasible.
