@@ -24,10 +24,9 @@ allow it and the position is approached as closely as that permits.
 
 from __future__ import annotations
 
-import importlib
 import math
 import operator
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -53,26 +52,13 @@ from breaker.model import Boom
 #: this; joint limits hold exactly.
 _ROUNDING = 1e-12
 
-def _clip_py(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """``minimum(maximum(x, lower), upper)``."""
+
+def _clip(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """``minimum(maximum(x, lower), upper)``: two ufunc calls, cheaper than ``np.clip`` on a few
+    numbers."""
     out: np.ndarray = np.minimum(np.maximum(x, lower), upper)
     return out
 
-
-def _clip_ufunc() -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
-    """numpy's ``clip`` ufunc (the same element-wise ``minimum(maximum())`` in one call instead
-    of two: half the cost on a few numbers), or :func:`_clip_py` where it is not found."""
-    for module in ("numpy._core.umath", "numpy.core.umath"):
-        try:
-            found = getattr(importlib.import_module(module), "clip", None)
-        except ImportError:
-            continue
-        if isinstance(found, np.ufunc):
-            return found
-    return _clip_py
-
-
-_clip = _clip_ufunc()
 
 #: The ``active`` flag of a limit (the key of the cached limit groups).
 _ACTIVE = operator.attrgetter("active")
