@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from breaker.model import load_boom
+from breaker.model import DEFAULT_BOOM, load_boom
 from breaker.plants.can.busload import bus_load, format_bus_load
 from breaker.plants.can.database import CanDatabase
 
@@ -15,7 +15,7 @@ HELP = "print the bit-stuffed worst-case CAN bus load of a boom's message layout
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``breaker can-load``."""
-    parser.add_argument("boom", nargs="?", default="x88_540r", help="shipped boom name or URDF path")
+    parser.add_argument("boom", nargs="?", default=DEFAULT_BOOM, help="shipped boom name or URDF path")
     parser.add_argument("--dbc", help="DBC file (default: the one the URDF names)")
     parser.add_argument("--bitrate", type=int, help="bit rate (bit/s); default the DBC's")
     parser.add_argument("--limit", type=float, default=50.0, help="exit 1 above this load (%%)")

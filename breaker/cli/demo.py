@@ -6,6 +6,7 @@ import argparse
 from typing import Any
 
 from breaker.cli.run import boom_and_site
+from breaker.model import DEFAULT_BOOM
 from breaker.runs.report import REPORT_KEYS, REPORT_TARGETS, build_report, meets
 from breaker.runs.scenario import run_target
 
@@ -32,7 +33,7 @@ _COLUMNS = (
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``breaker demo``."""
-    parser.add_argument("--boom", default="x88_540r", help="shipped boom name or URDF path")
+    parser.add_argument("--boom", default=DEFAULT_BOOM, help="shipped boom name or URDF path")
     parser.add_argument("--site", metavar="FILE", help="site TOML; the shipped site of the boom by default")
     parser.add_argument("--targets", type=int, nargs="+", default=list(THESIS_TARGETS), help="grid cells")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the rocks")

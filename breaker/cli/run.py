@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from breaker.kinematics.site import Site, default_site, load_site
-from breaker.model import Boom, load_boom
+from breaker.model import DEFAULT_BOOM, Boom, load_boom
 from breaker.runs.report import REPORT_KEYS, REPORT_TARGETS, build_report, meets
 from breaker.runs.scenario import run_target
 
@@ -19,7 +19,7 @@ HELP = "run the rock-breaking sequence on the simulator for one grid cell; repor
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``breaker run``."""
     parser.add_argument("--target", type=int, required=True, help="grid cell, row digit then column digit (11..66)")
-    parser.add_argument("--boom", default="x88_540r", help="shipped boom name or URDF path")
+    parser.add_argument("--boom", default=DEFAULT_BOOM, help="shipped boom name or URDF path")
     parser.add_argument("--site", metavar="FILE", help="site TOML; the shipped site of the boom by default")
     parser.add_argument("--report", metavar="FILE", help="write the JSON report here")
     parser.add_argument("--plot", metavar="DIR", help="write PNG plots into this folder")

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 
 from breaker.kinematics import Site, default_site, load_site
-from breaker.model import Boom, load_boom
+from breaker.model import DEFAULT_BOOM, Boom, load_boom
 from breaker.plants.plant import Plant
 from breaker.viz import Preview
 from breaker.web import OperatorServer, Session
@@ -22,7 +22,7 @@ HELP = "serve the operator page (grid, start, stop, live state, 3-D view) over t
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``breaker serve``."""
-    parser.add_argument("--boom", default="x88_540r", help="shipped boom name or URDF path")
+    parser.add_argument("--boom", default=DEFAULT_BOOM, help="shipped boom name or URDF path")
     parser.add_argument("--site", help="site TOML file (default: the shipped site of a shipped boom)")
     parser.add_argument("--host", default="127.0.0.1", help="address to listen on")
     parser.add_argument("--port", type=int, default=8000, help="TCP port (0: any free port)")

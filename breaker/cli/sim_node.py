@@ -6,7 +6,7 @@ import argparse
 import time
 
 from breaker.kinematics.site import Site, default_site, load_site
-from breaker.model import load_boom
+from breaker.model import DEFAULT_BOOM, load_boom
 from breaker.plants.can import CanConfig, VirtualBoomNode
 from breaker.plants.sim import Rock, Simulator
 
@@ -16,7 +16,7 @@ HELP = "run the hydraulic simulator as the boom's CAN nodes (encoders, pressures
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``breaker sim-node``."""
-    parser.add_argument("--boom", default="x88_540r", help="shipped boom name or URDF path")
+    parser.add_argument("--boom", default=DEFAULT_BOOM, help="shipped boom name or URDF path")
     parser.add_argument("--site", help="site TOML (default: the shipped site of the boom)")
     parser.add_argument("--interface", default="virtual", help="python-can interface (socketcan, pcan, kvaser, virtual, ...)")
     parser.add_argument("--channel", default="breaker", help="interface channel (can0, PCAN_USBBUS1, a virtual bus name)")

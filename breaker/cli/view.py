@@ -13,7 +13,7 @@ import numpy as np
 
 from breaker.errors import UnknownName
 from breaker.kinematics import Site, default_site, load_site
-from breaker.model import Boom, load_boom
+from breaker.model import DEFAULT_BOOM, Boom, load_boom
 from breaker.viz import Preview
 from breaker.viz.replay import replay
 
@@ -23,7 +23,7 @@ HELP = "open a meshcat preview of a boom (posable with --q) and its grid; prints
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``breaker view``."""
-    parser.add_argument("--boom", default="x88_540r", help="shipped boom name or URDF path")
+    parser.add_argument("--boom", default=DEFAULT_BOOM, help="shipped boom name or URDF path")
     parser.add_argument(
         "--q", type=float, nargs="+", metavar="RAD", help="posture (rad, one per joint); default the site's standby"
     )

@@ -16,7 +16,7 @@ from breaker.kinematics.workspace import (
     plot_workspace,
     vertical_workspace,
 )
-from breaker.model import load_boom
+from breaker.model import DEFAULT_BOOM, load_boom
 
 NAME = "workspace"
 HELP = "print the grid cells reachable with the hammer vertical; draw the region (--plot)"
@@ -25,7 +25,7 @@ HELP = "print the grid cells reachable with the hammer vertical; draw the region
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``breaker workspace``."""
     parser.add_argument(
-        "--boom", default="x88_540r", help="shipped boom name or URDF path (default: x88_540r)"
+        "--boom", default=DEFAULT_BOOM, help="shipped boom name or URDF path (default: %(default)s)"
     )
     parser.add_argument(
         "--site", help="site TOML file (default: the shipped site of a shipped boom)"

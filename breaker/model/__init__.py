@@ -9,9 +9,10 @@ from breaker.model.description import (
     EyeSpec,
     read_description,
 )
-from breaker.model.resources import boom_names, load_boom, urdf_path
+from breaker.model.resources import DEFAULT_BOOM, boom_names, load_boom, urdf_path
 
 __all__ = [
+    "DEFAULT_BOOM",
     "NAMESPACE",
     "Actuator",
     "ActuatorSpec",
