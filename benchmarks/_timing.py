@@ -1,10 +1,20 @@
-"""Shared timing helper for the benchmarks: medians of many short batches."""
+"""Shared timing helper for the benchmarks: medians of many short batches.
+
+Import it before anything that imports python-can: it takes the benchmarks folder off
+``sys.path``, where ``benchmarks/can.py`` (the issue's name for the CAN benchmark) would
+otherwise shadow the ``can`` package.
+"""
 
 from __future__ import annotations
 
 import statistics
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
+
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
 
 def per_call(fn: Callable[[], object], batches: int = 200, batch: int = 50) -> list[float]:

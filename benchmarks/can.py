@@ -11,29 +11,18 @@ what the bus path costs on top of the simulation; the real machine's cycle is 10
 
 from __future__ import annotations
 
-import importlib.util
 import statistics
-import sys
 import time
 import uuid
-from pathlib import Path
 
-# this file is named can.py: keep its folder off the path, or it would shadow python-can
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
-_spec = importlib.util.spec_from_file_location("_timing", _HERE / "_timing.py")
-assert _spec is not None and _spec.loader is not None
-_timing = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_timing)
-median_us = _timing.median_us
+import numpy as np
+from _timing import median_us  # before breaker: keeps benchmarks/can.py from shadowing python-can
 
-import numpy as np  # noqa: E402
-
-import breaker  # noqa: E402
-from breaker.plants.can import CanConfig, CanDatabase, CanPlant, VirtualBoomNode  # noqa: E402
-from breaker.plants.plant import Plant  # noqa: E402
-from breaker.plants.sim import Simulator  # noqa: E402
-from breaker.signals import Command, SensorSample  # noqa: E402
+import breaker
+from breaker.plants.can import CanConfig, CanDatabase, CanPlant, VirtualBoomNode
+from breaker.plants.plant import Plant
+from breaker.plants.sim import Simulator
+from breaker.signals import Command, SensorSample
 
 
 class Hold:

@@ -11,29 +11,18 @@ Pinocchio calls are timed beside it in the same process. Target (issue 5): media
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from _timing import median_us  # before breaker: keeps benchmarks/can.py from shadowing python-can
 
-# benchmarks/can.py would shadow python-can: drop this folder from the path, load _timing by file
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
-_spec = importlib.util.spec_from_file_location("_timing", _HERE / "_timing.py")
-assert _spec is not None and _spec.loader is not None
-_timing = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_timing)
-median_us = _timing.median_us
-
-import breaker  # noqa: E402
-from breaker.control.qp_pose_solver import QpPoseSolver  # noqa: E402
-from breaker.control.sequence import BreakingSequence  # noqa: E402
-from breaker.kinematics.site import default_site  # noqa: E402
-from breaker.plants.sim import Simulator  # noqa: E402
-from breaker.runs.scenario import default_rock  # noqa: E402
+import breaker
+from breaker.control.qp_pose_solver import QpPoseSolver
+from breaker.control.sequence import BreakingSequence
+from breaker.kinematics.site import default_site
+from breaker.plants.sim import Simulator
+from breaker.runs.scenario import default_rock
 
 W = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

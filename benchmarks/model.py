@@ -8,13 +8,8 @@ same run, and the ratios. Target (issue 2): within 2x of the raw calls, under 50
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pinocchio as pin
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import median_us
 
 import breaker
