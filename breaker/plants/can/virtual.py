@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -45,19 +46,12 @@ def virtual_can(
             f"SYNC period {db.period} s ({db.path})"
         )
     base = config or CanConfig()
-    cfg = CanConfig(
+    cfg = dataclasses.replace(
+        base,
         interface="virtual",
         channel=channel or f"breaker-{uuid.uuid4().hex[:12]}",
-        bitrate=base.bitrate,
         realtime=False,
-        stale_cycles=base.stale_cycles,
-        reply_timeout_s=base.reply_timeout_s,
-        startup_timeout_s=base.startup_timeout_s,
-        heartbeat_timeout_s=base.heartbeat_timeout_s,
-        jump_margin=base.jump_margin,
-        joint_margin_rad=base.joint_margin_rad,
         log_path=None if log_path is None else str(log_path),
-        bus_kwargs=base.bus_kwargs,
     )
     with VirtualBoomNode(plant, database=db, config=cfg):
         driver = CanPlant(plant.boom, cfg, database=db)
