@@ -238,22 +238,21 @@ class Boom:
         return Triangle(a, b, alpha, beta, float(rod @ axis - base @ axis), branch, theta_mid)
 
     def _init_fast_path(self) -> None:
-        """Arrays for the vectorised closed-form strokes used by :meth:`state`."""
-        tris = [(k, a) for k, a in self._cyl if a.triangle is not None]
-        self._fast_strokes = len(tris) == len(self._cyl)
-        self._tri_rows = np.array([k for k, _ in tris], dtype=int)
-        self._tri_idx = np.array([a.index for _, a in tris], dtype=int)
-        t = [a.triangle for _, a in tris]
-        self._tri_off = np.array([x.beta - x.alpha for x in t if x is not None])
-        self._tri_k = np.array([x.a**2 + x.b**2 + x.dz**2 for x in t if x is not None])
-        self._tri_ab = np.array([x.a * x.b for x in t if x is not None])
-        self._tri_2ab = 2.0 * self._tri_ab
-        self._mot_rows = np.array([k for k, _ in self._mot], dtype=int)
-        self._mot_idx = np.array([a.index for _, a in self._mot], dtype=int)
-        self._mot_gear = np.array([a.gear_ratio for _, a in self._mot])
-        self._c_template = np.zeros(len(self.actuators))
+        """Per-actuator constants (Python floats) for :meth:`strokes_and_jacobian`."""
+        self._tri: list[tuple[int, int, float, float, float]] = []  # row, col, offset, k, ab
+        self._general: list[tuple[int, Cylinder]] = []
+        for k, cyl in self._cyl:
+            t = cyl.triangle
+            if t is None:
+                self._general.append((k, cyl))
+            else:
+                self._tri.append(
+                    (k, cyl.index, t.beta - t.alpha, t.a**2 + t.b**2 + t.dz**2, t.a * t.b)
+                )
+        self._mot_gears = [(k, mot.index, mot.gear_ratio) for k, mot in self._mot]
         self._jc_template = np.zeros((len(self.actuators), self.nq))
-        self._jc_template[self._mot_rows, self._mot_idx] = self._mot_gear
+        for k, i, gear in self._mot_gears:
+            self._jc_template[k, i] = gear
         m = pin.crba(self.model, self.data, self.neutral())
         self._crba_full = bool(np.allclose(m, m.T))
 
@@ -444,6 +443,67 @@ class Boom:
             c[k] = mot.gear_ratio * q[mot.index]
         return c
 
+    def strokes_closed_form(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
+        """Strokes at ``q`` like :meth:`strokes`, fast: the law of cosines (thesis Eq. 2.3) for
+        cylinders that span exactly their joint, the eye frames for the others.
+
+        Args:
+            q: Joint positions (rad).
+            data: Pinocchio data for the eye frames (default: the boom's own).
+        """
+        c = [0.0] * len(self.actuators)
+        qs = q.tolist()
+        for k, i, off, kk, ab in self._tri:
+            c[k] = math.sqrt(kk - 2.0 * ab * math.cos(qs[i] + off))
+        for k, i, gear in self._mot_gears:
+            c[k] = gear * qs[i]
+        if self._general:
+            data = self.data if data is None else data
+            pin.framesForwardKinematics(self.model, data, q)
+            for k, cyl in self._general:
+                d = data.oMf[cyl.rod_frame].translation - data.oMf[cyl.base_frame].translation
+                c[k] = float(np.linalg.norm(d))
+        return np.array(c)
+
+    def strokes_and_jacobian(
+        self, q: np.ndarray, data: pin.Data | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Strokes, shape (m,), and J_c, shape (m, n), at ``q``, exact and fast: the law of
+        cosines and dc/dtheta = a b sin(q) / c for cylinders that span exactly their joint,
+        eye-frame Jacobians for the others (equal to :meth:`strokes` and
+        :meth:`actuator_jacobian`).
+
+        Args:
+            q: Joint positions (rad).
+            data: Pinocchio data for the eye frames (default: the boom's own).
+        """
+        c = [0.0] * len(self.actuators)
+        jc = self._jc_template.copy()
+        qs = q.tolist()
+        for k, i, off, kk, ab in self._tri:
+            ang = qs[i] + off
+            ck = math.sqrt(kk - 2.0 * ab * math.cos(ang))
+            c[k] = ck
+            jc[k, i] = ab * math.sin(ang) / ck
+        for k, i, gear in self._mot_gears:
+            c[k] = gear * qs[i]
+        if self._general:
+            model = self.model
+            data = self.data if data is None else data
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            for k, cyl in self._general:
+                d = data.oMf[cyl.rod_frame].translation - data.oMf[cyl.base_frame].translation
+                c[k] = float(np.linalg.norm(d))
+                jr = pin.getFrameJacobian(model, data, cyl.rod_frame, _WORLD).reshape(6, self.nq)[
+                    :3
+                ]
+                jb = pin.getFrameJacobian(model, data, cyl.base_frame, _WORLD).reshape(6, self.nq)[
+                    :3
+                ]
+                jc[k] = (d / c[k]) @ (jr - jb)
+        return np.array(c), jc
+
     def joints_from_strokes(self, c: np.ndarray, q_guess: np.ndarray | None = None) -> np.ndarray:
         """Joint positions (rad) producing strokes ``c``.
 
@@ -526,19 +586,7 @@ class Boom:
         j_task = np.empty((4, self.nq))
         j_task[:3] = j6[:3]
         j_task[3] = n @ j6[3:]
-        if self._fast_strokes:
-            ang = q[self._tri_idx] + self._tri_off
-            c_cyl = np.sqrt(self._tri_k - self._tri_2ab * np.cos(ang))
-            c = self._c_template.copy()
-            c[self._tri_rows] = c_cyl
-            c[self._mot_rows] = self._mot_gear * q[self._mot_idx]
-            jc = self._jc_template.copy()
-            jc[self._tri_rows, self._tri_idx] = self._tri_ab * np.sin(ang) / c_cyl
-        else:
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacements(model, data)
-            c = self.strokes_no_fk(q)
-            jc = self._jc_from_data(c)
+        c, jc = self.strokes_and_jacobian(q)
         m = pin.crba(model, data, q)
         m = m.copy() if self._crba_full else np.triu(m) + np.triu(m, 1).T
         g = pin.computeGeneralizedGravity(model, data, q).copy()
