@@ -3,7 +3,7 @@
 import pytest
 
 from breaker.control.contact_detector import ContactDetector
-from breaker.control.errors import InvalidParameter
+from breaker.errors import InvalidParameter
 
 
 def test_hysteresis_and_debounce():

@@ -7,8 +7,8 @@ from hypothesis import strategies as st
 
 from breaker.control.actuator_controller import ActuatorController
 from breaker.control.deadband import DeadbandCompensation, ValveSpec
-from breaker.control.errors import InvalidParameter
 from breaker.control.filtered_p import FilteredPGains
+from breaker.errors import InvalidParameter
 
 SPECS = [
     ValveSpec(1.67e-3, 35e5, 0.20, 0.15, 0.0254, 0.0159),

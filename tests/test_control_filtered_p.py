@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from breaker.control.errors import InvalidParameter
 from breaker.control.filtered_p import THESIS_GAIN, THESIS_TAU, FilteredP, FilteredPGains
+from breaker.errors import InvalidParameter
 
 
 def test_table_4_1_defaults():

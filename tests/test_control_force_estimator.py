@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from breaker.control.errors import InvalidParameter
 from breaker.control.force_estimator import ForceEstimator
+from breaker.errors import InvalidParameter
 from breaker.model import load_boom
 
 BOOMS = {name: load_boom(name) for name in ("x88_540r", "mc_compact")}

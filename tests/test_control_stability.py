@@ -7,7 +7,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from breaker.control.errors import InvalidParameter, UnstableImpedance
 from breaker.control.impedance import TargetImpedance
 from breaker.control.stability import (
     Environment,
@@ -17,6 +16,7 @@ from breaker.control.stability import (
     realised_admittance,
     worst_environment,
 )
+from breaker.errors import InvalidParameter, UnstableImpedance
 
 THESIS = TargetImpedance.design(1e6, 4 * math.pi, 1.5)
 

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from breaker.control.errors import InvalidParameter
 from breaker.control.trajectory import Quintic, quintic_duration
+from breaker.errors import InvalidParameter
 
 vec = st.lists(st.floats(-5, 5), min_size=3, max_size=3).map(np.array)
 

@@ -11,9 +11,8 @@ import os
 import numpy as np
 import pytest
 
-from breaker.control.errors import ControlError
 from breaker.control.sequence import BreakingSequence, Phase, SequenceConfig
-from breaker.errors import UnknownName, UnreachableTarget
+from breaker.errors import ControlError, UnknownName, UnreachableTarget
 from breaker.kinematics.site import default_site
 from breaker.model import load_boom
 from breaker.plants.sim import Rock, SimConfig, Simulator

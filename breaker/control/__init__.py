@@ -4,7 +4,6 @@ from breaker.control.actuator_controller import ActuatorController
 from breaker.control.contact_detector import ContactDetector
 from breaker.control.controller import Controller
 from breaker.control.deadband import DeadbandCompensation, ValveSpec, compensation_for
-from breaker.control.errors import ControlError, InvalidParameter, UnstableImpedance
 from breaker.control.filtered_p import FilteredP, FilteredPGains
 from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import DiscreteAdmittance, ImpedanceFilter, TargetImpedance
@@ -27,6 +26,7 @@ from breaker.control.stability import (
     worst_environment,
 )
 from breaker.control.trajectory import Quintic, quintic_duration
+from breaker.errors import ControlError, InvalidParameter, UnstableImpedance
 
 __all__ = [
     "ActuatorController",

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from breaker.control.deadband import DeadbandCompensation
-from breaker.control.errors import InvalidParameter
 from breaker.control.filtered_p import FilteredP, FilteredPGains
+from breaker.errors import InvalidParameter
 
 
 class ActuatorController:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from breaker.control.errors import InvalidParameter
+from breaker.errors import InvalidParameter
 
 
 class ContactDetector:

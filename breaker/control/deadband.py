@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from breaker.control.errors import InvalidParameter
+from breaker.errors import InvalidParameter
 from breaker.model import Boom
 from breaker.model.hydraulics import Hydraulics, read_hydraulics
 

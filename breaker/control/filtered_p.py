@@ -8,8 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from breaker.control.errors import InvalidParameter
-from breaker.errors import ModelError
+from breaker.errors import InvalidParameter, ModelError
 from breaker.model import Boom
 
 #: Thesis Table 4.1 (theta1..theta4): gains and filter time constants, the method's defaults.

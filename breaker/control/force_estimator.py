@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from breaker.control.errors import InvalidParameter
+from breaker.errors import InvalidParameter
 from breaker.model import Boom, BoomState
 
 

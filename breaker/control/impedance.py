@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from breaker.control.errors import InvalidParameter
+from breaker.errors import InvalidParameter
 
 
 def _positive(name: str, value: float, allow_zero: bool = False) -> float:

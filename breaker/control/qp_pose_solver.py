@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from breaker.control.errors import InvalidParameter
+from breaker.errors import InvalidParameter
 from breaker.kinematics import QpIK
 from breaker.model import Boom
 

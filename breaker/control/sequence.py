@@ -35,13 +35,18 @@ import numpy as np
 from breaker.control.actuator_controller import ActuatorController
 from breaker.control.contact_detector import ContactDetector
 from breaker.control.deadband import DeadbandCompensation, compensation_for
-from breaker.control.errors import ControlError, InvalidParameter
 from breaker.control.filtered_p import FilteredPGains, gains_from_boom
 from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import ImpedanceFilter, TargetImpedance
 from breaker.control.stability import Environment, InnerLoop, check_stable, tool_compliance
 from breaker.control.trajectory import Quintic, quintic_duration
-from breaker.errors import BreakerError, ModelError, UnreachableTarget
+from breaker.errors import (
+    BreakerError,
+    ControlError,
+    InvalidParameter,
+    ModelError,
+    UnreachableTarget,
+)
 from breaker.kinematics.site import Site
 from breaker.model import Boom, BoomState
 from breaker.signals import Command, SensorSample

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from breaker.control.errors import InvalidParameter, UnstableImpedance
 from breaker.control.impedance import TargetImpedance
+from breaker.errors import InvalidParameter, UnstableImpedance
 from breaker.model import Boom, Cylinder
 from breaker.model.hydraulics import Hydraulics, read_hydraulics
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from breaker.control.errors import InvalidParameter
+from breaker.errors import InvalidParameter
 
 #: Peak of ds/dtau for s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 (at tau = 1/2).
 PEAK_VELOCITY = 15.0 / 8.0
