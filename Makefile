@@ -24,15 +24,18 @@ typecheck: $(STAMP)
 unit: $(STAMP)
 	$(BIN)/pytest
 
-test: lint typecheck unit
+test: browser lint typecheck unit
 
 # Headless Chromium for the browser tests (tests/test_web_*.py): Debian's package, never a
-# browser downloaded by a test tool. Needs root (CI runs as root); skipped where it exists.
+# browser downloaded by a test tool. `make test` installs it first on a fresh machine; that needs
+# root or sudo (CI runs as root); nothing is done where it exists.
 CHROMIUM ?= /usr/bin/chromium
 browser:
 	@if [ ! -x $(CHROMIUM) ]; then \
-		apt-get install -y chromium || \
-		{ apt-get update && apt-get install -y chromium; }; \
+		SUDO=$$( [ "$$(id -u)" -eq 0 ] || echo sudo ); \
+		$$SUDO apt-get install -y chromium || \
+		{ $$SUDO apt-get update && $$SUDO apt-get install -y chromium; } || \
+		{ echo "make browser: could not install Debian's chromium (needs root or sudo); the browser tests need $(CHROMIUM)"; exit 1; }; \
 	fi
 	@$(CHROMIUM) --version 2>/dev/null || true
 
