@@ -102,7 +102,7 @@ def test_operator_stop_holds_safely_and_resumes():
                 break
         seq.stop()
         cmd = seq.step(sim.read())
-        assert seq.phase is Phase.HOLD and seq.state_name == "hold"
+        assert seq.phase is Phase.HOLD and seq.phase == "hold"
         assert not cmd.enable and not cmd.hammer_on and np.all(cmd.spool == 0.0)
         with pytest.raises(ControlError, match="resume"):
             seq.start(11)
@@ -158,7 +158,7 @@ def test_front_end_view_during_a_run():
     boom, site = BOOMS["x88_540r"]
     run = run_target(boom, site, 35, seed=5)
     seq = run.sequence
-    assert seq.state == "standby" and not seq.busy and not seq.hammer_on and seq.faults == []
+    assert seq.phase == "standby" and not seq.busy and not seq.hammer_on and seq.faults == []
     assert seq.force_estimate.shape == (3,)
     own = seq.report
     assert own is not None and own["outcome"] == "broken" and own["target"] == 35

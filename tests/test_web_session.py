@@ -53,7 +53,7 @@ def test_a_fault_in_the_cycle_goes_to_the_safe_hold(name: str) -> None:
     sim, base = _machine(name)
     site = base.sequence.site
     cell = next(n for n, why in base.reachability().items() if why is None)
-    backend = Injected(base, lambda op: op.state == "move_above", ModelError("joint", 1.0, "injected"))
+    backend = Injected(base, lambda op: op.phase == "move_above", ModelError("joint", 1.0, "injected"))
     with Session(sim, backend, site, speed=0.0) as session:
         session.request_start(cell)
         _until(lambda: session.status()["hold"])
@@ -75,7 +75,7 @@ def test_a_crashed_loop_leaves_the_plant_safe_and_stop_still_works() -> None:
     sim, base = _machine("x88_540r")
     site = base.sequence.site
     cell = next(n for n, why in base.reachability().items() if why is None)
-    backend = Injected(base, lambda op: op.state == "move_above", RuntimeError("bug in a controller"))
+    backend = Injected(base, lambda op: op.phase == "move_above", RuntimeError("bug in a controller"))
     session = Session(sim, backend, site, speed=0.0)
     session.start_loop()
     try:

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from breaker.control.sequence import FREE_MOTION, Phase
 from breaker.model.hydraulics import read_hydraulics
 from breaker.runs.scenario import RunRecord
 
@@ -49,7 +50,7 @@ REPORT_TARGETS: dict[str, tuple[str, float | bool | None, str]] = {
 }
 REPORT_KEYS = tuple(REPORT_TARGETS)
 
-FREE = ("move_above", "settle", "approach", "retract", "return")
+FREE = tuple(p.value for p in FREE_MOTION)
 
 
 def meets(key: str, value: object) -> bool | None:
@@ -88,18 +89,18 @@ def build_report(run: RunRecord) -> dict[str, Any]:
     max_err = float(err[free].max()) if free.any() else math.nan
 
     # static error: at the end of the settle dwell above the cell
-    settle = np.flatnonzero(phase == "settle")
+    settle = np.flatnonzero(phase == Phase.SETTLE.value)
     static = float(err[settle[-1]]) if settle.size else math.nan
 
     # overshoot at turning points: past the stop of the descent after the break (down), past the
     # top of the retract (up), and below the cell point while settling
     over = [0.0]
     lunge = math.nan
-    for name in ("stop", "retract"):
+    for name in (Phase.STOP.value, Phase.RETRACT.value):
         ii = np.flatnonzero(phase == name)
         if ii.size == 0:
             continue
-        if name == "stop":
+        if name == Phase.STOP.value:
             window = np.arange(ii[0], min(ii[-1] + 150, phase.size))
             over.append(float(np.max(x0[window, 2] - x_true[window, 2])))
             # the drop between the true break and the stop (the oil columns' spring releasing)
@@ -117,7 +118,7 @@ def build_report(run: RunRecord) -> dict[str, Any]:
     # tool tilt above the grid (true posture)
     tilt = 0.0
     above = np.array([site.cell_at(float(p[0]), float(p[1])) is not None for p in x_true]) & ~np.isin(
-        phase, ("unfold", "fold", "rest")
+        phase, (Phase.UNFOLD.value, Phase.FOLD.value, Phase.REST.value)
     )
     for k in np.flatnonzero(above)[::5]:
         axis = run.boom.tool_axis(q_true[k])
@@ -127,7 +128,7 @@ def build_report(run: RunRecord) -> dict[str, Any]:
     delay = math.nan
     if res is not None and res.contact_at is not None and run.first_contact_time is not None:
         delay = res.contact_at - run.first_contact_time
-    hammering = phase == "hammering"
+    hammering = phase == Phase.HAMMER.value
     f_true = run.tool_force_z[idx]
     # the feed force is the mean under the blows: average the true force over one blow period
     blow = read_hydraulics(run.boom.description).hammer.blow_frequency

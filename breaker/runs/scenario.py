@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from breaker.control.sequence import BreakingSequence, PoseSolver, SequenceConfig
+from breaker.control.sequence import BreakingSequence, Phase, PoseSolver, SequenceConfig
 from breaker.kinematics.site import Site
 from breaker.model import Boom
 from breaker.plants.can import virtual_can
@@ -125,7 +125,7 @@ def run_target(
             if progress is not None:
                 progress(sim.time)
             res = sequence.result
-            if sequence.phase.value == "hold" or (
+            if sequence.phase is Phase.HOLD or (
                 res is not None and res.outcome is not None and res.standby_at is not None and not sequence.busy
             ):
                 timed_out = False

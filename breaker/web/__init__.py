@@ -2,12 +2,11 @@
 
 from breaker.web.app import create_app
 from breaker.web.server import OperatorServer, ServerError
-from breaker.web.session import Event, SequenceBackend, Session, SessionError
+from breaker.web.session import Event, Session, SessionError
 
 __all__ = [
     "Event",
     "OperatorServer",
-    "SequenceBackend",
     "ServerError",
     "Session",
     "SessionError",

@@ -1,20 +1,20 @@
 """The rock-breaking sequence as the operator session's backend, and a simulated machine.
 
-:class:`SequenceOperator` adapts :class:`~breaker.control.sequence.BreakingSequence` to the
-:class:`~breaker.web.session.SequenceBackend` protocol: the page's requests become the
-sequence's commands, its public state becomes the page's status, and a finished target becomes
-a report (the controller's own view, plus the simulator's ground truth when the plant is one).
+:class:`SequenceOperator` puts a :class:`~breaker.control.sequence.BreakingSequence` behind the
+same :class:`~breaker.control.sequence.Operator` protocol, for the operator session: commands
+and state pass through, a finished target becomes a report (the controller's own view, plus the
+simulator's ground truth when the plant is one), and the page gets rocks and paths to draw.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-from breaker.control.sequence import BreakingSequence, CycleLog, TargetResult
+from breaker.control.sequence import BreakingSequence, CycleLog, Phase, TargetResult
 from breaker.errors import BreakerError, UnreachableTarget
 from breaker.kinematics import Site
 from breaker.model import Boom
@@ -28,7 +28,7 @@ TRACE_CYCLES = 3000
 
 
 class SequenceOperator:
-    """A :class:`BreakingSequence` behind the operator session's backend protocol.
+    """A :class:`BreakingSequence` as the operator session's :class:`~breaker.control.sequence.Operator`.
 
     With a simulator, each cycle's ground truth is recorded from the start of a target, and a
     finished target gets the same report as ``breaker run`` (:func:`breaker.runs.build_report`);
@@ -120,19 +120,43 @@ class SequenceOperator:
                 t = self.sim.truth
                 self._base = (t.grid_impacts, t.blank_firing_time)
 
-    def stop(self, reason: str) -> None:
+    def stop(self, reason: str = "operator stop") -> None:
         """Safe hold at the next cycle."""
         self.sequence.stop(reason)
 
-    def rest(self) -> None:
+    def resume(self) -> None:
+        """Leave the safe hold: back to standby."""
+        self.sequence.resume()
+
+    def return_to_rest(self) -> None:
         """Fold to rest (leaves the safe hold)."""
         self.sequence.return_to_rest()
 
     # ------------------------------------------------------------------ state
     @property
-    def state(self) -> str:
-        """The sequence phase's name."""
-        return self.sequence.state_name
+    def phase(self) -> Phase:
+        """The sequence's phase."""
+        return self.sequence.phase
+
+    @property
+    def hammer_on(self) -> bool:
+        """Whether the sequence commands the hammer on."""
+        return self.sequence.hammer_on
+
+    @property
+    def faults(self) -> Sequence[str]:
+        """The sequence's faults, in order."""
+        return self.sequence.faults
+
+    @property
+    def events(self) -> Sequence[tuple[float, str]]:
+        """The sequence's events, in order: (time (s), words)."""
+        return self.sequence.events
+
+    @property
+    def result(self) -> TargetResult | None:
+        """The controller's own record of the current or last target."""
+        return self.sequence.result
 
     @property
     def target(self) -> int | None:
@@ -147,7 +171,7 @@ class SequenceOperator:
     @property
     def force_estimate(self) -> np.ndarray:
         """Estimated force of the rock on the tool (N, base frame), shape (3,)."""
-        return np.asarray(self.sequence.force[:3], dtype=float)
+        return self.sequence.force_estimate
 
     @property
     def report(self) -> Mapping[str, Any] | None:

@@ -16,10 +16,11 @@ from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from types import TracebackType
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
+from breaker.control.sequence import Operator
 from breaker.errors import BreakerError
 from breaker.kinematics import Site
 from breaker.plants.plant import Plant
@@ -31,60 +32,6 @@ log = logging.getLogger(__name__)
 
 class SessionError(BreakerError):
     """An operator request was refused; the message says why."""
-
-
-@runtime_checkable
-class SequenceBackend(Protocol):
-    """What the session drives: the rock-breaking sequence in front of a plant.
-
-    A controller (``step``) with operator requests and read-only state. Requests raise a
-    :class:`~breaker.errors.BreakerError` when refused (unreachable cell, busy, ...).
-    """
-
-    def step(self, sample: SensorSample) -> Command:
-        """This cycle's command."""
-        ...
-
-    def start(self, cell: int) -> None:
-        """Break the rock on ``cell``: standby, above the cell, approach, hammer, return."""
-        ...
-
-    def stop(self, reason: str) -> None:
-        """Go to the safe hold now: valves neutral, hammer off."""
-        ...
-
-    def rest(self) -> None:
-        """Return to the rest pose."""
-        ...
-
-    @property
-    def state(self) -> str:
-        """The sequence state's name."""
-        ...
-
-    @property
-    def target(self) -> int | None:
-        """The cell being worked on."""
-        ...
-
-    @property
-    def busy(self) -> bool:
-        """True while the boom moves on its own (a start or rest is under way)."""
-        ...
-
-    @property
-    def force_estimate(self) -> np.ndarray | None:
-        """The estimated contact force on the tool (N, base frame), shape (3,)."""
-        ...
-
-    @property
-    def report(self) -> Mapping[str, Any] | None:
-        """The last finished run's report (SI units), if any."""
-        ...
-
-    def reachability(self) -> Mapping[int, str | None]:
-        """Per cell number: None if reachable, else the reason it is not."""
-        ...
 
 
 @dataclass
@@ -128,7 +75,7 @@ class Session:
 
     Args:
         plant: The plant (simulator now, CAN driver later).
-        backend: The sequence in front of it.
+        backend: The sequence in front of it (any :class:`~breaker.control.sequence.Operator`).
         site: The site (grid layout for the page).
         preview: A meshcat preview to update live, or None.
         speed: Plant seconds per wall second (simulator only); 0 runs as fast as the machine
@@ -139,7 +86,7 @@ class Session:
     def __init__(
         self,
         plant: Plant,
-        backend: SequenceBackend,
+        backend: Operator,
         site: Site,
         *,
         preview: Preview | None = None,
@@ -292,7 +239,7 @@ class Session:
                     self.preview.mark_cell(str(n), "selected" if n == cell else "cell")
 
     def _do_rest(self) -> None:
-        self.backend.rest()
+        self.backend.return_to_rest()
         self._hold = False
         self._stop_flag.clear()
 
@@ -338,7 +285,7 @@ class Session:
                     with self._lock:
                         self._status.fault = reason
                 self.plant.write(command)
-                state = self.backend.state
+                state = str(self.backend.phase)
                 if state != last_state:
                     self._event(sample.time, "state", state)
                     last_state = state

@@ -1,0 +1,156 @@
+"""The sequence's parts, assembled in one place from the boom, the site and the settings.
+
+The inverse kinematics (the boom's closed form, else the QP IK), the actuator gains and valves,
+the actuator controller, the force estimator, the contact detector and its faster low-pass, and
+the Z impedance designed against the oil columns' compliance and checked for stability.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from breaker.control.actuator_controller import ActuatorController
+from breaker.control.contact_detector import ContactDetector
+from breaker.control.deadband import DeadbandCompensation, compensation_for
+from breaker.control.filtered_p import FilteredPGains, gains_from_boom
+from breaker.control.force_estimator import ForceEstimator
+from breaker.control.impedance import ImpedanceFilter, TargetImpedance
+from breaker.control.sequence.config import SequenceConfig
+from breaker.control.stability import Environment, InnerLoop, check_stable, tool_compliance
+from breaker.errors import ModelError
+from breaker.kinematics.closed_form import VERTICAL_PITCH, ClosedFormIK
+from breaker.kinematics.site import Site
+from breaker.model import Boom
+
+
+class PoseSolver(Protocol):
+    """An inverse kinematics: tool tip position and pitch -> joint positions."""
+
+    def solve(
+        self, position: np.ndarray, pitch: float = VERTICAL_PITCH, slew_hint: float = 0.0, check_limits: bool = True
+    ) -> np.ndarray:
+        """Joint positions (rad) reaching ``position`` (m) with ``pitch`` (rad)."""
+        ...
+
+
+class DetectionFilter:
+    """First-order low-pass (bilinear transform) of the raw Z force the contact detector sees.
+
+    Args:
+        cutoff_hz: Corner frequency (Hz).
+        dt: Sample period (s).
+    """
+
+    def __init__(self, cutoff_hz: float, dt: float):
+        w = 2.0 * math.pi * cutoff_hz
+        kd = 2.0 / (w * dt)
+        self._alpha, self._beta = 1.0 / (1.0 + kd), (kd - 1.0) / (kd + 1.0)
+        self._prev = 0.0
+        self.output = 0.0
+
+    def update(self, raw: float) -> float:
+        """Feed one raw sample (N); returns the filtered value (N)."""
+        self.output = self._beta * self.output + self._alpha * (raw + self._prev)
+        self._prev = raw
+        return self.output
+
+
+@dataclass
+class SequenceParts:
+    """Everything the sequence is built from (see :func:`assemble`).
+
+    Attributes:
+        ik: The inverse kinematics.
+        gains: The actuator controller's gains.
+        valves: Deadband compensation of the valves.
+        actuator: The actuator controller (filtered P + feedforward + deadband compensation).
+        estimator: The contact force estimate (thesis Eq. 3.3), low-passed.
+        detection: The faster low-pass of the raw Z force the contact detector sees.
+        detector: The contact detector with hysteresis.
+        tool_compliance_z: The oil columns' compliance at the tool along Z, at the grid centre
+            on the rock top (m/N).
+        impedance_z: The designed Z impedance.
+        inner_loop: The position loop seen by the stability check.
+        environment: The expected environment of the stability check.
+        impedance: The discrete admittance filter (Z only).
+    """
+
+    ik: PoseSolver
+    gains: FilteredPGains
+    valves: DeadbandCompensation
+    actuator: ActuatorController
+    estimator: ForceEstimator
+    detection: DetectionFilter
+    detector: ContactDetector
+    tool_compliance_z: float
+    impedance_z: TargetImpedance
+    inner_loop: InnerLoop
+    environment: Environment
+    impedance: ImpedanceFilter
+
+
+def default_ik(boom: Boom, site: Site, config: SequenceConfig) -> PoseSolver:
+    """The boom's closed-form IK, or the QP IK for a boom not of the thesis' structure."""
+    try:
+        return ClosedFormIK(boom)
+    except ModelError:  # not of the thesis' structure: the QP IK serves any boom
+        from breaker.control.qp_pose_solver import QpPoseSolver
+
+        floor = site.floor_z_m - config.ik_floor_offset_m
+        return QpPoseSolver(boom, np.array(site.standby_q, float), config.dt, floor)
+
+
+def assemble(
+    boom: Boom,
+    site: Site,
+    config: SequenceConfig,
+    ik: PoseSolver | None = None,
+    valves: DeadbandCompensation | None = None,
+) -> SequenceParts:
+    """Build the sequence's parts.
+
+    Args:
+        boom: The boom model.
+        site: The site.
+        config: Method settings.
+        ik: Inverse kinematics; :func:`default_ik` when None.
+        valves: Deadband compensation; read from the boom's URDF when None.
+
+    Raises:
+        UnstableImpedance: The Z impedance is unstable against the expected environment.
+    """
+    cfg = config
+    ik = default_ik(boom, site, cfg) if ik is None else ik
+    gains = gains_from_boom(boom, cfg.gain_scale) if cfg.gains is None else cfg.gains
+    valves = valves or compensation_for(boom)
+    # the oil columns' compliance at the tool, at the grid centre on the rock top
+    centre = np.array([*site.grid_center_m, site.rock_top_z_m])
+    q_centre = ik.solve(centre, VERTICAL_PITCH, float(site.standby_q[0]), True)
+    compliance_z = float(tool_compliance(boom, q_centre)[2, 2])
+    k_series = 1.0 / (1.0 / cfg.environment_stiffness + compliance_z)
+    impedance_z = TargetImpedance.design(
+        cfg.impedance_stiffness, cfg.impedance_frequency, cfg.impedance_damping_ratio, k_series, cfg.environment_damping
+    )
+    inner_loop = InnerLoop(min(gains.gain), max(gains.tau), compliance_z)
+    environment = Environment(0.0, cfg.environment_damping, cfg.environment_stiffness)
+    if cfg.check_stability:
+        check_stable(impedance_z, environment, inner_loop)
+    on = cfg.contact_on_fraction * site.feed_force_n
+    return SequenceParts(
+        ik=ik,
+        gains=gains,
+        valves=valves,
+        actuator=ActuatorController(gains, valves, cfg.dt, cfg.feedforward),
+        estimator=ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz),
+        detection=DetectionFilter(cfg.detection_cutoff_hz, cfg.dt),
+        detector=ContactDetector(on, cfg.contact_release_ratio * on, cfg.contact_on_samples, cfg.contact_off_samples),
+        tool_compliance_z=compliance_z,
+        impedance_z=impedance_z,
+        inner_loop=inner_loop,
+        environment=environment,
+        impedance=ImpedanceFilter([None, None, impedance_z], cfg.dt),
+    )

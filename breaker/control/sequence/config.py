@@ -1,0 +1,143 @@
+"""The sequence's method settings: every tuning number named, with its unit.
+
+Numbers that describe a boom or a site (poses, heights, speeds, the feed force) are not here:
+they come from the URDF and the site file.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from breaker.control.filtered_p import FilteredPGains
+from breaker.errors import InvalidParameter
+
+
+@dataclass(frozen=True)
+class SequenceConfig:
+    """Method settings of the sequence (boom and site numbers come from the URDF and site file).
+
+    Attributes:
+        dt: Control period (s).
+        gains: Actuator filtered-P gains (1/s, s); None reads them from the boom's URDF
+            (``<breaker:position_control gain tau/>`` in an actuator) and takes thesis Table 4.1
+            times ``gain_scale`` where absent.
+        gain_scale: Factor on the Table 4.1 gains used by default. Our gains are loop
+            gains in 1/s (stroke error to velocity demand); twice the thesis' numbers keep the
+            filtered-P loop well damped (zeta about 0.7 with tau = 0.2228 s) and meet the
+            tracking targets on both shipped booms in simulation.
+        feedforward: Velocity feedforward weight (1).
+        impedance_stiffness: k_d along Z (N/m).
+        impedance_frequency: Natural frequency of the coupled Z impedance (rad/s).
+        impedance_damping_ratio: Its damping ratio (1).
+        environment_stiffness: Expected rock stiffness (N/m); in series with the oil columns'
+            compliance at the tool it sets the design's k_e, and it is the stability check's
+            environment.
+        environment_damping: Expected environment damping (N s/m).
+        force_cutoff_hz: Low-pass corner of the force estimate (Hz).
+        detection_cutoff_hz: Low-pass corner of the estimate the contact detector sees (Hz),
+            faster than the regulation's to keep the detection delay short.
+        contact_on_fraction: Contact is declared above this fraction of the feed force (1).
+        contact_release_ratio: The contact detector releases below this fraction of its
+            declaring threshold (1).
+        contact_on_samples: Consecutive samples above the threshold that declare contact.
+        contact_off_samples: Consecutive samples below the release threshold that release it.
+        contact_off_fraction: Once the feed force is established, the rock counts as broken
+            when the force falls below this fraction of the feed force (1).
+        feed_established_fraction: The feed force counts as established (and the break
+            threshold switches from the detector's release to ``contact_off_fraction``) once the
+            estimate reaches this fraction of the feed force (1).
+        precontact_margin_m: The descent slows to the site's approach speed this far above the
+            expected rock top (m), so rocks up to this much taller are met at approach speed.
+        precontact_band_m: Above the pre-contact height by more than this, the descent may go
+            faster than the approach speed (m).
+        ik_floor_offset_m: The default QP IK's floor sits this far below the site's floor
+            height (m), so the approach's lowest reference stays feasible.
+        pose_tolerance_rad: At the first cycle, the boom counts as at rest (or at standby)
+            when every joint is within this of the pose (rad).
+        joint_limit_margin_rad: An IK solution may exceed the joint limits by this much (rad)
+            before the reference counts as unreachable.
+        travel_time_s: Fixed time of flight of the moves between standby and above a cell (s),
+            like the thesis' 15 s and 20 s; None computes it from the distance, the site's
+            travel speed, the acceleration limit, the joint velocity limits and the valves'
+            speed (the thesis left this open).
+        settle_s: Dwell above the cell before the approach (s); static error is taken at its end.
+        force_ramp_s: Ramp time of the force reference to the feed force (s).
+        stop_s: Dwell after the break before retracting (s).
+        joint_speed_fraction: Fraction of the joint velocity limits used by planned motions (1).
+        cartesian_accel_m_s2: Acceleration limit of Cartesian moves (m/s^2).
+        min_move_s: Shortest planned move (s).
+        path_check_samples: Points along a planned move at which the joint and actuator speeds
+            are checked.
+        plan_check_samples: Points along the straight line from standby to above a cell at
+            which a target's reachability is checked.
+        max_tracking_error_m: Larger tool tracking error is a fault (m).
+        fold_after: Fold to rest once the last target is done.
+        check_stability: Refuse an impedance unstable against the expected environment.
+
+    Raises:
+        InvalidParameter: A setting is out of range (its ``name`` is the field).
+    """
+
+    dt: float = 0.01
+    gains: FilteredPGains | None = None
+    gain_scale: float = 2.0
+    feedforward: float = 1.0
+    impedance_stiffness: float = 1.0e6
+    impedance_frequency: float = 4.0
+    impedance_damping_ratio: float = 1.0
+    environment_stiffness: float = 3.0e7
+    environment_damping: float = 0.0
+    force_cutoff_hz: float = 5.0
+    detection_cutoff_hz: float = 12.0
+    contact_on_fraction: float = 0.15
+    contact_release_ratio: float = 0.5
+    contact_on_samples: int = 2
+    contact_off_samples: int = 3
+    contact_off_fraction: float = 0.4
+    feed_established_fraction: float = 0.8
+    precontact_margin_m: float = 0.25
+    precontact_band_m: float = 0.02
+    ik_floor_offset_m: float = 0.01
+    pose_tolerance_rad: float = 0.02
+    joint_limit_margin_rad: float = 1e-6
+    travel_time_s: float | None = None
+    settle_s: float = 2.0
+    force_ramp_s: float = 0.6
+    stop_s: float = 0.5
+    joint_speed_fraction: float = 0.5
+    cartesian_accel_m_s2: float = 0.1
+    min_move_s: float = 1.0
+    path_check_samples: int = 25
+    plan_check_samples: int = 9
+    max_tracking_error_m: float = 0.5
+    fold_after: bool = False
+    check_stability: bool = True
+
+    def __post_init__(self) -> None:
+        positive = (
+            "dt", "gain_scale", "impedance_stiffness", "impedance_frequency", "impedance_damping_ratio",
+            "environment_stiffness", "force_cutoff_hz", "detection_cutoff_hz", "settle_s", "force_ramp_s",
+            "stop_s", "cartesian_accel_m_s2", "min_move_s", "max_tracking_error_m", "pose_tolerance_rad",
+        )
+        for name in positive:
+            _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
+        for name in ("feedforward", "environment_damping", "precontact_margin_m", "precontact_band_m",
+                     "ik_floor_offset_m", "joint_limit_margin_rad"):
+            _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
+        for name in ("contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction"):
+            _check(name, getattr(self, name), lambda v: 0.0 < v < 1.0, "in (0, 1)")
+        _check("joint_speed_fraction", self.joint_speed_fraction, lambda v: 0.0 < v <= 1.0, "in (0, 1]")
+        for name in ("contact_on_samples", "contact_off_samples", "path_check_samples", "plan_check_samples"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InvalidParameter(name, v, "an integer >= 1")
+        if self.travel_time_s is not None:
+            _check("travel_time_s", self.travel_time_s, lambda v: v > 0.0, "None or finite and positive (s)")
+
+
+def _check(name: str, value: object, ok: Callable[[float], bool], allowed: str) -> None:
+    """Raise :class:`InvalidParameter` for ``name`` unless ``value`` is a finite number with ``ok``."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or not ok(value):
+        raise InvalidParameter(name, value, allowed)

@@ -1,0 +1,330 @@
+"""The phase handlers and their table: what each phase does on entry and at each cycle.
+
+Every :class:`~breaker.control.sequence.phase.Phase` has one handler in :data:`PHASES`. A handler
+declares the phases it may lead to (``successors``); ``enter(ctx, t)`` runs once when the phase
+becomes current, ``step(ctx, t, state)`` runs at every later cycle of it and returns the next
+phase or None to stay. Entering the safe hold is the sequence's doing (operator stop, faults)
+from any phase; leaving it is the hold handler's (on the operator's resume).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Protocol
+
+import numpy as np
+
+from breaker.control.sequence.approach import Approach, plan_target
+from breaker.control.sequence.context import SequenceContext, log
+from breaker.control.sequence.phase import Phase
+from breaker.control.sequence.result import TargetResult
+from breaker.kinematics.closed_form import VERTICAL_PITCH
+from breaker.model import BoomState
+
+
+class PhaseHandler(Protocol):
+    """What one phase does."""
+
+    @property
+    def phase(self) -> Phase:
+        """The phase handled."""
+        ...
+
+    @property
+    def successors(self) -> tuple[Phase, ...]:
+        """The phases ``step`` may return."""
+        ...
+
+    def enter(self, ctx: SequenceContext, t: float) -> None:
+        """The phase becomes current at time ``t`` (s)."""
+        ...
+
+    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
+        """One cycle in the phase; the next phase, or None to stay."""
+        ...
+
+
+class _Still:
+    """A phase entered without any action of its own."""
+
+    def enter(self, ctx: SequenceContext, t: float) -> None:
+        """Nothing to do."""
+
+
+class Rest(_Still):
+    """Folded, valves neutral; unfolds when a target is queued."""
+
+    phase = Phase.REST
+    successors = (Phase.UNFOLD,)
+
+    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
+        """Unfold once a target is queued."""
+        return Phase.UNFOLD if ctx.requests.pending else None
+
+
+class _JointMove:
+    """A joint-space move to a pose (the move is planned on entry)."""
+
+    phase: Phase
+    successors: tuple[Phase, ...]
+
+    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
+        """Follow the move; at its end, the successor."""
+        return self.successors[0] if ctx.follow_joint(t) else None
+
+
+class Unfold(_JointMove):
+    """From rest to standby in joint space."""
+
+    phase = Phase.UNFOLD
+    successors = (Phase.STANDBY,)
+
+    def enter(self, ctx: SequenceContext, t: float) -> None:
+        """Plan the move from where the boom is to standby."""
+        ctx.joint_move(t, ctx.cycle_state().q, ctx.standby_q)
+
+
+class Fold(_JointMove):
+    """From standby to rest in joint space."""
+
+    phase = Phase.FOLD
+    successors = (Phase.REST,)
+
+    def enter(self, ctx: SequenceContext, t: float) -> None:
+        """Plan the move from the joint reference to rest."""
+        ctx.joint_move(t, ctx.refs.q_ref, ctx.rest_q)
+
+
+class Standby(_Still):
+    """At the standby pose: serve the next target, or fold."""
+
+    phase = Phase.STANDBY
+    successors = (Phase.MOVE, Phase.FOLD)
+
+    def enter(self, ctx: SequenceContext, t: float) -> None:
+        """Hold still; a finished target records the time; fold after the last if configured."""
+        ctx.refs.qd_ref = np.zeros(ctx.boom.nq)
+        ctx.refs.cart_traj = None
+        res = ctx.result
+        if res is not None and res.standby_at is None and res.outcome is not None:
+            res.standby_at = t
+        if not ctx.requests.pending and ctx.config.fold_after and ctx.results:
+            ctx.requests.fold = True
+
+    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
+        """The next queued target, else a requested fold."""
+        ctx.hold_still()
+        if ctx.requests.pending:
+            return Phase.MOVE
+        if ctx.requests.fold:
+            ctx.requests.fold = False
+            return Phase.FOLD
+        return None
+
+
+class MoveAbove:
+    """The Cartesian move from standby to the travel point above the next target's cell."""
+
+    phase = Phase.MOVE
+    successors = (Phase.SETTLE,)
+
+    def enter(self, ctx: SequenceContext, t: float) -> None:
+        """Take the next queued target and plan the move above its cell."""
+        target = ctx.requests.pending.pop(0)
+        ctx.target = target
+        ctx.result = TargetResult(target, t)
+        ctx.results.append(ctx.result)
+        ctx.work.cell_x = plan_target(ctx, target)
+        ctx.parts.detector.reset()
+        ctx.cartesian_move(t, ctx.work.cell_x, fixed_time=True)
+        ctx.event(f"target {target}: moving above the cell")
+
+    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
+        """Follow the move; settle at its end."""
+        ctx.follow_cartesian(t, state)
+        return Phase.SETTLE if ctx.cartesian_done(t) else None
+
+
+class Settle(_Still):
+    """Dwell above the cell; the static error is taken at the end."""
+
+    phase = Phase.SETTLE
+    successors = (Phase.APPROACH,)
+
+    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
+        """Hold the travel point for the settle time, then approach."""
+        ctx.follow_cartesian(t, state)
+        if t - ctx.phase_t0 < ctx.config.settle_s:
+            return None
+        if ctx.result is not None:
+            ctx.result.settled_at = t
+            ctx.result.static_error_m = float(np.linalg.norm(ctx.refs.x0[:3] - state.tool_position))
+        return Phase.APPROACH
+
+
+class Hammer:
+    """Contact: the hammer runs, the force reference ramps to the feed force, until the break."""
+
+    phase = Phase.HAMMER
+    successors = (Phase.STOP,)
+
+    def enter(self, ctx: SequenceContext, t: float) -> None:
+        """Hammer on; the nominal stops where the rock is."""
+        state = ctx.cycle_state()
+        refs, work = ctx.refs, ctx.work
+        ctx.hammer_on = True
+        if ctx.result is not None:
+            ctx.result.contact_at = t
+        refs.x0 = refs.x0.copy()
+        refs.x0[2] = float(state.tool_position[2])
+        refs.xd0 = np.zeros(4)
+        work.descent_v = 0.0
+        work.hammer_t0 = t
+        work.ramp_from = max(float(ctx.force[2]), 0.0)
+        work.feed_established = False
+        ctx.event(f"contact at z = {state.tool_position[2]:.3f} m: hammer on")
+
+    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
+        """Regulate the feed force; a force drop is a break, the time limit a failure."""
+        cfg, work = ctx.config, ctx.work
+        feed = ctx.site.feed_force_n
+        s = min((t - work.hammer_t0) / cfg.force_ramp_s, 1.0)
+        s = s * s * (3.0 - 2.0 * s)
+        ctx.force_ref = work.ramp_from + s * (feed - work.ramp_from)
+        ctx.impedance_reference(state, ctx.force_ref)
+        fz = float(ctx.force[2])
+        res = ctx.result
+        if res is not None:
+            res.hammer_time_s = t - work.hammer_t0
+            if work.feed_established:
+                res.add_feed_sample(fz)
+        if not work.feed_established and fz >= cfg.feed_established_fraction * feed:
+            work.feed_established = True
+        # a break: the force falls below the contact release threshold, or, once the feed force
+        # was established, below a fraction of it
+        limit = cfg.contact_off_fraction * feed if work.feed_established else ctx.parts.detector.off_threshold
+        if fz < limit:
+            if res is not None:
+                res.broken_at = t
+            return self._stop(ctx, "broken", "the force dropped: rock broken")
+        limit_s = ctx.site.hammer_time_limit_s
+        if t - work.hammer_t0 >= limit_s:
+            return self._stop(ctx, "no_break", f"no break within {limit_s:g} s")
+        return None
+
+    @staticmethod
+    def _stop(ctx: SequenceContext, outcome: str, reason: str) -> Phase:
+        ctx.finish_target(outcome, reason)
+        ctx.work.stop_reason = reason
+        return Phase.STOP
+
+
+class Stop(_Still):
+    """Hammer off at once; dwell where the tool is before retracting."""
+
+    phase = Phase.STOP
+    successors = (Phase.RETRACT,)
+
+    def enter(self, ctx: SequenceContext, t: float) -> None:
+        """Hammer off, the impedance off, the nominal frozen at the tool (above the cell)."""
+        state = ctx.cycle_state()
+        refs = ctx.refs
+        ctx.hammer_on = False
+        ctx.force_ref = 0.0
+        refs.impedance_on = False
+        ctx.parts.impedance.reset()
+        refs.x0 = np.array([*state.tool_position, VERTICAL_PITCH])
+        refs.x0[:2] = ctx.work.cell_x[:2]
+        refs.xd0 = np.zeros(4)
+        refs.cart_traj = None
+        ctx.event(f"hammer off: {ctx.work.stop_reason}")
+
+    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
+        """Hold for the stop dwell, then retract."""
+        ctx.follow_cartesian(t, state)
+        return Phase.RETRACT if t - ctx.phase_t0 >= ctx.config.stop_s else None
+
+
+class Retract:
+    """Back up to the travel point above the cell."""
+
+    phase = Phase.RETRACT
+    successors = (Phase.RETURN,)
+
+    def enter(self, ctx: SequenceContext, t: float) -> None:
+        """Hammer and impedance off; plan the move up."""
+        ctx.hammer_on = False
+        ctx.refs.impedance_on = False
+        ctx.force_ref = 0.0
+        ctx.cartesian_move(t, ctx.work.cell_x, fixed_time=False)
+
+    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
+        """Follow the move; return to standby at its end."""
+        ctx.follow_cartesian(t, state)
+        return Phase.RETURN if ctx.cartesian_done(t) else None
+
+
+class Return:
+    """Back to standby: a Cartesian move after a target, a joint-space one out of the hold."""
+
+    phase = Phase.RETURN
+    successors = (Phase.STANDBY,)
+
+    def enter(self, ctx: SequenceContext, t: float) -> None:
+        """Plan the move to standby (out of the hold: from where the boom is, and follow it at once)."""
+        if ctx.requests.resuming:
+            ctx.requests.resuming = False
+            ctx.joint_move(t, ctx.cycle_state().q, ctx.standby_q)
+            ctx.event("resume from hold")
+            ctx.follow_joint(t)
+        else:
+            ctx.cartesian_move(t, ctx.standby_x, fixed_time=True)
+
+    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
+        """Follow the move; standby at its end."""
+        if ctx.refs.joint_traj is not None:
+            return Phase.STANDBY if ctx.follow_joint(t) else None
+        ctx.follow_cartesian(t, state)
+        return Phase.STANDBY if ctx.cartesian_done(t) else None
+
+
+class Hold:
+    """The safe hold: valves neutral, hammer off, queue cleared; left only on resume."""
+
+    phase = Phase.HOLD
+    successors = (Phase.RETURN,)
+
+    def enter(self, ctx: SequenceContext, t: float) -> None:
+        """Hammer, force reference and impedance off; the actuator controller reset."""
+        ctx.hammer_on = False
+        ctx.force_ref = 0.0
+        ctx.refs.impedance_on = False
+        ctx.parts.actuator.reset()
+        ctx.requests.pending.clear()
+        reason = ctx.work.hold_reason
+        ctx.event(f"safe hold: {reason}")
+        log.warning("safe hold: %s", reason)
+
+    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
+        """Return to standby once the operator resumes and the plant reports no fault."""
+        if ctx.requests.resume and ctx.plant_fault is None:
+            ctx.requests.resume = False
+            ctx.requests.resuming = True
+            return Phase.RETURN
+        return None
+
+
+#: The handler of every phase.
+PHASES: Mapping[Phase, PhaseHandler] = {
+    h.phase: h
+    for h in (
+        Rest(), Unfold(), Standby(), MoveAbove(), Settle(), Approach(), Hammer(), Stop(), Retract(), Return(),
+        Fold(), Hold(),
+    )
+}
+
+
+def enter(ctx: SequenceContext, t: float, phase: Phase) -> None:
+    """Make ``phase`` current at ``t`` (s) and run its entry."""
+    ctx.set_phase(t, phase)
+    PHASES[phase].enter(ctx, t)
