@@ -15,7 +15,14 @@ from breaker.control.filtered_p import FilteredP, FilteredPGains
 from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import ImpedanceFilter, TargetImpedance
 from breaker.control.qp_pose_solver import QpPoseSolver
-from breaker.control.sequence import BreakingSequence, Operator, Phase, PoseSolver, SequenceConfig, TargetResult
+from breaker.control.sequence import (
+    BreakingSequence,
+    Operator,
+    Phase,
+    PoseSolver,
+    SequenceConfig,
+    TargetResult,
+)
 from breaker.control.trajectory import Quintic
 
 __all__ = [

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from breaker.control.sequence import BreakingSequence, CycleLog, Phase, TargetResult
+from breaker.control.sequence import BreakingSequence, CycleLog, Operator, Phase, TargetResult
 from breaker.errors import BreakerError, UnreachableTarget
 from breaker.kinematics import Site
 from breaker.model import Boom
@@ -261,3 +261,7 @@ def simulated_machine(
     sim = Simulator(boom, sim_config, rocks=rocks, seed=seed, q0=np.array(site.rest_q))
     sequence = BreakingSequence(boom, site)
     return sim, SequenceOperator(sequence, sim, {n: k for k, n in enumerate(numbers)})
+
+
+if TYPE_CHECKING:  # mypy checks that the web page's backend is an Operator
+    _OPERATOR: type[Operator] = SequenceOperator

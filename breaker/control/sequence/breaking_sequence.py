@@ -11,6 +11,7 @@ Operator stop and any fault go to the safe hold (valves neutral, hammer off).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,6 +20,7 @@ from breaker.control.sequence.approach import plan_target
 from breaker.control.sequence.assembly import PoseSolver, assemble
 from breaker.control.sequence.config import SequenceConfig
 from breaker.control.sequence.context import SequenceContext
+from breaker.control.sequence.operator import Operator
 from breaker.control.sequence.phase import Phase
 from breaker.control.sequence.phases import PHASES, enter
 from breaker.control.sequence.result import CycleLog, TargetResult
@@ -342,3 +344,7 @@ def serve_targets(sequence: BreakingSequence, targets: Sequence[int]) -> None:
         sequence.plan_target(target)
     for target in targets:
         sequence.start(target)
+
+
+if TYPE_CHECKING:  # mypy checks that the sequence is an Operator
+    _OPERATOR: type[Operator] = BreakingSequence
