@@ -25,7 +25,7 @@ def _members(cls: type) -> set[str]:
 
 
 def test_the_protocol_is_the_operator_api() -> None:
-    assert COMMANDS | STATE <= _members(Operator)
+    assert _members(Operator) >= COMMANDS | STATE
     extra = _members(Operator) - COMMANDS - STATE
     assert not extra, extra
 

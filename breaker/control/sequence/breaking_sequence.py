@@ -81,7 +81,7 @@ class BreakingSequence:
         self.tool_compliance_z = parts.tool_compliance_z
         self.record = record
         self.log = CycleLog()
-        self._ctx = SequenceContext(boom, site, self.config, parts, track_nominal=record)
+        self._ctx = SequenceContext(boom, site, self.config, parts)
         self._initialised = False
 
     # ================================================================== state

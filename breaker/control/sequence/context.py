@@ -107,16 +107,13 @@ class SequenceContext:
         site: The site.
         config: Method settings.
         parts: The assembled parts.
-        track_nominal: Keep the nominal reference ``x0`` at the tool during joint-space moves
-            (for the log).
     """
 
-    def __init__(self, boom: Boom, site: Site, config: SequenceConfig, parts: SequenceParts, track_nominal: bool):
+    def __init__(self, boom: Boom, site: Site, config: SequenceConfig, parts: SequenceParts):
         self.boom = boom
         self.site = site
         self.config = config
         self.parts = parts
-        self.track_nominal = track_nominal
         self.standby_q = np.array(site.standby_q, float)
         self.rest_q = np.array(site.rest_q, float)
         s = boom.state(self.standby_q)
@@ -210,8 +207,8 @@ class SequenceContext:
         assert refs.joint_traj is not None, "no joint-space move planned"
         q, qd, _ = refs.joint_traj.sample(t)
         refs.q_ref, refs.qd_ref = q, qd
-        if self.track_nominal:
-            refs.x0 = np.array([*self.boom.tool_position(q), VERTICAL_PITCH])
+        # the nominal follows the tool: the tracking check after a resume, the next move's start
+        refs.x0 = np.array([*self.boom.tool_position(q), VERTICAL_PITCH])
         if not refs.joint_traj.done(t):
             return False
         refs.joint_traj = None

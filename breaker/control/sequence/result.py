@@ -21,6 +21,10 @@ class TargetResult:
         outcome: ``"broken"``, ``"no_break"`` (time limit), ``"no_contact"`` (reached the
             floor), ``"stopped"`` or ``"fault"``; None while running.
         reason: Words for the outcome.
+        max_tracking_error_m: Largest tool tracking error in free motion while running (m).
+        static_error_m: Tool error at the end of the settle dwell (m), or None.
+        feed_force_n: Mean estimated feed force once established (N), or None.
+        hammer_time_s: Time the hammer ran (s).
     """
 
     target: int
