@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from breaker.errors import PlantError
+from breaker.errors import InvalidParameter
 
 
 @dataclass(frozen=True)
@@ -26,8 +26,10 @@ class SimConfig:
         motor_stop_stiffness: End-stop stiffness of motor-driven joints, on the motor shaft
             (N m/rad).
         motor_stop_damping: Their damping (N m s/rad of shaft).
-        grid: Whether the grid top at Z = 0 exists (off for pure hydraulic tests).
-        grid_stiffness: Stiffness of the grid top at Z = 0 (N/m).
+        grid: Whether the grid top exists (off for pure hydraulic tests).
+        grid_top_z: Height of the grid top in the base frame (m): the site's
+            ``grid.top_z_m`` (:attr:`breaker.kinematics.site.Site.grid_top_z_m`).
+        grid_stiffness: Stiffness of the grid top (N/m).
         grid_damping: Its damping (N s/m).
         impact_separation: Height above the grid the tool tip must regain before a new touch
             counts as another grid impact (m); bounces within it are one impact.
@@ -52,6 +54,7 @@ class SimConfig:
     motor_stop_stiffness: float = 1.0e6
     motor_stop_damping: float = 1.0e4
     grid: bool = True
+    grid_top_z: float = 0.0
     grid_stiffness: float = 1.0e8
     grid_damping: float = 1.0e6
     impact_separation: float = 0.005
@@ -70,7 +73,7 @@ class SimConfig:
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
-                raise PlantError(f"SimConfig.{name} must be positive, got {value!r}")
+                raise InvalidParameter(f"SimConfig.{name}", value, "a finite number > 0")
         non_negative = (
             "end_stop_damping", "motor_stop_damping", "grid_damping", "impact_separation", "encoder_resolution",
             "pressure_noise", "pressure_offset",
@@ -78,6 +81,8 @@ class SimConfig:
         for name in non_negative:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):
-                raise PlantError(f"SimConfig.{name} must be >= 0, got {value!r}")
+                raise InvalidParameter(f"SimConfig.{name}", value, "a finite number >= 0")
+        if not (isinstance(self.grid_top_z, int | float) and math.isfinite(self.grid_top_z)):
+            raise InvalidParameter("SimConfig.grid_top_z", self.grid_top_z, "a finite height (m)")
         if self.hold_low_pressure is not None and not self.hold_low_pressure >= 0.0:
-            raise PlantError(f"SimConfig.hold_low_pressure must be >= 0 (Pa), got {self.hold_low_pressure!r}")
+            raise InvalidParameter("SimConfig.hold_low_pressure", self.hold_low_pressure, "None or >= 0 (Pa)")

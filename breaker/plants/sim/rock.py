@@ -5,7 +5,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from breaker.errors import PlantError
+from breaker.errors import InvalidParameter
+
+ROCK_STIFFNESS = 3.0e7
+"""Default contact stiffness of a rock on the tool tip (N/m): a boulder of a few decimetres on a
+grid seen through the tool's steel (the environment stiffness the impedance gains are designed
+for; ``SequenceConfig.environment_stiffness`` in the control layer is the same number)."""
+
+ROCK_DAMPING = 2.0e5
+"""Default contact damping of a rock (N s/m)."""
 
 
 @dataclass(frozen=True)
@@ -24,9 +32,9 @@ class Rock:
     Attributes:
         x: Axis position in the base frame (m).
         y: Axis position in the base frame (m).
-        top_z: Height of the top face, base frame (m); the grid top is at Z = 0.
+        top_z: Height of the top face, base frame (m) (absolute, not above the grid top).
         radius: Radius of the top face (m).
-        stiffness: Contact stiffness (N/m).
+        stiffness: Contact stiffness (N/m), :data:`ROCK_STIFFNESS` by default.
         damping: Contact damping (N s/m).
         break_time: Hammering time to break (s): a number, or a ``(low, high)`` range drawn
             uniformly.
@@ -38,26 +46,26 @@ class Rock:
     y: float
     top_z: float
     radius: float = 0.3
-    stiffness: float = 3.0e7
-    damping: float = 2.0e5
+    stiffness: float = ROCK_STIFFNESS
+    damping: float = ROCK_DAMPING
     break_time: float | tuple[float, float] = (2.0, 8.0)
     min_feed_force: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("x", "y", "top_z"):
             if not math.isfinite(getattr(self, name)):
-                raise PlantError(f"Rock.{name} must be finite (m), got {getattr(self, name)!r}")
+                raise InvalidParameter(f"Rock.{name}", getattr(self, name), "finite (m)")
         for name in ("radius", "stiffness"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise PlantError(f"Rock.{name} must be positive, got {value!r}")
+                raise InvalidParameter(f"Rock.{name}", value, "a finite number > 0")
         if not (math.isfinite(self.damping) and self.damping >= 0.0):
-            raise PlantError(f"Rock.damping must be >= 0 (N s/m), got {self.damping!r}")
+            raise InvalidParameter("Rock.damping", self.damping, "a finite number >= 0 (N s/m)")
         lo, hi = self.break_range
         if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi):
-            raise PlantError(f"Rock.break_time must be positive, a low <= high range (s), got {self.break_time!r}")
+            raise InvalidParameter("Rock.break_time", self.break_time, "a time > 0 or a (low, high) range with 0 < low <= high (s)")
         if self.min_feed_force is not None and not self.min_feed_force >= 0.0:
-            raise PlantError(f"Rock.min_feed_force must be >= 0 (N), got {self.min_feed_force!r}")
+            raise InvalidParameter("Rock.min_feed_force", self.min_feed_force, "None or >= 0 (N)")
 
     @property
     def break_range(self) -> tuple[float, float]:

@@ -1,0 +1,284 @@
+"""The two integrators of the multibody and its hydraulic circuits; both call the one circuit kernel.
+
+Fixed step ``SimConfig.physics_step``, a linearly implicit scheme built for the stiff parts, one
+ABA call per step:
+
+* position Verlet for the multibody: forces, Jacobians, gravity and Coriolis terms at the half
+  step ``q + h/2 v``, then ``q += h (v + dv / 2)`` (symplectic: gravity and the static cylinder
+  forces pump no energy in),
+* the mechanical-hydraulic coupling (hydraulic stiffness ``B A^2 / V``), friction slopes, end
+  stops and contacts implicit with weight 1/2 (the implicit midpoint rule of the linearised
+  step: A-stable and free of numerical damping, so hydraulic ringing keeps its amplitude),
+* the orifice, relief and leakage flows linearised in each chamber's own pressure and taken
+  backward Euler (L-stable: a wide-open valve at a small pressure drop does not ring),
+* after the step, the exact oil balance and the exact spool response
+  (:meth:`~breaker.plants.sim.circuit.Circuit.settle`).
+
+The implicit velocity step is ``(M + h/2 D) dv = h (tau - C v - G)`` with ``D`` the linearised
+actuator terms mapped through ``J_c``. :class:`FastIntegrator` serves booms whose ``J_c`` is
+diagonal (every cylinder spans exactly its joint): ``D`` is a joint-space diagonal handed to
+Pinocchio as joint armature, so one ABA call solves the step; a tool contact adds a rank-one
+term (Sherman-Morrison, two more ABA calls). :class:`GeneralIntegrator` serves any boom (CRBA
+and a dense solve); tests check that the two agree.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from breaker.model import Boom
+from breaker.plants.sim.circuit import THETA, Circuit
+from breaker.plants.sim.environment import Environment
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_WORLD = pin.Convention.WORLD  # ABA that also leaves the joint placements oMi in data
+
+
+class State:
+    """The simulator's integrated state (mutated in place by the integrators).
+
+    Attributes:
+        q: Joint positions (rad).
+        v: Joint velocities (rad/s).
+        p: Chamber pressures (Pa), all A chambers then all B chambers.
+        x: Spool positions (fractions of travel).
+        xd: Spool velocities (1/s).
+        u: Spool set-points.
+        steps: Physics steps taken.
+    """
+
+    __slots__ = ("p", "q", "steps", "u", "v", "x", "xd")
+
+    def __init__(self, q: np.ndarray, v: np.ndarray, p: np.ndarray):
+        m = len(p) // 2
+        self.q, self.v, self.p = q, v, p
+        self.x = np.zeros(m)
+        self.xd = np.zeros(m)
+        self.u = np.zeros(m)
+        self.steps = 0
+
+
+class _Base:
+    def __init__(self, boom: Boom, model: pin.Model, circuit: Circuit, env: Environment):
+        self.boom = boom
+        self.model = model
+        self.data = model.createData()
+        self._jdata = model.createData()
+        self.circuit = circuit
+        self.env = env
+        self.h = circuit.h
+        frame = model.frames[boom.tool_frame]
+        self.tool_joint = int(frame.parentJoint)
+        self._tool_frame = int(boom.tool_frame)
+        self.tool_local = np.array(frame.placement.translation)
+
+
+class GeneralIntegrator(_Base):
+    """The matrix step for any boom: CRBA and a dense solve of ``M + h/2 J_c^T D J_c``."""
+
+    def __init__(self, boom: Boom, model: pin.Model, circuit: Circuit, env: Environment):
+        super().__init__(boom, model, circuit, env)
+        self._kdata = boom.model.createData()
+
+    def run(self, s: State, steps: int) -> None:
+        """Advance ``steps`` physics steps."""
+        for _ in range(steps):
+            self._step(s)
+
+    def _step(self, s: State) -> None:
+        h, th = self.h, THETA
+        model, data, env, circuit = self.model, self.data, self.env, self.circuit
+        q, v, p = s.q, s.v, s.p
+        stroke_map = self.boom.strokes_and_jacobian  # the model's stroke map
+        c = stroke_map(q, self._kdata)[0]  # at q_n: the chamber volumes
+        qm = q + (0.5 * h) * v  # position Verlet: forces and Jacobians at the half step
+        c_mid, jc = stroke_map(qm, self._kdata)
+        cd = jc @ v
+        circuit.forces(s.x.tolist(), p.tolist(), c.tolist(), c_mid.tolist(), cd.tolist())
+        f, df0, dd = np.array(circuit.f), np.array(circuit.df0), np.array(circuit.dd)
+        a = pin.aba(model, data, qm, v, jc.T @ f, _WORLD)
+        oMi = data.oMi[self.tool_joint]  # kinematics of q_mid from ABA's forward pass
+        tool = oMi.act(self.tool_local)
+        w = jc.T * dd @ jc
+        rhs = th * (jc.T @ df0) - th * h * (w @ a)
+        mass = pin.crba(model, data, qm)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        if env.active(float(tool[2])):
+            jt = pin.computeFrameJacobian(model, self._jdata, qm, self._tool_frame, _LWA)[:3]
+            jz = jt[2]
+            fx, fy, fz, kz, cz = env.tip_force(tool, float(jz @ v), oMi, h)
+            rhs = rhs + jt.T @ np.array([fx, fy, fz])
+            if kz > 0.0 or cz > 0.0:
+                dz = cz + th * h * kz
+                rhs = rhs - th * h * dz * (jz @ a) * jz
+                w = w + dz * np.outer(jz, jz)
+        else:
+            env.no_contact()
+        dv = h * a + np.linalg.solve(mass + th * h * w, h * rhs)
+        c_pred = c + h * (jc @ (v + th * dv))
+        q += h * (v + th * dv)
+        v += dv
+        c_new = self.boom.strokes_closed_form(q, self._kdata)
+        pl, xl, xdl = p.tolist(), s.x.tolist(), s.xd.tolist()
+        circuit.settle(pl, xl, xdl, s.u.tolist(), (jc @ dv).tolist(), (c_new - c).tolist(), (c_new - c_pred).tolist())
+        p[:] = pl
+        s.x[:] = xl
+        s.xd[:] = xdl
+        env.account(h)
+        env.t += h
+        s.steps += 1
+
+
+def _joint_stroke_rows(boom: Boom) -> list[tuple[int, bool, float, float, float, float]]:
+    """Per actuator (joint index, is a cylinder, gear, k0, k1, offset) of ``c = gear q`` (motors)
+    or ``c = sqrt(k0 - k1 cos(q + offset))`` (cylinders spanning exactly their joint).
+
+    The constants are the model's own (``Boom._tri``, ``Boom._mot_gears``, which
+    :meth:`Boom.strokes_and_jacobian` uses): one source of the law of cosines. The fast inner
+    loop evaluates it inline, as a call per actuator and step would cost several per cent.
+    """
+    rows: list[tuple[int, bool, float, float, float, float]] = [(0, False, 0.0, 1.0, 0.0, 0.0)] * len(boom.actuators)
+    for k, i, off, kk, ab in boom._tri:
+        rows[k] = (i, True, 0.0, kk, 2.0 * ab, off)
+    for k, i, gear in boom._mot_gears:
+        rows[k] = (i, False, gear, 1.0, 0.0, 0.0)
+    return rows
+
+
+class FastIntegrator(_Base):
+    """The scalar step for booms whose ``J_c`` is diagonal, the implicit term as ABA armature.
+
+    ``h/2 J_c^T D J_c`` is diagonal in joint space and is handed to ABA as a joint armature: one
+    ABA call then returns ``(M + h/2 D)^-1 (tau - C v - G)``, the whole linearly implicit
+    velocity step. With four actuators, plain floats are faster than numpy arrays.
+    """
+
+    def __init__(self, boom: Boom, model: pin.Model, circuit: Circuit, env: Environment, q: np.ndarray):
+        super().__init__(boom, model, circuit, env)
+        self._rows = _joint_stroke_rows(boom)
+        self._c: list[float] = boom.strokes_closed_form(q).tolist()  # strokes at the current q
+        self._armature = model.armature  # a view: writes reach the model
+
+    def run(self, s: State, steps: int) -> None:
+        """Advance ``steps`` physics steps."""
+        h = self.h
+        th = THETA
+        thh = th * h
+        model, data, env, circuit = self.model, self.data, self.env, self.circuit
+        arm = self._armature
+        m, n = circuit.m, model.nv
+        rows = self._rows
+        q, v = s.q, s.v
+        p = s.p.tolist()
+        x = s.x.tolist()
+        xd = s.xd.tolist()
+        u = s.u.tolist()
+        tj, tl = self.tool_joint, self.tool_local
+        sqrt, cos, sin = math.sqrt, math.cos, math.sin
+        cf, cdf0, cdd = circuit.f, circuit.df0, circuit.dd
+        forces, settle = circuit.forces, circuit.settle
+        tau = [0.0] * n
+        armd = [0.0] * n
+        vn = [0.0] * n
+        cm = [0.0] * m
+        cd = [0.0] * m
+        jac = [0.0] * m
+        dcd = [0.0] * m
+        dcs = [0.0] * m
+        err = [0.0] * m
+        accounting = bool(env.rocks)
+        cs = self._c
+        for _ in range(steps):
+            vv = v.tolist()
+            qm = q + (0.5 * h) * v  # position Verlet: forces and Jacobians at the half step
+            qml = qm.tolist()
+            for k in range(m):
+                i, cyl, gear, k0, k1, off = rows[k]
+                if cyl:  # the law of cosines, Boom.strokes_and_jacobian inlined
+                    arg = qml[i] + off
+                    c = sqrt(k0 - k1 * cos(arg))
+                    j = 0.5 * k1 * sin(arg) / c
+                else:
+                    c = gear * qml[i]
+                    j = gear
+                cm[k] = c
+                jac[k] = j
+                cd[k] = j * vv[i]
+            forces(x, p, cs, cm, cd)
+            for k in range(m):
+                i = rows[k][0]
+                j = jac[k]
+                tau[i] = j * (cf[k] + th * cdf0[k])
+                armd[i] = thh * j * j * cdd[k]
+            arm[:] = armd
+            tau_in = np.array(tau)
+            acc = pin.aba(model, data, qm, v, tau_in, _WORLD)
+            tool = data.oMi[tj].act(tl)
+            if env.active(tool[2]):
+                acc = self._environment(qm, v, tau_in, acc, tool)
+            else:
+                env.no_contact()
+            dvl = acc.tolist()
+            qv = q.tolist()
+            for i in range(n):
+                dvi = h * dvl[i]
+                dvl[i] = dvi
+                qv[i] += h * (vv[i] + th * dvi)
+                vn[i] = vv[i] + dvi
+            q[:] = qv
+            v[:] = vn
+            for k in range(m):
+                i, cyl, gear, k0, k1, off = rows[k]
+                j = jac[k]
+                dcd[k] = j * dvl[i]
+                if cyl:
+                    # strokes at the new q; the change the pressures saw was h J_c v_mid
+                    c = sqrt(k0 - k1 * cos(qv[i] + off))
+                    dc = c - cs[k]
+                    dcs[k] = dc
+                    err[k] = dc - h * j * (vv[i] + th * dvl[i])
+                    cs[k] = c
+                else:
+                    cs[k] = gear * qv[i]
+            settle(p, x, xd, u, dcd, dcs, err)
+            if accounting or env.hammer:
+                env.account(h)
+            env.t += h
+            s.steps += 1
+        s.p[:] = p
+        s.x[:] = x
+        s.xd[:] = xd
+
+    def _environment(
+        self, q: np.ndarray, v: np.ndarray, tau_in: np.ndarray, acc: np.ndarray, tool: np.ndarray
+    ) -> np.ndarray:
+        """Add the tool-tip forces to a fast step: ``(A + s u u^T)^-1 b`` by Sherman-Morrison.
+
+        ``A^-1`` is applied by ABA (with the step's armature): ``A^-1 x`` is the difference of
+        two ABA calls whose torques differ by ``x``.
+        """
+        h, th = self.h, THETA
+        model, data = self.model, self.data
+        jt = pin.computeFrameJacobian(model, self._jdata, q, self._tool_frame, _LWA)
+        jz = jt[2]
+        fx, fy, fz, kz, cz = self.env.tip_force(tool, float(jz @ v), data.oMi[self.tool_joint], h)
+        stiff = kz > 0.0 or cz > 0.0
+        if fx == 0.0 and fy == 0.0:
+            if not stiff:
+                if fz == 0.0:
+                    return acc
+                return np.asarray(pin.aba(model, data, q, v, tau_in + fz * jz, _WORLD))
+            y = pin.aba(model, data, q, v, tau_in + jz, _WORLD) - acc  # A^-1 J_z^T
+            z = acc + fz * y
+        else:
+            tau_env = fx * jt[0] + fy * jt[1] + fz * jz
+            z = pin.aba(model, data, q, v, tau_in + tau_env, _WORLD)
+            if not stiff:
+                return np.asarray(z)
+            y = pin.aba(model, data, q, v, tau_in + jz, _WORLD) - acc
+        s = th * h * (cz + th * h * kz)
+        return np.asarray(z - (s * float(jz @ z) / (1.0 + s * float(jz @ y))) * y)
+

@@ -1,0 +1,58 @@
+"""The simulated sensors: what a controller sees of the simulator, once per control period.
+
+Joint angles quantised to the encoder resolution; chamber pressures with a fixed seeded offset
+per sensor and seeded white noise (or the truth itself with ``SimConfig.ideal_sensors``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from breaker.plants.sim.config import SimConfig
+from breaker.signals import SensorSample
+
+
+class Sensors:
+    """Encoders and pressure transducers.
+
+    Args:
+        config: Simulator settings (resolution, noise, offsets).
+        rng: The simulator's generator; the offsets are drawn now, the noise per sample.
+        spool_names: The actuator names (the ``spool_<name>`` extras).
+        supply_pressure: Reported supply pressure (Pa).
+        tank_pressure: Reported tank pressure (Pa).
+    """
+
+    def __init__(
+        self, config: SimConfig, rng: np.random.Generator, spool_names: list[str],
+        supply_pressure: float, tank_pressure: float,
+    ):
+        self.config = config
+        self._rng = rng
+        self._m = m = len(spool_names)
+        self._offset = rng.normal(0.0, config.pressure_offset, 2 * m) if config.pressure_offset > 0 else np.zeros(2 * m)
+        self._keys = [f"spool_{name}" for name in spool_names]
+        self._ps = supply_pressure
+        self._pt = tank_pressure
+
+    def sample(
+        self, t: float, q: np.ndarray, p: np.ndarray, spool: np.ndarray, hammer_on: bool, fault: str | None
+    ) -> SensorSample:
+        """The sample at time ``t`` (s) of the true joints ``q`` (rad), pressures ``p`` (Pa, A
+        chambers then B) and spool positions."""
+        cfg = self.config
+        m = self._m
+        if cfg.ideal_sensors:
+            qs = q.copy()
+            ps = p.copy()
+        else:
+            res = cfg.encoder_resolution
+            qs = np.round(q / res) * res if res > 0 else q.copy()
+            ps = p + self._offset
+            if cfg.pressure_noise > 0:
+                ps = ps + self._rng.normal(0.0, cfg.pressure_noise, 2 * m)
+        extra = {"supply_pressure_pa": self._ps, "tank_pressure_pa": self._pt}
+        extra.update(zip(self._keys, spool.tolist(), strict=True))
+        return SensorSample(
+            time=t, q=qs, p1=ps[:m].copy(), p2=ps[m:].copy(), hammer_on=hammer_on, fault=fault, extra=extra,
+        )
