@@ -23,6 +23,7 @@ from breaker.cli import main as cli_main
 from breaker.errors import PlantError, PlantFault
 from breaker.plants import run_loop
 from breaker.plants.can import CanConfig, CanDatabase, CanPlant, VirtualBoomNode, bus_load, read_log
+from breaker.plants.sim import Simulator
 from breaker.signals import Command
 
 BOOMS = ("x88_540r", "mc_compact")
@@ -57,14 +58,13 @@ def test_lockstep_loop_matches_direct_loop(name: str) -> None:
 
 
 def test_lockstep_with_the_simulator() -> None:
-    sim_mod = pytest.importorskip("breaker.plants.sim")
     boom = breaker.load_boom("x88_540r")
     cfg = _lockstep()
     n = 150
-    with VirtualBoomNode(sim_mod.Simulator(boom, seed=3), config=cfg), CanPlant(boom, cfg) as plant:
+    with VirtualBoomNode(Simulator(boom, seed=3), config=cfg), CanPlant(boom, cfg) as plant:
         over_can = run_loop(plant, SineController(boom.nq, 0.6), n)
         assert plant.fault is None
-    direct = run_loop(sim_mod.Simulator(boom, seed=3), SineController(boom.nq, 0.6), n)
+    direct = run_loop(Simulator(boom, seed=3), SineController(boom.nq, 0.6), n)
     dq = max(float(np.max(np.abs(a.q - b.q))) for a, b in zip(over_can.samples, direct.samples, strict=True))
     dp = max(float(np.max(np.abs(a.p1 - b.p1))) for a, b in zip(over_can.samples, direct.samples, strict=True))
     assert dq < 1e-3  # rad: a few encoder counts of the simulator's own resolution
@@ -203,7 +203,6 @@ def test_cli_sim_node_serves_a_driver(capsys: pytest.CaptureFixture[str]) -> Non
     """`breaker sim-node` on a virtual channel answers a driver in the same process."""
     import threading
 
-    pytest.importorskip("breaker.plants.sim")
     ch = channel()
     status: list[int] = []
     th = threading.Thread(

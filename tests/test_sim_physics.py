@@ -152,7 +152,7 @@ def test_cylinder_natural_frequency(boom: breaker.Boom, name: str, fraction: flo
         t.append(truth.time)
         s.append(truth.strokes[1])
     measured = crossings_frequency(np.array(t), np.array(s))
-    assert measured == pytest.approx(omega, rel=0.10), (measured, omega)
+    assert measured == pytest.approx(omega, rel=0.01), (measured, omega)
 
 
 def test_slew_motor_natural_frequency(boom: breaker.Boom) -> None:
@@ -176,7 +176,7 @@ def test_slew_motor_natural_frequency(boom: breaker.Boom) -> None:
         t.append(truth.time)
         s.append(truth.q[motor.index])
     measured = crossings_frequency(np.array(t), np.array(s))
-    assert measured == pytest.approx(omega, rel=0.10), (measured, omega)
+    assert measured == pytest.approx(omega, rel=0.01), (measured, omega)
 
 
 # ------------------------------------------------------------------------------------ energy
@@ -403,7 +403,7 @@ def test_relief_valve_holds_below_its_setting_and_yields_above(boom: breaker.Boo
 
 
 def test_the_default_step_is_converged_for_moderate_valve_commands(boom: breaker.Boom) -> None:
-    """Against a ten times finer step: millimetres over a 15 cm move, a few bar."""
+    """Against a ten times finer step: under 2 mm over a 15 cm move, under 5 bar."""
     m = len(boom.actuators)
     runs = []
     for step in (SimConfig().physics_step, SimConfig().physics_step / 10):
@@ -422,8 +422,8 @@ def test_the_default_step_is_converged_for_moderate_valve_commands(boom: breaker
         runs.append((np.array(tool), np.array(p)))
     (tool_a, p_a), (tool_b, p_b) = runs
     assert np.linalg.norm(tool_b[-1] - tool_b[0]) > 0.1
-    assert np.max(np.linalg.norm(tool_a - tool_b, axis=1)) < 0.005
-    assert np.max(np.abs(p_a - p_b)) < 8e5
+    assert np.max(np.linalg.norm(tool_a - tool_b, axis=1)) < 0.002
+    assert np.max(np.abs(p_a - p_b)) < 5e5
 
 
 def spanning_two_joints(boom: breaker.Boom) -> breaker.Boom:

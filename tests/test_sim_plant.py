@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import breaker
-from breaker.errors import OutsideJointLimits, PlantError
+from breaker.errors import InvalidParameter, OutsideJointLimits, PlantError
 from breaker.plants import Plant, run_loop
 from breaker.plants.sim import Rock, SimConfig, Simulator
 from breaker.signals import Command, SensorSample
@@ -100,29 +100,6 @@ def test_runs_are_deterministic_for_a_seed(boom: breaker.Boom) -> None:
     assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
 
 
-def test_fast_and_general_steps_agree(boom: breaker.Boom) -> None:
-    """The scalar armature step and the matrix step are the same scheme."""
-    x, y, z = boom.tool_position(boom.neutral())
-    rocks = [Rock(float(x), float(y), float(z) - 0.01, break_time=0.3)]
-    spools = np.array([0.6, -0.7, 0.8, -0.9])[: len(boom.actuators)]
-    traces = []
-    for fast in (True, False):
-        sim = Simulator(boom, SimConfig(ideal_sensors=True, fast_path=fast), rocks=rocks, initial_pressures="tank")
-        sim.set_tool_force([500.0, -800.0, -20000.0])
-        sim.write(Command(np.zeros(len(boom.actuators)), hammer_on=True, enable=True))
-        for i in range(80):
-            if i == 40:
-                sim.write(Command(spools, enable=True))
-            sim.advance()
-        t = sim.truth
-        traces.append((t.q, np.concatenate([t.p1, t.p2]), t.rocks[0].hammered_time, t.rocks[0].first_contact_time))
-    (qa, pa, ha, fa), (qb, pb, hb, fb) = traces
-    assert fa is not None and fa == fb
-    assert ha == pytest.approx(hb)
-    assert np.allclose(qa, qb, rtol=0, atol=1e-8)
-    assert np.allclose(pa, pb, rtol=1e-7, atol=1.0)
-
-
 def test_runs_a_controller_through_the_loop(boom: breaker.Boom) -> None:
     class Hold:
         def step(self, sample: SensorSample) -> Command:
@@ -135,20 +112,20 @@ def test_runs_a_controller_through_the_loop(boom: breaker.Boom) -> None:
 
 
 def test_bad_settings_are_refused(boom: breaker.Boom) -> None:
-    with pytest.raises(PlantError, match="physics_step"):
+    with pytest.raises(InvalidParameter, match="physics_step"):
         SimConfig(physics_step=-1.0)
-    with pytest.raises(PlantError, match="pressure_noise"):
+    with pytest.raises(InvalidParameter, match="pressure_noise"):
         SimConfig(pressure_noise=-1.0)
-    with pytest.raises(PlantError, match="whole multiple"):
+    with pytest.raises(InvalidParameter, match="whole multiple"):
         Simulator(boom, SimConfig(physics_step=0.003))
-    with pytest.raises(PlantError, match="q0"):
+    with pytest.raises(InvalidParameter, match="q0"):
         Simulator(boom, q0=[0.0, 1.0])
     with pytest.raises(OutsideJointLimits):
         Simulator(boom, q0=boom.q_upper + 0.1)
-    with pytest.raises(PlantError, match="initial_pressures"):
+    with pytest.raises(InvalidParameter, match="initial_pressures"):
         Simulator(boom, initial_pressures="full")
     sim = Simulator(boom)
-    with pytest.raises(PlantError, match="tool force"):
+    with pytest.raises(InvalidParameter, match="tool force"):
         sim.set_tool_force([1.0, 2.0])
     with pytest.raises(PlantError, match="shape"):
         sim.write(Command(np.zeros(len(boom.actuators) + 1)))
@@ -164,7 +141,7 @@ def test_tool_force_can_follow_a_function_of_time(boom: breaker.Boom) -> None:
     # evaluated at the start of each period: on for the ten periods starting in [0.1, 0.2)
     assert sum(1 for f in seen if f == -5000.0) == 10
     assert seen[-1] == 0.0
-    with pytest.raises(PlantError, match="tool force"):
+    with pytest.raises(InvalidParameter, match="tool force"):
         sim.set_tool_force(lambda t: [1.0])
     sim.set_tool_force([0.0, 0.0, -1.0])
     sim.advance()

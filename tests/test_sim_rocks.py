@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import breaker
-from breaker.errors import PlantError
+from breaker.errors import InvalidParameter
 from breaker.model import RotaryMotor
 from breaker.model.hydraulics import FrictionParams, Hydraulics, read_hydraulics
 from breaker.plants.sim import Rock, SimConfig, Simulator
@@ -160,12 +160,42 @@ def test_grid_touches_are_counted(boom: breaker.Boom) -> None:
             assert sim.truth.contact is None
 
 
+@pytest.mark.parametrize("above", [-0.15, -0.35])
+def test_the_tool_comes_to_rest_on_a_grid_top_at_the_sites_height(boom: breaker.Boom, above: float) -> None:
+    """A grid top not at Z = 0: the tip stops on it, pressed in by its weight over the stiffness."""
+    q = boom.neutral()
+    top = float(boom.tool_position(q)[2]) + above  # above Z = 0 for both booms
+    assert top > 0.03
+    k = next(k for k, a in enumerate(boom.actuators) if a.joint == "lift")
+    i = boom.actuators[k].index
+    down = -np.sign(boom.tool_jacobian(q)[2, i] / boom.actuator_jacobian(q)[k, i])
+    spool = np.zeros(len(boom.actuators))
+    spool[k] = 0.3 * down
+    cfg = SimConfig(ideal_sensors=True, grid_top_z=top)
+    sim = Simulator(boom, cfg)
+    sim.write(Command(spool, enable=True))
+    for _ in range(1000):
+        sim.advance()
+        if sim.truth.contact == "grid":
+            break
+    assert sim.truth.contact == "grid"
+    assert sim.truth.grid_impacts == 1
+    run(sim, 2.0, Command(np.zeros(len(boom.actuators)), enable=True))  # valves closed: it settles
+    truth = sim.truth
+    assert truth.contact == "grid"
+    z = float(boom.tool_position(truth.q)[2])
+    assert truth.tool_force[2] > 0.0
+    # at rest the grid spring carries the contact force: depth = F / k
+    assert z == pytest.approx(top - truth.tool_force[2] / cfg.grid_stiffness, abs=2e-4)
+    assert np.max(np.abs(truth.v)) < 1e-3
+
+
 def test_rock_parameters_are_checked() -> None:
-    with pytest.raises(PlantError, match="radius"):
+    with pytest.raises(InvalidParameter, match="radius"):
         Rock(0.0, 0.0, 0.3, radius=-0.1)
-    with pytest.raises(PlantError, match="break_time"):
+    with pytest.raises(InvalidParameter, match="break_time"):
         Rock(0.0, 0.0, 0.3, break_time=(5.0, 2.0))
-    with pytest.raises(PlantError, match="top_z"):
+    with pytest.raises(InvalidParameter, match="top_z"):
         Rock(0.0, 0.0, float("nan"))
     assert Rock(1.0, 2.0, 0.3, radius=0.5).covers(1.3, 2.3)
     assert not Rock(1.0, 2.0, 0.3, radius=0.5).covers(1.5, 2.3)

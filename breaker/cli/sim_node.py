@@ -8,7 +8,7 @@ import time
 from breaker.kinematics.site import Site, default_site, load_site
 from breaker.model import DEFAULT_BOOM, load_boom
 from breaker.plants.can import CanConfig, VirtualBoomNode
-from breaker.plants.sim import Rock, Simulator
+from breaker.plants.sim import Rock, SimConfig, Simulator
 
 NAME = "sim-node"
 HELP = "run the hydraulic simulator as the boom's CAN nodes (encoders, pressures, valves) on a bus"
@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     for cell in args.rock:
         x, y = site.cell_center(cell)
         rocks.append(Rock(x=x, y=y, top_z=site.rock_top_z_m, radius=0.45 * site.cell_pitch_m))
-    sim = Simulator(boom, rocks=rocks, seed=args.seed, q0=site.rest_q)
+    sim = Simulator(boom, SimConfig(grid_top_z=site.grid_top_z_m), rocks=rocks, seed=args.seed, q0=site.rest_q)
     cfg = CanConfig(interface=args.interface, channel=args.channel, bitrate=args.bitrate)
     with VirtualBoomNode(sim, config=cfg, close_plant=True) as node:
         print(

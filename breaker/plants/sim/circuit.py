@@ -98,12 +98,14 @@ class Circuit:
             self.spools.append(
                 (float(e[0, 0]), float(e[0, 1]), float(e[1, 0]), float(e[1, 1]), float(e[0, 2]), float(e[1, 2]))
             )
-        z = [0.0] * m
-        self.f, self.df0, self.dd = list(z), list(z), list(z)
-        self._ga, self._gb, self._da, self._db = list(z), list(z), list(z), list(z)
-        self._vol_a, self._vol_b = list(z), list(z)
-        self._open_a, self._open_b = list(z), list(z)
-        self._qs_a, self._qs_b, self._ss_a, self._ss_b = list(z), list(z), list(z), list(z)
+        def zeros() -> list[float]:
+            return [0.0] * m
+
+        self.f, self.df0, self.dd = zeros(), zeros(), zeros()
+        self._ga, self._gb, self._da, self._db = zeros(), zeros(), zeros(), zeros()
+        self._vol_a, self._vol_b = zeros(), zeros()
+        self._open_a, self._open_b = zeros(), zeros()
+        self._qs_a, self._qs_b, self._ss_a, self._ss_b = zeros(), zeros(), zeros(), zeros()
 
     def volumes(self, c: list[float]) -> tuple[list[float], list[float]]:
         """Chamber volumes (V_A, V_B) (m^3) at strokes ``c`` (m; rad for motors)."""

@@ -12,11 +12,11 @@ Where each part of the physics lives:
 * :mod:`~breaker.plants.sim.sensors`: encoders and pressure transducers,
 * :mod:`~breaker.plants.sim.truth`: the ground truth record.
 
-Accuracy of the 2.5 ms step against a ten times finer one (tests/test_sim_physics.py): under
-5 mm of tool position over a 15 cm move under moderate valve commands and a few bar of pressure;
-hydraulic natural frequencies within 10 % of the closed form. Fast overrunning motions that
-cavitate chambers are sensitive to the step (centimetres after seconds), as the trapped oil then
-depends on the refill history.
+Accuracy of the 2.5 ms step against a ten times finer one (tests/test_sim_physics.py):
+about 1.5 mm of tool position over a 15 cm move under moderate valve commands (the test: under
+2 mm, under 5 bar); hydraulic natural frequencies within 1 % of the closed form. Fast
+overrunning motions that cavitate chambers are sensitive to the step (centimetres after
+seconds), as the trapped oil then depends on the refill history.
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ class Simulator(Plant):
         if not cfg.gravity:
             self.model.gravity.linear = np.zeros(3)
         self.nq = n = boom.nq
-        self.nm = m = len(boom.actuators)
+        self.nm = len(boom.actuators)
         frame = self.model.frames[boom.tool_frame]
         axis = np.array(frame.placement.rotation @ np.array(boom.description.tool_axis))
         self.circuit = Circuit(boom, hyd, cfg)

@@ -1,0 +1,70 @@
+"""The fast (scalar, armature) and the general (matrix) integrators agree.
+
+Both call the same circuit kernel; what differs is the multibody solve (ABA with the implicit
+term as joint armature and Sherman-Morrison for contacts, against CRBA and a dense solve) and
+the stroke kinematics, so they must agree to rounding over random states and commands.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import breaker
+from breaker.plants.sim import Rock, SimConfig, Simulator
+from breaker.signals import Command
+
+unit = st.floats(0.0, 1.0)
+sym = st.floats(-1.0, 1.0)
+
+
+@st.composite
+def scenarios(draw: st.DrawFn) -> dict[str, object]:
+    return {
+        "q": draw(st.lists(st.floats(0.1, 0.9), min_size=4, max_size=4)),
+        "v": draw(st.lists(sym, min_size=4, max_size=4)),
+        "p": draw(st.lists(st.floats(0.2e6, 18e6), min_size=8, max_size=8)),
+        "spool": draw(st.lists(sym, min_size=4, max_size=4)),
+        "spool2": draw(st.lists(sym, min_size=4, max_size=4)),
+        "hammer": draw(st.booleans()),
+        "force": draw(st.lists(st.floats(-2e4, 2e4), min_size=3, max_size=3)),
+        "rock_depth": draw(st.one_of(st.none(), st.floats(0.0005, 0.02))),
+    }
+
+
+def run(boom: breaker.Boom, sc: dict[str, object], fast: bool) -> tuple[np.ndarray, ...]:
+    m = len(boom.actuators)
+    q = boom.q_lower + np.asarray(sc["q"])[: boom.nq] * (boom.q_upper - boom.q_lower)
+    v = 0.05 * np.asarray(sc["v"])[: boom.nq]
+    p = np.asarray(sc["p"])
+    rocks = []
+    if sc["rock_depth"] is not None:
+        x, y, z = boom.tool_position(q)
+        rocks = [Rock(float(x), float(y), float(z) - float(sc["rock_depth"]), break_time=1e9)]  # type: ignore[arg-type]
+    sim = Simulator(
+        boom, SimConfig(ideal_sensors=True, fast_path=fast), rocks=rocks, q0=q, v0=v,
+        initial_pressures=(p[:m], p[4 : 4 + m]),
+    )
+    sim.set_tool_force(np.asarray(sc["force"]))
+    sim.write(Command(np.asarray(sc["spool"])[:m], hammer_on=bool(sc["hammer"]), enable=True))
+    for i in range(16):
+        if i == 8:
+            sim.write(Command(np.asarray(sc["spool2"])[:m], hammer_on=bool(sc["hammer"]), enable=True))
+        sim.advance()
+    t = sim.truth
+    return t.q, t.v, np.concatenate([t.p1, t.p2]), t.spool, t.tool_force
+
+
+@settings(max_examples=30)
+@given(sc=scenarios())
+def test_fast_and_general_paths_agree(boom: breaker.Boom, sc: dict[str, object]) -> None:
+    fast = run(boom, sc, fast=True)
+    general = run(boom, sc, fast=False)
+    q_f, v_f, p_f, x_f, f_f = fast
+    q_g, v_g, p_g, x_g, f_g = general
+    np.testing.assert_array_equal(x_f, x_g)  # the spools see no state: identical
+    np.testing.assert_allclose(q_f, q_g, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(v_f, v_g, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(p_f, p_g, rtol=1e-8, atol=0.5)
+    np.testing.assert_allclose(f_f, f_g, rtol=0, atol=1e-2)
