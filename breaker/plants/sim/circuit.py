@@ -17,8 +17,8 @@ Per actuator (cylinder, or motor with its shaft as the "stroke"):
 * after the multibody step, the exact oil balance: the stroke change the step assumed is
   corrected to the real one and the linear compression ``-B dV / V`` to ``-B ln(1 + dV / V)``.
 
-:meth:`Circuit.forces` runs before the multibody step (strokes, rates and pressures in; actuator
-forces, their implicit slopes and the pressure steps out), :meth:`Circuit.settle` after it. The
+``Circuit.forces`` runs before the multibody step (strokes, rates and pressures in; actuator
+forces, their implicit slopes and the pressure steps out), ``Circuit.settle`` after it. The
 arithmetic runs on Python floats: for a handful of actuators it is several times faster than
 numpy, and the fast integrator's speed is the simulator's.
 """
@@ -26,6 +26,8 @@ numpy, and the fast integrator's speed is the simulator's.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from scipy.linalg import expm
@@ -46,15 +48,25 @@ class Circuit:
         hydraulics: Its hydraulic parameters.
         config: Simulator settings (switches, smoothing, stops).
 
+        diagonal: ``J_c`` is diagonal (every cylinder spans exactly its joint, motors drive
+            theirs through a gear): the kernels then take joint positions and velocities,
+            evaluate the strokes themselves (the model's law of cosines, inlined) and map
+            their results to joint space (:attr:`tau`, :attr:`armature`). Otherwise they take
+            strokes and stroke rates from the caller (the general path).
+
     Attributes:
-        f: Actuator forces of the last :meth:`forces` call without the implicit pressure step
-            (N; N m of shaft): ``p1 A1 - p2 A2`` minus friction and end-stop forces.
-        df0: Force change from the pressure step at constant velocity (N).
-        dd: Linearised stiffness-times-step plus damping of the actuator
+        g: Actuator forces of the last :meth:`forces` call with the implicit pressure step at
+            constant velocity (N; N m of shaft): ``p1 A1 - p2 A2`` minus friction and end-stop
+            forces, plus ``theta`` times the force change of the step's pressure change.
+        dd: Linearised stiffness-times-step plus damping of each actuator
             (``theta h B A^2 / V`` + friction slope + stops) (N s/m).
+        tau: With ``diagonal``: joint torques ``J_c^T g`` (N m).
+        armature: With ``diagonal``: the implicit term ``theta h J_c^T D J_c`` (kg m^2).
+        strokes: With ``diagonal``: the strokes at the current joint positions (m; rad), kept
+            by :attr:`settle` (set them when the state is set).
     """
 
-    def __init__(self, boom: Boom, hydraulics: Hydraulics, config: SimConfig):
+    def __init__(self, boom: Boom, hydraulics: Hydraulics, config: SimConfig, diagonal: bool = False):
         cfg, hyd = config, hydraulics
         self.h = h = cfg.physics_step
         self.m = m = len(boom.actuators)
@@ -98,14 +110,18 @@ class Circuit:
             self.spools.append(
                 (float(e[0, 0]), float(e[0, 1]), float(e[1, 0]), float(e[1, 1]), float(e[0, 2]), float(e[1, 2]))
             )
-        def zeros() -> list[float]:
-            return [0.0] * m
-
-        self.f, self.df0, self.dd = zeros(), zeros(), zeros()
-        self._ga, self._gb, self._da, self._db = zeros(), zeros(), zeros(), zeros()
-        self._vol_a, self._vol_b = zeros(), zeros()
-        self._open_a, self._open_b = zeros(), zeros()
-        self._qs_a, self._qs_b, self._ss_a, self._ss_b = zeros(), zeros(), zeros(), zeros()
+        self._ga, self._gb, self._da, self._db = [0.0] * m, [0.0] * m, [0.0] * m, [0.0] * m
+        self._vol_a, self._vol_b = [0.0] * m, [0.0] * m
+        zero = [0.0] * m
+        self.g: list[float] = list(zero)
+        self.dd: list[float] = list(zero)
+        self.tau: list[float] = [0.0] * boom.nq
+        self.armature: list[float] = [0.0] * boom.nq
+        self.strokes: list[float] = list(zero)
+        self._jac: list[float] = list(zero)
+        self._krows = joint_stroke_rows(boom) if diagonal else []
+        self.forces = self._forces_kernel(diagonal)
+        self.settle = self._settle_kernel(diagonal)
 
     def volumes(self, c: list[float]) -> tuple[list[float], list[float]]:
         """Chamber volumes (V_A, V_B) (m^3) at strokes ``c`` (m; rad for motors)."""
@@ -113,179 +129,255 @@ class Circuit:
         vb = [r[4] - r[5] * ck for r, ck in zip(self.rows, c, strict=True)]
         return va, vb
 
-    def forces(self, x: list[float], p: list[float], c: list[float], cm: list[float], cd: list[float]) -> None:
-        """One step's actuator forces and pressure steps into :attr:`f`, :attr:`df0`, :attr:`dd`.
-
-        Args:
-            x: Spool positions (fractions of travel).
-            p: Chamber pressures (Pa), all A chambers then all B chambers.
-            c: Strokes at the step's start (m; rad): the chamber volumes.
-            cm: Strokes at the half step (m; rad): the end stops.
-            cd: Stroke rates at the half step (m/s; rad/s).
-        """
+    # The kernels are closures over the constants and work lists: no attribute look-ups in the
+    # simulator's inner loop (a method reading ~20 attributes per call was ~15 % slower).
+    def _forces_kernel(self, diagonal: bool) -> Callable[[list[float], list[float], list[float], list[float], list[float]], None]:
         m = self.m
         h = self.h
-        thh = THETA * h
+        th = THETA
+        thh = th * h
         ps, pt, pr, kr, qp, d0sq, bulk = self.ps, self.pt, self.pr, self.kr, self.qp, self.d0sq, self.bulk
-        op_a, op_b = self._open_a, self._open_b
-        qs_a, qs_b, ss_a, ss_b = self._qs_a, self._qs_b, self._ss_a, self._ss_b
+        rows, vrows = self.rows, self.valves
+        g_, dd_, tau, armature = self.g, self.dd, self.tau, self.armature
         ga_, gb_, da_, db_, vol_a, vol_b = self._ga, self._gb, self._da, self._db, self._vol_a, self._vol_b
-        f_, df0_, dd_ = self.f, self.df0, self.dd
+        op_a, op_b = [0.0] * m, [0.0] * m
+        qs_a, qs_b, ss_a, ss_b = [0.0] * m, [0.0] * m, [0.0] * m, [0.0] * m
         tanh, exp = math.tanh, math.exp
-        # supply edges first: the pump's flow limit is shared by all sections
-        total = 0.0
-        vrows = self.valves
-        for k in range(m):
-            kv, ove, ie, ovr, ir = vrows[k]
-            xk = x[k]
-            oa = (xk - ove) * ie * kv if xk > ove else 0.0
-            ob = (-xk - ovr) * ir * kv if -xk > ovr else 0.0
-            op_a[k] = oa
-            op_b[k] = ob
-            qa_ = qb_ = sa_ = sb_ = 0.0
-            if oa > 0.0:
-                d = ps - p[k]
-                if d > 0.0:  # the load-check valve blocks reverse flow
+        cs, jac = self.strokes, self._jac
+        sqrt, cos, sin = math.sqrt, math.cos, math.sin
+        span = range(m)
+        krows = self._krows if diagonal else [(0, False, 0.0, 1.0, 0.0, 0.0)] * m
+        rows_k: list[tuple[Any, ...]] = [(*r, *kr) for r, kr in zip(rows, krows, strict=True)]  # one unpack per actuator
+
+        def forces(x: list[float], p: list[float], pos: list[float], vel: list[float], c: list[float]) -> None:
+            """One step's actuator forces into ``g`` and ``dd`` (and ``tau``, ``armature``).
+
+            Args:
+                x: Spool positions (fractions of travel).
+                p: Chamber pressures (Pa), all A chambers then all B chambers.
+                pos: Strokes at the half step (m; rad), for the end stops; with ``diagonal``
+                    the joint positions there (rad).
+                vel: Stroke rates at the half step (m/s; rad/s); with ``diagonal`` the joint
+                    velocities (rad/s).
+                c: Strokes at the step's start (m; rad), for the chamber volumes; with
+                    ``diagonal`` unused (:attr:`strokes`).
+            """
+            # supply edges first: the pump's flow limit is shared by all sections
+            total = 0.0
+            for k in span:
+                kv, ove, ie, ovr, ir = vrows[k]
+                xk = x[k]
+                oa = (xk - ove) * ie * kv if xk > ove else 0.0
+                ob = (-xk - ovr) * ir * kv if -xk > ovr else 0.0
+                op_a[k] = oa
+                op_b[k] = ob
+                qa_ = qb_ = sa_ = sb_ = 0.0
+                if oa > 0.0:
+                    d = ps - p[k]
+                    if d > 0.0:  # the load-check valve blocks reverse flow
+                        r = d * d + d0sq
+                        r4 = r**-0.25
+                        qa_ = oa * d * r4
+                        sa_ = oa * (0.5 * d * d + d0sq) * r4 / r
+                if ob > 0.0:
+                    d = ps - p[m + k]
+                    if d > 0.0:
+                        r = d * d + d0sq
+                        r4 = r**-0.25
+                        qb_ = ob * d * r4
+                        sb_ = ob * (0.5 * d * d + d0sq) * r4 / r
+                qs_a[k], qs_b[k], ss_a[k], ss_b[k] = qa_, qb_, sa_, sb_
+                total += qa_ + qb_
+            scale = qp / total if total > qp else 1.0
+            for k in span:
+                a1, a2, va0, sva, vb0, svb, clo, cup, leak, fc, fs, vs, ve, fv, ks, ds, i, cyl, gear, k0, k1, off = rows_k[k]
+                if diagonal:
+                    if cyl:  # the law of cosines, Boom.strokes_and_jacobian inlined
+                        arg = pos[i] + off
+                        cmk = sqrt(k0 - k1 * cos(arg))
+                        j = 0.5 * k1 * sin(arg) / cmk
+                    else:
+                        cmk = gear * pos[i]
+                        j = gear
+                    jac[k] = j
+                    cdk = j * vel[i]
+                    ck = cs[k]
+                else:
+                    cmk = pos[k]
+                    cdk = vel[k]
+                    ck = c[k]
+                pa = p[k]
+                pb = p[m + k]
+                fa = scale * qs_a[k]
+                fb = scale * qs_b[k]
+                sa = -scale * ss_a[k]
+                sb = -scale * ss_b[k]
+                oa = op_a[k]
+                if oa > 0.0:  # B -> T
+                    d = pb - pt
                     r = d * d + d0sq
                     r4 = r**-0.25
-                    qa_ = oa * d * r4
-                    sa_ = oa * (0.5 * d * d + d0sq) * r4 / r
-            if ob > 0.0:
-                d = ps - p[m + k]
-                if d > 0.0:
+                    fb -= oa * d * r4
+                    sb -= oa * (0.5 * d * d + d0sq) * r4 / r
+                ob = op_b[k]
+                if ob > 0.0:  # A -> T
+                    d = pa - pt
                     r = d * d + d0sq
                     r4 = r**-0.25
-                    qb_ = ob * d * r4
-                    sb_ = ob * (0.5 * d * d + d0sq) * r4 / r
-            qs_a[k], qs_b[k], ss_a[k], ss_b[k] = qa_, qb_, sa_, sb_
-            total += qa_ + qb_
-        scale = qp / total if total > qp else 1.0
-        rows = self.rows
-        for k in range(m):
-            a1, a2, va0, sva, vb0, svb, clo, cup, leak, fc, fs, vs, ve, fv, ks, ds = rows[k]
-            ck = c[k]
-            cdk = cd[k]
-            pa = p[k]
-            pb = p[m + k]
-            fa = scale * qs_a[k]
-            fb = scale * qs_b[k]
-            sa = -scale * ss_a[k]
-            sb = -scale * ss_b[k]
-            oa = op_a[k]
-            if oa > 0.0:  # B -> T
-                d = pb - pt
-                r = d * d + d0sq
-                r4 = r**-0.25
-                fb -= oa * d * r4
-                sb -= oa * (0.5 * d * d + d0sq) * r4 / r
-            ob = op_b[k]
-            if ob > 0.0:  # A -> T
-                d = pa - pt
-                r = d * d + d0sq
-                r4 = r**-0.25
-                fa -= ob * d * r4
-                sa -= ob * (0.5 * d * d + d0sq) * r4 / r
-            if pa > pr:  # port relief
-                fa -= kr * (pa - pr)
-                sa -= kr
-            elif pa < pt:  # anti-cavitation
-                fa += kr * (pt - pa)
-                sa -= kr
-            if pb > pr:
-                fb -= kr * (pb - pr)
-                sb -= kr
-            elif pb < pt:
-                fb += kr * (pt - pb)
-                sb -= kr
-            if leak:
-                ql = leak * (pa - pb)
-                fa -= ql
-                fb += ql
-                sa -= leak
-                sb -= leak
-            # chambers: gamma' = gamma / (1 - h gamma S), the pressure step without the velocity change
-            vola = va0 + sva * ck
-            volb = vb0 - svb * ck
-            ga = bulk / vola
-            ga = ga / (1.0 - h * ga * sa)
-            gb = bulk / volb
-            gb = gb / (1.0 - h * gb * sb)
-            vol_a[k] = vola
-            vol_b[k] = volb
-            da = h * ga * (fa - a1 * cdk)
-            db = h * gb * (fb + a2 * cdk)
-            f = a1 * pa - a2 * pb  # the piston force, Actuator.force inlined
-            dd = thh * (a1 * a1 * ga + a2 * a2 * gb)
-            if fc or fv:  # seal friction, smooth Stribeck
-                t = tanh(cdk / ve)
-                lev = fc + (fs - fc) * exp(-((cdk / vs) ** 2))
-                f -= lev * t + fv * cdk
-                dd += lev * (1.0 - t * t) / ve + fv
-            cmk = cm[k]
-            if cmk > cup:  # end stops
-                f -= ks * (cmk - cup) + ds * cdk
-                dd += ds + thh * ks
-            elif cmk < clo:
-                f += ks * (clo - cmk) - ds * cdk
-                dd += ds + thh * ks
-            ga_[k] = ga
-            gb_[k] = gb
-            da_[k] = da
-            db_[k] = db
-            f_[k] = f
-            df0_[k] = a1 * da - a2 * db
-            dd_[k] = dd
+                    fa -= ob * d * r4
+                    sa -= ob * (0.5 * d * d + d0sq) * r4 / r
+                if pa > pr:  # port relief
+                    fa -= kr * (pa - pr)
+                    sa -= kr
+                elif pa < pt:  # anti-cavitation
+                    fa += kr * (pt - pa)
+                    sa -= kr
+                if pb > pr:
+                    fb -= kr * (pb - pr)
+                    sb -= kr
+                elif pb < pt:
+                    fb += kr * (pt - pb)
+                    sb -= kr
+                if leak:
+                    ql = leak * (pa - pb)
+                    fa -= ql
+                    fb += ql
+                    sa -= leak
+                    sb -= leak
+                # chambers: gamma' = gamma / (1 - h gamma S), the pressure step without the velocity change
+                vola = va0 + sva * ck
+                volb = vb0 - svb * ck
+                ga = bulk / vola
+                ga = ga / (1.0 - h * ga * sa)
+                gb = bulk / volb
+                gb = gb / (1.0 - h * gb * sb)
+                vol_a[k] = vola
+                vol_b[k] = volb
+                da = h * ga * (fa - a1 * cdk)
+                db = h * gb * (fb + a2 * cdk)
+                f = a1 * pa - a2 * pb  # the piston force, Actuator.force inlined
+                dd = thh * (a1 * a1 * ga + a2 * a2 * gb)
+                if fc or fv:  # seal friction, smooth Stribeck
+                    t = tanh(cdk / ve)
+                    lev = fc + (fs - fc) * exp(-((cdk / vs) ** 2))
+                    f -= lev * t + fv * cdk
+                    dd += lev * (1.0 - t * t) / ve + fv
+                if cmk > cup:  # end stops
+                    f -= ks * (cmk - cup) + ds * cdk
+                    dd += ds + thh * ks
+                elif cmk < clo:
+                    f += ks * (clo - cmk) - ds * cdk
+                    dd += ds + thh * ks
+                ga_[k] = ga
+                gb_[k] = gb
+                da_[k] = da
+                db_[k] = db
+                gk = f + th * (a1 * da - a2 * db)
+                g_[k] = gk
+                dd_[k] = dd
+                if diagonal:
+                    tau[i] = j * gk
+                    armature[i] = thh * j * j * dd
 
-    def settle(
-        self, p: list[float], x: list[float], xd: list[float], u: list[float],
-        dcd: list[float], dc: list[float], err: list[float],
-    ) -> None:
-        """Finish the step in place: pressures after the velocity change, exact oil balance, spools.
+        return forces
 
-        Args:
-            p: Chamber pressures (Pa), updated.
-            x: Spool positions, updated.
-            xd: Spool velocities (1/s), updated.
-            u: Spool set-points.
-            dcd: The step's stroke-rate change (m/s; rad/s).
-            dc: The exact stroke change over the step (m; cylinders only).
-            err: The exact stroke change minus the one the pressures saw (m; cylinders only).
-        """
+    def _settle_kernel(
+        self, diagonal: bool
+    ) -> Callable[[list[float], list[float], list[float], list[float], list[float], list[float], list[float]], None]:
         m = self.m
-        thh = THETA * self.h
+        h = self.h
+        th = THETA
+        thh = th * h
+        cs, jac = self.strokes, self._jac
+        sqrt, cos = math.sqrt, math.cos
         log1p = math.log1p
-        rows, srows, is_cyl = self.rows, self.spools, self.is_cyl
+        krows = self._krows if diagonal else [(0, False, 0.0, 1.0, 0.0, 0.0)] * m
+        prows: list[tuple[Any, ...]] = [(r[0], r[1], cyl, *kr) for r, cyl, kr in zip(self.rows, self.is_cyl, krows, strict=True)]
+        srows = self.spools
         ga_, gb_, da_, db_, vol_a, vol_b = self._ga, self._gb, self._da, self._db, self._vol_a, self._vol_b
-        for k in range(m):
-            a1 = rows[k][0]
-            a2 = rows[k][1]
-            ga = ga_[k]
-            gb = gb_[k]
-            dcdk = dcd[k]
-            pa = p[k] + da_[k] - thh * ga * a1 * dcdk
-            pb = p[m + k] + db_[k] + thh * gb * a2 * dcdk
-            if is_cyl[k]:
-                # the stroke the pressures saw is corrected to the exact one (closed chambers
-                # conserve oil) ...
-                e = err[k]
-                pa -= ga * a1 * e
-                pb += gb * a2 * e
-                # ... and the linear compression -B dV / V to the exact -B ln(1 + dV / V)
-                dck = dc[k]
-                xa = a1 * dck / vol_a[k]
-                xb = -a2 * dck / vol_b[k]
-                pa += ga * vol_a[k] * (xa - log1p(xa))
-                pb += gb * vol_b[k] * (xb - log1p(xb))
-            p[k] = pa if pa > 0.0 else 0.0  # gauge pressure floors where a chamber cavitates
-            p[m + k] = pb if pb > 0.0 else 0.0
-            # spool: exact second-order response to the held set-point
-            xk, xdk, uk = x[k], xd[k], u[k]
-            if xdk == 0.0 and xk == uk:
-                continue  # at rest on its set-point
-            p11, p12, p21, p22, g1, g2 = srows[k]
-            xn = p11 * xk + p12 * xdk + g1 * uk
-            xdn = p21 * xk + p22 * xdk + g2 * uk
-            if -1e-12 < xn - uk < 1e-12 and -1e-9 < xdn < 1e-9:
-                xn, xdn = uk, 0.0  # settled: snap to rest
-            xd[k] = xdn
-            x[k] = 1.0 if xn > 1.0 else (-1.0 if xn < -1.0 else xn)
+        span = range(m)
+
+        def settle(
+            p: list[float], x: list[float], xd: list[float], u: list[float],
+            a: list[float], b: list[float], d: list[float],
+        ) -> None:
+            """Finish the step in place: pressures after the velocity change, exact oil balance, spools.
+
+            Args:
+                p: Chamber pressures (Pa), updated.
+                x: Spool positions, updated.
+                xd: Spool velocities (1/s), updated.
+                u: Spool set-points.
+                a: The step's stroke-rate change (m/s; rad/s); with ``diagonal`` the joint
+                    velocity change (rad/s).
+                b: The exact stroke change over the step (m; rad); with ``diagonal`` the new
+                    joint positions (rad).
+                d: The exact stroke change minus the one the pressures saw (m; rad); with
+                    ``diagonal`` the joint velocities at the step's start (rad/s).
+            """
+            for k in span:
+                a1, a2, cyl, i, _, gear, k0, k1, off = prows[k]
+                ga = ga_[k]
+                gb = gb_[k]
+                if diagonal:
+                    j = jac[k]
+                    dvi = a[i]
+                    dcdk = j * dvi
+                    if cyl:
+                        # strokes at the new q; the change the pressures saw was h J_c v_mid
+                        c = sqrt(k0 - k1 * cos(b[i] + off))
+                        dck = c - cs[k]
+                        e = dck - h * j * (d[i] + th * dvi)
+                        cs[k] = c
+                    else:
+                        cs[k] = gear * b[i]
+                        dck = e = 0.0
+                else:
+                    dcdk = a[k]
+                    dck = b[k]
+                    e = d[k]
+                pa = p[k] + da_[k] - thh * ga * a1 * dcdk
+                pb = p[m + k] + db_[k] + thh * gb * a2 * dcdk
+                if cyl:
+                    # the stroke the pressures saw is corrected to the exact one (closed chambers
+                    # conserve oil) ...
+                    pa -= ga * a1 * e
+                    pb += gb * a2 * e
+                    # ... and the linear compression -B dV / V to the exact -B ln(1 + dV / V)
+                    va = vol_a[k]
+                    vb = vol_b[k]
+                    xa = a1 * dck / va
+                    xb = -a2 * dck / vb
+                    pa += ga * va * (xa - log1p(xa))
+                    pb += gb * vb * (xb - log1p(xb))
+                p[k] = pa if pa > 0.0 else 0.0  # gauge pressure floors where a chamber cavitates
+                p[m + k] = pb if pb > 0.0 else 0.0
+                # spool: exact second-order response to the held set-point
+                xk, xdk, uk = x[k], xd[k], u[k]
+                if xdk == 0.0 and xk == uk:
+                    continue  # at rest on its set-point
+                p11, p12, p21, p22, g1, g2 = srows[k]
+                xn = p11 * xk + p12 * xdk + g1 * uk
+                xdn = p21 * xk + p22 * xdk + g2 * uk
+                if -1e-12 < xn - uk < 1e-12 and -1e-9 < xdn < 1e-9:
+                    xn, xdn = uk, 0.0  # settled: snap to rest
+                xd[k] = xdn
+                x[k] = 1.0 if xn > 1.0 else (-1.0 if xn < -1.0 else xn)
+
+        return settle
+
+
+def joint_stroke_rows(boom: Boom) -> list[tuple[int, bool, float, float, float, float]]:
+    """Per actuator (joint index, is a cylinder, gear, k0, k1, offset) of ``c = gear q`` (motors)
+    or ``c = sqrt(k0 - k1 cos(q + offset))`` (cylinders spanning exactly their joint).
+
+    The constants are the model's own (``Boom._tri``, ``Boom._mot_gears``, which
+    :meth:`Boom.strokes_and_jacobian` uses): one source of the law of cosines. The kernel
+    evaluates it inline, as a call per actuator and step would cost several per cent.
+    """
+    rows: list[tuple[int, bool, float, float, float, float]] = [(0, False, 0.0, 1.0, 0.0, 0.0)] * len(boom.actuators)
+    for k, i, off, kk, ab in boom._tri:
+        rows[k] = (i, True, 0.0, kk, 2.0 * ab, off)
+    for k, i, gear in boom._mot_gears:
+        rows[k] = (i, False, gear, 1.0, 0.0, 0.0)
+    return rows

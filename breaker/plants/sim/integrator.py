@@ -24,8 +24,6 @@ and a dense solve); tests check that the two agree.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pinocchio as pin
 
@@ -97,13 +95,13 @@ class GeneralIntegrator(_Base):
         qm = q + (0.5 * h) * v  # position Verlet: forces and Jacobians at the half step
         c_mid, jc = stroke_map(qm, self._kdata)
         cd = jc @ v
-        circuit.forces(s.x.tolist(), p.tolist(), c.tolist(), c_mid.tolist(), cd.tolist())
-        f, df0, dd = np.array(circuit.f), np.array(circuit.df0), np.array(circuit.dd)
-        a = pin.aba(model, data, qm, v, jc.T @ f, _WORLD)
+        circuit.forces(s.x.tolist(), p.tolist(), c_mid.tolist(), cd.tolist(), c.tolist())
+        dd = np.array(circuit.dd)
+        a = pin.aba(model, data, qm, v, jc.T @ np.array(circuit.g), _WORLD)
         oMi = data.oMi[self.tool_joint]  # kinematics of q_mid from ABA's forward pass
         tool = oMi.act(self.tool_local)
         w = jc.T * dd @ jc
-        rhs = th * (jc.T @ df0) - th * h * (w @ a)
+        rhs = -th * h * (w @ a)
         mass = pin.crba(model, data, qm)
         mass = np.triu(mass) + np.triu(mass, 1).T
         if env.active(float(tool[2])):
@@ -132,22 +130,6 @@ class GeneralIntegrator(_Base):
         s.steps += 1
 
 
-def _joint_stroke_rows(boom: Boom) -> list[tuple[int, bool, float, float, float, float]]:
-    """Per actuator (joint index, is a cylinder, gear, k0, k1, offset) of ``c = gear q`` (motors)
-    or ``c = sqrt(k0 - k1 cos(q + offset))`` (cylinders spanning exactly their joint).
-
-    The constants are the model's own (``Boom._tri``, ``Boom._mot_gears``, which
-    :meth:`Boom.strokes_and_jacobian` uses): one source of the law of cosines. The fast inner
-    loop evaluates it inline, as a call per actuator and step would cost several per cent.
-    """
-    rows: list[tuple[int, bool, float, float, float, float]] = [(0, False, 0.0, 1.0, 0.0, 0.0)] * len(boom.actuators)
-    for k, i, off, kk, ab in boom._tri:
-        rows[k] = (i, True, 0.0, kk, 2.0 * ab, off)
-    for k, i, gear in boom._mot_gears:
-        rows[k] = (i, False, gear, 1.0, 0.0, 0.0)
-    return rows
-
-
 class FastIntegrator(_Base):
     """The scalar step for booms whose ``J_c`` is diagonal, the implicit term as ABA armature.
 
@@ -158,66 +140,36 @@ class FastIntegrator(_Base):
 
     def __init__(self, boom: Boom, model: pin.Model, circuit: Circuit, env: Environment, q: np.ndarray):
         super().__init__(boom, model, circuit, env)
-        self._rows = _joint_stroke_rows(boom)
-        self._c: list[float] = boom.strokes_closed_form(q).tolist()  # strokes at the current q
+        circuit.strokes[:] = boom.strokes_closed_form(q).tolist()  # the strokes at the current q
         self._armature = model.armature  # a view: writes reach the model
 
     def run(self, s: State, steps: int) -> None:
         """Advance ``steps`` physics steps."""
         h = self.h
         th = THETA
-        thh = th * h
         model, data, env, circuit = self.model, self.data, self.env, self.circuit
         arm = self._armature
-        m, n = circuit.m, model.nv
-        rows = self._rows
+        n = model.nv
         q, v = s.q, s.v
         p = s.p.tolist()
         x = s.x.tolist()
         xd = s.xd.tolist()
         u = s.u.tolist()
         tj, tl = self.tool_joint, self.tool_local
-        sqrt, cos, sin = math.sqrt, math.cos, math.sin
-        cf, cdf0, cdd = circuit.f, circuit.df0, circuit.dd
         forces, settle = circuit.forces, circuit.settle
-        tau = [0.0] * n
-        armd = [0.0] * n
+        tau, armd = circuit.tau, circuit.armature
+        engage = env.engage_z
         vn = [0.0] * n
-        cm = [0.0] * m
-        cd = [0.0] * m
-        jac = [0.0] * m
-        dcd = [0.0] * m
-        dcs = [0.0] * m
-        err = [0.0] * m
         accounting = bool(env.rocks)
-        cs = self._c
         for _ in range(steps):
             vv = v.tolist()
             qm = q + (0.5 * h) * v  # position Verlet: forces and Jacobians at the half step
-            qml = qm.tolist()
-            for k in range(m):
-                i, cyl, gear, k0, k1, off = rows[k]
-                if cyl:  # the law of cosines, Boom.strokes_and_jacobian inlined
-                    arg = qml[i] + off
-                    c = sqrt(k0 - k1 * cos(arg))
-                    j = 0.5 * k1 * sin(arg) / c
-                else:
-                    c = gear * qml[i]
-                    j = gear
-                cm[k] = c
-                jac[k] = j
-                cd[k] = j * vv[i]
-            forces(x, p, cs, cm, cd)
-            for k in range(m):
-                i = rows[k][0]
-                j = jac[k]
-                tau[i] = j * (cf[k] + th * cdf0[k])
-                armd[i] = thh * j * j * cdd[k]
+            forces(x, p, qm.tolist(), vv, vv)  # also the joint torques and armature
             arm[:] = armd
             tau_in = np.array(tau)
             acc = pin.aba(model, data, qm, v, tau_in, _WORLD)
             tool = data.oMi[tj].act(tl)
-            if env.active(tool[2]):
+            if env.hammer or env.ext_on or tool[2] < engage:  # Environment.active inlined
                 acc = self._environment(qm, v, tau_in, acc, tool)
             else:
                 env.no_contact()
@@ -230,20 +182,7 @@ class FastIntegrator(_Base):
                 vn[i] = vv[i] + dvi
             q[:] = qv
             v[:] = vn
-            for k in range(m):
-                i, cyl, gear, k0, k1, off = rows[k]
-                j = jac[k]
-                dcd[k] = j * dvl[i]
-                if cyl:
-                    # strokes at the new q; the change the pressures saw was h J_c v_mid
-                    c = sqrt(k0 - k1 * cos(qv[i] + off))
-                    dc = c - cs[k]
-                    dcs[k] = dc
-                    err[k] = dc - h * j * (vv[i] + th * dvl[i])
-                    cs[k] = c
-                else:
-                    cs[k] = gear * qv[i]
-            settle(p, x, xd, u, dcd, dcs, err)
+            settle(p, x, xd, u, dvl, qv, vv)
             if accounting or env.hammer:
                 env.account(h)
             env.t += h

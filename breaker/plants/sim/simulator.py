@@ -106,7 +106,12 @@ class Simulator(Plant):
         self.nm = len(boom.actuators)
         frame = self.model.frames[boom.tool_frame]
         axis = np.array(frame.placement.rotation @ np.array(boom.description.tool_axis))
-        self.circuit = Circuit(boom, hyd, cfg)
+        closed_form = all(
+            isinstance(a, RotaryMotor) or (isinstance(a, Cylinder) and a.triangle is not None)
+            for a in boom.actuators
+        )
+        fast = closed_form and cfg.fast_path
+        self.circuit = Circuit(boom, hyd, cfg, diagonal=fast)
         self.environment = env = Environment(cfg, hyd, rocks, self._rng, axis)  # draws break times
         self._sensors = Sensors(cfg, self._rng, list(boom.actuator_names), self.circuit.ps, self.circuit.pt)
 
@@ -121,12 +126,8 @@ class Simulator(Plant):
         self._kdata = boom.model.createData()
         self._fault: str | None = None
         self._truth_cache: tuple[tuple[int, bool, bytes], SimTruth] | None = None
-        closed_form = all(
-            isinstance(a, RotaryMotor) or (isinstance(a, Cylinder) and a.triangle is not None)
-            for a in boom.actuators
-        )
         self._integrator: FastIntegrator | GeneralIntegrator
-        if closed_form and cfg.fast_path:
+        if fast:
             self._integrator = FastIntegrator(boom, self.model, self.circuit, env, self._state.q)
         else:
             self._integrator = GeneralIntegrator(boom, self.model, self.circuit, env)
