@@ -47,7 +47,6 @@ class Circuit:
         boom: The boom (areas and stroke limits).
         hydraulics: Its hydraulic parameters.
         config: Simulator settings (switches, smoothing, stops).
-
         diagonal: ``J_c`` is diagonal (every cylinder spans exactly its joint, motors drive
             theirs through a gear): the kernels then take joint positions and velocities,
             evaluate the strokes themselves (the model's law of cosines, inlined) and map
@@ -55,7 +54,11 @@ class Circuit:
             strokes and stroke rates from the caller (the general path).
 
     Attributes:
-        g: Actuator forces of the last :meth:`forces` call with the implicit pressure step at
+        forces: The kernel before the multibody solve (actuator forces, their slopes, the
+            pressure steps).
+        settle: The kernel after it (pressures after the velocity change, exact oil balance,
+            spools).
+        g: Actuator forces of the last ``forces`` call with the implicit pressure step at
             constant velocity (N; N m of shaft): ``p1 A1 - p2 A2`` minus friction and end-stop
             forces, plus ``theta`` times the force change of the step's pressure change.
         dd: Linearised stiffness-times-step plus damping of each actuator
@@ -63,7 +66,7 @@ class Circuit:
         tau: With ``diagonal``: joint torques ``J_c^T g`` (N m).
         armature: With ``diagonal``: the implicit term ``theta h J_c^T D J_c`` (kg m^2).
         strokes: With ``diagonal``: the strokes at the current joint positions (m; rad), kept
-            by :attr:`settle` (set them when the state is set).
+            by ``settle`` (set them when the state is set).
     """
 
     def __init__(self, boom: Boom, hydraulics: Hydraulics, config: SimConfig, diagonal: bool = False):
