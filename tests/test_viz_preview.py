@@ -133,8 +133,10 @@ def test_cylinders_span_their_eyes_and_stretch(setup: tuple[Boom, Preview, yourd
         # theta = theta_0 + q_joint, with a, b and theta_0 measured once at q = 0 from the URDF
         j = boom.joint_names.index(spec.joint)
         a, b, dz, theta0 = _triangle_at_zero(robot, boom, spec.joint, base_spec=spec)
-        c = math.sqrt(a * a + b * b - 2 * a * b * math.cos(theta0 + q[j]) + dz * dz)
-        assert np.linalg.norm(r1 - b0) == pytest.approx(c, abs=1e-9)
+        # compared as c^2: near a stretched-out triangle (theta near 0) the square root amplifies
+        # the rounding of the cancellation a^2 + b^2 - 2ab cos, whose scale is a^2 + b^2
+        c2 = a * a + b * b - 2 * a * b * math.cos(theta0 + q[j]) + dz * dz
+        assert float(np.sum((r1 - b0) ** 2)) == pytest.approx(c2, abs=1e-12 * (a * a + b * b + dz * dz))
         c = float(np.linalg.norm(r1 - b0))
         assert spec.length_min_m - 1e-6 <= c <= spec.length_max_m + 1e-6
 
