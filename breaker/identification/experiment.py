@@ -22,6 +22,7 @@ from breaker.identification.errors import IdentificationError
 from breaker.identification.excitation import FourierTrajectory
 from breaker.identification.log import ExperimentLog
 from breaker.model import Boom
+from breaker.plants.loop import NeutralController, StopReason, run_loop
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
 
@@ -114,18 +115,11 @@ def run_excitation(
     """
     ctrl = ExcitationController(plant.boom, trajectory, periods, lead_in, plant.control_period)
     cycles = round((ctrl.duration + settle) / plant.control_period)
-    samples: list[SensorSample] = []
-    try:
-        for _ in range(cycles):
-            sample = plant.read()
-            samples.append(sample)
-            if sample.fault is not None:
-                break
-            plant.write(ctrl.step(sample))
-            plant.advance()
-    finally:
-        if not plant.closed:
-            plant.write(Command.neutral(len(plant.boom.actuators)))
+    result = run_loop(plant, ctrl, cycles, stop=lambda sample: sample.fault is not None, safe_at_end=True)
+    result.raise_error()
+    samples = result.samples
+    if result.stop is StopReason.PREDICATE and result.last_sample is not None:
+        samples = [*samples, result.last_sample]  # the faulted sample: in the log, never acted on
     return ExperimentLog.from_samples(samples, plant.boom.name)
 
 
@@ -141,21 +135,16 @@ def log_from_can(boom: Boom, path: str | Path) -> ExperimentLog:
     """
     from breaker.plants.can import LogReplayPlant
 
-    samples: list[SensorSample] = []
     try:
         replay = LogReplayPlant(boom, path)
         with replay:
-            while True:
-                samples.append(replay.read())
-                if replay.finished:
-                    break
-                replay.write(Command.neutral(len(boom.actuators)))
-                try:
-                    replay.advance()
-                except PlantError:
-                    break
+            result = run_loop(replay, NeutralController(), stop=lambda sample: replay.finished)
+            result.raise_error()
     except PlantError as err:
         raise IdentificationError(f"log {str(path)!r}", str(err)) from err
+    samples = result.samples
+    if result.stop is StopReason.PREDICATE and result.last_sample is not None:
+        samples = [*samples, result.last_sample]  # the log's last cycle: read, never acted on
     return ExperimentLog.from_samples(samples, boom.name)
 
 

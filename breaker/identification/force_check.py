@@ -9,7 +9,7 @@ plants and control: layer 4.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,8 +19,9 @@ from breaker.control.deadband import compensation_for
 from breaker.identification.estimate import FrictionEstimate
 from breaker.identification.excitation import FourierTrajectory
 from breaker.model import Boom
+from breaker.plants.loop import run_loop
 from breaker.plants.sim import SimConfig, Simulator
-from breaker.signals import Command
+from breaker.signals import Command, SensorSample
 
 
 @dataclass(frozen=True)
@@ -79,21 +80,13 @@ def check_force_estimates(
     for i, q_hold in enumerate(np.asarray(postures, float)):
         c_ref = plant_boom.state(q_hold).strokes
         for j, force in enumerate(np.asarray(forces, float)):
-            ctrl = ActuatorController(gains, compensation_for(plant_boom), dt)
+            ctrl = _HoldStrokes(plant_boom, c_ref, ActuatorController(gains, compensation_for(plant_boom), dt))
             estimators = {k: ForceEstimator(m, dt) for k, m in models.items()}
             sim = Simulator(plant_boom, config, seed=seed + 97 * i + j, q0=q_hold, control_period=dt)
             with sim:
                 sim.set_tool_force(force)
-                for k in range(n_settle + n_hold):
-                    sample = sim.read()
-                    for label, est in estimators.items():
-                        f = est.update(models[label].state(np.asarray(sample.q, float)), sample.p1, sample.p2)
-                        if k >= n_settle:
-                            errors[label].append(f[:3] - sim.truth.external_force)
-                    c = plant_boom.state(np.asarray(sample.q, float)).strokes
-                    spool = ctrl.step(c_ref - c, np.zeros_like(c), sample.p1, sample.p2)
-                    sim.write(Command(np.asarray(spool, float)))
-                    sim.advance()
+                hook = _compare(sim, models, estimators, errors, n_settle)
+                run_loop(sim, ctrl, n_settle + n_hold, record=False, on_cycle=hook).raise_error()
     rms = {k: np.sqrt(np.mean(np.square(v), axis=0)) for k, v in errors.items()}
     rms_norm = {k: float(np.sqrt(np.mean(np.sum(np.square(v), axis=1)))) for k, v in errors.items()}
     return ForceCheck(rms, rms_norm, len(next(iter(errors.values()))) if errors else 0)
@@ -144,28 +137,68 @@ def check_force_estimates_moving(
     v_f = np.zeros(plant_boom.nq)
     q_prev: np.ndarray | None = None
     sim = Simulator(plant_boom, config, seed=seed, q0=q0, control_period=dt)
+    start = ctrl.lead_in + 1.0
+    cycle = 0
+
+    def compare(sample: SensorSample, _: Command) -> None:
+        nonlocal v_f, q_prev, cycle
+        q = np.asarray(sample.q, float)
+        if q_prev is not None:
+            v_f = v_f + alpha * ((q - q_prev) / dt - v_f)
+        q_prev = q
+        for label, est in estimators.items():
+            model = models[label]
+            state = model.state(q)
+            p1 = np.asarray(sample.p1, float)
+            if label in friction:
+                c_dot = state.J_c @ v_f
+                f_fr = np.array([fe.force(np.array(cd)).item() for fe, cd in zip(friction[label], c_dot, strict=True)])
+                f_fr[np.abs(c_dot) < speed_floor] = 0.0
+                p1 = p1 - f_fr / model.area_1  # the same force off the piston side
+            f = est.update(state, p1, sample.p2)
+            if cycle * dt >= start:
+                errors[label].append(f[:3] - sim.truth.external_force)
+        cycle += 1
+
     with sim:
         sim.set_tool_force(np.asarray(force, float))
-        for k in range(round(ctrl.duration / dt)):
-            sample = sim.read()
-            q = np.asarray(sample.q, float)
-            if q_prev is not None:
-                v_f = v_f + alpha * ((q - q_prev) / dt - v_f)
-            q_prev = q
-            for label, est in estimators.items():
-                model = models[label]
-                state = model.state(q)
-                p1 = np.asarray(sample.p1, float)
-                if label in friction:
-                    c_dot = state.J_c @ v_f
-                    f_fr = np.array([fe.force(np.array(cd)).item() for fe, cd in zip(friction[label], c_dot, strict=True)])
-                    f_fr[np.abs(c_dot) < speed_floor] = 0.0
-                    p1 = p1 - f_fr / model.area_1  # the same force off the piston side
-                f = est.update(state, p1, sample.p2)
-                if k * dt >= ctrl.lead_in + 1.0:
-                    errors[label].append(f[:3] - sim.truth.external_force)
-            sim.write(ctrl.step(sample))
-            sim.advance()
+        run_loop(sim, ctrl, round(ctrl.duration / dt), record=False, on_cycle=compare).raise_error()
     rms = {k: np.sqrt(np.mean(np.square(v), axis=0)) for k, v in errors.items()}
     rms_norm = {k: float(np.sqrt(np.mean(np.sum(np.square(v), axis=1)))) for k, v in errors.items()}
     return ForceCheck(rms, rms_norm, len(next(iter(errors.values()))) if errors else 0)
+
+
+class _HoldStrokes:
+    """Holds the strokes at ``c_ref`` (m, rad) with the actuator controller (no feedforward)."""
+
+    def __init__(self, boom: Boom, c_ref: np.ndarray, actuator: ActuatorController):
+        self.boom = boom
+        self.c_ref = c_ref
+        self.actuator = actuator
+
+    def step(self, sample: SensorSample) -> Command:
+        """This cycle's valve command."""
+        c = self.boom.state(np.asarray(sample.q, float)).strokes
+        spool = self.actuator.step(self.c_ref - c, np.zeros_like(c), sample.p1, sample.p2)
+        return Command(np.asarray(spool, float))
+
+
+def _compare(
+    sim: Simulator,
+    models: Mapping[str, Boom],
+    estimators: Mapping[str, ForceEstimator],
+    errors: dict[str, list[np.ndarray]],
+    start: int,
+) -> Callable[[SensorSample, Command], None]:
+    """A loop hook: every model's estimate per cycle; from cycle ``start`` on, its error (N)."""
+    cycle = 0
+
+    def compare(sample: SensorSample, _: Command) -> None:
+        nonlocal cycle
+        for label, est in estimators.items():
+            f = est.update(models[label].state(np.asarray(sample.q, float)), sample.p1, sample.p2)
+            if cycle >= start:
+                errors[label].append(f[:3] - sim.truth.external_force)
+        cycle += 1
+
+    return compare

@@ -12,6 +12,7 @@ from breaker.control.sequence import BreakingSequence, Phase, PoseSolver, Sequen
 from breaker.kinematics.site import Site
 from breaker.model import Boom
 from breaker.plants.can import virtual_can
+from breaker.plants.loop import run_loop
 from breaker.plants.sim import Rock, SimConfig, SimTruth, Simulator
 
 
@@ -99,40 +100,30 @@ def run_target(
     sequence.start(target)
     the_rock = default_rock(site, target) if rock is None else rock
     dt = sequence.config.dt
-    cycles = round(max_time_s / dt)
-    times = np.empty(cycles)
-    qs = np.empty((cycles, boom.nq))
-    tool = np.empty((cycles, 3))
-    fz = np.empty(cycles)
-    contact = np.zeros(cycles, dtype=bool)
-    hammer = np.zeros(cycles, dtype=bool)
-    timed_out = True
-    k = 0
+
+    def finished(_: object = None) -> bool:
+        res = sequence.result
+        return sequence.phase is Phase.HOLD or (
+            res is not None and res.outcome is not None and res.standby_at is not None and not sequence.busy
+        )
+
     sim = Simulator(boom, sim_config, rocks=[the_rock], seed=seed, q0=site.rest_q, control_period=dt)
     with sim, (virtual_can(sim, log_path=can_log) if can else nullcontext(sim)) as plant:
-        for k in range(cycles):
-            sample = plant.read()
-            truth = sim.truth
-            times[k] = truth.time
-            qs[k] = truth.q
-            tool[k] = truth.tool_position
-            fz[k] = truth.tool_force[2]
-            contact[k] = truth.rocks[0].in_contact
-            hammer[k] = truth.hammer_on
-            command = sequence.step(sample)
-            plant.write(command)
-            plant.advance()
-            if progress is not None:
-                progress(sim.time)
-            res = sequence.result
-            if sequence.phase is Phase.HOLD or (
-                res is not None and res.outcome is not None and res.standby_at is not None and not sequence.busy
-            ):
-                timed_out = False
-                break
+        result = run_loop(
+            plant, sequence, round(max_time_s / dt), stop=finished, truth=lambda: sim.truth,
+            on_cycle=None if progress is None else (lambda sample, command: progress(sim.time + dt)),
+        )
+        result.raise_error()
         final = sim.truth
-    n = k + 1
+    truths = result.truths
+    timed_out = not finished()
     return RunRecord(
-        boom, site, int(target), sequence, times[:n], qs[:n], tool[:n], fz[:n], contact[:n], hammer[:n], final,
-        final.rocks[0].first_contact_time, timed_out,
+        boom, site, int(target), sequence,
+        np.array([t.time for t in truths]),
+        np.array([t.q for t in truths]).reshape(len(truths), boom.nq),
+        np.array([t.tool_position for t in truths]).reshape(len(truths), 3),
+        np.array([t.tool_force[2] for t in truths]),
+        np.array([t.rocks[0].in_contact for t in truths], dtype=bool),
+        np.array([t.hammer_on for t in truths], dtype=bool),
+        final, final.rocks[0].first_contact_time, timed_out,
     )

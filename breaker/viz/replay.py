@@ -7,15 +7,16 @@ preview at each sample's joint angles and draws the tool's trace, at any speed.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from breaker.errors import PlantError
+from breaker.plants.loop import NeutralController, run_loop
+from breaker.plants.pacing import Pacer
 from breaker.plants.plant import Plant
-from breaker.signals import SensorSample
+from breaker.signals import Command, SensorSample
 from breaker.viz.preview import Preview
 
 
@@ -67,13 +68,10 @@ def replay(
     boom = preview.boom
     summary = ReplaySummary()
     trace: list[np.ndarray] = []
-    t_first: float | None = None
-    wall0 = time.monotonic()
-    sample: SensorSample | None = None
-    while not plant.finished and (max_cycles is None or summary.cycles < max_cycles):
-        sample = plant.read()
-        if t_first is None:
-            t_first = sample.time
+    ends: list[SensorSample] = []  # the first and the last sample shown
+
+    def draw(sample: SensorSample, _: Command) -> None:
+        ends[:] = [ends[0] if ends else sample, sample]
         q = np.asarray(sample.q, dtype=float)
         trace.append(boom.tool_position(q))
         if sample.fault is not None and sample.fault not in summary.faults:
@@ -87,18 +85,18 @@ def replay(
         if on_sample is not None:
             on_sample(sample)
         summary.cycles += 1
-        try:
-            plant.advance()
-        except PlantError:
-            break
-        if speed > 0.0:
-            ahead = (sample.time - t_first) / speed - (time.monotonic() - wall0)
-            if ahead > 0.0:
-                time.sleep(ahead)
-    if sample is not None:
-        preview.set_q(np.asarray(sample.q, dtype=float))
+
+    result = run_loop(
+        plant, NeutralController(), max_cycles, stop=lambda sample: bool(getattr(plant, "finished", True)),
+        record=False, on_cycle=draw, pacer=Pacer(speed) if speed > 0.0 else None,
+    )
+    if result.error is not None and not isinstance(result.error, PlantError):
+        result.raise_error()  # a PlantError is the log's end: what was read is shown
+    if ends:
+        first, last = ends
+        preview.set_q(np.asarray(last.q, dtype=float))
         if len(trace) >= 2:
             preview.show_path("tool", np.array(trace))
-        summary.duration_s = float(sample.time - (sample.time if t_first is None else t_first))
+        summary.duration_s = float(last.time - first.time)
     summary.tool_trace = np.array(trace) if trace else np.zeros((0, 3))
     return summary

@@ -23,6 +23,8 @@ import numpy as np
 from breaker.control.sequence import Operator
 from breaker.errors import BreakerError
 from breaker.kinematics import Site
+from breaker.plants.loop import run_loop
+from breaker.plants.pacing import Pacer
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
 from breaker.viz import Preview
@@ -250,102 +252,24 @@ class Session:
         log.info("%8.2f s %s: %s", t, kind, text)
 
     def _run(self) -> None:
-        period = self.plant.control_period
-        wall0 = time.monotonic()
-        sim0: float | None = None
-        last_viz = -1e9
-        last_state = None
-        last_hammer = False
-        last_fault: str | None = None
-        reported: Mapping[str, Any] | None = None
-        try:
-            while not self._quit.is_set():
-                sample = self.plant.read()
-                if sim0 is None:
-                    sim0 = sample.time
-                if self._stop_flag.is_set() and not self._hold:
-                    self._stop_flag.clear()
-                    self.backend.stop(self._stop_reason)
-                    self.plant.safe_stop(self._stop_reason)
-                    self._hold = True
-                    self._event(sample.time, "operator", f"stop: {self._stop_reason}")
-                self._serve_requests(sample.time)
-                try:
-                    # in the hold the sequence still sees every sample (it holds too and stays
-                    # consistent), but only neutral commands reach the valves
-                    command = self.backend.step(sample)
-                    if self._hold:
-                        command = Command.neutral(len(self.boom.actuators))
-                except BreakerError as err:
-                    reason = f"sequence fault: {err}"
-                    self.plant.safe_stop(reason)
-                    self._hold = True
-                    self._event(sample.time, "fault", reason)
-                    command = Command.neutral(len(self.boom.actuators))
-                    with self._lock:
-                        self._status.fault = reason
-                self.plant.write(command)
-                state = str(self.backend.phase)
-                if state != last_state:
-                    self._event(sample.time, "state", state)
-                    last_state = state
-                if sample.hammer_on != last_hammer:
-                    self._event(sample.time, "hammer", "on" if sample.hammer_on else "off")
-                    last_hammer = sample.hammer_on
-                if sample.fault != last_fault:
-                    if sample.fault is not None:
-                        self._event(sample.time, "fault", sample.fault)
-                    last_fault = sample.fault
-                report = self.backend.report
-                if report is not None and report is not reported:
-                    reported = report
-                    keys = [k for k in ("completed", "outcome", "reason") if k in report]
-                    summary = ", ".join(f"{k}={report[k]}" for k in keys) or f"{len(report)} values"
-                    self._event(sample.time, "report", summary)
-                force = self.backend.force_estimate
-                with self._lock:
-                    st = self._status
-                    st.time = sample.time
-                    st.state = state
-                    st.target = self.backend.target
-                    st.busy = self.backend.busy and not self._hold
-                    st.hammer_on = bool(sample.hammer_on)
-                    st.force = None if force is None else [float(f) for f in force]
-                    st.fault = sample.fault or (st.fault if self._hold else None)
-                    st.q = [float(v) for v in sample.q]
-                    st.report = None if reported is None else _plain(reported)
-                    st.cycles += 1
-                now = time.monotonic()
-                if self.preview is not None and self._view_ok and now - last_viz >= self.viz_period:
-                    last_viz = now
-                    try:
-                        self._draw(sample, force)
-                    except Exception as err:  # the view is not worth the machine: drop it
-                        log.exception("preview update failed; the live 3-D view stops")
-                        self._event(sample.time, "fault", f"3-D view stopped: {err}")
-                        self._view_ok = False
-                self.plant.advance()
-                # pacing at the configured speed; "as fast as possible" only while the boom works
-                # (idle, it runs at real time rather than spin)
-                speed = self.speed if (self.speed > 0.0 or (self.backend.busy and not self._hold)) else 1.0
-                if speed > 0.0:
-                    ahead = (sample.time + period - sim0) / speed - (time.monotonic() - wall0)
-                    if ahead > 0.0:
-                        time.sleep(ahead)
-                    elif ahead < -0.5:  # fell behind (a slow cycle): do not try to catch up
-                        wall0 = time.monotonic() - (sample.time + period - sim0) / speed
-                else:
-                    wall0 = time.monotonic()
-                    sim0 = sample.time + period
-                    time.sleep(0)
-        except Exception as err:  # the loop died: the machine must be left safe
-            log.exception("operator session loop failed")
+        """The loop thread: :func:`~breaker.plants.run_loop` until the session closes."""
+        cycle = _SessionCycle(self)
+        pacer = Pacer(self._pace_speed)
+        result = run_loop(
+            self.plant, cycle, stop_event=self._quit, record=False, on_cycle=cycle.after, pacer=pacer
+        )
+        if result.error is not None:  # the loop died: run_loop left the machine safe
+            err = result.error
+            log.error("operator session loop failed", exc_info=err)
             with self._lock:
                 self._status.fault = f"control loop failed: {err}"
             self._event(self._status.time, "fault", f"control loop failed: {err}")
-            if not self.plant.closed:
-                self.plant.safe_stop(f"control loop failed: {err}")
             self._hold = True
+
+    def _pace_speed(self) -> float:
+        """The pacing speed: as configured; "as fast as possible" only while the boom works
+        (idle, it runs at real time rather than spin)."""
+        return self.speed if (self.speed > 0.0 or (self.backend.busy and not self._hold)) else 1.0
 
     def _serve_requests(self, t: float) -> None:
         while True:
@@ -385,6 +309,91 @@ class Session:
                 if len(pts) >= 2 and self._paths_drawn.get(name) != key:
                     preview.show_path(name, pts)
                     self._paths_drawn[name] = key
+
+
+class _SessionCycle:
+    """The session's side of one control cycle, as the controller and the hook of the loop.
+
+    :meth:`step` (the controller) serves the stop flag and the operator's requests, then asks
+    the sequence; a refused cycle or the hold sends only neutral commands. :meth:`after` (the
+    hook) turns the cycle into events, the status snapshot and the preview.
+    """
+
+    def __init__(self, session: Session):
+        self.s = session
+        self.neutral = Command.neutral(len(session.boom.actuators))
+        self.last_viz = -1e9
+        self.last_state: str | None = None
+        self.last_hammer = False
+        self.last_fault: str | None = None
+        self.reported: Mapping[str, Any] | None = None
+
+    def step(self, sample: SensorSample) -> Command:
+        """This cycle's command."""
+        s = self.s
+        if s._stop_flag.is_set() and not s._hold:
+            s._stop_flag.clear()
+            s.backend.stop(s._stop_reason)
+            s.plant.safe_stop(s._stop_reason)
+            s._hold = True
+            s._event(sample.time, "operator", f"stop: {s._stop_reason}")
+        s._serve_requests(sample.time)
+        try:
+            # in the hold the sequence still sees every sample (it holds too and stays
+            # consistent), but only neutral commands reach the valves
+            command = s.backend.step(sample)
+            return self.neutral if s._hold else command
+        except BreakerError as err:
+            reason = f"sequence fault: {err}"
+            s.plant.safe_stop(reason)
+            s._hold = True
+            s._event(sample.time, "fault", reason)
+            with s._lock:
+                s._status.fault = reason
+            return self.neutral
+
+    def after(self, sample: SensorSample, command: Command) -> None:
+        """Events, status and preview after the command went out."""
+        s = self.s
+        state = str(s.backend.phase)
+        if state != self.last_state:
+            s._event(sample.time, "state", state)
+            self.last_state = state
+        if sample.hammer_on != self.last_hammer:
+            s._event(sample.time, "hammer", "on" if sample.hammer_on else "off")
+            self.last_hammer = sample.hammer_on
+        if sample.fault != self.last_fault:
+            if sample.fault is not None:
+                s._event(sample.time, "fault", sample.fault)
+            self.last_fault = sample.fault
+        report = s.backend.report
+        if report is not None and report is not self.reported:
+            self.reported = report
+            keys = [k for k in ("completed", "outcome", "reason") if k in report]
+            summary = ", ".join(f"{k}={report[k]}" for k in keys) or f"{len(report)} values"
+            s._event(sample.time, "report", summary)
+        force = s.backend.force_estimate
+        with s._lock:
+            st = s._status
+            st.time = sample.time
+            st.state = state
+            st.target = s.backend.target
+            st.busy = s.backend.busy and not s._hold
+            st.hammer_on = bool(sample.hammer_on)
+            st.force = None if force is None else [float(f) for f in force]
+            st.fault = sample.fault or (st.fault if s._hold else None)
+            st.q = [float(v) for v in sample.q]
+            st.report = None if self.reported is None else _plain(self.reported)
+            st.cycles += 1
+        now = time.monotonic()
+        if s.preview is not None and s._view_ok and now - self.last_viz >= s.viz_period:
+            self.last_viz = now
+            try:
+                s._draw(sample, force)
+            except Exception as err:  # the view is not worth the machine: drop it
+                log.exception("preview update failed; the live 3-D view stops")
+                s._event(sample.time, "fault", f"3-D view stopped: {err}")
+                s._view_ok = False
 
 
 def _plain(value: Any) -> Any:
