@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+import threading
 import time
 from pathlib import Path
 
@@ -21,6 +23,7 @@ from can_support import (  # noqa: F401
 import breaker
 from breaker.cli import main as cli_main
 from breaker.errors import PlantError, PlantFault
+from breaker.kinematics import default_site
 from breaker.plants import run_loop
 from breaker.plants.can import CanConfig, CanDatabase, CanPlant, VirtualBoomNode, bus_load, read_log
 from breaker.plants.sim import Simulator
@@ -200,9 +203,8 @@ def test_log_readable_by_python_can_player(tmp_path: Path) -> None:
 
 
 def test_cli_sim_node_serves_a_driver(capsys: pytest.CaptureFixture[str]) -> None:
-    """`breaker sim-node` on a virtual channel answers a driver in the same process."""
-    import threading
-
+    """`breaker sim-node` on a virtual channel answers a driver in the same process: 20 cycles of
+    its simulator, starting from the site's rest pose, one control period apart."""
     ch = channel()
     status: list[int] = []
     th = threading.Thread(
@@ -211,18 +213,26 @@ def test_cli_sim_node_serves_a_driver(capsys: pytest.CaptureFixture[str]) -> Non
     th.start()
     try:
         boom = breaker.load_boom("x88_540r")
-        deadline = time.monotonic() + 1.0
-        while "answering SYNC" not in capsys.readouterr().out and time.monotonic() < deadline:
+        out = ""
+        for _ in range(50):  # bounded in polls: the node announces itself before serving
+            out += capsys.readouterr().out
+            if "answering SYNC" in out:
+                break
             time.sleep(0.02)
+        assert "answering SYNC" in out
         with CanPlant(boom, CanConfig(channel=ch, realtime=False, startup_timeout_s=0.5)) as plant:
-            run_loop(plant, SineController(boom.nq, 0.2), 20)
+            result = run_loop(plant, SineController(boom.nq, 0.2), 20)
             assert plant.fault is None
-            q = plant.read().q
-        assert np.all(np.isfinite(q))
     finally:
         th.join(5.0)
     assert status == [0]
-    assert "SYNCs served" in capsys.readouterr().out
+    assert (result.cycles, result.error) == (20, None)
+    times = np.array([s.time for s in result.samples])
+    np.testing.assert_allclose(np.diff(times), plant.control_period, rtol=0, atol=1e-9)
+    # the node's simulator starts at the site's rest pose: the first sample is that pose (encoders)
+    np.testing.assert_allclose(result.samples[0].q, default_site("x88_540r").rest_q, rtol=0, atol=2e-3)
+    served = re.search(r"sim-node: (\d+) SYNCs served", capsys.readouterr().out)
+    assert served is not None and int(served.group(1)) > 20  # the startup SYNC(s) and the 20 cycles
 
 
 def test_open_bus_guard_sees_a_leak() -> None:
