@@ -273,3 +273,16 @@ def test_real_time_pacing_on_a_short_bounded_run(boom: breaker.Boom) -> None:
     result = run_loop(plant, Working(plant.n), 5, pacer=pacer, on_cycle=lambda s, c: order.append("hook"))
     assert result.cycles == pacer.cycles == 5 and order == ["hook"] * 5
     assert 0 <= result.overruns <= 5 and plant.steps == 5
+
+
+def test_a_raising_hook_is_a_fault_after_the_cycle_was_written(boom: breaker.Boom) -> None:
+    plant = CountingPlant(boom)
+
+    def hook(s: SensorSample, c: Command) -> None:
+        if plant.steps == 4:
+            raise ValueError("live view bug (injected)")
+
+    result = run_loop(plant, Working(plant.n), 50, on_cycle=hook)
+    assert result.stop is StopReason.FAULT and isinstance(result.error, ValueError)
+    assert result.cycles == len(result.samples) == len(result.commands) == 5
+    assert plant.steps == 4 and _is_neutral(plant.written[-1])

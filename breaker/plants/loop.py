@@ -162,6 +162,7 @@ def run_loop(
             now = truth() if record and truth is not None else None
             command = controller.step(sample)
             plant.write(command)
+            out.cycles += 1
             if record:
                 out.samples.append(sample)
                 out.commands.append(command)
@@ -169,7 +170,6 @@ def run_loop(
                     out.truths.append(now)
             if on_cycle is not None:
                 on_cycle(sample, command)
-            out.cycles += 1
             plant.advance()
             if pacer is not None:
                 pacer.wait(sample.time + period)
