@@ -20,7 +20,7 @@ from _timing import median_us  # before breaker: keeps benchmarks/can.py from sh
 import breaker
 from breaker.control.qp_pose_solver import QpPoseSolver
 from breaker.control.sequence import BreakingSequence
-from breaker.kinematics.site import default_site
+from breaker.model.site import default_site
 from breaker.plants.sim import Simulator
 from breaker.runs.scenario import default_rock
 

@@ -25,8 +25,8 @@ import numpy as np
 import pinocchio as pin
 
 import breaker
-from breaker.kinematics import QpIK, available_backends, default_site, make_backend
-from breaker.model import urdf_path
+from breaker.kinematics import QpIK, available_backends, make_backend
+from breaker.model import default_site, urdf_path
 
 DT = 0.01
 CYCLES = 300

@@ -9,11 +9,11 @@ class BreakerError(Exception):
     """Base class of every error raised by ``breaker``."""
 
 
-class ModelError(BreakerError):
-    """A boom description (URDF and its ``breaker:`` metadata) is invalid.
+class DescriptionError(BreakerError):
+    """A data file (a boom's URDF, a site's TOML) holds an invalid entry.
 
     Attributes:
-        element: The element at fault, e.g. ``"link 'boom'"`` or ``"actuator 'lift_cylinder'"``.
+        element: The entry at fault, e.g. ``"link 'boom'"`` or the site key ``"grid.rows"``.
         value: The offending value, as found in the file.
         reason: What is wrong and what is allowed.
         path: The file, when known.
@@ -25,7 +25,32 @@ class ModelError(BreakerError):
         self.reason = reason
         self.path = path
         where = f"{path}: " if path else ""
-        super().__init__(f"{where}{element}: {reason} (got {value!r})")
+        super().__init__(f"{where}{self._where()}: {reason} (got {value!r})")
+
+    def _where(self) -> str:
+        return self.element
+
+
+class ModelError(DescriptionError):
+    """A boom description (URDF and its ``breaker:`` metadata) is invalid.
+
+    ``element`` names the URDF element, e.g. ``"actuator 'lift_cylinder'"``.
+    """
+
+
+class SiteError(DescriptionError):
+    """A site description (``sites/<name>.toml``) is invalid.
+
+    ``element`` is the TOML key at fault, dotted (``"grid.cell_pitch_m"``), also as :attr:`key`.
+    """
+
+    @property
+    def key(self) -> str:
+        """The dotted TOML key at fault."""
+        return self.element
+
+    def _where(self) -> str:
+        return f"site key {self.element!r}"
 
 
 class OutsideLimits(BreakerError):
@@ -133,6 +158,21 @@ class PlantFault(PlantError):
         self.reason = reason
         super().__init__(reason)
 
+
+class MalformedFrame(PlantError):
+    """A CAN frame that does not fit the database: unknown identifier, wrong length, bad content.
+
+    The CAN driver counts these and ignores the frame.
+
+    Attributes:
+        kind: ``"unknown_id"``, ``"length"`` or ``"decode"``.
+    """
+
+    def __init__(self, kind: str, text: str):
+        self.kind = kind
+        super().__init__(text)
+
+
 class ControlError(BreakerError):
     """A controller was configured or used wrongly."""
 
@@ -172,3 +212,47 @@ class UnstableImpedance(ControlError):
             f"impedance is unstable against the environment (m_e={m:.4g} kg, b_e={b:.4g} N s/m, "
             f"k_e={k:.4g} N/m): coupled pole {worst:.4g} 1/s in the right half-plane; {reason}"
         )
+
+
+class TaskError(InvalidParameter):
+    """An IK parameter (a task's or a limit's) is invalid; carries ``name``, ``value``, ``allowed``."""
+
+
+class QpSolverError(BreakerError):
+    """A QP backend failed with an error of its own.
+
+    Attributes:
+        solver: The backend's name.
+        reason: The backend's message.
+    """
+
+    def __init__(self, solver: str, reason: str):
+        self.solver = solver
+        self.reason = reason
+        super().__init__(f"QP solver {solver!r} failed: {reason}")
+
+
+class IdentificationError(BreakerError):
+    """Identification cannot proceed: bad options, too little data, a log it must refuse.
+
+    Attributes:
+        what: The item at fault, e.g. ``"log"`` or ``"option 'cutoff_hz'"``.
+        reason: What is wrong and what is allowed.
+    """
+
+    def __init__(self, what: str, reason: str):
+        self.what = what
+        self.reason = reason
+        super().__init__(f"{what}: {reason}")
+
+
+class SessionError(BreakerError):
+    """An operator request was refused; the message says why."""
+
+
+class ServerError(BreakerError):
+    """The web server cannot start (address in use, ...)."""
+
+
+class VizError(BreakerError):
+    """The preview cannot draw something: names what and why."""

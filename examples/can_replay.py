@@ -13,7 +13,7 @@ from pathlib import Path
 
 import breaker
 from breaker.control.sequence import BreakingSequence
-from breaker.kinematics.site import default_site
+from breaker.model.site import default_site
 from breaker.plants.can import LogReplayPlant
 from breaker.runs.report import build_report
 from breaker.runs.scenario import run_target

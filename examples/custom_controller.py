@@ -15,8 +15,8 @@ import numpy as np
 from breaker import load_boom
 from breaker.control import ActuatorController, FilteredPGains, Quintic
 from breaker.control.deadband import compensation_for
-from breaker.kinematics import VERTICAL_PITCH, ClosedFormIK, default_site
-from breaker.model import Boom
+from breaker.kinematics import VERTICAL_PITCH, ClosedFormIK
+from breaker.model import Boom, default_site
 from breaker.plants import run_loop
 from breaker.plants.sim import Simulator
 from breaker.signals import Command, SensorSample

@@ -13,7 +13,8 @@ import math
 import numpy as np
 
 import breaker
-from breaker.kinematics import ClosedFormIK, QpIK, default_site
+from breaker.kinematics import ClosedFormIK, QpIK
+from breaker.model import default_site
 
 
 def main() -> None:

@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from breaker import load_boom
-from breaker.kinematics import default_site
+from breaker.model import default_site
 from breaker.viz import Preview
 
 

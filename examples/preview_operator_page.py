@@ -13,7 +13,7 @@ import contextlib
 import numpy as np
 
 from breaker import load_boom
-from breaker.kinematics import default_site
+from breaker.model import default_site
 from breaker.viz import Preview
 from breaker.web import OperatorServer, Session
 from breaker.web.operator import simulated_machine

@@ -10,13 +10,13 @@ from __future__ import annotations
 import sys
 
 import breaker
-from breaker.kinematics import default_site
 from breaker.kinematics.workspace import (
     cell_reachability,
     format_cell_table,
     plot_workspace,
     vertical_workspace,
 )
+from breaker.model import default_site
 
 
 def main() -> None:

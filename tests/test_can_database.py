@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import breaker
-from breaker.errors import ModelError
-from breaker.plants.can import CanDatabase, MalformedFrame, bus_load, crc8, frame_bits, frame_crc
+from breaker.errors import MalformedFrame, ModelError
+from breaker.plants.can import CanDatabase, bus_load, crc8, frame_bits, frame_crc
 from breaker.plants.can.database import dbc_path, physical_range, plausible_range, raw_range
 
 BOOMS = ("x88_540r", "mc_compact")

@@ -11,7 +11,7 @@ from can_support import channel, no_open_buses  # noqa: F401
 
 import breaker
 from breaker.control.sequence import BreakingSequence
-from breaker.kinematics.site import default_site
+from breaker.model.site import default_site
 from breaker.plants.can import CanConfig, CanPlant, LogReplayPlant, VirtualBoomNode
 from breaker.plants.sim import Simulator
 from breaker.runs.report import build_report

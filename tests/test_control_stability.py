@@ -119,8 +119,8 @@ def test_rigid_contact_limit_matches_routh_hurwitz(w, zeta, K, kh):
 
 def test_sequence_refuses_an_unstable_contact_loop():
     from breaker.control.sequence import BreakingSequence, SequenceConfig
-    from breaker.kinematics.site import default_site
     from breaker.model import load_boom
+    from breaker.model.site import default_site
 
     boom, site = load_boom("x88_540r"), default_site("x88_540r")
     BreakingSequence(boom, site)  # the defaults are stable
@@ -132,8 +132,8 @@ def test_tool_compliance_against_the_simulator():
     """Static deflection of the boom with closed valves under a tool force (simulator, an
     independent engine) against the oil-column compliance J_x J_c^-1 diag(1/k_h) J_c^-T J_x^T."""
     from breaker.control.stability import tool_compliance
-    from breaker.kinematics.site import default_site
     from breaker.model import load_boom
+    from breaker.model.site import default_site
     from breaker.plants.sim import SimConfig, Simulator
     from breaker.signals import Command
 

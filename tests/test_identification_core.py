@@ -16,9 +16,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import breaker
+from breaker.errors import IdentificationError
 from breaker.identification import (
     ExperimentLog,
-    IdentificationError,
     base_parameters,
     friction_regressor,
     full_regressor,

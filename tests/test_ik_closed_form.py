@@ -106,7 +106,7 @@ def test_round_trip_any_pose(name: str, u: list[float]) -> None:
 def test_vertical_solution_is_vertical(name: str) -> None:
     b = boom(name)
     ik = ClosedFormIK(b)
-    target = np.array(b.tool_position(np.array(breaker.kinematics.default_site(name).standby_q)))
+    target = np.array(b.tool_position(np.array(breaker.model.default_site(name).standby_q)))
     q = ik.solve(target + np.array([0.3, 0.2, -0.2]))
     axis = b.tool_axis(q)
     assert math.degrees(math.acos(-axis[2])) < 1e-7

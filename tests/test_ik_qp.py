@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import breaker
-from breaker.errors import UnknownName, UnreachableTarget
+from breaker.errors import TaskError, UnknownName, UnreachableTarget
 from breaker.kinematics import (
     VERTICAL_TOLERANCE,
     AxisTask,
@@ -25,14 +25,12 @@ from breaker.kinematics import (
     StrokeLimit,
     StrokeMap,
     StrokeRateLimit,
-    TaskError,
     VelocityLimit,
     available_backends,
     default_backend_name,
-    default_site,
     make_backend,
 )
-from breaker.model import Boom
+from breaker.model import Boom, default_site
 
 BOOMS = ["x88_540r", "mc_compact"]
 THESIS_CELLS = [11, 35, 15, 31, 23]

@@ -13,8 +13,8 @@ import pytest
 
 from breaker.control.sequence import BreakingSequence, Phase, SequenceConfig
 from breaker.errors import ControlError, UnknownName, UnreachableTarget
-from breaker.kinematics.site import default_site
 from breaker.model import load_boom
+from breaker.model.site import default_site
 from breaker.plants.sim import Rock, SimConfig, Simulator
 from breaker.runs.report import REPORT_KEYS, build_report, meets
 from breaker.runs.scenario import default_rock, run_target

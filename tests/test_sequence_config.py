@@ -8,8 +8,8 @@ import pytest
 
 from breaker.control import BreakingSequence, SequenceConfig
 from breaker.errors import InvalidParameter
-from breaker.kinematics.site import default_site
 from breaker.model import load_boom
+from breaker.model.site import default_site
 
 BAD = [
     ("dt", 0.0),

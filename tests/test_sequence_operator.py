@@ -8,8 +8,8 @@ import inspect
 import pytest
 
 from breaker.control import BreakingSequence, Operator, Phase
-from breaker.kinematics.site import default_site
 from breaker.model import load_boom
+from breaker.model.site import default_site
 from breaker.web import session as session_module
 from breaker.web.operator import SequenceOperator, simulated_machine
 

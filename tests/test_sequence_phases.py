@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from breaker.control.sequence import FREE_MOTION, PHASES, BreakingSequence, Phase, breaking_sequence
-from breaker.kinematics.site import default_site
 from breaker.model import BoomState, load_boom
+from breaker.model.site import default_site
 from breaker.runs.report import FREE
 from breaker.runs.scenario import run_target
 

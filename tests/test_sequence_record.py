@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from breaker.control import BreakingSequence, Phase
-from breaker.kinematics.site import default_site
 from breaker.model import load_boom
+from breaker.model.site import default_site
 from breaker.plants.sim import Simulator
 from breaker.runs.scenario import default_rock
 

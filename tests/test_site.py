@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import breaker
-from breaker.errors import BreakerError, UnknownName
-from breaker.kinematics.site import Site, SiteError, default_site, load_site, site_names, sites_dir
+from breaker.errors import BreakerError, SiteError, UnknownName
+from breaker.model.site import Site, default_site, load_site, site_names, sites_dir
 
 BOOMS = ["x88_540r", "mc_compact"]
 

@@ -17,10 +17,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from breaker import load_boom, urdf_path
-from breaker.errors import UnknownName
-from breaker.kinematics import default_site
-from breaker.model import Boom
-from breaker.viz import COLORS, Preview, VizError
+from breaker.errors import UnknownName, VizError
+from breaker.model import Boom, default_site
+from breaker.viz import COLORS, Preview
 
 BOOMS = ("x88_540r", "mc_compact")
 ROOT = "/meshcat/breaker"

@@ -10,7 +10,7 @@ import yourdfpy
 
 from breaker import load_boom, urdf_path
 from breaker.cli import main
-from breaker.kinematics import default_site
+from breaker.model import default_site
 from breaker.viz import Scene
 
 ROOT = "/meshcat/breaker"

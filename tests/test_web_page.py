@@ -28,7 +28,7 @@ import pytest
 from PIL import Image
 
 from breaker import load_boom
-from breaker.kinematics import default_site
+from breaker.model import default_site
 from breaker.plants.sim import Simulator
 from breaker.viz import COLORS, Preview
 from breaker.web import OperatorServer, Session

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from breaker import load_boom
-from breaker.errors import ModelError
-from breaker.kinematics import default_site
+from breaker.errors import ModelError, SessionError
+from breaker.model import default_site
 from breaker.plants.sim import Simulator
 from breaker.signals import Command, SensorSample
-from breaker.web import Session, SessionError
+from breaker.web import Session
 from breaker.web.operator import SequenceOperator, simulated_machine
 
 

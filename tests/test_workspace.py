@@ -10,14 +10,14 @@ import pytest
 
 import breaker
 from breaker.cli import main
-from breaker.kinematics import ClosedFormIK, QpIK, default_site
+from breaker.kinematics import ClosedFormIK, QpIK
 from breaker.kinematics.workspace import (
     cell_reachability,
     format_cell_table,
     plot_workspace,
     vertical_workspace,
 )
-from breaker.model import Boom
+from breaker.model import Boom, default_site
 
 BOOMS = ["x88_540r", "mc_compact"]
 _BOOMS: dict[str, Boom] = {}
@@ -138,7 +138,7 @@ def test_cli_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert len(err) == 1 and "no such file" in err[0]
     bad = tmp_path / "bad.toml"
     bad.write_text(
-        (Path(breaker.kinematics.sites_dir()) / "x88_540r.toml")
+        (Path(breaker.model.sites_dir()) / "x88_540r.toml")
         .read_text()
         .replace("0.5 ", "-0.5 ", 1)
     )

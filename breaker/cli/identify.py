@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from breaker.errors import IdentificationError
 from breaker.identification import FilterSettings, identify, prepare, write_results
-from breaker.identification.errors import IdentificationError
 from breaker.identification.excitation import ExcitationLimits, design_excitation
 from breaker.identification.log import ExperimentLog
 from breaker.model import Boom, boom_names, load_boom

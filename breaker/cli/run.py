@@ -7,8 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from breaker.kinematics.site import Site, default_site, load_site
 from breaker.model import DEFAULT_BOOM, Boom, load_boom
+from breaker.model.site import Site, default_site, load_site
 from breaker.runs.report import REPORT_KEYS, REPORT_TARGETS, build_report, meets
 from breaker.runs.scenario import run_target
 

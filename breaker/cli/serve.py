@@ -9,8 +9,7 @@ import sys
 
 import numpy as np
 
-from breaker.kinematics import Site, default_site, load_site
-from breaker.model import DEFAULT_BOOM, Boom, load_boom
+from breaker.model import DEFAULT_BOOM, Boom, Site, default_site, load_boom, load_site
 from breaker.plants.plant import Plant
 from breaker.viz import Preview
 from breaker.web import OperatorServer, Session

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import time
 
-from breaker.kinematics.site import Site, default_site, load_site
 from breaker.model import DEFAULT_BOOM, load_boom
+from breaker.model.site import Site, default_site, load_site
 from breaker.plants.can import CanConfig, VirtualBoomNode
 from breaker.plants.sim import Rock, SimConfig, Simulator
 

@@ -12,8 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from breaker.errors import UnknownName
-from breaker.kinematics import Site, default_site, load_site
-from breaker.model import DEFAULT_BOOM, Boom, load_boom
+from breaker.model import DEFAULT_BOOM, Boom, Site, default_site, load_boom, load_site
 from breaker.viz import Preview
 from breaker.viz.replay import replay
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 
 from breaker.errors import UnknownName
-from breaker.kinematics.site import default_site, load_site
 from breaker.kinematics.workspace import (
     cell_reachability,
     format_cell_table,
@@ -17,6 +16,7 @@ from breaker.kinematics.workspace import (
     vertical_workspace,
 )
 from breaker.model import DEFAULT_BOOM, load_boom
+from breaker.model.site import default_site, load_site
 
 NAME = "workspace"
 HELP = "print the grid cells reachable with the hammer vertical; draw the region (--plot)"

@@ -19,7 +19,6 @@ Typical use::
 """
 
 from breaker.identification.base_parameters import BaseParameters, base_parameters
-from breaker.identification.errors import IdentificationError
 from breaker.identification.estimate import (
     BodyInertia,
     FrictionEstimate,
@@ -57,7 +56,6 @@ __all__ = [
     "FilterSettings",
     "FrictionEstimate",
     "IdentificationData",
-    "IdentificationError",
     "IdentificationResult",
     "ParameterLayout",
     "base_parameters",

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from breaker.identification.errors import IdentificationError
+from breaker.errors import IdentificationError
 from breaker.identification.regressor import ParameterLayout, full_regressor, layout
 from breaker.model import Boom
 

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from breaker.errors import IdentificationError
 from breaker.identification.barrier import solve_consistent
 from breaker.identification.base_parameters import BaseParameters, base_parameters
-from breaker.identification.errors import IdentificationError
 from breaker.identification.physical import is_realisable
 from breaker.identification.processing import IdentificationData
 from breaker.identification.regressor import (

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
+from breaker.errors import IdentificationError
 from breaker.identification.base_parameters import BaseParameters, base_parameters
-from breaker.identification.errors import IdentificationError
 from breaker.identification.regressor import full_regressor
 from breaker.model import Boom
 

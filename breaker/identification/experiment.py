@@ -17,8 +17,7 @@ import numpy as np
 
 from breaker.control import ActuatorController, FilteredPGains
 from breaker.control.deadband import compensation_for
-from breaker.errors import PlantError
-from breaker.identification.errors import IdentificationError
+from breaker.errors import IdentificationError, PlantError
 from breaker.identification.excitation import FourierTrajectory
 from breaker.identification.log import ExperimentLog
 from breaker.model import Boom

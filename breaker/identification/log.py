@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from breaker.identification.errors import IdentificationError
+from breaker.errors import IdentificationError
 from breaker.signals import SensorSample
 
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from breaker.identification.errors import IdentificationError
+from breaker.errors import IdentificationError
 
 _FLIP = np.eye(4)[::-1]
 

@@ -20,8 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-from breaker.errors import ModelError
-from breaker.identification.errors import IdentificationError
+from breaker.errors import IdentificationError, ModelError
 from breaker.identification.log import ExperimentLog
 from breaker.model import Boom
 from breaker.model.hydraulics import read_hydraulics

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from breaker.identification.errors import IdentificationError
+from breaker.errors import IdentificationError
 from breaker.model import Boom
 
 #: Names of Pinocchio's 10 dynamic parameters of one body, in its order.

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from breaker.identification.errors import IdentificationError
+from breaker.errors import IdentificationError
 from breaker.identification.estimate import BodyInertia, FrictionEstimate
 from breaker.model import NAMESPACE, Boom
 

@@ -25,26 +25,12 @@ from typing import Any
 
 import numpy as np
 
-from breaker.errors import BreakerError, UnknownName
+from breaker.errors import QpSolverError, UnknownName
 
 #: Preference order of the default backend (fastest exact first, as measured).
 PREFERENCE = ("daqp", "quadprog", "proxqp", "osqp")
 
 _INF = 1e20
-
-
-class QpSolverError(BreakerError):
-    """A QP backend failed with an error of its own.
-
-    Attributes:
-        solver: The backend's name.
-        reason: The backend's message.
-    """
-
-    def __init__(self, solver: str, reason: str):
-        self.solver = solver
-        self.reason = reason
-        super().__init__(f"QP solver {solver!r} failed: {reason}")
 
 
 class QpBackend(abc.ABC):

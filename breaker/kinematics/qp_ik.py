@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from breaker.errors import UnreachableTarget
+from breaker.errors import TaskError, UnreachableTarget
 from breaker.kinematics.backends import QpBackend, make_backend
 from breaker.kinematics.configuration import Configuration
 from breaker.kinematics.limits import (
@@ -45,7 +45,6 @@ from breaker.kinematics.limits import (
 from breaker.kinematics.limits.floor_limit import tool_reach
 from breaker.kinematics.stroke_map import StrokeMap
 from breaker.kinematics.tasks import AxisTask, PositionTask, PostureTask, Task
-from breaker.kinematics.tasks.task import TaskError
 from breaker.model import Boom
 
 #: Rounding of an exact margin evaluation (m or rad): nonlinear limits (strokes, floor) hold to

@@ -16,8 +16,8 @@ import numpy as np
 
 from breaker.errors import ModelError
 from breaker.kinematics.closed_form import VERTICAL_PITCH, ClosedFormIK
-from breaker.kinematics.site import Site
 from breaker.model import Boom
+from breaker.model.site import Site
 
 
 def vertical_reach_test(boom: Boom) -> Callable[[np.ndarray], bool]:

@@ -1,4 +1,4 @@
-"""Layer 1: the boom model (Pinocchio) and its actuator (closed-chain) layer."""
+"""Layer 1: the boom model (Pinocchio), its actuator (closed-chain) layer and the site description."""
 
 from breaker.model.actuator import Actuator, Cylinder, RotaryMotor, Triangle
 from breaker.model.boom import Boom, BoomState
@@ -10,6 +10,7 @@ from breaker.model.description import (
     read_description,
 )
 from breaker.model.resources import DEFAULT_BOOM, boom_names, load_boom, urdf_path
+from breaker.model.site import Site, default_site, load_site, site_names, sites_dir
 
 __all__ = [
     "DEFAULT_BOOM",
@@ -22,9 +23,14 @@ __all__ = [
     "Cylinder",
     "EyeSpec",
     "RotaryMotor",
+    "Site",
     "Triangle",
     "boom_names",
+    "default_site",
     "load_boom",
+    "load_site",
     "read_description",
+    "site_names",
+    "sites_dir",
     "urdf_path",
 ]

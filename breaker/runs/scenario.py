@@ -9,8 +9,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from breaker.control.sequence import BreakingSequence, Phase, PoseSolver, SequenceConfig
-from breaker.kinematics.site import Site
 from breaker.model import Boom
+from breaker.model.site import Site
 from breaker.plants.can import virtual_can
 from breaker.plants.sim import Rock, SimConfig, SimTruth, Simulator
 

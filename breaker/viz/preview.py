@@ -31,10 +31,9 @@ import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 
-from breaker.errors import BreakerError, ModelError
-from breaker.kinematics import Site
+from breaker.errors import ModelError, VizError
 from breaker.kinematics.workspace import VerticalWorkspace, vertical_workspace
-from breaker.model import Boom
+from breaker.model import Boom, Site
 from breaker.viz.scene import Scene
 
 ROOT = "breaker"
@@ -58,10 +57,6 @@ COLORS: dict[str, int] = {
 
 _DEFAULT_GRAY = np.array([0.9, 0.9, 0.9, 1.0])
 _Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
-
-
-class VizError(BreakerError):
-    """The preview cannot draw something: names what and why."""
 
 
 def _rgb(color: int) -> int:

@@ -22,7 +22,8 @@ from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel
 
-from breaker.web.session import Session, SessionError
+from breaker.errors import SessionError
+from breaker.web.session import Session
 
 STATIC = Path(__file__).resolve().parent / "static"
 

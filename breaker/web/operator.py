@@ -16,8 +16,7 @@ import numpy as np
 
 from breaker.control.sequence import BreakingSequence, CycleLog, Operator, Phase, TargetResult
 from breaker.errors import BreakerError, UnreachableTarget
-from breaker.kinematics import Site
-from breaker.model import Boom
+from breaker.model import Boom, Site
 from breaker.plants.sim import SimConfig, Simulator
 from breaker.runs import RunRecord, build_report
 from breaker.runs.scenario import default_rock

@@ -10,13 +10,9 @@ from types import TracebackType
 
 import uvicorn
 
-from breaker.errors import BreakerError
+from breaker.errors import ServerError
 from breaker.web.app import create_app
 from breaker.web.session import Session
-
-
-class ServerError(BreakerError):
-    """The web server cannot start (address in use, ...)."""
 
 
 class OperatorServer:

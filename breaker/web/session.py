@@ -21,17 +21,13 @@ from typing import Any
 import numpy as np
 
 from breaker.control.sequence import Operator
-from breaker.errors import BreakerError
-from breaker.kinematics import Site
+from breaker.errors import BreakerError, SessionError
+from breaker.model import Site
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
 from breaker.viz import Preview
 
 log = logging.getLogger(__name__)
-
-
-class SessionError(BreakerError):
-    """An operator request was refused; the message says why."""
 
 
 @dataclass

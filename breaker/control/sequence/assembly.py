@@ -23,8 +23,8 @@ from breaker.control.sequence.config import SequenceConfig
 from breaker.control.stability import Environment, InnerLoop, check_stable, tool_compliance
 from breaker.errors import ModelError
 from breaker.kinematics.closed_form import VERTICAL_PITCH, ClosedFormIK
-from breaker.kinematics.site import Site
 from breaker.model import Boom
+from breaker.model.site import Site
 
 
 class PoseSolver(Protocol):

@@ -26,8 +26,8 @@ from breaker.control.sequence.phases import PHASES, enter
 from breaker.control.sequence.result import CycleLog, TargetResult
 from breaker.errors import BreakerError, ControlError, UnreachableTarget
 from breaker.kinematics.closed_form import VERTICAL_PITCH
-from breaker.kinematics.site import Site
 from breaker.model import Boom, BoomState
+from breaker.model.site import Site
 from breaker.signals import Command, SensorSample
 
 

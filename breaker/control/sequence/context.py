@@ -22,8 +22,8 @@ from breaker.control.sequence.result import TargetResult
 from breaker.control.trajectory import Quintic
 from breaker.errors import UnreachableTarget
 from breaker.kinematics.closed_form import VERTICAL_PITCH
-from breaker.kinematics.site import Site
 from breaker.model import Boom, BoomState
+from breaker.model.site import Site
 
 log = logging.getLogger("breaker.control.sequence")
 

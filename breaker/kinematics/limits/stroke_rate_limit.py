@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 
+from breaker.errors import TaskError
 from breaker.kinematics.configuration import Configuration
 from breaker.kinematics.constraint import Constraint
 from breaker.kinematics.limits.limit import Limit
-from breaker.kinematics.tasks.task import TaskError
 from breaker.model import Boom, Cylinder
 
 

@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 
+from breaker.errors import TaskError
 from breaker.kinematics.configuration import Configuration
 from breaker.kinematics.residual import Residual
-from breaker.kinematics.tasks.task import Task, TaskError
+from breaker.kinematics.tasks.task import Task
 
 #: Downward vertical in the base frame: the hammer at 90 degrees to the grid.
 DOWN = (0.0, 0.0, -1.0)

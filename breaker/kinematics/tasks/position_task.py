@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from breaker.errors import TaskError
 from breaker.kinematics.configuration import Configuration
 from breaker.kinematics.residual import Residual
-from breaker.kinematics.tasks.task import Task, TaskError
+from breaker.kinematics.tasks.task import Task
 
 
 class PositionTask(Task):

@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 
+from breaker.errors import TaskError
 from breaker.kinematics.configuration import Configuration
 from breaker.kinematics.residual import Residual
-from breaker.kinematics.tasks.task import Task, TaskError
+from breaker.kinematics.tasks.task import Task
 
 
 class PostureTask(Task):

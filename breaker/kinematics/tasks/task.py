@@ -5,26 +5,10 @@ from __future__ import annotations
 import abc
 import math
 
-from breaker.errors import BreakerError
+from breaker.errors import TaskError
 from breaker.kinematics.configuration import Configuration
 from breaker.kinematics.objective import Objective
 from breaker.kinematics.residual import Residual
-
-
-class TaskError(BreakerError):
-    """An IK parameter is invalid.
-
-    Attributes:
-        name: The parameter.
-        value: The offending value.
-        allowed: What is allowed.
-    """
-
-    def __init__(self, name: str, value: object, allowed: str):
-        self.name = name
-        self.value = value
-        self.allowed = allowed
-        super().__init__(f"IK parameter {name!r} is {value!r}; allowed: {allowed}")
 
 
 class Task(abc.ABC):

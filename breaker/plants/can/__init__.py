@@ -9,7 +9,7 @@ puts any plant (the simulator) on a bus as the boom's nodes, :func:`bus_load` si
 from breaker.plants.can.busload import BusLoad, MessageLoad, bus_load, format_bus_load, frame_bits
 from breaker.plants.can.config import CanConfig
 from breaker.plants.can.crc import crc8, frame_crc
-from breaker.plants.can.database import Binding, CanDatabase, Decoded, MalformedFrame, dbc_path
+from breaker.plants.can.database import Binding, CanDatabase, Decoded, dbc_path
 from breaker.plants.can.driver import CanPlant, open_bus
 from breaker.plants.can.faults import FaultyBus
 from breaker.plants.can.log import TrafficLog, read_log
@@ -28,7 +28,6 @@ __all__ = [
     "FaultyBus",
     "Freshness",
     "LogReplayPlant",
-    "MalformedFrame",
     "MessageLoad",
     "TrafficLog",
     "VirtualBoomNode",

@@ -38,7 +38,7 @@ from typing import Any, cast
 import cantools
 from cantools.database.can import Database, Message, Signal
 
-from breaker.errors import ModelError
+from breaker.errors import MalformedFrame, ModelError
 from breaker.model import Boom
 from breaker.plants.can.crc import frame_crc
 
@@ -69,20 +69,6 @@ _PLAIN_ROLES = frozenset(
     }
 )
 _TARGET_ROLES = frozenset({"q", "p1", "p2", "spool", "extra"})
-
-
-class MalformedFrame(Exception):
-    """A frame that does not fit the database: unknown identifier, wrong length, bad content.
-
-    Internal to the CAN package: the driver counts these and ignores the frame.
-
-    Attributes:
-        kind: ``"unknown_id"``, ``"length"`` or ``"decode"``.
-    """
-
-    def __init__(self, kind: str, text: str):
-        self.kind = kind
-        super().__init__(text)
 
 
 @dataclass(frozen=True)

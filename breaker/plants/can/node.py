@@ -21,8 +21,9 @@ from typing import Any
 import can
 import numpy as np
 
+from breaker.errors import MalformedFrame
 from breaker.plants.can.config import CanConfig
-from breaker.plants.can.database import NMT_OPERATIONAL, CanDatabase, MalformedFrame
+from breaker.plants.can.database import NMT_OPERATIONAL, CanDatabase
 from breaker.plants.can.driver import open_bus
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample

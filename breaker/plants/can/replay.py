@@ -16,10 +16,10 @@ from pathlib import Path
 import can
 import numpy as np
 
-from breaker.errors import PlantError
+from breaker.errors import MalformedFrame, PlantError
 from breaker.model import Boom
 from breaker.plants.can.config import CanConfig
-from breaker.plants.can.database import CanDatabase, MalformedFrame
+from breaker.plants.can.database import CanDatabase
 from breaker.plants.can.log import read_log
 from breaker.plants.can.watchdog import Watchdog
 from breaker.plants.plant import Plant

@@ -22,13 +22,9 @@ from dataclasses import dataclass
 import can
 import numpy as np
 
+from breaker.errors import MalformedFrame
 from breaker.plants.can.config import CanConfig
-from breaker.plants.can.database import (
-    NMT_OPERATIONAL,
-    CanDatabase,
-    MalformedFrame,
-    plausible_range,
-)
+from breaker.plants.can.database import NMT_OPERATIONAL, CanDatabase, plausible_range
 from breaker.signals import SensorSample
 
 log = logging.getLogger(__name__)

@@ -43,29 +43,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from breaker.errors import BreakerError, UnknownName
+from breaker.errors import SiteError, UnknownName
 
 if TYPE_CHECKING:
     from breaker.model import Boom
-
-
-class SiteError(BreakerError):
-    """A site description is invalid.
-
-    Attributes:
-        key: The TOML key at fault, dotted (``"grid.cell_pitch_m"``).
-        value: The offending value.
-        reason: What is wrong and what is allowed.
-        path: The file, when known.
-    """
-
-    def __init__(self, key: str, value: object, reason: str, path: str | None = None):
-        self.key = key
-        self.value = value
-        self.reason = reason
-        self.path = path
-        where = f"{path}: " if path else ""
-        super().__init__(f"{where}site key {key!r}: {reason} (got {value!r})")
 
 
 # TOML layout: section -> key -> (Site field, kind). kind: "float", "int", "str", "xy", "q".
