@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import breaker
-from breaker.errors import MalformedFrame, ModelError
+from breaker.errors import InvalidParameter, MalformedFrame, ModelError
 from breaker.plants.can import CanDatabase, bus_load, crc8, frame_bits, frame_crc
 from breaker.plants.can.database import dbc_path, physical_range, plausible_range, raw_range
 
@@ -175,7 +175,7 @@ def test_frame_bits_published_values() -> None:
     assert frame_bits(8, extended=True) == 160
     assert _stuffed_length(0x7FF, b"") >= 47
     assert _stuffed_length(0x000, b"\x00" * 8) > 47 + 64  # zeros stuff
-    with pytest.raises(ValueError):
+    with pytest.raises(InvalidParameter, match="data_bytes"):
         frame_bits(9)
 
 

@@ -20,7 +20,7 @@ from can_support import (  # noqa: F401
 
 import breaker
 from breaker.cli import main as cli_main
-from breaker.errors import PlantError, PlantFault
+from breaker.errors import InvalidParameter, PlantError, PlantFault
 from breaker.plants import run_loop
 from breaker.plants.can import CanConfig, CanDatabase, CanPlant, VirtualBoomNode, bus_load, read_log
 from breaker.plants.sim import Simulator
@@ -165,9 +165,9 @@ def test_close_twice_and_closed_use() -> None:
 
 
 def test_bad_config_values() -> None:
-    with pytest.raises(PlantError, match="stale_cycles"):
+    with pytest.raises(InvalidParameter, match="stale_cycles"):
         CanConfig(stale_cycles=-1)
-    with pytest.raises(PlantError, match="reply_timeout_s"):
+    with pytest.raises(InvalidParameter, match="reply_timeout_s"):
         CanConfig(reply_timeout_s=0.0)
 
 

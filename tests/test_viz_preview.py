@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from breaker import load_boom, urdf_path
-from breaker.errors import UnknownName, VizError
+from breaker.errors import InvalidParameter, UnknownName, VizError
 from breaker.model import Boom, default_site
 from breaker.viz import COLORS, Preview
 
@@ -230,9 +230,9 @@ def test_paths_rocks_force_and_workspace(setup: tuple[Boom, Preview, yourdfpy.UR
 
 def test_bad_input_names_what_is_wrong(setup: tuple[Boom, Preview, yourdfpy.URDF]) -> None:
     boom, preview, _ = setup
-    with pytest.raises(ValueError, match="finite joint angles"):
+    with pytest.raises(InvalidParameter, match="finite joint angles"):
         preview.set_q(np.zeros(boom.nq + 1))
-    with pytest.raises(ValueError, match="finite joint angles"):
+    with pytest.raises(InvalidParameter, match="finite joint angles"):
         preview.set_q(np.full(boom.nq, np.nan))
     with pytest.raises(VizError, match="pitch must be positive"):
         preview.show_grid({"11": [0.0, 0.0, 0.0]}, 0.0)

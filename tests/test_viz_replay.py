@@ -11,7 +11,7 @@ from can_support import ScriptedPlant, SineController, channel, no_open_buses  #
 
 from breaker import load_boom, urdf_path
 from breaker.cli import main
-from breaker.errors import PlantError
+from breaker.errors import InvalidParameter
 from breaker.plants import run_loop
 from breaker.plants.can import CanConfig, CanPlant, LogReplayPlant, VirtualBoomNode
 from breaker.viz import Preview, Scene
@@ -63,5 +63,5 @@ def test_replay_summary_and_bad_plant(tmp_path: Path) -> None:
         assert summary.cycles >= CYCLES - 2
         assert summary.duration_s == pytest.approx((summary.cycles - 1) * plant.control_period, abs=1e-6)
         assert summary.hammer_on_s == 0.0 and summary.faults == []
-        with pytest.raises(PlantError, match="does not replay a log"):
+        with pytest.raises(InvalidParameter, match="replays a log"):
             replay(preview, ScriptedPlant(boom))

@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from breaker.errors import IdentificationError
+
 _BASIS = np.stack(
     [np.asarray(pin.PseudoInertia.FromDynamicParameters(e).toMatrix()) for e in np.eye(10)]
 )  # (10, 4, 4): J(phi) = sum_p phi_p E_p
@@ -77,7 +79,7 @@ def solve_consistent(
 
     ok, js = feasible(y)
     if not ok:
-        raise ValueError("the start is not strictly feasible")
+        raise IdentificationError("barrier start", "not strictly feasible (every pseudo-inertia must be positive definite)")
     r0 = a_s @ y - b
     t = (4 * nb + nf) / max(float(r0 @ r0), 1e-12)
     m = 4 * nb + nf

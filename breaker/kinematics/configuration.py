@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from breaker.errors import InvalidParameter
 from breaker.kinematics.stroke_map import StrokeMap
 from breaker.model import Boom
 
@@ -53,7 +54,7 @@ class Configuration:
     ):
         q = np.array(q, dtype=float)
         if q.shape != (boom.nq,):
-            raise ValueError(f"q must have shape ({boom.nq},), got {q.shape}")
+            raise InvalidParameter("q", q.shape, f"shape ({boom.nq},): one position per joint (rad)")
         self.q: np.ndarray = q
         model = boom.model
         data = model.createData() if data is None else data

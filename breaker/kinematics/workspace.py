@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from breaker.errors import ModelError
+from breaker.errors import InvalidParameter, ModelError
 from breaker.kinematics.closed_form import VERTICAL_PITCH, ClosedFormIK
 from breaker.model import Boom
 from breaker.model.site import Site
@@ -93,10 +93,10 @@ def vertical_workspace(
         azimuth: Plane azimuth (rad); by default that of the mid slew angle.
 
     Raises:
-        ValueError: ``resolution`` is not positive.
+        InvalidParameter: ``resolution`` is not positive.
     """
     if not resolution > 0.0:
-        raise ValueError(f"resolution must be > 0 m, got {resolution!r}")
+        raise InvalidParameter("resolution", resolution, "a grid spacing > 0 (m)")
     if azimuth is None:
         p = boom.tool_position(boom.neutral())
         azimuth = math.atan2(float(p[1]), float(p[0]))

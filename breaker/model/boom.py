@@ -14,7 +14,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from breaker.errors import ModelError, OutsideJointLimits
+from breaker.errors import InvalidParameter, ModelError, OutsideJointLimits
 from breaker.model.actuator import Actuator, Cylinder, RotaryMotor, Triangle
 from breaker.model.description import ActuatorSpec, BoomDescription, read_description
 
@@ -312,7 +312,7 @@ class Boom:
     def _q(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         if q.shape != (self.nq,):
-            raise ValueError(f"q must have shape ({self.nq},), got {q.shape}")
+            raise InvalidParameter("q", q.shape, f"shape ({self.nq},): one position per joint (rad)")
         return q
 
     # ------------------------------------------------------------------ kinematics

@@ -12,7 +12,7 @@ from types import TracebackType
 
 import numpy as np
 
-from breaker.errors import PlantError
+from breaker.errors import InvalidParameter, PlantError
 from breaker.model import Boom
 from breaker.signals import Command, SensorSample
 
@@ -31,7 +31,7 @@ class Plant(ABC):
 
     def __init__(self, boom: Boom, control_period: float = 0.01):
         if not control_period > 0.0:
-            raise PlantError(f"control_period must be positive (s), got {control_period!r}")
+            raise InvalidParameter("control_period", control_period, "a positive period (s)")
         self.boom = boom
         self.control_period = float(control_period)
         self._closed = False

@@ -31,7 +31,7 @@ import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 
-from breaker.errors import ModelError, VizError
+from breaker.errors import InvalidParameter, ModelError, VizError
 from breaker.kinematics.workspace import VerticalWorkspace, vertical_workspace
 from breaker.model import Boom, Site
 from breaker.viz.scene import Scene
@@ -305,12 +305,12 @@ class Preview:
         """Pose the boom: link visuals and cylinders at joint positions ``q`` (rad).
 
         Raises:
-            ValueError: ``q`` has the wrong shape or is not finite.
+            InvalidParameter: ``q`` has the wrong shape or is not finite.
         """
         self._check_open()
         q = np.asarray(q, dtype=float)
         if q.shape != (self.boom.nq,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"q must be {self.boom.nq} finite joint angles (rad), got {q.tolist()}")
+            raise InvalidParameter("q", q.tolist(), f"{self.boom.nq} finite joint angles (rad)")
         self.q = q.copy()
         boom = self.boom
         pin.forwardKinematics(boom.model, boom.data, q)

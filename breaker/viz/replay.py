@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from breaker.errors import PlantError
+from breaker.errors import InvalidParameter, PlantError
 from breaker.plants.plant import Plant
 from breaker.signals import SensorSample
 from breaker.viz.preview import Preview
@@ -58,12 +58,12 @@ def replay(
         on_sample: Called with every sample.
 
     Raises:
-        PlantError: The plant does not replay a log.
+        InvalidParameter: The plant does not replay a log, or ``speed`` is negative.
     """
     if not hasattr(plant, "finished"):
-        raise PlantError(f"{type(plant).__name__} does not replay a log (it has no 'finished' flag)")
+        raise InvalidParameter("plant", type(plant).__name__, "a plant that replays a log (with a 'finished' flag)")
     if not speed >= 0.0:
-        raise PlantError(f"replay speed must be >= 0 (0: as fast as possible), got {speed!r}")
+        raise InvalidParameter("speed", speed, "recorded seconds per wall second >= 0 (0: as fast as possible)")
     boom = preview.boom
     summary = ReplaySummary()
     trace: list[np.ndarray] = []

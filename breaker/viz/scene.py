@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 import umsgpack
 
+from breaker.errors import VizError
+
 _COMMAND = re.compile(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)")
 
 
@@ -70,11 +72,11 @@ class SceneNode:
         """Vertex positions of a points/line geometry in the node frame, shape (N, 3).
 
         Raises:
-            ValueError: The node's geometry has no vertex buffer.
+            VizError: The node's geometry has no vertex buffer.
         """
         geometry = self.geometry
         if geometry is None or "data" not in geometry:
-            raise ValueError(f"scene node {self.path} has no vertex buffer")
+            raise VizError(f"scene node {self.path} has no vertex buffer")
         position = geometry["data"]["attributes"]["position"]
         raw = position["array"]
         if isinstance(raw, umsgpack.Ext):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from breaker.errors import InvalidParameter
 from breaker.plants.can.database import CanDatabase
 
 
@@ -26,10 +27,10 @@ def frame_bits(data_bytes: int, extended: bool = False) -> int:
         extended: 29-bit identifier.
 
     Raises:
-        ValueError: ``data_bytes`` outside 0..8.
+        InvalidParameter: ``data_bytes`` outside 0..8.
     """
     if not 0 <= data_bytes <= 8:
-        raise ValueError(f"classical CAN carries 0..8 data bytes, got {data_bytes}")
+        raise InvalidParameter("data_bytes", data_bytes, "0..8 (classical CAN)")
     g = 54 if extended else 34
     return g + 8 * data_bytes + 13 + (g + 8 * data_bytes - 1) // 4
 
@@ -85,11 +86,11 @@ def bus_load(database: CanDatabase, bitrate: int | None = None) -> BusLoad:
         bitrate: Bit rate (bit/s); the DBC's ``Baudrate`` when None.
 
     Raises:
-        ValueError: A non-positive bit rate.
+        InvalidParameter: A non-positive bit rate.
     """
     rate = database.bitrate if bitrate is None else int(bitrate)
     if rate <= 0:
-        raise ValueError(f"bit rate must be positive (bit/s), got {rate}")
+        raise InvalidParameter("bitrate", rate, "a positive bit rate (bit/s)")
     rows = []
     events = []
     for m in sorted(database.db.messages, key=lambda m: m.frame_id):

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from breaker.errors import PlantError
+from breaker.errors import InvalidParameter
 
 
 @dataclass(frozen=True)
@@ -51,12 +51,12 @@ class CanConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.stale_cycles, int) or self.stale_cycles < 0:
-            raise PlantError(f"stale_cycles must be an integer >= 0, got {self.stale_cycles!r}")
+            raise InvalidParameter("stale_cycles", self.stale_cycles, "an integer >= 0 (SYNC cycles)")
         for name in ("reply_timeout_s", "startup_timeout_s", "heartbeat_timeout_s", "jump_margin"):
             value = getattr(self, name)
             if not value > 0.0:
-                raise PlantError(f"{name} must be positive, got {value!r}")
+                raise InvalidParameter(name, value, "a positive number")
         if not self.joint_margin_rad >= 0.0:
-            raise PlantError(f"joint_margin_rad must be >= 0 (rad), got {self.joint_margin_rad!r}")
+            raise InvalidParameter("joint_margin_rad", self.joint_margin_rad, "an angle >= 0 (rad)")
         if self.bitrate is not None and self.bitrate <= 0:
-            raise PlantError(f"bitrate must be positive (bit/s), got {self.bitrate!r}")
+            raise InvalidParameter("bitrate", self.bitrate, "a positive bit rate (bit/s) or None (the DBC's)")

@@ -16,6 +16,8 @@ from typing import Any
 
 import can
 
+from breaker.errors import InvalidParameter
+
 
 class FaultyBus(can.BusABC):
     """A bus whose transmissions suffer the faults set on it.
@@ -34,9 +36,9 @@ class FaultyBus(can.BusABC):
 
     def __init__(self, inner: can.BusABC, drop_rate: float = 0.0, delay_s: float = 0.0, seed: int = 0, **kwargs: Any):
         if not 0.0 <= drop_rate <= 1.0:
-            raise ValueError(f"drop_rate must be in [0, 1], got {drop_rate!r}")
+            raise InvalidParameter("drop_rate", drop_rate, "a probability in [0, 1]")
         if not delay_s >= 0.0:
-            raise ValueError(f"delay_s must be >= 0 (s), got {delay_s!r}")
+            raise InvalidParameter("delay_s", delay_s, "a delay >= 0 (s)")
         self.inner = inner
         self.drop_rate = float(drop_rate)
         self.delay_s = float(delay_s)

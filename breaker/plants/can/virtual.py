@@ -8,7 +8,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from breaker.errors import PlantError
+from breaker.errors import InvalidParameter
 from breaker.plants.can.config import CanConfig
 from breaker.plants.can.database import CanDatabase
 from breaker.plants.can.driver import CanPlant
@@ -37,13 +37,12 @@ def virtual_can(
         config: Further settings; ``channel``, ``log_path`` and lock-step clocking override it.
 
     Raises:
-        PlantError: The plant's control period differs from the SYNC period.
+        InvalidParameter: The plant's control period differs from the SYNC period.
     """
     db = CanDatabase.for_boom(plant.boom)
     if abs(plant.control_period - db.period) > 1e-12:
-        raise PlantError(
-            f"the plant's control period {plant.control_period} s differs from the CAN layout's "
-            f"SYNC period {db.period} s ({db.path})"
+        raise InvalidParameter(
+            "plant.control_period", plant.control_period, f"the CAN layout's SYNC period {db.period} s ({db.path})"
         )
     base = config or CanConfig()
     cfg = dataclasses.replace(
