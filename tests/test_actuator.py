@@ -172,3 +172,43 @@ def test_non_spanning_geometry_uses_the_general_path() -> None:
     np.testing.assert_allclose(jc, fd, atol=1e-8)
     np.testing.assert_allclose(boom.state(q).J_c, jc, atol=1e-12)
     np.testing.assert_allclose(boom.joints_from_strokes(boom.strokes(q)), q, atol=1e-9)
+
+
+@given(u=unit_cube(4))
+def test_triangle_length_derivative_and_inverse(boom: breaker.Boom, u: np.ndarray) -> None:
+    """The one stroke map: length against the eye distance, dc/dtheta against a central
+    difference of it, and joint_angle inverting it."""
+    q = within_limits(boom, u)
+    c = boom.strokes(q)
+    h = 1e-6
+    for k, act in enumerate(boom.actuators):
+        if not isinstance(act, Cylinder) or act.triangle is None:
+            continue
+        t, theta = act.triangle, float(q[act.index])
+        length, slope = t.length_and_derivative(theta)
+        assert length == pytest.approx(c[k], abs=1e-12) and t.length(theta) == length
+        fd = (t.length(theta + h) - t.length(theta - h)) / (2 * h)
+        assert slope == pytest.approx(fd, rel=1e-6) and t.derivative(theta) == slope
+        assert t.joint_angle(length) == pytest.approx(theta, abs=1e-9)
+        lo, hi = t.length_range
+        assert lo <= length <= hi
+
+
+def test_triangle_refuses_a_length_no_triangle_has(boom: breaker.Boom) -> None:
+    t = next(a.triangle for a in boom.cylinders if a.triangle is not None)
+    lo, hi = t.length_range
+    assert (lo, hi) == pytest.approx((math.hypot(t.a - t.b, t.dz), math.hypot(t.a + t.b, t.dz)), abs=1e-12)
+    with pytest.raises(breaker.errors.InvalidParameter) as err:
+        t.joint_angle(hi + 0.1)
+    assert err.value.name == "length" and err.value.value == hi + 0.1
+    assert f"{hi:.6g}" in err.value.allowed
+
+
+def test_piston_pressures_invert_the_piston_law(boom: breaker.Boom) -> None:
+    f = np.linspace(-2e5, 2e5, len(boom.actuators))
+    p1, p2 = boom.piston_pressures(f, 2e5)
+    np.testing.assert_allclose(boom.piston_forces(p1, p2), f, rtol=1e-12, atol=1e-6)
+    loaded_free = np.where(f >= 0.0, p2, p1)
+    np.testing.assert_array_equal(loaded_free, 2e5)
+    for k, act in enumerate(boom.actuators):
+        assert act.force(float(p1[k]), float(p2[k])) == pytest.approx(f[k], abs=1e-6)

@@ -33,8 +33,6 @@ class ForceEstimator:
         self.boom = boom
         self.dt = float(dt)
         self.inertia = inertia
-        self._a1 = np.asarray(boom.area_1, float)
-        self._a2 = np.asarray(boom.area_2, float)
         # Tustin discretisation of 1 / (s / w + 1)
         if cutoff_hz is None:
             self._alpha = 1.0
@@ -71,7 +69,7 @@ class ForceEstimator:
             a: Joint accelerations (rad/s^2) for the inertial term.
             J_task_inv: The inverse of ``state.J_task`` when the caller has it already.
         """
-        f = p1 * self._a1 - p2 * self._a2
+        f = self.boom.piston_forces(p1, p2)
         tau = state.J_c.T @ f - state.gravity
         if self.inertia and a is not None:
             tau = tau - state.mass_matrix @ a

@@ -59,9 +59,7 @@ def synthetic_log(
     q, v, a = trajectory(t)
     _, f = true_torques(boom, q, v, a)
     # the loaded side carries the force, the other stays at the back pressure
-    push = f >= 0.0
-    p1 = np.where(push, (f + back_pressure * boom.area_2) / boom.area_1, back_pressure)
-    p2 = np.where(push, back_pressure, (back_pressure * boom.area_1 - f) / boom.area_2)
+    p1, p2 = boom.piston_pressures(f, back_pressure)
     p1 = p1 + rng.normal(0.0, pressure_noise, p1.shape)
     p2 = p2 + rng.normal(0.0, pressure_noise, p2.shape)
     qm = np.round(q / encoder_resolution) * encoder_resolution if encoder_resolution > 0 else q

@@ -9,9 +9,54 @@ cylinder and the shaft torque ``D (p1 - p2) / (2 pi)`` (N m) for a motor, so tha
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
-from breaker.errors import OutsideStrokeLimits
+import numpy as np
+from numpy.typing import ArrayLike
+
+from breaker.errors import InvalidParameter, OutsideStrokeLimits
+
+
+class CosineLaw(NamedTuple):
+    """The constants of one cylinder's law of cosines, precomputed for fast callers.
+
+    ``c = sqrt(k - 2 ab cos(q[col] + offset))``, ``dc/dq[col] = ab sin(q[col] + offset) / c``.
+
+    Attributes:
+        row: The actuator's position in the boom's actuator order.
+        col: The joint's index in the joint vector.
+        offset: ``beta - alpha`` (rad).
+        k: ``a^2 + b^2 + dz^2`` (m^2).
+        ab: ``a b`` (m^2).
+    """
+
+    row: int
+    col: int
+    offset: float
+    k: float
+    ab: float
+
+
+def cosine_strokes(
+    laws: Sequence[CosineLaw], q: Sequence[float], c: list[float], jc: np.ndarray | None = None
+) -> None:
+    """Evaluate many laws of cosines at once, in place (the fast form of :meth:`Triangle.length`
+    and :meth:`Triangle.derivative`).
+
+    Args:
+        laws: One entry per cylinder that spans exactly its joint.
+        q: Joint positions (rad), a list for speed.
+        c: Strokes (m), written at ``law.row``.
+        jc: When given, the actuator Jacobian, written at ``(law.row, law.col)`` (m/rad).
+    """
+    for row, col, offset, k, ab in laws:
+        angle = q[col] + offset
+        ck = math.sqrt(k - 2.0 * ab * math.cos(angle))
+        c[row] = ck
+        if jc is not None:
+            jc[row, col] = ab * math.sin(angle) / ck
 
 
 @dataclass(frozen=True)
@@ -20,7 +65,9 @@ class Triangle:
 
     With the base eye at angle ``alpha`` and the rod eye at ``beta + theta`` about the joint axis
     (``theta`` the joint angle), the cylinder length is
-    ``c^2 = a^2 + b^2 + dz^2 - 2 a b cos(theta + beta - alpha)``.
+    ``c^2 = a^2 + b^2 + dz^2 - 2 a b cos(theta + beta - alpha)``. This class is the one place the
+    law is written: the boom's strokes, the IK's stroke limits and identification use it, and
+    fast callers precompute its :meth:`law` for :func:`cosine_strokes`.
 
     Attributes:
         a: Joint axis to base eye, in the plane normal to the axis (m).
@@ -40,29 +87,104 @@ class Triangle:
     branch: float
     theta_mid: float
 
+    @property
+    def offset(self) -> float:
+        """``beta - alpha`` (rad): the triangle's angle at the joint is ``theta + offset``."""
+        return self.beta - self.alpha
+
+    @property
+    def k(self) -> float:
+        """``a^2 + b^2 + dz^2`` (m^2)."""
+        return self.a**2 + self.b**2 + self.dz**2
+
+    @property
+    def ab(self) -> float:
+        """``a b`` (m^2): also the curvature scale, ``|d^2 c / dtheta^2| <= ab / c``."""
+        return self.a * self.b
+
+    @property
+    def length_range(self) -> tuple[float, float]:
+        """The shortest and longest length any joint angle gives (m)."""
+        return math.sqrt(max(self.k - 2.0 * self.ab, 0.0)), math.sqrt(self.k + 2.0 * self.ab)
+
+    def law(self, row: int, col: int) -> CosineLaw:
+        """The precomputed constants for :func:`cosine_strokes`.
+
+        Args:
+            row: The actuator's position in the boom's actuator order.
+            col: The joint's index in the joint vector.
+        """
+        return CosineLaw(row, col, self.offset, self.k, self.ab)
+
+    def length_and_derivative(self, theta: float) -> tuple[float, float]:
+        """Cylinder length (m) and dc/dtheta (m/rad) at joint angle ``theta`` (rad)."""
+        c = [0.0]
+        jc = np.zeros((1, 1))
+        cosine_strokes((self.law(0, 0),), (theta,), c, jc)
+        return c[0], float(jc[0, 0])
+
     def length(self, theta: float) -> float:
         """Cylinder length (m) at joint angle ``theta`` (rad)."""
-        q = theta + self.beta - self.alpha
-        return math.sqrt(self.a**2 + self.b**2 + self.dz**2 - 2.0 * self.a * self.b * math.cos(q))
+        c = [0.0]
+        cosine_strokes((self.law(0, 0),), (theta,), c)
+        return c[0]
 
     def derivative(self, theta: float) -> float:
-        """dc/dtheta = a b sin(q) / c (m/rad)."""
-        q = theta + self.beta - self.alpha
-        return self.a * self.b * math.sin(q) / self.length(theta)
+        """dc/dtheta = a b sin(theta + offset) / c (m/rad)."""
+        return self.length_and_derivative(theta)[1]
 
     def joint_angle(self, length: float) -> float:
-        """Joint angle (rad) at cylinder length ``length`` (m), law of cosines.
+        """Joint angle (rad) at cylinder length ``length`` (m), the inverse law of cosines.
 
         Raises:
-            ValueError: No triangle has this length.
+            InvalidParameter: No triangle has this length.
         """
-        u = (self.a**2 + self.b**2 + self.dz**2 - length**2) / (2.0 * self.a * self.b)
+        u = (self.k - length**2) / (2.0 * self.ab)
         if not -1.0 <= u <= 1.0:
-            raise ValueError(
-                f"length {length:.6g} m closes no triangle with a={self.a}, b={self.b}"
-            )
+            lo, hi = self.length_range
+            raise InvalidParameter("length", length, f"a cylinder length in [{lo:.6g}, {hi:.6g}] m")
         theta = self.alpha - self.beta + self.branch * math.acos(u)
         return theta + 2.0 * math.pi * round((self.theta_mid - theta) / (2.0 * math.pi))
+
+
+def piston_forces(p1: ArrayLike, p2: ArrayLike, area_1: ArrayLike, area_2: ArrayLike) -> np.ndarray:
+    """The piston law ``f = p1 A1 - p2 A2``, elementwise.
+
+    Args:
+        p1: Side-1 pressures (piston side / port A), Pa.
+        p2: Side-2 pressures (rod side / port B), Pa.
+        area_1: Side-1 areas (m^2; m^3/rad for motors).
+        area_2: Side-2 areas.
+
+    Returns:
+        Forces (N) or motor torques (N m), broadcast over the inputs.
+    """
+    f: np.ndarray = np.asarray(p1, float) * area_1 - np.asarray(p2, float) * area_2
+    return f
+
+
+def piston_pressures(
+    f: ArrayLike, back_pressure: float, area_1: ArrayLike, area_2: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
+    """The inverse of :func:`piston_forces` with the unloaded side at ``back_pressure``.
+
+    A pushing force (``f >= 0``) is carried by side 1, a pulling one by side 2.
+
+    Args:
+        f: Forces (N) or motor torques (N m).
+        back_pressure: Pressure of the unloaded side (Pa).
+        area_1: Side-1 areas (m^2; m^3/rad for motors).
+        area_2: Side-2 areas.
+
+    Returns:
+        ``(p1, p2)`` (Pa) with ``piston_forces(p1, p2, area_1, area_2) == f``.
+    """
+    f = np.asarray(f, float)
+    a1, a2 = np.asarray(area_1, float), np.asarray(area_2, float)
+    push = f >= 0.0
+    p1 = np.where(push, (f + back_pressure * a2) / a1, back_pressure)
+    p2 = np.where(push, back_pressure, (back_pressure * a1 - f) / a2)
+    return p1, p2
 
 
 @dataclass(frozen=True)
@@ -99,8 +221,11 @@ class Actuator:
         raise NotImplementedError
 
     def force(self, p1: float, p2: float) -> float:
-        """Actuator force (N) or torque (N m) from the two chamber or port pressures (Pa)."""
-        return p1 * self.area_1 - p2 * self.area_2
+        """Actuator force (N) or torque (N m) from the two chamber or port pressures (Pa).
+
+        The piston law ``p1 A1 - p2 A2`` (:func:`piston_forces` for many at once).
+        """
+        return float(piston_forces(p1, p2, self.area_1, self.area_2))
 
     def check_stroke(self, stroke: float, tol: float = 0.0) -> None:
         """Raise if ``stroke`` lies outside the limits by more than ``tol``.

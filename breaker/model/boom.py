@@ -15,7 +15,16 @@ import numpy as np
 import pinocchio as pin
 
 from breaker.errors import InvalidParameter, ModelError, OutsideJointLimits
-from breaker.model.actuator import Actuator, Cylinder, RotaryMotor, Triangle
+from breaker.model.actuator import (
+    Actuator,
+    CosineLaw,
+    Cylinder,
+    RotaryMotor,
+    Triangle,
+    cosine_strokes,
+    piston_forces,
+    piston_pressures,
+)
 from breaker.model.description import ActuatorSpec, BoomDescription, read_description
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -239,16 +248,14 @@ class Boom:
 
     def _init_fast_path(self) -> None:
         """Per-actuator constants (Python floats) for :meth:`strokes_and_jacobian`."""
-        self._tri: list[tuple[int, int, float, float, float]] = []  # row, col, offset, k, ab
+        self._tri: list[CosineLaw] = []
         self._general: list[tuple[int, Cylinder]] = []
         for k, cyl in self._cyl:
             t = cyl.triangle
             if t is None:
                 self._general.append((k, cyl))
             else:
-                self._tri.append(
-                    (k, cyl.index, t.beta - t.alpha, t.a**2 + t.b**2 + t.dz**2, t.a * t.b)
-                )
+                self._tri.append(t.law(k, cyl.index))
         self._mot_gears = [(k, mot.index, mot.gear_ratio) for k, mot in self._mot]
         self._jc_template = np.zeros((len(self.actuators), self.nq))
         for k, i, gear in self._mot_gears:
@@ -282,7 +289,7 @@ class Boom:
                 )
             if isinstance(act, Cylinder) and act.triangle is not None:
                 t = act.triangle
-                s = np.sin(qs[:, i] + t.beta - t.alpha)
+                s = np.sin(qs[:, i] + t.offset)
                 if np.any(np.sign(s) != t.branch):
                     raise ModelError(
                         f"actuator '{act.name}'", None, "passes a dead point in its range"
@@ -453,8 +460,7 @@ class Boom:
         """
         c = [0.0] * len(self.actuators)
         qs = q.tolist()
-        for k, i, off, kk, ab in self._tri:
-            c[k] = math.sqrt(kk - 2.0 * ab * math.cos(qs[i] + off))
+        cosine_strokes(self._tri, qs, c)
         for k, i, gear in self._mot_gears:
             c[k] = gear * qs[i]
         if self._general:
@@ -480,11 +486,7 @@ class Boom:
         c = [0.0] * len(self.actuators)
         jc = self._jc_template.copy()
         qs = q.tolist()
-        for k, i, off, kk, ab in self._tri:
-            ang = qs[i] + off
-            ck = math.sqrt(kk - 2.0 * ab * math.cos(ang))
-            c[k] = ck
-            jc[k, i] = ab * math.sin(ang) / ck
+        cosine_strokes(self._tri, qs, c, jc)
         for k, i, gear in self._mot_gears:
             c[k] = gear * qs[i]
         if self._general:
@@ -544,8 +546,12 @@ class Boom:
 
     def piston_forces(self, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
         """Actuator forces f = p1 A1 - p2 A2 (N; N m for motors) from pressures (Pa)."""
-        f: np.ndarray = np.asarray(p1, float) * self.area_1 - np.asarray(p2, float) * self.area_2
-        return f
+        return piston_forces(p1, p2, self.area_1, self.area_2)
+
+    def piston_pressures(self, f: np.ndarray, back_pressure: float) -> tuple[np.ndarray, np.ndarray]:
+        """Pressures (Pa) ``(p1, p2)`` giving forces ``f``, the unloaded side at ``back_pressure``
+        (:func:`~breaker.model.actuator.piston_pressures`)."""
+        return piston_pressures(f, back_pressure, self.area_1, self.area_2)
 
     def joint_torques(self, q: np.ndarray, f: np.ndarray) -> np.ndarray:
         """Joint torques tau = J_c^T f (N m) from actuator forces ``f``."""

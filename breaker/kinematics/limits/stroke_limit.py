@@ -41,8 +41,8 @@ class StrokeLimit(Limit):
         for a in boom.actuators:
             if isinstance(a, Cylinder):
                 t = a.triangle
-                c_floor = 0.0 if t is None else math.sqrt((t.a - t.b) ** 2 + t.dz**2)
-                curv.append(math.inf if t is None or c_floor < 1e-6 else t.a * t.b / c_floor)
+                c_floor = 0.0 if t is None else t.length_range[0]
+                curv.append(math.inf if t is None or c_floor < 1e-6 else t.ab / c_floor)
         self._curvature = max(curv, default=0.0)
 
     def constraint(self, configuration: Configuration, dt: float) -> Constraint:
