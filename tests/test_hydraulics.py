@@ -115,3 +115,9 @@ def test_missing_elements_are_named() -> None:
     text = re.sub(r"\s*<breaker:hammer[^>]*/>", "", _text("mc_compact"))
     with pytest.raises(ModelError, match="breaker:hammer"):
         read_hydraulics(read_description(text, is_xml=True))
+
+
+def test_boom_reads_its_hydraulics_once(reference_boom: breaker.Boom) -> None:
+    hyd = reference_boom.hydraulics
+    assert hyd is reference_boom.hydraulics
+    assert hyd == read_hydraulics(reference_boom.description)

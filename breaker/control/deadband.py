@@ -18,7 +18,7 @@ import numpy as np
 
 from breaker.errors import InvalidParameter
 from breaker.model import Boom
-from breaker.model.hydraulics import Hydraulics, read_hydraulics
+from breaker.model.hydraulics import Hydraulics
 
 
 @dataclass(frozen=True)
@@ -157,7 +157,7 @@ def compensation_for(
     Raises:
         ModelError: The URDF lacks the hydraulic elements.
     """
-    h = read_hydraulics(boom.description) if hydraulics is None else hydraulics
+    h = boom.hydraulics if hydraulics is None else hydraulics
     specs = []
     for k, _act in enumerate(boom.actuators):
         v = h.actuators[k].valve

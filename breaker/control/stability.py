@@ -19,7 +19,7 @@ import numpy as np
 from breaker.control.impedance import TargetImpedance
 from breaker.errors import InvalidParameter, UnstableImpedance
 from breaker.model import Boom, Cylinder
-from breaker.model.hydraulics import Hydraulics, read_hydraulics
+from breaker.model.hydraulics import Hydraulics
 
 P = np.polynomial.polynomial  # coefficients lowest power first inside this module
 
@@ -198,7 +198,7 @@ def tool_compliance(boom: Boom, q: np.ndarray, hydraulics: Hydraulics | None = N
     Raises:
         ModelError: The URDF lacks the hydraulic elements.
     """
-    h = read_hydraulics(boom.description) if hydraulics is None else hydraulics
+    h = boom.hydraulics if hydraulics is None else hydraulics
     s = boom.state(q)
     kh = np.empty(len(boom.actuators))
     for k, act in enumerate(boom.actuators):

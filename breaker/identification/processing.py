@@ -23,7 +23,6 @@ import scipy.signal
 from breaker.errors import IdentificationError, ModelError
 from breaker.identification.log import ExperimentLog
 from breaker.model import Boom
-from breaker.model.hydraulics import read_hydraulics
 
 
 @dataclass(frozen=True)
@@ -106,7 +105,7 @@ def default_min_speed(boom: Boom) -> np.ndarray:
     jc = boom.state(boom.neutral()).J_c
     fallback = 0.05 * np.abs(jc) @ boom.v_max
     try:
-        hyd = read_hydraulics(boom.description)
+        hyd = boom.hydraulics
     except ModelError:
         return np.asarray(fallback)
     return np.array([2.0 * a.friction.stribeck_velocity for a in hyd.actuators])

@@ -14,12 +14,11 @@ import numpy as np
 
 from breaker.identification.log import ExperimentLog
 from breaker.model import Boom
-from breaker.model.hydraulics import read_hydraulics
 
 
 def true_torques(boom: Boom, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rigid-body + friction joint torques (N m) and actuator forces (N; N m) along samples."""
-    hyd = read_hydraulics(boom.description)
+    hyd = boom.hydraulics
     tau = np.empty_like(q)
     f = np.empty((q.shape[0], len(boom.actuators)))
     for k in range(q.shape[0]):

@@ -7,6 +7,7 @@ Z up and the grid top at Z = 0.
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -26,6 +27,7 @@ from breaker.model.actuator import (
     piston_pressures,
 )
 from breaker.model.description import ActuatorSpec, BoomDescription, read_description
+from breaker.model.hydraulics import Hydraulics, read_hydraulics
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _TWO_PI = 2.0 * math.pi
@@ -134,6 +136,15 @@ class Boom:
             ModelError: The text is not a valid boom description.
         """
         return cls(read_description(xml, is_xml=True))
+
+    @functools.cached_property
+    def hydraulics(self) -> Hydraulics:
+        """The boom's hydraulic parameters (its URDF's ``<breaker:hydraulics>``), read once.
+
+        Raises:
+            ModelError: The URDF lacks the hydraulic elements or they are invalid.
+        """
+        return read_hydraulics(self.description)
 
     def _frame_id(self, name: str) -> int:
         fid = self.model.getFrameId(name)

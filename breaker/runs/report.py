@@ -31,7 +31,6 @@ from typing import Any
 import numpy as np
 
 from breaker.control.sequence import FREE_MOTION, Phase
-from breaker.model.hydraulics import read_hydraulics
 from breaker.runs.scenario import RunRecord
 
 #: Report keys in order, with their targets: (comparison, value, meaning).
@@ -131,7 +130,7 @@ def build_report(run: RunRecord) -> dict[str, Any]:
     hammering = phase == Phase.HAMMER.value
     f_true = run.tool_force_z[idx]
     # the feed force is the mean under the blows: average the true force over one blow period
-    blow = read_hydraulics(run.boom.description).hammer.blow_frequency
+    blow = run.boom.hydraulics.hammer.blow_frequency
     dt = float(np.median(np.diff(lt))) if lt.size > 1 else 0.01
     width = max(1, round(1.0 / (blow * dt)))
     f_mean = np.convolve(f_true, np.ones(width) / width, mode="same")
