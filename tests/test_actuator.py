@@ -101,7 +101,7 @@ def test_strokes_stay_inside_limits_over_the_joint_range(boom: breaker.Boom) -> 
 def test_joints_from_strokes_refuses_strokes_outside_limits(boom: breaker.Boom) -> None:
     c = boom.strokes(boom.neutral())
     c[1] = boom.c_upper[1] + 0.01
-    with pytest.raises(breaker.OutsideStrokeLimits) as err:
+    with pytest.raises(breaker.errors.OutsideStrokeLimits) as err:
         boom.joints_from_strokes(c)
     assert err.value.actuator == boom.actuator_names[1]
     assert err.value.value == pytest.approx(c[1])

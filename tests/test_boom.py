@@ -399,7 +399,7 @@ def test_limits_are_read_only(boom: breaker.Boom) -> None:
 def test_check_joint_limits_names_the_joint(boom: breaker.Boom) -> None:
     q = boom.neutral()
     q[2] = boom.q_upper[2] + 0.1
-    with pytest.raises(breaker.OutsideJointLimits) as err:
+    with pytest.raises(breaker.errors.OutsideJointLimits) as err:
         boom.check_joint_limits(q)
     assert err.value.joint == "tilt"
     assert err.value.upper == boom.q_upper[2]

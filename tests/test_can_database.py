@@ -13,7 +13,9 @@ from hypothesis import strategies as st
 
 import breaker
 from breaker.errors import InvalidParameter, MalformedFrame, ModelError
-from breaker.plants.can import CanDatabase, bus_load, crc8, frame_bits, frame_crc
+from breaker.plants.can import CanDatabase, bus_load
+from breaker.plants.can.busload import frame_bits
+from breaker.plants.can.crc import crc8, frame_crc
 from breaker.plants.can.database import dbc_path, physical_range, plausible_range, raw_range
 
 BOOMS = ("x88_540r", "mc_compact")

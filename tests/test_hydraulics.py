@@ -10,7 +10,7 @@ import pytest
 
 import breaker
 from breaker.errors import ModelError, UnknownName
-from breaker.model import read_description
+from breaker.model.description import read_description
 from breaker.model.hydraulics import FrictionParams, Hydraulics, ValveParams, read_hydraulics
 
 ROOT = Path(__file__).resolve().parent.parent

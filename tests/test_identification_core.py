@@ -19,18 +19,13 @@ import breaker
 from breaker.errors import IdentificationError
 from breaker.identification import (
     ExperimentLog,
-    base_parameters,
-    friction_regressor,
-    full_regressor,
     identify,
-    inertial_parameters,
     perturbed_urdf,
     prepare,
-    rigid_body_regressor,
-    torque_difference_matrix,
     urdf_with_inertials,
 )
 from breaker.identification.barrier import solve_consistent
+from breaker.identification.base_parameters import base_parameters
 from breaker.identification.excitation import (
     ExcitationLimits,
     constraint_values,
@@ -41,6 +36,13 @@ from breaker.identification.physical import (
     is_realisable,
     log_cholesky_jacobian,
     to_log_cholesky,
+)
+from breaker.identification.regressor import (
+    friction_regressor,
+    full_regressor,
+    inertial_parameters,
+    rigid_body_regressor,
+    torque_difference_matrix,
 )
 from breaker.identification.synthetic import synthetic_log, true_torques
 from breaker.model import Boom

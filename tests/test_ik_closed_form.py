@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 import breaker
 from breaker.errors import ModelError, UnreachableTarget
-from breaker.kinematics import ArmGeometry, ClosedFormIK
+from breaker.kinematics import ClosedFormIK
+from breaker.kinematics.closed_form import ArmGeometry
 from breaker.model import Boom, urdf_path
 
 BOOMS = ["x88_540r", "mc_compact"]

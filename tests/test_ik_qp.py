@@ -23,13 +23,13 @@ from breaker.kinematics import (
     PostureTask,
     QpIK,
     StrokeLimit,
-    StrokeMap,
     StrokeRateLimit,
     VelocityLimit,
     available_backends,
     default_backend_name,
     make_backend,
 )
+from breaker.kinematics.stroke_map import StrokeMap
 from breaker.model import Boom, default_site
 
 BOOMS = ["x88_540r", "mc_compact"]

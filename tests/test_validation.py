@@ -114,7 +114,7 @@ CASES = {
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_broken_urdf_is_refused_with_element_and_value(case: str) -> None:
     old, new, element, fragment = CASES[case]
-    with pytest.raises(breaker.ModelError) as err:
+    with pytest.raises(breaker.errors.ModelError) as err:
         breaker.Boom.from_xml(broken(old, new))
     assert err.value.element == element
     assert fragment in str(err.value)
@@ -123,14 +123,14 @@ def test_broken_urdf_is_refused_with_element_and_value(case: str) -> None:
 def test_missing_actuator_metadata_is_refused() -> None:
     start = GOOD.index('  <breaker:actuator name="tilt_cylinder"')
     end = GOOD.index("</breaker:actuator>", start) + len("</breaker:actuator>")
-    with pytest.raises(breaker.ModelError) as err:
+    with pytest.raises(breaker.errors.ModelError) as err:
         breaker.Boom.from_xml(GOOD[:start] + GOOD[end:])
     assert err.value.element == "joint 'tilt'"
     assert "no <breaker:actuator" in str(err.value)
 
 
 def test_missing_file_is_refused(tmp_path: Path) -> None:
-    with pytest.raises(breaker.ModelError) as err:
+    with pytest.raises(breaker.errors.ModelError) as err:
         breaker.Boom.from_urdf(tmp_path / "nope.urdf")
     assert err.value.element == "file"
 

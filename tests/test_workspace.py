@@ -138,7 +138,7 @@ def test_cli_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert len(err) == 1 and "no such file" in err[0]
     bad = tmp_path / "bad.toml"
     bad.write_text(
-        (Path(breaker.model.sites_dir()) / "x88_540r.toml")
+        (Path(breaker.model.site.sites_dir()) / "x88_540r.toml")
         .read_text()
         .replace("0.5 ", "-0.5 ", 1)
     )

@@ -18,7 +18,6 @@ Typical use::
     write_results(boom, result.bodies, result.friction, "out/", result.summary())
 """
 
-from breaker.identification.base_parameters import BaseParameters, base_parameters
 from breaker.identification.estimate import (
     BodyInertia,
     FrictionEstimate,
@@ -29,18 +28,7 @@ from breaker.identification.log import ExperimentLog
 from breaker.identification.processing import (
     FilterSettings,
     IdentificationData,
-    default_min_speed,
     prepare,
-    split_segments,
-)
-from breaker.identification.regressor import (
-    ParameterLayout,
-    friction_regressor,
-    full_regressor,
-    inertial_parameters,
-    layout,
-    rigid_body_regressor,
-    torque_difference_matrix,
 )
 from breaker.identification.urdf_io import (
     friction_toml,
@@ -50,27 +38,16 @@ from breaker.identification.urdf_io import (
 )
 
 __all__ = [
-    "BaseParameters",
     "BodyInertia",
     "ExperimentLog",
     "FilterSettings",
     "FrictionEstimate",
     "IdentificationData",
     "IdentificationResult",
-    "ParameterLayout",
-    "base_parameters",
-    "default_min_speed",
-    "friction_regressor",
     "friction_toml",
-    "full_regressor",
     "identify",
-    "inertial_parameters",
-    "layout",
     "perturbed_urdf",
     "prepare",
-    "rigid_body_regressor",
-    "split_segments",
-    "torque_difference_matrix",
     "urdf_with_inertials",
     "write_results",
 ]

@@ -6,7 +6,7 @@ The site description lives in the model layer (:mod:`breaker.model.site`).
 """
 
 from breaker.kinematics.backends import available_backends, default_backend_name, make_backend
-from breaker.kinematics.closed_form import VERTICAL_PITCH, ArmGeometry, ClosedFormIK
+from breaker.kinematics.closed_form import VERTICAL_PITCH, ClosedFormIK
 from breaker.kinematics.configuration import Configuration
 from breaker.kinematics.constraint import Constraint
 from breaker.kinematics.limits import (
@@ -19,14 +19,12 @@ from breaker.kinematics.limits import (
 )
 from breaker.kinematics.objective import Objective
 from breaker.kinematics.qp_ik import VERTICAL_TOLERANCE, IkResult, IkStep, QpIK
-from breaker.kinematics.stroke_map import StrokeMap
 from breaker.kinematics.tasks import DOWN, AxisTask, PositionTask, PostureTask, Task
 
 __all__ = [
     "DOWN",
     "VERTICAL_PITCH",
     "VERTICAL_TOLERANCE",
-    "ArmGeometry",
     "AxisTask",
     "ClosedFormIK",
     "Configuration",
@@ -41,7 +39,6 @@ __all__ = [
     "PostureTask",
     "QpIK",
     "StrokeLimit",
-    "StrokeMap",
     "StrokeRateLimit",
     "Task",
     "VelocityLimit",

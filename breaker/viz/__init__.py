@@ -1,6 +1,6 @@
 """Layer 5: the meshcat preview of a boom, its site and a run of the sequence."""
 
-from breaker.viz.preview import COLORS, Preview, segment_transform
+from breaker.viz.preview import COLORS, Preview
 from breaker.viz.scene import Scene, SceneNode
 
-__all__ = ["COLORS", "Preview", "Scene", "SceneNode", "segment_transform"]
+__all__ = ["COLORS", "Preview", "Scene", "SceneNode"]
