@@ -345,3 +345,27 @@ def test_daqp_warm_start_gives_the_cold_answer() -> None:
 def test_make_backend_unknown() -> None:
     with pytest.raises(UnknownName, match="QP solver"):
         make_backend("gurobi-please")
+
+
+@pytest.mark.parametrize("solver", ["daqp", "quadprog", "proxqp", "osqp"])
+def test_joint_and_velocity_limits_alone_on_every_backend(solver: str) -> None:
+    """Issue 16: only simple bounds (no linear rows) used to break daqp's update on step two.
+    Every step stays in the joint and rate box and agrees with quadprog (an independent solver)."""
+    if solver not in available_backends():
+        pytest.skip(f"{solver} not installed")
+    b = boom("x88_540r")
+    site = default_site("x88_540r")
+    target = site.cell_target(11, site.rock_top_z_m)
+    tasks = [PositionTask(target), PostureTask(b.neutral(), weight=1e-3)]
+    ik = QpIK(b, tasks, [JointLimit(b), VelocityLimit(b)], solver=solver)
+    has_ref = "quadprog" in available_backends()
+    ref = QpIK(b, tasks, [JointLimit(b), VelocityLimit(b)], solver="quadprog") if has_ref else None
+    q = np.array(site.standby_q)
+    dt = 0.01
+    for _ in range(5):
+        res = ik.step(q, dt)
+        assert np.all(np.abs(res.dq) <= b.v_max * dt + 1e-9)
+        assert_inside(b, res.q_next)
+        if ref is not None:
+            assert res.dq == pytest.approx(ref.step(q, dt).dq, abs=1e-5)
+        q = res.q_next

@@ -125,7 +125,9 @@ class DaqpBackend(QpBackend):
                     return None
                 self._model = model
             else:
-                model.update(H=H, f=c, A=G, bupper=upper, blower=lower)
+                # daqp indexes A's first row even when it has none: only simple bounds, no A
+                a_rows = G if G.shape[0] else None
+                model.update(H=H, f=c, A=a_rows, bupper=upper, blower=lower)
             x, _, flag, _ = model.solve()
         except Exception as err:  # daqp raises plain exceptions
             self.reset()

@@ -51,12 +51,13 @@ def cosine_strokes(
         c: Strokes (m), written at ``law.row``.
         jc: When given, the actuator Jacobian, written at ``(law.row, law.col)`` (m/rad).
     """
+    sqrt, cos, sin = math.sqrt, math.cos, math.sin
     for row, col, offset, k, ab in laws:
         angle = q[col] + offset
-        ck = math.sqrt(k - 2.0 * ab * math.cos(angle))
+        ck = sqrt(k - 2.0 * ab * cos(angle))
         c[row] = ck
         if jc is not None:
-            jc[row, col] = ab * math.sin(angle) / ck
+            jc[row, col] = ab * sin(angle) / ck
 
 
 @dataclass(frozen=True)
