@@ -212,3 +212,25 @@ def test_piston_pressures_invert_the_piston_law(boom: breaker.Boom) -> None:
     np.testing.assert_array_equal(loaded_free, 2e5)
     for k, act in enumerate(boom.actuators):
         assert act.force(float(p1[k]), float(p2[k])) == pytest.approx(f[k], abs=1e-6)
+
+
+def test_fast_forms_of_the_law_of_cosines_agree(boom: breaker.Boom) -> None:
+    from breaker.model.actuator import cosine_strokes, cosine_strokes_array
+
+    cyls = [(k, a) for k, a in enumerate(boom.actuators) if isinstance(a, Cylinder) and a.triangle is not None]
+    laws = [a.triangle.law(k, a.index) for k, a in cyls]  # type: ignore[union-attr]
+    q = 0.3 * boom.q_lower + 0.7 * boom.q_upper
+    c = [0.0] * len(boom.actuators)
+    jc = np.zeros((len(boom.actuators), boom.nq))
+    cosine_strokes(laws, q.tolist(), c, jc)
+    arr_c, arr_dc = cosine_strokes_array(
+        np.array([q[law.col] for law in laws]),
+        np.array([law.k for law in laws]),
+        np.array([law.ab for law in laws]),
+        np.array([law.offset for law in laws]),
+    )
+    exact, exact_jc = boom.strokes(q), boom.actuator_jacobian(q)
+    for i, law in enumerate(laws):
+        assert c[law.row] == pytest.approx(exact[law.row], abs=1e-12) == arr_c[i]
+        assert jc[law.row, law.col] == pytest.approx(exact_jc[law.row, law.col], abs=1e-10)
+        assert arr_dc[i] == pytest.approx(jc[law.row, law.col], abs=1e-15)

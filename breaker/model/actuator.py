@@ -60,6 +60,26 @@ def cosine_strokes(
             jc[row, col] = ab * sin(angle) / ck
 
 
+def cosine_strokes_array(
+    theta: np.ndarray, k: np.ndarray, ab: np.ndarray, offset: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The law of cosines elementwise on arrays (the vectorised form of :func:`cosine_strokes`).
+
+    Args:
+        theta: Joint angles (rad).
+        k: ``a^2 + b^2 + dz^2`` per cylinder (m^2), :attr:`CosineLaw.k`.
+        ab: ``a b`` per cylinder (m^2).
+        offset: ``beta - alpha`` per cylinder (rad).
+
+    Returns:
+        Lengths (m) and dc/dtheta (m/rad), broadcast over the inputs.
+    """
+    angle = theta + offset
+    c: np.ndarray = np.sqrt(k - 2.0 * ab * np.cos(angle))
+    dc: np.ndarray = ab * np.sin(angle) / c
+    return c, dc
+
+
 @dataclass(frozen=True)
 class Triangle:
     """The triangle a cylinder forms with the joint it spans (thesis Eq. 2.3).
