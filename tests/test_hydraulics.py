@@ -10,7 +10,7 @@ import pytest
 
 import breaker
 from breaker.errors import ModelError, UnknownName
-from breaker.model import read_description
+from breaker.model.description import read_description
 from breaker.model.hydraulics import FrictionParams, Hydraulics, ValveParams, read_hydraulics
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -115,3 +115,9 @@ def test_missing_elements_are_named() -> None:
     text = re.sub(r"\s*<breaker:hammer[^>]*/>", "", _text("mc_compact"))
     with pytest.raises(ModelError, match="breaker:hammer"):
         read_hydraulics(read_description(text, is_xml=True))
+
+
+def test_boom_reads_its_hydraulics_once(reference_boom: breaker.Boom) -> None:
+    hyd = reference_boom.hydraulics
+    assert hyd is reference_boom.hydraulics
+    assert hyd == read_hydraulics(reference_boom.description)

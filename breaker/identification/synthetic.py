@@ -14,12 +14,11 @@ import numpy as np
 
 from breaker.identification.log import ExperimentLog
 from breaker.model import Boom
-from breaker.model.hydraulics import read_hydraulics
 
 
 def true_torques(boom: Boom, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rigid-body + friction joint torques (N m) and actuator forces (N; N m) along samples."""
-    hyd = read_hydraulics(boom.description)
+    hyd = boom.hydraulics
     tau = np.empty_like(q)
     f = np.empty((q.shape[0], len(boom.actuators)))
     for k in range(q.shape[0]):
@@ -59,9 +58,7 @@ def synthetic_log(
     q, v, a = trajectory(t)
     _, f = true_torques(boom, q, v, a)
     # the loaded side carries the force, the other stays at the back pressure
-    push = f >= 0.0
-    p1 = np.where(push, (f + back_pressure * boom.area_2) / boom.area_1, back_pressure)
-    p2 = np.where(push, back_pressure, (back_pressure * boom.area_1 - f) / boom.area_2)
+    p1, p2 = boom.piston_pressures(f, back_pressure)
     p1 = p1 + rng.normal(0.0, pressure_noise, p1.shape)
     p2 = p2 + rng.normal(0.0, pressure_noise, p2.shape)
     qm = np.round(q / encoder_resolution) * encoder_resolution if encoder_resolution > 0 else q

@@ -25,26 +25,12 @@ from typing import Any
 
 import numpy as np
 
-from breaker.errors import BreakerError, UnknownName
+from breaker.errors import QpSolverError, UnknownName
 
 #: Preference order of the default backend (fastest exact first, as measured).
 PREFERENCE = ("daqp", "quadprog", "proxqp", "osqp")
 
 _INF = 1e20
-
-
-class QpSolverError(BreakerError):
-    """A QP backend failed with an error of its own.
-
-    Attributes:
-        solver: The backend's name.
-        reason: The backend's message.
-    """
-
-    def __init__(self, solver: str, reason: str):
-        self.solver = solver
-        self.reason = reason
-        super().__init__(f"QP solver {solver!r} failed: {reason}")
 
 
 class QpBackend(abc.ABC):
@@ -139,7 +125,9 @@ class DaqpBackend(QpBackend):
                     return None
                 self._model = model
             else:
-                model.update(H=H, f=c, A=G, bupper=upper, blower=lower)
+                # daqp indexes A's first row even when it has none: only simple bounds, no A
+                a_rows = G if G.shape[0] else None
+                model.update(H=H, f=c, A=a_rows, bupper=upper, blower=lower)
             x, _, flag, _ = model.solve()
         except Exception as err:  # daqp raises plain exceptions
             self.reset()

@@ -28,7 +28,7 @@ class SimConfig:
         motor_stop_damping: Their damping (N m s/rad of shaft).
         grid: Whether the grid top exists (off for pure hydraulic tests).
         grid_top_z: Height of the grid top in the base frame (m): the site's
-            ``grid.top_z_m`` (:attr:`breaker.kinematics.site.Site.grid_top_z_m`).
+            ``grid.top_z_m`` (:attr:`breaker.model.site.Site.grid_top_z_m`).
         grid_stiffness: Stiffness of the grid top (N/m).
         grid_damping: Its damping (N s/m).
         impact_separation: Height above the grid the tool tip must regain before a new touch
