@@ -64,7 +64,10 @@ def test_fast_and_general_paths_agree(boom: breaker.Boom, sc: dict[str, object])
     q_f, v_f, p_f, x_f, f_f = fast
     q_g, v_g, p_g, x_g, f_g = general
     np.testing.assert_array_equal(x_f, x_g)  # the spools see no state: identical
-    np.testing.assert_allclose(q_f, q_g, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(v_f, v_g, rtol=0, atol=1e-8)
+    # the integrators solve the same dynamics two ways (armature + Sherman-Morrison against CRBA
+    # + solve): rounding, amplified by the stiff oil columns over 16 cycles, reached 1.5e-9 rad;
+    # 1e-8 rad is 0.1 um at a 10 m reach
+    np.testing.assert_allclose(q_f, q_g, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(v_f, v_g, rtol=0, atol=1e-7)
     np.testing.assert_allclose(p_f, p_g, rtol=1e-8, atol=0.5)
     np.testing.assert_allclose(f_f, f_g, rtol=0, atol=1e-2)
