@@ -20,11 +20,17 @@ _COLUMNS = (
     ("max_cartesian_error_m", "dyn err m", "{:.3f}"),
     ("static_error_m", "static m", "{:.4f}"),
     ("approach_overshoot_m", "oversh m", "{:.4f}"),
+    ("break_lunge_m", "lunge m", "{:.4f}"),
     ("max_tool_tilt_deg", "tilt deg", "{:.2f}"),
     ("contact_detection_delay_s", "detect s", "{:.3f}"),
+    ("impact_speed_m_s", "impact m/s", "{:.3f}"),
+    ("impact_peak_force_rel", "impact F", "{:.2f}"),
     ("contact_force_error_rel", "F err", "{:.3f}"),
     ("contact_force_overshoot_rel", "F over", "{:.3f}"),
-    ("force_estimate_error_n", "F est N", "{:.0f}"),
+    ("hammer_drift_m", "drift m", "{:.4f}"),
+    ("force_estimate_error_rel", "F est", "{:.3f}"),
+    ("false_contacts", "false c", "{}"),
+    ("false_breaks", "false b", "{}"),
     ("grid_impacts", "grid", "{}"),
     ("blank_firing_s", "blank s", "{:.3f}"),
     ("completed", "done", "{}"),
@@ -42,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _cell(key: str, fmt: str, value: Any) -> str:
     if value is None:
-        return "-"
+        return "-!" if meets(key, value) is False else "-"
     text = fmt.format(value)
     return text + ("!" if meets(key, value) is False else "")
 
