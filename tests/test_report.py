@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from breaker.control.sequence import CycleLog, TargetResult
-from breaker.kinematics.site import default_site
 from breaker.model import load_boom
+from breaker.model.site import default_site
 from breaker.runs.report import REPORT_TARGETS, TARGET_KEYS, build_report, meets, meets_all
 from breaker.runs.scenario import RunRecord
 

@@ -7,10 +7,11 @@ import json
 from pathlib import Path
 from typing import Any
 
+from breaker.errors import InvalidParameter
 from breaker.model import DEFAULT_BOOM, Boom, load_boom
 from breaker.model.site import Site, default_site, load_site
 from breaker.runs.report import REPORT_KEYS, REPORT_TARGETS, build_report, meets
-from breaker.runs.scenario import run_target
+from breaker.runs.scenario import default_rock, run_target
 
 NAME = "run"
 HELP = "run the rock-breaking sequence on the simulator for one grid cell; report and plots"
@@ -28,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--can", action="store_true", help="run over the virtual CAN bus (simulator as the boom's nodes)")
     parser.add_argument("--can-log", metavar="FILE", help="with --can, record all bus traffic (.blf, .asc, .log)")
+    parser.add_argument("--plant", metavar="PLANT.urdf", help="simulate this boom instead (the controller keeps --boom)")
+    parser.add_argument("--rock-offset", type=float, nargs=3, metavar=("DX", "DY", "DZ"), default=(0.0, 0.0, 0.0),
+                        help="move the real rock from where the site says (m; DZ moves its top)")
 
 
 def boom_and_site(boom_arg: str, site_arg: str | None) -> tuple[Boom, Site]:
@@ -63,6 +67,12 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     boom, site = boom_and_site(args.boom, args.site)
+    plant = None if args.plant is None else load_boom(args.plant)
+    if plant is not None and (plant.nq != boom.nq or len(plant.actuators) != len(boom.actuators)):
+        raise InvalidParameter("--plant", args.plant, f"a boom with the controller's {boom.nq} joints and actuators")
+    dx, dy, dz = args.rock_offset
+    x, y = site.cell_center(args.target)
+    rock = default_rock(site, args.target, x=x + dx, y=y + dy, top_z=site.rock_top_z_m + dz)
     # make the output places before a minutes-long run, so a bad path fails at once
     if args.report:
         Path(args.report).parent.mkdir(parents=True, exist_ok=True)
@@ -83,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         record = run_target(
             boom, site, args.target, seed=args.seed, max_time_s=args.max_time, progress=progress,
-            can=args.can or args.can_log is not None, can_log=args.can_log,
+            can=args.can or args.can_log is not None, can_log=args.can_log, rock=rock, plant_boom=plant,
         )
     finally:
         for bar in bars:

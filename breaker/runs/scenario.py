@@ -14,6 +14,7 @@ from breaker.model.site import Site
 from breaker.plants.can import virtual_can
 from breaker.plants.loop import run_loop
 from breaker.plants.sim import Rock, SimConfig, SimTruth, Simulator
+from breaker.signals import Command, SensorSample
 
 
 @dataclass
@@ -74,6 +75,8 @@ def run_target(
     can: bool = False,
     can_log: str | None = None,
     ik: PoseSolver | None = None,
+    plant_boom: Boom | None = None,
+    sensor_filter: Callable[[SensorSample], SensorSample] | None = None,
 ) -> RunRecord:
     """Serve one target from rest to standby in closed loop on the simulator.
 
@@ -95,6 +98,10 @@ def run_target(
         can_log: With ``can``, record all bus traffic to this file (``.blf``, ``.asc``, ``.log``).
         ik: The sequence's inverse kinematics; the boom's closed form by default (the QP IK
             for booms without one).
+        plant_boom: The boom the simulator is built from (a perturbed or another URDF); the
+            controller's ``boom`` by default. The controller never sees it.
+        sensor_filter: Applied to every sensor sample before the controller reads it (offsets,
+            delay of a campaign's sensor model).
     """
     sequence = BreakingSequence(boom, site, ik=ik, config=config)
     sequence.start(target)
@@ -107,10 +114,13 @@ def run_target(
             res is not None and res.outcome is not None and res.standby_at is not None and not sequence.busy
         )
 
-    sim = Simulator(boom, sim_config, rocks=[the_rock], seed=seed, q0=site.rest_q, control_period=dt)
+    sim = Simulator(
+        boom if plant_boom is None else plant_boom, sim_config, rocks=[the_rock], seed=seed, q0=site.rest_q, control_period=dt
+    )
+    controller = sequence if sensor_filter is None else _Filtered(sequence, sensor_filter)
     with sim, (virtual_can(sim, log_path=can_log) if can else nullcontext(sim)) as plant:
         result = run_loop(
-            plant, sequence, round(max_time_s / dt), stop=finished, truth=lambda: sim.truth,
+            plant, controller, round(max_time_s / dt), stop=finished, truth=lambda: sim.truth,
             on_cycle=None if progress is None else (lambda sample, command: progress(sim.time + dt)),
         )
         result.raise_error()
@@ -127,3 +137,14 @@ def run_target(
         np.array([t.hammer_on for t in truths], dtype=bool),
         final, final.rocks[0].first_contact_time, timed_out,
     )
+
+
+@dataclass
+class _Filtered:
+    """The sequence behind a sensor filter (what a campaign's sensor model puts in between)."""
+
+    sequence: BreakingSequence
+    sensor_filter: Callable[[SensorSample], SensorSample]
+
+    def step(self, sample: SensorSample) -> Command:
+        return self.sequence.step(self.sensor_filter(sample))

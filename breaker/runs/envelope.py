@@ -1,0 +1,175 @@
+"""The uncertainty envelope of a validation campaign: what each run draws, and the drawing.
+
+A spec is a TOML file with sections ``[plant]``, ``[sensors]``, ``[rock]`` and ``[scenario]``
+(``campaigns/default.toml`` is the shipped one and documents every key). Each entry of the first
+three is a range ``[low, high]`` drawn uniformly, per link, valve, direction, actuator or sensor
+where its name says so; a missing entry keeps the nominal value. ``[scenario] targets`` is
+``"reachable"`` (any cell the sequence can serve, drawn uniformly) or a list of cells.
+
+Each run's generator is ``numpy.random.default_rng(SeedSequence([seed, index]))``: a run's draw
+depends only on the campaign seed and its index, whichever machine or worker draws it.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from breaker.errors import InvalidParameter, UnknownName
+
+#: Every spec key: (section, key) -> (lowest allowed, highest allowed, unit and meaning).
+SPEC_KEYS: dict[tuple[str, str], tuple[float, float, str]] = {
+    ("plant", "link_mass_scale"): (0.0, math.inf, "factor on each link's mass and inertia (hammer apart), > 0"),
+    ("plant", "com_offset_m"): (-1.0, 1.0, "offset of each link's centre of mass, per axis (m)"),
+    ("plant", "hammer_mass_scale"): (0.0, math.inf, "factor on the hammer's mass and inertia, > 0"),
+    ("plant", "overlap_offset"): (-1.0, 1.0, "added to each valve's overlap, per direction (fraction of spool travel)"),
+    ("plant", "flow_gain_scale"): (0.0, math.inf, "factor on each valve's nominal flow, > 0"),
+    ("plant", "friction_scale"): (0.0, math.inf, "factor on each actuator's friction, > 0"),
+    ("plant", "bulk_modulus_scale"): (0.0, math.inf, "factor on the oil's bulk modulus, > 0"),
+    ("plant", "supply_pressure_offset_pa"): (-1.0e7, 1.0e7, "added to the supply pressure (Pa)"),
+    ("sensors", "pressure_offset_pa"): (-1.0e7, 1.0e7, "fixed offset of each pressure sensor (Pa)"),
+    ("sensors", "pressure_noise_pa"): (0.0, 1.0e7, "standard deviation of the pressure noise (Pa), >= 0"),
+    ("sensors", "encoder_resolution_rad"): (0.0, 0.1, "joint encoder resolution (rad per count), >= 0"),
+    ("sensors", "delay_s"): (0.0, 1.0, "sensor delay (s, rounded to whole control periods), >= 0"),
+    ("rock", "top_offset_m"): (-10.0, 10.0, "rock top against the site's expected height (m)"),
+    ("rock", "center_offset_m"): (0.0, 10.0, "distance of the rock's centre from the cell centre (m), >= 0"),
+    ("rock", "radius_pitch"): (0.0, 10.0, "rock top radius in cell pitches, > 0"),
+    ("rock", "break_time_s"): (0.0, math.inf, "hammering time the rock needs to break (s), > 0"),
+    ("rock", "stiffness_n_m"): (0.0, math.inf, "rock contact stiffness (N/m), > 0"),
+    ("rock", "min_feed_force_scale"): (0.0, math.inf, "factor on the hammer's breaking feed force, > 0"),
+}
+#: Keys whose drawn values must be strictly above their lowest allowed value.
+_STRICT = {
+    "link_mass_scale", "hammer_mass_scale", "flow_gain_scale", "friction_scale", "bulk_modulus_scale",
+    "radius_pitch", "break_time_s", "stiffness_n_m", "min_feed_force_scale",
+}
+SECTIONS = ("plant", "sensors", "rock", "scenario")
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """A validated campaign spec.
+
+    Attributes:
+        ranges: ``"section.key"`` -> (low, high), in the units of :data:`SPEC_KEYS`.
+        targets: ``"reachable"`` or the cells to draw from.
+        source: Where it was read from (for reproduction commands), or None.
+    """
+
+    ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    targets: str | tuple[int, ...] = "reachable"
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        for name, rng in self.ranges.items():
+            section, _, key = name.partition(".")
+            _check_range(section, key, rng)
+        if isinstance(self.targets, str):
+            if self.targets != "reachable":
+                raise InvalidParameter("scenario.targets", self.targets, '"reachable" or a list of cell numbers')
+        elif not self.targets or not all(isinstance(c, int) and not isinstance(c, bool) for c in self.targets):
+            raise InvalidParameter("scenario.targets", self.targets, '"reachable" or a non-empty list of cell numbers')
+
+    def range(self, key: str) -> tuple[float, float] | None:
+        """The range of ``"section.key"``, or None (nominal)."""
+        return self.ranges.get(key)
+
+
+def _check_range(section: str, key: str, value: object) -> tuple[float, float]:
+    name = f"{section}.{key}"
+    if (section, key) not in SPEC_KEYS:
+        raise UnknownName("campaign spec key", name, [f"{s}.{k}" for s, k in SPEC_KEYS] + ["scenario.targets"])
+    if (
+        not isinstance(value, list | tuple)
+        or len(value) != 2
+        or not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+    ):
+        raise InvalidParameter(name, value, "a range [low, high] of two finite numbers")
+    lo, hi = float(value[0]), float(value[1])
+    if lo > hi:
+        raise InvalidParameter(name, value, "a range [low, high] with low <= high (inverted)")
+    floor, ceil, meaning = SPEC_KEYS[(section, key)]
+    too_low = lo <= floor if key in _STRICT else lo < floor
+    if too_low or hi > ceil:
+        raise InvalidParameter(name, value, f"within physics: {meaning} (allowed [{floor:g}, {ceil:g}])")
+    return lo, hi
+
+
+def parse_spec(data: dict[str, Any], source: str | None = None) -> Envelope:
+    """An :class:`Envelope` from the TOML tables of a spec.
+
+    Raises:
+        UnknownName: An unknown section or key (the message names it).
+        InvalidParameter: A range that is not two numbers, inverted, or out of physics.
+    """
+    ranges: dict[str, tuple[float, float]] = {}
+    targets: str | tuple[int, ...] = "reachable"
+    for section, table in data.items():
+        if section not in SECTIONS:
+            raise UnknownName("campaign spec section", section, SECTIONS)
+        if not isinstance(table, dict):
+            raise InvalidParameter(section, table, "a table of keys")
+        for key, value in table.items():
+            if section == "scenario":
+                if key != "targets":
+                    raise UnknownName("campaign spec key", f"scenario.{key}", ["scenario.targets"])
+                targets = value if isinstance(value, str) else tuple(value) if isinstance(value, list) else value
+                continue
+            ranges[f"{section}.{key}"] = _check_range(section, key, value)
+    return Envelope(ranges, targets, source)
+
+
+def load_spec(path: str | Path | None) -> Envelope:
+    """Read a spec file; the shipped ``campaigns/default.toml`` when ``path`` is None.
+
+    Raises:
+        OSError: The file cannot be read.
+        InvalidParameter: Not valid TOML, or a bad range (see :func:`parse_spec`).
+        UnknownName: An unknown key.
+    """
+    p = default_spec_path() if path is None else Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise InvalidParameter(str(p), "TOML", f"valid TOML ({err})") from None
+    return parse_spec(data, str(p))
+
+
+def default_spec_path() -> Path:
+    """The shipped default envelope (``campaigns/default.toml``)."""
+    here = Path(__file__).resolve().parent.parent
+    for candidate in (here / "campaigns" / "default.toml", here.parent / "campaigns" / "default.toml"):
+        if candidate.exists():
+            return candidate
+    return here.parent / "campaigns" / "default.toml"
+
+
+def run_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of run ``index`` of a campaign with ``seed`` (independent of the engine)."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
+
+
+class Drawer:
+    """Draws named values from an envelope into a flat, ordered record.
+
+    Every draw consumes the generator whether or not the key is in the spec, so adding a key to
+    a spec leaves the other keys' draws unchanged.
+    """
+
+    def __init__(self, envelope: Envelope, rng: np.random.Generator):
+        self.envelope = envelope
+        self.rng = rng
+        self.values: dict[str, float] = {}
+
+    def draw(self, key: str, column: str, nominal: float) -> float:
+        """Draw ``key`` (``"section.key"``) into ``column``; ``nominal`` when not in the spec."""
+        u = float(self.rng.random())
+        rng = self.envelope.range(key)
+        value = nominal if rng is None else rng[0] + u * (rng[1] - rng[0])
+        self.values[column] = value
+        return value
