@@ -9,13 +9,19 @@ other load the ratio, not the absolute rate, is the figure to read. Run:
 
 from __future__ import annotations
 
+import os
 import sys
 import time
+from pathlib import Path
 
-import breaker
-from breaker.model.site import default_site
-from breaker.runs.campaign import make_tasks, run_campaign
-from breaker.runs.envelope import load_spec
+# before breaker: keep benchmarks/can.py from shadowing python-can (inline, not _timing: the
+# engine's worker processes re-run this file with the already cleaned path)
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+import breaker  # noqa: E402
+from breaker.model.site import default_site  # noqa: E402
+from breaker.runs.campaign import make_tasks, run_campaign  # noqa: E402
+from breaker.runs.envelope import load_spec  # noqa: E402
 
 RUNS = 8
 
@@ -35,7 +41,7 @@ def main() -> None:
         cpu = time.process_time() - c0
         rows.append((label, len(result.rows), wall, cpu))
     base = rows[0][2]
-    print(f"campaign of {runs} runs, default envelope, x88_540r ({__import__('os').cpu_count()} cores)")
+    print(f"campaign of {runs} runs, default envelope, x88_540r ({os.cpu_count()} cores)")
     print(f"{'engine':<26}{'runs':>6}{'wall s':>9}{'runs/min':>10}{'vs serial':>11}{'client CPU s':>14}")
     for label, n, wall, cpu in rows:
         print(f"{label:<26}{n:>6}{wall:>9.1f}{60.0 * n / wall:>10.1f}{base / wall:>10.2f}x{cpu:>14.1f}")

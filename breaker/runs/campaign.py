@@ -240,13 +240,17 @@ def run_campaign(
         if on_row is not None:
             on_row(rows)
 
-    engine = "serial"
+    import os
+
+    serial = scheduler is None and workers == 0
+    n = workers if workers is not None else (os.cpu_count() or 1)
+    engine = "serial" if serial else f"scheduler {scheduler}" if scheduler is not None else f"local ({n} workers)"
     try:
-        if scheduler is None and workers == 0:
+        if serial:
             for task in tasks:
                 add(run_one(task))
         else:
-            engine = _run_dask(tasks, scheduler, workers, add)
+            _run_dask(tasks, scheduler, n, add)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -256,27 +260,23 @@ def run_campaign(
 
 
 def _run_dask(
-    tasks: Sequence[RunTask], scheduler: str | None, workers: int | None, add: Callable[[dict[str, Any]], None]
-) -> str:
+    tasks: Sequence[RunTask], scheduler: str | None, workers: int, add: Callable[[dict[str, Any]], None]
+) -> None:
     import importlib
     import logging
-    import os
 
     dd: Any = importlib.import_module("distributed")  # untyped: used through Any
     Client, LocalCluster, as_completed = dd.Client, dd.LocalCluster, dd.as_completed
 
     cluster = None
     if scheduler is None:
-        n = workers if workers is not None else (os.cpu_count() or 1)
         cluster = LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+            n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
             dashboard_address=None, silence_logs=logging.ERROR,
         )
         client = Client(cluster)
-        engine = f"local ({n} workers)"
     else:
         client = Client(scheduler, timeout=30)
-        engine = f"scheduler {scheduler}"
     futures = []
     try:
         by_key = {}
@@ -298,7 +298,6 @@ def _run_dask(
         client.close()
         if cluster is not None:
             cluster.close()
-    return engine
 
 
 def make_tasks(
