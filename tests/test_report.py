@@ -37,6 +37,7 @@ def trace(
     detect_shift_s: float = 0.05,
     touches: bool = True,
     late_dip: tuple[float, float] | None = None,
+    slide_m: float = 0.0,
 ) -> RunRecord:
     """A hand-built run.
 
@@ -49,6 +50,8 @@ def trace(
         touches: Whether the tool touches the rock at all (else the force is zero throughout).
         late_dip: (time after the stop's end (s), depth (m)): the tool dips below the retract's
             reference once, that long after the stop ended.
+        slide_m: The tool slides this far sideways (+Y) on the rock while hammering, linearly
+            up to the break, and stays there.
     """
     xc, yc = SITE.cell_center(CELL)
     rows: list[tuple[str, float, float, float, bool]] = []  # phase, x0_z, z, F, in_rock
@@ -104,7 +107,13 @@ def trace(
     z = np.array([r[2] for r in rows])
     f = np.array([r[3] for r in rows])
     rock = np.array([r[4] for r in rows])
-    x_true = np.column_stack([np.full(n, xc), np.full(n, yc), z])
+    y_true = np.full(n, yc)
+    if slide_m:
+        hammer_rows = np.flatnonzero(np.array(phase) == "hammering")
+        k0, k1 = int(hammer_rows[0]), int(np.searchsorted(time, t_b - 1e-9))
+        y_true[k0:k1] = yc + slide_m * (time[k0:k1] - time[k0]) / (time[k1] - time[k0])
+        y_true[k1:] = yc + slide_m * (time[k1 - 1] - time[k0]) / (time[k1] - time[k0])
+    x_true = np.column_stack([np.full(n, xc), y_true, z])
     q = np.tile(np.asarray(SITE.standby_q, float), (n, 1))
     lg = CycleLog()
     for k in range(n):
@@ -206,3 +215,10 @@ def test_windows_are_seconds_not_samples(dt):
     r = build_report(trace(dt=dt, drop=0.0, late_dip=(1.2, 0.04)))
     assert r["approach_overshoot_m"] == pytest.approx(0.04, abs=1e-6)
     assert r["break_lunge_m"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_sideways_drift_while_hammering():
+    r = build_report(trace(drop=0.0, slide_m=0.03))
+    # from the first touch (the tool sat still for the detection delay) to the break
+    assert r["hammer_drift_m"] == pytest.approx(0.03, abs=0.03 * 0.02)
+    assert meets("hammer_drift_m", r["hammer_drift_m"]) is False
