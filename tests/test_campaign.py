@@ -295,3 +295,36 @@ def test_run_command_plant_and_rock_offset(tmp_path, monkeypatch):
     assert (rock.x, rock.y, rock.top_z) == pytest.approx((x + 0.1, y - 0.05, SITE.rock_top_z_m + 0.2))
     hammer = seen["plant_boom"].model.inertias[seen["plant_boom"].model.njoints - 1].mass
     assert hammer == pytest.approx(1.2 * BOOM.model.inertias[BOOM.model.njoints - 1].mass)
+
+
+def test_ctrl_c_on_the_local_engine_leaves_a_valid_partial_result(tmp_path):
+    """SIGINT to the whole process group (as a terminal's Ctrl-C): a valid table and summary."""
+    import csv
+    import signal
+
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "breaker.cli", "campaign", "--runs", "6", "--workers", "1", "--max-time", SHORT,
+           "--quiet", "--out", str(out)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120.0
+        while not (out / "runs.csv").exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.2)  # the first checkpoint (after one run) or the end
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode in (130, 1), err.decode()
+    with (out / "runs.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs"] == len(rows) and 1 <= len(rows) <= 6
+    assert [int(r["index"]) for r in rows] == sorted(int(r["index"]) for r in rows)
+    print("exit", proc.returncode, "rows", len(rows))
+    if proc.returncode == 130:
+        assert summary["partial"] is True and "interrupted" in err.decode()
+        assert "Traceback" not in err.decode()  # the workers ignore Ctrl-C; the client closes them

@@ -20,7 +20,7 @@ from breaker.model import DEFAULT_BOOM
 NAME = "campaign"
 HELP = "Monte-Carlo validation: N closed-loop runs on plants and scenarios drawn from an envelope (Dask)"
 
-#: Rewrite the table and the summary after this many finished runs.
+#: Rewrite the table and the summary after the first run and then after this many more.
 CHECKPOINT_RUNS = 10
 
 
@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     }
 
     def checkpoint(rows: list[dict[str, Any]]) -> None:
-        if len(rows) % CHECKPOINT_RUNS == 0:
+        if len(rows) == 1 or len(rows) % CHECKPOINT_RUNS == 0:
             done = sorted(rows, key=lambda r: int(r["index"]))
             write_table(done, columns, out / "runs.csv")
             write_summary(summarise(done, columns, reproduce=reproduce, extra={**extra, "partial": True}), out / "summary.json")

@@ -264,16 +264,26 @@ def _run_dask(
 ) -> None:
     import importlib
     import logging
+    import signal
+    import threading
 
     dd: Any = importlib.import_module("distributed")  # untyped: used through Any
     Client, LocalCluster, as_completed = dd.Client, dd.LocalCluster, dd.as_completed
 
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-            dashboard_address=None, silence_logs=logging.ERROR,
-        )
+        # the worker processes start with SIGINT ignored (inherited): Ctrl-C reaches this
+        # process only, which stops the campaign and closes the cluster
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            cluster = LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                dashboard_address=None, silence_logs=logging.ERROR,
+            )
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
         client = Client(cluster)
     else:
         client = Client(scheduler, timeout=30)

@@ -249,7 +249,7 @@ def build_report(run: RunRecord) -> dict[str, Any]:
     # ---- false detections and the outcome
     false_contacts = 0
     false_breaks = 0
-    for r in seq.results if seq.results else ([] if res is None else [res]):
+    for r in list(seq.results) or ([] if res is None else [res]):
         if r.contact_at is not None and not bool(in_rock[_first_index(lt, r.contact_at)]):
             false_contacts += 1
         if r.broken_at is not None and (t_b is None or r.broken_at < t_b):
