@@ -13,7 +13,9 @@ against a reset nominal: ``x_plan`` is the logged ``x0`` except in ``stop``, whe
 nominal the sequence held while hammering (the point of contact above the cell), not the position
 measured at break detection, so the drop between the true break and its detection counts.
 (The contact reset moves the nominal of ``hammering`` only, a force-controlled phase, whose
-position metric, the drift, is taken against the truth.)
+position metric, the drift, is taken against the truth.) After a false contact in the air, the
+descent the impedance makes while "hammering" counts in ``stop`` too: the tool is that far from
+where the plan held it.
 
 Free motion is ``move_above``, ``settle``, ``approach``, ``stop``, ``retract``, ``return``.
 
