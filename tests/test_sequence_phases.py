@@ -43,7 +43,8 @@ def test_successors_are_phases_with_handlers_and_everything_is_reachable_from_re
 
 def test_traits_are_declared_on_the_phases() -> None:
     assert tuple(p for p in Phase if p.free_motion) == FREE_MOTION
-    assert set(FREE) == {p.value for p in FREE_MOTION}
+    # the report's free motion is the sequence's plus the stop after the break (issue 12)
+    assert set(FREE) == {p.value for p in FREE_MOTION} | {Phase.STOP.value}
     assert {p for p in Phase if p.neutral} == {Phase.REST, Phase.HOLD}
     assert Phase("move_above") is Phase.MOVE and Phase.MOVE == "move_above"
 
