@@ -7,7 +7,12 @@ compensation). The elements are documented in ``urdf/README.md`` (section "Hydra
   pump_flow=... bulk_modulus=.../>``,
 * one top-level ``<breaker:hammer blow_frequency=... percussive_force=... min_feed_force=.../>``,
 * inside every ``<breaker:actuator>``: ``<breaker:valve .../>``, ``<breaker:chambers .../>``
-  and ``<breaker:friction .../>``.
+  and ``<breaker:friction .../>``; optionally ``<breaker:hose .../>`` (hose compliance) and, on
+  a motor, ``<breaker:backlash .../>`` (gear play).
+
+The optional elements and attributes (per-direction flow gain and notches of the valve, hoses,
+backlash, the command path's delay) describe physics a real boom has beyond the nominal model;
+absent, they take values that leave the simulator exactly as without them.
 
 For a cylinder, friction is a force (N) against the stroke velocity (m/s); for a motor it is a
 torque on the motor shaft (N m) against the shaft speed (rad/s), the motor's "stroke" being its
@@ -37,6 +42,13 @@ class ValveParams:
         overlap_retract: Positive overlap for negative spool, a fraction in [0, 1).
         bandwidth: Natural frequency of the second-order spool dynamics (rad/s).
         damping: Damping ratio of the spool dynamics.
+        flow_gain_extend: Flow gain of the positive spool side relative to ``nominal_flow``
+            (the metering notches of the two sides are cut separately and differ).
+        flow_gain_retract: Same for the negative side.
+        notch_extend: Width of the metering notch on the positive side (fraction of spool
+            travel): beyond the overlap the flow area first grows quadratically over this
+            width, then linearly (value and slope continuous), full opening unchanged.
+        notch_retract: Same for the negative side.
     """
 
     nominal_flow: float
@@ -45,6 +57,10 @@ class ValveParams:
     overlap_retract: float
     bandwidth: float
     damping: float
+    flow_gain_extend: float = 1.0
+    flow_gain_retract: float = 1.0
+    notch_extend: float = 0.0
+    notch_retract: float = 0.0
 
     def __post_init__(self) -> None:
         _positive("breaker:valve", "nominal_flow", self.nominal_flow)
@@ -57,6 +73,14 @@ class ValveParams:
                 raise ModelError(
                     "breaker:valve", value, f"{name} must lie in [0, 1) (fraction of spool travel)"
                 )
+        _positive("breaker:valve", "flow_gain_extend", self.flow_gain_extend)
+        _positive("breaker:valve", "flow_gain_retract", self.flow_gain_retract)
+        for name, overlap in (("notch_extend", self.overlap_extend), ("notch_retract", self.overlap_retract)):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 <= value < 1.0 - overlap):
+                raise ModelError(
+                    "breaker:valve", value, f"{name} must lie in [0, 1 - overlap) = [0, {1.0 - overlap:g})"
+                )
 
     @property
     def flow_coefficient(self) -> float:
@@ -64,12 +88,27 @@ class ValveParams:
         return self.nominal_flow / math.sqrt(self.nominal_pressure_drop)
 
     def opening(self, spool: float) -> float:
-        """Signed effective opening in [-1, 1] for a spool position in [-1, 1] (0 inside the overlap)."""
+        """Signed effective opening in [-1, 1] for a spool position in [-1, 1] (0 inside the overlap).
+
+        The flow area beyond the overlap ``d = |spool| - overlap``: ``d^2 / (2 w)`` over the
+        notch width ``w``, then ``d - w / 2``, normalised to 1 at full travel (linear when
+        ``w = 0``). The per-direction flow gains are not included (:meth:`flow_gain`).
+        """
         if spool > self.overlap_extend:
-            return (spool - self.overlap_extend) / (1.0 - self.overlap_extend)
+            return _notched(spool - self.overlap_extend, self.notch_extend, self.overlap_extend)
         if spool < -self.overlap_retract:
-            return (spool + self.overlap_retract) / (1.0 - self.overlap_retract)
+            return -_notched(-spool - self.overlap_retract, self.notch_retract, self.overlap_retract)
         return 0.0
+
+    def flow_gain(self, spool: float) -> float:
+        """The flow gain of the side ``spool`` opens (:attr:`flow_gain_extend` for spool >= 0)."""
+        return self.flow_gain_extend if spool >= 0.0 else self.flow_gain_retract
+
+
+def _notched(d: float, w: float, overlap: float) -> float:
+    """Opening for a spool ``d`` past the overlap with a notch of width ``w`` (fractions of travel)."""
+    area = d * d / (2.0 * w) if d < w else d - 0.5 * w
+    return area / (1.0 - overlap - 0.5 * w)
 
 
 @dataclass(frozen=True)
@@ -91,6 +130,43 @@ class ChamberParams:
         _positive("breaker:chambers", "dead_volume_a", self.dead_volume_a)
         _positive("breaker:chambers", "dead_volume_b", self.dead_volume_b)
         _non_negative("breaker:chambers", "leakage", self.leakage)
+
+
+@dataclass(frozen=True)
+class HoseParams:
+    """The hoses between a valve section and its actuator: extra oil volume and wall compliance.
+
+    A hose's wall expands with pressure; in series with the oil's own compressibility this
+    lowers the effective bulk modulus of the line (Merritt, *Hydraulic Control Systems*, 1967,
+    sec. 2.3: ``1 / B_e = 1 / B_oil + (V_h / V_t) / B_h``). Each chamber then has the
+    capacitance ``C = V / B_oil + V_h / B_h`` (m^3/Pa) with ``V`` its whole oil volume, hose
+    oil included.
+
+    Attributes:
+        volume_a: Oil volume of the port-A hose (m^3), added to the chamber's.
+        volume_b: Same for port B (m^3).
+        bulk_modulus: Effective bulk modulus of the hose wall's expansion,
+            ``B_h = V_h dp / dV`` (Pa).
+    """
+
+    volume_a: float
+    volume_b: float
+    bulk_modulus: float
+
+    def __post_init__(self) -> None:
+        _non_negative("breaker:hose", "volume_a", self.volume_a)
+        _non_negative("breaker:hose", "volume_b", self.volume_b)
+        _positive("breaker:hose", "bulk_modulus", self.bulk_modulus)
+
+    @property
+    def compliance_a(self) -> float:
+        """The port-A hose wall's capacitance ``V_h / B_h`` (m^3/Pa)."""
+        return self.volume_a / self.bulk_modulus
+
+    @property
+    def compliance_b(self) -> float:
+        """The port-B hose wall's capacitance (m^3/Pa)."""
+        return self.volume_b / self.bulk_modulus
 
 
 @dataclass(frozen=True)
@@ -144,12 +220,21 @@ class ActuatorHydraulics:
         valve: Its valve section.
         chambers: Its chambers.
         friction: Its friction.
+        hose: Its hoses' volume and compliance; None for rigid lines (the chambers' dead
+            volume at the oil's bulk modulus only).
+        backlash: Play of a motor's gear train, measured at the joint (rad); 0 for none.
+            Within it the motor turns without moving the joint.
     """
 
     name: str
     valve: ValveParams
     chambers: ChamberParams
     friction: FrictionParams
+    hose: HoseParams | None = None
+    backlash: float = 0.0
+
+    def __post_init__(self) -> None:
+        _non_negative("breaker:backlash", "angle", self.backlash)
 
 
 @dataclass(frozen=True)
@@ -185,6 +270,8 @@ class Hydraulics:
         bulk_modulus: Effective bulk modulus of oil, hoses and air (Pa).
         actuators: Per-actuator parameters, in the boom's actuator order.
         hammer: The hammer.
+        command_delay: Transport delay of the command path, controller to spool set-point
+            (s): bus frames, the valve electronics' cycle, the pilot stage's dead time.
     """
 
     supply_pressure: float
@@ -194,11 +281,13 @@ class Hydraulics:
     bulk_modulus: float
     actuators: tuple[ActuatorHydraulics, ...]
     hammer: HammerParams
+    command_delay: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("supply_pressure", "relief_pressure", "pump_flow", "bulk_modulus"):
             _positive("breaker:hydraulics", name, getattr(self, name))
         _non_negative("breaker:hydraulics", "tank_pressure", self.tank_pressure)
+        _non_negative("breaker:hydraulics", "command_delay", self.command_delay)
         if not self.tank_pressure < self.supply_pressure <= self.relief_pressure:
             raise ModelError(
                 "breaker:hydraulics",
@@ -343,6 +432,10 @@ def read_hydraulics(description: BoomDescription) -> Hydraulics:
                 ov_ret,
                 _number(v, "bandwidth", e, path),
                 _number(v, "damping", e, path),
+                _number(v, "flow_gain_extend", e, path, _number(v, "flow_gain", e, path, 1.0)),
+                _number(v, "flow_gain_retract", e, path, _number(v, "flow_gain", e, path, 1.0)),
+                _number(v, "notch_extend", e, path, _number(v, "notch", e, path, 0.0)),
+                _number(v, "notch_retract", e, path, _number(v, "notch", e, path, 0.0)),
             )
             c = parts["chambers"]
             e = f"{where} breaker:chambers"
@@ -365,10 +458,27 @@ def read_hydraulics(description: BoomDescription) -> Hydraulics:
                 _number(f, "viscous", e, path),
                 _number(f, "smoothing_velocity", e, path, 0.1 * stribeck),
             )
+            hose = None
+            if "hose" in spec.extra:
+                hs = spec.extra["hose"]
+                e = f"{where} breaker:hose"
+                vol = _number(hs, "volume", e, path, 0.0)
+                hose = HoseParams(
+                    _number(hs, "volume_a", e, path, vol),
+                    _number(hs, "volume_b", e, path, vol),
+                    _number(hs, "bulk_modulus", e, path),
+                )
+            backlash = 0.0
+            if "backlash" in spec.extra:
+                e = f"{where} breaker:backlash"
+                if spec.kind != "motor":
+                    raise ModelError(e, spec.kind, "backlash is modelled for motors (gear trains) only", path)
+                backlash = _number(spec.extra["backlash"], "angle", e, path)
+            act_hyd = ActuatorHydraulics(spec.name, valve, chambers, friction, hose, backlash)
         except ModelError as err:
             element = err.element if err.element.startswith(where) else f"{where} {err.element}"
             raise _rethrow(err, element, path) from None
-        actuators.append(ActuatorHydraulics(spec.name, valve, chambers, friction))
+        actuators.append(act_hyd)
     try:
         return Hydraulics(
             values["supply_pressure"],
@@ -378,6 +488,7 @@ def read_hydraulics(description: BoomDescription) -> Hydraulics:
             values["bulk_modulus"],
             tuple(actuators),
             hammer,
+            _number(h, "command_delay", el, path, 0.0),
         )
     except ModelError as err:
         raise _rethrow(err, err.element, path) from None

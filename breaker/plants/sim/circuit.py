@@ -3,14 +3,24 @@
 Per actuator (cylinder, or motor with its shaft as the "stroke"):
 
 * a closed-centre 4/3 valve spool with second-order dynamics, integrated exactly for a held
-  set-point, and a positive overlap per direction,
+  set-point, and a positive overlap per direction; per direction a flow gain and a metering
+  notch beyond the overlap (:meth:`breaker.model.hydraulics.ValveParams.opening`): mobile
+  valve spools carry notches whose area grows progressively before the full slot opens, so
+  the flow near the overlap is much smaller than a linear law extrapolated from full opening
+  (the thesis' identified overlap lookup table, after Nurmi and Mattila 2017, is such a curve),
 * turbulent orifice flow ``K_v x sqrt(dp)`` on each metering edge, smoothed to a linear law
   below ``SimConfig.orifice_smoothing``; load-check valves on the supply edges; the pump's flow
   limit shared by the sections (all supply edges scaled down together),
 * port relief and anti-cavitation valves on both chambers (the pump flow at
   ``SimConfig.relief_override`` beyond their setting), internal leakage ``C_L (p_A - p_B)``,
 * chamber pressures ``p_dot = B / V (Q - A c_dot)`` with ``V = V_dead + A x`` (a motor's
-  volumes are constant), flows linearised in the chamber's own pressure (backward Euler),
+  volumes are constant), flows linearised in the chamber's own pressure (backward Euler); with
+  hoses (:class:`~breaker.model.hydraulics.HoseParams`) ``p_dot = (Q - A c_dot) / C`` with the
+  capacitance ``C = V / B + V_h / B_h`` of oil and hose wall in series (Merritt 1967),
+* a motor's gear backlash: inside the play the massless motor shaft turns freely (the
+  pressure torque it can hold is nil: its rate is the one that nulls the pressure torque at
+  the step's end) and the joint feels no hydraulic torque; on a flank, with the pressure
+  torque pressing into it, the shaft drives the joint rigidly as without play,
 * the piston force ``p1 A1 - p2 A2`` (:meth:`breaker.model.Actuator.force`), seal friction
   (Coulomb, static with a Stribeck curve, viscous, tanh-smoothed), end stops as stiff
   spring-dampers,
@@ -82,15 +92,28 @@ class Circuit:
         self.bulk = float(hyd.bulk_modulus)
         on = 1.0 if cfg.friction else 0.0
         self.rows: list[tuple[float, ...]] = []
-        self.valves: list[tuple[float, float, float, float, float]] = []
+        self.valves: list[tuple[float, ...]] = []
         self.spools: list[tuple[float, float, float, float, float, float]] = []
         self.is_cyl: list[bool] = []
+        self.lash: list[float] = [0.0] * m
+        """Per motor with backlash: shaft angle over the gear minus the joint's (shaft rad)."""
+        self.lash_width: list[float] = []
+        self.free: list[bool] = [False] * m
+        """Per actuator: the motor shaft is inside its gear play (no torque on the joint)."""
         for act, ah in zip(boom.actuators, hyd.actuators, strict=True):
             cyl = isinstance(act, Cylinder)
             self.is_cyl.append(cyl)
             a1, a2 = float(act.area_1), float(act.area_2)
             ch, fr, va = ah.chambers, ah.friction, ah.valve
             dead_a, dead_b = float(ch.dead_volume_a), float(ch.dead_volume_b)
+            hose = ah.hose
+            ca = cb = 0.0
+            if hose is not None:
+                dead_a += float(hose.volume_a)
+                dead_b += float(hose.volume_b)
+                ca, cb = float(hose.compliance_a), float(hose.compliance_b)
+            gear = 1.0 if cyl else float(getattr(act, "gear_ratio", 1.0))
+            self.lash_width.append(0.5 * gear * float(ah.backlash))
             self.rows.append((
                 a1, a2,
                 dead_a - a1 * act.lower if cyl else dead_a, a1 if cyl else 0.0,
@@ -100,9 +123,17 @@ class Circuit:
                 float(fr.smoothing_velocity), on * fr.viscous,
                 float(cfg.end_stop_stiffness if cyl else cfg.motor_stop_stiffness),
                 float(cfg.end_stop_damping if cyl else cfg.motor_stop_damping),
+                ca, cb,
             ))
+            kv = float(va.flow_coefficient)
             ove, ovr = float(va.overlap_extend), float(va.overlap_retract)
-            self.valves.append((float(va.flow_coefficient), ove, 1.0 / (1.0 - ove), ovr, 1.0 / (1.0 - ovr)))
+            we, wr = float(va.notch_extend), float(va.notch_retract)
+            self.valves.append((
+                kv * float(va.flow_gain_extend), ove, 1.0 / (1.0 - ove - 0.5 * we), we, 0.5 * we,
+                0.5 / we if we > 0.0 else 0.0,
+                kv * float(va.flow_gain_retract), ovr, 1.0 / (1.0 - ovr - 0.5 * wr), wr, 0.5 * wr,
+                0.5 / wr if wr > 0.0 else 0.0,
+            ))
             w, z = va.bandwidth, va.damping
             aug = np.zeros((3, 3))
             aug[0, 1] = 1.0
@@ -132,6 +163,13 @@ class Circuit:
         vb = [r[4] - r[5] * ck for r, ck in zip(self.rows, c, strict=True)]
         return va, vb
 
+    def capacitances(self, c: list[float]) -> tuple[list[float], list[float]]:
+        """Chamber capacitances ``dV/dp`` (C_A, C_B) (m^3/Pa) at strokes ``c``: oil plus hose wall."""
+        va, vb = self.volumes(c)
+        ca = [v / self.bulk + r[16] for v, r in zip(va, self.rows, strict=True)]
+        cb = [v / self.bulk + r[17] for v, r in zip(vb, self.rows, strict=True)]
+        return ca, cb
+
     # The kernels are closures over the constants and work lists: no attribute look-ups in the
     # simulator's inner loop (a method reading ~20 attributes per call was ~15 % slower).
     def _forces_kernel(self, diagonal: bool) -> Callable[[list[float], list[float], list[float], list[float], list[float]], None]:
@@ -151,6 +189,9 @@ class Circuit:
         span = range(m)
         krows = self._krows if diagonal else [(0, False, 0.0, 1.0, 0.0, 0.0)] * m
         rows_k: list[tuple[Any, ...]] = [(*r, *kr) for r, kr in zip(rows, krows, strict=True)]  # one unpack per actuator
+        ibulk = 1.0 / bulk
+        lash, lash_w, free = self.lash, self.lash_width, self.free
+        lash_on = any(w > 0.0 for w in lash_w)
 
         def forces(x: list[float], p: list[float], pos: list[float], vel: list[float], c: list[float]) -> None:
             """One step's actuator forces into ``g`` and ``dd`` (and ``tau``, ``armature``).
@@ -168,10 +209,15 @@ class Circuit:
             # supply edges first: the pump's flow limit is shared by all sections
             total = 0.0
             for k in span:
-                kv, ove, ie, ovr, ir = vrows[k]
+                kve, ove, ie, we, hwe, iwe, kvr, ovr, ir, wr, hwr, iwr = vrows[k]
                 xk = x[k]
-                oa = (xk - ove) * ie * kv if xk > ove else 0.0
-                ob = (-xk - ovr) * ir * kv if -xk > ovr else 0.0
+                oa = ob = 0.0
+                if xk > ove:  # past the overlap: the notch's quadratic area, then the slot's linear one
+                    d = xk - ove
+                    oa = (d * d * iwe if d < we else d - hwe) * ie * kve
+                elif -xk > ovr:
+                    d = -xk - ovr
+                    ob = (d * d * iwr if d < wr else d - hwr) * ir * kvr
                 op_a[k] = oa
                 op_b[k] = ob
                 qa_ = qb_ = sa_ = sb_ = 0.0
@@ -193,7 +239,7 @@ class Circuit:
                 total += qa_ + qb_
             scale = qp / total if total > qp else 1.0
             for k in span:
-                a1, a2, va0, sva, vb0, svb, clo, cup, leak, fc, fs, vs, ve, fv, ks, ds, i, cyl, gear, k0, k1, off = rows_k[k]
+                a1, a2, va0, sva, vb0, svb, clo, cup, leak, fc, fs, vs, ve, fv, ks, ds, hca, hcb, i, cyl, gear, k0, k1, off = rows_k[k]
                 if diagonal:
                     if cyl:  # the law of cosines, Boom.strokes_and_jacobian inlined
                         arg = pos[i] + off
@@ -250,16 +296,38 @@ class Circuit:
                 # chambers: gamma' = gamma / (1 - h gamma S), the pressure step without the velocity change
                 vola = va0 + sva * ck
                 volb = vb0 - svb * ck
-                ga = bulk / vola
+                if hca or hcb:  # hoses: oil and wall capacitances in series
+                    ga = 1.0 / (vola * ibulk + hca)
+                    gb = 1.0 / (volb * ibulk + hcb)
+                else:
+                    ga = bulk / vola
+                    gb = bulk / volb
                 ga = ga / (1.0 - h * ga * sa)
-                gb = bulk / volb
                 gb = gb / (1.0 - h * gb * sb)
                 vol_a[k] = vola
                 vol_b[k] = volb
-                da = h * ga * (fa - a1 * cdk)
-                db = h * gb * (fb + a2 * cdk)
                 f = a1 * pa - a2 * pb  # the piston force, Actuator.force inlined
-                dd = thh * (a1 * a1 * ga + a2 * a2 * gb)
+                loose = False
+                if lash_on and lash_w[k] > 0.0:  # gear play: on a flank pressed into, or free
+                    w = lash_w[k]
+                    e = lash[k]
+                    loose = not ((e >= w and f > 0.0) or (e <= -w and f < 0.0))
+                    free[k] = loose
+                    if loose:
+                        # the massless shaft's rate that nulls the pressure torque at the step's end
+                        ws = (f + h * (a1 * ga * fa - a2 * gb * fb)) / (h * (a1 * a1 * ga + a2 * a2 * gb))
+                        en = e + h * (ws - cdk)
+                        en = w if en > w else (-w if en < -w else en)
+                        lash[k] = en
+                        ws = cdk + (en - e) / h
+                        da = h * ga * (fa - a1 * ws)
+                        db = h * gb * (fb + a2 * ws)
+                        f = 0.0
+                        dd = 0.0
+                if not loose:
+                    da = h * ga * (fa - a1 * cdk)
+                    db = h * gb * (fb + a2 * cdk)
+                    dd = thh * (a1 * a1 * ga + a2 * a2 * gb)
                 if fc or fv:  # seal friction, smooth Stribeck
                     t = tanh(cdk / ve)
                     lev = fc + (fs - fc) * exp(-((cdk / vs) ** 2))
@@ -275,7 +343,7 @@ class Circuit:
                 gb_[k] = gb
                 da_[k] = da
                 db_[k] = db
-                gk = f + th * (a1 * da - a2 * db)
+                gk = f if loose else f + th * (a1 * da - a2 * db)
                 g_[k] = gk
                 dd_[k] = dd
                 if diagonal:
@@ -299,6 +367,8 @@ class Circuit:
         srows = self.spools
         ga_, gb_, da_, db_, vol_a, vol_b = self._ga, self._gb, self._da, self._db, self._vol_a, self._vol_b
         span = range(m)
+        free = self.free
+        lash_on = any(w > 0.0 for w in self.lash_width)
 
         def settle(
             p: list[float], x: list[float], xd: list[float], u: list[float],
@@ -339,6 +409,8 @@ class Circuit:
                     dcdk = a[k]
                     dck = b[k]
                     e = d[k]
+                if lash_on and free[k]:
+                    dcdk = 0.0  # the shaft in its play does not see the joint's velocity change
                 pa = p[k] + da_[k] - thh * ga * a1 * dcdk
                 pb = p[m + k] + db_[k] + thh * gb * a2 * dcdk
                 if cyl:

@@ -21,6 +21,7 @@ seconds), as the trapped oil then depends on the refill history.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -70,6 +71,10 @@ class Simulator(Plant):
     :meth:`advance` raises :class:`~breaker.errors.PlantFault` if the state ever turns
     non-finite; the fault is latched (valves neutral, hammer off, in every later sample).
     Ground truth is :attr:`truth`; :meth:`set_tool_force` injects a force at the tool tip.
+
+    The hydraulics' ``command_delay`` (rounded to whole control periods) holds every spool
+    set-point back that long before the valves see it (a fault or a disabled command still
+    closes the valves at once: the valve node's enable line is not in the delayed path).
     """
 
     def __init__(
@@ -98,6 +103,10 @@ class Simulator(Plant):
                 f"a whole multiple of SimConfig.physics_step {cfg.physics_step} s",
             )
         self._n_sub = n_sub
+        self.command_delay_cycles = round(hyd.command_delay / self.control_period)
+        self._pending: deque[np.ndarray] = deque(
+            np.zeros(len(boom.actuators)) for _ in range(self.command_delay_cycles)
+        )
         self._rng = np.random.default_rng(seed)
         self.model = pin.Model(boom.model)
         if not cfg.gravity:
@@ -236,7 +245,11 @@ class Simulator(Plant):
             self._state.u = np.zeros(self.nm)
             self.environment.hammer = False
             return
-        self._state.u = np.array(command.spool, dtype=float)
+        spool = np.array(command.spool, dtype=float)
+        if self.command_delay_cycles:  # transport delay of the command path
+            self._pending.append(spool)
+            spool = self._pending.popleft()
+        self._state.u = spool
         self.environment.hammer = bool(command.hammer_on)
 
     def _advance(self) -> None:
