@@ -18,6 +18,7 @@ import pinocchio as pin
 
 import breaker
 from breaker.model import boom_names
+from breaker.runs.thesis_experiment import load_plant
 from breaker.plants.sim import Rock, SimConfig, Simulator
 from breaker.signals import Command
 
@@ -73,8 +74,10 @@ def main() -> None:
         f"{'(CPU)':>7} {'ABA wall s':>10} {'ABA share':>9}"
     )
     print(header)
-    for name in boom_names():
-        boom = breaker.load_boom(name)
+    # the shipped booms (the real-boom physics off) and the thesis plant (hoses, notches,
+    # per-direction gains, backlash, command delay on)
+    for name in (*boom_names(), "thesis_boom"):
+        boom = load_plant(name)
         for label, fast, on_rock in (("fast", True, False), ("general", False, False), ("on rock", True, True)):
             config = SimConfig(fast_path=fast)
             seconds = SIM_TIME if fast and not on_rock else SIM_TIME / 6.0

@@ -71,3 +71,18 @@ def test_fast_and_general_paths_agree(boom: breaker.Boom, sc: dict[str, object])
     np.testing.assert_allclose(v_f, v_g, rtol=0, atol=1e-7)
     np.testing.assert_allclose(p_f, p_g, rtol=1e-8, atol=0.5)
     np.testing.assert_allclose(f_f, f_g, rtol=0, atol=1e-2)
+
+
+@settings(max_examples=10)
+@given(sc=scenarios())
+def test_fast_and_general_paths_agree_with_the_real_boom_physics_on(sc: dict[str, object]) -> None:
+    """The thesis plant: notched valves, per-direction gains, hoses, slew backlash, command delay."""
+    from breaker.runs.thesis_experiment import load_plant
+
+    boom = load_plant("thesis_boom")
+    q_f, v_f, p_f, x_f, _ = run(boom, sc, fast=True)
+    q_g, v_g, p_g, x_g, _ = run(boom, sc, fast=False)
+    np.testing.assert_array_equal(x_f, x_g)
+    np.testing.assert_allclose(q_f, q_g, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(v_f, v_g, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(p_f, p_g, rtol=1e-8, atol=0.5)
