@@ -18,7 +18,7 @@ import pinocchio as pin
 
 import breaker
 from breaker.model import boom_names
-from breaker.runs.thesis_experiment import load_plant
+from breaker.model.resources import urdf_dir
 from breaker.plants.sim import Rock, SimConfig, Simulator
 from breaker.signals import Command
 
@@ -76,8 +76,10 @@ def main() -> None:
     print(header)
     # the shipped booms (the real-boom physics off) and the thesis plant (hoses, notches,
     # per-direction gains, backlash, command delay on)
-    for name in (*boom_names(), "thesis_boom"):
-        boom = load_plant(name)
+    plants = {name: urdf_dir() / f"{name}.urdf" for name in boom_names()}
+    plants["thesis_boom"] = urdf_dir() / "plants" / "thesis_boom.urdf"
+    for name, path in plants.items():
+        boom = breaker.Boom.from_urdf(path)
         for label, fast, on_rock in (("fast", True, False), ("general", False, False), ("on rock", True, True)):
             config = SimConfig(fast_path=fast)
             seconds = SIM_TIME if fast and not on_rock else SIM_TIME / 6.0
