@@ -15,8 +15,8 @@ import pytest
 
 import breaker
 from breaker.cli import main
-from breaker.kinematics import VERTICAL_PITCH, ClosedFormIK, default_site
-from breaker.model import RotaryMotor
+from breaker.kinematics import VERTICAL_PITCH, ClosedFormIK
+from breaker.model import RotaryMotor, default_site
 from breaker.model.hydraulics import read_hydraulics
 from breaker.runs.thesis_experiment import (
     THESIS_FIGURES,

@@ -6,8 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
-from breaker.kinematics.site import default_site, load_site
 from breaker.model import DEFAULT_BOOM, load_boom
+from breaker.model.site import default_site, load_site
 from breaker.runs.thesis_experiment import (
     THESIS_FIGURES,
     format_table,

@@ -27,10 +27,9 @@ from breaker.control import ActuatorController, FilteredPGains, Quintic
 from breaker.control.deadband import compensation_for
 from breaker.errors import InvalidParameter
 from breaker.kinematics import VERTICAL_PITCH, ClosedFormIK
-from breaker.kinematics.site import Site
 from breaker.model import Boom, load_boom
-from breaker.model.hydraulics import read_hydraulics
 from breaker.model.resources import urdf_dir
+from breaker.model.site import Site
 from breaker.plants import run_loop
 from breaker.plants.sim import SimConfig, Simulator
 from breaker.signals import Command, SensorSample
@@ -265,7 +264,7 @@ def figures(run: ThesisRun, model: Boom) -> dict[str, float]:
     pos, neg = moving & (dq_ref > 0), moving & (dq_ref < 0)
     out["slew_lag_positive_rad"] = float(np.max(err[pos])) if pos.any() else 0.0
     out["slew_lag_negative_rad"] = float(np.max(err[neg])) if neg.any() else 0.0
-    valve = read_hydraulics(model.description).actuators[slew].valve
+    valve = model.hydraulics.actuators[slew].valve
     u = run.spool[:, slew]
     side = np.where(u > valve.overlap_extend, 1, np.where(u < -valve.overlap_retract, -1, 0))
     s = side[side != 0]
