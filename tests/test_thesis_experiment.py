@@ -8,6 +8,7 @@ hydraulic natural frequency (8.976 rad/s) against the closed form of the plant's
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -99,3 +100,15 @@ def test_cli_names_an_unknown_plant_in_one_line(capsys: pytest.CaptureFixture[st
     assert main(["thesis-experiment", "--target", "11", "--plant", "no_such_boom"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no_such_boom" in err[0]
+
+
+def test_cli_prints_the_table_and_writes_report_and_plots(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    report = tmp_path / "figures.json"
+    status = main(["thesis-experiment", "--target", "35", "--feedforward", "--report", str(report), "--plot", str(tmp_path)])
+    assert status == 0
+    out = capsys.readouterr().out
+    assert "thesis_boom" in out and "(thesis)" in out
+    data = json.loads(report.read_text())
+    assert data["thesis"] == THESIS_FIGURES and data["feedforward"] is True
+    assert set(THESIS_FIGURES) <= set(data["simulated"])
+    assert (tmp_path / "tracking.png").is_file() and (tmp_path / "cartesian_error.png").is_file()

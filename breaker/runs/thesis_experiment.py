@@ -15,6 +15,26 @@ The controller is built from the public parts (:class:`~breaker.control.Actuator
 :class:`~breaker.control.FilteredPGains`, :class:`~breaker.control.Quintic`, the closed-form
 IK) and closed with :func:`breaker.plants.run_loop` on a :class:`~breaker.plants.sim.Simulator`
 of the *plant* boom; the controller knows only the *model* boom.
+
+What the figures need, found by experiment on ``urdf/plants/thesis_boom.urdf`` (its comments
+give each value's reasoning): the 17 cm error and feedforward being no better than P need the
+real slew valve to pass 1.4-1.85 times the model's flow (P lag ``v / (g K)`` and feedforward lead
+``(g - 1) v / (g K)`` are equal at an effective gain ``g = 2``); the 3 cm static error on Y
+needs 0.006-0.014 of slew travel of uncompensated overlap per side; the lag on positive
+openings a short notch and the smaller gain on that side. The approach overshoot (the tool
+below its reference) comes from feedforward over-driving the overrunning lowering sections
+(lift retract, tilt extend), whose meter-out edges see the load pressure while the model rates
+them at 35 bar; with P alone the tool always lags above its reference (under 1 cm below it).
+Tried and not needed for these figures: the 30 ms command delay and the hose compliance (each
+changes the table by millimetres; the hose is kept for the measured 9 rad/s), slew backlash
+(0 or 3 mrad: the same table), a lift lowering gain of 1.6 to 2.0 alone (overshoot 6.5 to 7 cm
+only), the breaker cylinder's retract gain (no effect), a stiffer slew breakaway friction (no
+hunting). Structural compliance is invisible here: the thesis computed its Cartesian error from
+the joint encoders, as this does from the true joints. Not reproduced: the slew valve signal's
+oscillation around zero at rest: the static errors need under-compensated overlaps, with which
+the valve closes and stays shut; an over-compensated negative side (overlap 0.165 against the
+model's 0.18) makes it hunt (0.28 reversals/s) but removes the static error after negative
+openings.
 """
 
 from __future__ import annotations
