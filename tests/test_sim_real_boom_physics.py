@@ -210,3 +210,36 @@ def test_command_delay_shifts_the_spool_trace_by_whole_cycles(x88: breaker.Boom)
     base, late = trace(0.0), trace(0.03)
     assert np.array_equal(late[3:], base[:-3])
     assert np.all(late[:3] == 0.0)
+
+
+# ------------------------------------------------------------------------------------ switches
+
+
+def test_switched_off_the_physics_leave_the_nominal_simulator(x88: breaker.Boom) -> None:
+    """The thesis plant with every real-boom switch off runs bit for bit as its nominal parts."""
+    from breaker.runs.thesis_experiment import load_plant
+
+    plant = load_plant("thesis_boom")
+    hyd = read_hydraulics(plant.description)
+    stripped = dataclasses.replace(
+        hyd,
+        command_delay=0.0,
+        actuators=tuple(
+            dataclasses.replace(
+                a, hose=None, backlash=0.0,
+                valve=dataclasses.replace(a.valve, flow_gain_extend=1.0, flow_gain_retract=1.0, notch_extend=0.0, notch_retract=0.0),
+            )
+            for a in hyd.actuators
+        ),
+    )
+    off = dataclasses.replace(QUIET, valve_shape=False, hoses=False, backlash=False, command_delay=False)
+    rng = np.random.default_rng(5)
+    commands = [Command(rng.uniform(-0.6, 0.6, plant.nq), enable=True) for _ in range(20)]
+    a = Simulator(plant, off)
+    b = Simulator(plant, QUIET, hydraulics=stripped)
+    for cmd in commands:
+        for sim in (a, b):
+            sim.write(cmd)
+            sim.advance()
+        assert np.array_equal(a.truth.q, b.truth.q) and np.array_equal(a.truth.p1, b.truth.p1)
+    assert hyd.command_delay > 0.0 and any(x.hose is not None for x in hyd.actuators)

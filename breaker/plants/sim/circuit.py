@@ -106,14 +106,14 @@ class Circuit:
             a1, a2 = float(act.area_1), float(act.area_2)
             ch, fr, va = ah.chambers, ah.friction, ah.valve
             dead_a, dead_b = float(ch.dead_volume_a), float(ch.dead_volume_b)
-            hose = ah.hose
+            hose = ah.hose if cfg.hoses else None
             ca = cb = 0.0
             if hose is not None:
                 dead_a += float(hose.volume_a)
                 dead_b += float(hose.volume_b)
                 ca, cb = float(hose.compliance_a), float(hose.compliance_b)
             gear = 1.0 if cyl else float(getattr(act, "gear_ratio", 1.0))
-            self.lash_width.append(0.5 * gear * float(ah.backlash))
+            self.lash_width.append(0.5 * gear * float(ah.backlash) if cfg.backlash else 0.0)
             self.rows.append((
                 a1, a2,
                 dead_a - a1 * act.lower if cyl else dead_a, a1 if cyl else 0.0,
@@ -127,12 +127,12 @@ class Circuit:
             ))
             kv = float(va.flow_coefficient)
             ove, ovr = float(va.overlap_extend), float(va.overlap_retract)
-            we, wr = float(va.notch_extend), float(va.notch_retract)
+            shaped = cfg.valve_shape
+            we, wr = (float(va.notch_extend), float(va.notch_retract)) if shaped else (0.0, 0.0)
+            ge, gr = (float(va.flow_gain_extend), float(va.flow_gain_retract)) if shaped else (1.0, 1.0)
             self.valves.append((
-                kv * float(va.flow_gain_extend), ove, 1.0 / (1.0 - ove - 0.5 * we), we, 0.5 * we,
-                0.5 / we if we > 0.0 else 0.0,
-                kv * float(va.flow_gain_retract), ovr, 1.0 / (1.0 - ovr - 0.5 * wr), wr, 0.5 * wr,
-                0.5 / wr if wr > 0.0 else 0.0,
+                kv * ge, ove, 1.0 / (1.0 - ove - 0.5 * we), we, 0.5 * we, 0.5 / we if we > 0.0 else 0.0,
+                kv * gr, ovr, 1.0 / (1.0 - ovr - 0.5 * wr), wr, 0.5 * wr, 0.5 / wr if wr > 0.0 else 0.0,
             ))
             w, z = va.bandwidth, va.damping
             aug = np.zeros((3, 3))

@@ -41,6 +41,11 @@ class SimConfig:
             hold (Pa); None takes the tank pressure.
         fast_path: Use the scalar step with the implicit term as ABA armature where the
             actuator Jacobian is diagonal; False forces the general matrix step (a cross-check).
+        valve_shape: Apply the URDF's per-direction flow gains and metering notches (False:
+            one linear law beyond the overlap, gain 1).
+        hoses: Apply the URDF's hose compliances (False: rigid lines, the dead volumes only).
+        backlash: Apply the URDF's gear backlash (False: rigid gears).
+        command_delay: Apply the URDF's command-path delay (False: commands act at once).
     """
 
     physics_step: float = 0.0025
@@ -64,6 +69,10 @@ class SimConfig:
     pressure_offset: float = 0.2e5
     hold_low_pressure: float | None = None
     fast_path: bool = True
+    valve_shape: bool = True
+    hoses: bool = True
+    backlash: bool = True
+    command_delay: bool = True
 
     def __post_init__(self) -> None:
         positive = (

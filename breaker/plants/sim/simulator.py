@@ -103,7 +103,7 @@ class Simulator(Plant):
                 f"a whole multiple of SimConfig.physics_step {cfg.physics_step} s",
             )
         self._n_sub = n_sub
-        self.command_delay_cycles = round(hyd.command_delay / self.control_period)
+        self.command_delay_cycles = round(hyd.command_delay / self.control_period) if cfg.command_delay else 0
         self._pending: deque[np.ndarray] = deque(
             np.zeros(len(boom.actuators)) for _ in range(self.command_delay_cycles)
         )
