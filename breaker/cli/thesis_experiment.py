@@ -51,7 +51,9 @@ def run(args: argparse.Namespace) -> int:
     if args.report:
         report = {"target": args.target, "feedforward": args.feedforward, "plant": plant.name, "model": model.name,
                   "simulated": result.figures, "thesis": THESIS_FIGURES}
-        Path(args.report).write_text(json.dumps(report, indent=2) + "\n")
+        out = Path(args.report)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(report, indent=2) + "\n")
     if args.plot:
         for path in write_thesis_plots(result, args.plot):
             print(f"wrote {path}")
