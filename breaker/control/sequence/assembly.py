@@ -1,6 +1,6 @@
 """The sequence's parts, assembled in one place from the boom, the site and the settings.
 
-The inverse kinematics (the boom's closed form, else the QP IK), the actuator gains and valves,
+The inverse kinematics (the QP IK, seeded by the boom's closed form where it has one), the actuator gains and valves,
 the actuator controller, the force estimator, the contact detector and its faster low-pass, and
 the Z impedance designed against the oil columns' compliance and checked for stability.
 """
@@ -19,6 +19,7 @@ from breaker.control.deadband import DeadbandCompensation, compensation_for
 from breaker.control.filtered_p import FilteredPGains, gains_from_boom
 from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import ImpedanceFilter, TargetImpedance
+from breaker.control.qp_pose_solver import QpPoseSolver
 from breaker.control.sequence.config import SequenceConfig
 from breaker.control.stability import Environment, InnerLoop, check_stable, tool_compliance
 from breaker.errors import ModelError
@@ -94,14 +95,14 @@ class SequenceParts:
 
 
 def default_ik(boom: Boom, site: Site, config: SequenceConfig) -> PoseSolver:
-    """The boom's closed-form IK, or the QP IK for a boom not of the thesis' structure."""
+    """The QP IK (hammer vertical under joint, stroke, rate and floor limits every cycle),
+    seeded on large moves by the boom's closed form where the boom has the thesis' structure."""
     try:
-        return ClosedFormIK(boom)
-    except ModelError:  # not of the thesis' structure: the QP IK serves any boom
-        from breaker.control.qp_pose_solver import QpPoseSolver
-
-        floor = site.floor_z_m - config.ik_floor_offset_m
-        return QpPoseSolver(boom, np.array(site.standby_q, float), config.dt, floor)
+        seed: ClosedFormIK | None = ClosedFormIK(boom)
+    except ModelError:  # not of the thesis' structure: large moves seeded by the slew alone
+        seed = None
+    floor = site.floor_z_m - config.ik_floor_offset_m
+    return QpPoseSolver(boom, np.array(site.standby_q, float), config.dt, floor, seed=seed)
 
 
 def assemble(
