@@ -4,9 +4,10 @@ Run: .venv/bin/python benchmarks/control.py
 
 The full cycle (``BreakingSequence.step``: state update, force estimate, impedance filter, IK,
 actuator control) is timed on every cycle of a closed-loop run on the simulator (rest ->
-target 23 -> standby); the simulator's own time is not counted. Its parts and the raw
-Pinocchio calls are timed beside it in the same process. Target (issue 5): median under 200 us,
-99th percentile under 1 ms.
+target 23 -> standby); the simulator's own time is not counted. The default sequence (the QP
+IK in the loop) runs alternately with the closed-form IK as the baseline. Its parts and the raw
+Pinocchio calls are timed beside it in the same process. Target (issue 16): median <= 100 us,
+99th percentile <= 300 us with the QP IK.
 """
 
 from __future__ import annotations
@@ -20,18 +21,18 @@ from _timing import median_us  # before breaker: keeps benchmarks/can.py from sh
 import breaker
 from breaker.control.qp_pose_solver import QpPoseSolver
 from breaker.control.sequence import BreakingSequence
-from breaker.model.site import default_site
+from breaker.control.sequence.assembly import PoseSolver
+from breaker.kinematics import ClosedFormIK
+from breaker.model.site import Site, default_site
 from breaker.plants.sim import Simulator
 from breaker.runs.scenario import default_rock
 
 W = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def bench(name: str, target: int = 23) -> None:
-    """Time one boom and print its rows."""
-    boom = breaker.load_boom(name)
-    site = default_site(name)
-    seq = BreakingSequence(boom, site, record=False)
+def run_cycles(boom: breaker.Boom, site: Site, target: int, ik: PoseSolver | None) -> tuple[np.ndarray, np.ndarray, list, BreakingSequence]:
+    """Wall and CPU time (us) of every cycle of one closed-loop run, the samples in contact."""
+    seq = BreakingSequence(boom, site, record=False, ik=ik)
     seq.start(target)
     cycle = []
     cpu = []
@@ -51,8 +52,33 @@ def bench(name: str, target: int = 23) -> None:
             res = seq.result
             if res is not None and res.standby_at is not None:
                 break
-    c = 1e6 * np.array(cycle)
-    ct = 1e6 * np.array(cpu)
+    return 1e6 * np.array(cycle), 1e6 * np.array(cpu), samples, seq
+
+
+def bench(name: str, target: int = 23, runs: int = 3) -> None:
+    """Time one boom and print its rows: the default sequence (QP IK) against the closed-form IK
+    as the baseline, alternating runs in the same process."""
+    boom = breaker.load_boom(name)
+    site = default_site(name)
+    rows: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {"QP IK (default)": [], "closed form (baseline)": []}
+    seq = None
+    samples: list = []
+    for _ in range(runs):
+        c, ct, samples, seq = run_cycles(boom, site, target, None)
+        rows["QP IK (default)"].append((c, ct))
+        c, ct, _, _ = run_cycles(boom, site, target, ClosedFormIK(boom))
+        rows["closed form (baseline)"].append((c, ct))
+    assert seq is not None
+    print(f"{name}: full control cycle (BreakingSequence.step), {runs} alternating runs rest -> target {target} -> standby")
+    print("  target: median <= 100 us, p99 <= 300 us with the QP IK in the loop (issue 16)")
+    print(f"  {'IK':<24}{'cycles':>7}{'median us':>10}{'p99 us':>9}{'CPU median':>11}{'CPU p99':>9}")
+    for label, results in rows.items():
+        for c, ct in results:
+            print(f"  {label:<24}{c.size:>7}{np.median(c):>10.1f}{np.percentile(c, 99):>9.1f}"
+                  f"{np.median(ct):>11.1f}{np.percentile(ct, 99):>9.1f}")
+    qp = [float(np.median(ct)) for _, ct in rows["QP IK (default)"]]
+    cf = [float(np.median(ct)) for _, ct in rows["closed form (baseline)"]]
+    print(f"  CPU median ratio QP / closed form: {' '.join(f'{a / b:.2f}' for a, b in zip(qp, cf, strict=True))}")
 
     # parts on a recorded sample in contact
     s = samples[len(samples) // 2]
@@ -60,33 +86,32 @@ def bench(name: str, target: int = 23) -> None:
     x = np.array([*st.tool_position, st.pitch])
     e = np.zeros(len(boom.actuators))
     m, d, tool = boom.model, boom.data, boom.tool_frame
+    closed = ClosedFormIK(boom)
+    tracking = QpPoseSolver(boom, np.array(site.standby_q), 0.01, site.floor_z_m - 0.01)
+    q_track = np.asarray(s.q, float)
+    offset = np.array([0.0, 0.0, -1e-4])  # a descent of 10 mm/s: the tracking step has work to do
+
+    def track() -> None:
+        tracking.reset(q_track)
+        tracking.solve(x[:3] + offset, -np.pi, 0.0, False)
+
     parts = {
         "Boom.state": lambda: boom.state(s.q),
         "force estimate (Eq. 3.3)": lambda: seq.estimator.update(st, s.p1, s.p2),
         "impedance filter": lambda: seq.impedance.step(np.array([0.0, 0.0, 1e3])),
-        "IK (closed form)": lambda: seq.ik.solve(x[:3], float(x[3]), float(s.q[0]), False),
+        "IK (QP tracking step)": track,
+        "IK (closed form)": lambda: closed.solve(x[:3], float(x[3]), float(s.q[0]), False),
         "actuator controller": lambda: seq.actuator.step(e, e, s.p1, s.p2),
     }
-    qp = QpPoseSolver(boom, np.array(site.standby_q), 0.01, site.floor_z_m - 0.01)
-    qp.reset(np.asarray(s.q, float))
-    parts["IK (QP step, the fallback)"] = lambda: qp.solve(x[:3], -np.pi, 0.0, False)
 
     def raw() -> None:
         pin.computeFrameJacobian(m, d, s.q, tool, W)
         pin.crba(m, d, s.q)
         pin.computeGeneralizedGravity(m, d, s.q)
 
-    raw_us = median_us(raw)
-    med = float(np.median(c))
-    print(f"{name}: full control cycle over {c.size} cycles of a run (target {target})")
-    print(f"  median {med:8.1f} us   p99 {np.percentile(c, 99):8.1f} us   max {c.max():8.1f} us"
-          f"   (target: median < 200 us, p99 < 1000 us)")
-    print(f"  CPU time (thread_time, immune to preemption by other processes): median {np.median(ct):8.1f} us"
-          f"   p99 {np.percentile(ct, 99):8.1f} us   max {ct.max():8.1f} us")
-    print(f"  raw Pinocchio FK+Jacobian+CRBA+gravity {raw_us:8.1f} us   cycle / raw = {med / raw_us:5.1f}x")
+    print(f"  raw Pinocchio FK+Jacobian+CRBA+gravity {median_us(raw):8.1f} us")
     for label, fn in parts.items():
         print(f"  {label:<28}{median_us(fn):8.1f} us")
-    print(f"  headroom in the 10 ms cycle: {10000.0 / med:.0f}x (median), {10000.0 / np.percentile(c, 99):.0f}x (p99)")
 
 
 if __name__ == "__main__":

@@ -16,21 +16,34 @@ Run: ``.venv/bin/python benchmarks/ik.py``
 
 from __future__ import annotations
 
+import logging
 import statistics
+import tempfile
 import time
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from _chains import chain_boom
 
 import breaker
-from breaker.kinematics import QpIK, available_backends, make_backend
-from breaker.model import default_site, urdf_path
+from breaker.kinematics import (
+    ClosedFormIK,
+    QpIK,
+    available_backends,
+    default_backend_name,
+    make_backend,
+)
+from breaker.model import Boom, default_site, urdf_path
 
 DT = 0.01
 CYCLES = 300
 REPEATS = 5
+PINK_SOLVERS = ("daqp", "quadprog", "proxqp", "osqp")
+#: Tool tip target of the chain booms (m).
+CHAIN_TARGET = (3.0, 0.5, 0.8)
 
 
 def _median_us(fn: Callable[[np.ndarray], np.ndarray], q0: np.ndarray) -> float:
@@ -45,67 +58,88 @@ def _median_us(fn: Callable[[np.ndarray], np.ndarray], q0: np.ndarray) -> float:
     return statistics.median(times) / 1e3
 
 
+def _ours(boom: Boom, q0: np.ndarray, target: np.ndarray, floor_z: float, solvers: tuple[str, ...]) -> dict[str, float]:
+    """Median step (us) of our QpIK on each backend."""
+    out: dict[str, float] = {}
+    for name in solvers:
+        if name not in available_backends():
+            continue
+        ik = QpIK.vertical(boom, floor_z=floor_z, solver=name)
+        ik.position.set_target(target)  # type: ignore[union-attr]
+        out[name] = _median_us(lambda q, ik=ik: ik.step(q, DT).q_next, q0)
+    return out
+
+
+def _pink(urdf: Path, q0: np.ndarray, q_goal: np.ndarray, q_posture: np.ndarray, solvers: tuple[str, ...]) -> dict[str, float]:
+    """Median step (us) of pink's solve_ik on the same URDF and task, per QP solver."""
+    import pink
+    import qpsolvers
+    from pink.tasks import FrameTask, PostureTask
+
+    model = pin.buildModelFromUrdf(str(urdf))
+    data = model.createData()
+    tool = "tool_tip"
+    # target pose: the vertical pose at the target, so the task is consistent
+    pin.framesForwardKinematics(model, data, q_goal)
+    goal = data.oMf[model.getFrameId(tool)].copy()
+    frame_task = FrameTask(tool, position_cost=1.0, orientation_cost=[0.0, 100.0, 100.0])  # tool axis = local x
+    frame_task.set_target(goal)
+    posture = PostureTask(cost=1e-3)
+    config = pink.Configuration(model, data, q0)
+    posture.set_target(q_posture)
+    out: dict[str, float] = {}
+    for solver in solvers:
+        if solver not in qpsolvers.available_solvers:
+            continue
+        opts = {"polishing": False} if solver == "osqp" else {}
+
+        def pink_step(q: np.ndarray, solver: str = solver, opts: dict = opts) -> np.ndarray:
+            config.update(q)
+            v = pink.solve_ik(config, [frame_task, posture], DT, solver=solver, damping=1e-8, safety_break=False, **opts)
+            return np.asarray(config.integrate(v, DT))
+
+        try:
+            out[solver] = _median_us(pink_step, q0)
+        except pink.exceptions.NoSolutionFound:
+            continue  # (a solver that fails on the run is not a baseline)
+    return out
+
+
+def growth() -> None:
+    """Ours (default backend) against pink's fastest on chain booms of 4 to 10 joints."""
+    print(f"growth with the joints: chain booms (benchmarks/_chains.py), neutral -> {CHAIN_TARGET} m, floor z = 0")
+    print(f"  {'n':>3}{'ours us':>10}{'pink best us':>14}{'ratio':>8}   pink solver")
+    default = default_backend_name()
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in range(4, 11):
+            boom, urdf = chain_boom(n, Path(tmp))
+            q0 = boom.neutral()
+            target = np.array(CHAIN_TARGET)
+            ours = _ours(boom, q0, target, 0.0, (default,))[default]
+            q_goal = QpIK.vertical(boom, floor_z=0.0).solve(target, q0).q
+            pink_times = _pink(urdf, q0, q_goal, boom.neutral(), PINK_SOLVERS)
+            if not pink_times:
+                print(f"  {n:>3}{ours:>10.1f}   (every pink solver failed)")
+                continue
+            best = min(pink_times, key=pink_times.__getitem__)
+            print(f"  {n:>3}{ours:>10.1f}{pink_times[best]:>14.1f}{ours / pink_times[best]:>8.3f}   {best}")
+
+
 def main() -> None:
     """Print the medians and ratios."""
     warnings.simplefilter("ignore")  # qpsolvers' sparse-conversion notes for OSQP
+    logging.disable(logging.WARNING)  # pink's notes on its own limit overshoots (osqp)
     boom = breaker.load_boom("x88_540r")
     site = default_site("x88_540r")
     q0 = np.array(site.standby_q)
     target = site.cell_target(11, site.rock_top_z_m)
 
-    # ---------------------------------------------------------------- ours
-    ours: dict[str, float] = {}
-    for name in ("daqp", "quadprog", "proxqp", "osqp"):
-        if name not in available_backends():
-            continue
-        ik = QpIK.vertical(boom, floor_z=site.floor_z_m, solver=name)
-        ik.position.set_target(target)  # type: ignore[union-attr]
-        ours[name] = _median_us(lambda q, ik=ik: ik.step(q, DT).q_next, q0)
-    default = QpIK.vertical(boom, floor_z=site.floor_z_m).backend.name
-
-    # ---------------------------------------------------------------- pink
-    import pink
-    import qpsolvers
-    from pink.tasks import FrameTask, PostureTask
-
-    model = pin.buildModelFromUrdf(str(urdf_path("x88_540r")))
-    data = model.createData()
-    tool = "tool_tip"
-    # target pose: the vertical pose at the target (closed form), so the task is consistent
-    from breaker.kinematics import ClosedFormIK
-
+    ours = _ours(boom, q0, target, site.floor_z_m, ("daqp", "quadprog", "proxqp", "osqp"))
+    default = default_backend_name()
     q_goal = ClosedFormIK(boom).solve(target)
-    pin.framesForwardKinematics(model, data, q_goal)
-    goal = data.oMf[model.getFrameId(tool)].copy()
-    frame_task = FrameTask(
-        tool, position_cost=1.0, orientation_cost=[0.0, 100.0, 100.0]
-    )  # tool axis = local x
-    frame_task.set_target(goal)
-    posture = PostureTask(cost=1e-3)
-    config = pink.Configuration(model, data, q0)
-    posture.set_target(boom.neutral())
-    pink_times: dict[str, float] = {}
-    for solver in ("daqp", "quadprog", "proxqp", "osqp"):
-        if solver not in qpsolvers.available_solvers:
-            continue
-
-        opts = {"polishing": False} if solver == "osqp" else {}
-
-        def pink_step(q: np.ndarray, solver: str = solver, opts: dict = opts) -> np.ndarray:
-            config.update(q)
-            v = pink.solve_ik(
-                config,
-                [frame_task, posture],
-                DT,
-                solver=solver,
-                damping=1e-8,
-                safety_break=False,
-                **opts,
-            )
-            return np.asarray(config.integrate(v, DT))
-
-        pink_times[solver] = _median_us(pink_step, q0)
+    pink_times = _pink(urdf_path("x88_540r"), q0, q_goal, boom.neutral(), PINK_SOLVERS)
     pink_best = min(pink_times, key=pink_times.__getitem__)
+    import pink
 
     # ---------------------------------------------------------------- QP backends alone
     ik = QpIK.vertical(boom, floor_z=site.floor_z_m, solver="daqp")
@@ -158,10 +192,7 @@ def main() -> None:
         mark = "  <- fastest" if name == pink_best else ""
         print(f"  {'  solver ' + name:<34}{t:>10.1f}{mark}")
     t_ours, t_pink = ours[default], pink_times[pink_best]
-    print(
-        f"ratio ours/pink = {t_ours:.1f} / {t_pink:.1f} = {t_ours / t_pink:.3f}  "
-        f"(target <= 0.5; ours {'under' if t_ours < 50 else 'OVER'} the 50 us target)"
-    )
+    print(f"ratio ours/pink = {t_ours:.1f} / {t_pink:.1f} = {t_ours / t_pink:.3f}  (target <= 0.35, issue 16)")
     print()
     n_box = 0 if problems[0][4] is None else problems[0][4].size
     print(
@@ -175,3 +206,5 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    print()
+    growth()

@@ -3,23 +3,29 @@
 Run: .venv/bin/python benchmarks/model.py
 
 Prints the median time per update for each shipped boom, the raw-call baselines measured in the
-same run, and the ratios. Target (issue 2): within 2x of the raw calls, under 50 us.
+same run, and the ratios. Target (issue 16): within 3x of the raw calls it makes ("raw
+(fast)"). Then the same on chain booms of 4 to 10 joints (benchmarks/_chains.py).
 """
 
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
+from _chains import chain_boom
 from _timing import median_us
 
 import breaker
+from breaker.model import Boom
 
 W = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def bench(name: str) -> None:
+def bench(name: str, boom: Boom | None = None) -> None:
     """Time one boom and print its row."""
-    boom = breaker.load_boom(name)
+    boom = breaker.load_boom(name) if boom is None else boom
     m, d = boom.model, boom.data
     rng = np.random.default_rng(0)
     qs = boom.q_lower + rng.uniform(0, 1, (64, boom.nq)) * (boom.q_upper - boom.q_lower)
@@ -61,6 +67,10 @@ def main() -> None:
     print(f"{'boom':<12}{'Boom.state':>12}{'raw (fast)':>12}{'ratio':>8}{'raw (eyes)':>12}{'ratio':>8}   us, median")
     for name in breaker.model.boom_names():
         bench(name)
+    print("growth with the joints (chain booms, motors only: no eye frames)")
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in range(4, 11):
+            bench(f"chain{n}", chain_boom(n, Path(tmp))[0])
 
 
 if __name__ == "__main__":

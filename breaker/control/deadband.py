@@ -117,7 +117,8 @@ class DeadbandCompensation:
             # meter-out edge passes the matching flow at the pressures it sets)
             dp_in = self.supply_pa - np.where(pos, p1, p2)
             q = q / np.sqrt(np.maximum(dp_in, self.min_dp_pa) / self._dpn)
-        x: np.ndarray = np.clip(q / self._qn, -1.0, 1.0)
+        # minimum(maximum()): two ufunc calls, cheaper than np.clip on a few numbers (same result)
+        x: np.ndarray = np.minimum(np.maximum(q / self._qn, -1.0), 1.0)
         return x
 
     def spool(self, velocity: np.ndarray, p1: np.ndarray | None = None, p2: np.ndarray | None = None) -> np.ndarray:
@@ -134,7 +135,8 @@ class DeadbandCompensation:
         u = np.sign(x) * (ov + (1.0 - ov) * mag)
         if self.threshold > 0.0:
             u[mag <= self.threshold] = 0.0
-        out: np.ndarray = np.clip(u, -self.spool_limit, self.spool_limit)
+        lim = self.spool_limit
+        out: np.ndarray = np.minimum(np.maximum(u, -lim), lim)
         return out
 
 

@@ -268,6 +268,10 @@ class Boom:
             else:
                 self._tri.append(t.law(k, cyl.index))
         self._mot_gears = [(k, mot.index, mot.gear_ratio) for k, mot in self._mot]
+        self._q_shape = (self.nq,)
+        local = self._tool_axis_local
+        unit = [k for k in range(3) if local[k] == 1.0 and np.count_nonzero(local) == 1]
+        self._tool_axis_column = unit[0] if unit else -1
         self._jc_template = np.zeros((len(self.actuators), self.nq))
         for k, i, gear in self._mot_gears:
             self._jc_template[k, i] = gear
@@ -590,26 +594,29 @@ class Boom:
         :class:`Triangle` for cylinders that span exactly their joint (the same geometry as the
         eye frames, tested against them) and the eye-frame Jacobians otherwise.
         """
-        q = self._q(q)
+        if type(q) is not np.ndarray or q.dtype != np.float64 or q.shape != self._q_shape:
+            q = self._q(q)
         model, data = self.model, self.data
-        # (6, n); Pinocchio hands back a flat (6,) array when n = 1
-        j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD).reshape(6, self.nq)
-        tool = data.oMf[self.tool_frame]
-        rot = tool.rotation.copy()
-        axis = rot @ self._tool_axis_local
+        j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
+        if self.nq == 1:  # Pinocchio hands back a flat (6,) array when n = 1
+            j6 = j6.reshape(6, 1)
+        # one fresh homogeneous matrix: the position, rotation and axis are views of it
+        T = pin.updateFramePlacement(model, data, self.tool_frame).homogeneous
+        rot = T[:3, :3]
+        col = self._tool_axis_column
+        axis = T[:3, col] if col >= 0 else rot @ self._tool_axis_local
         n = j6[3:, self._pitch_col]
-        pitch = math.atan2(axis[2], n[0] * axis[1] - n[1] * axis[0]) - 0.5 * math.pi
+        a0, a1, a2 = axis.tolist()
+        n0, n1, _ = n.tolist()
+        pitch = math.atan2(a2, n0 * a1 - n1 * a0) - 0.5 * math.pi
         pitch += _TWO_PI * round((self._pitch_ref - pitch) / _TWO_PI)
-        j_task = np.empty((4, self.nq))
-        j_task[:3] = j6[:3]
-        j_task[3] = n @ j6[3:]
+        j_task = j6[:4].copy()
+        j_task[3] = n.dot(j6[3:])
         c, jc = self.strokes_and_jacobian(q)
         m = pin.crba(model, data, q)
         m = m.copy() if self._crba_full else np.triu(m) + np.triu(m, 1).T
         g = pin.computeGeneralizedGravity(model, data, q).copy()
-        return BoomState(
-            q.copy(), tool.translation.copy(), rot, axis, pitch, j_task[:3], j_task, g, m, c, jc
-        )
+        return BoomState(q.copy(), T[:3, 3], rot, axis, pitch, j_task[:3], j_task, g, m, c, jc)
 
     def summary(self, q: np.ndarray | None = None) -> dict[str, Any]:
         """A plain-data summary of the boom (for ``breaker info`` and ``make demo``)."""

@@ -1,8 +1,9 @@
 """The sequence's parts, assembled in one place from the boom, the site and the settings.
 
-The inverse kinematics (the QP IK, seeded by the boom's closed form where it has one), the actuator gains and valves,
-the actuator controller, the force estimator, the contact detector and its faster low-pass, and
-the Z impedance designed against the oil columns' compliance and checked for stability.
+The inverse kinematics (the QP IK, seeded by the boom's closed form where it has one), the
+actuator gains and valves, the actuator controller, the force estimator, the contact detector
+and its faster low-pass, and the Z impedance designed against the oil columns' compliance and
+checked for stability.
 """
 
 from __future__ import annotations

@@ -43,8 +43,8 @@ class BreakingSequence:
     Args:
         boom: The boom model.
         site: The site (grid, poses, heights, feed force).
-        ik: Inverse kinematics; the closed-form IK of the boom by default (the QP IK for a boom
-            without one).
+        ik: Inverse kinematics; by default the QP IK in the loop, its large moves seeded by the
+            boom's closed form where it has one (:func:`~breaker.control.sequence.assembly.default_ik`).
         config: Method settings.
         valves: Deadband compensation; read from the boom's URDF by default.
         record: Keep a per-cycle :class:`CycleLog`.

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from breaker.errors import TaskError
@@ -34,10 +36,11 @@ class PositionTask(Task):
         Raises:
             TaskError: Not three finite numbers.
         """
-        t = np.asarray(target, dtype=float)
-        if t.shape != (3,) or not np.all(np.isfinite(t)):
+        t = np.array(target, dtype=float)
+        # (three numbers: the finiteness check on Python floats is cheaper than in numpy)
+        if t.shape != (3,) or not all(map(math.isfinite, t.tolist())):
             raise TaskError("target", target, "three finite numbers (x, y, z) in m")
-        self.target = t.copy()
+        self.target = t
 
     def residual(self, configuration: Configuration) -> Residual:
         """``sqrt(w) (J_tool dq - gain (p* - p))``."""
