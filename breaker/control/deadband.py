@@ -102,24 +102,39 @@ class DeadbandCompensation:
         self._on = np.array([s.overlap_neg for s in v])
         self._ap = np.array([s.area_in_pos for s in v])
         self._an = np.array([s.area_in_neg for s in v])
+        self._qn_list, self._dpn_list = self._qn.tolist(), self._dpn.tolist()
+        self._op_list, self._on_list = self._op.tolist(), self._on.tolist()
+        self._ap_list, self._an_list = self._ap.tolist(), self._an.tolist()
 
     def max_velocity(self) -> tuple[np.ndarray, np.ndarray]:
         """Velocity at full opening and nominal drop, positive and negative (m/s, rad/s)."""
         return self._qn / self._ap, self._qn / self._an
 
+    def _openings(self, velocity: np.ndarray, p1: np.ndarray | None, p2: np.ndarray | None) -> list[float]:
+        """:meth:`opening` on Python floats (a few actuators: cheaper than a dozen numpy calls,
+        the same IEEE operations in the same order, so the same numbers)."""
+        v = np.asarray(velocity, float).tolist()
+        ap, an, qn = self._ap_list, self._an_list, self._qn_list
+        scaled = self.pressure_scaling and p1 is not None and p2 is not None
+        if scaled:
+            supply, floor, dpn = self.supply_pa, self.min_dp_pa, self._dpn_list
+            pa = np.asarray(p1, float).tolist()
+            pb = np.asarray(p2, float).tolist()
+        out = []
+        for k, vk in enumerate(v):
+            pos = vk >= 0.0
+            q = vk * (ap[k] if pos else an[k])
+            if scaled:
+                # meter-in edge: P->A when positive, P->B when negative (in steady motion the
+                # meter-out edge passes the matching flow at the pressures it sets)
+                dp_in = supply - (pa[k] if pos else pb[k])
+                q = q / math.sqrt(max(dp_in, floor) / dpn[k])
+            out.append(min(max(q / qn[k], -1.0), 1.0))  # (a NaN stays NaN)
+        return out
+
     def opening(self, velocity: np.ndarray, p1: np.ndarray | None = None, p2: np.ndarray | None = None) -> np.ndarray:
         """Signed opening beyond the deadband in [-1, 1] that gives ``velocity``."""
-        v = np.asarray(velocity, float)
-        pos = v >= 0.0
-        q = v * np.where(pos, self._ap, self._an)
-        if self.pressure_scaling and p1 is not None and p2 is not None:
-            # meter-in edge: P->A when positive, P->B when negative (in steady motion the
-            # meter-out edge passes the matching flow at the pressures it sets)
-            dp_in = self.supply_pa - np.where(pos, p1, p2)
-            q = q / np.sqrt(np.maximum(dp_in, self.min_dp_pa) / self._dpn)
-        # minimum(maximum()): two ufunc calls, cheaper than np.clip on a few numbers (same result)
-        x: np.ndarray = np.minimum(np.maximum(q / self._qn, -1.0), 1.0)
-        return x
+        return np.array(self._openings(velocity, p1, p2))
 
     def spool(self, velocity: np.ndarray, p1: np.ndarray | None = None, p2: np.ndarray | None = None) -> np.ndarray:
         """Spool set-point per actuator (fraction of travel) for a velocity demand (m/s, rad/s).
@@ -129,15 +144,17 @@ class DeadbandCompensation:
             p1: Measured piston-side pressures (Pa), for the pressure-drop scaling.
             p2: Measured rod-side pressures (Pa).
         """
-        x = self.opening(velocity, p1, p2)
-        mag = np.abs(x)
-        ov = np.where(x >= 0.0, self._op, self._on)
-        u = np.sign(x) * (ov + (1.0 - ov) * mag)
-        if self.threshold > 0.0:
-            u[mag <= self.threshold] = 0.0
-        lim = self.spool_limit
-        out: np.ndarray = np.minimum(np.maximum(u, -lim), lim)
-        return out
+        op, on, lim, threshold = self._op_list, self._on_list, self.spool_limit, self.threshold
+        out = []
+        for k, x in enumerate(self._openings(velocity, p1, p2)):
+            mag = abs(x)
+            ov = op[k] if x >= 0.0 else on[k]
+            sign = 1.0 if x > 0.0 else (-1.0 if x < 0.0 else (0.0 if x == 0.0 else x))  # np.sign (NaN stays)
+            u = sign * (ov + (1.0 - ov) * mag)
+            if threshold > 0.0 and mag <= threshold:
+                u = 0.0
+            out.append(min(max(u, -lim), lim))
+        return np.array(out)
 
 
 def compensation_for(
