@@ -24,6 +24,7 @@ allow it and the position is approached as closely as that permits.
 
 from __future__ import annotations
 
+import itertools
 import math
 import operator
 from collections.abc import Sequence
@@ -155,6 +156,9 @@ class QpIK:
         self._box_kinds: tuple[list[Limit], list[Limit]] = ([], [])
         self._row_limits: list[Limit] = []  # the rate, linear and nonlinear rows, in this order
         self._no_rows = np.zeros((0, boom.nq))
+        self._row_slices: list[slice] = []
+        self._G_rows = self._no_rows
+        self._h_rows = np.zeros(0)
         self._no_h = np.zeros(0)
         self._joint_limit = next((lim for lim in self.limits if isinstance(lim, JointLimit)), None)
         # set by vertical(); None for custom task lists
@@ -333,10 +337,18 @@ class QpIK:
         if self._rows is None:
             sizes = [k.h.size for k in cons]
             self._rows = (sum(sizes[: len(rate)]), sum(sizes[: len(rate) + len(linear)]))
+            ends = np.cumsum([0, *sizes]).tolist()
+            self._row_slices = [slice(a, b) for a, b in itertools.pairwise(ends)]
+            self._G_rows = np.empty((ends[-1], self.boom.nq))
+            self._h_rows = np.empty(ends[-1])
         n_rate, n_state = self._rows
         if len(cons) > 1:
-            G = np.concatenate([k.G for k in cons])
-            h = np.concatenate([k.h for k in cons])
+            # rows stacked in place (the layout is fixed while the active limits are): one slice
+            # store per limit instead of two concatenations of fresh arrays
+            G, h = self._G_rows, self._h_rows
+            for k, rows in zip(cons, self._row_slices):  # noqa: B905 - same length by construction
+                G[rows] = k.G
+                h[rows] = k.h
         elif cons:
             G, h = cons[0]  # only read below (a copy is made before any change)
         else:
