@@ -26,7 +26,7 @@ from breaker.control.sequence import SequenceConfig
 from breaker.model import Boom
 from breaker.model.site import Site
 from breaker.plants.sim import Rock, SimConfig
-from breaker.runs.envelope import Drawer, Envelope, run_rng
+from breaker.runs.envelope import Drawer, Envelope, base_rng, run_rng
 from breaker.runs.perturb import perturb_urdf
 from breaker.runs.report import REPORT_KEYS, TARGET_KEYS, build_report, meets
 from breaker.runs.scenario import run_target
@@ -106,11 +106,40 @@ def _controller_boom(xml: str) -> Boom:
     return _BOOMS[key]
 
 
+def real_plant_xmls(names: Sequence[str], boom: Boom) -> list[str]:
+    """The URDF texts of the named plants (``urdf/plants/``) that reconstruct ``boom``.
+
+    A plant reconstructs the boom its ``<breaker:plant model="...">`` names; others are skipped.
+
+    Raises:
+        UnknownName: No such plant file.
+    """
+    from breaker.runs.thesis_experiment import load_plant
+
+    out = []
+    for name in names:
+        plant = load_plant(name)
+        marks = plant.description.extension.get("plant", ())
+        if marks and marks[0].get("model") == boom.name:
+            out.append(plant.description.xml)
+    return out
+
+
 def draw_run(task: RunTask, boom: Boom) -> Drawn:
-    """Draw run ``task.index``: plant, sensors, rock, target and simulator seed, in that order."""
+    """Draw run ``task.index``: plant, sensors, rock, target and simulator seed, in that order.
+
+    With ``plant.real_plants`` the plant's base (the controller's URDF or one of those plants)
+    is drawn first from its own stream; the perturbations then apply around it.
+    """
     env, site = task.envelope, task.site
     d = Drawer(env, run_rng(task.seed, task.index))
-    plant_xml = perturb_urdf(task.boom_xml, d)
+    base = task.boom_xml
+    if env.real_plants:
+        bases = [task.boom_xml, *real_plant_xmls(env.real_plants, boom)]
+        pick = min(int(float(base_rng(task.seed, task.index).random()) * len(bases)), len(bases) - 1)
+        base = bases[pick]
+        d.values["plant.base"] = float(pick)  # 0: the controller's URDF, k: the k-th fitting real plant
+    plant_xml = perturb_urdf(base, d)
     nominal = SimConfig()
     offsets = {}
     for port in ("p1", "p2"):

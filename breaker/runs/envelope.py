@@ -5,6 +5,11 @@ A spec is a TOML file with sections ``[plant]``, ``[sensors]``, ``[rock]`` and `
 three is a range ``[low, high]`` drawn uniformly, per link, valve, direction, actuator or sensor
 where its name says so; a missing entry keeps the nominal value. ``[scenario] targets`` is
 ``"reachable"`` (any cell the sequence can serve, drawn uniformly) or a list of cells.
+``[plant] real_plants`` names plant URDFs of ``urdf/plants/`` (booms as they really behave,
+e.g. ``thesis_boom``): each run then perturbs, instead of the controller's URDF, one base drawn
+uniformly among the controller's URDF and those plants that reconstruct it (their
+``<breaker:plant model="...">`` names the controller's boom); the choice comes from its own
+stream (:func:`base_rng`), so every other draw stays as without the key.
 
 Each run's generator is ``numpy.random.default_rng(SeedSequence([seed, index]))``: a run's draw
 depends only on the campaign seed and its index, whichever machine or worker draws it.
@@ -59,11 +64,14 @@ class Envelope:
         ranges: ``"section.key"`` -> (low, high), in the units of :data:`SPEC_KEYS`.
         targets: ``"reachable"`` or the cells to draw from.
         source: Where it was read from (for reproduction commands), or None.
+        real_plants: Plant names of ``urdf/plants/`` the base of a run's plant is drawn among
+            (with the controller's URDF), where they reconstruct the controller's boom.
     """
 
     ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
     targets: str | tuple[int, ...] = "reachable"
     source: str | None = None
+    real_plants: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for name, rng in self.ranges.items():
@@ -74,6 +82,8 @@ class Envelope:
                 raise InvalidParameter("scenario.targets", self.targets, '"reachable" or a list of cell numbers')
         elif not self.targets or not all(isinstance(c, int) and not isinstance(c, bool) for c in self.targets):
             raise InvalidParameter("scenario.targets", self.targets, '"reachable" or a non-empty list of cell numbers')
+        if not isinstance(self.real_plants, tuple) or not all(isinstance(p, str) and p for p in self.real_plants):
+            raise InvalidParameter("plant.real_plants", self.real_plants, "a list of plant names (urdf/plants/NAME.urdf)")
 
     def range(self, key: str) -> tuple[float, float] | None:
         """The range of ``"section.key"``, or None (nominal)."""
@@ -83,7 +93,9 @@ class Envelope:
 def _check_range(section: str, key: str, value: object) -> tuple[float, float]:
     name = f"{section}.{key}"
     if (section, key) not in SPEC_KEYS:
-        raise UnknownName("campaign spec key", name, [f"{s}.{k}" for s, k in SPEC_KEYS] + ["scenario.targets"])
+        raise UnknownName(
+            "campaign spec key", name, [f"{s}.{k}" for s, k in SPEC_KEYS] + ["plant.real_plants", "scenario.targets"]
+        )
     if (
         not isinstance(value, list | tuple)
         or len(value) != 2
@@ -109,6 +121,7 @@ def parse_spec(data: dict[str, Any], source: str | None = None) -> Envelope:
     """
     ranges: dict[str, tuple[float, float]] = {}
     targets: str | tuple[int, ...] = "reachable"
+    real_plants: Any = ()
     for section, table in data.items():
         if section not in SECTIONS:
             raise UnknownName("campaign spec section", section, SECTIONS)
@@ -120,8 +133,11 @@ def parse_spec(data: dict[str, Any], source: str | None = None) -> Envelope:
                     raise UnknownName("campaign spec key", f"scenario.{key}", ["scenario.targets"])
                 targets = value if isinstance(value, str) else tuple(value) if isinstance(value, list) else value
                 continue
+            if (section, key) == ("plant", "real_plants"):
+                real_plants = tuple(value) if isinstance(value, list) else value
+                continue
             ranges[f"{section}.{key}"] = _check_range(section, key, value)
-    return Envelope(ranges, targets, source)
+    return Envelope(ranges, targets, source, real_plants)
 
 
 def load_spec(path: str | Path | None) -> Envelope:
@@ -152,6 +168,11 @@ def default_spec_path() -> Path:
 def run_rng(seed: int, index: int) -> np.random.Generator:
     """The generator of run ``index`` of a campaign with ``seed`` (independent of the engine)."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
+
+
+def base_rng(seed: int, index: int) -> np.random.Generator:
+    """The separate generator of run ``index``'s base plant (``plant.real_plants``)."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 1]))
 
 
 class Drawer:

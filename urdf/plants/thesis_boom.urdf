@@ -120,6 +120,9 @@
   <link name="tool_tip"/>
 
   <!-- ============ closed-chain metadata (ignored by URDF parsers) ============ -->
+  <!-- This file is a plant reconstructing the boom whose controller model is x88_540r: campaigns
+       (campaigns/default.toml, plant.real_plants) draw it as a base for that controller only. -->
+  <breaker:plant model="x88_540r"/>
   <breaker:tool link="tool_tip" axis="1 0 0"/>
 
   <breaker:actuator name="slew_motor" kind="motor" joint="slew">
