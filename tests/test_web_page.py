@@ -13,6 +13,7 @@ skip these tests on a machine without it.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -33,6 +34,7 @@ from breaker.plants.sim import Simulator
 from breaker.viz import COLORS, Preview
 from breaker.web import OperatorServer, Session
 from breaker.web.operator import SequenceOperator, simulated_machine
+from tests.web_support import Operator
 
 CHROMIUM = "/usr/bin/chromium"
 ARTIFACTS = Path(__file__).resolve().parent.parent / "artifacts"
@@ -63,7 +65,14 @@ def browser() -> Iterator[Browser]:
 class Served:
     """A simulated machine, its session, preview and page server."""
 
-    def __init__(self, speed: float, cells: tuple[int, ...] = (CELL,), workspace: bool = False):
+    def __init__(
+        self,
+        speed: float,
+        cells: tuple[int, ...] = (CELL,),
+        workspace: bool = False,
+        audit_path: Path | None = None,
+        heartbeat_s: float = 5.0,
+    ):
         self.boom = load_boom(BOOM)
         self.site = default_site(BOOM)
         plant, backend = simulated_machine(self.boom, self.site, cells=cells, seed=3)
@@ -78,12 +87,32 @@ class Served:
         self.preview.frame_all()
         self.session = Session(plant, backend, self.site, preview=self.preview, speed=speed)
         self.session.start_loop()
-        self.server = OperatorServer(self.session, port=0, meshcat_url=self.preview.url)
+        self.server = OperatorServer(
+            self.session, port=0, meshcat_url=self.preview.url, audit_path=audit_path, heartbeat_timeout_s=heartbeat_s
+        )
         self.server.start()
+        self.operator = Operator.of(self.server)
+
+    def open(self, browser: Browser, query: str = "?view=0") -> Page:
+        """A new browser page logged in to the server (the printed address, then ``query``)."""
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.goto(self.server.login_url)
+        if query:
+            page.goto(self.server.url + query)
+        page.wait_for_selector(f"#cell-{CELL}")
+        return page
 
     def close(self) -> None:
+        self.operator.close()
         self.server.close()
         self.session.close()
+
+
+def confirm(page: Page, what: str) -> None:
+    """Accept the page's confirmation dialog, which must say what will move."""
+    page.wait_for_selector("#confirm[open]")
+    assert what in (page.locator("#confirm-text").text_content() or "")
+    page.click("#confirm-yes")
 
 
 @pytest.fixture()
@@ -115,9 +144,7 @@ def _history(page: Page) -> list[dict[str, str]]:
 
 
 def test_grid_buttons_show_reachability(fast: Served, browser: Browser) -> None:
-    page = browser.new_page(viewport={"width": 1400, "height": 900})
-    page.goto(fast.server.url + "?view=0")
-    page.wait_for_selector(f"#cell-{CELL}")
+    page = fast.open(browser)
     assert page.locator("#meshcat").get_attribute("src") == "about:blank"
     reach = fast.backend.reachability()
     assert len(reach) == fast.site.rows * fast.site.columns == 36
@@ -148,10 +175,10 @@ def test_grid_buttons_show_reachability(fast: Served, browser: Browser) -> None:
 def test_unreachable_cell_is_refused_before_the_boom_moves(fast: Served) -> None:
     bad = next(n for n, why in fast.backend.reachability().items() if why)
     q0 = np.array(fast.session.status()["q"])
-    response = httpx.post(fast.server.url + "api/start", json={"cell": bad}, timeout=10)
+    response = fast.operator.post("start", {"cell": bad, "confirmed": True})
     assert response.status_code == 409
     assert f"cell {bad}" in response.json()["detail"] and "outside" in response.json()["detail"]
-    missing = httpx.post(fast.server.url + "api/start", json={"cell": 77}, timeout=10)
+    missing = fast.operator.post("start", {"cell": 77, "confirmed": True})
     assert missing.status_code == 409 and "no cell 77" in missing.json()["detail"]
     time.sleep(0.3)
     status = fast.session.status()
@@ -167,13 +194,13 @@ def _wait_state(page: Page, state: str, timeout_ms: float) -> None:
 
 def test_click_a_cell_and_the_sequence_breaks_the_rock(fast: Served, browser: Browser) -> None:
     ARTIFACTS.mkdir(exist_ok=True)
-    page = browser.new_page(viewport={"width": 1400, "height": 900})
-    page.goto(fast.server.url + "?view=0")  # the 3-D view is loaded below, after the run
-    page.wait_for_selector(f"#cell-{CELL}")
+    page = fast.open(browser)  # the 3-D view is loaded below, after the run
     assert page.locator("#start").is_disabled()  # nothing selected yet
+    page.wait_for_function("() => document.getElementById('start-reason').textContent === 'select a cell'")
     page.click(f"#cell-{CELL}")
     assert "selected" in (page.locator(f"#cell-{CELL}").get_attribute("class") or "")
     page.click("#start")
+    confirm(page, f"move above cell {CELL}")
     page.wait_for_selector("#report td[data-key=completed]", timeout=120_000)
     _wait_state(page, "standby", 30_000)
     report_cells: dict[str, str] = page.eval_on_selector_all(
@@ -244,11 +271,10 @@ def test_click_a_cell_and_the_sequence_breaks_the_rock(fast: Served, browser: Br
 def test_stop_mid_motion_holds_the_boom(browser: Browser) -> None:
     served = Served(speed=6.0)
     try:
-        page = browser.new_page(viewport={"width": 1400, "height": 900})
-        page.goto(served.server.url + "?view=0")
-        page.wait_for_selector(f"#cell-{CELL}")
+        page = served.open(browser)
         page.click(f"#cell-{CELL}")
         page.click("#start")
+        confirm(page, f"cell {CELL}")
         _wait_state(page, "move_above", 60_000)
         page.wait_for_timeout(400)
         v_before = float(np.linalg.norm(served.sim.truth.v))
@@ -273,12 +299,22 @@ def test_stop_mid_motion_holds_the_boom(browser: Browser) -> None:
         assert ("operator", "stop: operator stop") in [(h["kind"], h["text"]) for h in history]
         assert page.locator("#hammer").text_content() == "off"
         # stop stays reachable: a second press is accepted
-        assert httpx.post(served.server.url + "api/stop", json={}, timeout=10).status_code == 200
-        # start is refused in the hold
-        refused = httpx.post(served.server.url + "api/start", json={"cell": CELL}, timeout=10)
+        assert served.operator.post("stop").status_code == 200
+        # start is refused in the hold, on the page (disabled, with the reason) and by the server
+        assert page.locator("#start").is_disabled()
+        assert "safe hold" in (page.locator("#start-reason").text_content() or "")
+        assert "SAFE HOLD" in (page.locator("#hold-badge").text_content() or "")
+        refused = served.operator.post("start", {"cell": CELL, "confirmed": True})
         assert refused.status_code == 409 and "hold" in refused.json()["detail"]
+        # a move cancelled in its confirmation moves nothing
+        page.click("#rest")
+        page.wait_for_selector("#confirm[open]")
+        page.click("#confirm-no")
+        page.wait_for_timeout(300)
+        assert served.session.status()["hold"]
         # return to rest leaves the hold: the boom returns to standby and folds to rest
         page.click("#rest")
+        confirm(page, "fold to its rest pose")
         page.wait_for_function(
             "() => [...document.querySelectorAll('#history li')].some(e => e.dataset.text === 'rest'"
             " && e.dataset.kind === 'state' && e !== document.querySelector('#history li'))",
@@ -294,18 +330,26 @@ def test_stop_mid_motion_holds_the_boom(browser: Browser) -> None:
         served.close()
 
 
-def test_breaker_serve_prints_the_address_and_serves() -> None:
+def test_breaker_serve_prints_the_address_and_serves(tmp_path: Path) -> None:
+    audit = tmp_path / "audit.jsonl"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "breaker.cli", "serve", "--port", "0", "--no-view", "--speed", "0"],
+        [sys.executable, "-m", "breaker.cli", "serve", "--port", "0", "--no-view", "--speed", "0",
+         "--audit-log", str(audit)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     try:
         line = proc.stdout.readline() if proc.stdout else ""
-        assert line.startswith("operator page: http://127.0.0.1:"), line
-        url = line.split(": ", 1)[1].strip()
-        config = httpx.get(url + "api/config", timeout=10).json()
-        assert config["boom"] == BOOM and len(config["cells"]) == 36 and config["meshcat_url"] is None
-        assert "<button id=\"stop\"" in httpx.get(url, timeout=10).text
+        assert line.startswith("operator page: http://127.0.0.1:") and "/login?token=" in line, line
+        login = line.split(": ", 1)[1].strip()
+        url = login.split("login?")[0]
+        # without the printed token: nothing but the refusal
+        assert httpx.get(url + "api/config", timeout=10).status_code == 401
+        assert httpx.get(url, timeout=10).status_code == 401
+        with Operator.from_login_url(login) as operator:
+            config = operator.get("config").json()
+            assert config["boom"] == BOOM and len(config["cells"]) == 36 and config["meshcat_url"] is None
+            assert "<button id=\"stop\"" in operator.client.get("/").text
+            assert operator.post("stop", {"reason": "test"}).status_code == 200
     finally:
         proc.send_signal(signal.SIGINT)
         rc = proc.wait(timeout=20)
@@ -315,6 +359,8 @@ def test_breaker_serve_prints_the_address_and_serves() -> None:
                 stream.close()
     # Ctrl-C ends the server; the CLI reports it in one line with the usual status 130
     assert rc == 130 and "Traceback" not in err and "interrupted" in err, err
+    actions = [json.loads(line) for line in audit.read_text().splitlines()]
+    assert [(a["action"], a["result"]) for a in actions] == [("login", "ok"), ("stop: test", "ok")]
 
 
 def test_breaker_serve_bad_site_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
@@ -336,20 +382,21 @@ def test_breaker_serve_over_the_can_driver(tmp_path: Path) -> None:
     log = tmp_path / "serve.blf"
     proc = subprocess.Popen(
         [sys.executable, "-m", "breaker.cli", "serve", "--port", "0", "--no-view", "--speed", "0",
-         "--rocks", str(CELL), "--can-log", str(log)],
+         "--rocks", str(CELL), "--can-log", str(log), "--audit-log", str(tmp_path / "audit.jsonl"),
+         "--heartbeat-timeout", "600"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     try:
         line = proc.stdout.readline() if proc.stdout else ""
         assert line.startswith("operator page: "), line
-        url = line.split(": ", 1)[1].strip()
-        plant_line = proc.stdout.readline() if proc.stdout else ""
-        assert plant_line.startswith("plant: CanPlant"), plant_line
-        assert httpx.post(url + "api/start", json={"cell": CELL}, timeout=30).status_code == 200
+        operator = Operator.from_login_url(line.split(": ", 1)[1].strip())
+        lines = [proc.stdout.readline() if proc.stdout else "" for _ in range(2)]
+        assert lines[1].startswith("plant: CanPlant"), lines
+        assert operator.post("start", {"cell": CELL, "confirmed": True}).status_code == 200
         deadline = time.monotonic() + 120
         status: dict[str, Any] = {}
         while time.monotonic() < deadline:
-            status = httpx.get(url + "api/status", timeout=10).json()
+            status = operator.status()
             if status["report"] and status["state"] == "standby":
                 break
             time.sleep(0.2)

@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 
+from breaker.cli._args import non_negative, port_number, positive_seconds
 from breaker.model import DEFAULT_BOOM, Boom, Site, default_site, load_boom, load_site
 from breaker.plants.plant import Plant
 from breaker.viz import Preview
@@ -23,10 +24,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``breaker serve``."""
     parser.add_argument("--boom", default=DEFAULT_BOOM, help="shipped boom name or URDF path")
     parser.add_argument("--site", help="site TOML file (default: the shipped site of a shipped boom)")
-    parser.add_argument("--host", default="127.0.0.1", help="address to listen on")
-    parser.add_argument("--port", type=int, default=8000, help="TCP port (0: any free port)")
     parser.add_argument(
-        "--speed", type=float, default=1.0,
+        "--host", default="127.0.0.1",
+        help="address to listen on (beyond loopback: TLS, from --cert/--key or a generated self-signed pair)",
+    )
+    parser.add_argument("--port", type=port_number, default=8000, help="TCP port (0: any free port)")
+    parser.add_argument("--cert", metavar="PEM", help="TLS certificate (with --key)")
+    parser.add_argument("--key", metavar="PEM", help="TLS private key of --cert")
+    parser.add_argument(
+        "--audit-log", metavar="FILE", default="breaker-audit.jsonl",
+        help="file the operator actions are appended to (time, client, action, result)",
+    )
+    parser.add_argument(
+        "--heartbeat-timeout", type=positive_seconds, default=1.5, metavar="S",
+        help="while the boom moves, the safe hold after this long without the page's heartbeat (s)",
+    )
+    parser.add_argument(
+        "--speed", type=non_negative, default=1.0,
         help="simulated seconds per wall second while the boom works (0: as fast as possible)",
     )
     parser.add_argument(
@@ -72,11 +86,16 @@ def run(args: argparse.Namespace) -> int:
             preview.frame_all()
         session = stack.enter_context(Session(plant, backend, site, preview=preview, speed=args.speed))
         server = stack.enter_context(
-            OperatorServer(session, host=args.host, port=args.port, meshcat_url=None if preview is None else preview.url)
+            OperatorServer(
+                session, host=args.host, port=args.port, meshcat_url=None if preview is None else preview.url,
+                certfile=args.cert, keyfile=args.key, audit_path=args.audit_log,
+                heartbeat_timeout_s=args.heartbeat_timeout,
+            )
         )
-        print(f"operator page: {server.url}")
+        print(f"operator page: {server.login_url}")
         if preview is not None:
             print(f"meshcat view:  {preview.url}")
+        print(f"audit log:     {args.audit_log}")
         print(f"plant: {type(plant).__name__}" + (f", bus traffic to {args.can_log}" if args.can_log else ""))
         sys.stdout.flush()
         interrupted = _serve_until_signal(server)

@@ -1,61 +1,196 @@
 """The operator page's web application (FastAPI), served by the process that runs the sequence.
 
-Routes:
+Routes (every one but ``/login`` and ``/static`` needs the session cookie; every ``POST`` also
+needs this server's ``Origin``, JSON content and the ``X-CSRF-Token`` header, see
+:mod:`breaker.web.security`):
 
-====================  ======================================================================
-``GET /``             the page (``static/index.html``)
-``GET /api/config``   boom, site, grid cells with reachability, the meshcat address
-``GET /api/status``   live state; ``?since=N`` adds the events numbered above N
-``POST /api/start``   ``{"cell": 35}``: break the rock on a cell (409 with the reason if refused)
-``POST /api/stop``    safe hold now (valves neutral, hammer off); never refused
-``POST /api/rest``    return to the rest pose
-====================  ======================================================================
+=======================  ===================================================================
+``GET /login?token=T``   the printed address: a session cookie for the server's token
+``GET /``                the page (``static/index.html``, with the session's CSRF token)
+``GET /api/config``      boom, site, grid cells with reachability, the meshcat address
+``GET /api/status``      live state; ``?since=N`` adds the events numbered above N
+``GET /api/events``      the same state pushed as server-sent events while it changes
+``POST /api/start``      ``{"cell": 35, "confirmed": true}``: break the rock on a cell
+``POST /api/stop``       ``{"reason": "..."}``: safe hold now (valves neutral, hammer off)
+``POST /api/resume``     ``{"confirmed": true}``: leave the hold, back to standby (moves)
+``POST /api/rest``       ``{"confirmed": true}``: fold to the rest pose (moves)
+``POST /api/heartbeat``  ``{}``: the operator is there (see :mod:`breaker.web.presence`)
+=======================  ===================================================================
+
+A refused request is a 4xx with ``{"detail": reason}``; nothing the client sends gives a 5xx.
 """
 
 from __future__ import annotations
 
+import asyncio
+import json
+import math
+from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import Any
 
-from fastapi import FastAPI, HTTPException
-from fastapi.responses import FileResponse
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import (
+    HTMLResponse,
+    JSONResponse,
+    RedirectResponse,
+    Response,
+    StreamingResponse,
+)
 from fastapi.staticfiles import StaticFiles
-from pydantic import BaseModel
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError
+from starlette.concurrency import run_in_threadpool
 
 from breaker.errors import SessionError
-from breaker.web.session import Session
+from breaker.web.presence import Presence
+from breaker.web.security import AccessPolicy, AuditLog, Guard, Refused, Sessions
+from breaker.web.session import MAX_REASON, Session
 
 STATIC = Path(__file__).resolve().parent / "static"
 
 
-class StartRequest(BaseModel):
+class _Body(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class StartRequest(_Body):
     """Body of ``POST /api/start``."""
 
-    cell: int
+    cell: StrictInt = Field(ge=0, le=9999)
+    confirmed: StrictBool = False
 
 
-class StopRequest(BaseModel):
+class StopRequest(_Body):
     """Body of ``POST /api/stop``."""
 
-    reason: str = "operator stop"
+    reason: str = Field(default="operator stop", max_length=MAX_REASON)
 
 
-def create_app(session: Session, *, meshcat_url: str | None = None) -> FastAPI:
-    """The web application for one operator session.
+class MoveRequest(_Body):
+    """Body of ``POST /api/resume`` and ``POST /api/rest``."""
+
+    confirmed: StrictBool = False
+
+
+class Heartbeat(_Body):
+    """Body of ``POST /api/heartbeat``."""
+
+
+def _finite(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise Refused(422, f"number {text[:40]} is out of range")
+    return value
+
+
+def _constant(name: str) -> None:
+    raise Refused(422, f"{name} is not a number the API accepts")
+
+
+def _parse(raw: bytes, model: type[_Body]) -> Any:
+    """The request body as ``model``, or :class:`Refused` (422) saying what is wrong."""
+    if not raw.strip():
+        raw = b"{}"
+    try:
+        data = json.loads(raw, parse_float=_finite, parse_constant=_constant)
+    except (ValueError, RecursionError) as err:  # JSONDecodeError, a huge integer, deep nesting
+        raise Refused(422, f"body is not valid JSON: {str(err)[:120]}") from None
+    try:
+        return model.model_validate(data)
+    except ValidationError as err:
+        problems = "; ".join(
+            f"{'.'.join(str(p) for p in e['loc']) or 'body'}: {e['msg']}" for e in err.errors()[:5]
+        )
+        raise Refused(422, problems[:400]) from None
+
+
+def _client(request: Request) -> str:
+    c = request.client
+    return f"{c.host}:{c.port}" if c is not None else "?"
+
+
+def create_app(
+    session: Session,
+    policy: AccessPolicy,
+    *,
+    presence: Presence,
+    audit: AuditLog,
+    meshcat_url: str | None = None,
+    closing: Callable[[], bool] = lambda: False,
+) -> Any:
+    """The web application for one operator session, behind its :class:`Guard`.
 
     Args:
         session: The running session (loop thread started by the caller).
+        policy: Who may use it (token, Host, Origin, body size).
+        presence: The operator-presence watch fed by the heartbeats.
+        audit: Where operator actions are written.
         meshcat_url: Address of the meshcat view embedded in the page, if any.
+        closing: Whether the server is shutting down (ends the event streams).
     """
-    app = FastAPI(title="breaker operator", docs_url=None, redoc_url=None)
+    sessions = Sessions(policy)
+    app = FastAPI(title="breaker operator", docs_url=None, redoc_url=None, openapi_url=None)
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    page = (STATIC / "index.html").read_text(encoding="utf-8")
+
+    @app.exception_handler(Refused)
+    async def refused(request: Request, err: Refused) -> JSONResponse:
+        return JSONResponse({"detail": err.reason}, status_code=err.status)
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid(request: Request, err: RequestValidationError) -> JSONResponse:
+        # the message only: echoing the input back can itself fail (an infinite number)
+        problems = "; ".join(f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in err.errors()[:5])
+        return JSONResponse({"detail": problems[:400]}, status_code=422)
+
+    def reader(request: Request) -> str:
+        return sessions.operator(dict(request.cookies))
+
+    async def write(request: Request, action: str, model: type[_Body]) -> Any:
+        """Checks of a state-changing request; the parsed body. Refusals are audited."""
+        try:
+            sessions.check_write(dict(request.headers), dict(request.cookies))
+            return _parse(await request.body(), model)
+        except Refused as err:
+            audit.write(_client(request), action, f"refused {err.status}: {err.reason}")
+            raise
+
+    async def act(request: Request, action: str, fn: Callable[[], None]) -> dict[str, Any]:
+        try:
+            await run_in_threadpool(fn)
+        except SessionError as err:
+            audit.write(_client(request), action, f"refused: {err}")
+            raise Refused(409, str(err)) from err
+        audit.write(_client(request), action, "ok")
+        return {"ok": True}
+
+    @app.get("/login", include_in_schema=False)
+    def login(request: Request, token: str = "") -> Response:
+        try:
+            sid, _ = sessions.login(token[:256], _client(request))
+        except Refused as err:
+            audit.write(_client(request), "login", f"refused: {err.reason}")
+            raise
+        audit.write(_client(request), "login", "ok")
+        response = RedirectResponse("/", status_code=303)
+        response.headers["set-cookie"] = sessions.cookie_header(sid)
+        return response
 
     @app.get("/", include_in_schema=False)
-    def index() -> FileResponse:
-        return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+    def index(request: Request) -> HTMLResponse:
+        csrf = sessions.csrf(request.cookies.get("breaker_session"))
+        if csrf is None:
+            return HTMLResponse(
+                "<!DOCTYPE html><title>breaker: log in</title><p>Not logged in: open the address "
+                "<code>breaker serve</code> printed (it carries the access token).</p>",
+                status_code=401,
+            )
+        return HTMLResponse(page.replace("__CSRF_TOKEN__", csrf))
 
     @app.get("/api/config")
-    def config() -> dict[str, Any]:
+    def config(request: Request) -> dict[str, Any]:
+        reader(request)
         site = session.site
         return {
             "boom": session.boom.name,
@@ -66,31 +201,87 @@ def create_app(session: Session, *, meshcat_url: str | None = None) -> FastAPI:
             "cells": session.cells(),
             "joint_names": list(session.boom.joint_names),
             "meshcat_url": meshcat_url,
+            "heartbeat_timeout_s": presence.timeout_s,
         }
 
+    def snapshot(since: int) -> dict[str, Any]:
+        status = session.status(since)
+        status["queue"] = []  # one target at a time: a start while busy is refused
+        status["presence_s"] = presence.since_last_s
+        return status
+
     @app.get("/api/status")
-    def status(since: int = 0) -> dict[str, Any]:
-        return session.status(since)
+    def status(request: Request, since: int = 0) -> dict[str, Any]:
+        reader(request)
+        return snapshot(since)
+
+    @app.get("/api/events")
+    async def events(request: Request, since: int = 0) -> StreamingResponse:
+        reader(request)
+
+        async def stream() -> AsyncIterator[str]:
+            last_n = max(0, since)
+            last_key: tuple[Any, ...] | None = None
+            last_sent = 0.0
+            loop = asyncio.get_running_loop()
+            while not closing() and not await request.is_disconnected():
+                s = snapshot(last_n)
+                key = (s["state"], s["hold"], s["busy"], s["alive"], s["fault"], s["target"], s["hammer_on"])
+                now = loop.time()
+                if s["events"] or key != last_key or now - last_sent >= 0.2:
+                    if s["events"]:
+                        last_n = s["events"][-1]["n"]
+                    last_key, last_sent = key, now
+                    yield f"data: {json.dumps(s)}\n\n"
+                await asyncio.sleep(0.01)
+
+        return StreamingResponse(stream(), media_type="text/event-stream", headers={"X-Accel-Buffering": "no"})
 
     @app.post("/api/start")
-    def start(body: StartRequest) -> dict[str, Any]:
-        try:
-            session.request_start(body.cell)
-        except SessionError as err:
-            raise HTTPException(status_code=409, detail=str(err)) from err
-        return {"ok": True, "cell": body.cell}
+    async def start(request: Request) -> dict[str, Any]:
+        body: StartRequest = await write(request, "start", StartRequest)
+        action = f"start on cell {body.cell}"
+        if not body.confirmed:
+            audit.write(_client(request), action, "refused: not confirmed")
+            raise Refused(428, "a start moves the boom: confirm it (\"confirmed\": true)")
+        presence.beat()  # the heartbeat clock starts with the motion
+        result = await act(request, action, lambda: session.request_start(body.cell))
+        return {**result, "cell": body.cell}
 
     @app.post("/api/stop")
-    def stop(body: StopRequest | None = None) -> dict[str, Any]:
-        session.request_stop((body or StopRequest()).reason)
+    async def stop(request: Request) -> dict[str, Any]:
+        body: StopRequest = await write(request, "stop", StopRequest)
+        session.request_stop(body.reason)  # never waits on the loop
+        audit.write(_client(request), f"stop: {body.reason}", "ok")
         return {"ok": True}
+
+    async def move(request: Request, action: str, fn: Callable[[], None]) -> dict[str, Any]:
+        body: MoveRequest = await write(request, action, MoveRequest)
+        if not body.confirmed:
+            audit.write(_client(request), action, "refused: not confirmed")
+            raise Refused(428, f"{action} moves the boom: confirm it (\"confirmed\": true)")
+        presence.beat()
+        return await act(request, action, fn)
+
+    @app.post("/api/resume")
+    async def resume(request: Request) -> dict[str, Any]:
+        return await move(request, "resume", session.request_resume)
 
     @app.post("/api/rest")
-    def rest() -> dict[str, Any]:
-        try:
-            session.request_rest()
-        except SessionError as err:
-            raise HTTPException(status_code=409, detail=str(err)) from err
+    async def rest(request: Request) -> dict[str, Any]:
+        return await move(request, "return to rest", session.request_rest)
+
+    @app.post("/api/heartbeat")
+    async def heartbeat(request: Request) -> dict[str, Any]:
+        await write(request, "heartbeat", Heartbeat)
+        presence.beat()
         return {"ok": True}
 
-    return app
+    frame_src = None
+    if meshcat_url:
+        from urllib.parse import urlsplit
+
+        parts = urlsplit(meshcat_url)
+        frame_src = f"{parts.scheme}://{parts.netloc}"
+    return Guard(app, policy, frame_src=frame_src)
+

@@ -31,6 +31,9 @@ from breaker.viz import Preview
 
 log = logging.getLogger(__name__)
 
+#: Longest stop reason kept (characters).
+MAX_REASON = 200
+
 
 @dataclass
 class Event:
@@ -207,8 +210,20 @@ class Session:
         """
         self._call(self._do_rest, "return to rest", timeout)
 
+    def request_resume(self, timeout: float = 5.0) -> None:
+        """Leave the safe hold: the boom returns to standby from where it stands (it moves).
+
+        Raises:
+            SessionError: Not in the hold, or the sequence refused.
+        """
+        self._call(self._do_resume, "resume", timeout)
+
     def request_stop(self, reason: str = "operator stop") -> None:
-        """Safe hold now: valves neutral, hammer off. Never refused, never waits on the loop."""
+        """Safe hold now: valves neutral, hammer off. Never refused, never waits on the loop.
+
+        The reason is kept to its first :data:`MAX_REASON` characters.
+        """
+        reason = str(reason)[:MAX_REASON]
         self._stop_reason = reason
         self._stop_flag.set()
         if not self.alive and not self.plant.closed:
@@ -228,6 +243,10 @@ class Session:
             raise SessionError(f"{what}: the control loop did not answer within {timeout} s") from err
 
     def _do_start(self, cell: int) -> None:
+        if self.backend.busy and not self._hold:  # one target at a time: nothing queues unseen
+            target = self.backend.target
+            doing = f"serving cell {target}" if target is not None else f"moving ({self.backend.phase})"
+            raise SessionError(f"busy: the boom is {doing}; wait until it is idle, or STOP")
         self.backend.start(cell)
         self._hold = False
         self._stop_flag.clear()
@@ -235,6 +254,13 @@ class Session:
             for n in self.site.cell_numbers():
                 if self._reachability.get(n) is None:
                     self.preview.mark_cell(str(n), "selected" if n == cell else "cell")
+
+    def _do_resume(self) -> None:
+        if not self._hold:
+            raise SessionError("not in the safe hold: nothing to resume")
+        self.backend.resume()
+        self._hold = False
+        self._stop_flag.clear()
 
     def _do_rest(self) -> None:
         self.backend.return_to_rest()

@@ -1,20 +1,28 @@
-// The operator page: the grid, start / stop / return to rest, and the live state.
-// It polls /api/status (state plus the events since the last poll), so no event is missed.
+// The operator page: the grid, start / stop / resume / return to rest, and the live state.
+// The state is pushed by the server (server-sent events, /api/events): what the page shows is
+// what the server confirmed, never what a request's reply suggests. Every request carries the
+// session's CSRF token; a heartbeat tells the server the operator is there while the boom moves.
 "use strict";
 
 const $ = (id) => document.getElementById(id);
+const CSRF = document.querySelector("meta[name=csrf-token]").content;
+const HEARTBEAT_MS = 250;
 let selected = null;
 let lastEvent = 0;
 let config = null;
-let busy = false;
+let current = null;   // the last status the server pushed
+let stream = null;
+let stopSentAt = null;
 
 function setMessage(text) { $("message").textContent = text || ""; }
 
-async function post(path, body) {
+async function post(path, body, keepalive) {
   const response = await fetch(path, {
     method: "POST",
-    headers: { "Content-Type": "application/json" },
+    headers: { "Content-Type": "application/json", "X-CSRF-Token": CSRF },
     body: JSON.stringify(body || {}),
+    credentials: "same-origin",
+    keepalive: !!keepalive,
   });
   const data = await response.json().catch(() => ({}));
   if (!response.ok) {
@@ -53,8 +61,26 @@ function selectCell(number) {
   for (const b of $("grid").querySelectorAll("button")) {
     b.classList.toggle("selected", Number(b.dataset.cell) === number);
   }
-  $("start").disabled = busy;
   setMessage("");
+  updateButtons();
+}
+
+// Why Start cannot be pressed now, in plain words ("" when it can).
+function startBlocked() {
+  if (!current) { return "waiting for the server"; }
+  if (!current.alive) { return "the control loop is not running: restart the server"; }
+  if (current.hold) { return "the boom is in the safe hold: press Resume to move it back to standby first"; }
+  if (current.busy) { return "the boom is busy with cell " + current.target + ": wait until it is idle"; }
+  if (selected == null) { return "select a cell"; }
+  return "";
+}
+
+function updateButtons() {
+  const why = startBlocked();
+  $("start").disabled = why !== "";
+  $("start-reason").textContent = why;
+  $("resume").disabled = !(current && current.hold && current.alive);
+  $("rest").disabled = !(current && current.alive) || (current.busy && !current.hold);
 }
 
 function flatten(object, prefix, out) {
@@ -87,8 +113,20 @@ function renderReport(report) {
 }
 
 function render(status) {
+  current = status;
   $("seq-state").textContent = status.state;
   $("target").textContent = status.target == null ? "-" : String(status.target);
+  $("queue").textContent = status.queue.length ? status.queue.join(", ")
+    : "empty (one target at a time)";
+  const hold = $("hold");
+  hold.textContent = status.hold ? "HOLD: valves neutral, hammer off" : "no";
+  hold.classList.toggle("hold", !!status.hold);
+  const badge = $("hold-badge");
+  badge.textContent = status.hold ? "SAFE HOLD" : (status.busy ? "moving" : "idle");
+  badge.className = "badge" + (status.hold ? " hold" : "");
+  $("alive").textContent = status.alive ? "running (" + status.cycles + " cycles)" : "NOT RUNNING";
+  $("loop").textContent = status.alive ? "loop alive" : "loop dead";
+  $("loop").className = "badge " + (status.alive ? "ok" : "lost");
   const hammer = $("hammer");
   hammer.textContent = status.hammer_on ? "ON" : "off";
   hammer.classList.toggle("on", !!status.hammer_on);
@@ -97,61 +135,103 @@ function render(status) {
   fault.textContent = status.fault || "none";
   fault.classList.toggle("fault", !!status.fault);
   $("sim-time").textContent = status.time.toFixed(2) + " s";
-  busy = !!status.busy;
-  $("start").disabled = busy || selected == null;
   for (const b of $("grid").querySelectorAll("button")) {
-    b.classList.toggle("active", Number(b.dataset.cell) === status.target && busy);
+    b.classList.toggle("active", Number(b.dataset.cell) === status.target && status.busy);
   }
   for (const event of status.events) {
+    if (event.n <= lastEvent) { continue; }
     const li = document.createElement("li");
     li.textContent = event.time.toFixed(2) + " s  " + event.kind + ": " + event.text;
     li.dataset.kind = event.kind;
     li.dataset.text = event.text;
     $("history").appendChild(li);
-    lastEvent = Math.max(lastEvent, event.n);
+    lastEvent = event.n;
   }
   if (status.events.length) { $("history").scrollTop = $("history").scrollHeight; }
   if (status.report) { renderReport(status.report); }
+  if (status.hold && stopSentAt !== null) {
+    setMessage("safe hold confirmed by the server");
+    stopSentAt = null;
+  }
+  updateButtons();
 }
 
-async function poll() {
-  try {
-    const response = await fetch("api/status?since=" + lastEvent);
-    if (!response.ok) { throw new Error(response.statusText); }
-    render(await response.json());
-    $("connection").textContent = "live";
-    $("connection").className = "badge live";
-  } catch (err) {
+function connect() {
+  stream = new EventSource("api/events?since=" + lastEvent);
+  stream.onopen = () => { $("connection").textContent = "live"; $("connection").className = "badge live"; };
+  stream.onmessage = (e) => render(JSON.parse(e.data));
+  stream.onerror = () => {
     $("connection").textContent = "connection lost";
     $("connection").className = "badge lost";
-  }
-  setTimeout(poll, 150);
+    stream.close();
+    setTimeout(connect, 500);  // reconnect with the events seen so far
+  };
 }
 
-async function stop() {
-  try { await post("api/stop", { reason: "operator stop" }); setMessage("stopped: safe hold"); }
-  catch (err) { setMessage("stop: " + err.message); }
+function stop() {
+  stopSentAt = performance.now();
+  setMessage("stop sent: waiting for the server to confirm the hold");
+  post("api/stop", { reason: "operator stop" }, true).catch((err) => setMessage("stop: " + err.message));
+}
+
+// A modal that says what will move; resolves true only on an explicit "Move the boom".
+function confirmMove(text) {
+  return new Promise((resolve) => {
+    const dialog = $("confirm");
+    $("confirm-text").textContent = text;
+    const done = (answer) => {
+      $("confirm-yes").onclick = null;
+      $("confirm-no").onclick = null;
+      dialog.onclose = null;
+      dialog.close();
+      resolve(answer);
+    };
+    $("confirm-yes").onclick = () => done(true);
+    $("confirm-no").onclick = () => done(false);
+    dialog.onclose = () => done(false);
+    dialog.showModal();
+  });
+}
+
+async function moveAfterConfirm(text, path, body) {
+  if (!(await confirmMove(text))) { setMessage("cancelled: nothing moved"); return; }
+  try { await post(path, Object.assign({ confirmed: true }, body || {})); setMessage(""); }
+  catch (err) { setMessage(err.message); }
+}
+
+function heartbeat() {
+  post("api/heartbeat", {}).catch(() => {});
 }
 
 async function main() {
-  $("stop").addEventListener("click", stop);
+  const stopButton = $("stop");
+  // pointerdown, not click: the hold is requested as soon as the button is pressed
+  stopButton.addEventListener("pointerdown", stop);
+  stopButton.addEventListener("keydown", (e) => { if (e.key === "Enter" || e.key === " ") { stop(); } });
   document.addEventListener("keydown", (e) => { if (e.key === "Escape") { stop(); } });
-  $("start").addEventListener("click", async () => {
-    if (selected == null) { return; }
-    try { await post("api/start", { cell: selected }); setMessage(""); }
-    catch (err) { setMessage(err.message); }
+  $("start").addEventListener("click", () => {
+    if (selected == null || startBlocked()) { return; }
+    const from = current && current.state === "rest" ? "unfold from rest, " : "";
+    moveAfterConfirm(
+      "Start on cell " + selected + ": the boom will " + from + "move above cell " + selected +
+      ", lower the hammer onto the rock and break it, then return to standby.",
+      "api/start", { cell: selected });
   });
-  $("rest").addEventListener("click", async () => {
-    try { await post("api/rest"); setMessage(""); }
-    catch (err) { setMessage(err.message); }
-  });
-  config = await (await fetch("api/config")).json();
+  $("resume").addEventListener("click", () => moveAfterConfirm(
+    "Resume: the boom will leave the safe hold and move from where it stands back to standby.",
+    "api/resume"));
+  $("rest").addEventListener("click", () => moveAfterConfirm(
+    "Return to rest: the boom will " + (current && current.hold ? "leave the safe hold, " : "") +
+    "move to standby and fold to its rest pose.", "api/rest"));
+  config = await (await fetch("api/config", { credentials: "same-origin" })).json();
   $("boom-name").textContent = config.boom + " at " + config.site;
   buildGrid(config);
   // ?view=0 leaves the 3-D view out (a low-power terminal; the state is all on the page)
   const wantView = new URLSearchParams(window.location.search).get("view") !== "0";
   if (config.meshcat_url && wantView) { $("meshcat").src = config.meshcat_url; }
-  poll();
+  connect();
+  heartbeat();
+  setInterval(heartbeat, HEARTBEAT_MS);
 }
 
 main();
