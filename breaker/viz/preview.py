@@ -34,6 +34,7 @@ import pinocchio as pin
 from breaker.errors import InvalidParameter, ModelError, VizError
 from breaker.kinematics.workspace import VerticalWorkspace, vertical_workspace
 from breaker.model import Boom, Site
+from breaker.viz.meshcat_server import start_loopback_server
 from breaker.viz.scene import Scene
 
 ROOT = "breaker"
@@ -149,11 +150,19 @@ class Preview:
         self._own_server = visualizer is None and zmq_url is None
         self._closed = False
         if visualizer is None:
+            proc = None
             try:
+                if zmq_url is None:  # our own server, on loopback only (meshcat's binds every interface)
+                    proc, zmq_url, _ = start_loopback_server()
                 with contextlib.redirect_stdout(None):
                     visualizer = meshcat.Visualizer(zmq_url=zmq_url)
             except Exception as err:  # meshcat raises RuntimeError / zmq errors
+                if proc is not None:
+                    proc.kill()
+                    proc.communicate()
                 raise VizError(f"cannot start or reach the meshcat server ({zmq_url or 'new'}): {err}") from err
+            if proc is not None:
+                visualizer.window.server_proc = proc
         self.vis: meshcat.Visualizer = visualizer
         self._guard_socket()
         self.root = self.vis[ROOT]

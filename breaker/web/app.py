@@ -28,6 +28,7 @@ import math
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit, urlunsplit
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -200,7 +201,7 @@ def create_app(
             "cell_pitch_m": site.cell_pitch_m,
             "cells": session.cells(),
             "joint_names": list(session.boom.joint_names),
-            "meshcat_url": meshcat_url,
+            "meshcat_url": _cross_site(meshcat_url, request.headers.get("host", "")),
             "heartbeat_timeout_s": presence.timeout_s,
         }
 
@@ -279,9 +280,24 @@ def create_app(
 
     frame_src = None
     if meshcat_url:
-        from urllib.parse import urlsplit
-
         parts = urlsplit(meshcat_url)
-        frame_src = f"{parts.scheme}://{parts.netloc}"
+        frame_src = " ".join(
+            f"{parts.scheme}://{name}:{parts.port}" for name in ("127.0.0.1", "localhost") if parts.port
+        ) or f"{parts.scheme}://{parts.netloc}"
     return Guard(app, policy, frame_src=frame_src)
+
+
+def _cross_site(meshcat_url: str | None, page_host: str) -> str | None:
+    """The 3-D view's address under the other loopback name than the page's.
+
+    ``127.0.0.1`` and ``localhost`` are different sites, so Chromium renders the view in its own
+    process: its WebGL frames cannot delay the page's STOP button.
+    """
+    if not meshcat_url:
+        return meshcat_url
+    parts = urlsplit(meshcat_url)
+    if parts.hostname not in ("127.0.0.1", "localhost") or parts.port is None:
+        return meshcat_url
+    other = "localhost" if page_host.split(":")[0] != "localhost" else "127.0.0.1"
+    return urlunsplit(parts._replace(netloc=f"{other}:{parts.port}"))
 

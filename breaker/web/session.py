@@ -105,6 +105,7 @@ class Session:
         self.boom = plant.boom
         self._requests: queue.Queue[tuple[Callable[[], None], Future[None], str]] = queue.Queue()
         self._stop_flag = threading.Event()
+        self._wake = threading.Event()  # ends the pacing sleep early (a stop)
         self._stop_reason = ""
         self._quit = threading.Event()
         self._lock = threading.Lock()
@@ -226,6 +227,7 @@ class Session:
         reason = str(reason)[:MAX_REASON]
         self._stop_reason = reason
         self._stop_flag.set()
+        self._wake.set()
         if not self.alive and not self.plant.closed:
             self.plant.safe_stop(f"{reason} (control loop not running)")
             self._hold = True
@@ -276,7 +278,7 @@ class Session:
     def _run(self) -> None:
         """The loop thread: :func:`~breaker.plants.run_loop` until the session closes."""
         cycle = _SessionCycle(self)
-        pacer = Pacer(self._pace_speed)
+        pacer = Pacer(self._pace_speed, sleep=self._pace_sleep)
         result = run_loop(
             self.plant, cycle, stop_event=self._quit, record=False, on_cycle=cycle.after, pacer=pacer
         )
@@ -287,6 +289,11 @@ class Session:
                 self._status.fault = f"control loop failed: {err}"
             self._event(self._status.time, "fault", f"control loop failed: {err}")
             self._hold = True
+
+    def _pace_sleep(self, seconds: float) -> None:
+        """The pacer's sleep, cut short by a stop: the next cycle holds at once."""
+        self._wake.wait(seconds)
+        self._wake.clear()
 
     def _pace_speed(self) -> float:
         """The pacing speed: as configured; "as fast as possible" only while the boom works
