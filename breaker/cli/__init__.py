@@ -13,6 +13,7 @@ import pkgutil
 import sys
 from collections.abc import Sequence
 from types import ModuleType
+from typing import NoReturn
 
 from breaker.errors import BreakerError
 
@@ -28,9 +29,16 @@ def _commands() -> list[ModuleType]:
     return sorted(mods, key=lambda m: str(m.NAME))
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a bad argument as one line on stderr (``--help`` shows the usage)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
-    parser = argparse.ArgumentParser(prog="breaker", description="Rock breaker boom automation.")
+    parser = _Parser(prog="breaker", description="Rock breaker boom automation.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for mod in _commands():
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)

@@ -21,6 +21,14 @@ def finite(text: str) -> float:
     return _number(text)
 
 
+def positive(text: str) -> float:
+    """A finite number > 0."""
+    value = _number(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be > 0")
+    return value
+
+
 def positive_seconds(text: str) -> float:
     """A finite time > 0 (s)."""
     value = _number(text)
@@ -47,10 +55,3 @@ def port_number(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{value}: a port is 0 (any free port) to 65535")
     return value
 
-
-def whole(text: str) -> int:
-    """An integer (no NaN, no fraction)."""
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from breaker.cli._args import finite
 from breaker.model import DEFAULT_BOOM, load_boom
 from breaker.plants.can.busload import bus_load, format_bus_load
 from breaker.plants.can.database import CanDatabase
@@ -18,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("boom", nargs="?", default=DEFAULT_BOOM, help="shipped boom name or URDF path")
     parser.add_argument("--dbc", help="DBC file (default: the one the URDF names)")
     parser.add_argument("--bitrate", type=int, help="bit rate (bit/s); default the DBC's")
-    parser.add_argument("--limit", type=float, default=50.0, help="exit 1 above this load (%%)")
+    parser.add_argument("--limit", type=finite, default=50.0, help="exit 1 above this load (%%)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 

@@ -10,10 +10,14 @@ and LOG is written, then identified. Writes ``<boom>_identified.urdf``,
 from __future__ import annotations
 
 import argparse
+import os
+import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from breaker.cli._args import positive
 from breaker.errors import IdentificationError
 from breaker.identification import FilterSettings, identify, prepare, write_results
 from breaker.identification.excitation import ExcitationLimits, design_excitation
@@ -35,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="identified", help="output directory (default: identified)")
     parser.add_argument("--directional", action="store_true", help="separate friction for extension and retraction")
     parser.add_argument("--torque-difference", action="store_true", help="regress on tau_i - tau_{i+1} (thesis 2.2)")
-    parser.add_argument("--cutoff", type=float, default=FilterSettings.cutoff_hz, metavar="HZ", help="low-pass corner (Hz)")
+    parser.add_argument("--cutoff", type=positive, default=FilterSettings.cutoff_hz, metavar="HZ", help="low-pass corner (Hz)")
     parser.add_argument(
         "--simulate",
         action="store_true",
@@ -83,7 +87,13 @@ def run(args: argparse.Namespace) -> int:
 
     path = Path(args.log)
     if args.simulate:
-        simulate(_boom(args.boom, None), path, args.periods, args.seed, args.optimise)
+        existed = path.exists()
+        try:
+            simulate(_boom(args.boom, None), path, args.periods, args.seed, args.optimise)
+        except BaseException:
+            if not existed:  # no half-written log left behind
+                path.unlink(missing_ok=True)
+            raise
     pre = ExperimentLog.load(path) if path.suffix == ".npz" else None
     boom = _boom(args.boom, pre)
     log = pre if pre is not None else load_log(boom, path)
@@ -91,7 +101,22 @@ def run(args: argparse.Namespace) -> int:
     result = identify(boom, data, directional=args.directional, torque_difference=args.torque_difference)
     report = result.summary()
     print(report)
-    paths = write_results(boom, result.bodies, result.friction, args.out, report)
-    for kind, p in paths.items():
+    for kind, p in _write_all_or_nothing(boom, result, Path(args.out), report).items():
         print(f"wrote {kind}: {p}")
     return 0
+
+
+def _write_all_or_nothing(boom: Boom, result: Any, out: Path, report: str) -> dict[str, Path]:
+    """The results written into a temporary folder beside ``out``, then moved into it: a
+    failure part-way leaves no partial file in ``out``."""
+    parent = out.parent if str(out.parent) else Path(".")
+    parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=parent, prefix=f".{out.name}-partial-") as tmp:
+        written = write_results(boom, result.bodies, result.friction, tmp, report)
+        out.mkdir(parents=True, exist_ok=True)
+        for src in sorted(Path(tmp).rglob("*")):
+            if src.is_file():
+                dest = out / src.relative_to(tmp)
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(src, dest)
+        return {kind: out / p.relative_to(tmp) for kind, p in written.items()}

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from breaker.cli._args import finite
 from breaker.model import Boom
 
 NAME = "info"
@@ -20,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument(
         "--q",
-        type=float,
+        type=finite,
         nargs="+",
         metavar="RAD",
         help="posture (rad, one per joint); default mid-range",

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from breaker.cli._args import positive_seconds
 from breaker.errors import InvalidParameter
 from breaker.model import DEFAULT_BOOM, Boom, load_boom
 from breaker.model.site import Site, default_site, load_site
@@ -25,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--report", metavar="FILE", help="write the JSON report here")
     parser.add_argument("--plot", metavar="DIR", help="write PNG plots into this folder")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the rock")
-    parser.add_argument("--max-time", type=float, default=400.0, help="simulated time limit (s)")
+    parser.add_argument("--max-time", type=positive_seconds, default=400.0, help="simulated time limit (s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--can", action="store_true", help="run over the virtual CAN bus (simulator as the boom's nodes)")
     parser.add_argument("--can-log", metavar="FILE", help="with --can, record all bus traffic (.blf, .asc, .log)")

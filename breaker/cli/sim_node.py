@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from breaker.cli._args import positive_seconds
 from breaker.model import DEFAULT_BOOM, load_boom
 from breaker.model.site import Site, default_site, load_site
 from breaker.plants.can import CanConfig, VirtualBoomNode
@@ -24,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rock", type=int, action="append", default=[], metavar="CELL",
                         help="put a rock on this grid cell (repeatable)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the rocks")
-    parser.add_argument("--duration", type=float, help="stop after this many seconds (default: until Ctrl-C)")
+    parser.add_argument("--duration", type=positive_seconds, help="stop after this many seconds (default: until Ctrl-C)")
 
 
 def _site(args: argparse.Namespace, boom_name: str) -> Site:

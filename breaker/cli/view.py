@@ -8,13 +8,18 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from breaker.cli._args import finite, non_negative, positive_seconds
 from breaker.errors import UnknownName
 from breaker.model import DEFAULT_BOOM, Boom, Site, default_site, load_boom, load_site
 from breaker.viz import Preview
 from breaker.viz.replay import replay
+
+if TYPE_CHECKING:
+    from breaker.plants.can import LogReplayPlant
 
 NAME = "view"
 HELP = "open a meshcat preview of a boom (posable with --q) and its grid; prints the address"
@@ -24,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``breaker view``."""
     parser.add_argument("--boom", default=DEFAULT_BOOM, help="shipped boom name or URDF path")
     parser.add_argument(
-        "--q", type=float, nargs="+", metavar="RAD", help="posture (rad, one per joint); default the site's standby"
+        "--q", type=finite, nargs="+", metavar="RAD", help="posture (rad, one per joint); default the site's standby"
     )
     parser.add_argument("--site", help="site TOML file (default: the shipped site of a shipped boom, if any)")
     parser.add_argument("--no-grid", action="store_true", help="draw the boom only")
@@ -32,11 +37,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--replay", metavar="LOG", help="replay a recorded run's CAN log (breaker run --can --can-log FILE)"
     )
     parser.add_argument(
-        "--speed", type=float, default=1.0, help="replay: recorded seconds per wall second (0: at once)"
+        "--speed", type=non_negative, default=1.0, help="replay: recorded seconds per wall second (0: at once)"
     )
     parser.add_argument("--html", metavar="FILE", help="write the scene as a standalone HTML file and exit")
     parser.add_argument(
-        "--seconds", type=float, default=None, help="keep the preview open this long (s); default until Ctrl-C"
+        "--seconds", type=positive_seconds, default=None, help="keep the preview open this long (s); default until Ctrl-C"
     )
 
 
@@ -54,13 +59,11 @@ def _site(args: argparse.Namespace, boom: Boom) -> Site | None:
     return site
 
 
-def _replay(args: argparse.Namespace, preview: Preview) -> None:
-    from breaker.plants.can import LogReplayPlant
-
+def _replay(args: argparse.Namespace, preview: Preview, plant: LogReplayPlant) -> None:
     if not args.html:
         print(f"meshcat preview of {preview.boom.name}: {preview.url}  (replaying {args.replay})")
         sys.stdout.flush()
-    with LogReplayPlant(preview.boom, args.replay) as plant:
+    with plant:
         summary = replay(preview, plant, speed=args.speed)
     faults = "; ".join(summary.faults) or "none"
     print(
@@ -89,13 +92,26 @@ def run(args: argparse.Namespace) -> int:
     # a terminated preview still stops its meshcat server (the with block's exit runs)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminate)
+    plant = None
+    if args.replay:  # a bad log is one error line before any server starts
+        from breaker.plants.can import LogReplayPlant
+
+        plant = LogReplayPlant(boom, args.replay)
+    try:
+        return _show(args, boom, site, q, plant)
+    finally:
+        if plant is not None:
+            plant.close()
+
+
+def _show(args: argparse.Namespace, boom: Boom, site: Site | None, q: np.ndarray, plant: LogReplayPlant | None) -> int:
     with Preview(boom, q=q) as preview:
         if site is not None:
             preview.show_site(site)
             preview.show_site_workspace(site)
         preview.frame_all()
-        if args.replay:
-            _replay(args, preview)
+        if plant is not None:
+            _replay(args, preview, plant)
         if args.html:
             Path(args.html).write_text(preview.static_html(), encoding="utf-8")
             print(f"wrote {args.html}")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 
+from breaker.cli._args import positive
 from breaker.errors import UnknownName
 from breaker.kinematics.workspace import (
     cell_reachability,
@@ -35,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--resolution",
-        type=float,
+        type=positive,
         default=0.05,
         metavar="M",
         help="grid spacing of the drawn region (m)",

@@ -151,6 +151,8 @@ def read_description(source: str | Path, *, is_xml: bool = False) -> BoomDescrip
             text = Path(source).read_text(encoding="utf-8")
         except FileNotFoundError as err:
             raise ModelError("file", path, "does not exist") from err
+        except UnicodeDecodeError as err:
+            raise ModelError("file", path, f"is not a text (UTF-8) URDF file: byte {err.start} is not UTF-8") from err
         except OSError as err:
             raise ModelError("file", path, f"cannot be read: {err.strerror}") from err
     try:

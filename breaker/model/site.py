@@ -190,6 +190,10 @@ class Site:
             raise SiteError("file", str(path), "no such file", str(path)) from err
         except tomllib.TOMLDecodeError as err:
             raise SiteError("file", str(path), f"not valid TOML: {err}", str(path)) from err
+        except UnicodeDecodeError as err:
+            raise SiteError("file", str(path), f"not a text (UTF-8) TOML file: byte {err.start}", str(path)) from err
+        except OSError as err:
+            raise SiteError("file", str(path), f"cannot be read: {err.strerror}", str(path)) from err
         return cls.from_mapping(data, str(path))
 
     @classmethod

@@ -8,6 +8,7 @@ cantools (``cantools decode urdf/breaker_canopen.dbc`` on candump text).
 
 from __future__ import annotations
 
+import logging
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -15,6 +16,8 @@ from pathlib import Path
 import can
 
 from breaker.errors import PlantError
+
+log = logging.getLogger(__name__)
 
 
 class TrafficLog(can.Listener):
@@ -72,12 +75,40 @@ class TrafficLog(can.Listener):
 def read_log(path: str | Path) -> Iterator[can.Message]:
     """The frames of a log file in order, through python-can's ``LogReader``.
 
+    A log that ends early (a truncated or damaged tail, or a BLF file shorter than its header
+    says) yields the frames before the damage and logs a warning naming the file.
+
     Raises:
-        PlantError: python-can cannot read the file.
+        PlantError: python-can cannot read the file at all (missing, empty, not a log of its
+            suffix); the message names the file.
     """
+    name = str(path)
     try:
-        reader = can.LogReader(str(path))
-    except (ValueError, OSError) as err:
-        raise PlantError(f"cannot read CAN log {str(path)!r}: {err}") from err
+        if Path(name).is_file() and Path(name).stat().st_size == 0:
+            raise PlantError(f"CAN log {name!r} is empty")
+        reader = can.LogReader(name)
+    except PlantError:
+        raise
+    except Exception as err:  # python-can raises struct, parse, value and OS errors by format
+        raise PlantError(f"cannot read CAN log {name!r}: {_describe(err)}") from err
+    frames = 0
     with reader:
-        yield from reader
+        try:
+            for msg in reader:
+                frames += 1
+                yield msg
+        except Exception as err:  # a damaged tail: what came before still replays
+            log.warning("CAN log %r is damaged after %d frames (%s): replaying those only", name, frames, _describe(err))
+            return
+        declared = getattr(reader, "file_size", None)
+        if isinstance(declared, int) and 0 < Path(name).stat().st_size < declared:
+            log.warning(
+                "CAN log %r is truncated (%d of %d bytes): replaying its first %d frames",
+                name, Path(name).stat().st_size, declared, frames,
+            )
+
+
+def _describe(err: BaseException) -> str:
+    text = str(err).strip()
+    kind = type(err).__name__ if type(err).__name__ != "error" else f"{type(err).__module__}.error"
+    return f"{kind}: {text}" if text else kind
