@@ -132,13 +132,17 @@ def test_garbage_frames_are_counted_not_fatal(tmp_path: Path) -> None:
     def garbage(r: Run) -> None:
         for _ in range(50):
             r.node_bus.send_garbage(rng.choice([0x123, 0x7FF, 0x1FFFFFFF]), bytes(rng.getrandbits(8) for _ in range(8)))
-            r.node_bus.send_garbage(0x1A1, b"\x00\x01")  # known identifier, wrong length
+        for _ in range(DB_CFG_LIMIT):  # a few on a known identifier, wrong length: tolerated
+            r.node_bus.send_garbage(0x1A1, b"\x00\x01")
         r.node_bus.inner.send(can.Message(is_error_frame=True, arbitration_id=0, is_extended_id=False))
 
     run = _run(tmp_path, garbage)
     assert run.plant.fault is None
     ig = run.plant.ignored
-    assert ig["unknown_id"] == 50 and ig["length"] == 50 and ig["error_frame"] == 1
+    assert ig["unknown_id"] == 50 and ig["length"] == DB_CFG_LIMIT and ig["error_frame"] == 1
+
+
+DB_CFG_LIMIT = CanConfig().malformed_limit
 
 
 def test_garbage_under_a_sensor_identifier_fails_the_crc(tmp_path: Path) -> None:

@@ -32,6 +32,9 @@ class CanConfig:
         jump_margin: An encoder may move at most ``jump_margin`` times the joint's URDF
             velocity limit between two samples (plus two counts).
         joint_margin_rad: An encoder may read at most this far outside its joint's limits (rad).
+        malformed_limit: Malformed frames (wrong length, undecodable) tolerated under one of the
+            boom's identifiers within ``malformed_window_s``; one more latches a fault.
+        malformed_window_s: The window of ``malformed_limit`` (s).
         log_path: Record all traffic to this file (``.blf``, ``.asc``, ``.log`` candump, ...).
         bus_kwargs: Further keyword arguments for ``can.Bus``.
     """
@@ -46,6 +49,8 @@ class CanConfig:
     heartbeat_timeout_s: float = 0.3
     jump_margin: float = 2.0
     joint_margin_rad: float = 0.1
+    malformed_limit: int = 2
+    malformed_window_s: float = 1.0
     log_path: str | None = None
     bus_kwargs: Mapping[str, Any] = field(default_factory=dict)
 
@@ -56,6 +61,10 @@ class CanConfig:
             value = getattr(self, name)
             if not value > 0.0:
                 raise InvalidParameter(name, value, "a positive number")
+        if not isinstance(self.malformed_limit, int) or self.malformed_limit < 0:
+            raise InvalidParameter("malformed_limit", self.malformed_limit, "an integer >= 0")
+        if not self.malformed_window_s > 0.0:
+            raise InvalidParameter("malformed_window_s", self.malformed_window_s, "a positive number (s)")
         if not self.joint_margin_rad >= 0.0:
             raise InvalidParameter("joint_margin_rad", self.joint_margin_rad, "an angle >= 0 (rad)")
         if self.bitrate is not None and self.bitrate <= 0:

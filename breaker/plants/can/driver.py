@@ -86,6 +86,7 @@ class CanPlant(Plant):
         self._cycle_start = 0.0
         self._t0 = time.monotonic()
         self._faulted_sent = False
+        self._safe_entered = False
         self._periodic: list[can.broadcastmanager.CyclicSendTaskABC] = []
         self.traffic: TrafficLog | None = None
         self.notifier: can.Notifier | None = None
@@ -175,15 +176,19 @@ class CanPlant(Plant):
         if self.config.realtime:
             deadline = min(deadline, self._cycle_start + self.control_period * 0.9)
         with self._cond:
-            while not self.watchdog.complete():
+            # a fault latched on the reception thread during the wait ends it: the safe state
+            # goes out now (a fault latched before still waits for the answers, which clock a
+            # lock-step bus)
+            latched = self.watchdog.fault is not None
+            while not self.watchdog.complete() and (latched or self.watchdog.fault is None):
                 left = deadline - time.monotonic()
                 if left <= 0:
                     break
                 self._cond.wait(left)
-            was = self.watchdog.fault
             self.watchdog.end_cycle()
-            tripped = was is None and self.watchdog.fault is not None
-        if tripped:
+            faulted = self.watchdog.fault is not None
+        # whichever thread latched it (reception, a failed send, the checks), once per fault
+        if faulted and not self._safe_entered:
             self._enter_safe_state()
 
     def _startup(self) -> None:
@@ -209,10 +214,11 @@ class CanPlant(Plant):
             if self.config.realtime:
                 time.sleep(max(0.0, self._cycle_start + self.control_period - time.monotonic()))
         self._t0 = self._cycle_start - self.watchdog.cycle * self.control_period
-        if self.watchdog.fault is not None:
+        if self.watchdog.fault is not None and not self._safe_entered:
             self._enter_safe_state()
 
     def _enter_safe_state(self) -> None:
+        self._safe_entered = True
         reason = self.watchdog.fault
         log.warning("CAN plant safe stop: %s", reason)
         self._send_command(Command.neutral(len(self.boom.actuators)))

@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass
 
 import can
@@ -81,6 +81,8 @@ class Watchdog:
         self._emcy = {m.name for m in database.emergencies}
         self._tx_ids = {m.frame_id for m in database.transmitted}
         self._hb_limit = max(1, math.ceil(config.heartbeat_timeout_s / self.period - 1e-9))
+        self._malformed_cycles: dict[int, deque[int]] = {}
+        self._malformed_window = max(1, math.ceil(config.malformed_window_s / self.period - 1e-9))
         self._q_prev: np.ndarray | None = None
         self._q_prev_cycle: np.ndarray | None = None
         enc_scale = []
@@ -125,6 +127,8 @@ class Watchdog:
             d = self.db.decode(msg.arbitration_id, msg.data, msg.is_extended_id)
         except MalformedFrame as err:
             self.ignored[err.kind] += 1
+            if err.kind != "unknown_id":
+                self._malformed(msg.arbitration_id, err.kind)
             return
         name = d.message.name
         cycle = max(self.cycle, 0)
@@ -152,6 +156,20 @@ class Watchdog:
         if answered >= self._value_cycle.get(name, -(1 << 30)):
             self._values[name] = dict(d.values)
             self._value_cycle[name] = answered
+
+    def _malformed(self, frame_id: int, kind: str) -> None:
+        """A malformed frame under one of the boom's identifiers: latches a fault when they repeat."""
+        recent = self._malformed_cycles.setdefault(frame_id, deque())
+        c = max(self.cycle, 0)
+        recent.append(c)
+        while recent and c - recent[0] >= self._malformed_window:
+            recent.popleft()
+        if len(recent) > self.cfg.malformed_limit:
+            name = self.db.message(frame_id).name
+            self.trip(
+                f"{name} (0x{frame_id:03X}): {len(recent)} malformed frames ({kind}) within "
+                f"{self._malformed_window} cycles (limit {self.cfg.malformed_limit})"
+            )
 
     def _role_signal(self, message: str, role: str) -> str:
         for b in self.db.bindings:
