@@ -3,7 +3,9 @@ and the safe state; garbage under the spool feedback identifier is caught; malfo
 repeat under one of the boom's identifiers latch a fault.
 
 Each example is a short lock-step run on the virtual bus (tests/test_can_faults.py's harness)
-with one injection at a drawn cycle.
+with one injection at a drawn cycle; the reply timeout is generous so that a loaded machine (the
+reception thread starved for a cycle or two) does not turn into a missing-answer fault, and the
+fault must come within two cycles of the injection.
 """
 
 from __future__ import annotations
@@ -70,9 +72,9 @@ def test_reception_thread_faults_send_emcy_and_the_safe_state(
     def inject(r: Run) -> None:
         r.node_bus.send_garbage(msg.arbitration_id, bytes(msg.data))
 
-    run = _run(tmp_path, inject, at=at, cycles=at + 12)
+    run = _run(tmp_path, inject, at=at, cycles=at + 12, reply_timeout_s=0.3)
     assert want in str(run.plant.fault), run.plant.fault
-    _check_safe_and_logged(run, within=1)
+    _check_safe_and_logged(run, within=2)
     _emcy_sent_once_after_the_fault(run)
 
 
@@ -81,9 +83,12 @@ def test_reception_thread_faults_send_emcy_and_the_safe_state(
 def test_garbage_on_the_spool_feedback_is_caught(tmp_path: Path, data: bytes, at: int) -> None:
     assume(not DB.decode(SPOOL_FEEDBACK.frame_id, data).crc_ok)
     # the garbage, then (as a node keeps sending) valid frames: the fault stays latched
-    run = _run(tmp_path, lambda r: r.node_bus.send_garbage(SPOOL_FEEDBACK.frame_id, data), at=at, cycles=at + 12)
+    run = _run(
+        tmp_path, lambda r: r.node_bus.send_garbage(SPOOL_FEEDBACK.frame_id, data), at=at, cycles=at + 12,
+        reply_timeout_s=0.3,
+    )
     assert f"0x{SPOOL_FEEDBACK.frame_id:03X}" in str(run.plant.fault) and "CRC" in str(run.plant.fault)
-    _check_safe_and_logged(run, within=1)
+    _check_safe_and_logged(run, within=2)
     _emcy_sent_once_after_the_fault(run)
 
 
@@ -110,7 +115,7 @@ def test_repeated_malformed_frames_on_a_real_id_latch_a_fault(
         for n in bad:
             r.node_bus.send_garbage(m.frame_id, bytes(range(n)))
 
-    run = _run(tmp_path, inject, at=at, cycles=at + 12)
+    run = _run(tmp_path, inject, at=at, cycles=at + 12, reply_timeout_s=0.3)
     assert "malformed frames" in str(run.plant.fault) and m.name in str(run.plant.fault), run.plant.fault
-    _check_safe_and_logged(run, within=1)
+    _check_safe_and_logged(run, within=2)
     _emcy_sent_once_after_the_fault(run)

@@ -150,6 +150,8 @@ def test_bodies_and_strings_are_limited_and_bad_values_are_4xx(machine: Machine)
     assert big.status_code == 413
     mib = op.post("stop", {"reason": "x" * (1 << 20)})
     assert mib.status_code == 413
+    chunked = op.client.post("/api/stop", content=iter([b"x" * 1024] * 2048), headers=h)  # no length
+    assert chunked.status_code == 413
     long = op.post("stop", {"reason": "x" * 201})
     assert long.status_code == 422 and "200" in long.json()["detail"]
     for raw in (b'{"cell": 1e400}', b'{"cell": NaN}', b'{"cell": -Infinity}', b'{"cell": 35.5}',
