@@ -29,7 +29,7 @@ from _timing import median_us  # noqa: F401  (first: keeps benchmarks/can.py fro
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from breaker import load_boom
-from breaker.kinematics import default_site
+from breaker.model import default_site
 from breaker.viz import Preview
 from breaker.web import OperatorServer, Session
 from breaker.web.operator import simulated_machine

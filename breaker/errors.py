@@ -251,7 +251,22 @@ class SessionError(BreakerError):
 
 
 class ServerError(BreakerError):
-    """The web server cannot start (address in use, ...)."""
+    """The web server cannot start (address in use, no TLS beyond loopback, ...)."""
+
+
+class RequestRefused(BreakerError):
+    """An HTTP request to the operator server refused before it reaches the session.
+
+    Attributes:
+        status: The HTTP status (401 not logged in, 403 foreign origin or CSRF, 413 too large,
+            415 not JSON, 421 foreign Host, 422 invalid, 428 not confirmed, 409 refused).
+        reason: What was wrong, for the client.
+    """
+
+    def __init__(self, status: int, reason: str):
+        super().__init__(reason)
+        self.status = status
+        self.reason = reason
 
 
 class VizError(BreakerError):

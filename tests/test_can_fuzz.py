@@ -18,7 +18,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from test_can_faults import DB, Run, _check_safe_and_logged, _run
 
-from breaker.plants.can import CanConfig, MalformedFrame, read_log
+from breaker.errors import MalformedFrame
+from breaker.plants.can import CanConfig, read_log
 from breaker.plants.can.database import NMT_OPERATIONAL
 
 FUZZ = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

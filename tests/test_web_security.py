@@ -32,9 +32,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from breaker import load_boom
-from breaker.kinematics import default_site
+from breaker.errors import ServerError
+from breaker.model import default_site
 from breaker.viz import Preview
-from breaker.web import OperatorServer, ServerError, Session
+from breaker.web import OperatorServer, Session
 from breaker.web.operator import simulated_machine
 from breaker.web.security import COOKIE
 from tests.web_support import Operator

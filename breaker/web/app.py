@@ -43,9 +43,9 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, ValidationError
 from starlette.concurrency import run_in_threadpool
 
-from breaker.errors import SessionError
+from breaker.errors import RequestRefused, SessionError
 from breaker.web.presence import Presence
-from breaker.web.security import AccessPolicy, AuditLog, Guard, Refused, Sessions
+from breaker.web.security import AccessPolicy, AuditLog, Guard, Sessions
 from breaker.web.session import MAX_REASON, Session
 
 STATIC = Path(__file__).resolve().parent / "static"
@@ -81,29 +81,29 @@ class Heartbeat(_Body):
 def _finite(text: str) -> float:
     value = float(text)
     if not math.isfinite(value):
-        raise Refused(422, f"number {text[:40]} is out of range")
+        raise RequestRefused(422, f"number {text[:40]} is out of range")
     return value
 
 
 def _constant(name: str) -> None:
-    raise Refused(422, f"{name} is not a number the API accepts")
+    raise RequestRefused(422, f"{name} is not a number the API accepts")
 
 
 def _parse(raw: bytes, model: type[_Body]) -> Any:
-    """The request body as ``model``, or :class:`Refused` (422) saying what is wrong."""
+    """The request body as ``model``, or :class:`RequestRefused` (422) saying what is wrong."""
     if not raw.strip():
         raw = b"{}"
     try:
         data = json.loads(raw, parse_float=_finite, parse_constant=_constant)
     except (ValueError, RecursionError) as err:  # JSONDecodeError, a huge integer, deep nesting
-        raise Refused(422, f"body is not valid JSON: {str(err)[:120]}") from None
+        raise RequestRefused(422, f"body is not valid JSON: {str(err)[:120]}") from None
     try:
         return model.model_validate(data)
     except ValidationError as err:
         problems = "; ".join(
             f"{'.'.join(str(p) for p in e['loc']) or 'body'}: {e['msg']}" for e in err.errors()[:5]
         )
-        raise Refused(422, problems[:400]) from None
+        raise RequestRefused(422, problems[:400]) from None
 
 
 def _client(request: Request) -> str:
@@ -135,8 +135,8 @@ def create_app(
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
     page = (STATIC / "index.html").read_text(encoding="utf-8")
 
-    @app.exception_handler(Refused)
-    async def refused(request: Request, err: Refused) -> JSONResponse:
+    @app.exception_handler(RequestRefused)
+    async def refused(request: Request, err: RequestRefused) -> JSONResponse:
         return JSONResponse({"detail": err.reason}, status_code=err.status)
 
     @app.exception_handler(RequestValidationError)
@@ -153,7 +153,7 @@ def create_app(
         try:
             sessions.check_write(dict(request.headers), dict(request.cookies))
             return _parse(await request.body(), model)
-        except Refused as err:
+        except RequestRefused as err:
             audit.write(_client(request), action, f"refused {err.status}: {err.reason}")
             raise
 
@@ -162,7 +162,7 @@ def create_app(
             await run_in_threadpool(fn)
         except SessionError as err:
             audit.write(_client(request), action, f"refused: {err}")
-            raise Refused(409, str(err)) from err
+            raise RequestRefused(409, str(err)) from err
         audit.write(_client(request), action, "ok")
         return {"ok": True}
 
@@ -170,7 +170,7 @@ def create_app(
     def login(request: Request, token: str = "") -> Response:
         try:
             sid, _ = sessions.login(token[:256], _client(request))
-        except Refused as err:
+        except RequestRefused as err:
             audit.write(_client(request), "login", f"refused: {err.reason}")
             raise
         audit.write(_client(request), "login", "ok")
@@ -244,7 +244,7 @@ def create_app(
         action = f"start on cell {body.cell}"
         if not body.confirmed:
             audit.write(_client(request), action, "refused: not confirmed")
-            raise Refused(428, "a start moves the boom: confirm it (\"confirmed\": true)")
+            raise RequestRefused(428, "a start moves the boom: confirm it (\"confirmed\": true)")
         presence.beat()  # the heartbeat clock starts with the motion
         result = await act(request, action, lambda: session.request_start(body.cell))
         return {**result, "cell": body.cell}
@@ -260,7 +260,7 @@ def create_app(
         body: MoveRequest = await write(request, action, MoveRequest)
         if not body.confirmed:
             audit.write(_client(request), action, "refused: not confirmed")
-            raise Refused(428, f"{action} moves the boom: confirm it (\"confirmed\": true)")
+            raise RequestRefused(428, f"{action} moves the boom: confirm it (\"confirmed\": true)")
         presence.beat()
         return await act(request, action, fn)
 

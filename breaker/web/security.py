@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from breaker.errors import InvalidParameter
+from breaker.errors import InvalidParameter, RequestRefused
 
 _audit_log = logging.getLogger("breaker.web.audit")
 
@@ -44,14 +44,6 @@ Receive = Callable[[], Awaitable[Message]]
 Send = Callable[[Message], Awaitable[None]]
 ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 
-
-class Refused(Exception):
-    """A request refused before it reaches the session: HTTP status and the reason."""
-
-    def __init__(self, status: int, reason: str):
-        super().__init__(reason)
-        self.status = status
-        self.reason = reason
 
 
 def is_loopback(host: str) -> bool:
@@ -118,9 +110,9 @@ class AccessPolicy:
         return frozenset(f"{scheme}://{h}" for h in self.hosts)
 
     def check_host(self, host: str | None) -> None:
-        """Raises :class:`Refused` (421) unless ``host`` names this server."""
+        """Raises :class:`RequestRefused` (421) unless ``host`` names this server."""
         if host is None or host.lower() not in self.hosts:
-            raise Refused(421, f"Host {str(host)[:80]!r} is not this server (DNS rebinding refused)")
+            raise RequestRefused(421, f"Host {str(host)[:80]!r} is not this server (DNS rebinding refused)")
 
     def check_token(self, token: str) -> bool:
         """Whether ``token`` is the server's secret (constant time)."""
@@ -150,10 +142,10 @@ class Sessions:
         """A new session for the holder of the server's token: (cookie id, CSRF token).
 
         Raises:
-            Refused: 403, the token is wrong.
+            RequestRefused: 403, the token is wrong.
         """
         if not self.policy.check_token(token):
-            raise Refused(403, "wrong access token: open the address the server printed")
+            raise RequestRefused(403, "wrong access token: open the address the server printed")
         sid, csrf = secrets.token_urlsafe(32), secrets.token_urlsafe(32)
         now = time.monotonic()
         with self._lock:
@@ -178,31 +170,31 @@ class Sessions:
         """The session id of an authenticated read.
 
         Raises:
-            Refused: 401, no valid session cookie.
+            RequestRefused: 401, no valid session cookie.
         """
         sid = cookies.get(COOKIE)
         if sid is None or self.csrf(sid) is None:
-            raise Refused(401, "not logged in: open the address the server printed (with its token)")
+            raise RequestRefused(401, "not logged in: open the address the server printed (with its token)")
         return sid
 
     def check_write(self, headers: dict[str, str], cookies: dict[str, str]) -> str:
         """Checks of a state-changing request, in order; returns the session id.
 
         Raises:
-            Refused: 403 (foreign or missing Origin, missing or wrong CSRF token), 415 (not
+            RequestRefused: 403 (foreign or missing Origin, missing or wrong CSRF token), 415 (not
                 JSON), 401 (no valid session).
         """
         origin = headers.get("origin")
         if origin is None or origin.lower() not in self.policy.origins:
-            raise Refused(403, f"Origin {str(origin)[:80]!r} is not this page: refused")
+            raise RequestRefused(403, f"Origin {str(origin)[:80]!r} is not this page: refused")
         ctype = headers.get("content-type", "").split(";")[0].strip().lower()
         if ctype != "application/json":
-            raise Refused(415, f"content type must be application/json, got {ctype[:60]!r}")
+            raise RequestRefused(415, f"content type must be application/json, got {ctype[:60]!r}")
         sid = self.operator(cookies)
         expected = self.csrf(sid) or ""
         given = headers.get(CSRF_HEADER, "")
         if not given or not hmac.compare_digest(given.encode("utf-8", "replace"), expected.encode()):
-            raise Refused(403, "missing or wrong CSRF token: reload the page")
+            raise RequestRefused(403, "missing or wrong CSRF token: reload the page")
         return sid
 
     def cookie_header(self, sid: str) -> str:
@@ -295,8 +287,8 @@ class Guard:
             length = headers.get("content-length")
             limit = self.policy.max_body_bytes
             if length is not None and (not length.isdigit() or int(length) > limit):
-                raise Refused(413, f"request body over {limit} bytes")
-        except Refused as err:
+                raise RequestRefused(413, f"request body over {limit} bytes")
+        except RequestRefused as err:
             await _reply(send, err.status, err.reason, self._headers)
             return
         received = 0
@@ -307,7 +299,7 @@ class Guard:
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
                 if received > limit:
-                    raise Refused(413, f"request body over {limit} bytes")
+                    raise RequestRefused(413, f"request body over {limit} bytes")
             return message
 
         started = False
@@ -321,7 +313,7 @@ class Guard:
 
         try:
             await self.app(scope, limited_receive, secured_send)
-        except Refused as err:
+        except RequestRefused as err:
             if not started:
                 await _reply(send, err.status, err.reason, self._headers)
 
