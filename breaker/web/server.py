@@ -79,6 +79,7 @@ class OperatorServer:
         except (OSError, OverflowError) as err:
             self._sock.close()
             raise ServerError(f"cannot listen on {host}:{port}: {getattr(err, 'strerror', None) or err}") from err
+        self._sock.listen(128)  # connections queue from now on, before uvicorn takes the socket
         self.host, self.port = self._sock.getsockname()[:2]
         self.tls = certfile is not None
         self.policy = AccessPolicy(host=str(self.host), port=int(self.port), tls=self.tls,

@@ -28,6 +28,7 @@ from breaker.plants.pacing import Pacer
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
 from breaker.viz import Preview
+from breaker.web.live_view import LiveView
 
 log = logging.getLogger(__name__)
 
@@ -114,9 +115,7 @@ class Session:
         self._thread: threading.Thread | None = None
         self._closed = False
         self._hold = False
-        self._rocks_drawn = -1
-        self._view_ok = True
-        self._paths_drawn: dict[str, tuple[int, tuple[float, ...]]] = {}
+        self._view: LiveView | None = None
         self._reachability = {int(k): v for k, v in backend.reachability().items()}
 
     # ------------------------------------------------------------------ lifecycle
@@ -124,6 +123,11 @@ class Session:
         """Start the control loop thread."""
         if self._thread is not None:
             return
+        if self.preview is not None:
+            self._view = LiveView(
+                self.preview, self.boom, self.backend, min_force_n=0.05 * self.site.feed_force_n,
+                on_error=lambda err: self._event(self._status.time, "fault", f"3-D view stopped: {err}"),
+            )
         self._thread = threading.Thread(target=self._run, name="breaker-session", daemon=True)
         self._thread.start()
 
@@ -140,6 +144,8 @@ class Session:
         self._quit.set()
         if self._thread is not None:
             self._thread.join(timeout=10.0)
+        if self._view is not None:
+            self._view.close()
         try:
             if not self.plant.closed:
                 self.plant.safe_stop("operator session closed")
@@ -315,30 +321,6 @@ class Session:
                 self._event(t, "operator", what)
                 done.set_result(None)
 
-    def _draw(self, sample: SensorSample, force: np.ndarray | None) -> None:
-        preview = self.preview
-        if preview is None:
-            return
-        preview.set_q(np.asarray(sample.q))
-        tip = self.boom.tool_position(np.asarray(sample.q))
-        preview.show_force(
-            tip, np.zeros(3) if force is None else np.asarray(force), min_force=0.05 * self.site.feed_force_n
-        )
-        rocks = getattr(self.backend, "rocks", None)
-        if callable(rocks):
-            drawn = rocks()
-            if len(drawn) != self._rocks_drawn:
-                preview.show_rocks(drawn)
-                self._rocks_drawn = len(drawn)
-        paths = getattr(self.backend, "paths", None)
-        if callable(paths):
-            for name, points in paths().items():
-                pts = np.asarray(points)
-                key = (len(pts), tuple(pts[-1]) if len(pts) else ())
-                if len(pts) >= 2 and self._paths_drawn.get(name) != key:
-                    preview.show_path(name, pts)
-                    self._paths_drawn[name] = key
-
 
 class _SessionCycle:
     """The session's side of one control cycle, as the controller and the hook of the loop.
@@ -415,14 +397,9 @@ class _SessionCycle:
             st.report = None if self.reported is None else _plain(self.reported)
             st.cycles += 1
         now = time.monotonic()
-        if s.preview is not None and s._view_ok and now - self.last_viz >= s.viz_period:
+        if s._view is not None and now - self.last_viz >= s.viz_period:
             self.last_viz = now
-            try:
-                s._draw(sample, force)
-            except Exception as err:  # the view is not worth the machine: drop it
-                log.exception("preview update failed; the live 3-D view stops")
-                s._event(sample.time, "fault", f"3-D view stopped: {err}")
-                s._view_ok = False
+            s._view.offer(sample.q, force)  # drawn on the view's own thread
 
 
 def _plain(value: Any) -> Any:
