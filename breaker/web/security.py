@@ -282,12 +282,16 @@ class Guard:
             await self.app(scope, receive, send)
             return
         headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers", [])}
+        length = headers.get("content-length")
+        limit = self.policy.max_body_bytes
         try:
-            self.policy.check_host(headers.get("host"))
-            length = headers.get("content-length")
-            limit = self.policy.max_body_bytes
             if length is not None and (not length.isdigit() or int(length) > limit):
                 raise RequestRefused(413, f"request body over {limit} bytes")
+            try:
+                self.policy.check_host(headers.get("host"))
+            except RequestRefused:
+                await _drain(receive, limit)  # an unread body would reset the connection
+                raise
         except RequestRefused as err:
             await _reply(send, err.status, err.reason, self._headers)
             return
@@ -316,6 +320,18 @@ class Guard:
         except RequestRefused as err:
             if not started:
                 await _reply(send, err.status, err.reason, self._headers)
+
+
+async def _drain(receive: Receive, limit: int) -> None:
+    """Read and drop a request body of at most ``limit`` bytes."""
+    seen = 0
+    while seen <= limit:
+        message = await receive()
+        if message["type"] != "http.request":
+            return
+        seen += len(message.get("body", b""))
+        if not message.get("more_body", False):
+            return
 
 
 async def _reply(send: Send, status: int, reason: str, headers: list[tuple[bytes, bytes]]) -> None:
