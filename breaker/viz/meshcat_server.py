@@ -8,6 +8,7 @@ starts the same server with its web socket bound to ``127.0.0.1`` (its zmq socke
 
 from __future__ import annotations
 
+import atexit
 import os
 import subprocess
 import sys
@@ -39,7 +40,14 @@ def start_loopback_server() -> tuple[subprocess.Popen[bytes], str, str]:
         key, _, value = line.partition("=")
         if key in ("zmq_url", "web_url"):
             urls[key] = value
+    atexit.register(_stop, proc)  # as meshcat does: a preview never closed still ends its server
     return proc, urls["zmq_url"], urls["web_url"]
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> None:
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait(timeout=10)
 
 
 def _serve() -> None:
