@@ -28,8 +28,12 @@ from breaker.plants.pacing import Pacer
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
 from breaker.viz import Preview
+from breaker.web.live_view import LiveView
 
 log = logging.getLogger(__name__)
+
+#: Longest stop reason kept (characters).
+MAX_REASON = 200
 
 
 @dataclass
@@ -102,6 +106,7 @@ class Session:
         self.boom = plant.boom
         self._requests: queue.Queue[tuple[Callable[[], None], Future[None], str]] = queue.Queue()
         self._stop_flag = threading.Event()
+        self._wake = threading.Event()  # ends the pacing sleep early (a stop)
         self._stop_reason = ""
         self._quit = threading.Event()
         self._lock = threading.Lock()
@@ -110,9 +115,7 @@ class Session:
         self._thread: threading.Thread | None = None
         self._closed = False
         self._hold = False
-        self._rocks_drawn = -1
-        self._view_ok = True
-        self._paths_drawn: dict[str, tuple[int, tuple[float, ...]]] = {}
+        self._view: LiveView | None = None
         self._reachability = {int(k): v for k, v in backend.reachability().items()}
 
     # ------------------------------------------------------------------ lifecycle
@@ -120,6 +123,11 @@ class Session:
         """Start the control loop thread."""
         if self._thread is not None:
             return
+        if self.preview is not None:
+            self._view = LiveView(
+                self.preview, self.boom, self.backend, min_force_n=0.05 * self.site.feed_force_n,
+                on_error=lambda err: self._event(self._status.time, "fault", f"3-D view stopped: {err}"),
+            )
         self._thread = threading.Thread(target=self._run, name="breaker-session", daemon=True)
         self._thread.start()
 
@@ -136,6 +144,8 @@ class Session:
         self._quit.set()
         if self._thread is not None:
             self._thread.join(timeout=10.0)
+        if self._view is not None:
+            self._view.close()
         try:
             if not self.plant.closed:
                 self.plant.safe_stop("operator session closed")
@@ -207,10 +217,23 @@ class Session:
         """
         self._call(self._do_rest, "return to rest", timeout)
 
+    def request_resume(self, timeout: float = 5.0) -> None:
+        """Leave the safe hold: the boom returns to standby from where it stands (it moves).
+
+        Raises:
+            SessionError: Not in the hold, or the sequence refused.
+        """
+        self._call(self._do_resume, "resume", timeout)
+
     def request_stop(self, reason: str = "operator stop") -> None:
-        """Safe hold now: valves neutral, hammer off. Never refused, never waits on the loop."""
+        """Safe hold now: valves neutral, hammer off. Never refused, never waits on the loop.
+
+        The reason is kept to its first :data:`MAX_REASON` characters.
+        """
+        reason = str(reason)[:MAX_REASON]
         self._stop_reason = reason
         self._stop_flag.set()
+        self._wake.set()
         if not self.alive and not self.plant.closed:
             self.plant.safe_stop(f"{reason} (control loop not running)")
             self._hold = True
@@ -228,6 +251,10 @@ class Session:
             raise SessionError(f"{what}: the control loop did not answer within {timeout} s") from err
 
     def _do_start(self, cell: int) -> None:
+        if self.backend.busy and not self._hold:  # one target at a time: nothing queues unseen
+            target = self.backend.target
+            doing = f"serving cell {target}" if target is not None else f"moving ({self.backend.phase})"
+            raise SessionError(f"busy: the boom is {doing}; wait until it is idle, or STOP")
         self.backend.start(cell)
         self._hold = False
         self._stop_flag.clear()
@@ -235,6 +262,13 @@ class Session:
             for n in self.site.cell_numbers():
                 if self._reachability.get(n) is None:
                     self.preview.mark_cell(str(n), "selected" if n == cell else "cell")
+
+    def _do_resume(self) -> None:
+        if not self._hold:
+            raise SessionError("not in the safe hold: nothing to resume")
+        self.backend.resume()
+        self._hold = False
+        self._stop_flag.clear()
 
     def _do_rest(self) -> None:
         self.backend.return_to_rest()
@@ -250,7 +284,7 @@ class Session:
     def _run(self) -> None:
         """The loop thread: :func:`~breaker.plants.run_loop` until the session closes."""
         cycle = _SessionCycle(self)
-        pacer = Pacer(self._pace_speed)
+        pacer = Pacer(self._pace_speed, sleep=self._pace_sleep)
         result = run_loop(
             self.plant, cycle, stop_event=self._quit, record=False, on_cycle=cycle.after, pacer=pacer
         )
@@ -261,6 +295,11 @@ class Session:
                 self._status.fault = f"control loop failed: {err}"
             self._event(self._status.time, "fault", f"control loop failed: {err}")
             self._hold = True
+
+    def _pace_sleep(self, seconds: float) -> None:
+        """The pacer's sleep, cut short by a stop: the next cycle holds at once."""
+        self._wake.wait(seconds)
+        self._wake.clear()
 
     def _pace_speed(self) -> float:
         """The pacing speed: as configured; "as fast as possible" only while the boom works
@@ -281,30 +320,6 @@ class Session:
             else:
                 self._event(t, "operator", what)
                 done.set_result(None)
-
-    def _draw(self, sample: SensorSample, force: np.ndarray | None) -> None:
-        preview = self.preview
-        if preview is None:
-            return
-        preview.set_q(np.asarray(sample.q))
-        tip = self.boom.tool_position(np.asarray(sample.q))
-        preview.show_force(
-            tip, np.zeros(3) if force is None else np.asarray(force), min_force=0.05 * self.site.feed_force_n
-        )
-        rocks = getattr(self.backend, "rocks", None)
-        if callable(rocks):
-            drawn = rocks()
-            if len(drawn) != self._rocks_drawn:
-                preview.show_rocks(drawn)
-                self._rocks_drawn = len(drawn)
-        paths = getattr(self.backend, "paths", None)
-        if callable(paths):
-            for name, points in paths().items():
-                pts = np.asarray(points)
-                key = (len(pts), tuple(pts[-1]) if len(pts) else ())
-                if len(pts) >= 2 and self._paths_drawn.get(name) != key:
-                    preview.show_path(name, pts)
-                    self._paths_drawn[name] = key
 
 
 class _SessionCycle:
@@ -382,14 +397,9 @@ class _SessionCycle:
             st.report = None if self.reported is None else _plain(self.reported)
             st.cycles += 1
         now = time.monotonic()
-        if s.preview is not None and s._view_ok and now - self.last_viz >= s.viz_period:
+        if s._view is not None and now - self.last_viz >= s.viz_period:
             self.last_viz = now
-            try:
-                s._draw(sample, force)
-            except Exception as err:  # the view is not worth the machine: drop it
-                log.exception("preview update failed; the live 3-D view stops")
-                s._event(sample.time, "fault", f"3-D view stopped: {err}")
-                s._view_ok = False
+            s._view.offer(sample.q, force)  # drawn on the view's own thread
 
 
 def _plain(value: Any) -> Any:
