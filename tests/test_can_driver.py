@@ -137,7 +137,9 @@ def test_realtime_paces_the_cycle(tmp_path: Path) -> None:
         run_loop(plant, SineController(boom.nq), n)
         elapsed = time.monotonic() - t0
         assert plant.fault is None, plant.fault
-    assert elapsed >= (n - 1) * plant.control_period  # waits for the cycle, never runs ahead
+    # waits for the cycle, never runs ahead: a lower bound only (a busy machine makes it longer);
+    # the first cycle may meet a SYNC already due and a late periodic timer may catch up once
+    assert elapsed >= (n - 2) * plant.control_period
     # the controller heartbeat goes out from python-can's periodic task, and is logged too
     ids = [f.arbitration_id for f in read_log(tmp_path / "rt.asc")]
     assert ids.count(0x701) >= 2
