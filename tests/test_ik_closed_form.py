@@ -159,3 +159,52 @@ def test_not_thesis_structure_is_model_error() -> None:
         pytest.skip("the model layer already rejects this boom")
     with pytest.raises(ModelError, match="parallel"):
         ClosedFormIK(b)
+
+
+def _pedestal(text: str, height: float) -> str:
+    """The boom with its slew bearing on a pedestal of ``height`` (m): the slew joint raised."""
+    old = '<origin xyz="0 0 0" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>'
+    assert text.count(old) == 1
+    return text.replace(old, f'<origin xyz="0 0 {height}" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>')
+
+
+def test_pedestal_under_the_slew_bearing_is_part_of_the_height() -> None:
+    """Issue 14: the pivot height was measured from the slew origin but solved in the base frame."""
+    b = Boom.from_xml(_pedestal(urdf_path("x88_540r").read_text(), 1.0))
+    ik = ClosedFormIK(b)
+    rng = np.random.default_rng(7)
+    for q in rng.uniform(b.q_lower, b.q_upper, (50, 4)):
+        assert ik.geometry.forward(q) == pytest.approx(b.tool_position(q), abs=1e-9)
+    q = b.neutral()
+    p = b.tool_position(q)
+    q_back = ik.solve(p, b.tool_pitch(q), check_limits=False)
+    assert b.tool_position(q_back) == pytest.approx(p, abs=1e-9)
+
+
+def test_load_check_names_a_closed_form_that_disagrees_with_the_model() -> None:
+    import dataclasses
+
+    from breaker.kinematics.closed_form import verify_against_model
+
+    b = boom("x88_540r")
+    wrong = dataclasses.replace(ClosedFormIK(b).geometry, d1=ClosedFormIK(b).geometry.d1 - 1.0)
+    with pytest.raises(ModelError, match=r"differs from the model by 1 m"):
+        verify_against_model(b, wrong)
+
+
+def test_a_boom_the_closed_form_does_not_fit_falls_back_to_qp_said_once(caplog: pytest.LogCaptureFixture) -> None:
+    from breaker.control.sequence.assembly import default_ik
+    from breaker.control.sequence.config import SequenceConfig
+    from breaker.model.site import default_site
+
+    text = urdf_path("x88_540r").read_text().replace('<origin xyz="0.3 2.45 0"', '<origin xyz="0.3 2.45 0.2"')
+    b = Boom.from_xml(text.replace('robot name="x88_540r"', 'robot name="x88_offset_tool"'))
+    with pytest.raises(ModelError, match="tool tip in the boom plane"):
+        ClosedFormIK(b)
+    site, config = default_site("x88_540r"), SequenceConfig()
+    with caplog.at_level("WARNING", logger="breaker.control.sequence.assembly"):
+        first = default_ik(b, site, config)
+        default_ik(b, site, config)
+    assert getattr(first, "seed", "missing") is None  # the QP IK, not seeded by a closed form
+    said = [r for r in caplog.records if "x88_offset_tool" in r.getMessage()]
+    assert len(said) == 1 and "QP IK" in said[0].getMessage()

@@ -50,7 +50,8 @@ class ArmGeometry:
     """The planar-arm parameters of a boom of the thesis' structure (m, rad).
 
     Attributes:
-        d1: Lift pivot height above the base frame origin (m).
+        d1: Lift pivot height above the base frame origin (m), a pedestal under the slew
+            bearing included.
         L1: Lift pivot radial offset, positive behind the slew axis (m).
         lateral: Offset of the boom plane from the slew axis (m); 0 for the thesis' boom.
         L2: Lift pivot to tilt pivot (m).
@@ -155,8 +156,9 @@ class ArmGeometry:
         dr, dz = rt - r4, zt - z4
         L4 = dr * math.cos(phi0) + dz * math.sin(phi0)
         L6 = -dr * math.sin(phi0) + dz * math.cos(phi0)
+        # heights are measured from the slew joint's origin; the IK solves in the base frame
         return cls(
-            d1=z2, L1=-r2, lateral=lateral, L2=L2, L3=L3, L4=L4, L6=L6,
+            d1=z2 + float(origin[2]), L1=-r2, lateral=lateral, L2=L2, L3=L3, L4=L4, L6=L6,
             slew_sign=slew_sign, slew_zero=math.atan2(float(e_r[1]), float(e_r[0])),
             signs=(signs[0], signs[1], signs[2]), offsets=(off2, off3, phi0),
         )  # fmt: skip
@@ -198,19 +200,74 @@ def _joint_axis(model: pin.Model, j: int) -> np.ndarray:
     raise ModelError(f"joint '{model.names[j]}'", short, "closed-form IK needs revolute joints")
 
 
+#: Joint-box samples on which the closed form is checked against the model at load.
+VERIFY_SAMPLES = 64
+#: Largest tool-tip (m) and pitch (rad) disagreement with the model accepted at load.
+VERIFY_TOL = 1e-6
+
+
+def verify_against_model(boom: Boom, geometry: ArmGeometry, samples: int = VERIFY_SAMPLES) -> float:
+    """Check the closed-form FK against the model's (Pinocchio's) over the joint box.
+
+    The box's corners' neighbourhood and interior are sampled (a fixed low-discrepancy set,
+    so the check is repeatable); at each sample the tool tip and pitch must agree.
+
+    Returns:
+        The largest tool-tip disagreement (m).
+
+    Raises:
+        ModelError: A sample disagrees by more than :data:`VERIFY_TOL`, naming the
+            configuration and the disagreement.
+    """
+    lo, hi = boom.q_lower, boom.q_upper
+    u = _halton(samples, boom.nq)
+    worst = 0.0
+    for q in lo + u * (hi - lo):
+        p_model = boom.tool_position(q)
+        err = float(np.linalg.norm(geometry.forward(q) - p_model))
+        dpitch = abs(_wrap(geometry.dh_angles(q)[3] - boom.tool_pitch(q)))
+        if err > VERIFY_TOL or dpitch > VERIFY_TOL:
+            raise ModelError(
+                "robot",
+                np.round(q, 6).tolist(),
+                f"closed-form FK differs from the model by {err:.6g} m and {dpitch:.3g} rad "
+                "in pitch at these joint angles",
+            )
+        worst = max(worst, err)
+    return worst
+
+
+def _halton(n: int, dim: int) -> np.ndarray:
+    """The first ``n`` points of the Halton sequence in ``[0, 1)^dim`` (bases 2, 3, 5, ...)."""
+    primes = (2, 3, 5, 7, 11, 13, 17, 19, 23, 29)[:dim]
+    out = np.zeros((n, dim))
+    for d, base in enumerate(primes):
+        for i in range(n):
+            f, k, x = 1.0, i + 1, 0.0
+            while k:
+                f /= base
+                x += f * (k % base)
+                k //= base
+            out[i, d] = x
+    return out
+
+
 class ClosedFormIK:
     """The thesis' algebraic IK (elbow-up branch) for a boom of its structure.
 
     Args:
-        boom: The boom; its geometry is read by :meth:`ArmGeometry.from_boom`.
+        boom: The boom; its geometry is read by :meth:`ArmGeometry.from_boom` and checked
+            against the model by :func:`verify_against_model`.
 
     Raises:
-        ModelError: The boom is not of the thesis' structure.
+        ModelError: The boom is not of the thesis' structure, or the closed form does not
+            reproduce the model's forward kinematics.
     """
 
     def __init__(self, boom: Boom):
         self.boom = boom
         self.geometry = ArmGeometry.from_boom(boom)
+        verify_against_model(boom, self.geometry)
 
     def solve(
         self,

@@ -8,6 +8,7 @@ checked for stability.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from typing import Protocol
@@ -27,6 +28,9 @@ from breaker.errors import ModelError
 from breaker.kinematics.closed_form import VERTICAL_PITCH, ClosedFormIK
 from breaker.model import Boom
 from breaker.model.site import Site
+
+_log = logging.getLogger(__name__)
+_FALLBACK_SAID: set[str] = set()
 
 
 class PoseSolver(Protocol):
@@ -100,8 +104,11 @@ def default_ik(boom: Boom, site: Site, config: SequenceConfig) -> PoseSolver:
     seeded on large moves by the boom's closed form where the boom has the thesis' structure."""
     try:
         seed: ClosedFormIK | None = ClosedFormIK(boom)
-    except ModelError:  # not of the thesis' structure: large moves seeded by the slew alone
+    except ModelError as err:  # not of the thesis' structure: large moves seeded by the slew alone
         seed = None
+        if boom.name not in _FALLBACK_SAID:  # said once per boom, not at every assembly
+            _FALLBACK_SAID.add(boom.name)
+            _log.warning("boom %r: closed-form IK does not fit (%s); the QP IK alone", boom.name, err)
     floor = site.floor_z_m - config.ik_floor_offset_m
     return QpPoseSolver(boom, np.array(site.standby_q, float), config.dt, floor, seed=seed)
 
