@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 import breaker
 from breaker.errors import InvalidParameter, MalformedFrame, ModelError
+from breaker.model import Boom, urdf_path
 from breaker.plants.can import CanDatabase, bus_load
 from breaker.plants.can.busload import frame_bits
 from breaker.plants.can.crc import crc8, frame_crc
@@ -124,14 +125,36 @@ def test_unknown_and_extended_identifiers_are_malformed() -> None:
         REF.decode(REF.sync.frame_id, b"\x01", is_extended=True)
 
 
-def test_encode_clips_to_representable_and_keeps_implausible() -> None:
+def test_encode_refuses_unrepresentable_flags_saturation_and_keeps_implausible() -> None:
     m = REF.message("ChamberPressures1")
     sig = m.signals[0]
     _, hi = plausible_range(sig)
     d = REF.decode(m.frame_id, REF.encode(m, {sig.name: hi + 5e6}))
     assert d.values[sig.name] > hi  # an implausible reading still goes on the wire
-    d = REF.decode(m.frame_id, REF.encode(m, {sig.name: 1e12}))
+    with pytest.raises(InvalidParameter, match=f"{m.name}.{sig.name}"):
+        REF.encode(m, {sig.name: 1e12})
+    before = REF.saturated.get(f"{m.name}.{sig.name}", 0)
+    d = REF.decode(m.frame_id, REF.encode(m, {sig.name: 1e12}, saturate=True))
     assert d.values[sig.name] == physical_range(sig)[1]
+    assert REF.saturated[f"{m.name}.{sig.name}"] == before + 1
+
+
+def test_a_joint_range_the_encoder_signal_cannot_carry_is_refused_naming_it() -> None:
+    """Issue 14: the breaker encoder covers [-2 pi, 0]; a range -0.05..1.25 went out as 0xFFFFFF."""
+    text = urdf_path("x88_540r").read_text()
+    old = '<limit lower="-3.46" upper="-1.659"'
+    assert text.count(old) == 1
+    b = Boom.from_xml(text.replace(old, '<limit lower="-0.05" upper="1.25"'))
+    with pytest.raises(ModelError, match=r"EncoderBreakerPosition.*Position.*joint 'breaker' range") as err:
+        CanDatabase.from_file(urdf_path("x88_540r").parent / "breaker_canopen.dbc", b)
+    assert "\n" not in str(err.value)
+
+
+def test_a_pressure_range_the_signal_cannot_carry_is_refused_naming_it() -> None:
+    text = urdf_path("x88_540r").read_text().replace('relief_pressure="23.0e6"', 'relief_pressure="35.0e6"')
+    b = Boom.from_xml(text)
+    with pytest.raises(ModelError, match=r"signal 'PressureA.*pressure range tank..relief"):
+        CanDatabase.from_file(urdf_path("x88_540r").parent / "breaker_canopen.dbc", b)
 
 
 # ------------------------------------------------------------------ bus load

@@ -29,6 +29,7 @@ control period.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -38,9 +39,11 @@ from typing import Any, cast
 import cantools
 from cantools.database.can import Database, Message, Signal
 
-from breaker.errors import MalformedFrame, ModelError
+from breaker.errors import InvalidParameter, MalformedFrame, ModelError
 from breaker.model import Boom
 from breaker.plants.can.crc import frame_crc
+
+log = logging.getLogger(__name__)
 
 #: The DBC node that the driver (the controller) is.
 CONTROLLER = "Controller"
@@ -205,6 +208,8 @@ class CanDatabase:
             )
             for m in db.messages
         }
+        #: Times each signal ("Message.Signal") was saturated by :meth:`encode`.
+        self.saturated: dict[str, int] = {}
         bitrate = db.dbc.attributes.get("Baudrate") if db.dbc is not None else None
         #: Bit rate (bit/s) from the DBC attribute ``Baudrate`` (250 kbit/s if unset).
         self.bitrate = int(bitrate.value) if bitrate is not None else 250_000
@@ -289,6 +294,7 @@ class CanDatabase:
         for role in ("sync_counter", "enable", "hammer"):
             if (role, None) not in seen:
                 raise ModelError("DBC", role, f"no signal has this {ROLE_ATTRIBUTE}", self.path)
+        self._check_ranges()
         for m in self.db.messages:
             for s in m.signals:
                 srole = self._role(m, s.name)
@@ -298,6 +304,41 @@ class CanDatabase:
                 if srole == "counter" and (s.length != 4 or s.is_signed):
                     raise ModelError(f"message '{m.name}' signal '{s.name}'", f"{s.start}|{s.length}",
                                      "a counter signal must be 4 unsigned bits", self.path)
+
+    def _check_ranges(self) -> None:
+        """Every joint's range, every chamber's pressure range and the spool's travel fit the
+        signal carrying it (both what its bits can hold and the plausible minimum/maximum)."""
+        boom = self.boom
+        needed: dict[tuple[str, str], tuple[float, float, str]] = {}
+        for j, name in enumerate(boom.joint_names):
+            needed[("q", name)] = (float(boom.q_lower[j]), float(boom.q_upper[j]), f"joint '{name}' range (rad)")
+        try:
+            hyd = boom.hydraulics
+        except ModelError:  # a boom without hydraulics: only the joints are checked here
+            hyd = None
+        for name in boom.actuator_names:
+            needed[("spool", name)] = (-1.0, 1.0, f"actuator '{name}' spool travel")
+            if hyd is not None:
+                for role in ("p1", "p2"):
+                    needed[(role, name)] = (
+                        hyd.tank_pressure, hyd.relief_pressure, f"actuator '{name}' pressure range tank..relief (Pa)"
+                    )
+        for b in self.bindings:
+            need = needed.get((b.role, str(b.target)))
+            if need is None:
+                continue
+            sig = self.db.get_message_by_name(b.message).get_signal_by_name(b.signal)
+            rep, plaus = physical_range(sig), plausible_range(sig)
+            lo, hi = max(rep[0], plaus[0]), min(rep[1], plaus[1])
+            tol = 1e-9 * max(1.0, abs(need[0]), abs(need[1])) + abs(float(sig.scale))
+            if need[0] < lo - tol or need[1] > hi + tol:
+                raise ModelError(
+                    f"message '{b.message}' signal '{b.signal}'",
+                    f"[{lo:.6g}, {hi:.6g}]",
+                    f"cannot carry the {need[2]} [{need[0]:.6g}, {need[1]:.6g}]: widen the signal "
+                    "(offset, scale, minimum/maximum) or narrow the limit",
+                    self.path,
+                )
 
     def _role(self, m: Message, signal: str) -> str | None:
         for b in self.bindings:
@@ -352,26 +393,43 @@ class CanDatabase:
         return self._counter[m.frame_id] is not None
 
     # ------------------------------------------------------------ encode / decode
-    def encode(self, m: Message, values: Mapping[str, float], counter: int | None = None) -> bytes:
+    def encode(
+        self, m: Message, values: Mapping[str, float], counter: int | None = None, saturate: bool = False
+    ) -> bytes:
         """Encode a frame; fills in the alive counter and the CRC where the message has them.
 
-        Values are clipped to what the signal's bits can represent (not to the DBC's
-        plausible minimum/maximum, so implausible readings can still be sent); signals not
-        given are sent as 0 (raw) where 0 is representable.
+        A value the signal's bits cannot represent is refused (it would otherwise go out as
+        the nearest end of the range, a wrong reading nobody sees); with ``saturate`` it is
+        clipped as a sensor saturates, counted in :attr:`saturated` and logged once per signal.
+        Values inside the representable range but outside the DBC's plausible minimum/maximum
+        are sent as they are (implausible readings must reach the watchdog); signals not given
+        are sent as 0 (raw) where 0 is representable.
 
         Args:
             m: The message.
             values: Physical values by signal name.
             counter: The alive counter (0..15), for messages with one.
+            saturate: Clip unrepresentable values instead of refusing them.
+
+        Raises:
+            InvalidParameter: A value is outside what its signal can represent (and not
+                ``saturate``).
         """
         full: dict[str, Any] = {}
         for name, lo, hi, default in self._encode_plan[m.frame_id]:
             v = values.get(name)
-            if v is None:
+            if v is None or not math.isfinite(v := float(v)):
                 full[name] = default
+            elif v < lo or v > hi:
+                if not saturate:
+                    raise InvalidParameter(f"{m.name}.{name}", v, f"a value the signal can represent, [{lo:.6g}, {hi:.6g}]")
+                key = f"{m.name}.{name}"
+                if key not in self.saturated:
+                    log.warning("CAN signal %s saturated: %.6g outside [%.6g, %.6g]", key, v, lo, hi)
+                self.saturated[key] = self.saturated.get(key, 0) + 1
+                full[name] = lo if v < lo else hi
             else:
-                v = float(v)
-                full[name] = (lo if v < lo else hi if v > hi else v) if math.isfinite(v) else default
+                full[name] = v
         cname = self._counter[m.frame_id]
         if cname is not None:
             full[cname] = int(counter or 0) & 0x0F

@@ -202,7 +202,7 @@ class VirtualBoomNode:
             data = self._frozen_data[name]
         else:
             vals = {k: v + self.offsets.get(f"{name}.{k}", 0.0) for k, v in values.items()}
-            data = self.db.encode(m, vals, counter)
+            data = self.db.encode(m, vals, counter, saturate=True)  # a sensor saturates
             self._frozen_data[name] = data
         try:
             self.bus.send(can.Message(arbitration_id=m.frame_id, data=data, is_extended_id=False))
