@@ -220,7 +220,7 @@ def verify_against_model(boom: Boom, geometry: ArmGeometry, samples: int = VERIF
             configuration and the disagreement.
     """
     lo, hi = boom.q_lower, boom.q_upper
-    u = _halton(samples, boom.nq)
+    u = halton(samples, boom.nq)
     worst = 0.0
     for q in lo + u * (hi - lo):
         p_model = boom.tool_position(q)
@@ -237,7 +237,7 @@ def verify_against_model(boom: Boom, geometry: ArmGeometry, samples: int = VERIF
     return worst
 
 
-def _halton(n: int, dim: int) -> np.ndarray:
+def halton(n: int, dim: int) -> np.ndarray:
     """The first ``n`` points of the Halton sequence in ``[0, 1)^dim`` (bases 2, 3, 5, ...)."""
     primes = (2, 3, 5, 7, 11, 13, 17, 19, 23, 29)[:dim]
     out = np.zeros((n, dim))

@@ -1,0 +1,187 @@
+"""Everything any layer reads from a boom's files, checked at once (``breaker check``).
+
+Loading a :class:`~breaker.model.Boom` validates the URDF and its ``breaker:`` metadata; the
+other layers read more, later: the hydraulics (the simulator and the controller), the CAN
+database (the driver), the position-control gains (the controller), the vertical-hammer
+workspace (the sequence), the cylinders' strokes anywhere in the joint box, and the site. Each
+check here raises the project's error naming the element at fault, so a boom maker hears about
+a problem from ``breaker check`` instead of from a run that fails or, worse, a run that goes
+wrong quietly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from breaker.control.filtered_p import FilteredPGains, gains_from_boom
+from breaker.errors import ModelError, SiteError
+from breaker.kinematics.closed_form import halton
+from breaker.model import Boom
+from breaker.model.hydraulics import Hydraulics
+from breaker.model.site import Site
+from breaker.plants.can import CanDatabase
+
+#: Plausible distance (m) of a breaker boom's tool tip from its base, and of its cylinder bores.
+REACH_RANGE_M = (0.5, 40.0)
+BORE_RANGE_M = (0.02, 1.0)
+#: Joint-box samples (besides the box's corners) on which the strokes are checked.
+BOX_SAMPLES = 1024
+#: Largest angle (rad) of the tool axis from vertical accepted as "the hammer can hang vertical".
+VERTICAL_TOL_RAD = 1e-3
+
+
+@dataclass(frozen=True)
+class Audit:
+    """What :func:`audit` read and found.
+
+    Attributes:
+        boom: The boom.
+        hydraulics: Its hydraulics.
+        can: Its CAN database.
+        gains: Its position-control gains.
+        reach_m: Largest tool-tip distance from the base over the joint box (m).
+        box_samples: Joint-box configurations the strokes were checked at.
+        site: The site, when one was given.
+    """
+
+    boom: Boom
+    hydraulics: Hydraulics
+    can: CanDatabase
+    gains: FilteredPGains
+    reach_m: float
+    box_samples: int
+    site: Site | None
+
+    def summary(self) -> str:
+        """One line: what was checked."""
+        b = self.boom
+        site = f", site '{self.site.name}'" if self.site is not None else ""
+        return (
+            f"boom '{b.name}', {b.nq} joints ({', '.join(b.joint_names)}), {len(b.actuators)} actuators; "
+            f"hydraulics, DBC ({len(self.can.bindings)} bound signals), gains, vertical-hammer workspace, "
+            f"strokes at {self.box_samples} joint-box samples, reach {self.reach_m:.2f} m{site}"
+        )
+
+
+def box_samples(boom: Boom, n: int = BOX_SAMPLES) -> np.ndarray:
+    """The joint box's corners and ``n`` Halton points inside it (rad), shape (2^nq + n, nq)."""
+    lo, hi = boom.q_lower, boom.q_upper
+    corners = np.array([[hi[j] if (k >> j) & 1 else lo[j] for j in range(boom.nq)] for k in range(2**boom.nq)])
+    return np.vstack([corners, lo + halton(n, boom.nq) * (hi - lo)])
+
+
+def check_sizes(boom: Boom, qs: np.ndarray) -> float:
+    """Tool reach and cylinder bores of plausible size (a file in millimetres is caught).
+
+    Returns:
+        The largest tool-tip distance from the base over ``qs`` (m).
+
+    Raises:
+        ModelError: The reach or a bore is out of :data:`REACH_RANGE_M` / :data:`BORE_RANGE_M`.
+    """
+    reach = max(float(np.linalg.norm(boom.tool_position(q))) for q in qs)
+    hint = "; URDF lengths are metres (a file in millimetres is 1000 times too large)"
+    if not REACH_RANGE_M[0] <= reach <= REACH_RANGE_M[1]:
+        raise ModelError(
+            f"tool '{boom.description.tool_link}'",
+            round(reach, 3),
+            f"tool tip up to {reach:.4g} m from the base: implausible for a breaker boom "
+            f"({REACH_RANGE_M[0]:g}..{REACH_RANGE_M[1]:g} m){hint}",
+        )
+    for spec in boom.description.actuators:
+        if spec.kind == "cylinder" and not BORE_RANGE_M[0] <= spec.bore_m <= BORE_RANGE_M[1]:
+            raise ModelError(
+                f"actuator '{spec.name}' breaker:bore",
+                spec.bore_m,
+                f"bore {spec.bore_m:.4g} m is implausible ({BORE_RANGE_M[0]:g}..{BORE_RANGE_M[1]:g} m){hint}",
+            )
+    return reach
+
+
+def check_vertical(boom: Boom, qs: np.ndarray) -> np.ndarray:
+    """The hammer can hang vertical (tool axis along -Z) somewhere inside the joint limits.
+
+    Returns:
+        A configuration (rad) with the tool axis vertical.
+
+    Raises:
+        ModelError: Nowhere in the joint box does the tool axis point down, naming the axis
+            and how near vertical it gets.
+    """
+
+    def up(q: np.ndarray) -> float:
+        return 1.0 + float(boom.tool_axis(q)[2])  # 0 when the axis points straight down
+
+    best = min(qs, key=up)
+    res = minimize(up, best, method="L-BFGS-B", bounds=list(zip(boom.q_lower, boom.q_upper, strict=True)))
+    q = np.asarray(res.x if res.fun < up(best) else best, dtype=float)
+    angle = math.acos(max(-1.0, min(1.0, -float(boom.tool_axis(q)[2]))))
+    if angle > VERTICAL_TOL_RAD:
+        axis = boom.description.tool_axis
+        raise ModelError(
+            "breaker:tool",
+            list(axis),
+            f"no vertical-hammer workspace: within the joint limits the tool axis comes no nearer "
+            f"than {math.degrees(angle):.1f} deg to pointing down (the axis is in the tool link's "
+            "frame; is its sign right?)",
+        )
+    return q
+
+
+def check_strokes_over_box(boom: Boom, qs: np.ndarray) -> None:
+    """Every actuator's stroke stays inside its limits everywhere in the joint box.
+
+    A cylinder spanning several joints (eyes not on its joint's parent and child) depends on
+    other joints too, so the whole box is sampled, not one joint at a time.
+
+    Raises:
+        ModelError: An actuator leaves its stroke limits, naming it, the worst stroke, a joint
+            configuration where that happens and the share of the samples that do.
+    """
+    c = np.array([boom.strokes(q) for q in qs])
+    for k, act in enumerate(boom.actuators):
+        tol = 1e-6
+        out = (c[:, k] < act.lower - tol) | (c[:, k] > act.upper + tol)
+        if out.any():
+            over = np.maximum(act.lower - c[:, k], c[:, k] - act.upper)
+            i = int(np.argmax(over))
+            raise ModelError(
+                f"actuator '{act.name}'",
+                round(float(c[i, k]), 4),
+                f"stroke leaves [{act.lower:.4g}, {act.upper:.4g}] in {100.0 * out.mean():.1f} % of the "
+                f"joint box, worst at q = {np.round(qs[i], 3).tolist()} rad",
+            )
+
+
+def check_site(site: Site, boom: Boom) -> None:
+    """The site is laid out for this boom and its poses fit it.
+
+    Raises:
+        SiteError: The site's ``boom`` names another boom, or a pose does not fit.
+    """
+    if site.boom != boom.name:
+        raise SiteError("boom", site.boom, f"the site is laid out for another boom than '{boom.name}'", site.path)
+    site.check_boom(boom)
+
+
+def audit(boom: Boom, site: Site | None = None) -> Audit:
+    """Run every check on a loaded boom (and its site).
+
+    Raises:
+        ModelError: The boom's hydraulics, DBC, gains, sizes, workspace or strokes are at fault.
+        SiteError: The site does not belong to or fit the boom.
+    """
+    hydraulics = boom.hydraulics
+    can = CanDatabase.for_boom(boom)
+    gains = gains_from_boom(boom)
+    qs = box_samples(boom)
+    reach = check_sizes(boom, qs)
+    check_strokes_over_box(boom, qs)
+    check_vertical(boom, qs[:: max(1, len(qs) // 256)])
+    if site is not None:
+        check_site(site, boom)
+    return Audit(boom, hydraulics, can, gains, reach, len(qs), site)
