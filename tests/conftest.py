@@ -1,7 +1,8 @@
-"""Shared fixtures: both shipped booms, random configurations within limits."""
+"""Shared fixtures: every shipped boom, random configurations within limits."""
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -11,11 +12,12 @@ from hypothesis import settings
 from hypothesis import strategies as st
 
 import breaker
+from breaker.model import boom_names
 
 settings.register_profile("default", max_examples=40, deadline=None)
 settings.load_profile("default")
 
-BOOMS = ("x88_540r", "mc_compact")
+BOOMS = boom_names()
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -86,15 +88,40 @@ class Xml:
         assert el is not None
         return el
 
+    def plain(self) -> bool:
+        """True for plain URDF frames (no joint origin rotated), False for the DH layout."""
+        for el in self.root.findall("joint/origin"):
+            if any(float(x) != 0.0 for x in el.get("rpy", "0 0 0").split()):
+                return False
+        return True
+
     def dh(self) -> dict[str, float]:
-        """L1, d1, L2, L3, L4, L6 of the thesis' Table 2.1 from the joint origins."""
+        """L1, d1, L2, L3, L4, L6 of the thesis' Table 2.1 from the joint origins, and ``phi0``,
+        the pitch at zero joint angles (phi = theta2 + theta3 + theta4 + phi0).
+
+        DH-layout files (thesis Table 2.1) have phi0 = 0 and the tool offset along x4, y4. In a
+        file with plain frames (every link frame parallel to the base at zero angles, joints
+        about -Y) the tool frame is parallel to the hammer's, so the pitch at zero angles is the
+        tool axis' angle in the x-z plane less pi/2, and (L4, L6) is the tool offset (x, z)
+        turned by -phi0.
+        """
         lift = self.joint_origin("lift")
         tool = self.joint_origin("tool")
+        d1 = self.joint_origin("slew")[2] + lift[2]
+        if not self.plain():
+            return {"L1": -lift[0], "d1": d1, "L2": self.joint_origin("tilt")[0],
+                    "L3": self.joint_origin("breaker")[0], "L4": tool[0], "L6": tool[1], "phi0": 0.0}
+        el = self.root.find(f"{self.NS}tool")
+        assert el is not None
+        axis = [float(x) for x in str(el.get("axis")).split()]
+        phi0 = math.atan2(axis[2], axis[0]) - 0.5 * math.pi
+        tx, tz = tool[0], tool[2]
         return {
             "L1": -lift[0],
-            "d1": lift[2],
+            "d1": d1,
             "L2": self.joint_origin("tilt")[0],
             "L3": self.joint_origin("breaker")[0],
-            "L4": tool[0],
-            "L6": tool[1],
+            "L4": tx * math.cos(phi0) + tz * math.sin(phi0),
+            "L6": -tx * math.sin(phi0) + tz * math.cos(phi0),
+            "phi0": phi0,
         }

@@ -16,8 +16,9 @@ from tests.conftest import Xml, unit_cube, within_limits
 def _eyes_in_joint_plane(boom: breaker.Boom, cyl: Cylinder) -> tuple[np.ndarray, np.ndarray]:
     """Base and rod eye in the driven joint's frame at theta = 0, from the URDF numbers only.
 
-    All joints of these booms rotate about their frame's z axis; the joint origin has rpy
-    (pi/2, 0, 0) for the lift and none for tilt and breaker (independent of our reader).
+    All joints of the DH-layout booms rotate about their frame's z axis; the joint origin has
+    rpy (pi/2, 0, 0) for the lift and none for tilt and breaker. In plain-frame files every
+    joint turns about -Y of an unrotated frame (independent of our reader).
     """
     xml = Xml(boom.name)
     el = xml.actuator(cyl.name)
@@ -26,10 +27,12 @@ def _eyes_in_joint_plane(boom: breaker.Boom, cyl: Cylinder) -> tuple[np.ndarray,
         for e in el.findall(f"{xml.NS}eye")
     }
     origin = xml.joint_origin(cyl.joint)
-    base = eyes["base"] - origin
+    base, rod = eyes["base"] - origin, eyes["rod"]
+    if xml.plain():  # joints about -Y: the joint plane's (x, y, z) is the link's (x, z, -y)
+        return np.array([base[0], base[2], -base[1]]), np.array([rod[0], rod[2], -rod[1]])
     if cyl.joint == "lift":  # Rx(pi/2)^T: (x, y, z) -> (x, z, -y)
         base = np.array([base[0], base[2], -base[1]])
-    return base, eyes["rod"]
+    return base, rod
 
 
 @given(u=unit_cube(4))

@@ -18,7 +18,7 @@ G0 = 9.81
 def thesis_tool_position(q: np.ndarray, p: dict[str, float]) -> np.ndarray:
     """Thesis section 2.1: p_x, p_y, p_z of the tool tip."""
     t1, t2, t3, t4 = q
-    phi = t2 + t3 + t4
+    phi = t2 + t3 + t4 + p.get("phi0", 0.0)
     reach = (
         -p["L1"]
         + p["L2"] * cos(t2)
@@ -52,7 +52,7 @@ def test_reference_boom_matches_the_parameter_sheet() -> None:
     """urdf/x88_540r.urdf carries the numbers of shared/reference-boom.md."""
     xml = Xml("x88_540r")
     assert xml.dh() == pytest.approx(
-        {"L1": 0.40, "d1": 1.20, "L2": 2.80, "L3": 2.20, "L4": 0.30, "L6": 2.45}
+        {"L1": 0.40, "d1": 1.20, "L2": 2.80, "L3": 2.20, "L4": 0.30, "L6": 2.45, "phi0": 0.0}
     )
     masses = [xml.link_mass(xml.child(j)) for j in ("slew", "lift", "tilt", "breaker")]
     assert masses == [800, 900, 550, 2500]
@@ -81,7 +81,7 @@ def test_forward_kinematics_matches_yourdfpy(boom: breaker.Boom, u: np.ndarray) 
 def test_pitch_is_sum_of_planar_angles_and_axis_follows(boom: breaker.Boom, u: np.ndarray) -> None:
     q = within_limits(boom, u)
     s = boom.state(q)
-    phi = q[1] + q[2] + q[3]
+    phi = q[1] + q[2] + q[3] + Xml(boom.name).dh()["phi0"]
     assert s.pitch == pytest.approx(phi, abs=1e-12)
     # tool axis is y4 = (-sin phi) radial + (cos phi) z, thesis Table 2.1 row 5
     radial = np.array([cos(q[0]), sin(q[0]), 0.0])

@@ -13,13 +13,14 @@ from hypothesis import strategies as st
 
 import breaker
 from breaker.errors import InvalidParameter, MalformedFrame, ModelError
-from breaker.model import Boom, urdf_path
+from breaker.model import Boom, boom_names, urdf_path
 from breaker.plants.can import CanDatabase, bus_load
 from breaker.plants.can.busload import frame_bits
 from breaker.plants.can.crc import crc8, frame_crc
 from breaker.plants.can.database import dbc_path, physical_range, plausible_range, raw_range
+from tests.conftest import Xml
 
-BOOMS = ("x88_540r", "mc_compact")
+BOOMS = boom_names()
 _DB = {name: CanDatabase.for_boom(breaker.load_boom(name)) for name in BOOMS}
 REF = _DB["x88_540r"]
 MESSAGES = [m.name for m in REF.db.messages]
@@ -39,7 +40,8 @@ def test_every_joint_and_actuator_is_bound(name: str) -> None:
         assert a <= lo and hi <= b, (msg, a, b, lo, hi)
     assert db.period == pytest.approx(0.01)
     assert db.bitrate == 250_000
-    assert dbc_path(boom).name == "breaker_canopen.dbc"
+    can = Xml(name).root.find(f"{Xml.NS}can")
+    assert can is not None and dbc_path(boom) == urdf_path(name).parent / str(can.get("dbc"))
 
 
 def _strategy_for(sig: cantools.database.can.Signal) -> st.SearchStrategy[float]:

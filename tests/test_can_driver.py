@@ -23,13 +23,13 @@ from can_support import (  # noqa: F401
 import breaker
 from breaker.cli import main as cli_main
 from breaker.errors import InvalidParameter, PlantError, PlantFault
-from breaker.model import default_site
+from breaker.model import boom_names, default_site
 from breaker.plants import run_loop
 from breaker.plants.can import CanConfig, CanDatabase, CanPlant, VirtualBoomNode, bus_load, read_log
 from breaker.plants.sim import Simulator
 from breaker.signals import Command
 
-BOOMS = ("x88_540r", "mc_compact")
+BOOMS = boom_names()
 
 
 def _lockstep(**kw: object) -> CanConfig:

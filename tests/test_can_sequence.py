@@ -11,6 +11,7 @@ from can_support import channel, no_open_buses  # noqa: F401
 
 import breaker
 from breaker.control.sequence import BreakingSequence
+from breaker.model import boom_names
 from breaker.model.site import default_site
 from breaker.plants.can import CanConfig, CanPlant, LogReplayPlant, VirtualBoomNode
 from breaker.plants.sim import Simulator
@@ -33,7 +34,7 @@ TOLERANCE = {
 }
 
 
-@pytest.mark.parametrize("name", ["x88_540r", "mc_compact"])
+@pytest.mark.parametrize("name", boom_names())
 def test_sequence_over_can_gives_the_direct_report_and_replays(tmp_path: Path, name: str) -> None:
     boom = breaker.load_boom(name)
     site = default_site(boom.name)

@@ -8,9 +8,9 @@ from hypothesis import strategies as st
 
 from breaker.control.force_estimator import ForceEstimator
 from breaker.errors import InvalidParameter
-from breaker.model import load_boom
+from breaker.model import boom_names, load_boom
 
-BOOMS = {name: load_boom(name) for name in ("x88_540r", "mc_compact")}
+BOOMS = {name: load_boom(name) for name in boom_names()}
 
 
 def _pressures_for(boom, q, force, a=None):

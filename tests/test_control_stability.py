@@ -17,6 +17,7 @@ from breaker.control.stability import (
     worst_environment,
 )
 from breaker.errors import InvalidParameter, UnstableImpedance
+from breaker.model import boom_names
 
 THESIS = TargetImpedance.design(1e6, 4 * math.pi, 1.5)
 
@@ -137,7 +138,7 @@ def test_tool_compliance_against_the_simulator():
     from breaker.plants.sim import SimConfig, Simulator
     from breaker.signals import Command
 
-    for name in ("x88_540r", "mc_compact"):
+    for name in boom_names():
         boom, site = load_boom(name), default_site(name)
         q = np.array(site.standby_q)
         # both chambers pre-loaded, so that neither reaches tank pressure (the anti-cavitation

@@ -45,10 +45,10 @@ from breaker.identification.regressor import (
     torque_difference_matrix,
 )
 from breaker.identification.synthetic import synthetic_log, true_torques
-from breaker.model import Boom
+from breaker.model import Boom, boom_names
 from breaker.model.hydraulics import read_hydraulics
 
-BOOMS = ["x88_540r", "mc_compact"]
+BOOMS = list(boom_names())
 
 
 @functools.cache

@@ -21,11 +21,11 @@ from breaker.identification import (
 from breaker.identification.excitation import ExcitationLimits, design_excitation
 from breaker.identification.experiment import load_log, run_excitation
 from breaker.identification.force_check import check_force_estimates_moving
-from breaker.model import Boom
+from breaker.model import Boom, boom_names
 from breaker.model.hydraulics import read_hydraulics
 from breaker.plants.sim import Simulator
 
-BOOMS = ["x88_540r", "mc_compact"]
+BOOMS = list(boom_names())
 LIMITS = ExcitationLimits(velocity_fraction=0.6, joint_margin=0.1)
 
 

@@ -13,9 +13,10 @@ import breaker
 from breaker.errors import ModelError, UnreachableTarget
 from breaker.kinematics import ClosedFormIK
 from breaker.kinematics.closed_form import ArmGeometry
-from breaker.model import Boom, urdf_path
+from breaker.model import Boom, boom_names, urdf_path
+from tests.conftest import Xml
 
-BOOMS = ["x88_540r", "mc_compact"]
+BOOMS = list(boom_names())
 _BOOMS: dict[str, Boom] = {}
 
 
@@ -25,10 +26,10 @@ def boom(name: str) -> Boom:
     return _BOOMS[name]
 
 
-def _thesis_fk(g: ArmGeometry, q: np.ndarray) -> np.ndarray:
+def _thesis_fk(g: ArmGeometry, q: np.ndarray, phi0: float = 0.0) -> np.ndarray:
     """Thesis' tool position equation (Table 2.1 DH, elements (1..3, 4)) in DH angles."""
-    t1, t2, t3, t4 = q  # the reference booms' joint zeros are the DH zeros
-    phi = t2 + t3 + t4
+    t1, t2, t3, t4 = q  # the shipped booms' joint zeros are the DH zeros (pitch: + phi0)
+    phi = t2 + t3 + t4 + phi0
     reach = (
         -g.L1
         + g.L2 * math.cos(t2)
@@ -50,18 +51,20 @@ def _thesis_fk(g: ArmGeometry, q: np.ndarray) -> np.ndarray:
 def test_geometry_reproduces_pinocchio_through_thesis_equation(name: str) -> None:
     b = boom(name)
     g = ClosedFormIK(b).geometry
-    assert g.offsets == pytest.approx(
-        (0.0, 0.0, 0.0), abs=1e-12
-    )  # shipped URDFs follow the DH zeros
+    dh = Xml(name).dh()  # the file's own numbers, read with the standard library
+    assert g.offsets == pytest.approx((0.0, 0.0, dh["phi0"]), abs=1e-12)
+    assert (g.d1, g.L1, g.L2, g.L3, g.L4, g.L6) == pytest.approx(
+        (dh["d1"], dh["L1"], dh["L2"], dh["L3"], dh["L4"], dh["L6"]), abs=1e-12
+    )
     assert g.signs == (1.0, 1.0, 1.0) and g.lateral == pytest.approx(0.0, abs=1e-12)
     assert min(g.L2, g.L3, g.L6, g.d1) > 0.0
     rng = np.random.default_rng(1)
     for q in rng.uniform(b.q_lower, b.q_upper, (200, 4)):
         p = b.tool_position(q)
-        assert _thesis_fk(g, q) == pytest.approx(p, abs=1e-12)
+        assert _thesis_fk(g, q, dh["phi0"]) == pytest.approx(p, abs=1e-12)
         assert g.forward(q) == pytest.approx(p, abs=1e-12)
-        # pitch phi = theta2 + theta3 + theta4 (thesis Eq. 2.4)
-        assert _wrap(b.state(q).pitch - (q[1] + q[2] + q[3])) == pytest.approx(0.0, abs=1e-12)
+        # pitch phi = theta2 + theta3 + theta4 (thesis Eq. 2.4), + phi0 in plain frames
+        assert _wrap(b.state(q).pitch - (q[1] + q[2] + q[3] + dh["phi0"])) == pytest.approx(0.0, abs=1e-12)
 
 
 def _wrap(a: float) -> float:
@@ -135,8 +138,12 @@ def test_beyond_reach(name: str) -> None:
 def test_limits_make_targets_unreachable(name: str) -> None:
     b = boom(name)
     ik = ClosedFormIK(b)
-    # straight above the slew base: geometrically reachable but not inside the limits
-    target = np.array([0.2, 0.0, -0.3])
+    # the boom lowered past its lift limit, hammer vertical: geometrically reachable but not
+    # inside the limits
+    q_out = 0.5 * (b.q_lower + b.q_upper)
+    q_out[1] = b.q_lower[1] - 0.3
+    q_out[3] += -math.pi - b.tool_pitch(q_out)
+    target = b.tool_position(q_out)
     q = ik.solve(target, check_limits=False)
     assert b.tool_position(q) == pytest.approx(target, abs=1e-9)
     with pytest.raises(UnreachableTarget, match="outside") as info:

@@ -30,9 +30,9 @@ from breaker.kinematics import (
     make_backend,
 )
 from breaker.kinematics.stroke_map import StrokeMap
-from breaker.model import Boom, default_site
+from breaker.model import Boom, boom_names, default_site
 
-BOOMS = ["x88_540r", "mc_compact"]
+BOOMS = list(boom_names())
 THESIS_CELLS = [11, 35, 15, 31, 23]
 _BOOMS: dict[str, Boom] = {}
 

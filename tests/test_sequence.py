@@ -13,14 +13,14 @@ import pytest
 
 from breaker.control.sequence import BreakingSequence, Phase, SequenceConfig
 from breaker.errors import ControlError, UnknownName, UnreachableTarget
-from breaker.model import load_boom
+from breaker.model import boom_names, load_boom
 from breaker.model.site import default_site
 from breaker.plants.sim import Rock, SimConfig, Simulator
 from breaker.runs.report import REPORT_KEYS, build_report, meets
 from breaker.runs.scenario import default_rock, run_target
 
-BOOMS = {name: (load_boom(name), default_site(name)) for name in ("x88_540r", "mc_compact")}
-SUBSET = {"x88_540r": (11, 35, 64), "mc_compact": (12, 46, 63)}
+BOOMS = {name: (load_boom(name), default_site(name)) for name in boom_names()}
+SUBSET = {"x88_540r": (11, 35, 64), "mc_compact": (12, 46, 63), "pc_pedestal": (11, 36, 62)}
 #: Targets today's controller misses on the nominal plant (the drop of the tool after the
 #: break, which the report now measures against the planned reference): the robust-control
 #: issue's input. Every other target must be met.
@@ -182,7 +182,7 @@ def test_front_end_view_during_a_run():
     assert reach[35] is None and reach[61] is not None and "tilt" in reach[61]
 
 
-@pytest.mark.parametrize(("name", "dz"), [("x88_540r", 0.2), ("mc_compact", -0.12)])
+@pytest.mark.parametrize(("name", "dz"), [("x88_540r", 0.2), ("mc_compact", -0.12), ("pc_pedestal", 0.25)])
 def test_rock_taller_or_lower_than_expected(name, dz):
     boom, site = BOOMS[name]
     cell = 33

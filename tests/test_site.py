@@ -13,9 +13,10 @@ from hypothesis import strategies as st
 
 import breaker
 from breaker.errors import BreakerError, SiteError, UnknownName
+from breaker.model import boom_names
 from breaker.model.site import Site, default_site, load_site, site_names, sites_dir
 
-BOOMS = ["x88_540r", "mc_compact"]
+BOOMS = list(boom_names())
 
 
 def _base(path: Path) -> dict:

@@ -18,10 +18,10 @@ from hypothesis import strategies as st
 
 from breaker import load_boom, urdf_path
 from breaker.errors import InvalidParameter, UnknownName, VizError
-from breaker.model import Boom, default_site
+from breaker.model import Boom, boom_names, default_site
 from breaker.viz import COLORS, Preview
 
-BOOMS = ("x88_540r", "mc_compact")
+BOOMS = boom_names()
 ROOT = "/meshcat/breaker"
 _Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
 

@@ -12,6 +12,7 @@ from can_support import ScriptedPlant, SineController, channel, no_open_buses  #
 from breaker import load_boom, urdf_path
 from breaker.cli import main
 from breaker.errors import InvalidParameter
+from breaker.model import boom_names
 from breaker.plants import run_loop
 from breaker.plants.can import CanConfig, CanPlant, LogReplayPlant, VirtualBoomNode
 from breaker.viz import Preview, Scene
@@ -29,7 +30,7 @@ def _record(name: str, path: Path) -> list[np.ndarray]:
     return [np.asarray(s.q) for s in live.samples]
 
 
-@pytest.mark.parametrize("name", ["x88_540r", "mc_compact"])
+@pytest.mark.parametrize("name", boom_names())
 def test_replay_draws_the_recorded_motion(name: str, tmp_path: Path) -> None:
     log = tmp_path / "run.blf"
     q_live = _record(name, log)

@@ -10,13 +10,13 @@ import yourdfpy
 
 from breaker import load_boom, urdf_path
 from breaker.cli import main
-from breaker.model import default_site
+from breaker.model import boom_names, default_site
 from breaker.viz import Scene
 
 ROOT = "/meshcat/breaker"
 
 
-@pytest.mark.parametrize("name", ["x88_540r", "mc_compact"])
+@pytest.mark.parametrize("name", boom_names())
 def test_view_poses_the_boom_from_the_command_line(name: str, tmp_path: Path) -> None:
     boom = load_boom(name)
     q = 0.3 * boom.q_lower + 0.7 * boom.q_upper

@@ -14,7 +14,7 @@ import pytest
 
 from breaker import load_boom
 from breaker.errors import ModelError, SessionError
-from breaker.model import default_site
+from breaker.model import boom_names, default_site
 from breaker.plants.sim import Simulator
 from breaker.signals import Command, SensorSample
 from breaker.web import Session
@@ -48,7 +48,7 @@ def _machine(name: str) -> tuple[Simulator, SequenceOperator]:
     return simulated_machine(load_boom(name), default_site(name), cells=())
 
 
-@pytest.mark.parametrize("name", ["x88_540r", "mc_compact"])
+@pytest.mark.parametrize("name", boom_names())
 def test_a_fault_in_the_cycle_goes_to_the_safe_hold(name: str) -> None:
     sim, base = _machine(name)
     site = base.sequence.site

@@ -17,9 +17,10 @@ from breaker.kinematics.workspace import (
     plot_workspace,
     vertical_workspace,
 )
-from breaker.model import Boom, default_site
+from breaker.model import Boom, boom_names, default_site
+from tests.conftest import Xml
 
-BOOMS = ["x88_540r", "mc_compact"]
+BOOMS = list(boom_names())
 _BOOMS: dict[str, Boom] = {}
 _CELLS: dict[str, tuple] = {}
 
@@ -41,9 +42,10 @@ def _vertical_samples(b: Boom, n: int = 200) -> np.ndarray:
     breaker angle closing phi = -pi (thesis Eq. 2.4), inside all joint and stroke limits;
     positions from Pinocchio."""
     out = []
+    phi0 = Xml(b.name).dh()["phi0"]  # 0 in the DH layout
     for q2 in np.linspace(b.q_lower[1], b.q_upper[1], n):
         for q3 in np.linspace(b.q_lower[2], b.q_upper[2], n):
-            q4 = -math.pi - q2 - q3
+            q4 = -math.pi - phi0 - q2 - q3
             if not b.q_lower[3] <= q4 <= b.q_upper[3]:
                 continue
             q = np.array([0.0, q2, q3, q4])
