@@ -42,12 +42,18 @@ def test_bad_gains():
 
 
 def test_gains_from_the_urdf():
+    import re
+
     from breaker.control.filtered_p import gains_from_boom
+    from breaker.control.gain_design import design_gains
     from breaker.errors import ModelError
     from breaker.model import Boom, urdf_path
 
-    xml = urdf_path("mc_compact").read_text()
-    assert gains_from_boom(Boom.from_xml(xml), 2.0).gain == tuple(2.0 * k for k in THESIS_GAIN)
+    shipped = urdf_path("mc_compact").read_text()
+    xml = re.sub(r"\s*<!-- designed by `breaker tune`[^>]*-->\s*<breaker:position_control[^>]*/>", "", shipped)
+    assert "position_control" not in xml
+    designed = design_gains(Boom.from_xml(xml)).gains
+    assert gains_from_boom(Boom.from_xml(xml), 2.0).gain == tuple(2.0 * k for k in designed.gain)
     tagged = xml.replace(
         '<breaker:stroke min="1.00"',
         '<breaker:position_control gain="1.9" tau="0.3"/>\n    <breaker:stroke min="1.00"',
@@ -56,7 +62,7 @@ def test_gains_from_the_urdf():
     assert tagged != xml
     g = gains_from_boom(Boom.from_xml(tagged), 2.0)
     assert g.gain[1] == 1.9 and g.tau[1] == 0.3
-    assert g.gain[0] == 2.0 * THESIS_GAIN[0] and g.tau[0] == THESIS_TAU[0]
+    assert g.gain[0] == 2.0 * designed.gain[0] and g.tau[0] == designed.tau[0]
     bad = tagged.replace('gain="1.9"', 'gain="-1"')
     with pytest.raises(ModelError, match="position_control"):
         gains_from_boom(Boom.from_xml(bad))

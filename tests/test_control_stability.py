@@ -119,6 +119,7 @@ def test_rigid_contact_limit_matches_routh_hurwitz(w, zeta, K, kh):
 
 
 def test_sequence_refuses_an_unstable_contact_loop():
+    from breaker.control.filtered_p import FilteredPGains
     from breaker.control.sequence import BreakingSequence, SequenceConfig
     from breaker.model import load_boom
     from breaker.model.site import default_site
@@ -126,7 +127,9 @@ def test_sequence_refuses_an_unstable_contact_loop():
     boom, site = load_boom("x88_540r"), default_site("x88_540r")
     BreakingSequence(boom, site)  # the defaults are stable
     with pytest.raises(UnstableImpedance, match="right half-plane"):
-        BreakingSequence(boom, site, config=SequenceConfig(gain_scale=4.0, impedance_frequency=2.0))
+        # four times thesis Table 4.1's gains (the URDF's designed gains take precedence over gain_scale)
+        stiff = FilteredPGains((2.0, 2.8, 2.8, 2.4), (0.2228,) * 4)
+        BreakingSequence(boom, site, config=SequenceConfig(gains=stiff, impedance_frequency=2.0))
 
 
 def test_tool_compliance_against_the_simulator():

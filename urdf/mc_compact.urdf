@@ -114,6 +114,8 @@
                    overlap_retract="0.16" bandwidth="45" damping="0.75"/>
     <breaker:chambers dead_volume="2.0e-3" leakage="1e-13"/>
     <breaker:friction coulomb="10" static="15" stribeck_velocity="1.0" viscous="0.3"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="1.502" tau="0.1951"/>
   </breaker:actuator>
 
   <breaker:actuator name="lift_cylinder" kind="cylinder" joint="lift">
@@ -127,6 +129,8 @@
                    overlap_retract="0.22" bandwidth="45" damping="0.75"/>
     <breaker:chambers dead_volume="0.8e-3" leakage="1e-13"/>
     <breaker:friction coulomb="3000" static="4500" stribeck_velocity="0.01" viscous="6000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="2.33" tau="0.1951"/>
   </breaker:actuator>
 
   <breaker:actuator name="tilt_cylinder" kind="cylinder" joint="tilt">
@@ -140,6 +144,8 @@
                    overlap_retract="0.19" bandwidth="45" damping="0.75"/>
     <breaker:chambers dead_volume="0.8e-3" leakage="1e-13"/>
     <breaker:friction coulomb="2000" static="3000" stribeck_velocity="0.01" viscous="6000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="2.288" tau="0.1951"/>
   </breaker:actuator>
 
   <breaker:actuator name="breaker_cylinder" kind="cylinder" joint="breaker">
@@ -153,6 +159,8 @@
                    overlap_retract="0.18" bandwidth="45" damping="0.75"/>
     <breaker:chambers dead_volume="0.7e-3" leakage="1e-13"/>
     <breaker:friction coulomb="1200" static="1800" stribeck_velocity="0.01" viscous="6000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="2.338" tau="0.1951"/>
   </breaker:actuator>
 
   <!-- CAN message layout of this boom's sensors and valves (file beside this URDF) -->

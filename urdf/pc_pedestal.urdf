@@ -120,6 +120,8 @@
                    overlap_retract="0.19" bandwidth="40" damping="0.8"/>
     <breaker:chambers dead_volume="5.0e-3" leakage="1e-13"/>
     <breaker:friction coulomb="30" static="45" stribeck_velocity="1.0" viscous="0.8"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="0.885" tau="0.3014"/>
   </breaker:actuator>
 
   <!-- lift cylinder: a = 1.10, b = 1.90, 220/140 mm, push -->
@@ -133,6 +135,8 @@
                    overlap_retract="0.20" bandwidth="40" damping="0.8"/>
     <breaker:chambers dead_volume="1.6e-3" leakage="1e-13"/>
     <breaker:friction coulomb="7000" static="10500" stribeck_velocity="0.01" viscous="14000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="1.607" tau="0.3014"/>
   </breaker:actuator>
 
   <!-- tilt (arm) cylinder along the boom's top: a = 1.90, b = 0.60, 180/110 mm, push -->
@@ -146,6 +150,8 @@
                    overlap_retract="0.19" bandwidth="40" damping="0.8"/>
     <breaker:chambers dead_volume="1.4e-3" leakage="1e-13"/>
     <breaker:friction coulomb="5000" static="7500" stribeck_velocity="0.01" viscous="12000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="1.593" tau="0.3014"/>
   </breaker:actuator>
 
   <!-- breaker (hammer) cylinder, pull type: extending it turns the hammer negative;
@@ -160,6 +166,8 @@
                    overlap_retract="0.20" bandwidth="40" damping="0.8"/>
     <breaker:chambers dead_volume="1.2e-3" leakage="1e-13"/>
     <breaker:friction coulomb="3000" static="4500" stribeck_velocity="0.01" viscous="12000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="1.669" tau="0.3014"/>
   </breaker:actuator>
 
   <!-- CAN message layout of this boom (file beside this URDF) -->

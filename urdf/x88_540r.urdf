@@ -117,6 +117,8 @@
                    overlap_retract="0.18" bandwidth="40" damping="0.8"/>
     <breaker:chambers dead_volume="4.5e-3" leakage="1e-13"/>
     <breaker:friction coulomb="20" static="30" stribeck_velocity="1.0" viscous="0.5"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="1.184" tau="0.242"/>
   </breaker:actuator>
 
   <!-- lift cylinder: a = 0.70, b = 1.60, 180/110 mm, 1.30 .. 2.10 m eye to eye -->
@@ -131,6 +133,8 @@
                    overlap_retract="0.20" bandwidth="40" damping="0.8"/>
     <breaker:chambers dead_volume="1.2e-3" leakage="1e-13"/>
     <breaker:friction coulomb="5000" static="7500" stribeck_velocity="0.01" viscous="10000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="1.923" tau="0.242"/>
   </breaker:actuator>
 
   <!-- tilt (arm) cylinder: a = 1.60, b = 0.55, 140/90 mm, 1.25 .. 2.05 m -->
@@ -145,6 +149,8 @@
                    overlap_retract="0.19" bandwidth="40" damping="0.8"/>
     <breaker:chambers dead_volume="1.2e-3" leakage="1e-13"/>
     <breaker:friction coulomb="3500" static="5250" stribeck_velocity="0.01" viscous="10000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="1.942" tau="0.242"/>
   </breaker:actuator>
 
   <!-- breaker (hammer) cylinder: a = 1.20, b = 0.40, 125/80 mm, 0.95 .. 1.55 m -->
@@ -159,6 +165,8 @@
                    overlap_retract="0.20" bandwidth="40" damping="0.8"/>
     <breaker:chambers dead_volume="1.0e-3" leakage="1e-13"/>
     <breaker:friction coulomb="2000" static="3000" stribeck_velocity="0.01" viscous="10000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="1.937" tau="0.242"/>
   </breaker:actuator>
 
   <!-- CAN message layout of this boom's sensors and valves (file beside this URDF) -->

@@ -66,30 +66,30 @@ class FilteredPGains:
 
 
 def gains_from_boom(boom: Boom, scale: float = 1.0) -> FilteredPGains:
-    """Per-actuator gains from the boom's URDF, thesis Table 4.1 (times ``scale``) elsewhere.
+    """Per-actuator gains from the boom's URDF, designed from it where it gives none.
 
-    An actuator may carry ``<breaker:position_control gain="..." tau="..."/>`` (1/s, s); an
-    actuator without it takes the Table 4.1 entry of its position (times ``scale``) and the
-    Table 4.1 time constant.
+    An actuator may carry ``<breaker:position_control gain="..." tau="..."/>`` (1/s, s), as
+    ``breaker tune --write`` puts there; an actuator without it takes the gain designed by
+    :func:`breaker.control.gain_design.design_gains` (times ``scale``) and its time constant.
 
     Raises:
-        ModelError: An attribute is not a positive number.
-        InvalidParameter: The boom has more actuators than Table 4.1 entries and lacks gains.
+        ModelError: An attribute is not a positive number, or the gains must be designed and
+            the URDF lacks the hydraulic elements.
     """
-    n = len(boom.actuators)
+    designed: FilteredPGains | None = None
     gains: list[float] = []
     taus: list[float] = []
     for k, spec in enumerate(boom.description.actuators):
         el = spec.extra.get("position_control", {})
-        default_k = scale * THESIS_GAIN[k] if k < len(THESIS_GAIN) else None
-        default_t = THESIS_TAU[k] if k < len(THESIS_TAU) else None
         values = []
-        for attr, default in (("gain", default_k), ("tau", default_t)):
+        for attr in ("gain", "tau"):
             raw = el.get(attr)
             if raw is None:
-                if default is None:
-                    raise InvalidParameter("gain/tau", n, f"<breaker:position_control> on actuator '{spec.name}'")
-                values.append(default)
+                if designed is None:
+                    from breaker.control.gain_design import design_gains  # it builds on this module
+
+                    designed = design_gains(boom).gains
+                values.append(scale * designed.gain[k] if attr == "gain" else designed.tau[k])
                 continue
             try:
                 v = float(raw)

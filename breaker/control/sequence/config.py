@@ -21,12 +21,9 @@ class SequenceConfig:
     Attributes:
         dt: Control period (s).
         gains: Actuator filtered-P gains (1/s, s); None reads them from the boom's URDF
-            (``<breaker:position_control gain tau/>`` in an actuator) and takes thesis Table 4.1
-            times ``gain_scale`` where absent.
-        gain_scale: Factor on the Table 4.1 gains used by default. Our gains are loop
-            gains in 1/s (stroke error to velocity demand); twice the thesis' numbers keep the
-            filtered-P loop well damped (zeta about 0.7 with tau = 0.2228 s) and meet the
-            tracking targets on both shipped booms in simulation.
+            (``<breaker:position_control gain tau/>`` in an actuator, as ``breaker tune
+            --write`` puts there) and designs them from the URDF where absent.
+        gain_scale: Factor on the designed gains used where the URDF gives none.
         feedforward: Velocity feedforward weight (1).
         impedance_stiffness: k_d along Z (N/m).
         impedance_frequency: Natural frequency of the coupled Z impedance (rad/s).
@@ -82,7 +79,7 @@ class SequenceConfig:
 
     dt: float = 0.01
     gains: FilteredPGains | None = None
-    gain_scale: float = 2.0
+    gain_scale: float = 1.0
     feedforward: float = 1.0
     impedance_stiffness: float = 1.0e6
     impedance_frequency: float = 4.0

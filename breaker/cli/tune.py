@@ -1,0 +1,103 @@
+"""``breaker tune B [--write]``: design a boom's position-loop gains from its URDF, with margins."""
+
+from __future__ import annotations
+
+import argparse
+import re
+from pathlib import Path
+
+from breaker.cli.run import boom_and_site
+from breaker.control.filtered_p import THESIS_GAIN, THESIS_TAU
+from breaker.control.gain_design import DesignRules, GainDesign, design_gains
+from breaker.control.sequence.assembly import assemble
+from breaker.control.sequence.config import SequenceConfig
+from breaker.control.stability import coupled_poles
+from breaker.errors import ModelError
+from breaker.model import DEFAULT_BOOM, Boom, boom_names, urdf_path
+
+NAME = "tune"
+HELP = "design the position-loop gains and filter of a boom from its URDF; print them with margins; --write puts them in the URDF"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``breaker tune``."""
+    parser.add_argument("boom", nargs="?", default=DEFAULT_BOOM, help="shipped boom name or URDF path")
+    parser.add_argument("--site", metavar="FILE", help="site TOML for the impedance check; the shipped site by default")
+    parser.add_argument("--write", action="store_true", help="write the gains into the URDF's <breaker:position_control>")
+    parser.add_argument("--gain-margin", type=float, default=DesignRules.gain_margin, help="required gain margin (1)")
+    parser.add_argument("--phase-margin", type=float, default=DesignRules.phase_margin_deg, help="required phase margin (deg)")
+
+
+def write_gains(path: Path, design: GainDesign) -> str:
+    """The URDF text at ``path`` with each actuator's ``<breaker:position_control>`` set.
+
+    Raises:
+        ModelError: An actuator element is not found in the text.
+    """
+    text = path.read_text()
+    for ch in design.channels:
+        m = re.search(rf'<breaker:actuator\s+name="{re.escape(ch.actuator)}"[^>]*>(.*?)</breaker:actuator>', text, re.S)
+        if m is None:
+            raise ModelError(f"actuator '{ch.actuator}'", str(path), "no <breaker:actuator> element to write into")
+        body = m.group(1)
+        line = f'<breaker:position_control gain="{ch.gain:g}" tau="{ch.tau:g}"/>'
+        if "<breaker:position_control" in body:
+            new = re.sub(r"<breaker:position_control[^>]*/>", line, body)
+        else:
+            indent = re.search(r"\n([ \t]*)<breaker:", body)
+            pad = indent.group(1) if indent else "    "
+            tail = body[len(body.rstrip()) :]
+            new = (
+                body.rstrip()
+                + f"\n{pad}<!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->"
+                + f"\n{pad}{line}"
+                + tail
+            )
+        text = text[: m.start(1)] + new + text[m.end(1) :]
+    return text
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the design (and write it)."""
+    rules = DesignRules(gain_margin=args.gain_margin, phase_margin_deg=args.phase_margin)
+    boom, site = boom_and_site(args.boom, args.site)
+    design = design_gains(boom, rules)
+    print(
+        f"boom {boom.name}: lowest hydraulic natural frequency {design.omega_h_min:.3f} rad/s "
+        f"-> tau = {rules.filter_factor:g} / omega_h,min = {design.channels[0].tau:.4f} s; "
+        f"K for gain margin >= {rules.gain_margin:g} and phase margin >= {rules.phase_margin_deg:g} deg "
+        f"(loop delay {1.5 * rules.dt * 1e3:.0f} ms)"
+    )
+    head = ("actuator", "w_h,min", "m_refl", "zeta_h", "K 1/s", "tau s", "GM", "PM deg", "w_c", "v+ max", "v- max", "a max")
+    print(f"{head[0]:>16}" + "".join(f"{h:>12}" for h in head[1:]))
+    for ch in design.channels:
+        print(
+            f"{ch.actuator:>16}{ch.omega_h_min:12.2f}{ch.mass:12.4g}{ch.zeta_h:12.3f}{ch.gain:12.3f}{ch.tau:12.4f}"
+            f"{ch.gain_margin:12.2f}{ch.phase_margin_deg:12.1f}{ch.crossover:12.2f}"
+            f"{ch.speed_max[0]:12.3f}{ch.speed_max[1]:12.3f}{ch.accel_max:12.3g}"
+        )
+    print("(w in rad/s; stroke speeds m/s, motors rad/s of the shaft; m_refl kg or kg m^2 at the lowest-frequency posture)")
+    if boom.name == DEFAULT_BOOM:
+        ratio = ", ".join(
+            f"K {c.gain:.3g} vs {k:g} ({c.gain / k:.2f}x), tau {c.tau:.4g} vs {t:g} ({100 * (c.tau / t - 1):+.0f} %)"
+            for c, k, t in zip(design.channels, THESIS_GAIN, THESIS_TAU, strict=True)
+        )
+        print(f"thesis Table 4.1 (omega_h,min 8.976 rad/s measured): {ratio}")
+    parts = assemble(boom, site, SequenceConfig(gains=design.gains))
+    z = parts.impedance_z
+    poles = coupled_poles(z, parts.environment, parts.inner_loop)
+    print(
+        f"impedance Z: oil columns {parts.tool_compliance_z * 1e9:.2f} mm/MN at the grid centre, rock "
+        f"{parts.environment.stiffness:.3g} N/m -> m_d {z.mass:.4g} kg, b_d {z.damping:.4g} N s/m, "
+        f"k_d {z.stiffness:.4g} N/m; coupled poles' slowest decay {-max(p.real for p in poles):.3g} 1/s "
+        f"(damping ratio >= {min(-p.real / abs(p) for p in poles if abs(p) > 0):.2f})"
+    )
+    if args.write:
+        path = Path(args.boom) if args.boom not in boom_names() else urdf_path(args.boom)
+        text = write_gains(path, design)
+        Boom.from_xml(text)  # still a valid boom
+        path.write_text(text)
+        print(f"wrote <breaker:position_control> of {len(design.channels)} actuators into {path}")
+    return 0
+
+
