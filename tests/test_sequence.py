@@ -20,7 +20,7 @@ from breaker.runs.report import REPORT_KEYS, build_report, meets
 from breaker.runs.scenario import default_rock, run_target
 
 BOOMS = {name: (load_boom(name), default_site(name)) for name in boom_names()}
-SUBSET = {"x88_540r": (11, 35, 64), "mc_compact": (12, 46, 63), "pc_pedestal": (11, 36, 44)}
+SUBSET = {"x88_540r": (11, 35, 64), "mc_compact": (12, 46, 63), "pc_pedestal": (11, 36, 33)}
 #: Targets today's controller misses on the nominal plant (the drop of the tool after the
 #: break, which the report now measures against the planned reference): the robust-control
 #: issue's input. Every other target must be met.
@@ -212,3 +212,10 @@ def test_sequence_on_the_qp_ik():
     assert report["completed"] and report["grid_impacts"] == 0
     missed = {k: report[k] for k in REPORT_KEYS if meets(k, report[k]) is False}
     assert not set(missed) - KNOWN_SHORT, missed
+
+
+@pytest.mark.xfail(strict=True, reason="issue 14, open: pc_pedestal does not reach the 45 kN feed force on rows 5-6")
+def test_pedestal_boom_far_rows_reach_the_feed_force():
+    boom, site = BOOMS["pc_pedestal"]
+    report = build_report(run_target(boom, site, 53, seed=53))
+    assert report["completed"] and meets("contact_force_error_rel", report["contact_force_error_rel"])

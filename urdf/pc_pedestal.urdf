@@ -42,7 +42,7 @@
     <child link="boom"/>
     <origin xyz="0.35 0 1.2" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="0.2" upper="1.5" velocity="0.2" effort="700000"/>
+    <limit lower="0.2" upper="1.5" velocity="0.14" effort="700000"/>
   </joint>
 
   <!-- boom: 3.8 m along x, COM at 1.7 m -->
@@ -63,7 +63,7 @@
     <child link="arm"/>
     <origin xyz="3.8 0 0" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-2.65" upper="-0.95" velocity="0.3" effort="350000"/>
+    <limit lower="-2.65" upper="-0.95" velocity="0.18" effort="350000"/>
   </joint>
 
   <!-- arm: 2.8 m along x, COM at 1.2 m -->
