@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from pathlib import Path
 
@@ -212,3 +213,54 @@ def test_load_round_trip(tmp_path: Path) -> None:
     assert a == b and a.path is not None
     with pytest.raises(AttributeError):
         a.cell_pitch_m = 1.0  # type: ignore[misc]
+
+
+def _tool_pose_site(name: str, standby: str) -> str:
+    text = (sites_dir() / f"{name}.toml").read_text()
+    text = re.sub(r"^standby_rad = .*$", standby, text, flags=re.M)
+    assert "standby_rad" not in text
+    return text
+
+
+@pytest.mark.parametrize("name", boom_names())
+def test_standby_given_as_a_tool_position_is_converted_by_the_ik(name: str, tmp_path: Path) -> None:
+    from breaker.kinematics.site_poses import resolve_poses
+
+    boom = breaker.load_boom(name)
+    shipped = default_site(name)
+    p = boom.tool_position(np.array(shipped.standby_q))  # the shipped pose's tool tip (Pinocchio)
+    path = tmp_path / "site.toml"
+    path.write_text(_tool_pose_site(name, f"standby_tool_m = [{float(p[0])!r}, {float(p[1])!r}, {float(p[2])!r}]"))
+    site = load_site(path)
+    assert site.standby_q == () and site.standby_tool_m == pytest.approx(tuple(p))
+    with pytest.raises(SiteError, match=r"poses\.standby_tool_m"):
+        site.check_boom(boom)  # not converted yet: named, not a crash
+    q = np.array(resolve_poses(site, boom).standby_q)
+    assert boom.tool_position(q) == pytest.approx(p, abs=1e-6)
+    assert boom.tool_pitch(q) == pytest.approx(-math.pi, abs=1e-6)  # vertical by default
+    resolve_poses(site, boom).check_boom(boom)
+
+
+def test_a_pose_given_both_ways_or_out_of_reach_is_named(tmp_path: Path) -> None:
+    from breaker.kinematics.site_poses import resolve_poses
+
+    path = tmp_path / "site.toml"
+    text = (sites_dir() / "x88_540r.toml").read_text()
+    path.write_text(text.replace("[poses]", "[poses]\nstandby_tool_m = [1.4, 0.0, 1.2]"))
+    with pytest.raises(SiteError, match=r"either poses\.standby_rad or poses\.standby_tool_m"):
+        load_site(path)
+    path.write_text(_tool_pose_site("x88_540r", "standby_tool_m = [40.0, 0.0, 1.2]"))
+    with pytest.raises(SiteError, match=r"poses.standby_tool_m.*unreachable for boom 'x88_540r'"):
+        resolve_poses(load_site(path), breaker.load_boom("x88_540r"))
+
+
+def test_the_sequence_takes_a_site_with_tool_positions(tmp_path: Path) -> None:
+    from breaker.control.sequence import BreakingSequence
+
+    boom, shipped = breaker.load_boom("x88_540r"), default_site("x88_540r")
+    p = boom.tool_position(np.array(shipped.standby_q))
+    path = tmp_path / "site.toml"
+    path.write_text(_tool_pose_site("x88_540r", f"standby_tool_m = [{float(p[0])!r}, {float(p[1])!r}, {float(p[2])!r}]"))
+    seq = BreakingSequence(boom, load_site(path))
+    assert boom.tool_position(seq.standby_q) == pytest.approx(p, abs=1e-6)
+    assert seq.site.standby_q == pytest.approx(shipped.standby_q, abs=1e-5)  # the same elbow-up branch

@@ -9,6 +9,7 @@ from typing import Any
 
 from breaker.cli._args import positive_seconds
 from breaker.errors import InvalidParameter
+from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import DEFAULT_BOOM, Boom, load_boom
 from breaker.model.site import Site, default_site, load_site
 from breaker.runs.report import REPORT_KEYS, REPORT_TARGETS, build_report, meets
@@ -44,6 +45,7 @@ def boom_and_site(boom_arg: str, site_arg: str | None) -> tuple[Boom, Site]:
     """
     boom = load_boom(boom_arg)
     site = default_site(boom.name) if site_arg is None else load_site(site_arg)
+    site = resolve_poses(site, boom)  # poses given as tool positions -> joint angles
     site.check_boom(boom)
     return boom, site
 

@@ -71,9 +71,24 @@ _LAYOUT: dict[str, dict[str, tuple[str, str]]] = {
         "feed_force_n": ("feed_force_n", "float"),
         "time_limit_s": ("hammer_time_limit_s", "float"),
     },
-    "poses": {"rest_rad": ("rest_q", "q"), "standby_rad": ("standby_q", "q")},
+    "poses": {
+        "rest_rad": ("rest_q", "q"),
+        "standby_rad": ("standby_q", "q"),
+        "rest_tool_m": ("rest_tool_m", "xyz"),
+        "standby_tool_m": ("standby_tool_m", "xyz"),
+        "rest_pitch_rad": ("rest_pitch_rad", "float"),
+        "standby_pitch_rad": ("standby_pitch_rad", "float"),
+    },
 }
+#: A pose is given either as joint angles or as a tool position (the IK converts it).
+_POSE_KEYS = {"rest_q": "rest_tool_m", "standby_q": "standby_tool_m"}
 _OPTIONAL = {
+    "rest_q",
+    "standby_q",
+    "rest_tool_m",
+    "standby_tool_m",
+    "rest_pitch_rad",
+    "standby_pitch_rad",
     "grid_yaw_rad",
     "rows",
     "columns",
@@ -105,12 +120,17 @@ class Site:
         clearance_m: Height of the tool tip above the rock top when moving over a cell (m).
         floor_margin_m: The tool tip is never commanded below grid top + this margin (m), except
             in a contact approach.
-        rest_q: Rest (parked, folded) joint positions (rad).
-        standby_q: Standby joint positions, hammer vertical, beside the grid (rad).
+        rest_q: Rest (parked, folded) joint positions (rad); empty when given as a tool
+            position, until :func:`breaker.kinematics.site_poses.resolve_poses` fills it.
+        standby_q: Standby joint positions, hammer vertical, beside the grid (rad); likewise.
         feed_force_n: Downward feed force while hammering (N, positive).
         hammer_time_limit_s: Give up hammering a rock after this long (s).
         approach_speed_m_s: Tool speed of the approach toward the rock (m/s).
         travel_speed_m_s: Tool speed of moves between cells and standby (m/s).
+        rest_tool_m: Rest as a tool tip position (x, y, z) in the base frame (m), or None.
+        standby_tool_m: Standby as a tool tip position (m), or None.
+        rest_pitch_rad: Tool pitch at rest when given as a position (rad; -pi is vertical).
+        standby_pitch_rad: Tool pitch at standby when given as a position (rad).
         path: The file it was loaded from, when known.
     """
 
@@ -131,6 +151,10 @@ class Site:
     grid_top_z_m: float = 0.0
     approach_speed_m_s: float = 0.05
     travel_speed_m_s: float = 0.3
+    rest_tool_m: tuple[float, float, float] | None = None
+    standby_tool_m: tuple[float, float, float] | None = None
+    rest_pitch_rad: float = -math.pi
+    standby_pitch_rad: float = -math.pi
     path: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -169,10 +193,19 @@ class Site:
                 raise bad(fld, "must be a finite number")
         if self.floor_margin_m >= self.rock_top_height_m + self.clearance_m:
             raise bad("floor_margin_m", "must be below the rock top height plus the clearance")
-        for fld in ("rest_q", "standby_q"):
-            v = getattr(self, fld)
+        for fld, tool in _POSE_KEYS.items():
+            v, t = getattr(self, fld), getattr(self, tool)
+            if t is not None:
+                if len(t) != 3 or not all(math.isfinite(x) for x in t):
+                    raise bad(tool, "must be three finite numbers [x, y, z] (m)")
+                if not all(math.isfinite(x) for x in v):  # the IK's angles, once converted
+                    raise bad(fld, "must be finite joint angles (rad)")
+                continue
             if len(v) == 0 or not all(math.isfinite(x) for x in v):
-                raise bad(fld, "must be a non-empty list of finite joint angles (rad)")
+                raise bad(fld, f"must be a non-empty list of finite joint angles (rad), or give {_KEY_OF[tool]}")
+        for fld in ("rest_pitch_rad", "standby_pitch_rad"):
+            if not math.isfinite(getattr(self, fld)):
+                raise bad(fld, "must be a finite number")
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -230,6 +263,12 @@ class Site:
         for fld, key in _KEY_OF.items():
             if fld not in values and fld not in _OPTIONAL:
                 raise SiteError(key, None, "is required", path)
+        for fld, tool in _POSE_KEYS.items():
+            if (fld in values) == (tool in values):
+                raise SiteError(
+                    _KEY_OF[fld], values.get(fld), f"give either {_KEY_OF[fld]} or {_KEY_OF[tool]}, not both or neither", path
+                )
+            values.setdefault(fld, ())
         return cls(**values, path=path)
 
     # ------------------------------------------------------------------ heights
@@ -341,6 +380,14 @@ class Site:
         """
         for fld in ("rest_q", "standby_q"):
             q = np.asarray(getattr(self, fld))
+            if q.size == 0 and getattr(self, _POSE_KEYS[fld]) is not None:
+                raise SiteError(
+                    _KEY_OF[_POSE_KEYS[fld]],
+                    getattr(self, _POSE_KEYS[fld]),
+                    "a tool position must first be converted by the IK "
+                    "(breaker.kinematics.site_poses.resolve_poses)",
+                    self.path,
+                )
             if q.shape != (boom.nq,):
                 raise SiteError(
                     _KEY_OF[fld],
@@ -380,6 +427,8 @@ def _convert(key: str, value: Any, kind: str, path: str | None) -> Any:
         raise SiteError(key, value, "must be a list of numbers", path)
     if kind == "xy" and len(value) != 2:
         raise SiteError(key, value, "must be a list of two numbers [x, y] (m)", path)
+    if kind == "xyz" and len(value) != 3:
+        raise SiteError(key, value, "must be a list of three numbers [x, y, z] (m)", path)
     return tuple(number(v) for v in value)
 
 

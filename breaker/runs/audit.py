@@ -20,6 +20,7 @@ from scipy.optimize import minimize
 from breaker.control.filtered_p import FilteredPGains, gains_from_boom
 from breaker.errors import ModelError, SiteError
 from breaker.kinematics.closed_form import halton
+from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import Boom
 from breaker.model.hydraulics import Hydraulics
 from breaker.model.site import Site
@@ -165,7 +166,7 @@ def check_site(site: Site, boom: Boom) -> None:
     """
     if site.boom != boom.name:
         raise SiteError("boom", site.boom, f"the site is laid out for another boom than '{boom.name}'", site.path)
-    site.check_boom(boom)
+    resolve_poses(site, boom).check_boom(boom)
 
 
 def audit(boom: Boom, site: Site | None = None) -> Audit:

@@ -115,7 +115,8 @@ def run_target(
         )
 
     sim = Simulator(
-        boom if plant_boom is None else plant_boom, sim_config, rocks=[the_rock], seed=seed, q0=site.rest_q, control_period=dt
+        boom if plant_boom is None else plant_boom, sim_config, rocks=[the_rock], seed=seed, q0=sequence.site.rest_q,
+        control_period=dt,
     )
     controller = sequence if sensor_filter is None else _Filtered(sequence, sensor_filter)
     with sim, (virtual_can(sim, log_path=can_log) if can else nullcontext(sim)) as plant:

@@ -26,6 +26,7 @@ from breaker.control.sequence.phases import PHASES, enter
 from breaker.control.sequence.result import CycleLog, TargetResult
 from breaker.errors import BreakerError, ControlError, UnreachableTarget
 from breaker.kinematics.closed_form import VERTICAL_PITCH
+from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import Boom, BoomState
 from breaker.model.site import Site
 from breaker.signals import Command, SensorSample
@@ -63,6 +64,7 @@ class BreakingSequence:
         valves: DeadbandCompensation | None = None,
         record: bool = True,
     ):
+        site = resolve_poses(site, boom)  # poses given as tool positions -> joint angles
         site.check_boom(boom)
         self.boom = boom
         self.site = site
