@@ -261,7 +261,15 @@ def test_open_valve_moves_a_cylinder_at_the_orifice_flow(boom: breaker.Boom, nam
     sim.write(Command(np.array([0.0, spool]), enable=True))
     c_mid = 0.5 * (act.lower + act.upper)
     speeds = []
-    for _ in range(400):
+    k_open = valve.flow_coefficient * abs(valve.opening(spool))
+    a1, a2 = act.area_piston, act.area_rod
+    if spool > 0:
+        expected = orifice_speed(a1, a2, k_open, hyd.supply_pressure, hyd.tank_pressure, 0.0, hyd.pump_flow)
+    else:
+        expected = -orifice_speed(a2, a1, k_open, hyd.supply_pressure, hyd.tank_pressure, 0.0, hyd.pump_flow)
+    # long enough to cover the quarter stroke to mid-stroke twice over at that speed
+    horizon = 0.4 + 2.0 * 0.25 * (act.upper - act.lower) / abs(expected)
+    for _ in range(max(400, round(horizon / sim.control_period))):
         sim.advance()
         truth = sim.truth
         if sim.time > 0.4 and (truth.strokes[1] - c_mid) * np.sign(spool) > -0.05 * (act.upper - act.lower):
@@ -269,12 +277,6 @@ def test_open_valve_moves_a_cylinder_at_the_orifice_flow(boom: breaker.Boom, nam
         if len(speeds) >= 5:
             break
     assert len(speeds) >= 5, "the cylinder did not reach mid-stroke"
-    k_open = valve.flow_coefficient * abs(valve.opening(spool))
-    a1, a2 = act.area_piston, act.area_rod
-    if spool > 0:
-        expected = orifice_speed(a1, a2, k_open, hyd.supply_pressure, hyd.tank_pressure, 0.0, hyd.pump_flow)
-    else:
-        expected = -orifice_speed(a2, a1, k_open, hyd.supply_pressure, hyd.tank_pressure, 0.0, hyd.pump_flow)
     assert float(np.mean(speeds)) == pytest.approx(expected, rel=0.03)
     assert np.std(speeds) < 0.03 * abs(expected)  # steady
 
@@ -363,9 +365,9 @@ def test_open_sections_share_the_pump_flow(boom: breaker.Boom) -> None:
     sim.write(Command(spool, enable=True))
     open_ = spool < 0
     supplied = []
-    for i in range(60):
+    for i in range(100):
         sim.advance()
-        if i >= 20:  # the boom rings as the sections share the flow: average over 0.4 s
+        if i >= 20:  # the boom rings as the sections share the flow: average over 0.8 s
             supplied.append(float(np.sum(boom.area_2[open_] * -sim.truth.stroke_rates[open_])))
     truth = sim.truth
     assert np.all(truth.stroke_rates[open_] < 0.0)
@@ -420,15 +422,17 @@ def test_relief_valve_holds_below_its_setting_and_yields_above(boom: breaker.Boo
 def test_the_default_step_is_converged_for_moderate_valve_commands(boom: breaker.Boom) -> None:
     """Against a ten times finer step: under 2 mm over a 15 cm move, under 5 bar."""
     m = len(boom.actuators)
+    # the same joint directions on every boom (a pull-type cylinder extends to turn its joint back)
+    sign = np.sign(np.diag(boom.actuator_jacobian(boom.neutral())))
     runs = []
     for step in (SimConfig().physics_step, SimConfig().physics_step / 10):
         sim = Simulator(boom, SimConfig(ideal_sensors=True, physics_step=step))
         tool, p = [], []
         for i in range(300):
             if i == 10:
-                sim.write(Command(np.array([0.35, 0.4, -0.35, 0.4])[:m], enable=True))
+                sim.write(Command(sign * np.array([0.35, 0.4, -0.35, 0.4])[:m], enable=True))
             if i == 110:
-                sim.write(Command(np.array([-0.35, -0.3, 0.4, -0.4])[:m], enable=True))
+                sim.write(Command(sign * np.array([-0.35, -0.3, 0.4, -0.4])[:m], enable=True))
             if i == 200:
                 sim.write(Command(np.zeros(m), enable=True))
             sim.advance()
