@@ -20,7 +20,7 @@ from breaker.runs.report import REPORT_KEYS, build_report, meets
 from breaker.runs.scenario import default_rock, run_target
 
 BOOMS = {name: (load_boom(name), default_site(name)) for name in boom_names()}
-SUBSET = {"x88_540r": (11, 35, 64), "mc_compact": (12, 46, 63), "pc_pedestal": (11, 36, 33)}
+SUBSET = {"x88_540r": (11, 35, 64), "mc_compact": (12, 46, 63), "pc_pedestal": (11, 15, 23)}
 #: Targets today's controller misses on the nominal plant (the drop of the tool after the
 #: break, which the report now measures against the planned reference): the robust-control
 #: issue's input. Every other target must be met.
