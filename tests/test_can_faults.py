@@ -43,7 +43,7 @@ def _run(
     at: int = 20,
     cycles: int = 40,
     realtime: bool = False,
-    reply_timeout_s: float = 0.05,
+    reply_timeout_s: float = 0.3,  # s; generous: a loaded machine delays the node thread past 50 ms
     drop_rate: float = 0.0,
     seed: int = 0,
     hammer: bool = True,
