@@ -1,0 +1,119 @@
+"""The boom evaluated once per control cycle: :class:`BoomState` and its fast update.
+
+:class:`StateUpdate` is a base class of :class:`~breaker.model.Boom` holding
+:meth:`~StateUpdate.state`; use it through a boom: ``boom.state(q)``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from breaker.model.actuator_space import ActuatorSpace
+
+_WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_TWO_PI = 2.0 * math.pi
+
+
+class BoomState(NamedTuple):
+    """The model evaluated at one joint configuration (one control cycle's worth).
+
+    Attributes:
+        q: Joint positions (rad).
+        tool_position: Tool tip in the base frame (m), shape (3,).
+        tool_rotation: Tool frame orientation in the base frame, shape (3, 3).
+        tool_axis: Unit tool axis in the base frame, shape (3,).
+        pitch: Tool pitch phi in the boom plane (rad); -pi is vertical, pointing down. Measured
+            about the lift joint's axis, unwrapped to within pi of its mid-range value.
+        J_tool: Linear tool-tip Jacobian, world-aligned (m/rad), shape (3, n).
+        J_task: Task Jacobian of (x, y, z, pitch), shape (4, n).
+        gravity: Gravity torques G(q) (N m), shape (n,).
+        mass_matrix: Joint-space inertia M(q), shape (n, n).
+        strokes: Actuator strokes c (m or rad), shape (m,).
+        J_c: Actuator Jacobian, c_dot = J_c q_dot, shape (m, n).
+    """
+
+    q: np.ndarray
+    tool_position: np.ndarray
+    tool_rotation: np.ndarray
+    tool_axis: np.ndarray
+    pitch: float
+    J_tool: np.ndarray
+    J_task: np.ndarray
+    gravity: np.ndarray
+    mass_matrix: np.ndarray
+    strokes: np.ndarray
+    J_c: np.ndarray
+
+
+class StateUpdate(ActuatorSpace):
+    """The once-per-cycle evaluation of a boom (a base class of :class:`~breaker.model.Boom`,
+    which sets the attributes declared here)."""
+
+    tool_frame: int
+    _tool_axis_local: np.ndarray
+    _pitch_col: int
+    _pitch_ref: float
+
+    def _init_state_constants(self) -> None:
+        """Constants of :meth:`state`: the input shape, the tool axis column, the CRBA fill."""
+        self._q_shape = (self.nq,)
+        local = self._tool_axis_local
+        unit = [k for k in range(3) if local[k] == 1.0 and np.count_nonzero(local) == 1]
+        self._tool_axis_column = unit[0] if unit else -1
+        m = pin.crba(self.model, self.data, self.neutral())
+        self._crba_full = bool(np.allclose(m, m.T))
+
+    def state(self, q: np.ndarray) -> BoomState:
+        """Evaluate the whole model at ``q``: tool pose and Jacobians, G, M, strokes and J_c.
+
+        This is the once-per-control-cycle update. Strokes and J_c use the exact closed form of
+        :class:`Triangle` for cylinders that span exactly their joint (the same geometry as the
+        eye frames, tested against them) and the eye-frame Jacobians otherwise.
+        """
+        if type(q) is not np.ndarray or q.dtype != np.float64 or q.shape != self._q_shape:
+            q = self._q(q)
+        model, data = self.model, self.data
+        j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
+        if self.nq == 1:  # Pinocchio hands back a flat (6,) array when n = 1
+            j6 = j6.reshape(6, 1)
+        # one fresh homogeneous matrix: the position, rotation and axis are views of it
+        T = pin.updateFramePlacement(model, data, self.tool_frame).homogeneous
+        rot = T[:3, :3]
+        col = self._tool_axis_column
+        axis = T[:3, col] if col >= 0 else rot @ self._tool_axis_local
+        n = j6[3:, self._pitch_col]
+        a0, a1, a2 = axis.tolist()
+        n0, n1, _ = n.tolist()
+        pitch = math.atan2(a2, n0 * a1 - n1 * a0) - 0.5 * math.pi
+        pitch += _TWO_PI * round((self._pitch_ref - pitch) / _TWO_PI)
+        j_task = j6[:4].copy()
+        j_task[3] = n.dot(j6[3:])
+        c, jc = self.strokes_and_jacobian(q)
+        m = pin.crba(model, data, q)
+        m = m.copy() if self._crba_full else np.triu(m) + np.triu(m, 1).T
+        g = pin.computeGeneralizedGravity(model, data, q).copy()
+        return BoomState(q.copy(), T[:3, 3], rot, axis, pitch, j_task[:3], j_task, g, m, c, jc)
+
+    def tool_pitch(self, q: np.ndarray) -> float:
+        """The thesis' pitch phi (rad): angle of the tool in the boom plane; -pi is vertical.
+
+        For booms of the thesis' structure phi = theta2 + theta3 + theta4.
+        """
+        return self.state(q).pitch
+
+    def task_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Jacobian of (x, y, z, pitch) of the tool, shape (4, n)."""
+        return self.state(q).J_task
+
+    def tool_wrench(self, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Task-space force F_x = J_x^-T tau: (Fx, Fy, Fz) in N and the pitch moment in N m."""
+        return np.linalg.solve(self.state(q).J_task.T, np.asarray(tau, float))
+
+    def combined_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """J = J_x J_c^-1, mapping actuator velocities to task velocities (x, y, z, pitch)."""
+        s = self.state(q)
+        return np.linalg.solve(s.J_c.T, s.J_task.T).T
