@@ -9,6 +9,7 @@ from breaker.kinematics.backends import available_backends, default_backend_name
 from breaker.kinematics.closed_form import VERTICAL_PITCH, ClosedFormIK
 from breaker.kinematics.configuration import Configuration
 from breaker.kinematics.constraint import Constraint
+from breaker.kinematics.ik_result import VERTICAL_TOLERANCE, IkResult, IkStep
 from breaker.kinematics.limits import (
     FloorLimit,
     JointLimit,
@@ -18,7 +19,7 @@ from breaker.kinematics.limits import (
     VelocityLimit,
 )
 from breaker.kinematics.objective import Objective
-from breaker.kinematics.qp_ik import VERTICAL_TOLERANCE, IkResult, IkStep, QpIK
+from breaker.kinematics.qp_ik import QpIK
 from breaker.kinematics.tasks import DOWN, AxisTask, PositionTask, PostureTask, Task
 
 __all__ = [

@@ -7,14 +7,16 @@ Each control cycle solves one QP in the joint step ``dq`` (rad)::
          G_l dq <= h_l               (every other limit: strokes through J_c, floor, ...)
 
 The tasks (:mod:`breaker.kinematics.tasks`) and limits (:mod:`breaker.kinematics.limits`) each
-return their term; the solver only stacks them. Limits hold beyond the QP solver's tolerance:
-the box is clipped exactly, rate rows are scaled exactly, and the step's end point is checked
-against the exact (nonlinear) strokes and tool height -- skipped only when second-order bounds
-(with the rows' gradient bounds, or with ``G dq`` itself) prove the step safe -- and cut back
-(or re-solved with tightened rows, along a curved limit) until every limit holds. Joint limits then hold exactly; strokes and the floor to the rounding
-of their evaluation (``_ROUNDING`` = 1e-12 m). A configuration that starts outside a limit is
-driven back toward it (violated rows are asked to recover part of the way, or at worst not to
-get worse), so the QP never becomes infeasible.
+return their term; the solver only stacks them (:mod:`breaker.kinematics.limit_stack`). Limits
+hold beyond the QP solver's tolerance (:mod:`breaker.kinematics.exact_check`): the box is clipped
+exactly, rate rows are scaled exactly, and the step's end point is checked against the exact
+(nonlinear) strokes and tool height -- skipped only when second-order bounds (with the rows'
+gradient bounds, or with ``G dq`` itself) prove the step safe -- and cut back (or re-solved with
+tightened rows, along a curved limit) until every limit holds. Joint limits then hold exactly;
+strokes and the floor to the rounding of their evaluation
+(:data:`~breaker.kinematics.exact_check.ROUNDING` = 1e-12 m). A configuration that starts outside
+a limit is driven back toward it (violated rows are asked to recover part of the way, or at worst
+not to get worse), so the QP never becomes infeasible.
 
 A step of one control cycle ``dt`` is bounded by the velocity limits. Tasks have gains (the
 fraction of the error removed per step) and weights; the vertical-axis task's weight dominates
@@ -24,17 +26,17 @@ allow it and the position is approached as closely as that permits.
 
 from __future__ import annotations
 
-import itertools
 import math
-import operator
 from collections.abc import Sequence
-from typing import NamedTuple
 
 import numpy as np
 
 from breaker.errors import TaskError, UnreachableTarget
 from breaker.kinematics.backends import QpBackend, make_backend
 from breaker.kinematics.configuration import Configuration
+from breaker.kinematics.exact_check import ROUNDING, ExactCheck, clip
+from breaker.kinematics.ik_result import VERTICAL_TOLERANCE, IkResult, IkStep
+from breaker.kinematics.limit_stack import LimitStack
 from breaker.kinematics.limits import (
     FloorLimit,
     JointLimit,
@@ -48,64 +50,8 @@ from breaker.kinematics.stroke_map import StrokeMap
 from breaker.kinematics.tasks import AxisTask, PositionTask, PostureTask, Task
 from breaker.model import Boom
 
-#: Rounding of an exact margin evaluation (m or rad): nonlinear limits (strokes, floor) hold to
-#: this; joint limits hold exactly.
-_ROUNDING = 1e-12
 
-
-def _clip(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """``minimum(maximum(x, lower), upper)``: two ufunc calls, cheaper than ``np.clip`` on a few
-    numbers."""
-    out: np.ndarray = np.minimum(np.maximum(x, lower), upper)
-    return out
-
-
-#: The ``active`` flag of a limit (the key of the cached limit groups).
-_ACTIVE = operator.attrgetter("active")
-
-#: Axis error below which the hammer counts as vertical (rad): 0.1 degree.
-VERTICAL_TOLERANCE = math.radians(0.1)
-
-
-class IkStep(NamedTuple):
-    """One control cycle of the differential IK.
-
-    Attributes:
-        q_next: Joint positions after the step (rad).
-        dq: The step taken, ``q_next - q`` (rad).
-        scale: Fraction of the QP's step kept after the exact limit check (1 if none cut).
-        status: ``"ok"``, ``"cut back"``, ``"recovering"`` (started outside a limit),
-            ``"held"`` (no safe step; stayed at q) or ``"solver failed"``.
-    """
-
-    q_next: np.ndarray
-    dq: np.ndarray
-    scale: float
-    status: str
-
-
-class IkResult(NamedTuple):
-    """The result of iterating the IK to convergence.
-
-    Attributes:
-        q: Final joint positions (rad).
-        reached: True if the position is within tolerance and the tool axis within
-            :data:`VERTICAL_TOLERANCE` of the commanded axis.
-        position_error: Distance from the tool tip to the target (m).
-        axis_error: Angle of the tool axis from the commanded axis (rad).
-        iterations: Steps taken.
-        tool_position: Final tool tip (m): the nearest reachable pose when not reached.
-    """
-
-    q: np.ndarray
-    reached: bool
-    position_error: float
-    axis_error: float
-    iterations: int
-    tool_position: np.ndarray
-
-
-class QpIK:
+class QpIK(LimitStack, ExactCheck):
     """Differential IK of a boom: stacked task objectives under hard linear limits.
 
     Args:
@@ -145,21 +91,7 @@ class QpIK:
         self._data = boom.model.createData()
         self._damping_A = math.sqrt(self.damping) * np.eye(boom.nq)
         self._zeros = np.zeros(boom.nq)
-        self._groups_key: list[bool] | None = None
-        self._groups_cache: tuple[list[Limit], list[Limit], list[Limit], list[Limit]] = (
-            [],
-            [],
-            [],
-            [],
-        )
-        self._rows: tuple[int, int] | None = None  # rows of the rate, then rate + linear limits
-        self._box_kinds: tuple[list[Limit], list[Limit]] = ([], [])
-        self._row_limits: list[Limit] = []  # the rate, linear and nonlinear rows, in this order
-        self._no_rows = np.zeros((0, boom.nq))
-        self._row_slices: list[slice] = []
-        self._G_rows = self._no_rows
-        self._h_rows = np.zeros(0)
-        self._no_h = np.zeros(0)
+        self._init_limit_stack(boom.nq)
         self._joint_limit = next((lim for lim in self.limits if isinstance(lim, JointLimit)), None)
         # set by vertical(); None for custom task lists
         self.position: PositionTask | None = None
@@ -217,70 +149,6 @@ class QpIK:
         """The kinematics at ``q`` that the tasks and limits read."""
         return Configuration(self.boom, q, self.stroke_map, self._data)
 
-    def _groups(self) -> tuple[list[Limit], list[Limit], list[Limit], list[Limit]]:
-        """Active limits: boxes, general rate rows, linear state rows, nonlinear state rows
-        (cached while the ``active`` flags are unchanged)."""
-        key = list(map(_ACTIVE, self.limits))
-        if key != self._groups_key:
-            on = [lim for lim in self.limits if lim.active]
-            rows = [lim for lim in on if not lim.is_box]
-            self._groups_cache = (
-                [lim for lim in on if lim.is_box],
-                [lim for lim in rows if lim.is_rate_limit],
-                [lim for lim in rows if not lim.is_rate_limit and lim.is_linear],
-                [lim for lim in rows if not lim.is_rate_limit and not lim.is_linear],
-            )
-            self._groups_key = key
-            self._rows = None
-            boxes, rate, linear, nonlinear = self._groups_cache
-            self._box_kinds = (
-                [lim for lim in boxes if not lim.is_rate_limit],
-                [lim for lim in boxes if lim.is_rate_limit],
-            )
-            self._row_limits = rate + linear + nonlinear
-        return self._groups_cache
-
-    def _box(
-        self, boxes: list[Limit], config: Configuration, dt: float
-    ) -> tuple[np.ndarray | None, np.ndarray | None, bool]:
-        """Intersect the box limits into ``lower <= dq <= upper``; True if a state box (joint
-        limits) starts violated, in which case it is asked to recover part of the way, at
-        most as fast as the rate boxes allow."""
-        if not boxes:
-            return None, None, False
-        state_boxes, rate_boxes = self._box_kinds
-        r_lo: np.ndarray | None = None
-        r_hi: np.ndarray | None = None
-        if rate_boxes:
-            r_lo, r_hi = rate_boxes[0].bounds(config, dt)
-            if len(rate_boxes) > 1:
-                for lim in rate_boxes[1:]:
-                    lo, hi = lim.bounds(config, dt)
-                    r_lo, r_hi = np.maximum(r_lo, lo), np.minimum(r_hi, hi)
-        if not state_boxes:
-            return r_lo, r_hi, False
-        s_lo, s_hi = state_boxes[0].bounds(config, dt)
-        if len(state_boxes) > 1:
-            for lim in state_boxes[1:]:
-                lo, hi = lim.bounds(config, dt)
-                s_lo, s_hi = np.maximum(s_lo, lo), np.minimum(s_hi, hi)
-        # (reductions of a few numbers are faster on Python floats than in numpy)
-        violated = max(s_lo.tolist()) > 0.0 or min(s_hi.tolist()) < 0.0
-        if violated:
-            g = self.recovery_gain
-            s_lo = np.where(s_lo > 0.0, g * s_lo, s_lo)
-            s_hi = np.where(s_hi < 0.0, g * s_hi, s_hi)
-        if r_lo is None or r_hi is None:
-            return s_lo, s_hi, violated
-        lo, hi = np.maximum(s_lo, r_lo), np.minimum(s_hi, r_hi)
-        if violated:
-            # a violation beyond one step's reach: recover at the full rate
-            down = (lo > hi) & (s_hi < 0.0)
-            up = (lo > hi) & (s_lo > 0.0)
-            lo = np.where(down, r_lo, np.where(up, r_hi, lo))
-            hi = np.where(down, r_lo, np.where(up, r_hi, hi))
-        return lo, hi, violated
-
     def step(self, q: np.ndarray, dt: float, target: np.ndarray | None = None) -> IkStep:
         """One control cycle: the joint step over ``dt`` toward the tasks' targets.
 
@@ -334,14 +202,10 @@ class QpIK:
         else:
             lb, ub, box_violated = self._box(boxes, config, dt)
         cons = [lim.constraint(config, dt) for lim in self._row_limits]
-        if self._rows is None:
-            sizes = [k.h.size for k in cons]
-            self._rows = (sum(sizes[: len(rate)]), sum(sizes[: len(rate) + len(linear)]))
-            ends = np.cumsum([0, *sizes]).tolist()
-            self._row_slices = [slice(a, b) for a, b in itertools.pairwise(ends)]
-            self._G_rows = np.empty((ends[-1], self.boom.nq))
-            self._h_rows = np.empty(ends[-1])
-        n_rate, n_state = self._rows
+        layout = self._rows
+        if layout is None:
+            layout = self._layout(cons, len(rate), len(linear))
+        n_rate, n_state = layout
         if len(cons) > 1:
             # rows stacked in place (the layout is fixed while the active limits are): one slice
             # store per limit instead of two concatenations of fresh arrays
@@ -355,7 +219,7 @@ class QpIK:
             G, h = self._no_rows, self._no_h
         # rate rows are >= 0: only state rows can be violated (beyond the margins' rounding)
         h_min = min(h.tolist()) if h.size else math.inf
-        rows_violated = h_min < -_ROUNDING
+        rows_violated = h_min < -ROUNDING
         recovering = rows_violated or box_violated
         h_used = h
         if rows_violated:
@@ -376,13 +240,13 @@ class QpIK:
         if n_rate:
             dq = self._hold_rates(G, h, n_rate, dq, lb, ub)
         elif lb is not None and ub is not None:
-            dq = _clip(dq, lb, ub)  # (what _hold_rates does without rate rows)
+            dq = clip(dq, lb, ub)  # (what _hold_rates does without rate rows)
         m_start = h[n_state:] if n_state else h
         if not recovering:
             q1 = q0 + dq  # (what _end_point does for the whole step)
             joint = self._joint_limit
             if joint is not None and joint.active:
-                q1 = _clip(q1, joint.lower, joint.upper)
+                q1 = clip(q1, joint.lower, joint.upper)
             step = q1 - q0
             if not nonlinear:
                 return IkStep(q1, step, 1.0, "ok")
@@ -418,7 +282,7 @@ class QpIK:
             full = Configuration(self.boom, q_full, self.stroke_map, self._data, jacobians=False)
             m_exact = np.concatenate([lim.margin(full) for lim in nonlinear])
             m_lin = m_start - G[n_state:].dot(q_full - q0)
-            h_ref[n_state:] -= 2.0 * np.maximum(m_lin - m_exact, 0.0) + _ROUNDING
+            h_ref[n_state:] -= 2.0 * np.maximum(m_lin - m_exact, 0.0) + ROUNDING
             dq2 = self.backend.solve(H, c, G, h_ref, lb, ub)
             if dq2 is None or not np.isfinite(dq2).all():
                 break
@@ -432,90 +296,6 @@ class QpIK:
         status = "recovering" if recovering else ("ok" if scale == 1.0 else "cut back")
         return IkStep(end, end - q0, scale, status)
 
-    @staticmethod
-    def _hold_rates(
-        G: np.ndarray,
-        h: np.ndarray,
-        n_rate: int,
-        dq: np.ndarray,
-        lb: np.ndarray | None,
-        ub: np.ndarray | None,
-    ) -> np.ndarray:
-        """Hold the box exactly (clip) and the general rate rows (the first ``n_rate``; scale
-        down) against an overshoot at solver tolerance."""
-        if lb is not None and ub is not None:
-            dq = _clip(dq, lb, ub)
-        if not n_rate:
-            return dq
-        g = G[:n_rate].dot(dq)
-        over = g > h[:n_rate]
-        if over.any():
-            return dq * max(0.0, float((h[:n_rate][over] / g[over]).min()))
-        return dq
-
-    def _end_point(
-        self, q0: np.ndarray, dq: np.ndarray, scale: float, recovering: bool
-    ) -> np.ndarray:
-        """``q0 + scale dq``; with a joint limit, its bounds held exactly (or, for a joint that
-        starts outside, not worsened)."""
-        q1 = q0 + dq if scale == 1.0 else q0 + scale * dq
-        joint = self._joint_limit
-        if joint is None or not joint.active:
-            return q1
-        lower, upper = joint.lower, joint.upper
-        if recovering:
-            lower = np.minimum(lower, q0)
-            upper = np.maximum(upper, q0)
-        out: np.ndarray = _clip(q1, lower, upper)
-        return out
-
-    def _cut_back(
-        self,
-        q0: np.ndarray,
-        dq: np.ndarray,
-        nonlinear: list[Limit],
-        m_start: np.ndarray,
-        recovering: bool,
-    ) -> tuple[float, np.ndarray | None]:
-        """The largest fraction of ``dq`` whose end point keeps every limit exactly.
-
-        ``m_start`` are the nonlinear rows' margins at ``q0``; each row must end with a margin
-        >= 0, or, if it started violated, no smaller than it started (both up to
-        ``_ROUNDING``). Tries the whole step,
-        then secant estimates of the violated rows' roots between 0 (where every row holds by
-        construction) and the last trial, then halves. Returns the fraction and the end
-        point, or ``(0, None)``.
-        """
-        scale = 1.0
-        # each row must end >= 0, or no worse than it started, up to the margins' rounding;
-        # the secant aims at the allowance, so a row starting on its limit can still move
-        floor = np.minimum(m_start, 0.0) if recovering else np.zeros(m_start.size)
-        accept = aim = floor - _ROUNDING
-        for attempt in range(40):
-            q1 = self._end_point(q0, dq, scale, recovering)
-            if not nonlinear:
-                return scale, q1
-            end = Configuration(self.boom, q1, self.stroke_map, self._data, jacobians=False)
-            m = (
-                nonlinear[0].margin(end)
-                if len(nonlinear) == 1
-                else np.concatenate([lim.margin(end) for lim in nonlinear])
-            )
-            bad = m < accept
-            if not bad.any():
-                return scale, q1
-            if attempt < 4:
-                m0 = (m_start - aim)[bad]  # >= 0 at scale 0
-                m1 = (m - aim)[bad]  # < 0 at this scale
-                root = scale * float((m0 / np.maximum(m0 - m1, 1e-300)).min())
-                scale = root * (1.0 - 1e-9) if attempt < 2 else min(0.5 * scale, root)
-            else:
-                scale *= 0.5
-            if scale < 1e-12:
-                break
-        return 0.0, None
-
-    # ------------------------------------------------------------------ to convergence
     def solve(
         self,
         target: np.ndarray,
