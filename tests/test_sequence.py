@@ -219,3 +219,29 @@ def test_pedestal_boom_far_rows_reach_the_feed_force():
     boom, site = BOOMS["pc_pedestal"]
     report = build_report(run_target(boom, site, 53, seed=53))
     assert report["completed"] and meets("contact_force_error_rel", report["contact_force_error_rel"])
+
+
+def test_lighter_hammer_than_the_model_fakes_no_contact():
+    """A plant whose hammer is 20 % lighter than the model (the campaign's URDF perturbation):
+    the untared estimate reads an upward force in the air. The free-air tare and the motion
+    evidence keep the sequence from hammering the air: the rock is met, broken, and no contact
+    or break is reported where the truth has none."""
+    from breaker.model import Boom
+    from breaker.runs.campaign import run_rng
+    from breaker.runs.envelope import Drawer, parse_spec
+    from breaker.runs.perturb import perturb_urdf
+
+    boom, site = BOOMS["x88_540r"]
+    env = parse_spec({"plant": {"hammer_mass_scale": [0.8, 0.8]}})
+    plant = Boom.from_xml(perturb_urdf(boom.description.xml, Drawer(env, run_rng(0, 0))))
+    run = run_target(boom, site, 35, seed=35, plant_boom=plant)
+    report = build_report(run)
+    assert report["false_contacts"] == 0
+    assert report["false_breaks"] == 0
+    assert report["completed"], report
+    # the tare took the model error out: what the estimate reads in the air is the model's fault
+    # (closed form: the missing hammer weight, 0.2 m g, seen as an upward force; the simulator's
+    # pressure sensor offsets and seal friction add their share)
+    missing = (boom.model.inertias[boom.model.njoints - 1].mass - plant.model.inertias[plant.model.njoints - 1].mass) * 9.81
+    offset = float(run.sequence.parts.tare.offset[2])
+    assert offset == pytest.approx(missing, rel=0.1)

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from breaker.control.evidence import tool_stopped
 from breaker.control.sequence.context import SequenceContext
 from breaker.control.sequence.phase import Phase
 from breaker.errors import UnreachableTarget
@@ -95,7 +96,10 @@ class Approach:
         refs.x0[2] = max(z - work.descent_v * cfg.dt, work.z_stop)
         refs.xd0 = np.array([0.0, 0.0, -work.descent_v, 0.0])
         ctx.impedance_reference(state, 0.0)
-        if ctx.parts.detector.update(ctx.detection_force):
+        # contact: the force rise and the tool stopped while commanded down (a force offset of a
+        # wrong model rises without stopping the tool)
+        rise = ctx.parts.detector.update(ctx.detection_force)
+        if rise and tool_stopped(-ctx.tool_vz, work.descent_v, cfg.contact_stop_ratio):
             return Phase.HAMMER
         if refs.x0[2] <= work.z_stop + _AT_STOP_M and work.descent_v < _STOPPED_M_S:
             ctx.finish_target("no_contact", "reached the floor height without touching a rock")

@@ -18,6 +18,7 @@ import numpy as np
 from breaker.control.actuator_controller import ActuatorController
 from breaker.control.contact_detector import ContactDetector
 from breaker.control.deadband import DeadbandCompensation, compensation_for
+from breaker.control.evidence import ForceTare, VerticalSpeed
 from breaker.control.filtered_p import FilteredPGains, gains_from_boom
 from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import ImpedanceFilter, TargetImpedance
@@ -58,6 +59,11 @@ class DetectionFilter:
         self._prev = 0.0
         self.output = 0.0
 
+    def shift(self, delta: float) -> None:
+        """Subtract ``delta`` (N) from the filter's state, as if every past input had been less by it."""
+        self.output -= delta
+        self._prev -= delta
+
     def update(self, raw: float) -> float:
         """Feed one raw sample (N); returns the filtered value (N)."""
         self.output = self._beta * self.output + self._alpha * (raw + self._prev)
@@ -77,6 +83,8 @@ class SequenceParts:
         estimator: The contact force estimate (thesis Eq. 3.3), low-passed.
         detection: The faster low-pass of the raw Z force the contact detector sees.
         detector: The contact detector with hysteresis.
+        tare: The free-air baseline of the force estimate.
+        speed: The measured vertical tool speed.
         tool_compliance_z: The oil columns' compliance at the tool along Z, at the grid centre
             on the rock top (m/N).
         impedance_z: The designed Z impedance.
@@ -92,6 +100,8 @@ class SequenceParts:
     estimator: ForceEstimator
     detection: DetectionFilter
     detector: ContactDetector
+    tare: ForceTare
+    speed: VerticalSpeed
     tool_compliance_z: float
     impedance_z: TargetImpedance
     inner_loop: InnerLoop
@@ -157,6 +167,8 @@ def assemble(
         estimator=ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz),
         detection=DetectionFilter(cfg.detection_cutoff_hz, cfg.dt),
         detector=ContactDetector(on, cfg.contact_release_ratio * on, cfg.contact_on_samples, cfg.contact_off_samples),
+        tare=ForceTare(4),
+        speed=VerticalSpeed(cfg.dt, cfg.speed_cutoff_hz),
         tool_compliance_z=compliance_z,
         impedance_z=impedance_z,
         inner_loop=inner_loop,

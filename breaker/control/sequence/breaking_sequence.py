@@ -253,8 +253,11 @@ class BreakingSequence:
             return self._neutral(n)
         ctx.state = state
         ctx.plant_fault = sample.fault
-        ctx.force = self.estimator.update(state, p1, p2, J_task_inv=ctx.refs.J_task_inv)
-        ctx.detection_force = self.parts.detection.update(float(self.estimator.raw[2]))
+        # the estimates less their free-air baseline (zero until a settle above a cell took it)
+        tare = self.parts.tare
+        ctx.force = tare.apply(self.estimator.update(state, p1, p2, J_task_inv=ctx.refs.J_task_inv))
+        ctx.detection_force = self.parts.detection.update(float(self.estimator.raw[2] - tare.offset[2]))
+        ctx.tool_vz = self.parts.speed.update(float(state.tool_position[2]))
         if not self._initialised:
             self._initialise(t, q)
         phase = ctx.phase

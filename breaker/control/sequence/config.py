@@ -45,6 +45,18 @@ class SequenceConfig:
         feed_established_fraction: The feed force counts as established (and the break
             threshold switches from the detector's release to ``contact_off_fraction``) once the
             estimate reaches this fraction of the feed force (1).
+        tare_window_s: The free-air baseline of the force estimate (the tare) is the mean of the
+            raw estimate over this last part of the settle dwell above the cell (s), at most
+            ``settle_s``; it is subtracted from the estimate until the next target's settle.
+        tare_warn_fraction: A free-air baseline larger than this fraction of the feed force is
+            implausible for a sound model and sensors (wrong hammer mass, a pressure sensor
+            offset): the sequence logs a warning event (1).
+        speed_cutoff_hz: Low-pass corner of the measured vertical tool speed (Hz).
+        contact_stop_ratio: Contact needs the tool stopped as well as the force rise: its
+            measured descent speed below this fraction of the commanded one (1).
+        break_drop_m: A break needs the tool going down as well as the force drop: more than this
+            below where it met the rock (m), or ...
+        break_speed_m_s: ... descending faster than this (m/s).
         precontact_margin_m: The descent slows to the site's approach speed this far above the
             expected rock top (m), so rocks up to this much taller are met at approach speed.
         precontact_band_m: Above the pre-contact height by more than this, the descent may go
@@ -94,6 +106,12 @@ class SequenceConfig:
     contact_off_samples: int = 3
     contact_off_fraction: float = 0.4
     feed_established_fraction: float = 0.8
+    tare_window_s: float = 1.0
+    tare_warn_fraction: float = 0.3
+    speed_cutoff_hz: float = 12.0
+    contact_stop_ratio: float = 0.5
+    break_drop_m: float = 0.003
+    break_speed_m_s: float = 0.05
     precontact_margin_m: float = 0.25
     precontact_band_m: float = 0.02
     ik_floor_offset_m: float = 0.01
@@ -117,6 +135,7 @@ class SequenceConfig:
             "dt", "gain_scale", "impedance_stiffness", "impedance_frequency", "impedance_damping_ratio",
             "environment_stiffness", "force_cutoff_hz", "detection_cutoff_hz", "settle_s", "force_ramp_s",
             "stop_s", "cartesian_accel_m_s2", "min_move_s", "max_tracking_error_m", "pose_tolerance_rad",
+            "tare_window_s", "tare_warn_fraction", "break_drop_m", "break_speed_m_s",
         )
         for name in positive:
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
@@ -125,6 +144,10 @@ class SequenceConfig:
             _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
         for name in ("contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction"):
             _check(name, getattr(self, name), lambda v: 0.0 < v < 1.0, "in (0, 1)")
+        _check("contact_stop_ratio", self.contact_stop_ratio, lambda v: 0.0 < v < 1.0, "in (0, 1)")
+        _check("speed_cutoff_hz", self.speed_cutoff_hz, lambda v: 0.0 < v < 0.5 / self.dt, "positive, below Nyquist (Hz)")
+        if self.tare_window_s > self.settle_s:
+            raise InvalidParameter("tare_window_s", self.tare_window_s, f"at most settle_s = {self.settle_s:g} s")
         _check("joint_speed_fraction", self.joint_speed_fraction, lambda v: 0.0 < v <= 1.0, "in (0, 1]")
         for name in ("contact_on_samples", "contact_off_samples", "path_check_samples", "plan_check_samples"):
             v = getattr(self, name)

@@ -85,6 +85,7 @@ class Work:
         hammer_t0: Time the hammer started (s).
         ramp_from: Force the reference ramps from at contact (N).
         feed_established: The feed force has been reached once.
+        contact_z: Measured tool height at the detected contact (m): the nominal of the hammering.
         stop_reason: Why the hammer stopped (for the stop phase's event).
         hold_reason: Why the sequence went to the safe hold.
     """
@@ -95,6 +96,7 @@ class Work:
     hammer_t0: float = 0.0
     ramp_from: float = 0.0
     feed_established: bool = False
+    contact_z: float = 0.0
     stop_reason: str = ""
     hold_reason: str = ""
 
@@ -128,6 +130,7 @@ class SequenceContext:
         self.force = np.zeros(4)
         self.force_ref = 0.0
         self.detection_force = 0.0
+        self.tool_vz = 0.0
         self.faults: list[str] = []
         self.events: list[tuple[float, str]] = []
         self.target: int | None = None

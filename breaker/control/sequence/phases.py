@@ -14,6 +14,7 @@ from typing import Protocol
 
 import numpy as np
 
+from breaker.control.evidence import tool_falling
 from breaker.control.sequence.approach import Approach, plan_target
 from breaker.control.sequence.context import SequenceContext, log
 from breaker.control.sequence.phase import Phase
@@ -136,6 +137,7 @@ class MoveAbove:
         ctx.results.append(ctx.result)
         ctx.work.cell_x = plan_target(ctx, target)
         ctx.parts.detector.reset()
+        ctx.parts.tare.start()
         ctx.cartesian_move(t, ctx.work.cell_x, fixed_time=True)
         ctx.event(f"target {target}: moving above the cell")
 
@@ -154,12 +156,32 @@ class Settle(_Still):
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
         """Hold the travel point for the settle time, then approach."""
         ctx.follow_cartesian(t, state)
-        if t - ctx.phase_t0 < ctx.config.settle_s:
+        cfg, tare = ctx.config, ctx.parts.tare
+        if t - ctx.phase_t0 >= cfg.settle_s - cfg.tare_window_s:
+            tare.add(ctx.parts.estimator.raw)
+        if t - ctx.phase_t0 < cfg.settle_s:
             return None
+        _fix_tare(ctx)
         if ctx.result is not None:
             ctx.result.settled_at = t
             ctx.result.static_error_m = float(np.linalg.norm(ctx.refs.x0[:3] - state.tool_position))
         return Phase.APPROACH
+
+
+def _fix_tare(ctx: SequenceContext) -> None:
+    """Make the settle's free-air mean the estimate's baseline; warn when it is implausible."""
+    tare = ctx.parts.tare
+    before = tare.offset.copy()
+    offset = tare.fix()
+    ctx.parts.detection.shift(float(offset[2] - before[2]))
+    ctx.force = ctx.force - (offset - before)
+    ctx.detection_force = ctx.parts.detection.output
+    limit = ctx.config.tare_warn_fraction * ctx.site.feed_force_n
+    if abs(float(offset[2])) > limit:
+        text = (f"free-air force estimate {offset[2]:.0f} N exceeds {limit:.0f} N: the model's masses "
+                "or the pressure sensors are off (tared)")
+        ctx.event(text)
+        log.warning(text)
 
 
 class Hammer:
@@ -176,7 +198,7 @@ class Hammer:
         if ctx.result is not None:
             ctx.result.contact_at = t
         refs.x0 = refs.x0.copy()
-        refs.x0[2] = float(state.tool_position[2])
+        refs.x0[2] = work.contact_z = float(state.tool_position[2])
         refs.xd0 = np.zeros(4)
         work.descent_v = 0.0
         work.hammer_t0 = t
@@ -193,6 +215,7 @@ class Hammer:
         ctx.force_ref = work.ramp_from + s * (feed - work.ramp_from)
         ctx.impedance_reference(state, ctx.force_ref)
         fz = float(ctx.force[2])
+        fast = ctx.detection_force
         res = ctx.result
         if res is not None:
             res.hammer_time_s = t - work.hammer_t0
@@ -200,10 +223,12 @@ class Hammer:
                 res.add_feed_sample(fz)
         if not work.feed_established and fz >= cfg.feed_established_fraction * feed:
             work.feed_established = True
-        # a break: the force falls below the contact release threshold, or, once the feed force
-        # was established, below a fraction of it
+        # a break: the fast force falls below the contact release threshold (once the feed force
+        # was established, below a fraction of it) while the tool goes down
         limit = cfg.contact_off_fraction * feed if work.feed_established else ctx.parts.detector.off_threshold
-        if fz < limit:
+        falling = tool_falling(work.contact_z - float(state.tool_position[2]), -ctx.tool_vz, cfg.break_drop_m,
+                               cfg.break_speed_m_s)
+        if fast < limit and falling:
             if res is not None:
                 res.broken_at = t
             return self._stop(ctx, "broken", "the force dropped: rock broken")
@@ -233,8 +258,8 @@ class Stop(_Still):
         ctx.force_ref = 0.0
         refs.impedance_on = False
         ctx.parts.impedance.reset()
-        refs.x0 = np.array([*state.tool_position, VERTICAL_PITCH])
-        refs.x0[:2] = ctx.work.cell_x[:2]
+        # the nominal back where the tool met the rock (not where it fell to by the detection)
+        refs.x0 = np.array([*ctx.work.cell_x[:2], max(float(state.tool_position[2]), ctx.work.contact_z), VERTICAL_PITCH])
         refs.xd0 = np.zeros(4)
         refs.cart_traj = None
         ctx.event(f"hammer off: {ctx.work.stop_reason}")

@@ -1,0 +1,131 @@
+"""Contact and break evidence a wrong model cannot fake.
+
+A pressure-based force estimate (:mod:`breaker.control.force_estimator`) is only as good as the
+model behind it: a hammer lighter or heavier than its URDF, link masses or pressure sensor
+offsets shift it by a constant in free air, which reads as contact (or hides it). This module
+holds the three pieces the sequence combines against that:
+
+* :class:`ForceTare`: the free-air baseline of the estimate, averaged while the boom is settled
+  above the cell, subtracted from every later estimate of that target;
+* :class:`VerticalSpeed`: the measured vertical tool speed (finite difference of the measured
+  tool height, low-passed);
+* :func:`tool_stopped` and :func:`tool_falling`: the motion evidence. Contact needs the force
+  rise *and* the tool stopping (its measured descent well below the commanded one); a break
+  needs the force drop *and* the tool going down.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from breaker.errors import InvalidParameter
+
+
+class ForceTare:
+    """The free-air baseline of a force estimate, taken as the mean over a window of samples.
+
+    Between :meth:`start` and :meth:`fix` every :meth:`add` sample enters the mean; :meth:`fix`
+    makes the mean the offset that :meth:`apply` subtracts. Without a fixed tare the offset is
+    zero (the estimate passes unchanged).
+
+    Args:
+        size: Number of components of the estimate.
+    """
+
+    def __init__(self, size: int = 4):
+        if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+            raise InvalidParameter("size", size, "an integer >= 1")
+        self.offset = np.zeros(size)
+        self._sum = np.zeros(size)
+        self._n = 0
+
+    @property
+    def samples(self) -> int:
+        """Samples in the window being averaged."""
+        return self._n
+
+    def clear(self) -> None:
+        """No offset, no window."""
+        self.offset = np.zeros_like(self.offset)
+        self.start()
+
+    def start(self) -> None:
+        """Open a new averaging window (the current offset stays applied until :meth:`fix`)."""
+        self._sum = np.zeros_like(self.offset)
+        self._n = 0
+
+    def add(self, force: np.ndarray) -> None:
+        """One free-air sample of the untared estimate (N, N m)."""
+        self._sum = self._sum + np.asarray(force, float)
+        self._n += 1
+
+    def fix(self) -> np.ndarray:
+        """Make the window's mean the offset and return it (N, N m); no samples keep the old one."""
+        if self._n > 0:
+            self.offset = self._sum / self._n
+        return self.offset.copy()
+
+    def apply(self, force: np.ndarray) -> np.ndarray:
+        """The estimate minus its free-air baseline (N, N m)."""
+        return np.asarray(force, float) - self.offset
+
+
+class VerticalSpeed:
+    """Measured vertical tool speed: finite difference of the measured height, first-order low-pass.
+
+    Args:
+        dt: Sample period (s).
+        cutoff_hz: Low-pass corner (Hz), below Nyquist.
+    """
+
+    def __init__(self, dt: float, cutoff_hz: float):
+        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0.0):
+            raise InvalidParameter("dt", dt, "finite and positive (s)")
+        if not (isinstance(cutoff_hz, int | float) and 0.0 < cutoff_hz < 0.5 / dt):
+            raise InvalidParameter("cutoff_hz", cutoff_hz, f"positive and below Nyquist {0.5 / dt:g} Hz")
+        self.dt = float(dt)
+        w = 2.0 * math.pi * cutoff_hz
+        k = 2.0 / (w * dt)
+        self._alpha, self._beta = 1.0 / (1.0 + k), (k - 1.0) / (k + 1.0)
+        self._z: float | None = None
+        self._raw_prev = 0.0
+        self.speed = 0.0
+
+    def reset(self) -> None:
+        """Forget the previous height (the next sample gives zero speed)."""
+        self._z = None
+        self._raw_prev = 0.0
+        self.speed = 0.0
+
+    def update(self, z: float) -> float:
+        """One measured height (m); returns the filtered speed (m/s, positive up)."""
+        raw = 0.0 if self._z is None else (float(z) - self._z) / self.dt
+        self._z = float(z)
+        self.speed = self._beta * self.speed + self._alpha * (raw + self._raw_prev)
+        self._raw_prev = raw
+        return self.speed
+
+
+def tool_stopped(measured_down_m_s: float, commanded_down_m_s: float, ratio: float) -> bool:
+    """Whether the tool has stopped against something: commanded down, measured well below it.
+
+    Args:
+        measured_down_m_s: Measured descent speed (m/s, positive down).
+        commanded_down_m_s: Commanded descent speed (m/s, positive down).
+        ratio: The tool counts as stopped below this fraction of the commanded speed (1).
+    """
+    return commanded_down_m_s > 0.0 and measured_down_m_s < ratio * commanded_down_m_s
+
+
+def tool_falling(drop_m: float, down_speed_m_s: float, drop_limit_m: float, speed_limit_m_s: float) -> bool:
+    """Whether the tool goes down (the rock gave way): dropped or moving down beyond the limits.
+
+    Args:
+        drop_m: How far the tool is below where it met the rock (m, positive down).
+        down_speed_m_s: Measured descent speed (m/s, positive down).
+        drop_limit_m: A larger drop is downward motion (m).
+        speed_limit_m_s: A faster descent is downward motion (m/s).
+    """
+    return drop_m > drop_limit_m or down_speed_m_s > speed_limit_m_s

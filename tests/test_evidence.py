@@ -1,0 +1,89 @@
+"""Contact and break evidence (breaker/control/evidence.py) against hand-built signals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from breaker.control.contact_detector import ContactDetector
+from breaker.control.evidence import ForceTare, VerticalSpeed, tool_falling, tool_stopped
+from breaker.control.sequence import SequenceConfig
+from breaker.errors import InvalidParameter
+
+DT = 0.01
+
+
+def test_tare_removes_a_free_air_offset():
+    rng = np.random.default_rng(0)
+    offset = np.array([120.0, -40.0, -6500.0, 300.0])  # a model lighter/heavier than the plant
+    tare = ForceTare(4)
+    assert np.array_equal(tare.apply(offset), offset)  # no tare yet: unchanged
+    tare.start()
+    for _ in range(200):
+        tare.add(offset + rng.normal(0.0, 50.0, 4))
+    assert tare.samples == 200
+    fixed = tare.fix()
+    assert np.allclose(fixed, offset, atol=4 * 50.0 / np.sqrt(200))
+    # a true contact force on top of the same offset comes out as itself
+    contact = np.array([0.0, 0.0, 20000.0, 0.0])
+    assert np.allclose(tare.apply(offset + contact), contact + (offset - fixed))
+    # a new window keeps the old offset until fixed; an empty window keeps it too
+    tare.start()
+    assert np.array_equal(tare.fix(), fixed)
+    tare.clear()
+    assert np.array_equal(tare.offset, np.zeros(4))
+
+
+def test_vertical_speed_follows_a_constant_descent():
+    v = -0.05  # m/s
+    speed = VerticalSpeed(DT, 12.0)
+    out = [speed.update(1.0 + v * k * DT) for k in range(100)]
+    assert out[0] == 0.0
+    assert out[-1] == pytest.approx(v, rel=1e-6)  # a ramp's finite difference is its slope
+    speed.reset()
+    assert speed.update(0.3) == 0.0
+    with pytest.raises(InvalidParameter):
+        VerticalSpeed(DT, 60.0)  # above Nyquist
+    with pytest.raises(InvalidParameter):
+        VerticalSpeed(0.0, 5.0)
+
+
+def _contact_decisions(z: np.ndarray, force: np.ndarray, commanded_down: float) -> list[bool]:
+    det = ContactDetector(5000.0, 2500.0, 2, 3)
+    speed = VerticalSpeed(DT, 12.0)
+    out = []
+    for zk, fk in zip(z, force, strict=True):
+        vz = speed.update(float(zk))
+        out.append(det.update(float(fk)) and tool_stopped(-vz, commanded_down, 0.5))
+    return out
+
+
+def test_force_rise_without_the_tool_stopping_is_not_contact():
+    n = 100
+    force = np.where(np.arange(n) > 40, 8000.0, 0.0)  # a force step, e.g. an offset appearing
+    moving = 0.8 - 0.05 * DT * np.arange(n)  # the tool keeps descending at the commanded 0.05 m/s
+    assert not any(_contact_decisions(moving, force, 0.05))
+    # the same rise with the tool stopped (it met a rock at sample 30) is contact
+    stopped = np.maximum(moving, moving[30])
+    decisions = _contact_decisions(stopped, force, 0.05)
+    assert any(decisions) and not any(decisions[:41])
+    # nothing commanded down: the tool standing still is no evidence
+    assert not tool_stopped(0.0, 0.0, 0.5)
+
+
+def test_force_drop_without_downward_motion_is_not_a_break():
+    assert not tool_falling(0.0, 0.0, 0.003, 0.05)
+    assert not tool_falling(-0.01, -0.2, 0.003, 0.05)  # going up is not a fall
+    assert tool_falling(0.004, 0.0, 0.003, 0.05)  # dropped below where it met the rock
+    assert tool_falling(0.0, 0.08, 0.003, 0.05)  # moving down fast
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("tare_window_s", 0.0), ("tare_window_s", 3.0), ("tare_warn_fraction", -0.1), ("speed_cutoff_hz", 80.0),
+     ("contact_stop_ratio", 1.0), ("break_drop_m", 0.0), ("break_speed_m_s", float("nan"))],
+)
+def test_evidence_settings_are_validated(field, value):
+    with pytest.raises(InvalidParameter) as err:
+        SequenceConfig(**{field: value})
+    assert err.value.name == field
