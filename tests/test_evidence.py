@@ -87,3 +87,33 @@ def test_evidence_settings_are_validated(field, value):
     with pytest.raises(InvalidParameter) as err:
         SequenceConfig(**{field: value})
     assert err.value.name == field
+
+
+def test_actuator_integral_works_off_a_constant_error_within_its_limit():
+    from breaker.control.actuator_controller import ActuatorController
+    from breaker.control.deadband import compensation_for
+    from breaker.control.filtered_p import FilteredPGains
+    from breaker.model import load_boom
+
+    boom = load_boom("x88_540r")
+    gains = FilteredPGains((1.0,) * len(boom.actuators), (0.2228,) * len(boom.actuators))
+    valves = compensation_for(boom)
+    n = len(boom.actuators)
+    e = np.full(n, 0.002)
+    plain = ActuatorController(gains, valves, DT)
+    pi = ActuatorController(gains, valves, DT, integral_gain=2.0, integral_limit=0.01)
+    for k in range(1, 51):
+        plain.step(e, np.zeros(n))
+        pi.step(e, np.zeros(n), integrate=True)
+        # forward Euler of K_i e: 2 * 0.002 * k * dt, below the limit here
+        assert np.allclose(pi.velocity_demand - plain.velocity_demand, 2.0 * 0.002 * k * DT)
+    for _ in range(2000):
+        pi.step(e, np.zeros(n), integrate=True)
+    assert np.allclose(pi.integral, 0.01)  # clamped
+    held = pi.integral.copy()
+    pi.step(-e, np.zeros(n))  # not integrating: held
+    assert np.array_equal(pi.integral, held)
+    pi.reset_integral()
+    assert not pi.integral.any()
+    with pytest.raises(InvalidParameter):
+        ActuatorController(gains, valves, DT, integral_gain=-1.0)

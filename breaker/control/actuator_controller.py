@@ -1,7 +1,10 @@
 """The actuator position controller: filtered P + velocity feedforward + deadband compensation.
 
-Per actuator: ``v = K / (tau s + 1) (c_ref - c) + k_ff c_dot_ref`` (stroke units per s), then
-the valve's inverse overlap model turns ``v`` into a spool set-point, saturated.
+Per actuator: ``v = K / (tau s + 1) (c_ref - c) + k_ff c_dot_ref + K_i int (c_ref - c) dt`` (stroke
+units per s), then the valve's inverse overlap model turns ``v`` into a spool set-point,
+saturated. The integral term (off unless ``integral_gain`` > 0) runs only while the caller says so
+(``integrate``), its output clamped to ``integral_limit``: it works off the static error an
+overlap larger than the compensation assumes leaves (a small demand that stays in the deadband).
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ class ActuatorController:
         dt: Control period (s).
         feedforward: Velocity feedforward weight (0 = pure feedback, 1 = full).
         method: Discretisation method of the filter.
+        integral_gain: Integral gain K_i on the stroke error (1/s^2); 0 for none.
+        integral_limit: Largest magnitude of the integral term (stroke units per s).
     """
 
     def __init__(
@@ -31,12 +36,22 @@ class ActuatorController:
         dt: float,
         feedforward: float = 1.0,
         method: str = "bilinear",
+        integral_gain: float = 0.0,
+        integral_limit: float = 0.0,
     ):
         if len(gains.gain) != len(valves.valves):
             raise InvalidParameter("gains", gains.gain, f"one per valve ({len(valves.valves)})")
         if not 0.0 <= feedforward <= 2.0:
             raise InvalidParameter("feedforward", feedforward, "in [0, 2]")
+        if not (np.isfinite(integral_gain) and integral_gain >= 0.0):
+            raise InvalidParameter("integral_gain", integral_gain, "finite and non-negative (1/s^2)")
+        if not (np.isfinite(integral_limit) and integral_limit >= 0.0):
+            raise InvalidParameter("integral_limit", integral_limit, "finite and non-negative (per s)")
         self.filter = FilteredP(gains, dt, method)
+        self.dt = float(dt)
+        self.integral_gain = float(integral_gain)
+        self.integral_limit = float(integral_limit)
+        self.integral = np.zeros(len(gains.gain))
         self.valves = valves
         self.feedforward = float(feedforward)
         self.velocity_demand = np.zeros(len(gains.gain))
@@ -45,8 +60,13 @@ class ActuatorController:
     def reset(self) -> None:
         """Zero the filter state."""
         self.filter.reset()
+        self.integral[:] = 0.0
         self.velocity_demand[:] = 0.0
         self.spool[:] = 0.0
+
+    def reset_integral(self) -> None:
+        """Zero the integral term only."""
+        self.integral[:] = 0.0
 
     def step(
         self,
@@ -54,6 +74,7 @@ class ActuatorController:
         stroke_velocity_ref: np.ndarray,
         p1: np.ndarray | None = None,
         p2: np.ndarray | None = None,
+        integrate: bool = False,
     ) -> np.ndarray:
         """One control cycle.
 
@@ -62,11 +83,16 @@ class ActuatorController:
             stroke_velocity_ref: c_dot_ref per actuator (m/s, rad/s).
             p1: Measured piston-side pressures (Pa).
             p2: Measured rod-side pressures (Pa).
+            integrate: Update the integral term this cycle (else it holds its value).
 
         Returns:
             Spool set-points (fraction of travel).
         """
-        v = self.filter.step(stroke_error) + self.feedforward * np.asarray(stroke_velocity_ref, float)
+        e = np.asarray(stroke_error, float)
+        if integrate and self.integral_gain > 0.0:
+            lim = self.integral_limit
+            self.integral = np.clip(self.integral + self.integral_gain * e * self.dt, -lim, lim)
+        v = self.filter.step(e) + self.feedforward * np.asarray(stroke_velocity_ref, float) + self.integral
         self.velocity_demand = v
         self.spool = self.valves.spool(v, p1, p2)
         return self.spool

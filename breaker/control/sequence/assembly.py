@@ -163,7 +163,9 @@ def assemble(
         ik=ik,
         gains=gains,
         valves=valves,
-        actuator=ActuatorController(gains, valves, cfg.dt, cfg.feedforward),
+        actuator=ActuatorController(
+            gains, valves, cfg.dt, cfg.feedforward, integral_gain=cfg.integral_gain, integral_limit=cfg.integral_limit
+        ),
         estimator=ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz),
         detection=DetectionFilter(cfg.detection_cutoff_hz, cfg.dt),
         detector=ContactDetector(on, cfg.contact_release_ratio * on, cfg.contact_on_samples, cfg.contact_off_samples),

@@ -56,7 +56,16 @@ class SequenceConfig:
             measured descent speed below this fraction of the commanded one (1).
         break_drop_m: A break needs the tool going down as well as the force drop: more than this
             below where it met the rock (m), or ...
-        break_speed_m_s: ... descending faster than this (m/s).
+        break_speed_m_s: ... descending faster than this (m/s), once the feed force was
+            established (before, a fast descent is the tool coming back from a bounce).
+        integral_gain: Integral gain of the actuator loop on the stroke error while settling
+            above the cell (1/s^2), against the static error of a valve overlap larger than the
+            compensation assumes; 0 for none. Reset when the approach starts. Off by default:
+            in the 40-run campaign (seed 0) a gain of 1 cut the median static error from 5.8 to
+            3.6 cm but the reset at the approach start disturbed the pressures the tare was
+            taken from (a false contact in the air).
+        integral_limit: Largest magnitude of that integral term (stroke units per s: m/s for a
+            cylinder, rad/s for a rotary actuator).
         precontact_margin_m: The descent slows to the site's approach speed this far above the
             expected rock top (m), so rocks up to this much taller are met at approach speed.
         precontact_band_m: Above the pre-contact height by more than this, the descent may go
@@ -112,6 +121,8 @@ class SequenceConfig:
     contact_stop_ratio: float = 0.5
     break_drop_m: float = 0.003
     break_speed_m_s: float = 0.05
+    integral_gain: float = 0.0
+    integral_limit: float = 0.01
     precontact_margin_m: float = 0.25
     precontact_band_m: float = 0.02
     ik_floor_offset_m: float = 0.01
@@ -139,7 +150,7 @@ class SequenceConfig:
         )
         for name in positive:
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
-        for name in ("feedforward", "environment_damping", "precontact_margin_m", "precontact_band_m",
+        for name in ("feedforward", "environment_damping", "integral_gain", "integral_limit", "precontact_margin_m", "precontact_band_m",
                      "ik_floor_offset_m", "joint_limit_margin_rad"):
             _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
         for name in ("contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction"):

@@ -9,6 +9,7 @@ from any phase; leaving it is the hold handler's (on the operator's resume).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Protocol
 
@@ -226,8 +227,10 @@ class Hammer:
         # a break: the fast force falls below the contact release threshold (once the feed force
         # was established, below a fraction of it) while the tool goes down
         limit = cfg.contact_off_fraction * feed if work.feed_established else ctx.parts.detector.off_threshold
-        falling = tool_falling(work.contact_z - float(state.tool_position[2]), -ctx.tool_vz, cfg.break_drop_m,
-                               cfg.break_speed_m_s)
+        # (before the feed force is established a fast descent is the tool coming back from a
+        # bounce off the rock: only a drop below the contact point counts then)
+        speed_limit = cfg.break_speed_m_s if work.feed_established else math.inf
+        falling = tool_falling(work.contact_z - float(state.tool_position[2]), -ctx.tool_vz, cfg.break_drop_m, speed_limit)
         if fast < limit and falling:
             if res is not None:
                 res.broken_at = t
