@@ -285,7 +285,8 @@ class BreakingSequence:
                 self._fault(f"tracking error {e_track:.3f} m above {limit} m")
                 return self._neutral(n)
         e_q = refs.q_ref - q
-        spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=ctx.phase is Phase.SETTLE)
+        spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=ctx.integrate)
+        ctx.integrate = False
         if not np.isfinite(spool).all():
             self._fault("non-finite valve command")
             return self._neutral(n)

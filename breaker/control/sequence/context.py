@@ -130,7 +130,9 @@ class SequenceContext:
         self.force = np.zeros(4)
         self.force_ref = 0.0
         self.detection_force = 0.0
-        self.tool_vz = 0.0
+        self.tool_vz = 0.0  # measured vertical tool speed (m/s, positive up)
+        #: the actuator loop's integral term runs this cycle (a phase sets it; cleared after use)
+        self.integrate = False
         self.faults: list[str] = []
         self.events: list[tuple[float, str]] = []
         self.target: int | None = None

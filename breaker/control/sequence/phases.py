@@ -161,6 +161,7 @@ class Settle(_Still):
         if t - ctx.phase_t0 >= cfg.settle_s - cfg.tare_window_s:
             tare.add(ctx.parts.estimator.raw)
         if t - ctx.phase_t0 < cfg.settle_s:
+            ctx.integrate = True
             return None
         _fix_tare(ctx)
         if ctx.result is not None:
