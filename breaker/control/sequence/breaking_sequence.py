@@ -253,8 +253,11 @@ class BreakingSequence:
             return self._neutral(n)
         ctx.state = state
         ctx.plant_fault = sample.fault
-        ctx.force = self.estimator.update(state, p1, p2, J_task_inv=ctx.refs.J_task_inv)
-        ctx.detection_force = self.parts.detection.update(float(self.estimator.raw[2]))
+        # the estimates less their free-air baseline (zero until a settle above a cell took it)
+        tare = self.parts.tare
+        ctx.force = tare.apply(self.estimator.update(state, p1, p2, J_task_inv=ctx.refs.J_task_inv))
+        ctx.detection_force = self.parts.detection.update(float(self.estimator.raw[2] - tare.offset[2]))
+        ctx.tool_vz = self.parts.speed.update(float(state.tool_position[2]))
         if not self._initialised:
             self._initialise(t, q)
         phase = ctx.phase
@@ -282,7 +285,8 @@ class BreakingSequence:
                 self._fault(f"tracking error {e_track:.3f} m above {limit} m")
                 return self._neutral(n)
         e_q = refs.q_ref - q
-        spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2)
+        spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=ctx.integrate)
+        ctx.integrate = False
         if not np.isfinite(spool).all():
             self._fault("non-finite valve command")
             return self._neutral(n)
