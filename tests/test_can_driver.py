@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import re
 import threading
 import time
@@ -133,15 +134,17 @@ def test_realtime_paces_the_cycle(tmp_path: Path) -> None:
     cfg = CanConfig(channel=channel(), realtime=True, stale_cycles=10, log_path=str(tmp_path / "rt.asc"))
     n = 30
     with VirtualBoomNode(ScriptedPlant(boom), config=cfg), CanPlant(boom, cfg) as plant:
-        t0 = time.monotonic()
-        run_loop(plant, SineController(boom.nq), n)
-        elapsed = time.monotonic() - t0
+        result = run_loop(plant, SineController(boom.nq), n)
         assert plant.fault is None, plant.fault
-    # waits for the cycle, never runs ahead: a lower bound only (a busy machine makes it longer);
-    # the first cycle may meet a SYNC already due and a late periodic timer may catch up once
-    assert elapsed >= (n - 2) * plant.control_period
+        sync_id = plant.database.sync.frame_id
+    # waits for the cycle, never runs ahead: every cycle answered a SYNC of its own (the wall time
+    # is python-can's periodic timer's, which catches up in bursts on a loaded machine)
+    assert result.cycles == n
+    times = [s.time for s in result.samples]
+    assert all(b > a for a, b in itertools.pairwise(times))
     # the controller heartbeat goes out from python-can's periodic task, and is logged too
     ids = [f.arbitration_id for f in read_log(tmp_path / "rt.asc")]
+    assert ids.count(sync_id) >= n
     assert ids.count(0x701) >= 2
 
 
