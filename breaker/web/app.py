@@ -7,7 +7,9 @@ needs this server's ``Origin``, JSON content and the ``X-CSRF-Token`` header, se
 =======================  ===================================================================
 ``GET /login?token=T``   the printed address: a session cookie for the server's token
 ``GET /``                the page (``static/index.html``, with the session's CSRF token)
-``GET /api/config``      boom, site, grid cells with reachability, the meshcat address
+``GET /api/config``      boom, site, grid cells with reachability, the 3-D view's address
+``GET /view/T/...``      the meshcat view through this server (ticket ``T`` from the config;
+                         its WebSocket at ``/view/T/ws``), see :mod:`breaker.web.view_proxy`
 ``GET /api/status``      live state; ``?since=N`` adds the events numbered above N
 ``GET /api/events``      the same state pushed as server-sent events while it changes
 ``POST /api/start``      ``{"cell": 35, "confirmed": true}``: break the rock on a cell
@@ -28,7 +30,6 @@ import math
 from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import Any
-from urllib.parse import urlsplit, urlunsplit
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -45,8 +46,9 @@ from starlette.concurrency import run_in_threadpool
 
 from breaker.errors import RequestRefused, SessionError
 from breaker.web.presence import Presence
-from breaker.web.security import AccessPolicy, AuditLog, Guard, Sessions
+from breaker.web.security import AccessPolicy, AuditLog, Guard, Sessions, is_loopback
 from breaker.web.session import MAX_REASON, Session
+from breaker.web.view_proxy import PREFIX, ViewProxy
 
 STATIC = Path(__file__).resolve().parent / "static"
 
@@ -127,7 +129,8 @@ def create_app(
         policy: Who may use it (token, Host, Origin, body size).
         presence: The operator-presence watch fed by the heartbeats.
         audit: Where operator actions are written.
-        meshcat_url: Address of the meshcat view embedded in the page, if any.
+        meshcat_url: Address of the meshcat view embedded in the page, if any (on loopback: the
+            page frames it through this server, see :mod:`breaker.web.view_proxy`).
         closing: Whether the server is shutting down (ends the event streams).
     """
     sessions = Sessions(policy)
@@ -191,7 +194,7 @@ def create_app(
 
     @app.get("/api/config")
     def config(request: Request) -> dict[str, Any]:
-        reader(request)
+        sid = reader(request)
         site = session.site
         return {
             "boom": session.boom.name,
@@ -201,7 +204,8 @@ def create_app(
             "cell_pitch_m": site.cell_pitch_m,
             "cells": session.cells(),
             "joint_names": list(session.boom.joint_names),
-            "meshcat_url": _cross_site(meshcat_url, request.headers.get("host", "")),
+            "meshcat_url": _view_url(meshcat_url, sessions.view_ticket(sid), request.headers.get("host", ""),
+                                     policy),
             "heartbeat_timeout_s": presence.timeout_s,
         }
 
@@ -278,26 +282,23 @@ def create_app(
         presence.beat()
         return {"ok": True}
 
-    frame_src = None
-    if meshcat_url:
-        parts = urlsplit(meshcat_url)
-        frame_src = " ".join(
-            f"{parts.scheme}://{name}:{parts.port}" for name in ("127.0.0.1", "localhost") if parts.port
-        ) or f"{parts.scheme}://{parts.netloc}"
-    return Guard(app, policy, frame_src=frame_src)
+    if not meshcat_url:
+        return Guard(app, policy)
+    frame_src = " ".join(sorted(policy.origins))  # the view under this server's other loopback name
+    return Guard(ViewProxy(app, sessions, meshcat_url), policy, frame_src=frame_src, framed=PREFIX)
 
 
-def _cross_site(meshcat_url: str | None, page_host: str) -> str | None:
-    """The 3-D view's address under the other loopback name than the page's.
+def _view_url(meshcat_url: str | None, ticket: str | None, page_host: str, policy: AccessPolicy) -> str | None:
+    """The 3-D view's address through this server, under the other loopback name than the page's.
 
     ``127.0.0.1`` and ``localhost`` are different sites, so Chromium renders the view in its own
-    process: its WebGL frames cannot delay the page's STOP button.
+    process: its WebGL frames cannot delay the page's STOP button. Beyond loopback the view is
+    under the page's own name.
     """
-    if not meshcat_url:
-        return meshcat_url
-    parts = urlsplit(meshcat_url)
-    if parts.hostname not in ("127.0.0.1", "localhost") or parts.port is None:
-        return meshcat_url
-    other = "localhost" if page_host.split(":")[0] != "localhost" else "127.0.0.1"
-    return urlunsplit(parts._replace(netloc=f"{other}:{parts.port}"))
-
+    if not meshcat_url or ticket is None:
+        return None
+    name = page_host.rsplit(":", 1)[0] if page_host.count(":") == 1 or page_host.startswith("[") else page_host
+    if is_loopback(name.strip("[]")):
+        name = "localhost" if name != "localhost" else "127.0.0.1"
+    scheme = "https" if policy.tls else "http"
+    return f"{scheme}://{name}:{policy.port}{PREFIX}{ticket}/"

@@ -122,6 +122,7 @@ class AccessPolicy:
 @dataclass
 class _Entry:
     csrf: str
+    view: str
     client: str
     expires: float
 
@@ -153,7 +154,7 @@ class Sessions:
             if len(self._entries) >= 64:  # bounded: the oldest goes
                 oldest = min(self._entries, key=lambda k: self._entries[k].expires)
                 del self._entries[oldest]
-            self._entries[sid] = _Entry(csrf, client, now + self.policy.session_lifetime_s)
+            self._entries[sid] = _Entry(csrf, secrets.token_urlsafe(32), client, now + self.policy.session_lifetime_s)
         return sid, csrf
 
     def csrf(self, sid: str | None) -> str | None:
@@ -165,6 +166,24 @@ class Sessions:
             if entry is None or entry.expires <= time.monotonic():
                 return None
             return entry.csrf
+
+    def view_ticket(self, sid: str) -> str | None:
+        """The ticket that opens the 3-D view for a live session (None if ``sid`` is none of ours)."""
+        with self._lock:
+            entry = self._entries.get(sid)
+            if entry is None or entry.expires <= time.monotonic():
+                return None
+            return entry.view
+
+    def view_ticket_valid(self, ticket: str) -> bool:
+        """Whether ``ticket`` is the view ticket of a live session (constant time per session)."""
+        if not ticket or len(ticket) > 128:
+            return False
+        given, now, found = ticket.encode("utf-8", "replace"), time.monotonic(), False
+        with self._lock:
+            for entry in self._entries.values():
+                found |= hmac.compare_digest(given, entry.view.encode()) and entry.expires > now
+        return found
 
     def operator(self, cookies: dict[str, str]) -> str:
         """The session id of an authenticated read.
@@ -267,15 +286,24 @@ class Guard:
         app: The application behind it.
         policy: The rules.
         frame_src: Where the page may frame from (the 3-D view's origin), if anywhere else.
+        framed: Path prefix of the pages this server's own page frames (the 3-D view): they may
+            be framed by this server's origins, and run meshcat's inline script and WebGL.
     """
 
-    def __init__(self, app: ASGIApp, policy: AccessPolicy, frame_src: str | None = None):
+    def __init__(self, app: ASGIApp, policy: AccessPolicy, frame_src: str | None = None, framed: str | None = None):
         self.app = app
         self.policy = policy
         csp = "default-src 'self'; object-src 'none'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'"
         if frame_src:
             csp += f"; frame-src {frame_src}"
         self._headers = [*_HEADERS, (b"content-security-policy", csp.encode()), (b"x-frame-options", b"DENY")]
+        self.framed = framed
+        view_csp = (
+            "default-src 'self'; script-src 'self' 'unsafe-inline' 'unsafe-eval'; style-src 'self' 'unsafe-inline'; "
+            "img-src 'self' data: blob:; connect-src 'self' data: blob:; worker-src 'self' blob:; object-src 'none'; "
+            f"base-uri 'none'; form-action 'none'; frame-ancestors {' '.join(sorted(policy.origins))}"
+        )
+        self._framed_headers = [*_HEADERS, (b"content-security-policy", view_csp.encode())]
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -307,12 +335,13 @@ class Guard:
             return message
 
         started = False
+        extra = self._framed_headers if self.framed and scope.get("path", "").startswith(self.framed) else self._headers
 
         async def secured_send(message: Message) -> None:
             nonlocal started
             if message["type"] == "http.response.start":
                 started = True
-                message["headers"] = [*message.get("headers", []), *self._headers]
+                message["headers"] = [*message.get("headers", []), *extra]
             await send(message)
 
         try:

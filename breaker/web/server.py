@@ -38,7 +38,8 @@ class OperatorServer:
         session: The session whose page this is.
         host: Address to bind (loopback by default: the page commands a machine).
         port: TCP port; 0 picks a free one.
-        meshcat_url: Address of the meshcat view embedded in the page.
+        meshcat_url: Address of the meshcat view embedded in the page (on loopback: proxied under
+            ``/view/`` for logged-in operators, see :mod:`breaker.web.view_proxy`).
         certfile: TLS certificate (PEM); required with ``keyfile`` beyond loopback unless a
             self-signed one can be generated.
         keyfile: The certificate's private key (PEM).
@@ -99,6 +100,7 @@ class OperatorServer:
             ssl_certfile=None if certfile is None else str(certfile),
             ssl_keyfile=None if keyfile is None else str(keyfile),
             limit_concurrency=64, h11_max_incomplete_event_size=16 * 1024,
+            ws="websockets-sansio", ws_max_size=64 * 1024,  # the 3-D view's WebSocket (view_proxy)
         )
         self._server = uvicorn.Server(config)
         self._thread: threading.Thread | None = None
