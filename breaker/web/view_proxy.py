@@ -26,7 +26,7 @@ from urllib.parse import urlsplit
 
 from starlette.concurrency import run_in_threadpool
 
-from breaker.errors import RequestRefused
+from breaker.errors import InvalidParameter, RequestRefused
 from breaker.web.security import ASGIApp, Receive, Scope, Send, Sessions
 
 #: Where the proxied view lives on the operator server.
@@ -48,12 +48,15 @@ class ViewProxy:
         sessions: The operator sessions (their view tickets).
         meshcat_url: The meshcat viewer's address (``http://127.0.0.1:7000/static/``).
         max_message_bytes: Largest WebSocket message accepted from the browser.
+
+    Raises:
+        InvalidParameter: ``meshcat_url`` is not an ``http://host:port/`` address.
     """
 
     def __init__(self, app: ASGIApp, sessions: Sessions, meshcat_url: str, *, max_message_bytes: int = 64 * 1024):
         parts = urlsplit(meshcat_url)
         if parts.scheme != "http" or not parts.hostname or parts.port is None:
-            raise RequestRefused(500, f"meshcat address {meshcat_url!r} is not http://host:port/")
+            raise InvalidParameter("meshcat_url", meshcat_url, "http://host:port/ (the meshcat server's viewer)")
         self.app = app
         self.sessions = sessions
         self.upstream = f"http://{parts.hostname}:{parts.port}"
@@ -97,7 +100,7 @@ class ViewProxy:
     def _fetch(self, name: str) -> tuple[int, str, bytes]:
         """meshcat's ``/static/<name>``: (status, content type, body)."""
         try:
-            with urllib.request.urlopen(f"{self.upstream}/static/{name}", timeout=10) as r:  # noqa: S310 (http://loopback)
+            with urllib.request.urlopen(f"{self.upstream}/static/{name}", timeout=10) as r:
                 ctype = r.headers.get("content-type", "application/octet-stream")
                 if ctype.split(";")[0].strip() not in _TYPES:
                     ctype = "application/octet-stream"
