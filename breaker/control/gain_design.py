@@ -30,10 +30,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from breaker.control.filtered_p import FilteredPGains
+from breaker.control.stability import hydraulic_stiffness
 from breaker.errors import InvalidParameter
 from breaker.kinematics.closed_form import halton
 from breaker.model import Boom
-from breaker.model.actuator import Cylinder
 
 
 @dataclass(frozen=True)
@@ -185,17 +185,7 @@ def _hydraulic(boom: Boom, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     s = boom.state(q)
     jci = np.linalg.inv(s.J_c)
     m_c = jci.T @ s.mass_matrix @ jci
-    kh = np.empty(len(boom.actuators))
-    for k, act in enumerate(boom.actuators):
-        ch = h.actuators[k].chambers
-        a1, a2 = float(boom.area_1[k]), float(boom.area_2[k])
-        if isinstance(act, Cylinder):
-            v1 = ch.dead_volume_a + a1 * (s.strokes[k] - act.lower)
-            v2 = ch.dead_volume_b + a2 * (act.upper - s.strokes[k])
-        else:
-            v1, v2 = ch.dead_volume_a, ch.dead_volume_b
-        kh[k] = h.bulk_modulus * (a1 * a1 / v1 + a2 * a2 / v2)
-    return kh, np.diag(m_c).copy()
+    return hydraulic_stiffness(boom, s.strokes, h), np.diag(m_c).copy()
 
 
 def design_gains(boom: Boom, rules: DesignRules | None = None) -> GainDesign:

@@ -188,6 +188,22 @@ def check_stable(
     return poles
 
 
+def hydraulic_stiffness(boom: Boom, strokes: np.ndarray, hydraulics: Hydraulics) -> np.ndarray:
+    """Each actuator's oil-column stiffness ``B (A1^2 / V1 + A2^2 / V2)`` (N/m; N m/rad for a motor
+    shaft), with the chamber volumes at ``strokes`` (m; rad for motors)."""
+    kh = np.empty(len(boom.actuators))
+    for k, act in enumerate(boom.actuators):
+        ch = hydraulics.actuators[k].chambers
+        a1, a2 = float(boom.area_1[k]), float(boom.area_2[k])
+        if isinstance(act, Cylinder):
+            v1 = ch.dead_volume_a + a1 * (strokes[k] - act.lower)
+            v2 = ch.dead_volume_b + a2 * (act.upper - strokes[k])
+        else:
+            v1, v2 = ch.dead_volume_a, ch.dead_volume_b
+        kh[k] = hydraulics.bulk_modulus * (a1 * a1 / v1 + a2 * a2 / v2)
+    return kh
+
+
 def tool_compliance(boom: Boom, q: np.ndarray, hydraulics: Hydraulics | None = None) -> np.ndarray:
     """Compliance of the oil columns seen at the tool, (x, y, z, pitch) task space, at ``q``.
 
@@ -200,16 +216,7 @@ def tool_compliance(boom: Boom, q: np.ndarray, hydraulics: Hydraulics | None = N
     """
     h = boom.hydraulics if hydraulics is None else hydraulics
     s = boom.state(q)
-    kh = np.empty(len(boom.actuators))
-    for k, act in enumerate(boom.actuators):
-        ch = h.actuators[k].chambers
-        a1, a2 = float(boom.area_1[k]), float(boom.area_2[k])
-        if isinstance(act, Cylinder):
-            v1 = ch.dead_volume_a + a1 * (s.strokes[k] - act.lower)
-            v2 = ch.dead_volume_b + a2 * (act.upper - s.strokes[k])
-        else:
-            v1, v2 = ch.dead_volume_a, ch.dead_volume_b
-        kh[k] = h.bulk_modulus * (a1 * a1 / v1 + a2 * a2 / v2)
+    kh = hydraulic_stiffness(boom, s.strokes, h)
     jci = np.linalg.inv(s.J_c)
     j = s.J_task @ jci
     return np.asarray(j @ np.diag(1.0 / kh) @ j.T)
