@@ -28,15 +28,15 @@ COLORS: dict[str, int] = {
     "workspace": 0x17BECF,
 }
 
-_DEFAULT_GRAY = np.array([0.9, 0.9, 0.9, 1.0])
-_Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
+DEFAULT_GRAY = np.array([0.9, 0.9, 0.9, 1.0])
+Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
 
 
-def _rgb(color: int) -> int:
+def rgb(color: int) -> int:
     return int(color) & 0xFFFFFF
 
 
-def _rgba_to_int(rgba: np.ndarray) -> int:
+def rgba_to_int(rgba: np.ndarray) -> int:
     r, g, b = (round(float(np.clip(c, 0.0, 1.0)) * 255) for c in rgba[:3])
     return (r << 16) | (g << 8) | b
 
@@ -70,13 +70,13 @@ def segment_transform(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     return m
 
 
-def _translation(p: np.ndarray) -> np.ndarray:
+def translation(p: np.ndarray) -> np.ndarray:
     m = np.eye(4)
     m[:3, 3] = np.asarray(p, dtype=float)
     return m
 
 
-class _Plane(mg.Geometry):  # type: ignore[misc]
+class PlaneGeometry(mg.Geometry):  # type: ignore[misc]
     """A flat rectangle in its XY plane, facing +Z (three.js PlaneGeometry)."""
 
     def __init__(self, width: float, height: float):
@@ -88,6 +88,6 @@ class _Plane(mg.Geometry):  # type: ignore[misc]
         return {"uuid": self.uuid, "type": "PlaneGeometry", "width": self.width, "height": self.height}
 
 
-def _line(points: np.ndarray, color: int) -> mg.Line:
+def polyline(points: np.ndarray, color: int) -> mg.Line:
     pts = np.asarray(points, dtype=np.float32)
-    return mg.Line(mg.PointsGeometry(pts.T), mg.LineBasicMaterial(color=_rgb(color), linewidth=3))
+    return mg.Line(mg.PointsGeometry(pts.T), mg.LineBasicMaterial(color=rgb(color), linewidth=3))

@@ -35,15 +35,15 @@ from breaker.errors import InvalidParameter, ModelError, VizError
 from breaker.kinematics.workspace import VerticalWorkspace, vertical_workspace
 from breaker.model import Boom, Site
 from breaker.viz.geometry import (
-    _DEFAULT_GRAY,
-    _Y_TO_Z,
     COLORS,
+    DEFAULT_GRAY,
     ROOT,
-    _line,
-    _Plane,
-    _rgba_to_int,
-    _translation,
+    Y_TO_Z,
+    PlaneGeometry,
+    polyline,
+    rgba_to_int,
     segment_transform,
+    translation,
 )
 from breaker.viz.meshcat_server import start_loopback_server
 from breaker.viz.scene import Scene
@@ -181,7 +181,7 @@ class Preview:
         for geom in self.geom_model.geometryObjects:
             shape = geom.geometry
             kind = type(shape).__name__
-            color = COLORS["boom"] if np.allclose(geom.meshColor, _DEFAULT_GRAY) else _rgba_to_int(geom.meshColor)
+            color = COLORS["boom"] if np.allclose(geom.meshColor, DEFAULT_GRAY) else rgba_to_int(geom.meshColor)
             material = mg.MeshLambertMaterial(color=color)
             obj: Any
             if kind == "Box":
@@ -255,7 +255,7 @@ class Preview:
         for k, geom in enumerate(self.geom_model.geometryObjects):
             m = self.geom_data.oMg[k].homogeneous
             if type(geom.geometry).__name__ in ("Cylinder", "Capsule"):
-                m = m @ _Y_TO_Z
+                m = m @ Y_TO_Z
             elif geom.meshPath and Path(geom.meshPath).is_file():
                 m = m @ np.diag([*np.asarray(geom.meshScale, dtype=float), 1.0])
             self.root["boom"][geom.name].set_transform(m)
@@ -304,10 +304,10 @@ class Preview:
             texture = mg.GenericTexture({"type": "_text", "text": cid, "font_size": 140, "font_face": "sans-serif"})
             side = 0.8 * self._cell_pitch
             label.set_object(
-                _Plane(side, side),
+                PlaneGeometry(side, side),
                 mg.MeshBasicMaterial(color=0xFFFFFF, map=texture, transparent=True, opacity=1.0, side=0),
             )
-            label.set_transform(_translation(c + np.array([0.0, 0.0, 0.01])))
+            label.set_transform(translation(c + np.array([0.0, 0.0, 0.01])))
 
     def show_site(self, site: Site, *, unreachable: Iterable[str | int] = ()) -> None:
         """Draw a site's grid: every cell at the grid top, numbered as the site numbers them.
@@ -328,7 +328,7 @@ class Preview:
         node.set_object(
             mg.Box([side, side, self._thickness]), mg.MeshLambertMaterial(color=COLORS[self._cell_state[cid]])
         )
-        node.set_transform(_translation(c - np.array([0.0, 0.0, 0.5 * self._thickness])))
+        node.set_transform(translation(c - np.array([0.0, 0.0, 0.5 * self._thickness])))
 
     def mark_cell(self, cid: str, state: str) -> None:
         """Colour one cell: ``"cell"`` (plain), ``"cell_selected"`` or ``"cell_unreachable"``.
@@ -358,7 +358,7 @@ class Preview:
         for k, (center, radius) in enumerate(rocks):
             node = self.root["rocks"][str(k)]
             node.set_object(mg.Sphere(float(radius)), mg.MeshLambertMaterial(color=COLORS["rock"]))
-            node.set_transform(_translation(np.asarray(center, dtype=float)))
+            node.set_transform(translation(np.asarray(center, dtype=float)))
 
     # ------------------------------------------------------------------ a run
     def show_path(self, name: str, points: np.ndarray | Sequence[Sequence[float]]) -> None:
@@ -375,7 +375,7 @@ class Preview:
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2 or not np.all(np.isfinite(pts)):
             raise VizError(f"path '{name}' needs an (N >= 2, 3) array of finite points (m), got shape {pts.shape}")
-        self.root["paths"][name].set_object(_line(pts, COLORS.get(name, 0x000000)))
+        self.root["paths"][name].set_object(polyline(pts, COLORS.get(name, 0x000000)))
 
     def show_references(self, nominal: np.ndarray, modified: np.ndarray) -> None:
         """Draw the nominal reference x0 and the impedance-modified reference x_ref (m, (N, 3))."""
@@ -427,7 +427,7 @@ class Preview:
             if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 3 or not np.all(np.isfinite(pts)):
                 raise VizError(f"workspace outline {k} needs (N >= 3, 3) finite points (m), got shape {pts.shape}")
             closed = np.vstack([pts, pts[:1]])
-            self.root["workspace"][str(k)].set_object(_line(closed, COLORS["workspace"]))
+            self.root["workspace"][str(k)].set_object(polyline(closed, COLORS["workspace"]))
 
     def show_vertical_workspace(
         self, workspace: VerticalWorkspace, azimuths: Sequence[float], heights: Sequence[float] = ()
@@ -493,7 +493,7 @@ class Preview:
         eye = np.asarray(eye, dtype=float)
         # meshcat's camera sits at "position" in the frame of /Cameras/default, which is rotated
         # so its Y is the world Z; the orbit controls look at that frame's origin.
-        self.vis["/Cameras/default"].set_transform(_translation(target))
+        self.vis["/Cameras/default"].set_transform(translation(target))
         d = eye - target
         self.vis["/Cameras/default/rotated/<object>"].set_property("position", [float(d[0]), float(d[2]), float(-d[1])])
 
