@@ -387,7 +387,8 @@ def test_a_page_on_another_port_changes_nothing(machine: Machine, attacker: str,
     for phase in ("idle", "hold"):
         if phase == "hold":
             assert machine.operator.post("stop", {"reason": "before the attack"}).status_code == 200
-            _until(lambda: machine.session.status()["hold"])
+            # the hold flag is set at once, the sequence enters its hold phase at the next cycle
+            _until(lambda: machine.session.status()["hold"] and machine.session.status()["state"] == "hold")
         before = machine.fingerprint()
         q0 = np.array(machine.session.status()["q"])
         contexts = [("logged-in operator", operator, None)]

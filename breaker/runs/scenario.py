@@ -114,8 +114,10 @@ def run_target(
             res is not None and res.outcome is not None and res.standby_at is not None and not sequence.busy
         )
 
+    # the plant gets a model instance of its own even when built from the same URDF: over CAN the
+    # simulator steps on the node's thread, and a shared Pinocchio Data would race the controller's
     sim = Simulator(
-        boom if plant_boom is None else plant_boom, sim_config, rocks=[the_rock], seed=seed, q0=sequence.site.rest_q,
+        Boom(boom.description) if plant_boom is None else plant_boom, sim_config, rocks=[the_rock], seed=seed, q0=sequence.site.rest_q,
         control_period=dt,
     )
     controller = sequence if sensor_filter is None else _Filtered(sequence, sensor_filter)
