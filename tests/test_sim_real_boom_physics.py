@@ -6,13 +6,15 @@ motor (both edges in series at half the supply-to-tank drop); the hydraulic natu
 ``omega^2 = D^2 N^2 (1 / C_A + 1 / C_B) / J`` with the capacitance ``C = V / B + V_h / B_h`` of
 oil and hose wall in series (Merritt 1967); the free flight of a joint across its gear play
 (``b / (2 v0)`` from the centre, ``b / |v|`` across); the transport delay as an exact shift of
-the spool trace.
+the spool trace; a counterbalance valve's opening against its pilot pressure and area ratio,
+its pilot's first-order lag, turbulent orifices in series, and its load holding.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -235,11 +237,120 @@ def test_switched_off_the_physics_leave_the_nominal_simulator(x88: breaker.Boom)
     off = dataclasses.replace(QUIET, valve_shape=False, hoses=False, backlash=False, command_delay=False)
     rng = np.random.default_rng(5)
     commands = [Command(rng.uniform(-0.6, 0.6, plant.nq), enable=True) for _ in range(20)]
+    off = dataclasses.replace(off, counterbalance=False)
+    nominal = breaker.Boom.from_xml(re.sub(r"<breaker:counterbalance[^>]*/>", "", plant.description.xml))
     a = Simulator(plant, off)
-    b = Simulator(plant, QUIET, hydraulics=stripped)
+    b = Simulator(nominal, QUIET, hydraulics=stripped)
     for cmd in commands:
         for sim in (a, b):
             sim.write(cmd)
             sim.advance()
         assert np.array_equal(a.truth.q, b.truth.q) and np.array_equal(a.truth.p1, b.truth.p1)
     assert hyd.command_delay > 0.0 and any(x.hose is not None for x in hyd.actuators)
+
+
+# ------------------------------------------------------------------------------------ counterbalance
+
+CBV = (
+    '<breaker:counterbalance port="{port}" pilot_ratio="{ratio}" crack_pressure="{crack}" '
+    'open_pressure_rise="{rise}" flow_coefficient="{k}" time_constant="{tau}"/>'
+)
+
+
+def with_counterbalance(boom: breaker.Boom, actuator: str, **attrs: object) -> breaker.Boom:
+    """``boom`` with a counterbalance valve element added to one actuator."""
+    values = {"port": "a", "ratio": 4.0, "crack": 1.3e7, "rise": 3.0e6, "k": 2.0e-6, "tau": 0.05, **attrs}
+    xml = boom.description.xml
+    start = xml.index(f'<breaker:actuator name="{actuator}"')
+    end = xml.index("</breaker:actuator>", start)
+    return breaker.Boom.from_xml(xml[:end] + CBV.format(**values) + xml[end:])
+
+
+def lift_index(boom: breaker.Boom) -> int:
+    return list(boom.actuator_names).index("lift_cylinder")
+
+
+def test_counterbalance_opening_follows_pilot_pressure_and_ratio_with_a_first_order_lag(x88: breaker.Boom) -> None:
+    """``y* = clamp((p_load + R p_pilot - p_crack) / dp_open, 0, 1)``, reached as ``1 - exp(-t / tau)``."""
+    from breaker.plants.sim.circuit import Circuit
+
+    ratio, crack, rise, tau = 4.0, 1.3e7, 3.0e6, 0.05
+    boom = with_counterbalance(x88, "lift_cylinder", ratio=ratio, crack=crack, rise=rise, tau=tau)
+    k, m = lift_index(boom), len(boom.actuators)
+    hyd = read_hydraulics(boom.description)
+    circuit = Circuit(boom, hyd, QUIET)
+    c = boom.strokes_closed_form(boom.neutral()).tolist()
+    h = circuit.h
+    for p_load, p_pilot in [(4.0e6, 1.0e6), (4.0e6, 2.5e6), (4.0e6, 3.0e6), (1.0e7, 1.2e6), (4.0e6, 8.0e6)]:
+        expected = min(1.0, max(0.0, (p_load + ratio * p_pilot - crack) / rise))
+        circuit.cbv_open[k] = 0.0
+        p = [2.0e5] * (2 * m)
+        p[k], p[m + k] = p_load, p_pilot
+        for n in range(1, 41):
+            circuit.forces([0.0] * m, p, c, [0.0] * m, c)
+            assert circuit.cbv_open[k] == pytest.approx(expected * (1.0 - math.exp(-n * h / tau)), rel=1e-12, abs=1e-15)
+        pilot_to_open = (crack - p_load) / ratio
+        assert (expected > 0.0) == (p_pilot > pilot_to_open)
+
+
+def test_counterbalance_valve_is_an_orifice_in_series_with_the_meter_out_edge(x88: breaker.Boom) -> None:
+    """Lowering out of port A: ``Q = K_m K_c y / sqrt(K_m^2 + (K_c y)^2) sqrt(p_A - p_T)`` (Merritt)."""
+    from breaker.plants.sim.circuit import Circuit
+
+    kc, rise = 2.0e-6, 3.0e6
+    boom = with_counterbalance(x88, "lift_cylinder", k=kc, rise=rise, ratio=4.0, crack=1.3e7)
+    k, m = lift_index(boom), len(boom.actuators)
+    hyd = read_hydraulics(boom.description)
+    valve = hyd.actuators[k].valve
+    spool = -0.6
+    k_main = valve.flow_coefficient * -valve.opening(spool)
+    c = boom.strokes_closed_form(boom.neutral()).tolist()
+    p_load = 1.0e7  # 98 bar over the tank: the orifice law's smoothing below 1 bar is 3e-5 of it
+    for p_pilot, y in [(1.0e7, 1.0), (1.0e6, (p_load + 4.0 * 1.0e6 - 1.3e7) / rise)]:
+        circuit = Circuit(boom, hyd, dataclasses.replace(QUIET, valve_shape=False))
+        circuit.cbv_open[k] = y  # held: the target equals it
+        p = [2.0e5] * (2 * m)
+        p[k], p[m + k] = p_load, p_pilot
+        x = [0.0] * m
+        x[k] = spool
+        circuit.forces(x, p, c, [0.0] * m, c)
+        assert circuit.cbv_open[k] == pytest.approx(y, rel=1e-12)
+        flow_out = -circuit._da[k] / (circuit.h * circuit._ga[k])  # the A chamber's net flow, at rest
+        k_series = k_main * kc * y / math.sqrt(k_main**2 + (kc * y) ** 2)
+        assert flow_out == pytest.approx(k_series * math.sqrt(p_load - hyd.tank_pressure), rel=1e-4)
+
+
+def test_counterbalance_valve_holds_the_load_its_pilot_cannot_open(x88: breaker.Boom) -> None:
+    """Crack above ``(1 + R) p_relief`` (no chamber exceeds the relief): commanded down, the lift
+    moves only by the compression of its trapped piston-side oil, ``dc <= V_A (p_relief - p_0) / (B A_1)``;
+    switched off, it lowers far further."""
+    hyd = read_hydraulics(x88.description)
+    k = lift_index(x88)
+    crack = (1.0 + 1.5) * hyd.relief_pressure + 2.0 * 3.0e6
+    boom = with_counterbalance(x88, "lift_cylinder", ratio=1.5, crack=crack)
+    u = np.zeros(x88.nq)
+    u[k] = -0.6  # retract: lower the boom
+    moved = {}
+    for on in (True, False):
+        sim = Simulator(boom, dataclasses.replace(QUIET, counterbalance=on))
+        c0, p0 = float(sim.truth.strokes[k]), float(sim.truth.p1[k])
+        v_a = float(sim.chamber_volumes()[0][k])
+        for _ in range(100):
+            sim.write(Command(u, enable=True))
+            sim.advance()
+        moved[on] = abs(float(sim.truth.strokes[k]) - c0)
+        assert max(sim.circuit.cbv_open) == 0.0
+    squeeze = v_a * (hyd.relief_pressure - p0) / (hyd.bulk_modulus * boom.actuators[k].area_1)
+    assert moved[True] < squeeze < 5.0 * squeeze < moved[False]
+
+
+def test_counterbalance_on_a_motor_or_with_a_bad_port_is_rejected(x88: breaker.Boom) -> None:
+    from breaker.plants.sim.counterbalance import read_counterbalance
+
+    with pytest.raises(ModelError, match="cylinders only"):
+        read_counterbalance(with_counterbalance(x88, "slew_motor"))
+    with pytest.raises(ModelError, match="port must be"):
+        read_counterbalance(with_counterbalance(x88, "lift_cylinder", port="c"))
+    with pytest.raises(ModelError, match="time_constant"):
+        read_counterbalance(with_counterbalance(x88, "lift_cylinder", tau=0.0))
+    assert read_counterbalance(x88) == [None] * len(x88.actuators)

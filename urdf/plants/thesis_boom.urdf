@@ -184,6 +184,18 @@
     <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.20"
                    overlap_retract="0.185" bandwidth="40" damping="0.8" flow_gain_retract="1.9"/>
     <breaker:chambers dead_volume="1.2e-3" leakage="1e-13"/>
+    <!-- Load-holding: a boom lifting over people and plant carries counterbalance (over-centre)
+         valves on its loaded ports (ISO 8643 asks lowering-control valves of booms; Jelali and
+         Kroll 2003, sec. 3.4). The lift's load sits on its piston side, 30-50 bar at the thesis'
+         targets and some 100 bar at full reach with the hammer out: crack pressure 1.3 times that,
+         130 bar; pilot ratio 4 (the 3-4.5 recommended for booms, whose lowering is prone to the
+         valve's instability); fully open 30 bar above crack; sized for the section's 100 l/min at
+         7 bar fully open (K = 1.667e-3 / sqrt(7e5)); a damped pilot, 50 ms. Tried as the cause of
+         the thesis' approach overshoot: it is not (the meter-in side builds 150 bar while lowering,
+         which holds the valve wide open; on stopping it closes within its lag and the boom stops
+         within 3 mrad of where it stops without it); the thesis figures move by under 1 mm. -->
+    <breaker:counterbalance port="a" pilot_ratio="4" crack_pressure="1.3e7" open_pressure_rise="3.0e6"
+                            flow_coefficient="2.0e-6" time_constant="0.05"/>
     <breaker:friction coulomb="5000" static="7500" stribeck_velocity="0.01" viscous="10000"/>
   </breaker:actuator>
 
@@ -201,6 +213,10 @@
     <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.19"
                    overlap_retract="0.19" bandwidth="40" damping="0.8" flow_gain_extend="1.4"/>
     <breaker:chambers dead_volume="1.2e-3" leakage="1e-13"/>
+    <!-- Load-holding on the tilt's loaded rod side (75-90 bar holding the arm at the thesis'
+         targets, some 140 bar at full reach): crack 180 bar, pilot ratio 3, as the lift's otherwise. -->
+    <breaker:counterbalance port="b" pilot_ratio="3" crack_pressure="1.8e7" open_pressure_rise="3.0e6"
+                            flow_coefficient="2.0e-6" time_constant="0.05"/>
     <breaker:friction coulomb="3500" static="5250" stribeck_velocity="0.01" viscous="10000"/>
   </breaker:actuator>
 

@@ -45,6 +45,7 @@ from scipy.linalg import expm
 from breaker.model import Boom, Cylinder
 from breaker.model.hydraulics import Hydraulics
 from breaker.plants.sim.config import SimConfig
+from breaker.plants.sim.counterbalance import read_counterbalance
 
 THETA = 0.5
 """Implicit weight of the linearised coupling, stops and contacts (the implicit midpoint rule)."""
@@ -144,6 +145,17 @@ class Circuit:
             self.spools.append(
                 (float(e[0, 0]), float(e[0, 1]), float(e[1, 0]), float(e[1, 1]), float(e[0, 2]), float(e[1, 2]))
             )
+        # counterbalance valves (plants/sim/counterbalance.py): per actuator (on port A, R, p_crack,
+        # 1 / dp_open, K_c, 1 - exp(-h / tau)) or None; their openings are state
+        self.cbv_rows: list[tuple[bool, float, float, float, float, float] | None] = [
+            None if cb is None else (
+                cb.port == "a", cb.pilot_ratio, cb.crack_pressure, 1.0 / cb.open_pressure_rise,
+                cb.flow_coefficient, -math.expm1(-h / cb.time_constant),
+            )
+            for cb in (read_counterbalance(boom) if cfg.counterbalance else [None] * m)
+        ]
+        self.cbv_open: list[float] = [0.0] * m
+        """Per actuator: its counterbalance valve's opening in [0, 1] (0 without one)."""
         self._ga, self._gb, self._da, self._db = [0.0] * m, [0.0] * m, [0.0] * m, [0.0] * m
         self._vol_a, self._vol_b = [0.0] * m, [0.0] * m
         zero = [0.0] * m
@@ -192,6 +204,8 @@ class Circuit:
         ibulk = 1.0 / bulk
         lash, lash_w, free = self.lash, self.lash_width, self.free
         lash_on = any(w > 0.0 for w in lash_w)
+        cbv_rows, cbv = self.cbv_rows, self.cbv_open
+        cbv_on = any(r is not None for r in cbv_rows)
 
         def forces(x: list[float], p: list[float], pos: list[float], vel: list[float], c: list[float]) -> None:
             """One step's actuator forces into ``g`` and ``dd`` (and ``tau``, ``armature``).
@@ -262,13 +276,23 @@ class Circuit:
                 sa = -scale * ss_a[k]
                 sb = -scale * ss_b[k]
                 oa = op_a[k]
+                ob = op_b[k]
+                if cbv_on and (cb := cbv_rows[k]) is not None:  # the loaded port's outflow through its valve
+                    on_a, ratio, crack, idp, kc, lag = cb
+                    y = (((pa + ratio * pb) if on_a else (pb + ratio * pa)) - crack) * idp
+                    y = cbv[k] + ((0.0 if y < 0.0 else (1.0 if y > 1.0 else y)) - cbv[k]) * lag
+                    cbv[k] = y
+                    kcy = kc * y
+                    if on_a:
+                        ob = ob * kcy / sqrt(ob * ob + kcy * kcy) if ob > 0.0 and kcy > 0.0 else 0.0
+                    else:
+                        oa = oa * kcy / sqrt(oa * oa + kcy * kcy) if oa > 0.0 and kcy > 0.0 else 0.0
                 if oa > 0.0:  # B -> T
                     d = pb - pt
                     r = d * d + d0sq
                     r4 = r**-0.25
                     fb -= oa * d * r4
                     sb -= oa * (0.5 * d * d + d0sq) * r4 / r
-                ob = op_b[k]
                 if ob > 0.0:  # A -> T
                     d = pa - pt
                     r = d * d + d0sq

@@ -46,6 +46,8 @@ class SimConfig:
         hoses: Apply the URDF's hose compliances (False: rigid lines, the dead volumes only).
         backlash: Apply the URDF's gear backlash (False: rigid gears).
         command_delay: Apply the URDF's command-path delay (False: commands act at once).
+        counterbalance: Apply the URDF's counterbalance valves (False: the loaded ports drain
+            through the main spool alone).
     """
 
     physics_step: float = 0.0025
@@ -73,6 +75,7 @@ class SimConfig:
     hoses: bool = True
     backlash: bool = True
     command_delay: bool = True
+    counterbalance: bool = True
 
     def __post_init__(self) -> None:
         positive = (
