@@ -4,6 +4,9 @@ References: the thesis' own figures (Hulttinen 2017, sec. 4.2 and 5: maximum Car
 17 cm, static error on Y about 3 cm, approach overshoots up to 10 cm; lag on positive slew
 openings; velocity feedforward slightly worse than P) within 30 %, and its measured lowest
 hydraulic natural frequency (8.976 rad/s) against the closed form of the plant's URDF values.
+The second reading (urdf/plants/thesis_boom_hunting.urdf) against the thesis' words on the slew:
+its valve signal oscillating around zero (Fig. 4.6), the error on Y of about 3 cm (Fig. 4.7),
+feedforward smoothing the rotation valve's signal (sec. 4.2).
 """
 
 from __future__ import annotations
@@ -112,3 +115,47 @@ def test_cli_prints_the_table_and_writes_report_and_plots(tmp_path: Path, capsys
     assert data["thesis"] == THESIS_FIGURES and data["feedforward"] is True
     assert set(THESIS_FIGURES) <= set(data["simulated"])
     assert (tmp_path / "tracking.png").is_file() and (tmp_path / "cartesian_error.png").is_file()
+
+
+# ---------------------------------------------- the hunting reading (urdf/plants/thesis_boom_hunting.urdf)
+
+
+@pytest.fixture(scope="module")
+def hunting() -> dict[tuple[int, bool], ThesisRun]:
+    model = breaker.load_boom("x88_540r")
+    plant = load_plant("thesis_boom_hunting")
+    site = default_site("x88_540r")
+    cases = ((11, False), (35, False), (35, True))
+    return {(t, ff): run_thesis_experiment(model, plant, site, t, feedforward=ff) for t, ff in cases}
+
+
+def test_the_fixed_point_reading_keeps_the_slew_valve_shut_at_rest(runs: dict[tuple[int, bool], ThesisRun]) -> None:
+    """thesis_boom: the static error is a fixed point inside the uncompensated overlap: no hunting."""
+    for target in TARGETS:
+        assert runs[(target, False)].figures["slew_rest_reversals_per_s"] < 0.05
+
+
+@pytest.mark.parametrize("target", TARGETS)
+def test_the_hunting_reading_oscillates_around_zero_at_the_thesis_gains(
+    hunting: dict[tuple[int, bool], ThesisRun], target: int
+) -> None:
+    """Thesis Fig. 4.6: "the control signal of the rotation valve is oscillating around zero"."""
+    f = hunting[(target, False)].figures
+    assert f["slew_rest_reversals_per_s"] > 0.2, f
+    assert within(f["max_cartesian_error_m"], THESIS_FIGURES["max_cartesian_error_m"]), f
+    assert f["slew_lag_positive_rad"] > 1.15 * f["slew_lag_negative_rad"], f
+
+
+def test_the_hunting_reading_swings_the_error_on_y_by_the_thesis_static_error(
+    hunting: dict[tuple[int, bool], ThesisRun],
+) -> None:
+    """Thesis Fig. 4.7 (target 35): "the Y-axis has a steady-state error of about 3 cm"."""
+    f = hunting[(35, False)].figures
+    assert within(f["rest_peak_error_y_m"], THESIS_FIGURES["static_error_y_m"]), f
+
+
+def test_feedforward_smoothens_the_hunting_slew_valve(hunting: dict[tuple[int, bool], ThesisRun]) -> None:
+    """Thesis sec. 4.2: "velocity feedforward did smoothen the control signal of the rotation valve"."""
+    p, ff = hunting[(35, False)].figures, hunting[(35, True)].figures
+    assert ff["slew_rest_reversals_per_s"] < p["slew_rest_reversals_per_s"]
+    assert within(ff["approach_overshoot_m"], THESIS_FIGURES["approach_overshoot_m"]), ff

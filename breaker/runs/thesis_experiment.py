@@ -29,12 +29,20 @@ Tried and not needed for these figures: the 30 ms command delay and the hose com
 changes the table by millimetres; the hose is kept for the measured 9 rad/s), slew backlash
 (0 or 3 mrad: the same table), a lift lowering gain of 1.6 to 2.0 alone (overshoot 6.5 to 7 cm
 only), the breaker cylinder's retract gain (no effect), a stiffer slew breakaway friction (no
-hunting). Structural compliance is invisible here: the thesis computed its Cartesian error from
-the joint encoders, as this does from the true joints. Not reproduced: the slew valve signal's
-oscillation around zero at rest: the static errors need under-compensated overlaps, with which
-the valve closes and stays shut; an over-compensated negative side (overlap 0.165 against the
-model's 0.18) makes it hunt (0.28 reversals/s) but removes the static error after negative
-openings.
+hunting), counterbalance valves on the lift and tilt (under 1 mm: the meter-in side builds
+150 bar while lowering and holds them wide open), a lagging pressure compensator (tried at a
+35 bar margin: it makes feedforward exact, i.e. better than P, against the thesis). Structural
+compliance is invisible here: the thesis computed its Cartesian error from the joint encoders
+(sec. 4), as this does from the true joints.
+
+The slew's hunting and its static error are two readings of one plot: at rest the valve is
+either shut (the overlap wider than compensated: a fixed-point static error, no oscillation:
+``thesis_boom``) or opened by the compensation at every zero crossing of the error (narrower
+than compensated: a relay, the slew hunts, and the error's swing is what the thesis would read
+as its static error: ``thesis_boom_hunting``, whose lag on positive openings comes from a longer
+notch instead). ``slew_rest_reversals_per_s`` and ``rest_peak_error_y_m`` tell them apart. With
+P alone no plant tried puts the tool more than 1 cm below its reference in the approach: the
+thesis' 10 cm figure comes after its feedforward runs in its text, and feedforward reproduces it.
 """
 
 from __future__ import annotations
@@ -65,6 +73,8 @@ TRAVEL_TIMES = {11: 15.0, 35: 20.0}
 APPROACH_TIME_S = 10.0
 #: Rest between moves (s): the static error is read at the end of the rest above the target.
 DWELL_S = 5.0
+#: Start of a rest left out of the rest figures (s): the end of the move's settling.
+SETTLE_S = 1.0
 
 
 def load_plant(name_or_path: str) -> Boom:
@@ -264,6 +274,11 @@ def figures(run: ThesisRun, model: Boom) -> dict[str, float]:
       while its reference moves positive, resp. negative (thesis: lag on positive openings),
     * ``slew_valve_reversals_per_s``: sign changes of the slew valve command (outside its
       overlap) per second over the run: its oscillation around zero,
+    * ``slew_rest_reversals_per_s``: the same over the four rests only (each after its first
+      :data:`SETTLE_S`): hunting with the reference still,
+    * ``rest_peak_error_y_m``: the largest ``|y0 - y|`` over the rest above the target after
+      :data:`SETTLE_S`: where the slew hunts, the amplitude a reader of the thesis' plots would
+      quote as its static error,
     * ``slew_valve_rms``: the RMS of the slew valve command over the run.
     """
     t = run.time
@@ -289,6 +304,16 @@ def figures(run: ThesisRun, model: Boom) -> dict[str, float]:
     side = np.where(u > valve.overlap_extend, 1, np.where(u < -valve.overlap_retract, -1, 0))
     s = side[side != 0]
     out["slew_valve_reversals_per_s"] = float(np.count_nonzero(np.diff(s) != 0)) / float(t[-1] - t[0] + 1e-9)
+    reversals, still = 0, 0.0
+    for name in ("rest above", "rest down", "rest up", "rest standby"):
+        r0, r1 = _window(run, name)
+        sel = (t >= r0 + SETTLE_S) & (t < r1)
+        s = side[sel][side[sel] != 0]
+        reversals += int(np.count_nonzero(np.diff(s) != 0))
+        still += max(0.0, r1 - r0 - SETTLE_S)
+        if name == "rest above":
+            out["rest_peak_error_y_m"] = float(np.max(np.abs(e[sel, 1]))) if sel.any() else 0.0
+    out["slew_rest_reversals_per_s"] = reversals / still if still > 0.0 else 0.0
     out["slew_valve_rms"] = float(np.sqrt(np.mean(u * u)))
     return out
 
@@ -296,17 +321,19 @@ def figures(run: ThesisRun, model: Boom) -> dict[str, float]:
 def format_table(runs: list[ThesisRun]) -> str:
     """The simulated figures beside the thesis', one row per run."""
     head = (
-        f"{'target':>6} {'ff':>3} {'plant':<12} {'max err m':>9} {'(thesis)':>8} {'static Y m':>10} {'(thesis)':>8} "
-        f"{'oversh m':>8} {'(thesis)':>8} {'lag+ rad':>8} {'lag- rad':>8} {'slew rev/s':>10} {'slew rms':>8}"
+        f"{'target':>6} {'ff':>3} {'plant':<19} {'max err m':>9} {'(thesis)':>8} {'static Y m':>10} {'(thesis)':>8} "
+        f"{'oversh m':>8} {'(thesis)':>8} {'lag+ rad':>8} {'lag- rad':>8} {'slew rev/s':>10} {'at rest':>7} "
+        f"{'rest pk Y m':>11} {'slew rms':>8}"
     )
     th = THESIS_FIGURES
     lines = [head]
     for r in runs:
         f = r.figures
         lines.append(
-            f"{r.target:>6} {'on' if r.feedforward else 'off':>3} {r.plant:<12} {f['max_cartesian_error_m']:9.3f} "
+            f"{r.target:>6} {'on' if r.feedforward else 'off':>3} {r.plant:<19} {f['max_cartesian_error_m']:9.3f} "
             f"{th['max_cartesian_error_m']:8.2f} {f['static_error_y_m']:10.3f} {th['static_error_y_m']:8.2f} "
             f"{f['approach_overshoot_m']:8.3f} {th['approach_overshoot_m']:8.2f} {f['slew_lag_positive_rad']:8.3f} "
-            f"{f['slew_lag_negative_rad']:8.3f} {f['slew_valve_reversals_per_s']:10.2f} {f['slew_valve_rms']:8.3f}"
+            f"{f['slew_lag_negative_rad']:8.3f} {f['slew_valve_reversals_per_s']:10.2f} {f['slew_rest_reversals_per_s']:7.2f} "
+            f"{f['rest_peak_error_y_m']:11.3f} {f['slew_valve_rms']:8.3f}"
         )
     return "\n".join(lines)
