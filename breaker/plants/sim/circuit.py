@@ -13,6 +13,9 @@ Per actuator (cylinder, or motor with its shaft as the "stroke"):
   limit shared by the sections (all supply edges scaled down together),
 * port relief and anti-cavitation valves on both chambers (the pump flow at
   ``SimConfig.relief_override`` beyond their setting), internal leakage ``C_L (p_A - p_B)``,
+* a counterbalance valve on a cylinder's loaded port
+  (:mod:`~breaker.plants.sim.counterbalance`): its opening lags its pressure target and its
+  orifice is in series with the meter-out edge (flow into the chamber passes its check),
 * chamber pressures ``p_dot = B / V (Q - A c_dot)`` with ``V = V_dead + A x`` (a motor's
   volumes are constant), flows linearised in the chamber's own pressure (backward Euler); with
   hoses (:class:`~breaker.model.hydraulics.HoseParams`) ``p_dot = (Q - A c_dot) / C`` with the
