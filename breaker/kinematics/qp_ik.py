@@ -31,10 +31,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from breaker.errors import TaskError, UnreachableTarget
+from breaker.errors import InvalidParameter, TaskError, UnreachableTarget
 from breaker.kinematics.backends import QpBackend, make_backend
 from breaker.kinematics.configuration import Configuration
 from breaker.kinematics.exact_check import ROUNDING, ExactCheck, clip
+from breaker.kinematics.fused_step import FusedVertical
 from breaker.kinematics.ik_result import VERTICAL_TOLERANCE, IkResult, IkStep
 from breaker.kinematics.limit_stack import LimitStack
 from breaker.kinematics.limits import (
@@ -98,6 +99,9 @@ class QpIK(LimitStack, ExactCheck):
         self.axis: AxisTask | None = None
         self.posture: PostureTask | None = None
         self.floor: FloorLimit | None = None
+        self._q_shape = (boom.nq,)
+        # the standard problem's compiled step (set by vertical(); None for custom problems)
+        self._fused: FusedVertical | None = None
 
     @classmethod
     def vertical(
@@ -111,6 +115,7 @@ class QpIK(LimitStack, ExactCheck):
         position_weight: float = 1.0,
         axis_weight: float = 1e4,
         posture_weight: float = 1e-6,
+        fused: bool = True,
     ) -> QpIK:
         """The boom's standard IK: tool position, hammer vertical (dominant), posture; joint,
         stroke and velocity limits, an optional stroke-rate limit and an optional floor.
@@ -124,6 +129,9 @@ class QpIK(LimitStack, ExactCheck):
             position_weight: Weight of the position task (1/m^2).
             axis_weight: Weight of the vertical-axis task (1/rad^2).
             posture_weight: Weight of the posture task (1/rad^2).
+            fused: Form each step's QP with the compiled kernels of
+                :mod:`breaker.kinematics.fused_step` (the same QP as the task and limit
+                objects give, several times faster); False for the general code alone.
 
         Raises:
             UnknownName: The solver is not installed.
@@ -142,6 +150,7 @@ class QpIK(LimitStack, ExactCheck):
             limits.append(floor)
         ik = cls(boom, [position, axis, posture], limits, solver=solver)
         ik.position, ik.axis, ik.posture, ik.floor = position, axis, posture, floor
+        ik._fused = FusedVertical.make(ik) if fused else None
         return ik
 
     # ------------------------------------------------------------------ one control cycle
@@ -167,58 +176,28 @@ class QpIK(LimitStack, ExactCheck):
             if self.position is None:
                 raise TaskError("target", target, "only with a PositionTask set (QpIK.vertical)")
             self.position.set_target(target)
-        config = Configuration(self.boom, q, self.stroke_map, self._data)
-        q0 = config.q
-        # least-squares tasks are stacked and H, c formed once; other tasks add their (H, c)
-        A_rows = [self._damping_A]
-        b_rows = [self._zeros]
-        extra = []
-        for task in self.tasks:
-            if task.weight > 0.0:
-                r = task.residual(config)
-                if r is None:
-                    extra.append(task.objective(config))
-                else:
-                    A_task, b_task = r
-                    A_rows.append(A_task)
-                    b_rows.append(b_task)
-        A = np.concatenate(A_rows)
-        At = A.T
-        H = At.dot(A)
-        c = At.dot(np.concatenate(b_rows))
-        for obj in extra:
-            H += obj.H
-            c += obj.c
         boxes, rate, linear, nonlinear = self._groups()
-        state_boxes, rate_boxes = self._box_kinds
-        if len(state_boxes) == 1 and len(rate_boxes) == 1:
-            # the usual box (joint positions and velocities), unless the joints start outside
-            s_lo, s_hi = state_boxes[0].bounds(config, dt)
-            if max(s_lo.tolist()) > 0.0 or min(s_hi.tolist()) < 0.0:
+        fused = self._fused
+        if fused is not None and fused.usable():
+            # the standard problem: formed by one compiled kernel (breaker.kinematics.fused_step)
+            q0 = np.array(q, dtype=float)
+            if q0.shape != self._q_shape:
+                raise InvalidParameter("q", q0.shape, f"shape {self._q_shape}: one position per joint (rad)")
+            box_violated, h_min = fused.assemble(q0, dt)
+            H, c, lb, ub = fused.H, fused.f, fused.lb, fused.ub
+            G, h = fused.rows()
+            if box_violated:
+                config = Configuration(self.boom, q0, self.stroke_map, self._data)
                 lb, ub, box_violated = self._box(boxes, config, dt)
-            else:
-                r_lo, r_hi = rate_boxes[0].bounds(config, dt)
-                lb, ub, box_violated = np.maximum(s_lo, r_lo), np.minimum(s_hi, r_hi), False
+            n_rate = n_state = fused.n_rate
         else:
-            lb, ub, box_violated = self._box(boxes, config, dt)
-        cons = [lim.constraint(config, dt) for lim in self._row_limits]
-        layout = self._rows
-        if layout is None:
-            layout = self._layout(cons, len(rate), len(linear))
-        n_rate, n_state = layout
-        if len(cons) > 1:
-            # rows stacked in place (the layout is fixed while the active limits are): one slice
-            # store per limit instead of two concatenations of fresh arrays
-            G, h = self._G_rows, self._h_rows
-            for k, rows in zip(cons, self._row_slices):  # noqa: B905 - same length by construction
-                G[rows] = k.G
-                h[rows] = k.h
-        elif cons:
-            G, h = cons[0]  # only read below (a copy is made before any change)
-        else:
-            G, h = self._no_rows, self._no_h
+            fused = None
+            config = Configuration(self.boom, q, self.stroke_map, self._data)
+            q0 = config.q
+            H, c, lb, ub, box_violated, G, h, (n_rate, n_state) = self._assemble(config, dt)
+            # (reductions of a few numbers are faster on Python floats than in numpy)
+            h_min = min(h.tolist()) if h.size else math.inf
         # rate rows are >= 0: only state rows can be violated (beyond the margins' rounding)
-        h_min = min(h.tolist()) if h.size else math.inf
         rows_violated = h_min < -ROUNDING
         recovering = rows_violated or box_violated
         h_used = h
@@ -237,12 +216,17 @@ class QpIK(LimitStack, ExactCheck):
         if dq is None or (not self.backend.exact and not np.isfinite(dq).all()):
             self.backend.reset()
             return IkStep(q0.copy(), np.zeros_like(q0), 0.0, "solver failed")
-        if n_rate:
+        m_start = h[n_state:] if n_state else h
+        if fused is not None and not recovering:
+            # the box and rate rows held, the end point clipped and the second-order test below
+            code, dq, q1, step = fused.finish(dq, q0, n_rate, n_state, h_min, nonlinear)
+            if code == 0:
+                return IkStep(q1, step, 1.0, "ok")
+        elif n_rate:
             dq = self._hold_rates(G, h, n_rate, dq, lb, ub)
         elif lb is not None and ub is not None:
             dq = clip(dq, lb, ub)  # (what _hold_rates does without rate rows)
-        m_start = h[n_state:] if n_state else h
-        if not recovering:
+        if fused is None and not recovering:
             q1 = q0 + dq  # (what _end_point does for the whole step)
             joint = self._joint_limit
             if joint is not None and joint.active:
@@ -295,6 +279,64 @@ class QpIK(LimitStack, ExactCheck):
             return IkStep(q0.copy(), np.zeros_like(q0), 0.0, "held")
         status = "recovering" if recovering else ("ok" if scale == 1.0 else "cut back")
         return IkStep(end, end - q0, scale, status)
+
+    def _assemble(
+        self, config: Configuration, dt: float
+    ) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None, bool, np.ndarray, np.ndarray,
+        tuple[int, int],
+    ]:  # fmt: skip
+        """The QP of one cycle from the task and limit objects: ``H``, ``c``, the box, whether
+        a state box starts violated, the stacked ``G``, ``h`` and their layout (rate rows,
+        rate plus linear rows)."""
+        # least-squares tasks are stacked and H, c formed once; other tasks add their (H, c)
+        A_rows = [self._damping_A]
+        b_rows = [self._zeros]
+        extra = []
+        for task in self.tasks:
+            if task.weight > 0.0:
+                r = task.residual(config)
+                if r is None:
+                    extra.append(task.objective(config))
+                else:
+                    A_task, b_task = r
+                    A_rows.append(A_task)
+                    b_rows.append(b_task)
+        A = np.concatenate(A_rows)
+        At = A.T
+        H = At.dot(A)
+        c = At.dot(np.concatenate(b_rows))
+        for obj in extra:
+            H += obj.H
+            c += obj.c
+        boxes, rate, linear, _ = self._groups()
+        state_boxes, rate_boxes = self._box_kinds
+        if len(state_boxes) == 1 and len(rate_boxes) == 1:
+            # the usual box (joint positions and velocities), unless the joints start outside
+            s_lo, s_hi = state_boxes[0].bounds(config, dt)
+            if max(s_lo.tolist()) > 0.0 or min(s_hi.tolist()) < 0.0:
+                lb, ub, box_violated = self._box(boxes, config, dt)
+            else:
+                r_lo, r_hi = rate_boxes[0].bounds(config, dt)
+                lb, ub, box_violated = np.maximum(s_lo, r_lo), np.minimum(s_hi, r_hi), False
+        else:
+            lb, ub, box_violated = self._box(boxes, config, dt)
+        cons = [lim.constraint(config, dt) for lim in self._row_limits]
+        layout = self._rows
+        if layout is None:
+            layout = self._layout(cons, len(rate), len(linear))
+        if len(cons) > 1:
+            # rows stacked in place (the layout is fixed while the active limits are): one slice
+            # store per limit instead of two concatenations of fresh arrays
+            G, h = self._G_rows, self._h_rows
+            for k, rows in zip(cons, self._row_slices):  # noqa: B905 - same length by construction
+                G[rows] = k.G
+                h[rows] = k.h
+        elif cons:
+            G, h = cons[0]  # only read by step (a copy is made before any change)
+        else:
+            G, h = self._no_rows, self._no_h
+        return H, c, lb, ub, box_violated, G, h, layout
 
     def solve(
         self,
