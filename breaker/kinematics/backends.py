@@ -58,6 +58,23 @@ class QpBackend(abc.ABC):
             QpSolverError: The solver raised an error.
         """
 
+    def solve_stacked(
+        self,
+        H: np.ndarray,
+        c: np.ndarray,
+        G: np.ndarray,
+        upper: np.ndarray,
+        lower: np.ndarray,
+        nb: int,
+    ) -> np.ndarray | None:
+        """:meth:`solve` with the box and the rows' bounds stacked: ``lower[:nb] <= x <=
+        upper[:nb]``, ``G x <= upper[nb:]`` (``lower[nb:]`` unused); daqp takes them so.
+
+        Raises:
+            QpSolverError: The solver raised an error.
+        """
+        return self.solve(H, c, G, upper[nb:], lower[:nb], upper[:nb])
+
     def reset(self) -> None:  # noqa: B027 - optional hook
         """Forget the warm start."""
 
@@ -128,6 +145,32 @@ class DaqpBackend(QpBackend):
                 # daqp indexes A's first row even when it has none: only simple bounds, no A
                 a_rows = G if G.shape[0] else None
                 model.update(H=H, f=c, A=a_rows, bupper=upper, blower=lower)
+            x, _, flag, _ = model.solve()
+        except Exception as err:  # daqp raises plain exceptions
+            self.reset()
+            raise QpSolverError(self.name, str(err)) from err
+        if flag < 1:
+            self._model = None
+            return None
+        return x  # type: ignore[no-any-return]
+
+    def solve_stacked(
+        self,
+        H: np.ndarray,
+        c: np.ndarray,
+        G: np.ndarray,
+        upper: np.ndarray,
+        lower: np.ndarray,
+        nb: int,
+    ) -> np.ndarray | None:
+        """Solve with daqp (see :meth:`QpBackend.solve_stacked`): the bounds are passed as they
+        are (``lower[nb:]`` must be ``-1e20`` or lower), without copies."""
+        shape = (c.size, nb, upper.size - nb)
+        model = self._model
+        if model is None or shape != self._shape or not self._persistent or not G.shape[0]:
+            return self.solve(H, c, G, upper[nb:], lower[:nb], upper[:nb])
+        try:
+            model.update(H, c, G, upper, lower)
             x, _, flag, _ = model.solve()
         except Exception as err:  # daqp raises plain exceptions
             self.reset()

@@ -41,77 +41,70 @@ if TYPE_CHECKING:
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
-# scalar parameters of assemble(), in one array
+# The kernels' data: one float64 buffer ``W`` (constants, parameters and outputs) whose parts
+# start at the offsets in the int64 array ``L`` (few arguments: numba's dispatch costs ~0.2 us
+# per array argument).
+(_N, _M, _NR, _NS, _LAWS, _BOX, _STROKES, _RATES, _AXLOC, _P, _AXT, _QREF, _H, _F, _UP, _LO, _G,
+ _C, _JC, _COEF, _HMIN, _N_OFFSETS) = range(22)  # fmt: skip
+# scalars at W[L[_P]:]
 _SQRT_DAMPING, _SW_POS, _K_POS, _SW_AXIS, _K_AXIS, _SW_POST, _K_POST, _DT, _Z_MIN, _FLOOR_ON = (
     range(10)
 )
 _N_PARAMS = 10
+# nonlinear-limit bounds at W[L[_COEF]:]: stroke and floor linearisation coefficients and
+# gradient bounds (inf: none known)
+_STROKE_COEF, _STROKE_SLOPE, _FLOOR_COEF, _FLOOR_SLOPE = range(4)
 
 
 @numba.njit(cache=True)  # type: ignore[misc]
 def assemble(
-    J6: np.ndarray,
-    T: np.ndarray,
-    q: np.ndarray,
-    c: np.ndarray,
-    jc: np.ndarray,
-    laws: np.ndarray,
-    target: np.ndarray,
-    axis_target: np.ndarray,
-    q_ref: np.ndarray,
-    q_box: np.ndarray,
-    strokes: np.ndarray,
-    rates: np.ndarray,
-    p: np.ndarray,
-    axis_local: np.ndarray,
-    H: np.ndarray,
-    f: np.ndarray,
-    lb: np.ndarray,
-    ub: np.ndarray,
-    G: np.ndarray,
-    h: np.ndarray,
+    J6: np.ndarray, T: np.ndarray, q: np.ndarray, target: np.ndarray, W: np.ndarray, L: np.ndarray
 ) -> tuple[bool, float]:  # pragma: no cover - compiled (tested through QpIK)
-    """Form one vertical step's QP in place.
+    """Form one vertical step's QP in ``W``.
 
-    Args:
-        J6: Tool frame Jacobian, world-aligned (6, n).
-        T: Tool frame homogeneous matrix (4, 4).
-        q: Joint positions (rad), (n,).
-        c, jc: Strokes (m) and J_c (m, n): written here when every row of ``laws`` is a law
-            of cosines or a motor, else given.
-        laws: Per actuator (kind, joint, offset or gear, k, ab): kind 1 a law of cosines, 2 a
-            motor, 0 neither (then ``c``, ``jc`` are given).
-        target, axis_target: Tool tip target (m) and commanded tool axis.
-        q_ref: Posture reference (rad).
-        q_box: Joint lower and upper limits (rad) and velocity limits (rad/s), (3, n).
-        strokes: Stroke limit rows (actuator, lower, upper) (m).
-        rates: Stroke rate rows (actuator, extend, retract) (m/s); none without the limit.
-        p: Scalars (see the ``_SQRT_DAMPING`` ... ``_FLOOR_ON`` indices).
-        axis_local: The tool axis in the tool frame.
-        H, f, lb, ub, G, h: Outputs: ``0.5 dq^T H dq + f^T dq``, ``lb <= dq <= ub``,
-            ``G dq <= h`` (rate rows, stroke rows, the floor row).
+    Reads the tool frame Jacobian ``J6`` (6, n, world-aligned), its homogeneous matrix ``T``,
+    the joint positions ``q`` (rad), the tool tip target (m) and, in ``W``: per actuator
+    (kind, joint, offset or gear, k, ab), kind 1 a law of cosines, 2 a motor, 0 neither (then
+    the strokes ``c`` and ``J_c`` are given in ``W``, else written there); the joint limits
+    and velocity limits (3, n); the stroke limit rows (actuator, lower, upper); the stroke rate
+    rows (actuator, extend, retract); the tool axis in the tool frame; the scalars; the
+    commanded axis and the posture reference. Writes ``H``, ``f``, and daqp's bound layout:
+    ``upper = [ub, h]``, ``lower = [lb, -inf]`` for ``lb <= dq <= ub``, ``G dq <= h`` (rate
+    rows, stroke rows, the floor row), and the smallest ``h``.
 
     Returns:
-        True if the joints start outside their limits (``lb``, ``ub`` are then not written),
+        True if the joints start outside their limits (``lb``, ``ub`` are then not valid),
         and the smallest ``h``.
     """
-    n = q.size
-    m = laws.shape[0]
-    if laws.shape[0] == 0 or laws[0, 0] != 0.0:
+    n, m, nr, ns = L[_N], L[_M], L[_NR], L[_NS]
+    laws = W[L[_LAWS] : L[_LAWS] + 5 * m].reshape((m, 5))
+    q_box = W[L[_BOX] : L[_BOX] + 3 * n].reshape((3, n))
+    strokes = W[L[_STROKES] : L[_STROKES] + 3 * ns].reshape((ns, 3))
+    rates = W[L[_RATES] : L[_RATES] + 3 * nr].reshape((nr, 3))
+    axis_local = W[L[_AXLOC] : L[_AXLOC] + 3]
+    p = W[L[_P] : L[_P] + _N_PARAMS]
+    axis_target = W[L[_AXT] : L[_AXT] + 3]
+    q_ref = W[L[_QREF] : L[_QREF] + n]
+    H = W[L[_H] : L[_H] + n * n].reshape((n, n))
+    f = W[L[_F] : L[_F] + n]
+    rows = 2 * nr + 2 * ns + (1 if p[_FLOOR_ON] != 0.0 else 0)
+    upper = W[L[_UP] : L[_UP] + n + rows]
+    lower = W[L[_LO] : L[_LO] + n + rows]
+    G = W[L[_G] : L[_G] + rows * n].reshape((rows, n))
+    c = W[L[_C] : L[_C] + m]
+    jc = W[L[_JC] : L[_JC] + m * n].reshape((m, n))
+    if m and laws[0, 0] != 0.0:
         for k in range(m):
-            kind = laws[k, 0]
             col = int(laws[k, 1])
-            if kind == 1.0:
+            for j in range(n):
+                jc[k, j] = 0.0
+            if laws[k, 0] == 1.0:
                 angle = q[col] + laws[k, 2]
                 ck = math.sqrt(laws[k, 3] - 2.0 * laws[k, 4] * math.cos(angle))
                 c[k] = ck
-                for j in range(n):
-                    jc[k, j] = 0.0
                 jc[k, col] = laws[k, 4] * math.sin(angle) / ck
             else:
                 c[k] = laws[k, 2] * q[col]
-                for j in range(n):
-                    jc[k, j] = 0.0
                 jc[k, col] = laws[k, 2]
     # tool axis
     x = np.empty(3)
@@ -158,11 +151,10 @@ def assemble(
         if lo > 0.0 or hi < 0.0:
             violated = True
         v = q_box[2, i] * dt
-        lb[i] = lo if lo > -v else -v
-        ub[i] = hi if hi < v else v
+        lower[i] = lo if lo > -v else -v
+        upper[i] = hi if hi < v else v
     # rows: rates (+, then -), strokes (+, then -), floor
-    nr, ns = rates.shape[0], strokes.shape[0]
-    h_min = math.inf
+    h = upper[n:]
     for k in range(nr):
         a = int(rates[k, 0])
         for j in range(n):
@@ -179,57 +171,49 @@ def assemble(
         h[o + k] = strokes[k, 2] - c[a]
         h[o + ns + k] = -strokes[k, 1] + c[a]
     o += 2 * ns
-    if p[_FLOOR_ON] != 0.0:
+    if rows > o:
         for j in range(n):
             G[o, j] = -J6[2, j]
         h[o] = T[2, 3] - p[_Z_MIN]
-    for k in range(h.size):
+    h_min = math.inf
+    for k in range(rows):
         if h[k] < h_min:
             h_min = h[k]
+    W[L[_HMIN]] = h_min
     return violated, h_min
 
 
 @numba.njit(cache=True)  # type: ignore[misc]
 def finish(
-    dq: np.ndarray,
-    lb: np.ndarray,
-    ub: np.ndarray,
-    G: np.ndarray,
-    h: np.ndarray,
-    n_rate: int,
-    n_state: int,
-    q0: np.ndarray,
-    q_box: np.ndarray,
-    joint_on: bool,
-    coefs: np.ndarray,
-    slope: float,
-    h_min: float,
-) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    dq: np.ndarray, q0: np.ndarray, W: np.ndarray, L: np.ndarray
+) -> tuple[int, np.ndarray]:  # pragma: no cover - compiled
     """Hold the box and the rate rows, take the step and test it (a step from inside every
-    limit): :meth:`ExactCheck._hold_rates`, the end point's joint clip and the second-order
-    test of :meth:`QpIK.step` in one call.
-
-    Args:
-        dq: The QP's step (rad).
-        lb, ub, G, h: The QP's box and rows.
-        n_rate, n_state: Rate rows, rate plus linear rows (the nonlinear rows follow).
-        q0: Start joint positions (rad).
-        q_box: Joint limits (rad) as in :func:`assemble`.
-        joint_on: Whether the joint limit is active (the end point is clipped to it).
-        coefs: Per nonlinear limit, its linearisation bound over ``step_l1^2`` (inf: none).
-        slope: The largest gradient bound of the nonlinear limits (inf: none).
-        h_min: The smallest ``h``.
+    limit, the joint limits active): :meth:`ExactCheck._hold_rates`, the end point's joint clip
+    and the second-order test of :meth:`QpIK.step` in one call, on the QP that
+    :func:`assemble` left in ``W``.
 
     Returns:
-        0 if the step provably holds every limit (else 1: check its end point), the held
-        step, the end point and the step taken.
+        0 if the step provably holds every limit (else 1: check its end point), and the held
+        step, the end point and the step taken (rows of a (3, n) array).
     """
-    n = dq.size
-    held = np.empty(n)
+    n, nr, ns = L[_N], L[_NR], L[_NS]
+    p = W[L[_P] : L[_P] + _N_PARAMS]
+    floor_on = p[_FLOOR_ON] != 0.0
+    rows = 2 * nr + 2 * ns + (1 if floor_on else 0)
+    q_box = W[L[_BOX] : L[_BOX] + 3 * n].reshape((3, n))
+    upper = W[L[_UP] : L[_UP] + n + rows]
+    lower = W[L[_LO] : L[_LO] + n]
+    h = upper[n:]
+    G = W[L[_G] : L[_G] + rows * n].reshape((rows, n))
+    bounds = W[L[_COEF] : L[_COEF] + 4]
+    h_min = W[L[_HMIN]]
+    out = np.empty((3, n))
+    held, q1, step = out[0], out[1], out[2]
     for i in range(n):
         v = dq[i]
-        v = v if v > lb[i] else lb[i]
-        held[i] = v if v < ub[i] else ub[i]
+        v = v if v > lower[i] else lower[i]
+        held[i] = v if v < upper[i] else upper[i]
+    n_rate = 2 * nr
     if n_rate:
         ratio = math.inf
         for k in range(n_rate):
@@ -242,33 +226,34 @@ def finish(
             ratio = max(0.0, ratio)
             for i in range(n):
                 held[i] *= ratio
-    q1 = np.empty(n)
-    step = np.empty(n)
     l1 = 0.0
     for i in range(n):
         v = q0[i] + held[i]
-        if joint_on:
-            v = v if v > q_box[0, i] else q_box[0, i]
-            v = v if v < q_box[1, i] else q_box[1, i]
+        v = v if v > q_box[0, i] else q_box[0, i]
+        v = v if v < q_box[1, i] else q_box[1, i]
         q1[i] = v
         step[i] = v - q0[i]
         l1 += abs(step[i])
-    if coefs.size == 0:
-        return 0, held, q1, step
-    worst = 0.0
-    for k in range(coefs.size):
-        if coefs[k] == math.inf:  # no bound known: the end point must be evaluated
-            return 1, held, q1, step
-        worst = max(worst, coefs[k] * l1 * l1)
+    # the second-order test: stroke rows, then the floor row
+    coef, slope = bounds[_STROKE_COEF], bounds[_STROKE_SLOPE]
+    if floor_on:
+        if coef != math.inf:
+            coef = max(coef, bounds[_FLOOR_COEF])
+        slope = max(slope, bounds[_FLOOR_SLOPE])
+        if bounds[_FLOOR_COEF] == math.inf:
+            coef = math.inf
+    if coef == math.inf:  # no bound known: the end point must be evaluated
+        return 1, out
+    worst = max(0.0, coef * l1 * l1)
     if h_min - slope * l1 >= worst:
-        return 0, held, q1, step
+        return 0, out
     lowest = math.inf
-    for k in range(n_state, h.size):
+    for k in range(n_rate, rows):
         g = 0.0
         for j in range(n):
             g += G[k, j] * step[j]
         lowest = min(lowest, h[k] - g)
-    return (0 if lowest >= worst else 1), held, q1, step
+    return (0 if lowest >= worst else 1), out
 
 
 def _laws(boom: Boom) -> np.ndarray:
@@ -315,7 +300,9 @@ class FusedVertical:
 
     Built by :meth:`make`, which returns None when the IK is not the standard problem; each
     cycle :meth:`usable` says whether it still is (no limit but the floor switched off), then
-    :meth:`assemble` and :meth:`finish` replace the general code's parts.
+    :meth:`assemble` and :meth:`finish` replace the general code's parts. The commanded axis
+    and the posture reference are read again when :meth:`AxisTask.set_axis` or a new
+    ``PostureTask.q_ref`` replaced them (not after a change in place).
     """
 
     def __init__(
@@ -332,44 +319,72 @@ class FusedVertical:
         n, m = boom.nq, len(boom.actuators)
         self.n = n
         self._model, self._data, self._frame = boom.model, ik._data, boom.tool_frame
-        self._laws = _laws(boom)
-        self._general = self._laws.shape[0] == 1 and self._laws[0, 0] == 0.0 and m > 0
-        self._box = np.array([self._joint.lower, self._joint.upper, self._velocity.v_max])
+        laws = _laws(boom)
+        self._general = m > 0 and laws[0, 0] == 0.0
         s = self._stroke
-        self._strokes = np.array(
+        strokes = np.array(
             [(float(r), lo, hi) for r, lo, hi in zip(s.rows, s.lower, s.upper, strict=True)]
         ).reshape(-1, 3)
         r = self.rate
-        self._rates = (
+        rates = (
             np.zeros((0, 3))
             if r is None
             else np.array(
-                [
-                    (float(k), e, t)
-                    for k, e, t in zip(r.rows, r.extend_m_s, r.retract_m_s, strict=True)
-                ]
+                [(float(k), e, t) for k, e, t in zip(r.rows, r.extend_m_s, r.retract_m_s, strict=True)]
             ).reshape(-1, 3)
         )
-        self._axis_local = ik.stroke_map.tool_axis_local
-        self._p = np.zeros(_N_PARAMS)
-        self._key: tuple[float, ...] = ()
-        # outputs, reused every cycle (the QP backends copy what they keep)
-        self.H = np.zeros((n, n))
-        self.f = np.zeros(n)
-        self.lb = np.zeros(n)
-        self.ub = np.zeros(n)
-        self._c = np.zeros(m)
-        self._jc = np.zeros((m, n))
-        self._G: dict[bool, np.ndarray] = {}
-        self._h: dict[bool, np.ndarray] = {}
-        rows = 2 * self._rates.shape[0] + 2 * self._strokes.shape[0]
+        nr, ns = rates.shape[0], strokes.shape[0]
+        rows = 2 * nr + 2 * ns + 1  # with the floor row
         #: Rate rows (first in ``G``); no linear state rows follow, so also the state rows' start.
-        self.n_rate = 2 * self._rates.shape[0]
-        for on in (False, True):
-            self._G[on] = np.zeros((rows + int(on), n))
-            self._h[on] = np.zeros(rows + int(on))
-        self._coefs: dict[bool, np.ndarray] = {}
-        self._slope: dict[bool, float] = {}
+        self.n_rate = 2 * nr
+        self._rows = {False: rows - 1, True: rows}
+        sizes = [
+            0, 0, 0, 0, laws.size, 3 * n, strokes.size, rates.size, 3, _N_PARAMS, 3, n, n * n,
+            n, n + rows, n + rows, rows * n, m, m * n, 4, 1,
+        ]  # fmt: skip
+        offsets = np.cumsum([0, *sizes])
+        L = offsets[:_N_OFFSETS].astype(np.int64)
+        L[_N], L[_M], L[_NR], L[_NS] = n, m, nr, ns
+        self._L = L
+        self._W = W = np.zeros(int(offsets[-1]))
+
+        def part(k: int, shape: tuple[int, ...]) -> np.ndarray:
+            return W[L[k] : L[k] + int(np.prod(shape))].reshape(shape)
+
+        part(_LAWS, laws.shape)[:] = laws
+        self._box = part(_BOX, (3, n))
+        self._box[:] = (self._joint.lower, self._joint.upper, self._velocity.v_max)
+        part(_STROKES, strokes.shape)[:] = strokes
+        part(_RATES, rates.shape)[:] = rates
+        part(_AXLOC, (3,))[:] = ik.stroke_map.tool_axis_local
+        self._p = part(_P, (_N_PARAMS,))
+        self._axis_target = part(_AXT, (3,))
+        self._q_ref = part(_QREF, (n,))
+        self._bounds = part(_COEF, (4,))
+        self._seen: tuple[object, object] = (None, None)
+        self._key: tuple[float, ...] = ()
+        #: This cycle's QP (views of ``W``; the QP backends copy what they keep).
+        self.H = part(_H, (n, n))
+        self.f = part(_F, (n,))
+        self._upper = part(_UP, (n + rows,))
+        self._lower = part(_LO, (n + rows,))
+        self._lower[n:] = -1e20  # daqp's "no lower bound"
+        self.lb, self.ub = self._lower[:n], self._upper[:n]
+        G = part(_G, (rows, n))
+        # per floor state: G, h, upper, lower
+        self._qp = {
+            on: (
+                G[: self._rows[on]],
+                self._upper[n : n + self._rows[on]],
+                self._upper[: n + self._rows[on]],
+                self._lower[: n + self._rows[on]],
+            )
+            for on in (False, True)
+        }
+        self._on = False
+        self._c = part(_C, (m,))
+        self._jc = part(_JC, (m, n))
+        self._bounds_of: bool | None = None
         self.warm_up()
 
     @classmethod
@@ -382,16 +397,8 @@ class FusedVertical:
         """Compile (or load from numba's cache) and run both kernels once, at the neutral
         posture, so that no compilation happens in a control loop."""
         q = self.ik.boom.neutral()
-        saved = self.position.target
-        try:
-            self.assemble(q, 0.01)
-            G, h = self.rows()
-            finish(
-                np.zeros(self.n), self.lb, self.ub, G, h, 0, 0, q, self._box, True,
-                np.zeros(1), 0.0, 0.0,
-            )  # fmt: skip
-        finally:
-            self.position.target = saved
+        self.assemble(q, 0.01)
+        finish(np.zeros(self.n), q, self._W, self._L)
 
     def usable(self) -> bool:
         """Whether the IK's limits are still the standard problem's (only the floor may be
@@ -403,18 +410,20 @@ class FusedVertical:
             and (self.rate is None or self.rate.active)
         )
 
-    @property
-    def floor_on(self) -> bool:
-        """Whether the floor row is posed this cycle."""
-        return self.floor is not None and self.floor.active
-
     def rows(self) -> tuple[np.ndarray, np.ndarray]:
         """This cycle's ``G``, ``h`` (written by :meth:`assemble`)."""
-        on = self.floor_on
-        return self._G[on], self._h[on]
+        G, h, _, _ = self._qp[self._on]
+        return G, h
 
-    def _params(self, dt: float) -> np.ndarray:
-        """The scalar parameters, refreshed when a weight, gain, dt or the floor changed."""
+    def bounds(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """The QP in daqp's layout: ``upper = [ub, h]``, ``lower = [lb, -inf]`` and the number
+        of simple bounds (written by :meth:`assemble`)."""
+        _, _, upper, lower = self._qp[self._on]
+        return upper, lower, self.n
+
+    def _refresh(self, dt: float) -> None:
+        """The scalar parameters, the axis and posture references and the nonlinear limits'
+        bounds, when a weight, gain, dt, the floor or a reference changed."""
         pos, axis, post, floor = self.position, self.axis, self.posture, self.floor
         on = floor is not None and floor.active
         key = (
@@ -434,8 +443,19 @@ class FusedVertical:
             p[_DT] = dt
             p[_Z_MIN] = key[8]
             p[_FLOOR_ON] = key[9]
+            self._on = on
             self._key = key
-        return self._p
+            b = self._bounds
+            b[_STROKE_COEF] = _or_inf(self._stroke.linearization_bound(1.0))
+            b[_STROKE_SLOPE] = _or_inf(self._stroke.gradient_bound())
+            if floor is not None:
+                b[_FLOOR_COEF] = _or_inf(floor.linearization_bound(1.0))
+                b[_FLOOR_SLOPE] = _or_inf(floor.gradient_bound())
+        seen_axis, seen_ref = self._seen
+        if axis.axis is not seen_axis or post.q_ref is not seen_ref:
+            self._axis_target[:] = axis.axis
+            self._q_ref[:] = post.q_ref
+            self._seen = (axis.axis, post.q_ref)
 
     def assemble(self, q: np.ndarray, dt: float) -> tuple[bool, float]:
         """Form the QP at ``q`` (a float64 (n,) array) over ``dt`` (s) into :attr:`H`,
@@ -443,48 +463,25 @@ class FusedVertical:
 
         Returns:
             True if the joints start outside their limits (the box is then the general
-            code's to form), and the smallest ``h``.
+            code's to form), and the smallest ``h`` (inf without rows).
         """
         J6 = pin.computeFrameJacobian(self._model, self._data, q, self._frame, _WORLD)
         if self.n == 1:
             J6 = J6.reshape(6, 1)
         T = pin.updateFramePlacement(self._model, self._data, self._frame).homogeneous
-        c, jc = self._c, self._jc
         if self._general:
-            c, jc = self.ik.stroke_map.strokes_and_jacobian(q)
-        G, h = self.rows()
-        out: tuple[bool, float] = assemble(
-            J6, T, q, c, jc, self._laws, self.position.target, self.axis.axis,
-            self.posture.q_ref, self._box, self._strokes, self._rates, self._params(dt),
-            self._axis_local, self.H, self.f, self.lb, self.ub, G, h,
-        )  # fmt: skip
+            self._c[:], self._jc[:] = self.ik.stroke_map.strokes_and_jacobian(q)
+        self._refresh(dt)
+        out: tuple[bool, float] = assemble(J6, T, q, self.position.target, self._W, self._L)
         return out
 
-    def bounds(self, nonlinear: list[Limit]) -> tuple[np.ndarray, float]:
-        """Per nonlinear limit its linearisation bound over ``step_l1^2`` (inf if it has none),
-        and the largest gradient bound (inf if one has none); cached per floor state."""
-        on = self.floor_on
-        if on not in self._coefs:
-            coefs = []
-            slope = 0.0
-            for lim in nonlinear:
-                b = lim.linearization_bound(1.0)
-                coefs.append(math.inf if b is None else b)
-                g = lim.gradient_bound()
-                slope = math.inf if g is None else max(slope, g)
-            self._coefs[on] = np.array(coefs, dtype=float)
-            self._slope[on] = slope
-        return self._coefs[on], self._slope[on]
-
-    def finish(
-        self, dq: np.ndarray, q0: np.ndarray, n_rate: int, n_state: int, h_min: float,
-        nonlinear: list[Limit],
-    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
-        """:func:`finish` on this cycle's QP (a start inside every limit)."""
-        G, h = self.rows()
-        coefs, slope = self.bounds(nonlinear)
-        out: tuple[int, np.ndarray, np.ndarray, np.ndarray] = finish(
-            dq, self.lb, self.ub, G, h, n_rate, n_state, q0, self._box, self._joint.active,
-            coefs, slope, h_min,
-        )  # fmt: skip
+    def finish(self, dq: np.ndarray, q0: np.ndarray) -> tuple[int, np.ndarray]:
+        """:func:`finish` on this cycle's QP (a start inside every limit): 0 if the step holds
+        (else 1) and the held step, the end point and the step taken, as rows."""
+        out: tuple[int, np.ndarray] = finish(dq, q0, self._W, self._L)
         return out
+
+
+def _or_inf(x: float | None) -> float:
+    """``x``, or inf for None (no bound known)."""
+    return math.inf if x is None else float(x)

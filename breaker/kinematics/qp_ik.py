@@ -211,6 +211,9 @@ class QpIK(LimitStack, ExactCheck):
             if dq is None:
                 h_used[n_rate:] = np.maximum(h_state, 0.0)
                 dq = self.backend.solve(H, c, G, h_used, lb, ub)
+        elif fused is not None and not box_violated:
+            upper, lower, nb = fused.bounds()  # the same QP, bounds stacked as daqp takes them
+            dq = self.backend.solve_stacked(H, c, G, upper, lower, nb)
         else:
             dq = self.backend.solve(H, c, G, h, lb, ub)
         if dq is None or (not self.backend.exact and not np.isfinite(dq).all()):
@@ -219,7 +222,8 @@ class QpIK(LimitStack, ExactCheck):
         m_start = h[n_state:] if n_state else h
         if fused is not None and not recovering:
             # the box and rate rows held, the end point clipped and the second-order test below
-            code, dq, q1, step = fused.finish(dq, q0, n_rate, n_state, h_min, nonlinear)
+            code, out = fused.finish(dq, q0)
+            dq, q1, step = out
             if code == 0:
                 return IkStep(q1, step, 1.0, "ok")
         elif n_rate:
