@@ -34,7 +34,8 @@ from breaker.kinematics.limits import (
     VelocityLimit,
 )
 from breaker.kinematics.tasks import AxisTask, PositionTask, PostureTask, Task
-from breaker.model import Boom, Cylinder, RotaryMotor
+from breaker.model import Boom
+from breaker.model.boom_state import law_strokes, stroke_laws
 
 if TYPE_CHECKING:
     from breaker.kinematics.qp_ik import QpIK
@@ -94,18 +95,7 @@ def assemble(
     c = W[L[_C] : L[_C] + m]
     jc = W[L[_JC] : L[_JC] + m * n].reshape((m, n))
     if m and laws[0, 0] != 0.0:
-        for k in range(m):
-            col = int(laws[k, 1])
-            for j in range(n):
-                jc[k, j] = 0.0
-            if laws[k, 0] == 1.0:
-                angle = q[col] + laws[k, 2]
-                ck = math.sqrt(laws[k, 3] - 2.0 * laws[k, 4] * math.cos(angle))
-                c[k] = ck
-                jc[k, col] = laws[k, 4] * math.sin(angle) / ck
-            else:
-                c[k] = laws[k, 2] * q[col]
-                jc[k, col] = laws[k, 2]
+        law_strokes(laws, q, c, jc)
     # tool axis
     x = np.empty(3)
     for i in range(3):
@@ -257,18 +247,10 @@ def finish(
 
 
 def _laws(boom: Boom) -> np.ndarray:
-    """Per actuator (kind, joint, offset or gear, k, ab) for :func:`assemble`; one row of kind 0
-    if some cylinder is not a law of cosines (the strokes then come from the boom)."""
-    rows = []
-    for k, act in enumerate(boom.actuators):
-        if isinstance(act, Cylinder) and act.triangle is not None:
-            law = act.triangle.law(k, act.index)
-            rows.append((1.0, float(law.col), law.offset, law.k, law.ab))
-        elif isinstance(act, RotaryMotor):
-            rows.append((2.0, float(act.index), act.gear_ratio, 0.0, 0.0))
-        else:
-            return np.zeros((1, 5))
-    return np.array(rows, dtype=float).reshape(-1, 5)
+    """:func:`~breaker.model.boom_state.stroke_laws` of ``boom``; one row of kind 0 if some
+    cylinder is not a law of cosines (the strokes then come from the boom)."""
+    laws = stroke_laws(boom.actuators)
+    return np.zeros((1, 5)) if laws is None else laws
 
 
 def _standard(

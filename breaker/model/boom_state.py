@@ -9,9 +9,11 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
 import pinocchio as pin
 
+from breaker.model.actuator import Cylinder, RotaryMotor
 from breaker.model.actuator_space import ActuatorSpace
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -49,6 +51,65 @@ class BoomState(NamedTuple):
     J_c: np.ndarray
 
 
+def stroke_laws(actuators: tuple[object, ...]) -> np.ndarray | None:
+    """Per actuator (kind, joint, offset or gear, k, ab) for the compiled stroke kernels: kind
+    1 a cylinder spanning exactly its joint (the law of cosines of its :class:`Triangle`), kind
+    2 a motor; None if some cylinder is neither (its strokes need the eye frames).
+    """
+    rows = []
+    for k, act in enumerate(actuators):
+        if isinstance(act, Cylinder) and act.triangle is not None:
+            law = act.triangle.law(k, act.index)
+            rows.append((1.0, float(law.col), law.offset, law.k, law.ab))
+        elif isinstance(act, RotaryMotor):
+            rows.append((2.0, float(act.index), act.gear_ratio, 0.0, 0.0))
+        else:
+            return None
+    return np.array(rows, dtype=float).reshape(-1, 5)
+
+
+@numba.njit(cache=True)  # type: ignore[misc]
+def law_strokes(
+    laws: np.ndarray, q: np.ndarray, c: np.ndarray, jc: np.ndarray
+) -> None:  # pragma: no cover - compiled (tested through its callers)
+    """Strokes ``c`` (m or rad) and J_c (the whole (m, n) array written) at ``q`` (rad) from
+    :func:`stroke_laws`: the compiled form of :func:`~breaker.model.actuator.cosine_strokes`."""
+    n = q.size
+    for k in range(laws.shape[0]):
+        col = int(laws[k, 1])
+        for j in range(n):
+            jc[k, j] = 0.0
+        if laws[k, 0] == 1.0:
+            angle = q[col] + laws[k, 2]
+            ck = math.sqrt(laws[k, 3] - 2.0 * laws[k, 4] * math.cos(angle))
+            c[k] = ck
+            jc[k, col] = laws[k, 4] * math.sin(angle) / ck
+        else:
+            c[k] = laws[k, 2] * q[col]
+            jc[k, col] = laws[k, 2]
+
+
+@numba.njit(cache=True)  # type: ignore[misc]
+def _state_kernel(
+    j6: np.ndarray, axis: np.ndarray, q: np.ndarray, laws: np.ndarray, col: int, ref: float
+) -> np.ndarray:  # pragma: no cover - compiled (tested through Boom.state)
+    """J_task (4n), strokes (m), J_c (m n) and the pitch, packed in one fresh array."""
+    n, m = q.size, laws.shape[0]
+    out = np.empty(4 * n + m + m * n + 1)
+    jt = out[: 4 * n].reshape((4, n))
+    n0, n1, n2 = j6[3, col], j6[4, col], j6[5, col]
+    for j in range(n):
+        jt[0, j] = j6[0, j]
+        jt[1, j] = j6[1, j]
+        jt[2, j] = j6[2, j]
+        jt[3, j] = n0 * j6[3, j] + n1 * j6[4, j] + n2 * j6[5, j]
+    law_strokes(laws, q, out[4 * n : 4 * n + m], out[4 * n + m : 4 * n + m + m * n].reshape((m, n)))
+    pitch = math.atan2(axis[2], n0 * axis[1] - n1 * axis[0]) - 0.5 * math.pi
+    pitch += _TWO_PI * round((ref - pitch) / _TWO_PI)
+    out[-1] = pitch
+    return out
+
+
 class StateUpdate(ActuatorSpace):
     """The once-per-cycle evaluation of a boom (a base class of :class:`~breaker.model.Boom`,
     which sets the attributes declared here)."""
@@ -66,6 +127,13 @@ class StateUpdate(ActuatorSpace):
         self._tool_axis_column = unit[0] if unit else -1
         m = pin.crba(self.model, self.data, self.neutral())
         self._crba_full = bool(np.allclose(m, m.T))
+        # the compiled update (strokes by the law of cosines) where every actuator allows it
+        self._state_laws = stroke_laws(self.actuators) if self.nq > 1 else None
+        n, k = self.nq, len(self.actuators)
+        self._state_cuts = (4 * n, 4 * n + k, 4 * n + k + k * n, (4, n), (k, n))
+        if self._state_laws is not None:
+            q = self.neutral()
+            _state_kernel(np.zeros((6, n)), np.zeros(3), q, self._state_laws, self._pitch_col, 0.0)
 
     def state(self, q: np.ndarray) -> BoomState:
         """Evaluate the whole model at ``q``: tool pose and Jacobians, G, M, strokes and J_c.
@@ -77,6 +145,20 @@ class StateUpdate(ActuatorSpace):
         if type(q) is not np.ndarray or q.dtype != np.float64 or q.shape != self._q_shape:
             q = self._q(q)
         model, data = self.model, self.data
+        laws = self._state_laws
+        if laws is not None and self._crba_full and self._tool_axis_column >= 0:
+            # one compiled call for J_task, the strokes, J_c and the pitch (same formulas)
+            j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
+            T = pin.updateFramePlacement(model, data, self.tool_frame).homogeneous
+            axis = T[:3, self._tool_axis_column]
+            out = _state_kernel(j6, axis, q, laws, self._pitch_col, self._pitch_ref)
+            a, b, c_end, jt_shape, jc_shape = self._state_cuts
+            j_task = out[:a].reshape(jt_shape)
+            return BoomState(
+                q.copy(), T[:3, 3], T[:3, :3], axis, float(out[-1]), j_task[:3], j_task,
+                pin.computeGeneralizedGravity(model, data, q).copy(),
+                pin.crba(model, data, q).copy(), out[a:b], out[b:c_end].reshape(jc_shape),
+            )  # fmt: skip
         j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
         if self.nq == 1:  # Pinocchio hands back a flat (6,) array when n = 1
             j6 = j6.reshape(6, 1)
