@@ -176,7 +176,6 @@ class QpIK(LimitStack, ExactCheck):
             if self.position is None:
                 raise TaskError("target", target, "only with a PositionTask set (QpIK.vertical)")
             self.position.set_target(target)
-        boxes, rate, linear, nonlinear = self._groups()
         fused = self._fused
         if fused is not None and fused.usable():
             # the standard problem: formed by one compiled kernel (breaker.kinematics.fused_step)
@@ -188,7 +187,7 @@ class QpIK(LimitStack, ExactCheck):
             G, h = fused.rows()
             if box_violated:
                 config = Configuration(self.boom, q0, self.stroke_map, self._data)
-                lb, ub, box_violated = self._box(boxes, config, dt)
+                lb, ub, box_violated = self._box(self._groups()[0], config, dt)
             n_rate = n_state = fused.n_rate
         else:
             fused = None
@@ -230,6 +229,7 @@ class QpIK(LimitStack, ExactCheck):
             dq = self._hold_rates(G, h, n_rate, dq, lb, ub)
         elif lb is not None and ub is not None:
             dq = clip(dq, lb, ub)  # (what _hold_rates does without rate rows)
+        nonlinear = self._groups()[3]
         if fused is None and not recovering:
             q1 = q0 + dq  # (what _end_point does for the whole step)
             joint = self._joint_limit
