@@ -6,6 +6,8 @@ AxisTask does), a weak posture task, joint position and velocity limits, dt = 10
 enforces the cylinder stroke limits through J_c and a virtual floor (pink has neither), and
 checks every step's end point exactly.
 
+Ours runs the fused step (the default, breaker/kinematics/fused_step.py) on each backend and,
+as a second in-process baseline, the general code (``fused=False``) on the default backend.
 Each IK runs the same sequence of control cycles: the boom moving from standby toward cell 11
 (the q of each cycle is the previous step's result), repeated. pink runs with each installed
 QP solver and the fastest is the baseline. Then the QP backends of breaker are timed alone on
@@ -58,13 +60,15 @@ def _median_us(fn: Callable[[np.ndarray], np.ndarray], q0: np.ndarray) -> float:
     return statistics.median(times) / 1e3
 
 
-def _ours(boom: Boom, q0: np.ndarray, target: np.ndarray, floor_z: float, solvers: tuple[str, ...]) -> dict[str, float]:
-    """Median step (us) of our QpIK on each backend."""
+def _ours(
+    boom: Boom, q0: np.ndarray, target: np.ndarray, floor_z: float, solvers: tuple[str, ...], fused: bool = True
+) -> dict[str, float]:
+    """Median step (us) of our QpIK on each backend (the fused step, or the general code)."""
     out: dict[str, float] = {}
     for name in solvers:
         if name not in available_backends():
             continue
-        ik = QpIK.vertical(boom, floor_z=floor_z, solver=name)
+        ik = QpIK.vertical(boom, floor_z=floor_z, solver=name, fused=fused)
         ik.position.set_target(target)  # type: ignore[union-attr]
         out[name] = _median_us(lambda q, ik=ik: ik.step(q, DT).q_next, q0)
     return out
@@ -108,7 +112,7 @@ def _pink(urdf: Path, q0: np.ndarray, q_goal: np.ndarray, q_posture: np.ndarray,
 def growth() -> None:
     """Ours (default backend) against pink's fastest on chain booms of 4 to 10 joints."""
     print(f"growth with the joints: chain booms (benchmarks/_chains.py), neutral -> {CHAIN_TARGET} m, floor z = 0")
-    print(f"  {'n':>3}{'ours us':>10}{'pink best us':>14}{'ratio':>8}   pink solver")
+    print(f"  {'n':>3}{'ours us':>10}{'general us':>12}{'pink best us':>14}{'ratio':>8}   pink solver")
     default = default_backend_name()
     with tempfile.TemporaryDirectory() as tmp:
         for n in range(4, 11):
@@ -116,13 +120,14 @@ def growth() -> None:
             q0 = boom.neutral()
             target = np.array(CHAIN_TARGET)
             ours = _ours(boom, q0, target, 0.0, (default,))[default]
+            general = _ours(boom, q0, target, 0.0, (default,), fused=False)[default]
             q_goal = QpIK.vertical(boom, floor_z=0.0).solve(target, q0).q
             pink_times = _pink(urdf, q0, q_goal, boom.neutral(), PINK_SOLVERS)
             if not pink_times:
                 print(f"  {n:>3}{ours:>10.1f}   (every pink solver failed)")
                 continue
             best = min(pink_times, key=pink_times.__getitem__)
-            print(f"  {n:>3}{ours:>10.1f}{pink_times[best]:>14.1f}{ours / pink_times[best]:>8.3f}   {best}")
+            print(f"  {n:>3}{ours:>10.1f}{general:>12.1f}{pink_times[best]:>14.1f}{ours / pink_times[best]:>8.3f}   {best}")
 
 
 def main() -> None:
@@ -135,6 +140,7 @@ def main() -> None:
     target = site.cell_target(11, site.rock_top_z_m)
 
     ours = _ours(boom, q0, target, site.floor_z_m, ("daqp", "quadprog", "proxqp", "osqp"))
+    general = _ours(boom, q0, target, site.floor_z_m, (default_backend_name(),), fused=False)
     default = default_backend_name()
     q_goal = ClosedFormIK(boom).solve(target)
     pink_times = _pink(urdf_path("x88_540r"), q0, q_goal, boom.neutral(), PINK_SOLVERS)
@@ -142,7 +148,8 @@ def main() -> None:
     import pink
 
     # ---------------------------------------------------------------- QP backends alone
-    ik = QpIK.vertical(boom, floor_z=site.floor_z_m, solver="daqp")
+    # recorded on the general code, which hands every QP to backend.solve (the same QPs)
+    ik = QpIK.vertical(boom, floor_z=site.floor_z_m, solver="daqp", fused=False)
     problems = []
     real_solve = ik.backend.solve
 
@@ -187,6 +194,8 @@ def main() -> None:
     for name, t in ours.items():
         mark = "  <- default" if name == default else ""
         print(f"  {'  backend ' + name:<34}{t:>10.1f}{mark}")
+    for name, t in general.items():
+        print(f"  {'  backend ' + name + ', general code':<34}{t:>10.1f}  (fused=False)")
     print(f"  {'pink ' + pink.__version__ + ' solve_ik':<34}{'median us':>10}")
     for name, t in pink_times.items():
         mark = "  <- fastest" if name == pink_best else ""
