@@ -5,7 +5,8 @@ Run: .venv/bin/python benchmarks/control.py
 The full cycle (``BreakingSequence.step``: state update, force estimate, impedance filter, IK,
 actuator control) is timed on every cycle of a closed-loop run on the simulator (rest ->
 target 23 -> standby); the simulator's own time is not counted. The default sequence (the QP
-IK in the loop) runs alternately with the closed-form IK as the baseline. Its parts and the raw
+IK in the loop, its fused step) runs alternately with the same QP IK on its general code
+(``fused=False``, the state before issue 16's fused kernels) and the closed-form IK as baselines. Its parts and the raw
 Pinocchio calls are timed beside it in the same process. Target (issue 16): median <= 100 us,
 99th percentile <= 300 us with the QP IK.
 """
@@ -21,7 +22,8 @@ from _timing import median_us  # before breaker: keeps benchmarks/can.py from sh
 import breaker
 from breaker.control.qp_pose_solver import QpPoseSolver
 from breaker.control.sequence import BreakingSequence
-from breaker.control.sequence.assembly import PoseSolver
+from breaker.control.sequence.assembly import PoseSolver, default_ik
+from breaker.control.sequence.config import SequenceConfig
 from breaker.kinematics import ClosedFormIK
 from breaker.model.site import Site, default_site
 from breaker.plants.sim import Simulator
@@ -60,12 +62,20 @@ def bench(name: str, target: int = 23, runs: int = 3) -> None:
     as the baseline, alternating runs in the same process."""
     boom = breaker.load_boom(name)
     site = default_site(name)
-    rows: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {"QP IK (default)": [], "closed form (baseline)": []}
+    rows: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {
+        "QP IK (default)": [], "QP IK, general code": [], "closed form (baseline)": []
+    }  # fmt: skip
     seq = None
     samples: list = []
+    default = default_ik(boom, site, SequenceConfig())
+    assert isinstance(default, QpPoseSolver)
+    floor = None if default.qp.floor is None else default.qp.floor.z_min
     for _ in range(runs):
         c, ct, samples, seq = run_cycles(boom, site, target, None)
         rows["QP IK (default)"].append((c, ct))
+        general = QpPoseSolver(boom, default.q_start, default.dt, floor, seed=default.seed, fused=False)
+        c, ct, _, _ = run_cycles(boom, site, target, general)
+        rows["QP IK, general code"].append((c, ct))
         c, ct, _, _ = run_cycles(boom, site, target, ClosedFormIK(boom))
         rows["closed form (baseline)"].append((c, ct))
     assert seq is not None
@@ -77,8 +87,10 @@ def bench(name: str, target: int = 23, runs: int = 3) -> None:
             print(f"  {label:<24}{c.size:>7}{np.median(c):>10.1f}{np.percentile(c, 99):>9.1f}"
                   f"{np.median(ct):>11.1f}{np.percentile(ct, 99):>9.1f}")
     qp = [float(np.median(ct)) for _, ct in rows["QP IK (default)"]]
+    gen = [float(np.median(ct)) for _, ct in rows["QP IK, general code"]]
     cf = [float(np.median(ct)) for _, ct in rows["closed form (baseline)"]]
     print(f"  CPU median ratio QP / closed form: {' '.join(f'{a / b:.2f}' for a, b in zip(qp, cf, strict=True))}")
+    print(f"  CPU median ratio QP / QP general code: {' '.join(f'{a / b:.2f}' for a, b in zip(qp, gen, strict=True))}")
 
     # parts on a recorded sample in contact
     s = samples[len(samples) // 2]

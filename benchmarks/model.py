@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 from _chains import chain_boom
-from _timing import median_us
+from _timing import interleaved_us
 
 import breaker
 from breaker.model import Boom
@@ -54,17 +54,29 @@ def bench(name: str, boom: Boom | None = None) -> None:
         pin.crba(m, d, q)
         pin.computeGeneralizedGravity(m, d, q)
 
-    t_state = median_us(update)
-    t_fast = median_us(raw_fast)
-    t_eyes = median_us(raw_eyes)
+    def general() -> object:
+        # the general path (no compiled kernel): the baseline of the compiled update
+        laws, boom._state_laws = boom._state_laws, None
+        try:
+            return boom.state(next(it))
+        finally:
+            boom._state_laws = laws
+
+    t = interleaved_us({"state": update, "fast": raw_fast, "eyes": raw_eyes, "general": general})
+    t_state, t_fast, t_eyes, t_general = t["state"], t["fast"], t["eyes"], t["general"]
+    laws = boom._state_laws
     print(
         f"{name:<12}{t_state:>12.2f}{t_fast:>12.2f}{t_state / t_fast:>8.2f}"
-        f"{t_eyes:>12.2f}{t_state / t_eyes:>8.2f}"
+        f"{t_eyes:>12.2f}{t_state / t_eyes:>8.2f}{t_general:>10.2f}{t_general / t_fast:>8.2f}"
+        f"{'' if laws is not None else '   (no compiled path)'}"
     )
 
 
 def main() -> None:
-    print(f"{'boom':<12}{'Boom.state':>12}{'raw (fast)':>12}{'ratio':>8}{'raw (eyes)':>12}{'ratio':>8}   us, median")
+    print(
+        f"{'boom':<12}{'Boom.state':>12}{'raw (fast)':>12}{'ratio':>8}{'raw (eyes)':>12}{'ratio':>8}"
+        f"{'general':>10}{'ratio':>8}   us, median; general: Boom.state without its compiled kernel"
+    )
     for name in breaker.model.boom_names():
         bench(name)
     print("growth with the joints (chain booms, motors only: no eye frames)")

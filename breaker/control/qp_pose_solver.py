@@ -47,6 +47,8 @@ class QpPoseSolver:
         steps: QP steps per tracking call.
         tolerance: Planning position tolerance (m).
         seed: Global IK seeding planning calls (the closed form); None for the slew seed.
+        fused: The QP IK's compiled step (``QpIK.vertical(fused=...)``); False for the general
+            code alone (the benchmarks' baseline).
     """
 
     def __init__(
@@ -58,13 +60,14 @@ class QpPoseSolver:
         steps: int = 1,
         tolerance: float = 1e-4,
         seed: GlobalSeed | None = None,
+        fused: bool = True,
     ):
         if not dt > 0.0:
             raise InvalidParameter("dt", dt, "positive (s)")
         if steps < 1:
             raise InvalidParameter("steps", steps, "at least 1")
         self.boom = boom
-        self.qp = QpIK.vertical(boom, floor_z=floor_z, q_posture=np.asarray(q_start, float))
+        self.qp = QpIK.vertical(boom, floor_z=floor_z, q_posture=np.asarray(q_start, float), fused=fused)
         self.dt = float(dt)
         self.steps = int(steps)
         self.tolerance = float(tolerance)

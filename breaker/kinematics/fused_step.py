@@ -57,7 +57,7 @@ _N_PARAMS = 10
 _STROKE_COEF, _STROKE_SLOPE, _FLOOR_COEF, _FLOOR_SLOPE = range(4)
 
 
-@numba.njit(cache=True)  # type: ignore[misc]
+@numba.njit(cache=True)
 def assemble(
     J6: np.ndarray, T: np.ndarray, q: np.ndarray, target: np.ndarray, W: np.ndarray, L: np.ndarray
 ) -> tuple[bool, float]:  # pragma: no cover - compiled (tested through QpIK)
@@ -173,7 +173,7 @@ def assemble(
     return violated, h_min
 
 
-@numba.njit(cache=True)  # type: ignore[misc]
+@numba.njit(cache=True)
 def finish(
     dq: np.ndarray, q0: np.ndarray, W: np.ndarray, L: np.ndarray
 ) -> tuple[int, np.ndarray]:  # pragma: no cover - compiled

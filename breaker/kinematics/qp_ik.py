@@ -183,7 +183,9 @@ class QpIK(LimitStack, ExactCheck):
             if q0.shape != self._q_shape:
                 raise InvalidParameter("q", q0.shape, f"shape {self._q_shape}: one position per joint (rad)")
             box_violated, h_min = fused.assemble(q0, dt)
-            H, c, lb, ub = fused.H, fused.f, fused.lb, fused.ub
+            H, c = fused.H, fused.f
+            lb: np.ndarray | None = fused.lb
+            ub: np.ndarray | None = fused.ub
             G, h = fused.rows()
             if box_violated:
                 config = Configuration(self.boom, q0, self.stroke_map, self._data)

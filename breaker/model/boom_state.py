@@ -68,7 +68,7 @@ def stroke_laws(actuators: tuple[object, ...]) -> np.ndarray | None:
     return np.array(rows, dtype=float).reshape(-1, 5)
 
 
-@numba.njit(cache=True)  # type: ignore[misc]
+@numba.njit(cache=True)
 def law_strokes(
     laws: np.ndarray, q: np.ndarray, c: np.ndarray, jc: np.ndarray
 ) -> None:  # pragma: no cover - compiled (tested through its callers)
@@ -89,7 +89,7 @@ def law_strokes(
             jc[k, col] = laws[k, 2]
 
 
-@numba.njit(cache=True)  # type: ignore[misc]
+@numba.njit(cache=True)
 def _state_kernel(
     j6: np.ndarray, axis: np.ndarray, q: np.ndarray, laws: np.ndarray, col: int, ref: float
 ) -> np.ndarray:  # pragma: no cover - compiled (tested through Boom.state)
