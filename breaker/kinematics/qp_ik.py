@@ -22,6 +22,11 @@ A step of one control cycle ``dt`` is bounded by the velocity limits. Tasks have
 fraction of the error removed per step) and weights; the vertical-axis task's weight dominates
 the position task's by orders of magnitude, so the hammer stays vertical whenever the limits
 allow it and the position is approached as closely as that permits.
+
+The standard problem (:meth:`QpIK.vertical`) forms its QP and tests its step in two compiled
+kernels (:mod:`breaker.kinematics.fused_step`): the same QP as the task and limit objects give,
+to the rounding of the sums; a start outside a limit, a cut back or a re-solve run the general
+code on the kernel's arrays.
 """
 
 from __future__ import annotations
