@@ -175,16 +175,19 @@ def assemble(
 
 @numba.njit(cache=True)
 def finish(
-    dq: np.ndarray, q0: np.ndarray, W: np.ndarray, L: np.ndarray
-) -> tuple[int, np.ndarray]:  # pragma: no cover - compiled
+    dq: np.ndarray, q0: np.ndarray, W: np.ndarray, L: np.ndarray, out: np.ndarray
+) -> int:  # pragma: no cover - compiled
     """Hold the box and the rate rows, take the step and test it (a step from inside every
     limit, the joint limits active): :meth:`ExactCheck._hold_rates`, the end point's joint clip
     and the second-order test of :meth:`QpIK.step` in one call, on the QP that
     :func:`assemble` left in ``W``.
 
+    Writes the held step, the end point and the step taken into the rows of ``out`` (3, n),
+    a fresh array from the caller (a kernel returning an array it allocated costs a Python
+    call to box it).
+
     Returns:
-        0 if the step provably holds every limit (else 1: check its end point), and the held
-        step, the end point and the step taken (rows of a (3, n) array).
+        0 if the step provably holds every limit, else 1 (check its end point).
     """
     n, nr, ns = L[_N], L[_NR], L[_NS]
     p = W[L[_P] : L[_P] + _N_PARAMS]
@@ -197,7 +200,6 @@ def finish(
     G = W[L[_G] : L[_G] + rows * n].reshape((rows, n))
     bounds = W[L[_COEF] : L[_COEF] + 4]
     h_min = W[L[_HMIN]]
-    out = np.empty((3, n))
     held, q1, step = out[0], out[1], out[2]
     for i in range(n):
         v = dq[i]
@@ -233,17 +235,17 @@ def finish(
         if bounds[_FLOOR_COEF] == math.inf:
             coef = math.inf
     if coef == math.inf:  # no bound known: the end point must be evaluated
-        return 1, out
+        return 1
     worst = max(0.0, coef * l1 * l1)
     if h_min - slope * l1 >= worst:
-        return 0, out
+        return 0
     lowest = math.inf
     for k in range(n_rate, rows):
         g = 0.0
         for j in range(n):
             g += G[k, j] * step[j]
         lowest = min(lowest, h[k] - g)
-    return (0 if lowest >= worst else 1), out
+    return 0 if lowest >= worst else 1
 
 
 def _laws(boom: Boom) -> np.ndarray:
@@ -380,7 +382,7 @@ class FusedVertical:
         posture, so that no compilation happens in a control loop."""
         q = self.ik.boom.neutral()
         self.assemble(q, 0.01)
-        finish(np.zeros(self.n), q, self._W, self._L)
+        finish(np.zeros(self.n), q, self._W, self._L, np.empty((3, self.n)))
 
     def usable(self) -> bool:
         """Whether the IK's limits are still the standard problem's (only the floor may be
@@ -460,8 +462,9 @@ class FusedVertical:
     def finish(self, dq: np.ndarray, q0: np.ndarray) -> tuple[int, np.ndarray]:
         """:func:`finish` on this cycle's QP (a start inside every limit): 0 if the step holds
         (else 1) and the held step, the end point and the step taken, as rows."""
-        out: tuple[int, np.ndarray] = finish(dq, q0, self._W, self._L)
-        return out
+        out = np.empty((3, self.n))
+        code: int = finish(dq, q0, self._W, self._L, out)
+        return code, out
 
 
 def _or_inf(x: float | None) -> float:

@@ -91,11 +91,17 @@ def law_strokes(
 
 @numba.njit(cache=True)
 def _state_kernel(
-    j6: np.ndarray, axis: np.ndarray, q: np.ndarray, laws: np.ndarray, col: int, ref: float
-) -> np.ndarray:  # pragma: no cover - compiled (tested through Boom.state)
-    """J_task (4n), strokes (m), J_c (m n) and the pitch, packed in one fresh array."""
+    j6: np.ndarray,
+    axis: np.ndarray,
+    q: np.ndarray,
+    laws: np.ndarray,
+    col: int,
+    ref: float,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled (tested through Boom.state)
+    """J_task (4n), strokes (m), J_c (m n) and the pitch, packed into ``out`` (a fresh array
+    from the caller: a kernel returning an array it allocated costs a Python call to box it)."""
     n, m = q.size, laws.shape[0]
-    out = np.empty(4 * n + m + m * n + 1)
     jt = out[: 4 * n].reshape((4, n))
     n0, n1, n2 = j6[3, col], j6[4, col], j6[5, col]
     for j in range(n):
@@ -107,7 +113,6 @@ def _state_kernel(
     pitch = math.atan2(axis[2], n0 * axis[1] - n1 * axis[0]) - 0.5 * math.pi
     pitch += _TWO_PI * round((ref - pitch) / _TWO_PI)
     out[-1] = pitch
-    return out
 
 
 class StateUpdate(ActuatorSpace):
@@ -131,9 +136,11 @@ class StateUpdate(ActuatorSpace):
         self._state_laws = stroke_laws(self.actuators) if self.nq > 1 else None
         n, k = self.nq, len(self.actuators)
         self._state_cuts = (4 * n, 4 * n + k, 4 * n + k + k * n, (4, n), (k, n))
+        self._state_size = 4 * n + k + k * n + 1
         if self._state_laws is not None:
             q = self.neutral()
-            _state_kernel(np.zeros((6, n)), np.zeros(3), q, self._state_laws, self._pitch_col, 0.0)
+            out = np.empty(self._state_size)
+            _state_kernel(np.zeros((6, n)), np.zeros(3), q, self._state_laws, self._pitch_col, 0.0, out)
 
     def state(self, q: np.ndarray) -> BoomState:
         """Evaluate the whole model at ``q``: tool pose and Jacobians, G, M, strokes and J_c.
@@ -151,7 +158,8 @@ class StateUpdate(ActuatorSpace):
             j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
             T = pin.updateFramePlacement(model, data, self.tool_frame).homogeneous
             axis = T[:3, self._tool_axis_column]
-            out = _state_kernel(j6, axis, q, laws, self._pitch_col, self._pitch_ref)
+            out = np.empty(self._state_size)
+            _state_kernel(j6, axis, q, laws, self._pitch_col, self._pitch_ref, out)
             a, b, c_end, jt_shape, jc_shape = self._state_cuts
             j_task = out[:a].reshape(jt_shape)
             return BoomState(
