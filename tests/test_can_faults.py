@@ -34,6 +34,8 @@ class Run:
     node_bus: FaultyBus
     log_path: Path
     inject_cycle: int
+    #: Frames the node delivered before the controller listened (its first boot-up heartbeats).
+    before_controller: int = 0
 
 
 def _run(
@@ -57,8 +59,9 @@ def _run(
     ctrl = SineController(BOOM.nq, 0.3)
     with VirtualBoomNode(ScriptedPlant(BOOM), database=DB, config=cfg, bus=node_bus) as node:
         try:
+            unheard = len(node_bus.delivered)
             with CanPlant(BOOM, cfg, database=DB) as plant:
-                run = Run(plant, node, node_bus, log_path, at)
+                run = Run(plant, node, node_bus, log_path, at, unheard)
                 for k in range(cycles):
                     if k == at:
                         inject(run)
@@ -82,7 +85,7 @@ def _check_safe_and_logged(run: Run, within: int = 3) -> None:
     assert wd.fault_cycle - run.inject_cycle <= within, (wd.fault_cycle, run.inject_cycle, wd.fault)
     frames = list(read_log(run.log_path))
     cmd = DB.command
-    after = [f for f in frames if f.arbitration_id == cmd.frame_id and not f.is_rx and f.timestamp >= (wd.fault_time or 0)]
+    after = [f for f in frames if f.arbitration_id == cmd.frame_id and not f.is_rx and f.timestamp >= (wd.fault_log_time or 0)]
     assert after, "no command was sent after the fault"
     for f in after:
         v = DB.decode(f.arbitration_id, f.data).values
@@ -93,7 +96,11 @@ def _check_safe_and_logged(run: Run, within: int = 3) -> None:
     assert wd.sample().fault == wd.fault
     # every frame the node put on the wire before the fault is in the log, in order
     rx = [(f.arbitration_id, bytes(f.data)) for f in frames if f.is_rx]
-    sent = [(m.arbitration_id, bytes(m.data)) for m in run.node_bus.delivered if m.timestamp < (wd.fault_time or 0)]
+    sent = [
+        (m.arbitration_id, bytes(m.data))
+        for m in run.node_bus.delivered[run.before_controller:]
+        if m.timestamp < (wd.fault_time or 0)
+    ]
     assert sent, "nothing was delivered before the fault"
     it = iter(rx)
     assert all(any(x == y for y in it) for x in sent), "the log misses frames delivered before the fault"

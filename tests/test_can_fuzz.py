@@ -32,7 +32,7 @@ def _emcy_sent_once_after_the_fault(run: Run) -> None:
     wd = run.plant.watchdog
     sent = [f for f in read_log(run.log_path) if f.arbitration_id == emcy.frame_id and not f.is_rx]
     assert len(sent) == 1, f"{len(sent)} controller EMCY frames for fault {wd.fault!r}"
-    assert sent[0].timestamp >= (wd.fault_time or 0)
+    assert sent[0].timestamp >= (wd.fault_log_time or 0)
     code = next(v for k, v in DB.decode(emcy.frame_id, sent[0].data).values.items() if k != "CRC")
     assert code != 0
 

@@ -35,6 +35,10 @@ class CanConfig:
         malformed_limit: Malformed frames (wrong length, undecodable) tolerated under one of the
             boom's identifiers within ``malformed_window_s``; one more latches a fault.
         malformed_window_s: The window of ``malformed_limit`` (s).
+        overrun_limit: In real time, a cycle that starts more than one period late is an
+            overrun (the missed cycles are skipped, never sent in a burst); more than this many
+            within ``overrun_window`` cycles latch a fault.
+        overrun_window: The window of ``overrun_limit`` (cycles).
         log_path: Record all traffic to this file (``.blf``, ``.asc``, ``.log`` candump, ...).
         bus_kwargs: Further keyword arguments for ``can.Bus``.
     """
@@ -51,6 +55,8 @@ class CanConfig:
     joint_margin_rad: float = 0.1
     malformed_limit: int = 2
     malformed_window_s: float = 1.0
+    overrun_limit: int = 3
+    overrun_window: int = 100
     log_path: str | None = None
     bus_kwargs: Mapping[str, Any] = field(default_factory=dict)
 
@@ -63,6 +69,10 @@ class CanConfig:
                 raise InvalidParameter(name, value, "a positive number")
         if not isinstance(self.malformed_limit, int) or self.malformed_limit < 0:
             raise InvalidParameter("malformed_limit", self.malformed_limit, "an integer >= 0")
+        if not isinstance(self.overrun_limit, int) or self.overrun_limit < 0:
+            raise InvalidParameter("overrun_limit", self.overrun_limit, "an integer >= 0")
+        if not isinstance(self.overrun_window, int) or self.overrun_window < 1:
+            raise InvalidParameter("overrun_window", self.overrun_window, "an integer >= 1 (cycles)")
         if not self.malformed_window_s > 0.0:
             raise InvalidParameter("malformed_window_s", self.malformed_window_s, "a positive number (s)")
         if not self.joint_margin_rad >= 0.0:

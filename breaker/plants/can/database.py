@@ -20,6 +20,8 @@ The DBC is read and frames are encoded and decoded by cantools. A string signal 
 ``crc``                    CRC-8 SAE J1850 (:mod:`breaker.plants.can.crc`), one whole byte
 ``nmt_state``              heartbeat (CiA 301), the node's NMT state
 ``emcy_code``              emergency message (CiA 301) error code
+``nmt_command``,           the NMT master's command specifier and the node addressed
+``nmt_node``               (CiA 301, identifier 0x000; optional: without it nodes start operational)
 =========================  ==========================================================
 
 Messages sent by the DBC node ``Controller`` are transmitted by the driver; all others are
@@ -69,6 +71,8 @@ _PLAIN_ROLES = frozenset(
         "emcy_code",
         "emcy_register",
         "emcy_data",
+        "nmt_command",
+        "nmt_node",
     }
 )
 _TARGET_ROLES = frozenset({"q", "p1", "p2", "spool", "extra"})
@@ -189,6 +193,14 @@ class CanDatabase:
             (m for m in tx if self._has_role(m, "emcy_code")), None
         )
         self.emergencies: tuple[Message, ...] = tuple(m for m in rx if self._has_role(m, "emcy_code"))
+        #: The NMT master's command message (CiA 301), or None (nodes then start operational).
+        self.nmt: Message | None = next((m for m in tx if self._has_role(m, "nmt_command")), None)
+        #: CANopen node id of each DBC node (attribute ``NodeId``), by node name.
+        self.node_ids: dict[str, int] = {}
+        for node in db.nodes:
+            attr = node.dbc.attributes.get("NodeId") if node.dbc is not None else None
+            if attr is not None and int(attr.value) > 0:
+                self.node_ids[node.name] = int(attr.value)
         #: Periodic received messages other than heartbeats, with their period in cycles.
         self.periodic: tuple[tuple[Message, int], ...] = tuple(
             (m, max(1, round(m.cycle_time / sync_ms)))

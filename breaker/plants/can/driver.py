@@ -2,7 +2,16 @@
 
 Each cycle: :meth:`CanPlant.advance` sends SYNC (CANopen), waits for every node's answer (or the
 reply timeout), and runs the watchdogs; :meth:`read` returns the newest values; :meth:`write`
-sends the valve command frame with its alive counter and CRC. Reception runs on a python-can
+sends the valve command frame with its alive counter and CRC. At start the driver is the NMT
+master: it resets the nodes' communication (clearing a safe state a previous controller left
+latched) and starts them; :meth:`recover` does the same after a fault once every node's
+heartbeat is back (a restarted node), and clears the fault when their answers are complete.
+
+Clocks: in real time the cycle is paced by the monotonic clock and the log is stamped by the
+wall clock; lock-step (``realtime=False``) runs as fast as the nodes answer and stamps the log in
+bus time, SYNC ``k`` at ``k`` periods and each further frame of the cycle one frame's bit time
+(at the bit rate) after the one before, so every tool sees the DBC's SYNC period. The log's
+side file ``<log>.json`` says which (:func:`~breaker.plants.can.log.log_clock`). Reception runs on a python-can
 ``Notifier`` thread and never blocks the control loop. Any watchdog fault drives the safe state
 at once (neutral spools, valves disabled, hammer off), latches, and is reported in
 ``SensorSample.fault``; commands are ignored from then on.
@@ -10,10 +19,10 @@ at once (neutral spools, valves disabled, hammer off), latches, and is reported 
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import threading
 import time
+from collections import deque
 from collections.abc import Mapping
 from typing import Any
 
@@ -21,8 +30,9 @@ import can
 
 from breaker.errors import PlantError, PlantFault
 from breaker.model import Boom
+from breaker.plants.can import nmt
 from breaker.plants.can.config import CanConfig
-from breaker.plants.can.database import NMT_OPERATIONAL, CanDatabase
+from breaker.plants.can.database import CanDatabase
 from breaker.plants.can.log import TrafficLog
 from breaker.plants.can.watchdog import Freshness, Watchdog
 from breaker.plants.plant import Plant
@@ -80,34 +90,50 @@ class CanPlant(Plant):
         super().__init__(boom, self.database.period)
         self._own_bus = bus is None
         self.bus = bus if bus is not None else open_bus(self.config, self.config.bitrate or self.database.bitrate)
-        self.watchdog = Watchdog(self.database, self.config)
+        self.watchdog = self._new_watchdog()
         self._cond = threading.Condition()
         self._sync_counter = 0
         self._cycle_start = 0.0
         self._t0 = time.monotonic()
         self._faulted_sent = False
         self._safe_entered = False
-        self._periodic: list[can.broadcastmanager.CyclicSendTaskABC] = []
         self.traffic: TrafficLog | None = None
         self.notifier: can.Notifier | None = None
         self.sent = 0
+        #: Real time: how late each cycle's SYNC went out against its schedule (s).
+        self.lateness: list[float] = []
+        #: Real time: cycles whose SYNC went out more than one period late (skipped slots).
+        self.overruns = 0
+        self._overrun_cycles: deque[int] = deque()
+        #: Faults recovered from by :meth:`recover`: (fault, cycle of the recovery).
+        self.recoveries: list[tuple[str, int]] = []
+        self._bus_time = 0.0
+        bits = self.config.bitrate or self.database.bitrate
+        self._frame_s = {m.frame_id: (47 + 8 * m.length) / bits for m in self.database.db.messages}
         try:
             if self.config.log_path is not None:
-                self.traffic = TrafficLog(self.config.log_path)
+                self.traffic = TrafficLog(
+                    self.config.log_path, clock="wall" if self.config.realtime else "bus", period_s=self.database.period
+                )
             self.notifier = can.Notifier(self.bus, [self._on_message], timeout=0.05)
-            self._start_heartbeat()
             self._startup()
         except BaseException:
             self._release()
             self._closed = True
             raise
 
+    def _new_watchdog(self) -> Watchdog:
+        wd = Watchdog(self.database, self.config)
+        if not self.config.realtime:
+            wd.log_clock = lambda: self._bus_time
+        return wd
+
     # ------------------------------------------------------------ reception (Notifier thread)
     def _on_message(self, msg: can.Message) -> None:
         with self._cond:
             try:
                 if self.traffic is not None:
-                    self.traffic.on_message_received(msg)
+                    self._log(msg)
                 self.watchdog.on_frame(msg)
             except Exception as err:  # never let the reception thread die on one frame
                 log.exception("CAN reception failed on %s", msg)
@@ -131,36 +157,41 @@ class CanPlant(Plant):
         self.sent += 1
         if self.traffic is not None:
             with self._cond:
-                self.traffic.on_message_received(msg)
+                self._log(msg)
 
-    def _start_heartbeat(self) -> None:
-        hb = self.database.controller_heartbeat
-        if hb is None or not self.config.realtime:
+    def _log(self, msg: can.Message) -> None:
+        """Record one frame (holding ``_cond``): wall-clock stamped in real time, else in bus time."""
+        assert self.traffic is not None
+        if self.config.realtime:
+            self.traffic.on_message_received(msg)
             return
-        data = self.database.encode(hb, {s.name: NMT_OPERATIONAL for s in hb.signals})
-        msg = can.Message(arbitration_id=hb.frame_id, data=data, is_extended_id=False, is_rx=False)
-        task = self.bus.send_periodic(
-            msg, (hb.cycle_time or 100) / 1000.0, store_task=False, modifier_callback=self._log_periodic
-        )
-        self._periodic.append(task)
+        cycle = self.watchdog.cycle
+        if not msg.is_rx and msg.arbitration_id == self.database.sync.frame_id and not msg.is_extended_id:
+            t = (cycle + 1) * self.control_period
+        else:
+            t = self._bus_time + self._frame_s.get(msg.arbitration_id, 111 / 250_000)
+        # never past the next SYNC, never backwards
+        t = max(self._bus_time, min(t, (cycle + 2) * self.control_period - 1e-6))
+        self._bus_time = t
+        self.traffic.on_message_received(msg, timestamp=t)
 
-    def _log_periodic(self, msg: can.Message) -> None:
-        """python-can's periodic task calls this before each transmission: log the frame."""
-        if self.traffic is not None:
-            copy = can.Message(
-                timestamp=time.time(), arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
-                data=msg.data, is_rx=False,
-            )
-            with self._cond:
-                self.traffic.on_message_received(copy)
-
-    def _heartbeat_lockstep(self) -> None:
+    def _heartbeat(self) -> None:
+        """The controller's heartbeat (CiA 301) at its period, sent from the cycle itself: a
+        stalled control loop stops it, which the valve node's heartbeat consumer sees."""
         hb = self.database.controller_heartbeat
-        if hb is None or self.config.realtime:
+        if hb is None:
             return
         every = max(1, round((hb.cycle_time or 100) / 1000.0 / self.control_period))
         if self.watchdog.cycle % every == 0:
-            self._send(hb.name, {s.name: NMT_OPERATIONAL for s in hb.signals})
+            self._send(hb.name, {s.name: nmt.OPERATIONAL for s in hb.signals})
+
+    def _nmt(self, specifier: int, node: int = 0) -> None:
+        """Send one NMT command (to every node when ``node`` is 0)."""
+        m = self.database.nmt
+        if m is None:
+            return
+        roles = {b.role: b.signal for b in self.database.bindings if b.message == m.name}
+        self._send(m.name, {roles["nmt_command"]: specifier, roles["nmt_node"]: node})
 
     def _sync(self) -> None:
         """Send the next SYNC and start a cycle."""
@@ -169,7 +200,7 @@ class CanPlant(Plant):
             self.watchdog.begin_cycle(self._sync_counter)
         self._cycle_start = time.monotonic()
         self._send(self.database.sync.name, {self.database.sync_counter_signal: self._sync_counter})
-        self._heartbeat_lockstep()
+        self._heartbeat()
 
     def _wait_replies(self, timeout: float) -> None:
         deadline = time.monotonic() + timeout
@@ -192,7 +223,10 @@ class CanPlant(Plant):
             self._enter_safe_state()
 
     def _startup(self) -> None:
-        """SYNC until every frame due on SYNC has answered one (frames may be lost at start)."""
+        """Reset and start the nodes (NMT), then SYNC until every frame due on SYNC has answered
+        one (frames may be lost at start)."""
+        self._nmt(nmt.RESET_COMMUNICATION)
+        self._nmt(nmt.START)
         deadline = time.monotonic() + self.config.startup_timeout_s
         while True:
             self._sync()
@@ -214,8 +248,40 @@ class CanPlant(Plant):
             if self.config.realtime:
                 time.sleep(max(0.0, self._cycle_start + self.control_period - time.monotonic()))
         self._t0 = self._cycle_start - self.watchdog.cycle * self.control_period
+        with self._cond:
+            self.watchdog.started = True
         if self.watchdog.fault is not None and not self._safe_entered:
             self._enter_safe_state()
+
+    def recover(self) -> bool:
+        """Bring the nodes back after a latched fault, through NMT; whether the fault is cleared.
+
+        Only when every node's heartbeat is back (a restarted node announces itself): the
+        nodes are reset (which clears a safe state they latched) and started, and the fault is
+        cleared once every frame due on SYNC has answered one. The controller must enable the
+        valves again itself. Without a fault it does nothing and returns True.
+
+        Raises:
+            PlantFault: The nodes answered the heartbeat but not the SYNC within
+                ``config.startup_timeout_s``.
+        """
+        with self._cond:
+            if self.watchdog.fault is None:
+                return True
+            if not self.watchdog.alive():
+                return False
+            old = self.watchdog
+            fault = str(old.fault)
+            self.watchdog = self._new_watchdog()
+            self.watchdog.cycle = old.cycle
+            self.watchdog.frames = old.frames
+            self.watchdog.ignored = old.ignored
+        self._safe_entered = False
+        self._faulted_sent = False
+        self._startup()
+        self.recoveries.append((fault, self.watchdog.cycle))
+        log.warning("CAN plant recovered in cycle %d from: %s", self.watchdog.cycle, fault)
+        return self.watchdog.fault is None
 
     def _enter_safe_state(self) -> None:
         self._safe_entered = True
@@ -250,18 +316,43 @@ class CanPlant(Plant):
 
     def _advance(self) -> None:
         if self.config.realtime:
-            target = self._t0 + (self.watchdog.cycle + 1) * self.control_period
-            delay = target - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
+            self._pace()
         self._sync()
         self._wait_replies(self.config.reply_timeout_s)
 
+    def _pace(self) -> None:
+        """Wait for the next cycle's slot on the monotonic clock; the overrun policy.
+
+        A SYNC more than one period late (an overrun) does not try to catch up: the slots
+        missed are skipped (the schedule moves on by whole periods, so no burst of SYNCs), the
+        overrun is counted, and more than ``overrun_limit`` of them within ``overrun_window``
+        cycles latch a fault (safe state).
+        """
+        period = self.control_period
+        target = self._t0 + (self.watchdog.cycle + 1) * period
+        delay = target - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        late = time.monotonic() - target
+        self.lateness.append(late)
+        if late <= period:
+            return
+        skipped = int(late // period)
+        self._t0 += skipped * period
+        self.overruns += 1
+        c = self.watchdog.cycle
+        self._overrun_cycles.append(c)
+        while self._overrun_cycles and c - self._overrun_cycles[0] >= self.config.overrun_window:
+            self._overrun_cycles.popleft()
+        if len(self._overrun_cycles) > self.config.overrun_limit:
+            with self._cond:
+                self.watchdog.trip(
+                    f"control cycle overran its period {len(self._overrun_cycles)} times within "
+                    f"{self.config.overrun_window} cycles (limit {self.config.overrun_limit}); "
+                    f"last {late * 1e3:.1f} ms late"
+                )
+
     def _release(self) -> None:
-        for task in self._periodic:
-            with contextlib.suppress(can.CanError):
-                task.stop()
-        self._periodic.clear()
         if self.notifier is not None:
             self.notifier.stop()
             self.notifier = None

@@ -8,6 +8,7 @@ cantools (``cantools decode urdf/breaker_canopen.dbc`` on candump text).
 
 from __future__ import annotations
 
+import json
 import logging
 import threading
 from collections.abc import Iterator
@@ -18,6 +19,12 @@ import can
 from breaker.errors import PlantError
 
 log = logging.getLogger(__name__)
+
+#: The clocks a log can be stamped in.
+CLOCKS = {
+    "bus": "lock-step run: SYNC k at k SYNC periods, each further frame one frame time later",
+    "wall": "real-time run: the wall clock (time.time(), s since the epoch)",
+}
 
 
 class TrafficLog(can.Listener):
@@ -30,8 +37,11 @@ class TrafficLog(can.Listener):
         PlantError: python-can has no writer for the suffix, or the file cannot be opened.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, clock: str = "wall", period_s: float | None = None):
+        if clock not in CLOCKS:
+            raise PlantError(f"CAN log clock {clock!r}: one of {', '.join(CLOCKS)}")
         self.path = str(path)
+        self.clock = clock
         try:
             self._writer = can.Logger(self.path)
         except (ValueError, OSError) as err:
@@ -39,15 +49,23 @@ class TrafficLog(can.Listener):
         self._lock = threading.Lock()
         self._stopped = False
         self.frames = 0
+        try:
+            Path(_clock_path(self.path)).write_text(
+                json.dumps({"clock": clock, "meaning": CLOCKS[clock], "sync_period_s": period_s}) + "\n",
+                encoding="utf-8",
+            )
+        except OSError as err:
+            self._writer.stop()
+            raise PlantError(f"cannot write {_clock_path(self.path)!r}: {err}") from err
 
-    def on_message_received(self, msg: can.Message) -> None:
-        """Write one frame (received, or sent with ``is_rx=False``).
+    def on_message_received(self, msg: can.Message, timestamp: float | None = None) -> None:
+        """Write one frame (received, or sent with ``is_rx=False``), at ``timestamp`` when given.
 
         Bus names (a virtual channel's string) are dropped: the binary formats number channels.
         """
-        if msg.channel is not None and not isinstance(msg.channel, int):
+        if timestamp is not None or (msg.channel is not None and not isinstance(msg.channel, int)):
             msg = can.Message(
-                timestamp=msg.timestamp,
+                timestamp=msg.timestamp if timestamp is None else timestamp,
                 arbitration_id=msg.arbitration_id,
                 is_extended_id=msg.is_extended_id,
                 is_remote_frame=msg.is_remote_frame,
@@ -70,6 +88,21 @@ class TrafficLog(can.Listener):
                 return
             self._stopped = True
             self._writer.stop()
+
+
+def _clock_path(path: str) -> str:
+    return path + ".json"
+
+
+def log_clock(path: str | Path) -> str | None:
+    """The clock a log of this project was stamped in (``"bus"`` or ``"wall"``, from its side
+    file ``<log>.json``), or None for a log without one."""
+    try:
+        info = json.loads(Path(_clock_path(str(path))).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    clock = info.get("clock") if isinstance(info, dict) else None
+    return clock if clock in CLOCKS else None
 
 
 def read_log(path: str | Path) -> Iterator[can.Message]:

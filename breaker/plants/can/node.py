@@ -8,6 +8,14 @@ SYNC counter and protected by CRC-8. Like a real valve node it has its own watch
 frame missing, repeating its alive counter or failing its CRC for more than ``stale_cycles``
 SYNCs, or a lost controller heartbeat, drives the spools to neutral and the hammer off,
 latches, reports the CiA 301 error code in the status frame and sends one EMCY.
+
+Network management (CiA 301, :mod:`breaker.plants.can.nmt`), where the DBC has the NMT message:
+the node boots pre-operational (boot-up heartbeat, state 0), sends process data and obeys
+commands only when the controller has started it (operational); stop and pre-operational drive
+the valves neutral; a reset clears a latched safe state and boots again. A node standing on a
+bus that crosses processes runs on its own clock too (``sync_timeout_cycles``): a timer checks
+every SYNC period that SYNC keeps coming (SYNC lost: safe state) and sends the heartbeats at
+their period, whatever the controller does.
 """
 
 from __future__ import annotations
@@ -15,16 +23,19 @@ from __future__ import annotations
 import logging
 import math
 import threading
+import time
 from collections.abc import Mapping
 from typing import Any
 
 import can
 import numpy as np
 
-from breaker.errors import MalformedFrame
+from breaker.errors import InvalidParameter, MalformedFrame
+from breaker.plants.can import nmt
 from breaker.plants.can.config import CanConfig
-from breaker.plants.can.database import NMT_OPERATIONAL, CanDatabase
+from breaker.plants.can.database import CanDatabase
 from breaker.plants.can.driver import open_bus
+from breaker.plants.can.log import TrafficLog
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
 
@@ -35,6 +46,8 @@ ERROR_RPDO_TIMEOUT = 0x8250
 ERROR_HEARTBEAT = 0x8130
 ERROR_PROTOCOL = 0x8200
 ERROR_DEVICE = 0x5000
+#: SYNC lost (no SYNC for ``sync_timeout_cycles`` periods): CiA 301 "communication, generic".
+ERROR_SYNC_LOST = 0x8100
 
 
 class VirtualBoomNode:
@@ -47,6 +60,10 @@ class VirtualBoomNode:
         bus: An already open bus (not shut down by :meth:`close`); opened from ``config``
             when None.
         close_plant: Close the plant in :meth:`close`.
+        sync_timeout_cycles: Run the node's own clock (a timer thread at the SYNC period): the
+            safe state when this many of its ticks pass without a SYNC, and the heartbeats sent
+            by time. None: clocked by SYNC alone (lock-step, in one process).
+        log_path: Record the node's side of the traffic (received and sent) to this file.
 
     Attributes:
         offsets: Added to a signal's physical value before encoding, by ``"Message.Signal"``
@@ -54,6 +71,11 @@ class VirtualBoomNode:
         frozen: Messages whose frame is repeated unchanged from now on (a stuck device).
         silent: Messages no longer sent (a dead device).
         fault: The node's latched fault, or None.
+        events: What the node did, in order: dicts with ``event`` (``"nmt"``, ``"safe"``,
+            ``"boot"``), the SYNC count and the timer ticks since the last SYNC.
+
+    Raises:
+        InvalidParameter: ``sync_timeout_cycles`` is not a positive integer.
     """
 
     def __init__(
@@ -63,7 +85,11 @@ class VirtualBoomNode:
         config: CanConfig | None = None,
         bus: can.BusABC | None = None,
         close_plant: bool = False,
+        sync_timeout_cycles: int | None = None,
+        log_path: str | None = None,
     ):
+        if sync_timeout_cycles is not None and (not isinstance(sync_timeout_cycles, int) or sync_timeout_cycles < 1):
+            raise InvalidParameter("sync_timeout_cycles", sync_timeout_cycles, "an integer >= 1 (SYNC periods) or None")
         self.plant = plant
         self.db = database or CanDatabase.for_boom(plant.boom)
         self.config = config or CanConfig()
@@ -100,7 +126,22 @@ class VirtualBoomNode:
         self._status = next(
             (self._by_name[b.message] for b in self.db.bindings if b.role == "valve_fault"), None
         )
+        self.nmt = nmt.NmtStateMachine(nmt.PRE_OPERATIONAL if self.db.nmt is not None else nmt.OPERATIONAL)
+        self._own_ids = set(self.db.node_ids.values()) - {self.db.node_ids.get("Controller", -1)}
+        self.events: list[dict[str, Any]] = []
+        self.sync_timeout_cycles = sync_timeout_cycles
+        self.ticks = 0
+        self._ticks_since_sync = 0
+        self._last_sync_wall: float | None = None
+        self._hb_due: dict[str, float] = {}
+        self.traffic = None if log_path is None else TrafficLog(log_path)
+        self._stop = threading.Event()
+        self._timer: threading.Thread | None = None
+        self._boot()
         self.notifier = can.Notifier(self.bus, [self._on_message], timeout=0.05)
+        if sync_timeout_cycles is not None:
+            self._timer = threading.Thread(target=self._clock, name="sim-node-clock", daemon=True)
+            self._timer.start()
 
     # ------------------------------------------------------------ reception
     def _on_message(self, msg: can.Message) -> None:
@@ -108,6 +149,8 @@ class VirtualBoomNode:
             with self._lock:
                 if self._closed:
                     return
+                if self.traffic is not None:
+                    self.traffic.on_message_received(msg)
                 self._handle(msg)
         except Exception as err:  # a node must never die on a frame
             log.exception("virtual boom node: error handling %s", msg)
@@ -123,8 +166,12 @@ class VirtualBoomNode:
         name = d.message.name
         if name not in self._tx_names:
             return  # another node's frame
-        if name == self.db.sync.name:
+        if self.db.nmt is not None and name == self.db.nmt.name:
+            self._on_nmt(d.values)
+        elif name == self.db.sync.name:
             self._on_sync(int(d.values[self.db.sync_counter_signal]))
+        elif not self.nmt.operational:
+            return  # a node that is not operational takes no process data
         elif name == self.db.command.name:
             if not d.crc_ok:
                 self._trip(f"{name}: bad CRC", ERROR_PROTOCOL)
@@ -139,6 +186,47 @@ class VirtualBoomNode:
         elif name == self._hb_controller:
             self._hb_sync = self.syncs
 
+    def _event(self, event: str, **info: Any) -> None:
+        rec = {"event": event, "sync": self.syncs, "ticks_since_sync": self._ticks_since_sync, **info}
+        self.events.append(rec)
+        log.info("virtual boom node: %s", rec)
+
+    def _boot(self) -> None:
+        """Boot (at start and after an NMT reset): neutral valves, no session, boot-up heartbeat."""
+        self.fault = None
+        self.error_code = 0
+        self.applied = Command.neutral(len(self.plant.boom.actuators))
+        self._command = None
+        self._command_counter = None
+        self._rearm()
+        if self.db.nmt is not None:
+            for m in self.db.heartbeats:
+                self._transmit(m.name, {s.name: float(nmt.BOOT_UP) for s in m.signals})
+        self._event("boot", state=nmt.state_name(self.nmt.state))
+
+    def _rearm(self) -> None:
+        """The command and heartbeat watchdogs start afresh from this SYNC."""
+        self._command_fresh_sync = self.syncs + 1
+        self._command_rx_sync = self.syncs + 1
+        self._hb_sync = self.syncs
+
+    def _on_nmt(self, values: Mapping[str, float]) -> None:
+        roles = {b.role: b.signal for b in self.db.bindings if b.message == self.db.nmt.name}  # type: ignore[union-attr]
+        target = int(values[roles["nmt_node"]])
+        if target != 0 and target not in self._own_ids:
+            return
+        specifier = int(values[roles["nmt_command"]])
+        before = self.nmt.state
+        reset = self.nmt.command(specifier)
+        self._event("nmt", command=nmt.COMMAND_NAMES.get(specifier, f"0x{specifier:02X}"),
+                    state=nmt.state_name(self.nmt.state))
+        if reset:
+            self._boot()
+        elif not self.nmt.operational:
+            self.applied = Command.neutral(len(self.plant.boom.actuators))
+        elif before != nmt.OPERATIONAL:
+            self._rearm()
+
     def _trip(self, reason: str, code: int) -> None:
         with self._lock:
             if self.fault is not None:
@@ -147,6 +235,7 @@ class VirtualBoomNode:
             self.error_code = code
             log.warning("virtual boom node: safe state: %s", reason)
             self.applied = Command.neutral(len(self.plant.boom.actuators))
+            self._event("safe", reason=reason, code=f"0x{code:04X}")
             if self._emcy_valve is not None:
                 code_sig = next(
                     b.signal for b in self.db.bindings if b.message == self._emcy_valve.name and b.role == "emcy_code"
@@ -172,7 +261,7 @@ class VirtualBoomNode:
 
     def _command_from_frame(self) -> Command:
         n = len(self.plant.boom.actuators)
-        if self.fault is not None or self._command is None:
+        if self.fault is not None or self._command is None or not self.nmt.operational:
             return Command.neutral(n)
         v = self._command
         enable = v[str(self.db.enable_signal)] == 1
@@ -181,7 +270,10 @@ class VirtualBoomNode:
 
     def _on_sync(self, counter: int) -> None:
         self.syncs += 1
-        self._check_watchdog()
+        self._ticks_since_sync = 0
+        self._last_sync_wall = time.monotonic()
+        if self.nmt.operational:
+            self._check_watchdog()
         first = self.sample is None
         if not first:
             self.applied = self._command_from_frame()
@@ -192,6 +284,35 @@ class VirtualBoomNode:
             self._trip(f"plant fault: {self.sample.fault}", ERROR_DEVICE)
         self._prev_low = counter & 0x0F
         self._answer(self.sample, counter)
+
+    def _clock(self) -> None:
+        """The node's own clock: SYNC-lost watchdog and heartbeats by time (a thread)."""
+        period = self.db.period
+        due = time.monotonic()
+        while not self._stop.is_set():
+            due += period
+            left = due - time.monotonic()
+            if left > 0 and self._stop.wait(left):
+                return
+            if left < -period:  # the thread was starved: do not burst
+                due = time.monotonic()
+            with self._lock:
+                if self._closed:
+                    return
+                self.ticks += 1
+                self._ticks_since_sync += 1
+                limit = self.sync_timeout_cycles or 0
+                if self.nmt.operational and self.sample is not None and self._ticks_since_sync >= limit:
+                    self._trip(f"SYNC lost: none for {self._ticks_since_sync} node cycles (limit {limit})",
+                               ERROR_SYNC_LOST)
+                self._timed_heartbeats()
+
+    def _timed_heartbeats(self) -> None:
+        now = time.monotonic()
+        for m in self.db.heartbeats:
+            if now >= self._hb_due.get(m.name, 0.0):
+                self._hb_due[m.name] = now + (m.cycle_time or 100) / 1000.0
+                self._transmit(m.name, {s.name: float(self.nmt.state) for s in m.signals})
 
     # ------------------------------------------------------------ transmission
     def _transmit(self, name: str, values: Mapping[str, float], counter: int | None = None) -> None:
@@ -204,8 +325,12 @@ class VirtualBoomNode:
             vals = {k: v + self.offsets.get(f"{name}.{k}", 0.0) for k, v in values.items()}
             data = self.db.encode(m, vals, counter, saturate=True)  # a sensor saturates
             self._frozen_data[name] = data
+        msg = can.Message(arbitration_id=m.frame_id, data=data, is_extended_id=False, is_rx=False)
         try:
-            self.bus.send(can.Message(arbitration_id=m.frame_id, data=data, is_extended_id=False))
+            self.bus.send(msg)
+            if self.traffic is not None:
+                msg.timestamp = time.time()
+                self.traffic.on_message_received(msg)
         except can.CanError as err:
             log.warning("virtual boom node: send of %s failed: %s", name, err)
 
@@ -231,11 +356,14 @@ class VirtualBoomNode:
             elif b.role == "error_code":
                 values.setdefault(b.message, {})[b.signal] = float(self.error_code)
             elif b.role == "nmt_state":
-                values.setdefault(b.message, {})[b.signal] = float(NMT_OPERATIONAL)
+                values.setdefault(b.message, {})[b.signal] = float(self.nmt.state)
         k = self.syncs - 1
-        for m, every in db.periodic:
-            if k % every == 0:
-                self._transmit(m.name, values.get(m.name, {}), counter & 0x0F)
+        if self.nmt.operational:
+            for m, every in db.periodic:
+                if k % every == 0:
+                    self._transmit(m.name, values.get(m.name, {}), counter & 0x0F)
+        if self._timer is not None:
+            return  # heartbeats go out by the node's own clock
         for m in db.heartbeats:
             every = max(1, round((m.cycle_time or 100) / 1000.0 / db.period))
             if k % every == 0:
@@ -251,18 +379,24 @@ class VirtualBoomNode:
         """Stop answering at once, as a node that lost power (the bus stays open)."""
         with self._lock:
             self._closed = True
+        self._stop.set()
 
     def close(self) -> None:
         """Stop the node and release the bus. Safe to call twice."""
         with self._lock:
             already = self.notifier is None
             self._closed = True
+        self._stop.set()
         if already:
             return
+        if self._timer is not None:
+            self._timer.join(1.0)
         self.notifier.stop()
         self.notifier = None  # type: ignore[assignment]
         if self._own_bus:
             self.bus.shutdown()
+        if self.traffic is not None:
+            self.traffic.stop()
         if self._close_plant:
             self.plant.close()
 

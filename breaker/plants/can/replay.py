@@ -66,6 +66,7 @@ class LogReplayPlant(Plant):
             raise PlantError(f"CAN log {str(path)!r} holds no SYNC frame")
         self._last_sync = syncs[-1]
         self._read_phase()
+        self.watchdog.started = True  # as the live driver after its first complete cycle
 
     @property
     def finished(self) -> bool:

@@ -17,14 +17,16 @@ import logging
 import math
 import time
 from collections import Counter, deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import can
 import numpy as np
 
 from breaker.errors import MalformedFrame
+from breaker.plants.can import nmt
 from breaker.plants.can.config import CanConfig
-from breaker.plants.can.database import NMT_OPERATIONAL, CanDatabase, plausible_range
+from breaker.plants.can.database import CanDatabase, plausible_range
 from breaker.signals import SensorSample
 
 log = logging.getLogger(__name__)
@@ -69,6 +71,18 @@ class Watchdog:
         self.fault_cycle: int | None = None
         #: Wall-clock time (``time.time()``, the python-can time stamp clock) of the fault.
         self.fault_time: float | None = None
+        #: The fault's time in the traffic log's clock (bus time in lock-step), from
+        #: :attr:`log_clock`.
+        self.fault_log_time: float | None = None
+        #: The clock of the traffic log (the driver sets it; the wall clock by default).
+        self.log_clock: Callable[[], float] = time.time
+        #: Whether start-up is over: from then on a node leaving NMT operational is a fault
+        #: (before, boot-up and pre-operational heartbeats are expected).
+        self.started = False
+        #: The newest NMT state each heartbeat reported, by heartbeat message name.
+        self.nmt_states: dict[str, int] = {}
+        #: Heartbeats that announced a boot-up (a node restarted) since start-up.
+        self.booted: set[str] = set()
         self._values: dict[str, dict[str, float]] = {}
         self._value_cycle: dict[str, int] = {}
         self._rx_cycle: dict[str, int] = {}
@@ -139,8 +153,14 @@ class Watchdog:
         self._rx_time[name] = float(msg.timestamp)
         if name in self._heartbeats:
             state = int(next(iter(d.values.values())))
-            if state != NMT_OPERATIONAL:
-                self.trip(f"{name} (0x{d.message.frame_id:03X}): node in NMT state {state}, not operational (5)")
+            self.nmt_states[name] = state
+            if self.started and state == nmt.BOOT_UP:
+                self.booted.add(name)
+            if self.started and state != nmt.OPERATIONAL:
+                self.trip(
+                    f"{name} (0x{d.message.frame_id:03X}): node in NMT state {state} ({nmt.state_name(state)}), "
+                    f"not operational ({nmt.OPERATIONAL})"
+                )
             return
         if name in self._emcy:
             code = int(d.values[self._role_signal(name, "emcy_code")])
@@ -184,6 +204,11 @@ class Watchdog:
         if enable and hammer_on:
             self._last_hammer_cmd = self.cycle
 
+    def alive(self) -> bool:
+        """Whether every node's heartbeat came within the heartbeat consumer time (any state)."""
+        c = self.cycle
+        return all(c - self._rx_cycle.get(n, -(1 << 30)) <= self._hb_limit for n in self._heartbeats)
+
     def complete(self) -> bool:
         """Whether every frame due on this SYNC has answered it."""
         c = self.cycle
@@ -195,6 +220,7 @@ class Watchdog:
             self.fault = reason
             self.fault_cycle = self.cycle
             self.fault_time = time.time()
+            self.fault_log_time = self.log_clock()
             log.warning("CAN fault in cycle %d: %s", self.cycle, reason)
 
     # ------------------------------------------------------------ checks
