@@ -30,7 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-time", type=positive_seconds, default=400.0, help="simulated time limit (s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--can", action="store_true", help="run over the virtual CAN bus (simulator as the boom's nodes)")
-    parser.add_argument("--can-log", metavar="FILE", help="with --can, record all bus traffic (.blf, .asc, .log)")
+    parser.add_argument("--can-log", metavar="FILE", help="with --can, record all bus traffic (.blf, .asc, .log, .mf4)")
+    parser.add_argument("--interface", help="with --can, the boom's nodes are on this python-can interface in another "
+                        "process (remote: a breaker can-bus server, with breaker sim-node on it); lock-step")
+    parser.add_argument("--channel", help="with --interface, its channel (ws://127.0.0.1:54701/, can0, ...)")
     parser.add_argument("--plant", metavar="PLANT.urdf", help="simulate this boom instead (the controller keeps --boom)")
     parser.add_argument("--rock-offset", type=float, nargs=3, metavar=("DX", "DY", "DZ"), default=(0.0, 0.0, 0.0),
                         help="move the real rock from where the site says (m; DZ moves its top)")
@@ -69,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
     """Run, print the report, write the files; exit 0 when the sequence completed."""
     from tqdm import tqdm
 
+    if args.interface is not None:
+        return _run_external(args)
     boom, site = boom_and_site(args.boom, args.site)
     plant = None if args.plant is None else load_boom(args.plant)
     if plant is not None and (plant.nq != boom.nq or len(plant.actuators) != len(boom.actuators)):
@@ -111,3 +116,28 @@ def run(args: argparse.Namespace) -> int:
         files = write_plots(record, args.plot)
         print(f"plots: {', '.join(str(f) for f in files)}")
     return 0 if report["completed"] else 1
+
+
+def _run_external(args: argparse.Namespace) -> int:
+    """``--can --interface I --channel C``: the controller alone, the nodes in another process.
+
+    Lock-step over that bus (each SYNC as soon as every node answered); the simulator's truth
+    is in the node's process, so the report is the controller's: outcome, faults, cycles (the
+    node's ``sim-node: end`` line gives the rock and the grid impacts).
+    """
+    from breaker.cli.drive import drive
+
+    if args.channel is None:
+        raise InvalidParameter("--channel", None, "the interface's channel, with --interface")
+    params = argparse.Namespace(
+        interface=args.interface, channel=args.channel, bitrate=None, boom=args.boom, site=args.site,
+        target=args.target, cycles=round(args.max_time / 0.01), recover=False, overrun_limit=3, priority=0,
+        cpu=None, can_log=args.can_log,
+    )
+    report = drive(params, realtime=False)
+    print(f"target {args.target} over {args.interface} {args.channel}: {report.get('outcome')}, "
+          f"standby {'reached' if report.get('standby_reached') else 'not reached'}, {report['cycles']} cycles, "
+          f"faults: {'; '.join(f['reason'] for f in report['faults']) or 'none'}")
+    if args.report:
+        Path(args.report).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    return 0 if report.get("outcome") == "broken" and report.get("standby_reached") and not report["faults"] else 1

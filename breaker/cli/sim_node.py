@@ -1,58 +1,105 @@
-"""``breaker sim-node``: the simulated boom on a CAN bus, answering as the real boom's nodes do."""
+"""``breaker sim-node``: the simulated boom on a CAN bus, answering as the real boom's nodes do.
+
+With ``--interface remote --channel ws://127.0.0.1:PORT/`` (a ``breaker can-bus`` server) the
+nodes stand in their own process, apart from the controller (``breaker run --can --interface
+remote ...`` or ``breaker drive ...``). The node runs its own clock: no SYNC for
+``--sync-timeout`` SYNC periods drives the valves neutral and the hammer off. Each thing the node
+does (boot, NMT command, safe state) is printed as one line ``sim-node event {json}``.
+"""
 
 from __future__ import annotations
 
 import argparse
-import time
+import json
+import signal
+import threading
+from typing import Any
 
 from breaker.cli._args import positive_seconds
-from breaker.model import DEFAULT_BOOM, load_boom
-from breaker.model.site import Site, default_site, load_site
+from breaker.cli.run import boom_and_site
+from breaker.model import DEFAULT_BOOM
 from breaker.plants.can import CanConfig, VirtualBoomNode
-from breaker.plants.sim import Rock, SimConfig, Simulator
+from breaker.plants.can.realtime import request_real_time
+from breaker.plants.sim import SimConfig, Simulator
+from breaker.runs.scenario import default_rock
 
 NAME = "sim-node"
 HELP = "run the hydraulic simulator as the boom's CAN nodes (encoders, pressures, valves) on a bus"
+
+
+def _cycles(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value}: a whole number of SYNC periods >= 1")
+    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``breaker sim-node``."""
     parser.add_argument("--boom", default=DEFAULT_BOOM, help="shipped boom name or URDF path")
     parser.add_argument("--site", help="site TOML (default: the shipped site of the boom)")
-    parser.add_argument("--interface", default="virtual", help="python-can interface (socketcan, pcan, kvaser, virtual, ...)")
-    parser.add_argument("--channel", default="breaker", help="interface channel (can0, PCAN_USBBUS1, a virtual bus name)")
+    parser.add_argument("--interface", default="virtual",
+                        help="python-can interface (remote, socketcan, pcan, kvaser, virtual, ...)")
+    parser.add_argument("--channel", default="breaker",
+                        help="interface channel (ws://127.0.0.1:54701/ for remote, can0, a virtual bus name)")
     parser.add_argument("--bitrate", type=int, help="bit rate (bit/s); default the DBC's")
     parser.add_argument("--rock", type=int, action="append", default=[], metavar="CELL",
                         help="put a rock on this grid cell (repeatable)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the rocks")
-    parser.add_argument("--duration", type=positive_seconds, help="stop after this many seconds (default: until Ctrl-C)")
+    parser.add_argument("--duration", type=positive_seconds, help="stop after this many seconds (default: until a signal)")
+    parser.add_argument("--sync-timeout", type=_cycles, default=3, metavar="CYCLES",
+                        help="safe state after this many SYNC periods without a SYNC (node's own clock)")
+    parser.add_argument("--priority", type=int, default=50,
+                        help="SCHED_FIFO priority asked for, 0: none (the node's clock is a real-time duty)")
+    parser.add_argument("--log", metavar="FILE", help="record the node's side of the traffic (.blf, .asc, .log, ...)")
 
 
-def _site(args: argparse.Namespace, boom_name: str) -> Site:
-    return load_site(args.site) if args.site else default_site(boom_name)
+def _print_event(event: dict[str, Any]) -> None:
+    print(f"sim-node event {json.dumps(event)}", flush=True)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Serve until interrupted (or ``--duration``); print one line at start and one at the end."""
-    boom = load_boom(args.boom)
-    site = _site(args, boom.name)
-    rocks = []
-    for cell in args.rock:
-        x, y = site.cell_center(cell)
-        rocks.append(Rock(x=x, y=y, top_z=site.rock_top_z_m, radius=0.45 * site.cell_pitch_m))
+    """Serve until SIGINT/SIGTERM (or ``--duration``); one line at start, events, one at the end."""
+    boom, site = boom_and_site(args.boom, args.site)
+    rocks = [default_rock(site, cell) for cell in args.rock]
     sim = Simulator(boom, SimConfig(grid_top_z=site.grid_top_z_m), rocks=rocks, seed=args.seed, q0=site.rest_q)
     cfg = CanConfig(interface=args.interface, channel=args.channel, bitrate=args.bitrate)
-    with VirtualBoomNode(sim, config=cfg, close_plant=True) as node:
-        print(
-            f"sim-node: boom {boom.name} on {args.interface} {args.channel!r}, "
-            f"{len(rocks)} rock(s); answering SYNC every {node.db.period * 1e3:.0f} ms",
-            flush=True,
-        )
-        t0 = time.monotonic()
-        try:
-            while args.duration is None or time.monotonic() - t0 < args.duration:
-                time.sleep(0.05)
-        except KeyboardInterrupt:
-            pass
-        print(f"sim-node: {node.syncs} SYNCs served, t = {sim.time:.2f} s, fault: {node.fault or 'none'}")
+    done = threading.Event()
+
+    def on_signal(signum: int, frame: object) -> None:
+        done.set()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    for line in request_real_time(args.priority, pin=False):
+        print(f"sim-node: {line}", flush=True)
+    try:
+        with VirtualBoomNode(sim, config=cfg, close_plant=True, sync_timeout_cycles=args.sync_timeout,
+                             log_path=args.log) as node:
+            print(
+                f"sim-node: boom {boom.name} on {args.interface} {args.channel!r}, "
+                f"{len(rocks)} rock(s); answering SYNC every {node.db.period * 1e3:.0f} ms, "
+                f"safe after {args.sync_timeout} SYNC periods without one",
+                flush=True,
+            )
+            shown = 0
+            waited = 0.0
+            while not done.is_set() and (args.duration is None or waited < args.duration):
+                done.wait(0.02)
+                waited += 0.02
+                for event in node.events[shown:]:
+                    _print_event(event)
+                shown = len(node.events)
+            node.kill()
+            for event in node.events[shown:]:
+                _print_event(event)
+            truth = sim.truth
+            summary = {
+                "syncs": node.syncs, "ticks": node.ticks, "sim_time_s": round(sim.time, 4), "fault": node.fault,
+                "nmt_state": node.nmt.state, "rocks_broken": [bool(r.broken) for r in truth.rocks],
+                "grid_impacts": int(truth.grid_impacts),
+            }
+            print(f"sim-node: end {json.dumps(summary)}", flush=True)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return 0

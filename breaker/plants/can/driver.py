@@ -353,6 +353,11 @@ class CanPlant(Plant):
                 )
 
     def _release(self) -> None:
+        if self.watchdog.started and self.database.nmt is not None:
+            # a clean end: the valves neutral, then the nodes out of operational, so that they
+            # wait for the next controller instead of latching a lost SYNC
+            self._send_command(Command.neutral(len(self.boom.actuators)))
+            self._nmt(nmt.ENTER_PRE_OPERATIONAL)
         if self.notifier is not None:
             self.notifier.stop()
             self.notifier = None
@@ -369,6 +374,12 @@ class CanPlant(Plant):
     def fault(self) -> str | None:
         """The latched fault, or None."""
         return self.watchdog.fault
+
+    @property
+    def answered(self) -> bool:
+        """Whether every frame due on this cycle's SYNC has answered it."""
+        with self._cond:
+            return self.watchdog.complete()
 
     @property
     def cycle(self) -> int:

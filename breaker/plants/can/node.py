@@ -294,7 +294,7 @@ class VirtualBoomNode:
             left = due - time.monotonic()
             if left > 0 and self._stop.wait(left):
                 return
-            if left < -period:  # the thread was starved: do not burst
+            if left < 0:  # the thread was late: no burst of ticks to catch up
                 due = time.monotonic()
             with self._lock:
                 if self._closed:
