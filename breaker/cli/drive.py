@@ -144,6 +144,8 @@ def drive(args: argparse.Namespace, realtime: bool) -> dict[str, Any]:
                 plant.write(controller.step(sample))
                 plant.advance()
                 k += 1
+                if k % 100 == 0:
+                    event("cycle", cycle=k)
                 if sequence is not None and _finished(sequence, Phase.HOLD):
                     break
             plant.write(Command.neutral(len(boom.actuators)))

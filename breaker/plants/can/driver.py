@@ -278,7 +278,13 @@ class CanPlant(Plant):
             self.watchdog.ignored = old.ignored
         self._safe_entered = False
         self._faulted_sent = False
-        self._startup()
+        try:
+            self._startup()
+        except PlantFault as err:
+            with self._cond:
+                self.watchdog.trip(f"recovery after '{fault}' failed: {err}")
+            self._enter_safe_state()
+            return False
         self.recoveries.append((fault, self.watchdog.cycle))
         log.warning("CAN plant recovered in cycle %d from: %s", self.watchdog.cycle, fault)
         return self.watchdog.fault is None

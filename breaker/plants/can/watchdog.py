@@ -204,10 +204,13 @@ class Watchdog:
         if enable and hammer_on:
             self._last_hammer_cmd = self.cycle
 
-    def alive(self) -> bool:
-        """Whether every node's heartbeat came within the heartbeat consumer time (any state)."""
+    def alive(self, since: int = -(1 << 30)) -> bool:
+        """Whether every node's heartbeat came within the heartbeat consumer time (any state),
+        and after cycle ``since``."""
         c = self.cycle
-        return all(c - self._rx_cycle.get(n, -(1 << 30)) <= self._hb_limit for n in self._heartbeats)
+        return all(
+            c - (got := self._rx_cycle.get(n, -(1 << 30))) <= self._hb_limit and got > since for n in self._heartbeats
+        )
 
     def complete(self) -> bool:
         """Whether every frame due on this SYNC has answered it."""
