@@ -77,7 +77,7 @@ class Proc:
         except subprocess.TimeoutExpired:
             self.p.kill()
             self.p.wait(10)
-            raise AssertionError(f"{self.name} did not end within {timeout_s} s:\n" + "\n".join(self.lines()[-30:]))
+            raise AssertionError(f"{self.name} did not end within {timeout_s} s:\n" + "\n".join(self.lines()[-30:])) from None
         self._file.close()
         return int(self.p.returncode)
 

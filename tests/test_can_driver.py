@@ -213,7 +213,8 @@ def test_cli_sim_node_serves_a_driver(capsys: pytest.CaptureFixture[str]) -> Non
     ch = channel()
     status: list[int] = []
     th = threading.Thread(
-        target=lambda: status.append(cli_main(["sim-node", "--channel", ch, "--duration", "1.5", "--rock", "35"]))
+        target=lambda: status.append(cli_main(["sim-node", "--channel", ch, "--duration", "1.5", "--rock", "35",
+                                         "--sync-timeout", "100", "--priority", "0"]))
     )
     th.start()
     try:

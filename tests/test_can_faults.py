@@ -268,7 +268,7 @@ def test_corrupt_command_trips_the_valve_node(tmp_path: Path) -> None:
         r.plant.bus.send(can.Message(arbitration_id=DB.command.frame_id, data=bytes(frame), is_extended_id=False))
 
     run = _run(tmp_path, corrupt)
-    assert run.node.fault == "ValveCommand: bad CRC"
+    assert str(run.node.fault).startswith("ValveCommand: bad CRC")
     assert run.node.error_code == ERROR_PROTOCOL
     assert f"error code 0x{ERROR_PROTOCOL:04X}" in str(run.plant.fault)
     _check_safe_and_logged(run, within=2)

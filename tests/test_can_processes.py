@@ -64,7 +64,7 @@ def test_sequence_over_two_processes_meets_its_target(procs: Procs, tmp_path: Pa
                        str(tmp_path / "report.json"), "--max-time", "120")
     status = ctrl.finish(900.0)
     node.stop()
-    end = node.json_line("sim-node: end ")
+    end = node.json_line("; end ")
     assert status == 0, "\n".join(ctrl.lines()[-10:])
     assert end["rocks_broken"] == [True] and end["grid_impacts"] == 0 and end["fault"] is None
     assert end["nmt_state"] == 127  # the controller's clean end: pre-operational, not a lost SYNC
@@ -122,7 +122,7 @@ def test_killed_controller_gives_the_node_safe_state_within_three_cycles(procs: 
     safe = next(e for e in node.events("sim-node event ") if e["event"] == "safe")
     assert "SYNC lost" in safe["reason"], line
     assert safe["ticks_since_sync"] <= 3  # the node's own cycles since the last SYNC
-    end = node.json_line("sim-node: end ")
+    end = node.json_line("; end ")
     assert end["fault"] is not None and end["nmt_state"] == 5
     # the node's last status before the kill said enabled; its EMCY went out after the last SYNC
     frames = list(read_log(procs.tmp / "node.blf"))
@@ -151,7 +151,7 @@ def test_restarted_node_is_recovered_through_nmt(procs: Procs) -> None:
     assert fault["cycle"] - fault["last_complete"] <= 3
     commands = [e["command"] for e in second.events("sim-node event ") if e["event"] == "nmt"]
     assert commands[:2] == ["reset communication", "start"]
-    assert second.json_line("sim-node: end ")["fault"] is None
+    assert second.json_line("; end ")["fault"] is None
     # after the recovery the valves follow the controller again: the new node reports enabled
     status = DB.message("ValveStatus")
     enabled = [DB.decode(status.frame_id, f.data).values["ValveEnabled"]

@@ -119,7 +119,8 @@ def drive(args: argparse.Namespace, realtime: bool) -> dict[str, Any]:
     def on_signal(signum: int, frame: object) -> None:
         done.set()
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    main = threading.current_thread() is threading.main_thread()
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
     refused = request_real_time(args.priority, args.cpu) if realtime else []
     for line in refused:
         print(f"drive: {line}", flush=True)

@@ -69,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
     def on_signal(signum: int, frame: object) -> None:
         done.set()
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    main = threading.current_thread() is threading.main_thread()
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
     for line in request_real_time(args.priority, pin=False):
         print(f"sim-node: {line}", flush=True)
     try:
@@ -98,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
                 "nmt_state": node.nmt.state, "rocks_broken": [bool(r.broken) for r in truth.rocks],
                 "grid_impacts": int(truth.grid_impacts),
             }
-            print(f"sim-node: end {json.dumps(summary)}", flush=True)
+            print(f"sim-node: {node.syncs} SYNCs served; end {json.dumps(summary)}", flush=True)
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)

@@ -42,15 +42,22 @@ def crc8(data: bytes | bytearray, init: int = INIT) -> int:
     return crc ^ XOR_OUT
 
 
-def frame_crc(frame_id: int, data: bytes | bytearray, crc_byte: int) -> int:
+def frame_crc(frame_id: int, data: bytes | bytearray, crc_byte: int, key: int | None = None) -> int:
     """The CRC of a frame: identifier (2 bytes LE) then every data byte but ``crc_byte``.
 
     Args:
         frame_id: The 11-bit CAN identifier.
         data: The frame's data bytes.
         crc_byte: Index of the byte that carries the CRC.
+        key: A session number (16 bit) that precedes everything (2 bytes LE): the valve
+            command's CRC is keyed by the session the controller opened, so a frame of another
+            session (an earlier controller, a recording replayed) fails it.
     """
-    crc = _TABLE[INIT ^ (frame_id & 0xFF)]
+    crc = INIT
+    if key is not None:
+        crc = _TABLE[crc ^ (key & 0xFF)]
+        crc = _TABLE[crc ^ ((key >> 8) & 0xFF)]
+    crc = _TABLE[crc ^ (frame_id & 0xFF)]
     crc = _TABLE[crc ^ ((frame_id >> 8) & 0xFF)]
     for i, b in enumerate(data):
         if i != crc_byte:

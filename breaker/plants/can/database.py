@@ -20,6 +20,8 @@ The DBC is read and frames are encoded and decoded by cantools. A string signal 
 ``crc``                    CRC-8 SAE J1850 (:mod:`breaker.plants.can.crc`), one whole byte
 ``nmt_state``              heartbeat (CiA 301), the node's NMT state
 ``emcy_code``              emergency message (CiA 301) error code
+``session``,               the valve enable handshake: the controller's session number (16 bit)
+``controller_id``          and its node id; the valve command's CRC is then keyed by the session
 ``nmt_command``,           the NMT master's command specifier and the node addressed
 ``nmt_node``               (CiA 301, identifier 0x000; optional: without it nodes start operational)
 =========================  ==========================================================
@@ -73,6 +75,8 @@ _PLAIN_ROLES = frozenset(
         "emcy_data",
         "nmt_command",
         "nmt_node",
+        "session",
+        "controller_id",
     }
 )
 _TARGET_ROLES = frozenset({"q", "p1", "p2", "spool", "extra"})
@@ -195,6 +199,8 @@ class CanDatabase:
         self.emergencies: tuple[Message, ...] = tuple(m for m in rx if self._has_role(m, "emcy_code"))
         #: The NMT master's command message (CiA 301), or None (nodes then start operational).
         self.nmt: Message | None = next((m for m in tx if self._has_role(m, "nmt_command")), None)
+        #: The valve enable handshake (the controller opens a session), or None (no handshake).
+        self.enable_request: Message | None = next((m for m in tx if self._has_role(m, "session")), None)
         #: CANopen node id of each DBC node (attribute ``NodeId``), by node name.
         self.node_ids: dict[str, int] = {}
         for node in db.nodes:
@@ -406,7 +412,12 @@ class CanDatabase:
 
     # ------------------------------------------------------------ encode / decode
     def encode(
-        self, m: Message, values: Mapping[str, float], counter: int | None = None, saturate: bool = False
+        self,
+        m: Message,
+        values: Mapping[str, float],
+        counter: int | None = None,
+        saturate: bool = False,
+        key: int | None = None,
     ) -> bytes:
         """Encode a frame; fills in the alive counter and the CRC where the message has them.
 
@@ -422,6 +433,7 @@ class CanDatabase:
             values: Physical values by signal name.
             counter: The alive counter (0..15), for messages with one.
             saturate: Clip unrepresentable values instead of refusing them.
+            key: The session keying the CRC (:func:`~breaker.plants.can.crc.frame_crc`).
 
         Raises:
             InvalidParameter: A value is outside what its signal can represent (and not
@@ -435,10 +447,10 @@ class CanDatabase:
             elif v < lo or v > hi:
                 if not saturate:
                     raise InvalidParameter(f"{m.name}.{name}", v, f"a value the signal can represent, [{lo:.6g}, {hi:.6g}]")
-                key = f"{m.name}.{name}"
-                if key not in self.saturated:
-                    log.warning("CAN signal %s saturated: %.6g outside [%.6g, %.6g]", key, v, lo, hi)
-                self.saturated[key] = self.saturated.get(key, 0) + 1
+                where = f"{m.name}.{name}"
+                if where not in self.saturated:
+                    log.warning("CAN signal %s saturated: %.6g outside [%.6g, %.6g]", where, v, lo, hi)
+                self.saturated[where] = self.saturated.get(where, 0) + 1
                 full[name] = lo if v < lo else hi
             else:
                 full[name] = v
@@ -451,11 +463,13 @@ class CanDatabase:
         data = bytearray(m.encode(full, scaling=True, padding=False, strict=False))
         idx = self._crc_byte[m.frame_id]
         if idx is not None:
-            data[idx] = frame_crc(m.frame_id, data, idx)
+            data[idx] = frame_crc(m.frame_id, data, idx, key)
         return bytes(data)
 
-    def decode(self, frame_id: int, data: bytes | bytearray, is_extended: bool = False) -> Decoded:
-        """Decode a received frame.
+    def decode(
+        self, frame_id: int, data: bytes | bytearray, is_extended: bool = False, key: int | None = None
+    ) -> Decoded:
+        """Decode a received frame (``key``: the session keying its CRC, if any).
 
         Raises:
             MalformedFrame: Unknown identifier, wrong length, or undecodable content.
@@ -472,7 +486,7 @@ class CanDatabase:
         idx = self._crc_byte[frame_id]
         crc_ok = True
         if idx is not None:
-            crc_ok = data[idx] == frame_crc(frame_id, data, idx)
+            crc_ok = data[idx] == frame_crc(frame_id, data, idx, key)
         cname = self._counter[frame_id]
         counter = None if cname is None else int(values[cname])
         return Decoded(m, values, crc_ok, counter)

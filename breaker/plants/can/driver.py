@@ -20,6 +20,7 @@ at once (neutral spools, valves disabled, hammer off), latches, and is reported 
 from __future__ import annotations
 
 import logging
+import secrets
 import threading
 import time
 from collections import deque
@@ -108,6 +109,8 @@ class CanPlant(Plant):
         #: Faults recovered from by :meth:`recover`: (fault, cycle of the recovery).
         self.recoveries: list[tuple[str, int]] = []
         self._bus_time = 0.0
+        #: The session opened with the valve node (keys the command's CRC), or None.
+        self.session: int | None = None
         bits = self.config.bitrate or self.database.bitrate
         self._frame_s = {m.frame_id: (47 + 8 * m.length) / bits for m in self.database.db.messages}
         try:
@@ -144,7 +147,8 @@ class CanPlant(Plant):
     # ------------------------------------------------------------ transmission
     def _send(self, name_or_id: str | int, values: Mapping[str, float], counter: int | None = None) -> None:
         m = self.database.message(name_or_id)
-        data = self.database.encode(m, values, counter)
+        key = self.session if m.frame_id == self.database.command.frame_id else None
+        data = self.database.encode(m, values, counter, key=key)
         msg = can.Message(
             arbitration_id=m.frame_id, data=data, is_extended_id=m.is_extended_frame, is_rx=False
         )
@@ -184,6 +188,17 @@ class CanPlant(Plant):
         every = max(1, round((hb.cycle_time or 100) / 1000.0 / self.control_period))
         if self.watchdog.cycle % every == 0:
             self._send(hb.name, {s.name: nmt.OPERATIONAL for s in hb.signals})
+
+    def _open_session(self) -> None:
+        """The enable handshake: a fresh session number to the valve node (none without it in
+        the DBC)."""
+        m = self.database.enable_request
+        if m is None:
+            return
+        self.session = secrets.randbelow(0xFFFF) + 1
+        roles = {b.role: b.signal for b in self.database.bindings if b.message == m.name}
+        self._send(m.name, {roles["session"]: self.session,
+                            roles["controller_id"]: self.database.node_ids.get("Controller", 1)})
 
     def _nmt(self, specifier: int, node: int = 0) -> None:
         """Send one NMT command (to every node when ``node`` is 0)."""
@@ -227,6 +242,7 @@ class CanPlant(Plant):
         one (frames may be lost at start)."""
         self._nmt(nmt.RESET_COMMUNICATION)
         self._nmt(nmt.START)
+        self._open_session()
         deadline = time.monotonic() + self.config.startup_timeout_s
         while True:
             self._sync()

@@ -14,8 +14,8 @@ the node boots pre-operational (boot-up heartbeat, state 0), sends process data 
 commands only when the controller has started it (operational); stop and pre-operational drive
 the valves neutral; a reset clears a latched safe state and boots again. A node standing on a
 bus that crosses processes runs on its own clock too (``sync_timeout_cycles``): a timer checks
-every SYNC period that SYNC keeps coming (SYNC lost: safe state) and sends the heartbeats at
-their period, whatever the controller does.
+every SYNC period that SYNC keeps coming (SYNC lost: safe state), and sends the heartbeats at
+their period when no SYNC clocks them, so a controller that starts later hears the node.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from breaker.plants.can import nmt
 from breaker.plants.can.config import CanConfig
 from breaker.plants.can.database import CanDatabase
 from breaker.plants.can.driver import open_bus
+from breaker.plants.can.guard import CommandGuard, Verdict
 from breaker.plants.can.log import TrafficLog
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
@@ -126,6 +127,8 @@ class VirtualBoomNode:
         self._status = next(
             (self._by_name[b.message] for b in self.db.bindings if b.role == "valve_fault"), None
         )
+        #: The rules for command frames (session handshake, keyed CRC, fresh counter, one sender).
+        self.guard = CommandGuard(self.db)
         self.nmt = nmt.NmtStateMachine(nmt.PRE_OPERATIONAL if self.db.nmt is not None else nmt.OPERATIONAL)
         self._own_ids = set(self.db.node_ids.values()) - {self.db.node_ids.get("Controller", -1)}
         self.events: list[dict[str, Any]] = []
@@ -133,7 +136,6 @@ class VirtualBoomNode:
         self.ticks = 0
         self._ticks_since_sync = 0
         self._last_sync_wall: float | None = None
-        self._hb_due: dict[str, float] = {}
         self.traffic = None if log_path is None else TrafficLog(log_path)
         self._stop = threading.Event()
         self._timer: threading.Thread | None = None
@@ -172,19 +174,31 @@ class VirtualBoomNode:
             self._on_sync(int(d.values[self.db.sync_counter_signal]))
         elif not self.nmt.operational:
             return  # a node that is not operational takes no process data
+        elif self.db.enable_request is not None and name == self.db.enable_request.name:
+            v = self.guard.on_request(d.values, d.crc_ok)
+            self._verdict(v, name)
+            if v.accept:
+                self._event("session", session=self.guard.session)
         elif name == self.db.command.name:
-            if not d.crc_ok:
-                self._trip(f"{name}: bad CRC", ERROR_PROTOCOL)
-                return
-            self._command = d.values
-            self._command_rx_sync = self.syncs
-            if d.counter != self._command_counter:
-                self._command_counter = d.counter
-                self._command_counter_since = self.syncs
-            if d.counter == self._prev_low:
+            v = self.guard.on_command(msg.data, self._prev_low)
+            self._verdict(v, name)
+            if v.refused is None or v.refused == "stale_counter":
+                self._command_rx_sync = self.syncs
+                if v.counter != self._command_counter:
+                    self._command_counter = v.counter
+                    self._command_counter_since = self.syncs
+            if v.accept:
+                self._command = v.values
                 self._command_fresh_sync = self.syncs
         elif name == self._hb_controller:
             self._hb_sync = self.syncs
+
+    def _verdict(self, v: Verdict, name: str) -> None:
+        """Log a refused frame (the first of each kind as an event) and trip where it says."""
+        if v.refused is not None and self.guard.refused[v.refused] == 1:
+            self._event("refused", message=name, why=v.refused)
+        if v.trip is not None:
+            self._trip(v.trip, ERROR_PROTOCOL)
 
     def _event(self, event: str, **info: Any) -> None:
         rec = {"event": event, "sync": self.syncs, "ticks_since_sync": self._ticks_since_sync, **info}
@@ -198,6 +212,7 @@ class VirtualBoomNode:
         self.applied = Command.neutral(len(self.plant.boom.actuators))
         self._command = None
         self._command_counter = None
+        self.guard.reset()
         self._rearm()
         if self.db.nmt is not None:
             for m in self.db.heartbeats:
@@ -270,6 +285,7 @@ class VirtualBoomNode:
 
     def _on_sync(self, counter: int) -> None:
         self.syncs += 1
+        self.guard.on_sync()
         self._ticks_since_sync = 0
         self._last_sync_wall = time.monotonic()
         if self.nmt.operational:
@@ -308,10 +324,11 @@ class VirtualBoomNode:
                 self._timed_heartbeats()
 
     def _timed_heartbeats(self) -> None:
-        now = time.monotonic()
+        """While SYNC comes, the heartbeats follow it (every so many SYNCs, as in lock-step);
+        without SYNC for a heartbeat period they go out by the node's clock."""
         for m in self.db.heartbeats:
-            if now >= self._hb_due.get(m.name, 0.0):
-                self._hb_due[m.name] = now + (m.cycle_time or 100) / 1000.0
+            every = max(1, round((m.cycle_time or 100) / 1000.0 / self.db.period))
+            if self._ticks_since_sync >= every and self._ticks_since_sync % every == 0:
                 self._transmit(m.name, {s.name: float(self.nmt.state) for s in m.signals})
 
     # ------------------------------------------------------------ transmission
@@ -362,8 +379,6 @@ class VirtualBoomNode:
             for m, every in db.periodic:
                 if k % every == 0:
                     self._transmit(m.name, values.get(m.name, {}), counter & 0x0F)
-        if self._timer is not None:
-            return  # heartbeats go out by the node's own clock
         for m in db.heartbeats:
             every = max(1, round((m.cycle_time or 100) / 1000.0 / db.period))
             if k % every == 0:
