@@ -50,8 +50,9 @@ def _agree(ctrl_log: Path, node_log: Path) -> None:
     node_sent = _frames(node_log, controller_sent=False, rx=False)
     ctrl_heard = _frames(ctrl_log, controller_sent=False, rx=True)
     assert ctrl_heard
-    start = node_sent.index(ctrl_heard[0])
-    assert node_sent[start:start + len(ctrl_heard)] == ctrl_heard
+    n = len(ctrl_heard)
+    starts = [i for i, f in enumerate(node_sent) if f == ctrl_heard[0]]
+    assert any(node_sent[i:i + n] == ctrl_heard for i in starts), "the controller heard other frames than the node sent"
 
 
 def test_sequence_over_two_processes_meets_its_target(procs: Procs, tmp_path: Path) -> None:

@@ -152,15 +152,16 @@ class CanPlant(Plant):
         msg = can.Message(
             arbitration_id=m.frame_id, data=data, is_extended_id=m.is_extended_frame, is_rx=False
         )
-        try:
-            self.bus.send(msg, timeout=self.control_period)
-        except can.CanError as err:
-            self.watchdog.trip(f"CAN send of {m.name} failed: {err}")
-            return
-        msg.timestamp = time.time()
-        self.sent += 1
-        if self.traffic is not None:
-            with self._cond:
+        # sent and logged under the reception lock: the answers to a frame are logged after it
+        with self._cond:
+            try:
+                self.bus.send(msg, timeout=self.control_period)
+            except can.CanError as err:
+                self.watchdog.trip(f"CAN send of {m.name} failed: {err}")
+                return
+            msg.timestamp = time.time()
+            self.sent += 1
+            if self.traffic is not None:
                 self._log(msg)
 
     def _log(self, msg: can.Message) -> None:
