@@ -111,3 +111,44 @@ def test_an_mf4_log_replays_like_the_others(tmp_path: Path) -> None:
             samples.append(np.array(got))
     assert samples[0].shape[0] >= 60
     assert np.all(np.isfinite(samples[0]))
+
+
+class _Hammer:
+    """Hammer on for the first half of the run, off for the second; valves enabled, still."""
+
+    def __init__(self, cycles: int):
+        self.k = 0
+        self.cycles = cycles
+
+    def step(self, sample: object) -> breaker.signals.Command:
+        self.k += 1
+        return breaker.signals.Command(np.zeros(len(BOOM.actuators)), hammer_on=self.k <= self.cycles // 2, enable=True)
+
+
+def test_unmodelled_signals_are_marked_not_available_and_hammer_pressure_is_modelled(tmp_path: Path) -> None:
+    """No constant that looks measured: the oil temperature goes out as the DBC's "not
+    available" value; the hammer line carries the supply pressure while the hammer runs and the
+    tank pressure when it does not (checked against the same frame's own supply and tank)."""
+    path = tmp_path / "run.blf"
+    cfg = CanConfig(channel=channel(), realtime=False, log_path=str(path))
+    n = 100
+    with VirtualBoomNode(ScriptedPlant(BOOM), config=cfg), CanPlant(BOOM, cfg) as plant:
+        ctrl = _Hammer(n)
+        for _ in range(n):
+            plant.write(ctrl.step(plant.read()))
+            plant.advance()
+        assert np.isnan(plant.read().extra["oil_temperature_k"]) and plant.fault is None
+    hyd = DBC.get_message_by_name("Hydraulics")
+    status = DBC.get_message_by_name("ValveStatus")
+    hammer_actual = None
+    seen = {True: 0, False: 0}
+    for f in can.LogReader(str(path)):
+        if f.arbitration_id == status.frame_id:
+            hammer_actual = status.decode(bytes(f.data))["HammerOnActual"] == 1
+        if f.arbitration_id == hyd.frame_id and hammer_actual is not None:
+            v = hyd.decode(bytes(f.data))
+            assert str(v["OilTemperature"]) == "not available"
+            want = v["SupplyPressure"] if hammer_actual else v["TankPressure"]
+            assert v["HammerPressure"] == pytest.approx(want, abs=2000.0)  # one bit
+            seen[hammer_actual] += 1
+    assert seen[True] >= 2 and seen[False] >= 2

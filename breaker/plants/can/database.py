@@ -26,6 +26,9 @@ The DBC is read and frames are encoded and decoded by cantools. A string signal 
 ``nmt_node``               (CiA 301, identifier 0x000; optional: without it nodes start operational)
 =========================  ==========================================================
 
+A signal value described in the DBC as ``"not available"`` (``VAL_``) marks a reading the
+device does not have: it decodes to NaN, and a value not given (or NaN) is sent as it.
+
 Messages sent by the DBC node ``Controller`` are transmitted by the driver; all others are
 received. ``GenMsgCycleTime`` gives each periodic message's period; the SYNC period is the
 control period.
@@ -220,12 +223,30 @@ class CanDatabase:
         self._crc_byte = {m.frame_id: self._crc_index(m) for m in db.messages}
         self._counter = {m.frame_id: self._signal_of(m, "counter") for m in db.messages}
         self._crc_sig = {m.frame_id: self._signal_of(m, "crc") for m in db.messages}
+        #: Raw values meaning "not available", by (frame id, signal name).
+        self.not_available: dict[tuple[int, str], int] = {
+            (m.frame_id, s.name): int(raw)
+            for m in db.messages
+            for s in m.signals
+            for raw, label in (s.choices or {}).items()
+            if str(label).strip().lower() == "not available"
+        }
         self._encode_plan = {
             m.frame_id: tuple(
-                (s.name, *physical_range(s), 0.0 if s.is_float else float(s.offset)) for s in m.signals
+                (
+                    s.name,
+                    *physical_range(s),
+                    float(self.not_available[(m.frame_id, s.name)]) * s.scale + s.offset
+                    if (m.frame_id, s.name) in self.not_available
+                    else 0.0 if s.is_float else float(s.offset),
+                )
+                for s in m.signals
             )
             for m in db.messages
         }
+        self._na_signals: dict[int, list[str]] = {}
+        for fid, name in self.not_available:
+            self._na_signals.setdefault(fid, []).append(name)
         #: Times each signal ("Message.Signal") was saturated by :meth:`encode`.
         self.saturated: dict[str, int] = {}
         bitrate = db.dbc.attributes.get("Baudrate") if db.dbc is not None else None
@@ -487,6 +508,10 @@ class CanDatabase:
         crc_ok = True
         if idx is not None:
             crc_ok = data[idx] == frame_crc(frame_id, data, idx, key)
+        for sig_name in self._na_signals.get(frame_id, ()):
+            s = m.get_signal_by_name(sig_name)
+            if round((values[sig_name] - s.offset) / s.scale) == self.not_available[(frame_id, sig_name)]:
+                values[sig_name] = math.nan
         cname = self._counter[frame_id]
         counter = None if cname is None else int(values[cname])
         return Decoded(m, values, crc_ok, counter)

@@ -359,8 +359,13 @@ class VirtualBoomNode:
         for (msg, sig), x in zip(db.p1_signals + db.p2_signals, list(s.p1) + list(s.p2), strict=True):
             values.setdefault(msg, {})[sig] = float(x)
         spool_actual = {f"spool_{a}": float(x) for a, x in zip(self.plant.boom.actuator_names, self.applied.spool, strict=True)}
+        modelled = dict(spool_actual)
+        supply, tank = s.extra.get("supply_pressure_pa"), s.extra.get("tank_pressure_pa")
+        if supply is not None and tank is not None:
+            # the hammer feed line: the supply while the hammer valve is open, else the tank
+            modelled["hammer_pressure_pa"] = supply if self.applied.hammer_on else tank
         for msg, sig, key in db.extra_signals:
-            x = s.extra.get(key, spool_actual.get(key))
+            x = s.extra.get(key, modelled.get(key))
             if x is not None:
                 values.setdefault(msg, {})[sig] = float(x)
         for b in db.bindings:

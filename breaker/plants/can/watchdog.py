@@ -305,6 +305,8 @@ class Watchdog:
             if vals is None or (self._value_cycle.get(msg) != self.cycle and msg in self._on_sync):
                 continue
             v = vals[sig]
+            if math.isnan(v):
+                continue  # marked not available by the device
             if not lo <= v <= hi:
                 self.trip(f"{msg}.{sig} = {v:.6g} outside the plausible range [{lo:.6g}, {hi:.6g}]")
         q, q_cycle = self._q_with_cycles()
