@@ -7,6 +7,10 @@ advance) with the simulator called directly, and with the same simulator standin
 in-process virtual bus as a VirtualBoomNode behind the CanPlant driver (lock-step clocking: SYNC
 out, every node's answer back). Also the encode/decode cost of one cycle's frames. The ratio is
 what the bus path costs on top of the simulation; the real machine's cycle is 10 ms.
+
+``--two-process CYCLES``: ``breaker can-bus``, ``breaker sim-node`` and ``breaker drive`` as three
+processes on 127.0.0.1; prints drive's real-time report (SYNC lateness p50/p99/max, deadline
+misses, overruns) beside the load average.
 """
 
 from __future__ import annotations
@@ -80,8 +84,60 @@ def bench_codec() -> None:
           f"decode {median_us(decode, batches=50):.0f} us per cycle")
 
 
+def bench_two_process(cycles: int) -> None:
+    """The controller in real time against sim-node in another process, over the loopback bus."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = dict(os.environ, PYTHONUNBUFFERED="1", PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    cli = [sys.executable, "-m", "breaker.cli"]
+    procs = []
+
+    def start(*args: str) -> subprocess.Popen[str]:
+        p = subprocess.Popen([*cli, *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        procs.append(p)
+        return p
+
+    def line_with(p: subprocess.Popen[str], text: str) -> str:
+        assert p.stdout is not None
+        for _ in range(10_000):
+            line = p.stdout.readline()
+            if not line:
+                break
+            if text in line:
+                return line
+        raise RuntimeError(f"no line with {text!r}")
+
+    try:
+        bus = start("can-bus", "--port", "0")
+        url = line_with(bus, "--channel").split("--channel ", 1)[1].strip()
+        node = start("sim-node", "--interface", "remote", "--channel", url)
+        line_with(node, "answering SYNC")
+        drive = start("drive", "--interface", "remote", "--channel", url, "--cycles", str(cycles))
+        report = json.loads(line_with(drive, "drive: report ").split("drive: report ", 1)[1])
+        drive.wait(60)
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.terminate()
+                p.wait(30)
+    lat = report["lateness"]
+    print(f"two processes over python-can-remote, {report['cycles']} cycles of {report['period_ms']} ms: "
+          f"SYNC lateness p50 {lat['p50_ms']} ms, p99 {lat['p99_ms']} ms, max {lat['max_ms']} ms; "
+          f"deadline misses {lat['deadline_misses']}, overruns {report['overruns']}, fault {report['fault']}; "
+          f"scheduler: {report['scheduler_refused'] or 'SCHED_FIFO and affinity granted'}; load {os.getloadavg()[0]:.1f}")
+
+
 def main() -> None:
-    """Print the table."""
+    """Print the table (or, with ``--two-process N``, the real-time two-process figures)."""
+    import sys
+
+    if len(sys.argv) == 3 and sys.argv[1] == "--two-process":
+        bench_two_process(int(sys.argv[2]))
+        return
     print(f"{'boom':<12}{'direct us':>12}{'CAN us':>12}{'CAN p95':>12}{'ratio':>10}{'bus us':>12}")
     for name in ("x88_540r", "mc_compact"):
         bench(name)

@@ -128,7 +128,8 @@ def drive(args: argparse.Namespace, realtime: bool) -> dict[str, Any]:
     last_ok = -1
     k = 0
     try:
-        with CanPlant(boom, cfg) as plant:
+        plant = CanPlant(boom, cfg)
+        with plant:
             event("started", cycle=plant.cycle)
             while not done.is_set() and (args.cycles is None or k < args.cycles):
                 sample = plant.read()
