@@ -6,7 +6,6 @@ puts any plant (the simulator) on a bus as the boom's nodes, :func:`bus_load` si
 :class:`LogReplayPlant` plays a recorded run back.
 """
 
-from breaker.plants.can import nmt
 from breaker.plants.can.busload import BusLoad, MessageLoad, bus_load, format_bus_load
 from breaker.plants.can.config import CanConfig
 from breaker.plants.can.database import CanDatabase
@@ -28,7 +27,6 @@ __all__ = [
     "VirtualBoomNode",
     "bus_load",
     "format_bus_load",
-    "nmt",
     "read_log",
     "virtual_can",
 ]
