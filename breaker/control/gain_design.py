@@ -34,6 +34,7 @@ from breaker.control.stability import hydraulic_stiffness
 from breaker.errors import InvalidParameter
 from breaker.kinematics.closed_form import halton
 from breaker.model import Boom
+from breaker.model.actuator import reflected_inertia
 
 
 @dataclass(frozen=True)
@@ -183,9 +184,8 @@ def _hydraulic(boom: Boom, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Hydraulic stiffness (N/m, N m/rad) and reflected inertia per actuator at ``q``."""
     h = boom.hydraulics
     s = boom.state(q)
-    jci = np.linalg.inv(s.J_c)
-    m_c = jci.T @ s.mass_matrix @ jci
-    return hydraulic_stiffness(boom, s.strokes, h), np.diag(m_c).copy()
+    kh = hydraulic_stiffness(boom, s.strokes, h)
+    return kh, reflected_inertia(s.J_c, s.mass_matrix, kh, [a.index for a in boom.actuators])
 
 
 def design_gains(boom: Boom, rules: DesignRules | None = None) -> GainDesign:

@@ -217,6 +217,8 @@ def tool_compliance(boom: Boom, q: np.ndarray, hydraulics: Hydraulics | None = N
     h = boom.hydraulics if hydraulics is None else hydraulics
     s = boom.state(q)
     kh = hydraulic_stiffness(boom, s.strokes, h)
+    if s.J_c.shape[0] != s.J_c.shape[1]:  # several actuators on a joint: their springs in parallel
+        return np.asarray(s.J_task @ np.linalg.solve(s.J_c.T @ (kh[:, None] * s.J_c), s.J_task.T))
     jci = np.linalg.inv(s.J_c)
     j = s.J_task @ jci
     return np.asarray(j @ np.diag(1.0 / kh) @ j.T)

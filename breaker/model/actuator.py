@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from breaker.errors import InvalidParameter, OutsideStrokeLimits
+from breaker.model.linkage import FourBar
 
 
 class CosineLaw(NamedTuple):
@@ -184,6 +185,54 @@ def piston_forces(p1: ArrayLike, p2: ArrayLike, area_1: ArrayLike, area_2: Array
     return f
 
 
+def forces_for_torques(jc: np.ndarray, tau: ArrayLike) -> np.ndarray:
+    """Actuator forces ``f`` with ``J_c^T f = tau``: the solve when J_c is square, else (several
+    actuators on a joint) the least-norm forces, which share a joint's torque between its
+    actuators in proportion to their lever arms (equally between twins).
+
+    Args:
+        jc: The actuator Jacobian, shape (m, n), m >= n, full column rank.
+        tau: Joint torques (N m), shape (n,).
+
+    Returns:
+        Forces (N; N m for motors), shape (m,).
+    """
+    tau = np.asarray(tau, float)
+    if jc.shape[0] == jc.shape[1]:
+        return np.asarray(np.linalg.solve(jc.T, tau))
+    return np.asarray(np.linalg.lstsq(jc.T, tau, rcond=None)[0])
+
+
+def reflected_inertia(
+    jc: np.ndarray, mass_matrix: np.ndarray, stiffness: np.ndarray, joints: Sequence[int]
+) -> np.ndarray:
+    """The inertia each actuator moves, for its hydraulic natural frequency sqrt(k / m).
+
+    With one actuator per joint the diagonal of ``J_c^-T M J_c^-1``. With several on a joint
+    the joint motion is shared in proportion to stiffness, ``P = (J_c^T K J_c)^-1 J_c^T K``
+    (equal to ``J_c^-1`` when J_c is square), and each actuator carries its row of
+    ``P^T M P`` summed over the actuators of its joint: twins each carry half the inertia, so
+    each has the frequency of the joint driven by both.
+
+    Args:
+        jc: Actuator Jacobian, shape (m, n).
+        mass_matrix: Joint-space mass matrix M (kg m^2), shape (n, n).
+        stiffness: Hydraulic stiffness per actuator (N/m; N m/rad for motors), shape (m,).
+        joints: The joint index each actuator drives, length m.
+
+    Returns:
+        Inertia per actuator (kg; kg m^2 for motors), shape (m,).
+    """
+    if jc.shape[0] == jc.shape[1]:
+        jci = np.linalg.inv(jc)
+        return np.asarray(np.diag(jci.T @ mass_matrix @ jci)).copy()
+    kj = stiffness[:, None] * jc
+    share = np.linalg.solve(jc.T @ kj, kj.T)
+    m_c = share.T @ mass_matrix @ share
+    same = np.equal.outer(np.asarray(joints), np.asarray(joints))
+    return np.asarray((m_c * same).sum(axis=1))
+
+
 def piston_pressures(
     f: ArrayLike, back_pressure: float, area_1: ArrayLike, area_2: ArrayLike
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -272,6 +321,8 @@ class Cylinder(Actuator):
         base_frame: Pinocchio frame id of the base eye.
         rod_frame: Pinocchio frame id of the rod eye.
         triangle: Closed-form geometry when the cylinder spans exactly its joint, else None.
+        linkage: The four-bar it drives its joint through, else None (then ``rod_link`` and
+            ``rod_xyz`` are the coupler's pin on the joint's child link).
     """
 
     bore_m: float
@@ -283,6 +334,7 @@ class Cylinder(Actuator):
     base_frame: int
     rod_frame: int
     triangle: Triangle | None
+    linkage: FourBar | None = None
 
     @property
     def kind(self) -> str:

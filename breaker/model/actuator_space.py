@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from breaker.errors import ModelError
+from breaker.errors import InvalidParameter, ModelError
 from breaker.model.actuator import (
     Actuator,
     CosineLaw,
@@ -22,10 +22,12 @@ from breaker.model.actuator import (
     RotaryMotor,
     Triangle,
     cosine_strokes,
+    forces_for_torques,
     piston_forces,
     piston_pressures,
 )
-from breaker.model.description import ActuatorSpec
+from breaker.model.description import ActuatorSpec, BoomDescription
+from breaker.model.linkage import FourBar
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -38,6 +40,7 @@ class ActuatorSpace:
 
     model: pin.Model
     data: pin.Data
+    description: BoomDescription
     nq: int
     q_lower: np.ndarray
     q_upper: np.ndarray
@@ -72,12 +75,23 @@ class ActuatorSpace:
                 spec.displacement_m3,
                 spec.gear_ratio,
             )
-        if spec.base_eye is None or spec.rod_eye is None:
+        if spec.base_eye is None or (spec.rod_eye is None and spec.linkage is None):
             raise ModelError(
                 f"actuator '{spec.name}'", None, "a cylinder needs a base and a rod eye"
             )
         base_frame = self._add_eye(f"{spec.name}_base_eye", spec.base_eye.link, spec.base_eye.xyz)
-        rod_frame = self._add_eye(f"{spec.name}_rod_eye", spec.rod_eye.link, spec.rod_eye.xyz)
+        if spec.linkage is not None:
+            lk = spec.linkage
+            joint = next(jt for jt in self.description.joints if jt.name == spec.joint)
+            pivot = self._add_eye(f"{spec.name}_rocker_pivot", joint.parent, lk.rocker_pivot)
+            rod_frame = self._add_eye(f"{spec.name}_coupler_pin", joint.child, lk.coupler_pin)
+            four_bar = self._four_bar(j, base_frame, pivot, rod_frame, spec, (lo, hi))
+            rod_link, rod_xyz = joint.child, lk.coupler_pin
+        else:
+            assert spec.rod_eye is not None  # checked above
+            rod_frame = self._add_eye(f"{spec.name}_rod_eye", spec.rod_eye.link, spec.rod_eye.xyz)
+            four_bar = None
+            rod_link, rod_xyz = spec.rod_eye.link, spec.rod_eye.xyz
         cyl = Cylinder(
             spec.name,
             spec.joint,
@@ -87,14 +101,59 @@ class ActuatorSpace:
             spec.bore_m,
             spec.rod_m,
             spec.base_eye.link,
-            spec.rod_eye.link,
+            rod_link,
             spec.base_eye.xyz,
-            spec.rod_eye.xyz,
+            rod_xyz,
             base_frame,
             rod_frame,
-            self._triangle(j, base_frame, rod_frame, 0.5 * (lo + hi)),
+            None if four_bar else self._triangle(j, base_frame, rod_frame, 0.5 * (lo + hi)),
+            four_bar,
         )
         return cyl
+
+    def _plane(self, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The joint's axis and two unit vectors ``u, w`` spanning the plane normal to it."""
+        axis = self._joint_axis(j)
+        u = np.cross(axis, [1.0, 0.0, 0.0])
+        if np.linalg.norm(u) < 1e-6:
+            u = np.cross(axis, [0.0, 1.0, 0.0])
+        u /= np.linalg.norm(u)
+        return axis, u, np.cross(axis, u)
+
+    def _four_bar(
+        self,
+        j: int,
+        base_frame: int,
+        pivot_frame: int,
+        pin_frame: int,
+        spec: ActuatorSpec,
+        limits: tuple[float, float],
+    ) -> FourBar:
+        """The linkage's planar geometry in joint j's frame at theta = 0."""
+        assert spec.linkage is not None  # only called for a linkage
+        model = self.model
+        axis, u, w = self._plane(j)
+        to_joint = model.jointPlacements[j]
+        base = to_joint.actInv(model.frames[base_frame].placement).translation
+        pivot = to_joint.actInv(model.frames[pivot_frame].placement).translation
+        pin_frame_ = model.frames[pin_frame]
+        if pin_frame_.parentJoint != j:
+            raise ModelError(
+                f"actuator '{spec.name}'", spec.joint, "the coupler pin must ride on the driven joint"
+            )
+        pin_ = pin_frame_.placement.translation
+        return FourBar(
+            (float(base @ u), float(base @ w)),
+            (float(pivot @ u), float(pivot @ w)),
+            math.hypot(pin_ @ u, pin_ @ w),
+            math.atan2(pin_ @ w, pin_ @ u),
+            spec.linkage.rocker_length,
+            spec.linkage.coupler_length,
+            float(pivot @ axis - base @ axis),
+            spec.linkage.branch,
+            limits[0],
+            limits[1],
+        )
 
     def _add_eye(self, name: str, link: str, xyz: tuple[float, float, float]) -> int:
         body = self.model.frames[self._frame_id(link)]
@@ -112,14 +171,9 @@ class ActuatorSpace:
         fb, fr = model.frames[base_frame], model.frames[rod_frame]
         if fb.parentJoint != model.parents[j] or fr.parentJoint != j:
             return None
-        axis = self._joint_axis(j)
+        axis, u, w = self._plane(j)
         base = model.jointPlacements[j].actInv(fb.placement).translation  # in joint frame at 0
         rod = fr.placement.translation
-        u = np.cross(axis, [1.0, 0.0, 0.0])
-        if np.linalg.norm(u) < 1e-6:
-            u = np.cross(axis, [0.0, 1.0, 0.0])
-        u /= np.linalg.norm(u)
-        w = np.cross(axis, u)
         a = math.hypot(base @ u, base @ w)
         b = math.hypot(rod @ u, rod @ w)
         if a < 1e-9 or b < 1e-9:
@@ -135,9 +189,12 @@ class ActuatorSpace:
         """Per-actuator constants (Python floats) for :meth:`strokes_and_jacobian`."""
         self._tri: list[CosineLaw] = []
         self._general: list[tuple[int, Cylinder]] = []
+        self._linked: list[tuple[int, int, FourBar]] = []
         for k, cyl in self._cyl:
             t = cyl.triangle
-            if t is None:
+            if cyl.linkage is not None:
+                self._linked.append((k, cyl.index, cyl.linkage))
+            elif t is None:
                 self._general.append((k, cyl))
             else:
                 self._tri.append(t.law(k, cyl.index))
@@ -153,7 +210,14 @@ class ActuatorSpace:
             i = act.index
             qs = np.tile(mid, (41, 1))
             qs[:, i] = np.linspace(self.q_lower[i], self.q_upper[i], 41)
-            c = np.array([self.strokes(q)[self._act_pos(act)] for q in qs])
+            try:
+                c = np.array([self.strokes(q)[self._act_pos(act)] for q in qs])
+            except InvalidParameter as err:
+                raise ModelError(
+                    f"actuator '{act.name}'",
+                    err.value,
+                    f"its linkage does not close (or toggles) over joint '{act.joint}''s limits",
+                ) from err
             d = np.diff(c)
             if not (np.all(d > 0) or np.all(d < 0)):
                 raise ModelError(
@@ -186,8 +250,17 @@ class ActuatorSpace:
         c = np.empty(len(self.actuators))
         oMf = self.data.oMf
         for k, cyl in self._cyl:
-            c[k] = np.linalg.norm(oMf[cyl.rod_frame].translation - oMf[cyl.base_frame].translation)
+            if cyl.linkage is None:
+                c[k] = np.linalg.norm(oMf[cyl.rod_frame].translation - oMf[cyl.base_frame].translation)
         return c
+
+    def _linkage_strokes(self, qs: list[float], c: list[float] | np.ndarray, jc: np.ndarray | None = None) -> None:
+        """Strokes (and J_c entries) of the linkage cylinders, in place."""
+        for k, i, four_bar in self._linked:
+            ck, dk = four_bar.length_and_derivative(qs[i])
+            c[k] = ck
+            if jc is not None:
+                jc[k, i] = dk
 
     def strokes(self, q: np.ndarray) -> np.ndarray:
         """Actuator strokes: cylinder eye-to-eye lengths (m), motor shaft angles (rad)."""
@@ -196,12 +269,15 @@ class ActuatorSpace:
         c = self._strokes_from_data()
         for k, mot in self._mot:
             c[k] = mot.gear_ratio * q[mot.index]
+        self._linkage_strokes(q.tolist(), c)
         return c
 
-    def _jc_from_data(self, c: np.ndarray) -> np.ndarray:
+    def _jc_from_data(self, q: np.ndarray, c: np.ndarray) -> np.ndarray:
         jc = np.zeros((len(self.actuators), self.nq))
         oMf = self.data.oMf
         for k, cyl in self._cyl:
+            if cyl.linkage is not None:
+                continue
             d = (oMf[cyl.rod_frame].translation - oMf[cyl.base_frame].translation) / c[k]
             jr = pin.getFrameJacobian(self.model, self.data, cyl.rod_frame, _WORLD).reshape(
                 6, self.nq
@@ -212,6 +288,7 @@ class ActuatorSpace:
             jc[k] = d @ (jr - jb)
         for k, mot in self._mot:
             jc[k, mot.index] = mot.gear_ratio
+        self._linkage_strokes(q.tolist(), c, jc)
         return jc
 
     def actuator_jacobian(self, q: np.ndarray) -> np.ndarray:
@@ -220,13 +297,14 @@ class ActuatorSpace:
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         c = self.strokes_no_fk(q)
-        return self._jc_from_data(c)
+        return self._jc_from_data(q, c)
 
     def strokes_no_fk(self, q: np.ndarray) -> np.ndarray:
         """Strokes from the frame placements already in ``self.data`` (for internal reuse)."""
         c = self._strokes_from_data()
         for k, mot in self._mot:
             c[k] = mot.gear_ratio * q[mot.index]
+        self._linkage_strokes(q.tolist(), c)
         return c
 
     def strokes_closed_form(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
@@ -248,6 +326,8 @@ class ActuatorSpace:
             for k, cyl in self._general:
                 d = data.oMf[cyl.rod_frame].translation - data.oMf[cyl.base_frame].translation
                 c[k] = float(np.linalg.norm(d))
+        if self._linked:
+            self._linkage_strokes(qs, c)
         return np.array(c)
 
     def strokes_and_jacobian(
@@ -283,13 +363,16 @@ class ActuatorSpace:
                     :3
                 ]
                 jc[k] = (d / c[k]) @ (jr - jb)
+        if self._linked:
+            self._linkage_strokes(qs, c, jc)
         return np.array(c), jc
 
     def joints_from_strokes(self, c: np.ndarray, q_guess: np.ndarray | None = None) -> np.ndarray:
         """Joint positions (rad) producing strokes ``c``.
 
         Closed form (law of cosines) for cylinders that span exactly their joint, division by
-        the gear ratio for motors, and a Newton solve on the exact strokes otherwise.
+        the gear ratio for motors, the linkage's inverse for a cylinder driving its joint
+        through one, and a (least-squares) Newton solve on the exact strokes otherwise.
 
         Raises:
             OutsideStrokeLimits: A stroke lies outside its actuator's limits.
@@ -304,6 +387,8 @@ class ActuatorSpace:
                 q[act.index] = c[k] / act.gear_ratio
             elif isinstance(act, Cylinder) and act.triangle is not None:
                 q[act.index] = act.triangle.joint_angle(float(c[k]))
+            elif isinstance(act, Cylinder) and act.linkage is not None:
+                q[act.index] = act.linkage.joint_angle(float(c[k]))
             else:
                 newton = True
         if newton:
@@ -311,7 +396,11 @@ class ActuatorSpace:
                 r = self.strokes(q) - c
                 if np.max(np.abs(r)) < 1e-12:
                     break
-                q = q - np.linalg.solve(self.actuator_jacobian(q), r)
+                jc = self.actuator_jacobian(q)
+                if jc.shape[0] == jc.shape[1]:
+                    q = q - np.linalg.solve(jc, r)
+                else:
+                    q = q - np.linalg.lstsq(jc, r, rcond=None)[0]
         return q
 
     def check_stroke_limits(self, c: np.ndarray, tol: float = 0.0) -> None:
@@ -338,5 +427,7 @@ class ActuatorSpace:
         return tau
 
     def actuator_forces(self, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Actuator forces f = J_c^-T tau that produce joint torques ``tau``."""
-        return np.linalg.solve(self.actuator_jacobian(q).T, np.asarray(tau, float))
+        """Actuator forces f with J_c^T f = tau (N; N m for motors) that produce joint torques
+        ``tau``: f = J_c^-T tau, or the least-norm forces when several actuators share a joint
+        (:func:`~breaker.model.actuator.forces_for_torques`)."""
+        return forces_for_torques(self.actuator_jacobian(q), tau)

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from breaker.errors import InvalidParameter, ModelError, OutsideJointLimits
-from breaker.model.actuator import Actuator, Cylinder, RotaryMotor
+from breaker.model.actuator import Actuator, Cylinder, RotaryMotor, forces_for_torques
 from breaker.model.boom_state import StateUpdate
 from breaker.model.description import BoomDescription, read_description
 from breaker.model.hydraulics import Hydraulics, read_hydraulics
@@ -245,7 +245,7 @@ class Boom(StateUpdate):
         """A plain-data summary of the boom (for ``breaker info`` and ``make demo``)."""
         q = self.neutral() if q is None else self._q(q)
         s = self.state(q)
-        f_hold = np.linalg.solve(s.J_c.T, s.gravity)
+        f_hold = forces_for_torques(s.J_c, s.gravity)
         total_mass = float(sum(inert.mass for inert in self.model.inertias[1:]))
         return {
             "name": self.name,

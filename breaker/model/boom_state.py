@@ -204,6 +204,9 @@ class StateUpdate(ActuatorSpace):
         return np.linalg.solve(self.state(q).J_task.T, np.asarray(tau, float))
 
     def combined_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """J = J_x J_c^-1, mapping actuator velocities to task velocities (x, y, z, pitch)."""
+        """J = J_x J_c^-1, mapping actuator velocities to task velocities (x, y, z, pitch); with
+        several actuators on a joint J_x J_c^+ (for consistent actuator velocities)."""
         s = self.state(q)
+        if s.J_c.shape[0] != s.J_c.shape[1]:
+            return np.asarray(s.J_task @ np.linalg.pinv(s.J_c))
         return np.linalg.solve(s.J_c.T, s.J_task.T).T

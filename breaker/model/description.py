@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from breaker.errors import ModelError
+from breaker.model.linkage import LinkageSpec
 
 #: XML namespace of the extension elements.
 NAMESPACE = "https://github.com/breaker-boom/breaker/urdf/1"
@@ -45,7 +46,7 @@ class ActuatorSpec:
         kind: ``"cylinder"`` or ``"motor"``.
         joint: The joint it drives.
         base_eye: Cylinder eye on the proximal link (cylinders only).
-        rod_eye: Cylinder eye on the distal link (cylinders only).
+        rod_eye: Cylinder eye on the distal link (cylinders only; None with a linkage).
         bore_m: Piston diameter (m).
         rod_m: Rod diameter (m).
         length_min_m: Shortest eye-to-eye length (m).
@@ -53,6 +54,7 @@ class ActuatorSpec:
         displacement_m3: Motor displacement per revolution (m^3/rev, motors only).
         gear_ratio: Motor revolutions per joint revolution (motors only).
         extra: Further child elements (hydraulic parameters) by tag, as attribute dicts.
+        linkage: The four-bar the cylinder drives its joint through, if any.
     """
 
     name: str
@@ -67,6 +69,7 @@ class ActuatorSpec:
     displacement_m3: float = 0.0
     gear_ratio: float = 1.0
     extra: dict[str, dict[str, str]] = field(default_factory=dict)
+    linkage: LinkageSpec | None = None
 
 
 @dataclass(frozen=True)
@@ -93,7 +96,8 @@ class BoomDescription:
         path: The file it came from, if any.
         links: Link names in file order.
         joints: Joints in file order.
-        actuators: Actuators in file order.
+        actuators: Actuators in the order of the joints they drive (several on one joint in
+            file order).
         tool_link: The link (frame) at the tool tip.
         tool_axis: The tool axis in the tool link's frame (unit vector).
         extension: Top-level extension elements other than tool and actuators, by tag.
@@ -385,14 +389,12 @@ class _Reader:
                 raise self.fail(
                     element, joint, f"joint must be a moving joint: {', '.join(movable)}"
                 )
-            if joint in driven:
-                raise self.fail(element, joint, f"joint is already driven by '{driven[joint]}'")
-            driven[joint] = name
+            driven.setdefault(joint, name)  # several actuators may share a joint (twin cylinders)
             extra = {
                 child.tag[len(_NS) :]: dict(child.attrib)
                 for child in el
                 if child.tag.startswith(_NS)
-                and child.tag[len(_NS) :] not in ("eye", "bore", "rod", "stroke", "motor")
+                and child.tag[len(_NS) :] not in ("eye", "bore", "rod", "stroke", "motor", "linkage")
             }
             if kind == "cylinder":
                 out.append(self.read_cylinder(el, name, joint, links, extra))
@@ -446,7 +448,8 @@ class _Reader:
                     element, link, f"{end} eye link does not exist; links: {', '.join(links)}"
                 )
             eyes[end] = EyeSpec(str(link), self.vector(eye, "xyz", element))
-        for end in ("base", "rod"):
+        linkage = self.read_linkage(el, element, "rod" in eyes)
+        for end in ("base",) if linkage else ("base", "rod"):
             if end not in eyes:
                 raise self.fail(element, None, f"has no <breaker:eye end='{end}' .../>")
         sizes: dict[str, float] = {}
@@ -475,12 +478,41 @@ class _Reader:
             "cylinder",
             joint,
             eyes["base"],
-            eyes["rod"],
+            eyes.get("rod"),
             sizes["bore"],
             sizes["rod"],
             lo,
             hi,
             extra=extra,
+            linkage=linkage,
+        )
+
+    def read_linkage(self, el: ET.Element, element: str, has_rod_eye: bool) -> LinkageSpec | None:
+        found = el.findall(f"{_NS}linkage")
+        if not found:
+            return None
+        if len(found) > 1 or has_rod_eye:
+            raise self.fail(
+                element,
+                len(found),
+                "a linkage cylinder has one <breaker:linkage> and no rod eye (the rod eye is "
+                "the rocker-coupler pin)",
+            )
+        lk = found[0]
+        lengths = {}
+        for attr in ("rocker_length", "coupler_length"):
+            lengths[attr] = self.number(lk, attr, element)
+            if lengths[attr] <= 0.0:
+                raise self.fail(element, lengths[attr], f"linkage {attr} must be positive (m)")
+        branch = self.number(lk, "branch", element, 1.0)
+        if branch not in (1.0, -1.0):
+            raise self.fail(element, branch, "linkage branch must be 1 or -1")
+        return LinkageSpec(
+            self.vector(lk, "rocker_pivot", element),
+            lengths["rocker_length"],
+            self.vector(lk, "coupler_pin", element),
+            lengths["coupler_length"],
+            branch,
         )
 
     def check_tree(self, desc: BoomDescription) -> None:
@@ -498,7 +530,19 @@ class _Reader:
         for act in desc.actuators:
             if act.kind != "cylinder":
                 continue
-            if act.base_eye is None or act.rod_eye is None:  # read_cylinder guarantees both
+            if act.base_eye is None:  # read_cylinder guarantees it
+                continue
+            if act.linkage is not None:
+                joint = next(j for j in desc.joints if j.name == act.joint)
+                if act.base_eye.link != joint.parent:
+                    raise self.fail(
+                        f"actuator '{act.name}'",
+                        act.base_eye.link,
+                        f"a linkage cylinder's base eye must sit on joint '{act.joint}''s "
+                        f"parent link '{joint.parent}' (the rocker pivots there too)",
+                    )
+                continue
+            if act.rod_eye is None:
                 continue
             base_chain = desc.chain(act.base_eye.link)
             rod_chain = desc.chain(act.rod_eye.link)
