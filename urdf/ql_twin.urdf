@@ -116,6 +116,8 @@
                    overlap_retract="0.16" bandwidth="45" damping="0.75"/>
     <breaker:chambers dead_volume="2.0e-3" leakage="1e-13"/>
     <breaker:friction coulomb="10" static="15" stribeck_velocity="1.0" viscous="0.3"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="0.964" tau="0.2733"/>
   </breaker:actuator>
 
   <!-- twin lift cylinders 0.28 m either side of the boom plane, each on its own valve section:
@@ -131,6 +133,8 @@
                    overlap_retract="0.22" bandwidth="45" damping="0.75"/>
     <breaker:chambers dead_volume="0.6e-3" leakage="1e-13"/>
     <breaker:friction coulomb="2000" static="3000" stribeck_velocity="0.01" viscous="4000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="1.828" tau="0.2733"/>
   </breaker:actuator>
 
   <breaker:actuator name="lift_cylinder_right" kind="cylinder" joint="lift">
@@ -143,6 +147,8 @@
                    overlap_retract="0.22" bandwidth="45" damping="0.75"/>
     <breaker:chambers dead_volume="0.6e-3" leakage="1e-13"/>
     <breaker:friction coulomb="2000" static="3000" stribeck_velocity="0.01" viscous="4000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="1.828" tau="0.2733"/>
   </breaker:actuator>
 
   <breaker:actuator name="tilt_cylinder" kind="cylinder" joint="tilt">
@@ -156,6 +162,8 @@
                    overlap_retract="0.19" bandwidth="45" damping="0.75"/>
     <breaker:chambers dead_volume="0.8e-3" leakage="1e-13"/>
     <breaker:friction coulomb="2500" static="3700" stribeck_velocity="0.01" viscous="6000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="1.857" tau="0.2733"/>
   </breaker:actuator>
 
   <!-- the hammer cylinder pushes the pin joining a rocker (pivot on the arm) and a coupler
@@ -172,6 +180,8 @@
                    overlap_retract="0.18" bandwidth="45" damping="0.75"/>
     <breaker:chambers dead_volume="0.7e-3" leakage="1e-13"/>
     <breaker:friction coulomb="1500" static="2200" stribeck_velocity="0.01" viscous="6000"/>
+    <!-- designed by `breaker tune` (tau = 2 / omega_h,min; K for the gain and phase margins) -->
+    <breaker:position_control gain="1.837" tau="0.2733"/>
   </breaker:actuator>
 
   <!-- CAN message layout of this boom's sensors and valves (file beside this URDF) -->
