@@ -29,6 +29,7 @@ import pinocchio as pin
 
 from breaker.errors import InvalidParameter, PlantFault
 from breaker.model import Boom, Cylinder, RotaryMotor
+from breaker.model.actuator import forces_for_torques
 from breaker.model.hydraulics import Hydraulics, read_hydraulics
 from breaker.plants.plant import Plant
 from breaker.plants.sim.circuit import Circuit
@@ -153,7 +154,7 @@ class Simulator(Plant):
                 raise InvalidParameter("initial_pressures", mode, "'hold', 'tank' or (p1, p2)")
             low = pt if self.config.hold_low_pressure is None else self.config.hold_low_pressure
             g = pin.computeGeneralizedGravity(self.model, self.model.createData(), q)
-            f = np.linalg.solve(self.boom.actuator_jacobian(q).T, g)
+            f = forces_for_torques(self.boom.actuator_jacobian(q), g)  # twins share a joint's load
             a1, a2 = np.array(self.boom.area_1, dtype=float), np.array(self.boom.area_2, dtype=float)
             p1 = np.where(f >= 0.0, (f + a2 * low) / a1, low)
             p2 = np.where(f >= 0.0, low, (a1 * low - f) / a2)
