@@ -35,7 +35,7 @@ def _pressures_for(boom, q, force, a=None):
     fext[joint] = f_local
     tau = pin.rnea(model, data, q, v, a, fext)
     jc = boom.actuator_jacobian(q)
-    f_act = np.linalg.solve(jc.T, tau)
+    f_act = np.linalg.lstsq(jc.T, tau, rcond=None)[0]  # exact; least-norm when twins share a joint
     p2 = np.full(len(f_act), 3e6)
     p1 = (f_act + p2 * boom.area_2) / boom.area_1
     return p1, p2

@@ -113,7 +113,8 @@ def test_vertical_solution_is_vertical(name: str) -> None:
     target = np.array(b.tool_position(np.array(breaker.model.default_site(name).standby_q)))
     q = ik.solve(target + np.array([0.3, 0.2, -0.2]))
     axis = b.tool_axis(q)
-    assert math.degrees(math.acos(-axis[2])) < 1e-7
+    # the angle from -Z by atan2 (acos loses precision near 1: one ulp reads as 8.5e-7 deg)
+    assert math.degrees(math.atan2(math.hypot(axis[0], axis[1]), -axis[2])) < 1e-7
     assert b.tool_position(q) == pytest.approx(target + np.array([0.3, 0.2, -0.2]), abs=1e-10)
 
 

@@ -14,6 +14,7 @@ import numpy as np
 
 from breaker.identification.log import ExperimentLog
 from breaker.model import Boom
+from breaker.model.actuator import forces_for_torques
 
 
 def true_torques(boom: Boom, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -26,7 +27,7 @@ def true_torques(boom: Boom, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> tup
         c_dot = jc @ v[k]
         fric = np.array([act.friction.force(float(cd)) for act, cd in zip(hyd.actuators, c_dot, strict=True)])
         rb = boom.rnea(q[k], v[k], a[k])
-        f[k] = np.linalg.solve(jc.T, rb) + fric
+        f[k] = forces_for_torques(jc, rb) + fric
         tau[k] = rb + jc.T @ fric
     return tau, f
 
