@@ -42,7 +42,7 @@ def test_strokes_follow_the_law_of_cosines(boom: breaker.Boom, u: np.ndarray) ->
     c = boom.strokes(q)
     jc = boom.actuator_jacobian(q)
     for k, act in enumerate(boom.actuators):
-        if not isinstance(act, Cylinder):
+        if not isinstance(act, Cylinder) or act.linkage is not None:  # linkages: test_linkage.py
             continue
         base, rod = _eyes_in_joint_plane(boom, act)
         a, b = math.hypot(base[0], base[1]), math.hypot(rod[0], rod[1])
@@ -73,8 +73,11 @@ def test_actuator_jacobian_matches_finite_differences(boom: breaker.Boom, u: np.
     )
     jc = boom.actuator_jacobian(q)
     np.testing.assert_allclose(jc, fd, atol=1e-8)
-    # diagonal for these booms, as the thesis notes, but computed without assuming it
-    np.testing.assert_allclose(jc - np.diag(np.diag(jc)), 0.0, atol=1e-12)
+    # one entry per row, at the driven joint, for these booms (diagonal as the thesis notes, two
+    # rows for a joint with twin cylinders), but computed without assuming it
+    own = np.zeros_like(jc, dtype=bool)
+    own[np.arange(len(boom.actuators)), [a.index for a in boom.actuators]] = True
+    np.testing.assert_allclose(np.where(own, 0.0, jc), 0.0, atol=1e-12)
 
 
 @given(u=unit_cube(4))
@@ -120,18 +123,20 @@ def test_piston_areas_and_force(boom: breaker.Boom) -> None:
         bore = float(el.find(f"{xml.NS}bore").get("diameter"))  # type: ignore[union-attr,arg-type]
         rod = float(el.find(f"{xml.NS}rod").get("diameter"))  # type: ignore[union-attr,arg-type]
         A1, A2 = math.pi * bore**2 / 4, math.pi * (bore**2 - rod**2) / 4
-        f = boom.piston_forces(np.full(4, 100e5), np.full(4, 30e5))[k]
+        m = len(boom.actuators)
+        f = boom.piston_forces(np.full(m, 100e5), np.full(m, 30e5))[k]
         assert f == pytest.approx(100e5 * A1 - 30e5 * A2)
 
 
-@given(u=unit_cube(4), w=unit_cube(8))
+@given(u=unit_cube(4), w=unit_cube(10))
 def test_power_balance_across_actuator_joint_and_task_space(
     boom: breaker.Boom, u: np.ndarray, w: np.ndarray
 ) -> None:
     """f . c_dot = tau . q_dot = F . x_dot with tau = J_c^T f, F = J_x^-T tau (thesis 2.1.2)."""
     q = within_limits(boom, u)
     v = 2 * w[:4] - 1
-    f = 1e5 * (2 * w[4:] - 1)
+    m = len(boom.actuators)
+    f = 1e5 * (2 * w[4 : 4 + m] - 1)
     s = boom.state(q)
     c_dot = s.J_c @ v
     tau = boom.joint_torques(q, f)
@@ -140,7 +145,10 @@ def test_power_balance_across_actuator_joint_and_task_space(
     p = f @ c_dot
     assert tau @ v == pytest.approx(p, rel=1e-9, abs=1e-6)
     assert F @ x_dot == pytest.approx(p, rel=1e-9, abs=1e-6)
-    np.testing.assert_allclose(boom.actuator_forces(q, tau), f, rtol=1e-9, atol=1e-6)
+    f_back = boom.actuator_forces(q, tau)
+    np.testing.assert_allclose(s.J_c.T @ f_back, tau, rtol=1e-9, atol=1e-6)
+    if m == boom.nq:  # one actuator per joint: the forces are unique
+        np.testing.assert_allclose(f_back, f, rtol=1e-9, atol=1e-6)
     # the combined Jacobian J = J_x J_c^-1 maps c_dot to x_dot
     np.testing.assert_allclose(boom.combined_jacobian(q) @ c_dot, x_dot, atol=1e-9)
 

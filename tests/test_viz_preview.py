@@ -116,12 +116,22 @@ def test_cylinders_span_their_eyes_and_stretch(setup: tuple[Boom, Preview, yourd
     for spec in boom.description.actuators:
         if spec.kind != "cylinder":
             continue
-        assert spec.base_eye is not None and spec.rod_eye is not None
+        assert spec.base_eye is not None
         base = _eye_world(robot, q, spec.base_eye.link, spec.base_eye.xyz)
-        rod = _eye_world(robot, q, spec.rod_eye.link, spec.rod_eye.xyz)
         b0, b1 = _segment(scene.world(f"{ROOT}/cylinders/{spec.name}/barrel"))
         r0, r1 = _segment(scene.world(f"{ROOT}/cylinders/{spec.name}/rod"))
         np.testing.assert_allclose(b0, base, atol=1e-9)
+        if spec.linkage is not None:  # the rod eye closes the four-bar: rocker and coupler lengths
+            lk = spec.linkage
+            joint = next(j for j in boom.description.joints if j.name == spec.joint)
+            pivot = _eye_world(robot, q, joint.parent, lk.rocker_pivot)
+            pin_ = _eye_world(robot, q, joint.child, lk.coupler_pin)
+            assert np.linalg.norm(r1 - pivot) == pytest.approx(lk.rocker_length, abs=1e-9)
+            assert np.linalg.norm(r1 - pin_) == pytest.approx(lk.coupler_length, abs=1e-9)
+            assert spec.length_min_m - 1e-6 <= np.linalg.norm(r1 - b0) <= spec.length_max_m + 1e-6
+            continue
+        assert spec.rod_eye is not None
+        rod = _eye_world(robot, q, spec.rod_eye.link, spec.rod_eye.xyz)
         np.testing.assert_allclose(r1, rod, atol=1e-9)
         axis = (rod - base) / np.linalg.norm(rod - base)
         # barrel and rod lie on the eye line, the rod's inner end inside the barrel

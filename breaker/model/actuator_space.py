@@ -262,6 +262,26 @@ class ActuatorSpace:
             if jc is not None:
                 jc[k, i] = dk
 
+    def eye_positions(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Every cylinder's base and rod eye in the base frame at ``q`` (m); a linkage
+        cylinder's rod eye is the rocker-coupler pin, from its four-bar."""
+        q = self._q(q)
+        model, data = self.model, self.data
+        pin.framesForwardKinematics(model, data, q)
+        out = {}
+        for _, cyl in self._cyl:
+            base = data.oMf[cyl.base_frame].translation.copy()
+            rod = data.oMf[cyl.rod_frame].translation.copy()
+            if cyl.linkage is not None:
+                j = int(model.frames[cyl.rod_frame].parentJoint)
+                axis, u, w = self._plane(j)
+                at_zero = data.oMi[model.parents[j]] * model.jointPlacements[j]
+                pivot = at_zero.actInv(data.oMf[self._frame_id(f"{cyl.name}_rocker_pivot")].translation)
+                cu, cw = cyl.linkage.rod_eye(float(q[cyl.index]))
+                rod = at_zero.act(cu * u + cw * w + float(pivot @ axis) * axis)
+            out[cyl.name] = (base, rod)
+        return out
+
     def strokes(self, q: np.ndarray) -> np.ndarray:
         """Actuator strokes: cylinder eye-to-eye lengths (m), motor shaft angles (rad)."""
         q = self._q(q)

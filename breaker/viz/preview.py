@@ -226,11 +226,10 @@ class Preview:
             Per cylinder name: (base eye, barrel end, rod eye, rod end), each (3,) in m.
         """
         boom = self.boom
-        pin.framesForwardKinematics(boom.model, boom.data, np.asarray(q, dtype=float))
+        eyes = boom.eye_positions(np.asarray(q, dtype=float))  # a linkage's rod eye included
         out = {}
         for cyl in boom.cylinders:
-            base = boom.data.oMf[cyl.base_frame].translation.copy()
-            rod = boom.data.oMf[cyl.rod_frame].translation.copy()
+            base, rod = eyes[cyl.name]
             length = float(np.linalg.norm(rod - base))
             u = (rod - base) / max(length, 1e-12)
             barrel_len = 0.95 * cyl.lower
