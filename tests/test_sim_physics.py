@@ -93,6 +93,16 @@ def compression_energy(p: np.ndarray, vol: np.ndarray, p0: np.ndarray, vol0: np.
     return float(np.sum(np.where(motor, mot, cyl)))
 
 
+def named(boom: breaker.Boom, name: str) -> int:
+    """Index of the actuator ``name``, or of the first of its twins (``name_left``, ``name_right``)."""
+    return next(k for k, n in enumerate(boom.actuator_names) if n == name or n.startswith(name + "_"))
+
+
+def twins(one: breaker.Boom, joint: str) -> list[int]:
+    """Rows of the actuators that drive ``joint`` (two for twin cylinders)."""
+    return [k for k, a in enumerate(one.actuators) if a.joint == joint]
+
+
 def posture(boom: breaker.Boom, u: np.ndarray) -> np.ndarray:
     return boom.q_lower + (0.15 + 0.7 * u) * (boom.q_upper - boom.q_lower)
 
@@ -125,7 +135,7 @@ def test_static_hold_pressures_balance_gravity(boom: breaker.Boom, u: np.ndarray
 @pytest.mark.parametrize("name", ["lift_cylinder", "tilt_cylinder", "breaker_cylinder"])
 @pytest.mark.parametrize("fraction", [0.2, 0.5, 0.8])
 def test_cylinder_natural_frequency(boom: breaker.Boom, name: str, fraction: float) -> None:
-    k = boom.actuator_names.index(name)
+    k = named(boom, name)
     act = boom.actuators[k]
     assert isinstance(act, Cylinder)
     q = boom.neutral()
@@ -134,23 +144,28 @@ def test_cylinder_natural_frequency(boom: breaker.Boom, name: str, fraction: flo
     one = welded(boom, act.joint, q)
     qj = np.array([q[0], q[i]])
     hyd = read_hydraulics(one.description)
-    ch = hyd.actuators[1].chambers
-    c = float(one.strokes(qj)[1])
-    jc = float(one.actuator_jacobian(qj)[1, 1])
-    v1 = ch.dead_volume_a + act.area_piston * (c - act.lower)
-    v2 = ch.dead_volume_b + act.area_rod * (act.upper - c)
-    k_h = hyd.bulk_modulus * (act.area_piston**2 / v1 + act.area_rod**2 / v2)
+    rows = twins(one, act.joint)  # twin cylinders are springs in parallel, sharing the load
+    c_all = one.strokes(qj)
+    k_joint = 0.0
+    for r in rows:
+        cyl, ch = one.actuators[r], hyd.actuators[r].chambers
+        assert isinstance(cyl, Cylinder)
+        v1 = ch.dead_volume_a + cyl.area_piston * (float(c_all[r]) - cyl.lower)
+        v2 = ch.dead_volume_b + cyl.area_rod * (cyl.upper - float(c_all[r]))
+        k_h = hyd.bulk_modulus * (cyl.area_piston**2 / v1 + cyl.area_rod**2 / v2)
+        k_joint += k_h * float(one.actuator_jacobian(qj)[r, 1]) ** 2
+    jc = float(one.actuator_jacobian(qj)[rows[0], 1])
     # linearised M dq'' = (J_c' F0 - G') dq - k_h J_c^2 dq about the holding force F0 = G / J_c:
     # the oil columns plus the gravity torque's and the lever's change (central differences)
     h = 1e-6
 
     def at(x: float) -> tuple[float, float]:
         qx = np.array([q[0], x])
-        return float(one.gravity(qx)[1]), float(one.actuator_jacobian(qx)[1, 1])
+        return float(one.gravity(qx)[1]), float(one.actuator_jacobian(qx)[rows[0], 1])
 
     (g_m, j_m), (g_p, j_p) = at(q[i] - h), at(q[i] + h)
-    f0 = float(one.gravity(qj)[1]) / jc
-    k_joint = k_h * jc**2 + (g_p - g_m) / (2 * h) - (j_p - j_m) / (2 * h) * f0
+    f0 = float(one.gravity(qj)[1]) / (jc * len(rows))  # identical twins carry equal shares
+    k_joint += (g_p - g_m) / (2 * h) - len(rows) * (j_p - j_m) / (2 * h) * f0
     omega = math.sqrt(k_joint / float(one.mass_matrix(qj)[1, 1]))
     # ring from an initial velocity that moves the piston about 0.2 mm
     step = QUIET.physics_step
@@ -161,7 +176,7 @@ def test_cylinder_natural_frequency(boom: breaker.Boom, name: str, fraction: flo
         sim.advance()
         truth = sim.truth
         t.append(truth.time)
-        s.append(truth.strokes[1])
+        s.append(truth.strokes[rows[0]])
     measured = crossings_frequency(np.array(t), np.array(s))
     # within 1 % on the DH booms; pc_pedestal's tilt (4.35 t of arm and hammer) at 0.8 of its range
     # rings 1.5 % above the linearised reference
@@ -246,27 +261,32 @@ def orifice_speed(a_in: float, a_out: float, k: float, ps: float, pt: float, loa
 @pytest.mark.parametrize("name", ["lift_cylinder", "tilt_cylinder", "breaker_cylinder"])
 @pytest.mark.parametrize("spool", [1.0, 0.55, -1.0, -0.55])
 def test_open_valve_moves_a_cylinder_at_the_orifice_flow(boom: breaker.Boom, name: str, spool: float) -> None:
-    k = boom.actuator_names.index(name)
+    k = named(boom, name)
     act = boom.actuators[k]
-    assert isinstance(act, Cylinder) and act.triangle is not None
+    geometry = act.triangle or act.linkage if isinstance(act, Cylinder) else None
+    assert geometry is not None
     # start a quarter into the stroke, on the side the spool moves away from
     c_start = act.lower + (0.25 if spool > 0 else 0.75) * (act.upper - act.lower)
     q = boom.neutral()
-    q[act.index] = act.triangle.joint_angle(c_start)
+    q[act.index] = geometry.joint_angle(c_start)
     q = np.clip(q, boom.q_lower + 1e-6, boom.q_upper - 1e-6)
     one = welded(boom, act.joint, q)
     hyd = read_hydraulics(one.description)
     valve = hyd.actuators[1].valve
+    rows = twins(one, act.joint)  # twins: every valve of the joint open alike, sharing the pump
     sim = Simulator(one, dataclasses.replace(QUIET, gravity=False), q0=[q[0], q[act.index]])  # no load
-    sim.write(Command(np.array([0.0, spool]), enable=True))
+    command = np.zeros(len(one.actuators))
+    command[rows] = spool
+    sim.write(Command(command, enable=True))
     c_mid = 0.5 * (act.lower + act.upper)
     speeds = []
     k_open = valve.flow_coefficient * abs(valve.opening(spool))
     a1, a2 = act.area_piston, act.area_rod
+    pump = hyd.pump_flow / len(rows)
     if spool > 0:
-        expected = orifice_speed(a1, a2, k_open, hyd.supply_pressure, hyd.tank_pressure, 0.0, hyd.pump_flow)
+        expected = orifice_speed(a1, a2, k_open, hyd.supply_pressure, hyd.tank_pressure, 0.0, pump)
     else:
-        expected = -orifice_speed(a2, a1, k_open, hyd.supply_pressure, hyd.tank_pressure, 0.0, hyd.pump_flow)
+        expected = -orifice_speed(a2, a1, k_open, hyd.supply_pressure, hyd.tank_pressure, 0.0, pump)
     # long enough to cover the quarter stroke to mid-stroke twice over at that speed
     horizon = 0.4 + 2.0 * 0.25 * (act.upper - act.lower) / abs(expected)
     for _ in range(max(400, round(horizon / sim.control_period))):
@@ -287,7 +307,7 @@ def test_open_valve_turns_the_unloaded_slew_motor_at_the_orifice_flow(boom: brea
     assert isinstance(motor, RotaryMotor)
     hyd = read_hydraulics(boom.description)
     valve = hyd.actuators[k].valve
-    spool = np.zeros(boom.nq)
+    spool = np.zeros(len(boom.actuators))
     spool[k] = -0.6
     sim = Simulator(boom, QUIET)
     sim.write(Command(spool, enable=True))

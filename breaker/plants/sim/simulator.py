@@ -120,7 +120,8 @@ class Simulator(Plant):
             isinstance(a, RotaryMotor) or (isinstance(a, Cylinder) and a.triangle is not None)
             for a in boom.actuators
         )
-        fast = closed_form and cfg.fast_path
+        # the scalar step needs one actuator per joint (twin cylinders take the matrix step)
+        fast = closed_form and cfg.fast_path and self.nm == n
         self.circuit = Circuit(boom, hyd, cfg, diagonal=fast)
         self.environment = env = Environment(cfg, hyd, rocks, self._rng, axis)  # draws break times
         self._sensors = Sensors(cfg, self._rng, list(boom.actuator_names), self.circuit.ps, self.circuit.pt)
