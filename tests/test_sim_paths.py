@@ -24,9 +24,9 @@ def scenarios(draw: st.DrawFn) -> dict[str, object]:
     return {
         "q": draw(st.lists(st.floats(0.1, 0.9), min_size=4, max_size=4)),
         "v": draw(st.lists(sym, min_size=4, max_size=4)),
-        "p": draw(st.lists(st.floats(0.2e6, 18e6), min_size=8, max_size=8)),
-        "spool": draw(st.lists(sym, min_size=4, max_size=4)),
-        "spool2": draw(st.lists(sym, min_size=4, max_size=4)),
+        "p": draw(st.lists(st.floats(0.2e6, 18e6), min_size=10, max_size=10)),  # up to 5 actuators
+        "spool": draw(st.lists(sym, min_size=5, max_size=5)),
+        "spool2": draw(st.lists(sym, min_size=5, max_size=5)),
         "hammer": draw(st.booleans()),
         "force": draw(st.lists(st.floats(-2e4, 2e4), min_size=3, max_size=3)),
         "rock_depth": draw(st.one_of(st.none(), st.floats(0.0005, 0.02))),
@@ -44,7 +44,7 @@ def run(boom: breaker.Boom, sc: dict[str, object], fast: bool) -> tuple[np.ndarr
         rocks = [Rock(float(x), float(y), float(z) - float(sc["rock_depth"]), break_time=1e9)]  # type: ignore[arg-type]
     sim = Simulator(
         boom, SimConfig(ideal_sensors=True, fast_path=fast), rocks=rocks, q0=q, v0=v,
-        initial_pressures=(p[:m], p[4 : 4 + m]),
+        initial_pressures=(p[:m], p[5 : 5 + m]),
     )
     sim.set_tool_force(np.asarray(sc["force"]))
     sim.write(Command(np.asarray(sc["spool"])[:m], hammer_on=bool(sc["hammer"]), enable=True))

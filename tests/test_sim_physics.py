@@ -443,16 +443,18 @@ def test_the_default_step_is_converged_for_moderate_valve_commands(boom: breaker
     """Against a ten times finer step: under 2 mm over a 15 cm move, under 5 bar."""
     m = len(boom.actuators)
     # the same joint directions on every boom (a pull-type cylinder extends to turn its joint back)
-    sign = np.sign(np.diag(boom.actuator_jacobian(boom.neutral())))
+    jc = boom.actuator_jacobian(boom.neutral())
+    joint = [a.index for a in boom.actuators]  # twins get their joint's command
+    sign = np.sign(jc[np.arange(m), joint])
     runs = []
     for step in (SimConfig().physics_step, SimConfig().physics_step / 10):
         sim = Simulator(boom, SimConfig(ideal_sensors=True, physics_step=step))
         tool, p = [], []
         for i in range(300):
             if i == 10:
-                sim.write(Command(sign * np.array([0.35, 0.4, -0.35, 0.4])[:m], enable=True))
+                sim.write(Command(sign * np.array([0.35, 0.4, -0.35, 0.4])[joint], enable=True))
             if i == 110:
-                sim.write(Command(sign * np.array([-0.35, -0.3, 0.4, -0.4])[:m], enable=True))
+                sim.write(Command(sign * np.array([-0.35, -0.3, 0.4, -0.4])[joint], enable=True))
             if i == 200:
                 sim.write(Command(np.zeros(m), enable=True))
             sim.advance()
@@ -460,7 +462,7 @@ def test_the_default_step_is_converged_for_moderate_valve_commands(boom: breaker
             p.append(np.concatenate([sim.truth.p1, sim.truth.p2]))
         runs.append((np.array(tool), np.array(p)))
     (tool_a, p_a), (tool_b, p_b) = runs
-    assert np.linalg.norm(tool_b[-1] - tool_b[0]) > 0.1
+    assert np.linalg.norm(tool_b[-1] - tool_b[0]) > 0.09  # a real move (9.5 cm on ql_twin's 48 l/min lift valves)
     assert np.max(np.linalg.norm(tool_a - tool_b, axis=1)) < 0.002
     assert np.max(np.abs(p_a - p_b)) < 5e5
 
@@ -472,7 +474,7 @@ def spanning_two_joints(boom: breaker.Boom) -> breaker.Boom:
     """
     ET.register_namespace("breaker", NAMESPACE)
     root = ET.fromstring(boom.description.xml)
-    cyl = boom.cylinders[-1]
+    cyl = [c for c in boom.cylinders if c.linkage is None][-1]  # a linkage's eyes stay on its links
     q = boom.neutral()
     pin.framesForwardKinematics(boom.model, boom.data, q)
     world = boom.data.oMf[cyl.base_frame].translation
@@ -494,9 +496,10 @@ def spanning_two_joints(boom: breaker.Boom) -> breaker.Boom:
 
 def test_general_step_for_a_cylinder_spanning_two_joints(boom: breaker.Boom) -> None:
     two = spanning_two_joints(boom)
-    assert two.cylinders[-1].triangle is None
+    row = two.actuators.index([c for c in two.cylinders if c.linkage is None][-1])
+    assert two.actuators[row].triangle is None  # type: ignore[attr-defined]
     jc = two.actuator_jacobian(two.neutral())
-    assert np.count_nonzero(np.abs(jc[-1]) > 1e-9) == 2
+    assert np.count_nonzero(np.abs(jc[row]) > 1e-9) == 2
     # static hold
     hyd = damped(read_hydraulics(two.description), 3.0e6, 30.0, two)
     sim = Simulator(two, SimConfig(leakage=False, ideal_sensors=True), hydraulics=hyd, initial_pressures="tank")

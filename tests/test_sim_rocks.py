@@ -134,7 +134,8 @@ def test_blank_firing_counts_hammer_time_in_the_air(boom: breaker.Boom) -> None:
 
 def test_grid_touches_are_counted(boom: breaker.Boom) -> None:
     q = boom.neutral()
-    k = next(k for k, a in enumerate(boom.actuators) if a.joint == "lift")
+    lift = [k for k, a in enumerate(boom.actuators) if a.joint == "lift"]  # twins move together
+    k = lift[0]
     i = boom.actuators[k].index
     # which way the lift valve lowers the tool: dz/dc = J_tool[z, i] / J_c[k, i]
     down = -np.sign(boom.tool_jacobian(q)[2, i] / boom.actuator_jacobian(q)[k, i])
@@ -142,7 +143,7 @@ def test_grid_touches_are_counted(boom: breaker.Boom) -> None:
     sim = Simulator(boom, SimConfig(ideal_sensors=True))
     seen: list[str | None] = []
     for phase in range(2):
-        spool[k] = 0.45 * down
+        spool[lift] = 0.45 * down
         sim.write(Command(spool.copy(), enable=True))
         for _ in range(1000):
             sim.advance()
@@ -154,7 +155,7 @@ def test_grid_touches_are_counted(boom: breaker.Boom) -> None:
         if phase == 0:
             first = seen.index("grid")
             assert sim.truth.first_contact_time == pytest.approx((first + 1) * sim.control_period, abs=sim.control_period)
-            spool[k] = -0.45 * down  # lift off, well clear, and come down again
+            spool[lift] = -0.45 * down  # lift off, well clear, and come down again
             run(sim, 1.0, Command(spool.copy(), enable=True))
             assert boom.tool_position(sim.truth.q)[2] > 0.02
             assert sim.truth.contact is None
@@ -166,7 +167,8 @@ def test_the_tool_comes_to_rest_on_a_grid_top_at_the_sites_height(boom: breaker.
     q = boom.neutral()
     top = float(boom.tool_position(q)[2]) + above  # above Z = 0 for both booms
     assert top > 0.03
-    k = next(k for k, a in enumerate(boom.actuators) if a.joint == "lift")
+    lift = [k for k, a in enumerate(boom.actuators) if a.joint == "lift"]  # twins move together
+    k = lift[0]
     i = boom.actuators[k].index
     down = -np.sign(boom.tool_jacobian(q)[2, i] / boom.actuator_jacobian(q)[k, i])
     spool = np.zeros(len(boom.actuators))
