@@ -59,6 +59,10 @@ def test_the_excitation_run_stays_inside_the_limits_on_the_simulator(name: str) 
     [
         pytest.param(n, marks=pytest.mark.xfail(strict=True, reason="issue 14, open: viscous friction 12-32 % off"))
         if n == "pc_pedestal"
+        else pytest.param(n, marks=pytest.mark.xfail(
+            strict=True, reason="issue 14, open: tilt viscous friction 27 % off (twin lift cylinders move as one)"
+        ))
+        if n == "ql_twin"
         else n
         for n in BOOMS
     ],

@@ -56,7 +56,10 @@ class ExcitationController:
         self.periods = int(periods)
         self.lead_in = float(lead_in)
         self.dt = float(dt)
-        table = FilteredPGains.for_actuators(len(boom.actuators))
+        table = FilteredPGains.for_actuators(boom.nq)  # thesis Table 4.1, one entry per joint
+        if len(boom.actuators) != boom.nq:  # several actuators on a joint take its entry
+            joint = [a.index for a in boom.actuators]
+            table = FilteredPGains(tuple(table.gain[i] for i in joint), tuple(table.tau[i] for i in joint))
         gains = FilteredPGains(tuple(gain_scale * k for k in table.gain), table.tau)
         self.actuator = ActuatorController(gains, compensation_for(boom), dt)
         self._t0: float | None = None

@@ -19,9 +19,10 @@ from scipy.optimize import minimize
 
 from breaker.control.filtered_p import FilteredPGains, gains_from_boom
 from breaker.errors import ModelError, SiteError
-from breaker.kinematics.closed_form import halton
+from breaker.kinematics.closed_form import ClosedFormIK, halton
 from breaker.kinematics.site_poses import resolve_poses
-from breaker.model import Boom
+from breaker.model import Boom, Cylinder
+from breaker.model.actuator import forces_for_torques
 from breaker.model.hydraulics import Hydraulics
 from breaker.model.site import Site
 from breaker.plants.can import CanDatabase
@@ -33,6 +34,10 @@ BORE_RANGE_M = (0.02, 1.0)
 BOX_SAMPLES = 1024
 #: Largest angle (rad) of the tool axis from vertical accepted as "the hammer can hang vertical".
 VERTICAL_TOL_RAD = 1e-3
+#: A joint velocity limit this many times what the valves give at the best posture is refused
+#: (a typo or a valve of another boom); one merely above it is reported (the reference boom's
+#: lift limit, 0.2 rad/s, is 8 % above its pump's 120 l/min through the lift cylinder).
+VELOCITY_FACTOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -47,6 +52,10 @@ class Audit:
         reach_m: Largest tool-tip distance from the base over the joint box (m).
         box_samples: Joint-box configurations the strokes were checked at.
         site: The site, when one was given.
+        speed_short: Per joint whose velocity limit the valves cannot give everywhere, the share
+            of the joint box where they cannot.
+        feed_use: With a site, the largest share of an actuator's force the feed force takes
+            over the reachable cells (at most 1).
     """
 
     boom: Boom
@@ -56,15 +65,23 @@ class Audit:
     reach_m: float
     box_samples: int
     site: Site | None
+    speed_short: dict[str, float] | None = None
+    feed_use: float | None = None
 
     def summary(self) -> str:
         """One line: what was checked."""
         b = self.boom
         site = f", site '{self.site.name}'" if self.site is not None else ""
+        if self.feed_use is not None:
+            site += f" (feed force at most {100 * self.feed_use:.0f} % of a cylinder's)"
+        short = ""
+        if self.speed_short:
+            parts = ", ".join(f"{j} in {100 * x:.0f} %" for j, x in self.speed_short.items())
+            short = f"; velocity limits above the valves' flow: {parts} of the joint box"
         return (
             f"boom '{b.name}', {b.nq} joints ({', '.join(b.joint_names)}), {len(b.actuators)} actuators; "
             f"hydraulics, DBC ({len(self.can.bindings)} bound signals), gains, vertical-hammer workspace, "
-            f"strokes at {self.box_samples} joint-box samples, reach {self.reach_m:.2f} m{site}"
+            f"strokes at {self.box_samples} joint-box samples, reach {self.reach_m:.2f} m{site}{short}"
         )
 
 
@@ -158,6 +175,119 @@ def check_strokes_over_box(boom: Boom, qs: np.ndarray) -> None:
             )
 
 
+def joint_speed_capacity(boom: Boom, q: np.ndarray) -> np.ndarray:
+    """The fastest each joint can move alone at ``q`` (rad/s), in its slower direction.
+
+    Each actuator whose stroke the joint moves (J_c column) is fed by its valve at the supply's
+    drop, ``K_v sqrt(p_s - p_t)`` (at most the pump's flow), over the area its motion fills; the
+    actuators that move together share the pump. The same flow rule as ``breaker tune``.
+    """
+    h = boom.hydraulics
+    jc = boom.state(q).J_c
+    out = np.empty(boom.nq)
+    for i in range(boom.nq):
+        rows = np.flatnonzero(np.abs(jc[:, i]) > 1e-12)
+        speed = math.inf
+        for sign in (1.0, -1.0):
+            pump = 0.0
+            for k in rows:
+                valve = h.actuators[k].valve
+                q_valve = min(valve.nominal_flow / math.sqrt(valve.nominal_pressure_drop)
+                              * math.sqrt(h.supply_pressure - h.tank_pressure), h.pump_flow)
+                area = boom.area_1[k] if sign * jc[k, i] > 0.0 else boom.area_2[k]
+                speed = min(speed, q_valve / (area * abs(jc[k, i])))
+                pump += area * abs(jc[k, i])
+            speed = min(speed, h.pump_flow / pump)
+        out[i] = speed
+    return out
+
+
+def check_velocity_limits(boom: Boom, qs: np.ndarray) -> np.ndarray:
+    """The URDF's joint velocity limits can be reached with the valves' flow somewhere in the box.
+
+    The IK and the trajectories plan up to ``<limit velocity>``; a limit no posture can deliver
+    is a typo or a valve sized for another boom.
+
+    Returns:
+        Per joint, the share of ``qs`` where the limit exceeds the valves' capacity.
+
+    Raises:
+        ModelError: A joint's limit exceeds what its actuators' valves give everywhere.
+    """
+    cap = np.array([joint_speed_capacity(boom, q) for q in qs])
+    for i, name in enumerate(boom.joint_names):
+        best = float(cap[:, i].max())
+        if boom.v_max[i] > VELOCITY_FACTOR * best:
+            raise ModelError(
+                f"joint '{name}' <limit velocity>",
+                float(boom.v_max[i]),
+                f"rad/s is over {VELOCITY_FACTOR:g} x what the valves give anywhere in the joint box "
+                f"(at most {best:.4g} rad/s from the valve and pump flow over the cylinder areas)",
+            )
+    return np.asarray((cap < boom.v_max).mean(axis=0))
+
+
+def feed_force_margins(boom: Boom, site: Site) -> dict[int, tuple[str, float]]:
+    """Per reachable cell, the actuator nearest its force limit while feeding the site's force.
+
+    At the cell's rock-top pose (hammer vertical) the actuators hold gravity and the rock's
+    reaction ``feed_force_n`` up the tool: ``f = J_c^-T (G - J_z^T F)``, each against what the
+    supply pressure gives on its areas (push ``p_s A1 - p_t A2``, pull ``p_s A2 - p_t A1``).
+
+    Returns:
+        Cell -> (actuator, used share of its force capacity; above 1 is unachievable).
+    """
+    h = boom.hydraulics
+    try:
+        ik = ClosedFormIK(boom)
+    except ModelError:
+        return {}
+    out: dict[int, tuple[str, float]] = {}
+    for n in site.cell_numbers():
+        try:
+            q = ik.solve(site.cell_target(n, site.rock_top_z_m))
+        except Exception:  # noqa: BLE001 - an unreachable cell has no feed to check
+            continue
+        s = boom.state(q)
+        tau = s.gravity - s.J_task[2] * site.feed_force_n
+        f = forces_for_torques(s.J_c, tau)
+        worst = ("", -math.inf)
+        for k, act in enumerate(boom.actuators):
+            if not isinstance(act, Cylinder):
+                continue
+            a1, a2 = float(boom.area_1[k]), float(boom.area_2[k])
+            cap = h.supply_pressure * a1 - h.tank_pressure * a2 if f[k] >= 0 else h.supply_pressure * a2 - h.tank_pressure * a1
+            use = abs(float(f[k])) / cap
+            if use > worst[1]:
+                worst = (act.name, use)
+        out[n] = worst
+    return out
+
+
+def check_feed_force(boom: Boom, site: Site) -> dict[int, tuple[str, float]]:
+    """The site's feed force is within the cylinders' force at every reachable cell.
+
+    Returns:
+        :func:`feed_force_margins`.
+
+    Raises:
+        SiteError: Some cell needs more force than an actuator has, naming the cells, the
+            actuator and the share it would need.
+    """
+    margins = feed_force_margins(boom, site)
+    short = {n: m for n, m in margins.items() if m[1] > 1.0}
+    if short:
+        n, (act, use) = max(short.items(), key=lambda kv: kv[1][1])
+        raise SiteError(
+            "hammer.feed_force_n",
+            site.feed_force_n,
+            f"is more than the cylinders can push at cells {sorted(short)}: at cell {n} "
+            f"'{act}' would need {100 * use:.0f} % of its force at the supply pressure",
+            site.path,
+        )
+    return margins
+
+
 def check_site(site: Site, boom: Boom) -> None:
     """The site is laid out for this boom and its poses fit it.
 
@@ -173,8 +303,10 @@ def audit(boom: Boom, site: Site | None = None) -> Audit:
     """Run every check on a loaded boom (and its site).
 
     Raises:
-        ModelError: The boom's hydraulics, DBC, gains, sizes, workspace or strokes are at fault.
-        SiteError: The site does not belong to or fit the boom.
+        ModelError: The boom's hydraulics, DBC, gains, sizes, workspace, strokes or velocity
+            limits are at fault.
+        SiteError: The site does not belong to or fit the boom, or its feed force is more
+            than the cylinders can push.
     """
     hydraulics = boom.hydraulics
     can = CanDatabase.for_boom(boom)
@@ -183,6 +315,11 @@ def audit(boom: Boom, site: Site | None = None) -> Audit:
     reach = check_sizes(boom, qs)
     check_strokes_over_box(boom, qs)
     check_vertical(boom, qs[:: max(1, len(qs) // 256)])
+    share = check_velocity_limits(boom, qs[:: max(1, len(qs) // 256)])
+    short = {j: float(x) for j, x in zip(boom.joint_names, share, strict=True) if x > 0.0}
+    feed = None
     if site is not None:
         check_site(site, boom)
-    return Audit(boom, hydraulics, can, gains, reach, len(qs), site)
+        margins = check_feed_force(boom, site)
+        feed = max((m[1] for m in margins.values()), default=None)
+    return Audit(boom, hydraulics, can, gains, reach, len(qs), site, short, feed)
