@@ -132,3 +132,82 @@ def test_a_spanning_cylinder_leaving_its_limits_off_mid_range_is_named() -> None
     with pytest.raises(ModelError, match=r"actuator 'tilt_cylinder'.*% of the joint box") as err:
         check_strokes_over_box(b, box_samples(b))
     assert "\n" not in str(err.value)
+
+
+def test_a_velocity_limit_far_beyond_the_valves_is_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = _text()
+    lift = re.search(r'<limit lower="[^"]+" upper="[^"]+" velocity="0.2"', text)
+    assert lift is not None
+    text = text.replace(lift.group(0), lift.group(0).replace('velocity="0.2"', 'velocity="0.5"'))
+    err = _refused(capsys, ["check", str(_write(tmp_path, text))])
+    assert "joint 'lift' <limit velocity>" in err and "0.5" in err
+
+
+def test_joint_speed_capacity_is_the_pump_or_valve_flow_over_the_area() -> None:
+    """The reference boom's lift: one cylinder, J_c diagonal; its pump (120 l/min) is smaller
+    than the valve at the supply's drop, so dq/dt = Q_pump / (A |dc/dq|), the slower way being
+    the piston side (A1 > A2). Numbers from the URDF text, the lever from finite differences."""
+    boom = Boom.from_urdf(urdf_path(REF))
+    text = _text()
+    pump = float(re.search(r'pump_flow="([^"]+)"', text).group(1))  # type: ignore[union-attr]
+    from breaker.runs.audit import joint_speed_capacity
+
+    for q in box_samples(boom, 8)[-8:]:
+        i = boom.joint_names.index("lift")
+        k = [a.joint for a in boom.actuators].index("lift")
+        h = 1e-6
+        e = np.zeros(boom.nq)
+        e[i] = h
+        lever = abs(boom.strokes(q + e)[k] - boom.strokes(q - e)[k]) / (2 * h)
+        bore = boom.actuators[k].bore_m  # type: ignore[attr-defined]
+        expected = pump / (np.pi * bore**2 / 4 * lever)
+        assert joint_speed_capacity(boom, q)[i] == pytest.approx(expected, rel=1e-6)
+
+
+def test_the_summary_reports_velocity_limits_above_the_valves() -> None:
+    out = audit(Boom.from_urdf(urdf_path(REF))).summary()
+    assert "velocity limits above the valves' flow: lift in 100 %" in out
+
+
+def test_a_feed_force_the_cylinders_cannot_push_is_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    site = (sites_dir() / f"{REF}.toml").read_text()
+    feed = re.search(r"feed_force_n = [0-9.e+]+", site)
+    assert feed is not None
+    path = tmp_path / "site.toml"
+    path.write_text(site.replace(feed.group(0), "feed_force_n = 400000.0"))
+    err = _refused(capsys, ["check", str(urdf_path(REF)), "--site", str(path)])
+    assert "site key 'hammer.feed_force_n'" in err and "cells [" in err and "_cylinder'" in err
+
+
+def test_feed_force_margins_follow_virtual_work() -> None:
+    """The torques that hold gravity and the rock's push are the gradient of the potential
+    V(q) - F z_tool(q) (finite differences of Pinocchio's potential energy and the tool height);
+    the forces the least-norm split of them; the share against p_s A1 - p_t A2 or p_s A2 - p_t A1."""
+    import pinocchio as pin
+
+    from breaker.kinematics.closed_form import ClosedFormIK
+    from breaker.runs.audit import feed_force_margins
+
+    boom = Boom.from_urdf(urdf_path(REF))
+    site = default_site(REF)
+    margins = feed_force_margins(boom, site)
+    h = boom.hydraulics
+    data = boom.model.createData()
+    for n in (11, 35, 66):
+        q = ClosedFormIK(boom).solve(site.cell_target(n, site.rock_top_z_m))
+
+        def potential(x: np.ndarray) -> float:
+            return float(pin.computePotentialEnergy(boom.model, data, x)) - site.feed_force_n * float(boom.tool_position(x)[2])
+
+        tau = np.array([(potential(q + 1e-6 * e) - potential(q - 1e-6 * e)) / 2e-6 for e in np.eye(boom.nq)])
+        f = np.linalg.lstsq(boom.actuator_jacobian(q).T, tau, rcond=None)[0]
+        shares = []
+        for k, act in enumerate(boom.actuators):
+            if act.kind != "cylinder":
+                continue
+            a1, a2 = boom.area_1[k], boom.area_2[k]
+            cap = h.supply_pressure * a1 - h.tank_pressure * a2 if f[k] >= 0 else h.supply_pressure * a2 - h.tank_pressure * a1
+            shares.append((abs(f[k]) / cap, act.name))
+        use, name = max(shares)
+        assert margins[n][0] == name
+        assert margins[n][1] == pytest.approx(use, rel=1e-5)
