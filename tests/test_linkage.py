@@ -149,7 +149,7 @@ def test_torque_by_virtual_power_equals_the_statics_of_rocker_and_coupler(
         u_cyl = (C - loop.E) / stroke  # in-plane part of the unit cylinder axis
         r = (C - loop.B) / loop.L1
         n = (D - C) / loop.L2
-        R, S = np.linalg.solve(np.column_stack([r, n]), -force * u_cyl)
+        _, S = np.linalg.solve(np.column_stack([r, n]), -force * u_cyl)
         f_on_hammer = -S * n
         tau_statics = D[0] * f_on_hammer[1] - D[1] * f_on_hammer[0]
         f = np.zeros(len(boom.actuators))
@@ -197,10 +197,10 @@ def test_a_bad_linkage_is_refused_naming_the_actuator(attrs: dict[str, str], mat
 def test_a_linkage_with_a_rod_eye_or_a_base_eye_elsewhere_is_refused() -> None:
     text = urdf_file(LINKAGE_BOOMS[0]).read_text()
     rod = '<breaker:eye end="rod" link="hammer" xyz="0 0 0"/>\n    <breaker:linkage'
-    with pytest.raises(ModelError, match="breaker_cylinder.*no rod eye"):
+    with pytest.raises(ModelError, match=r"breaker_cylinder.*no rod eye"):
         breaker.Boom.from_xml(text.replace("<breaker:linkage", rod, 1))
     moved = text.replace('<breaker:eye end="base" link="arm" xyz="0.65 0.17 0"/>',
                          '<breaker:eye end="base" link="boom" xyz="2.0 0.2 0"/>')
     assert moved != text
-    with pytest.raises(ModelError, match="breaker_cylinder.*parent link 'arm'"):
+    with pytest.raises(ModelError, match=r"breaker_cylinder.*parent link 'arm'"):
         breaker.Boom.from_xml(moved)

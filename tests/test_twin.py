@@ -88,5 +88,5 @@ def test_an_actuator_on_no_moving_joint_is_still_refused() -> None:
     text = urdf_file(TWIN_BOOMS[0]).read_text().replace(
         'name="lift_cylinder_right" kind="cylinder" joint="lift"', 'name="lift_cylinder_right" kind="cylinder" joint="tool"'
     )
-    with pytest.raises(ModelError, match="actuator 'lift_cylinder_right'.*moving joint"):
+    with pytest.raises(ModelError, match=r"actuator 'lift_cylinder_right'.*moving joint"):
         breaker.Boom.from_xml(text)

@@ -18,7 +18,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from breaker.control.filtered_p import FilteredPGains, gains_from_boom
-from breaker.errors import ModelError, SiteError
+from breaker.errors import BreakerError, ModelError, SiteError
 from breaker.kinematics.closed_form import ClosedFormIK, halton
 from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import Boom, Cylinder
@@ -246,7 +246,7 @@ def feed_force_margins(boom: Boom, site: Site) -> dict[int, tuple[str, float]]:
     for n in site.cell_numbers():
         try:
             q = ik.solve(site.cell_target(n, site.rock_top_z_m))
-        except Exception:  # noqa: BLE001 - an unreachable cell has no feed to check
+        except BreakerError:  # an unreachable cell has no feed to check
             continue
         s = boom.state(q)
         tau = s.gravity - s.J_task[2] * site.feed_force_n
