@@ -10,6 +10,7 @@ import sys
 import numpy as np
 
 from breaker.cli._args import non_negative, port_number, positive_seconds
+from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import DEFAULT_BOOM, Boom, Site, default_site, load_boom, load_site
 from breaker.plants.plant import Plant
 from breaker.viz import Preview
@@ -57,6 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _site(args: argparse.Namespace, boom: Boom) -> Site:
     site = load_site(args.site) if args.site else default_site(boom.name)
+    site = resolve_poses(site, boom)  # poses given as tool positions -> joint angles
     site.check_boom(boom)
     return site
 

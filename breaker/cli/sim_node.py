@@ -6,6 +6,7 @@ import argparse
 import time
 
 from breaker.cli._args import positive_seconds
+from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import DEFAULT_BOOM, load_boom
 from breaker.model.site import Site, default_site, load_site
 from breaker.plants.can import CanConfig, VirtualBoomNode
@@ -35,7 +36,7 @@ def _site(args: argparse.Namespace, boom_name: str) -> Site:
 def run(args: argparse.Namespace) -> int:
     """Serve until interrupted (or ``--duration``); print one line at start and one at the end."""
     boom = load_boom(args.boom)
-    site = _site(args, boom.name)
+    site = resolve_poses(_site(args, boom.name), boom)  # poses given as tool positions -> joint angles
     rocks = []
     for cell in args.rock:
         x, y = site.cell_center(cell)

@@ -14,6 +14,7 @@ import numpy as np
 
 from breaker.cli._args import finite, non_negative, positive_seconds
 from breaker.errors import UnknownName
+from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import DEFAULT_BOOM, Boom, Site, default_site, load_boom, load_site
 from breaker.viz import Preview
 from breaker.viz.replay import replay
@@ -55,6 +56,7 @@ def _site(args: argparse.Namespace, boom: Boom) -> Site | None:
             site = default_site(boom.name)
         except UnknownName:
             return None
+    site = resolve_poses(site, boom)  # poses given as tool positions -> joint angles
     site.check_boom(boom)
     return site
 

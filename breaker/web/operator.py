@@ -16,6 +16,7 @@ import numpy as np
 
 from breaker.control.sequence import BreakingSequence, CycleLog, Operator, Phase, TargetResult
 from breaker.errors import BreakerError, UnreachableTarget
+from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import Boom, Site
 from breaker.plants.sim import SimConfig, Simulator
 from breaker.runs import RunRecord, build_report
@@ -255,6 +256,7 @@ def simulated_machine(
         seed: Seed of the simulator (noise, break times).
         sim_config: Simulator settings.
     """
+    site = resolve_poses(site, boom)  # poses given as tool positions -> joint angles
     numbers = site.cell_numbers() if cells is None else cells
     rocks = [default_rock(site, n) for n in numbers]
     sim = Simulator(boom, sim_config, rocks=rocks, seed=seed, q0=np.array(site.rest_q))
