@@ -40,8 +40,9 @@ def format_summary(summary: dict[str, Any]) -> str:
         )
     posture = summary["posture"]
     lines.append("")
+    w = max(18, 2 + max(len(a["name"]) for a in summary["actuators"]))
     lines.append(
-        f"{'actuator':<18}{'kind':<9}{'joint':<9}{'stroke range':>20}{'A1':>10}{'A2':>10}"
+        f"{'actuator':<{w}}{'kind':<9}{'joint':<9}{'stroke range':>20}{'A1':>10}{'A2':>10}"
         f"{'stroke':>10}{'hold force':>13}"
     )
     for k, a in enumerate(summary["actuators"]):
@@ -50,7 +51,7 @@ def format_summary(summary: dict[str, Any]) -> str:
         force = "N" if a["kind"] == "cylinder" else "N m"
         rng = f"{a['stroke_min']:.3f}..{a['stroke_max']:.3f} {unit}"
         lines.append(
-            f"{a['name']:<18}{a['kind']:<9}{a['joint']:<9}{rng:>20}{a['area_1_m2']:>10.3g}"
+            f"{a['name']:<{w}}{a['kind']:<9}{a['joint']:<9}{rng:>20}{a['area_1_m2']:>10.3g}"
             f"{a['area_2_m2']:>10.3g}{posture['strokes'][k]:>10.4f}{posture['holding_force'][k]:>11.4g} {force}"
             f"  ({area})"
         )
