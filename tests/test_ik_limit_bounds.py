@@ -21,7 +21,10 @@ from tests.conftest import unit_cube, within_limits
 def test_stroke_gradient_bound_holds(boom: breaker.Boom, u: np.ndarray) -> None:
     limit = StrokeLimit(boom)
     bound = limit.gradient_bound()
-    assert bound is not None  # both booms' cylinders span one joint
+    if any(isinstance(a, Cylinder) and a.linkage is not None for a in boom.actuators):
+        assert bound is None  # no closed-form bound through a linkage: the solver checks exactly
+        return
+    assert bound is not None  # the other booms' cylinders span one joint
     q = within_limits(boom, u)
     jc = boom.actuator_jacobian(q)
     rows = [k for k, a in enumerate(boom.actuators) if isinstance(a, Cylinder)]
@@ -37,6 +40,9 @@ def test_stroke_linearization_bound_holds(boom: breaker.Boom, u: np.ndarray, w: 
     exact = boom.strokes(q + dq)[rows]
     linear = (boom.strokes(q) + boom.actuator_jacobian(q) @ dq)[rows]
     bound = limit.linearization_bound(float(np.abs(dq).sum()))
+    if any(isinstance(a, Cylinder) and a.linkage is not None for a in boom.actuators):
+        assert bound is None  # no closed-form bound through a linkage: the solver checks exactly
+        return
     assert bound is not None
     assert np.abs(exact - linear).max() <= bound + 1e-12
 

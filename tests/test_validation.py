@@ -51,8 +51,8 @@ CASES = {
     "missing actuator for an actuated joint": (
         '<breaker:actuator name="breaker_cylinder" kind="cylinder" joint="breaker">',
         '<breaker:actuator name="breaker_cylinder" kind="cylinder" joint="tilt">',
-        "actuator 'breaker_cylinder'",
-        "already driven",
+        "joint 'breaker'",  # two actuators on tilt are allowed (twins); breaker has none
+        "no <breaker:actuator joint=...> drives it",
     ),
     "eye on a link that does not exist": (
         '<breaker:eye end="rod" link="arm"',
