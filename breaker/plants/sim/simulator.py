@@ -29,6 +29,7 @@ import pinocchio as pin
 
 from breaker.errors import InvalidParameter, PlantFault
 from breaker.model import Boom, Cylinder, RotaryMotor
+from breaker.model.actuator import forces_for_torques
 from breaker.model.hydraulics import Hydraulics, read_hydraulics
 from breaker.plants.plant import Plant
 from breaker.plants.sim.circuit import Circuit
@@ -119,7 +120,8 @@ class Simulator(Plant):
             isinstance(a, RotaryMotor) or (isinstance(a, Cylinder) and a.triangle is not None)
             for a in boom.actuators
         )
-        fast = closed_form and cfg.fast_path
+        # the scalar step needs one actuator per joint (twin cylinders take the matrix step)
+        fast = closed_form and cfg.fast_path and self.nm == n
         self.circuit = Circuit(boom, hyd, cfg, diagonal=fast)
         self.environment = env = Environment(cfg, hyd, rocks, self._rng, axis)  # draws break times
         self._sensors = Sensors(cfg, self._rng, list(boom.actuator_names), self.circuit.ps, self.circuit.pt)
@@ -153,7 +155,7 @@ class Simulator(Plant):
                 raise InvalidParameter("initial_pressures", mode, "'hold', 'tank' or (p1, p2)")
             low = pt if self.config.hold_low_pressure is None else self.config.hold_low_pressure
             g = pin.computeGeneralizedGravity(self.model, self.model.createData(), q)
-            f = np.linalg.solve(self.boom.actuator_jacobian(q).T, g)
+            f = forces_for_torques(self.boom.actuator_jacobian(q), g)  # twins share a joint's load
             a1, a2 = np.array(self.boom.area_1, dtype=float), np.array(self.boom.area_2, dtype=float)
             p1 = np.where(f >= 0.0, (f + a2 * low) / a1, low)
             p2 = np.where(f >= 0.0, low, (a1 * low - f) / a2)
