@@ -271,3 +271,55 @@ class RequestRefused(BreakerError):
 
 class VizError(BreakerError):
     """The preview cannot draw something: names what and why."""
+
+
+class CommissioningError(BreakerError):
+    """``breaker commission`` refused to start, or stopped with the valves neutral.
+
+    Attributes:
+        step: The step at fault (``"start pose"``, ``"valve lift_cylinder extend"``, ...).
+        reason: What is wrong and what is allowed.
+    """
+
+    def __init__(self, step: str, reason: str):
+        self.step = step
+        self.reason = reason
+        super().__init__(f"{step}: {reason}")
+
+
+class UnsafeStartPose(CommissioningError):
+    """The boom is not in a safe start pose: a joint (or stroke) outside the allowed range.
+
+    Attributes:
+        name: The joint (or actuator) at fault.
+        value: Its position (rad; m or rad of a motor shaft for a stroke).
+        lower: The lowest allowed value.
+        upper: The highest allowed value.
+    """
+
+    def __init__(self, name: str, value: float, lower: float, upper: float, what: str = "joint"):
+        self.name = name
+        self.value = float(value)
+        self.lower = float(lower)
+        self.upper = float(upper)
+        super().__init__(
+            "start pose", f"{what} '{name}' at {value:.4g}, a safe start needs it in [{lower:.4g}, {upper:.4g}]"
+        )
+
+
+class ImplausibleValue(CommissioningError):
+    """A measured or identified value lies outside physics (or the plausible band around it).
+
+    Attributes:
+        name: The value, e.g. ``"lift_cylinder overlap_extend"``.
+        value: What was found.
+        lower: The lowest allowed value.
+        upper: The highest allowed value.
+    """
+
+    def __init__(self, name: str, value: float, lower: float, upper: float):
+        self.name = name
+        self.value = float(value)
+        self.lower = float(lower)
+        self.upper = float(upper)
+        super().__init__("plausibility", f"{name} = {value:.4g} is outside [{lower:.4g}, {upper:.4g}]")

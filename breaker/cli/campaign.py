@@ -37,6 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--only", type=int, metavar="INDEX", help="run only this run index, serially (reproduce one row)")
     parser.add_argument("--max-time", type=float, default=400.0, help="simulated time limit per run (s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--commission", action="store_true",
+                        help="commission each drawn plant first (`breaker commission`); the controller gets the calibrated URDF")
 
 
 def _reproduce(args: argparse.Namespace) -> str:
@@ -45,6 +47,8 @@ def _reproduce(args: argparse.Namespace) -> str:
         parts += ["--site", args.site]
     if args.spec:
         parts += ["--spec", args.spec]
+    if args.commission:
+        parts += ["--commission"]
     parts += ["--seed", str(args.seed), "--max-time", f"{args.max_time:g}", "--only", "{index}",
               "--out", str(Path(args.out) / "run_{index}")]
     return " ".join(shlex.quote(p) if "{" not in p else p for p in parts)
@@ -82,17 +86,18 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     xml = boom.description.xml
     if args.only is not None:
-        task = make_tasks(xml, site, envelope, targets, 1, args.seed, args.max_time, indices=[args.only])[0]
+        task = make_tasks(xml, site, envelope, targets, 1, args.seed, args.max_time, indices=[args.only], commission=args.commission)[0]
         columns = columns_for(task)
         row = run_one(task)
         write_table([row], columns, out / "runs.csv")
         print(_row_text(row))
         return 0 if row.get("completed") is True else 1
-    tasks = make_tasks(xml, site, envelope, targets, args.runs, args.seed, args.max_time)
+    tasks = make_tasks(xml, site, envelope, targets, args.runs, args.seed, args.max_time, commission=args.commission)
     columns = columns_for(tasks[0])
     reproduce = _reproduce(args)
     extra: dict[str, Any] = {
         "boom": boom.name, "site": site.name, "spec": envelope.source, "seed": args.seed, "runs_requested": args.runs,
+        "commission": args.commission,
     }
 
     def checkpoint(rows: list[dict[str, Any]]) -> None:

@@ -50,6 +50,8 @@ class RunTask:
         envelope: The uncertainty envelope.
         targets: The cells to draw the target from.
         max_time_s: Simulated time limit of the run (s).
+        commission: Commission each drawn plant first (:mod:`breaker.runs.commission`, through
+            the run's sensors) and give the controller the calibrated URDF and sensor offsets.
     """
 
     index: int
@@ -59,6 +61,7 @@ class RunTask:
     envelope: Envelope
     targets: tuple[int, ...]
     max_time_s: float = 400.0
+    commission: bool = False
 
 
 class SensorModel:
@@ -196,9 +199,12 @@ def run_one(task: RunTask) -> dict[str, Any]:
         row.update({"sim_seed": drawn.sim_seed, "target": drawn.target})
         row.update({k: _cell(v) for k, v in drawn.values.items() if k != "target"})
         plant = Boom.from_xml(drawn.plant_xml)
+        controller, sensors = boom, drawn.sensors
+        if task.commission:
+            controller, sensors = _commissioned(boom, plant, task, drawn)
         record = run_target(
-            boom, task.site, drawn.target, seed=drawn.sim_seed, sim_config=drawn.sim_config, rock=drawn.rock,
-            max_time_s=task.max_time_s, plant_boom=plant, sensor_filter=drawn.sensors,
+            controller, task.site, drawn.target, seed=drawn.sim_seed, sim_config=drawn.sim_config, rock=drawn.rock,
+            max_time_s=task.max_time_s, plant_boom=plant, sensor_filter=sensors,
         )
         report = build_report(record)
     except Exception as err:  # a failed run is data, not the end of the campaign
@@ -215,6 +221,22 @@ def run_one(task: RunTask) -> dict[str, Any]:
     row["faults"] = "; ".join(report["faults"])
     row["error"] = ""
     return row
+
+
+def _commissioned(
+    boom: Boom, plant: Boom, task: RunTask, drawn: Drawn
+) -> tuple[Boom, Callable[[SensorSample], SensorSample]]:
+    """The controller's boom and sensor path after commissioning the drawn plant."""
+    from breaker.runs.commission import commission_simulated
+    from breaker.runs.commission_report import calibrated_urdf
+
+    s = drawn.sensors
+    result = commission_simulated(
+        boom, plant, task.site.grid_top_z_m, drawn.sim_config, SensorModel(s.p1_offset, s.p2_offset, s.delay_cycles),
+        seed=drawn.sim_seed + 1,
+    )
+    correction = result.sensor_correction()
+    return Boom.from_xml(calibrated_urdf(result)), lambda sample: correction(s(sample))
 
 
 def columns_for(task: RunTask) -> list[str]:
@@ -341,9 +363,9 @@ def _run_dask(
 
 def make_tasks(
     boom_xml: str, site: Site, envelope: Envelope, targets: Iterable[int], runs: int, seed: int,
-    max_time_s: float = 400.0, indices: Iterable[int] | None = None,
+    max_time_s: float = 400.0, indices: Iterable[int] | None = None, commission: bool = False,
 ) -> list[RunTask]:
     """The campaign's tasks (all ``runs``, or only ``indices``)."""
     cells = tuple(int(t) for t in targets)
     which = range(runs) if indices is None else indices
-    return [RunTask(int(i), int(seed), boom_xml, site, envelope, cells, max_time_s) for i in which]
+    return [RunTask(int(i), int(seed), boom_xml, site, envelope, cells, max_time_s, commission) for i in which]

@@ -1,0 +1,176 @@
+"""What ``breaker commission`` writes: the calibrated URDF and the report (JSON and text).
+
+The calibrated URDF is the nominal file with only what commissioning measured changed:
+
+* each ``<breaker:valve>``: ``overlap_extend`` and ``overlap_retract`` (a shared ``overlap``
+  replaced by the two), ``nominal_flow`` the geometric mean of the two sides' measured flows,
+  ``flow_gain_extend`` / ``flow_gain_retract`` each side's flow over it; edited in the text, so
+  every comment and all formatting stay;
+* the moving bodies' ``<inertial>`` and the friction's ``coulomb`` and ``viscous``, by
+  :func:`breaker.identification.urdf_with_inertials` (comments kept).
+
+Every reported value has its standard deviation and the nominal beside it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from breaker.errors import ModelError
+from breaker.identification import urdf_with_inertials
+from breaker.runs.commission import CommissionResult
+from breaker.runs.commission_steps import ValveMeasurement
+
+
+def _set_attr(tag: str, name: str, value: float) -> str:
+    text = f'{name}="{value:.6g}"'
+    pattern = re.compile(rf'(\s){re.escape(name)}="[^"]*"')
+    if pattern.search(tag):
+        return pattern.sub(lambda m: m.group(1) + text, tag, count=1)
+    return re.sub(r"\s*/>$", f" {text}/>", tag)
+
+
+def _drop_attr(tag: str, name: str) -> str:
+    return re.sub(rf'\s{re.escape(name)}="[^"]*"', "", tag)
+
+
+def valves_urdf(xml: str, valves: tuple[ValveMeasurement, ...]) -> str:
+    """The URDF text with the measured valves written into each ``<breaker:valve>``.
+
+    Raises:
+        ModelError: An actuator measured has no ``<breaker:valve>`` in the text.
+    """
+    by_actuator: dict[str, dict[str, ValveMeasurement]] = {}
+    for m in valves:
+        by_actuator.setdefault(m.actuator, {})[m.direction] = m
+    out = xml
+    for name, sides in by_actuator.items():
+        block = re.search(
+            rf'<breaker:actuator\s[^>]*name="{re.escape(name)}"[^>]*>.*?</breaker:actuator>', out, flags=re.S
+        )
+        tag = None if block is None else re.search(r"<breaker:valve\b[^>]*/>", block.group(0), flags=re.S)
+        if block is None or tag is None:
+            raise ModelError(f"actuator '{name}'", None, "no <breaker:valve .../> to calibrate")
+        new = tag.group(0)
+        if "extend" in sides and "retract" in sides:
+            new = _drop_attr(new, "overlap")
+            q_ext, q_ret = sides["extend"].flow, sides["retract"].flow
+            qn = math.sqrt(q_ext * q_ret)
+            new = _set_attr(new, "nominal_flow", qn)
+            new = _drop_attr(new, "flow_gain")
+            new = _set_attr(new, "flow_gain_extend", q_ext / qn)
+            new = _set_attr(new, "flow_gain_retract", q_ret / qn)
+        for direction, m in sides.items():
+            new = _set_attr(new, f"overlap_{direction}", m.overlap)
+        start = block.start() + tag.start()
+        out = out[:start] + new + out[start + len(tag.group(0)):]
+    return out
+
+
+def calibrated_urdf(result: CommissionResult) -> str:
+    """The calibrated URDF text: measured valves, identified inertials and friction."""
+    ident = result.identification
+    return urdf_with_inertials(result.calibrated_valves, ident.bodies, ident.friction)
+
+
+def report_data(result: CommissionResult) -> dict[str, Any]:
+    """The report as JSON-ready data: each value with its standard deviation and the nominal."""
+    nominal = result.nominal
+    hyd = nominal.hydraulics
+    valves = []
+    for m in result.valves:
+        v = hyd.actuator(m.actuator).valve
+        valves.append({
+            "actuator": m.actuator, "direction": m.direction,
+            "overlap": m.overlap, "overlap_std": m.overlap_std,
+            "overlap_nominal": v.overlap_extend if m.direction == "extend" else v.overlap_retract,
+            "flow_m3_s": m.flow, "flow_std_m3_s": m.flow_std, "flow_nominal_m3_s": v.nominal_flow,
+            "threshold": m.threshold, "excursion": m.excursion,
+            "steps": [{"spool": u, "speed": s, "p_in_pa": p} for u, s, p in zip(m.spool, m.speed, m.p_in, strict=True)],
+        })
+    model = nominal.model
+    bodies = [
+        {"joint": b.joint, "mass_kg": b.mass, "mass_nominal_kg": float(model.inertias[model.getJointId(b.joint)].mass),
+         "com_m": [float(x) for x in b.com]}
+        for b in result.identification.bodies
+    ]
+    friction = [
+        {"actuator": f.actuator, "coulomb": f.coulomb, "coulomb_std": float(f.std[0]),
+         "coulomb_nominal": a.friction.coulomb, "viscous": f.viscous, "viscous_std": float(f.std[1]),
+         "viscous_nominal": a.friction.viscous}
+        for f, a in zip(result.identification.friction, hyd.actuators, strict=True)
+    ]
+    corr = result.sensor_correction()
+    offsets = [
+        {"actuator": name, "force_offset": float(f), "force_offset_std": float(s), "force_offset_nominal": 0.0,
+         "p1_offset_pa": float(o1), "p1_offset_std_pa": float(s / a1), "rest_friction": float(r)}
+        for name, f, s, o1, a1, r in zip(
+            nominal.actuator_names, result.force_offset, result.force_offset_std, corr.p1_offset,
+            np.asarray(nominal.area_1), result.rest_friction, strict=True,
+        )
+    ]
+    ident = result.identification
+    return {
+        "boom": nominal.name,
+        "rest": {"q_rad": result.rest.q.tolist(), "p1_pa": result.rest.p1.tolist(), "p2_pa": result.rest.p2.tolist(),
+                 "noise_pa": result.rest.noise_pa, "motion_rad": result.rest.motion_rad},
+        "valves": valves,
+        "bodies": bodies,
+        "friction": friction,
+        "sensor_offsets": offsets,
+        "identification": {"rows": ident.rows, "condition_number": ident.condition_number,
+                           "residual_rms": ident.residual_rms.tolist(), "skipped": list(ident.skipped)},
+    }
+
+
+def report_text(data: dict[str, Any]) -> str:
+    """The report as text, one table per step."""
+    lines = [f"commissioning of {data['boom']}", "",
+             f"rest: pressure noise {data['rest']['noise_pa']:.3g} Pa, motion {data['rest']['motion_rad']:.2g} rad", "",
+             f"{'valve':<18}{'side':<8}{'overlap':>9}{'std':>8}{'nominal':>9}{'flow m3/s':>12}{'std':>10}{'nominal':>11}"]
+    for v in data["valves"]:
+        lines.append(
+            f"{v['actuator']:<18}{v['direction']:<8}{v['overlap']:>9.4f}{v['overlap_std']:>8.4f}{v['overlap_nominal']:>9.4f}"
+            f"{v['flow_m3_s']:>12.4e}{v['flow_std_m3_s']:>10.2e}{v['flow_nominal_m3_s']:>11.4e}"
+        )
+    lines += ["", f"{'body of joint':<18}{'mass kg':>10}{'nominal':>10}"]
+    for b in data["bodies"]:
+        lines.append(f"{b['joint']:<18}{b['mass_kg']:>10.2f}{b['mass_nominal_kg']:>10.2f}")
+    lines += ["", f"{'actuator':<18}{'coulomb':>10}{'std':>9}{'nominal':>10}{'viscous':>11}{'std':>9}{'nominal':>10}"]
+    for f in data["friction"]:
+        lines.append(
+            f"{f['actuator']:<18}{f['coulomb']:>10.4g}{f['coulomb_std']:>9.2g}{f['coulomb_nominal']:>10.4g}"
+            f"{f['viscous']:>11.4g}{f['viscous_std']:>9.2g}{f['viscous_nominal']:>10.4g}"
+        )
+    lines += ["", "pressure sensor offsets (identified as one constant force per actuator, o1 A1 - o2 A2):",
+              f"{'actuator':<18}{'force':>11}{'std':>9}{'nominal':>9}{'as p1 Pa':>11}{'rest friction':>15}"]
+    for o in data["sensor_offsets"]:
+        lines.append(
+            f"{o['actuator']:<18}{o['force_offset']:>11.4g}{o['force_offset_std']:>9.2g}{0.0:>9.3g}"
+            f"{o['p1_offset_pa']:>11.4g}{o['rest_friction']:>15.4g}"
+        )
+    ident = data["identification"]
+    lines += ["", f"identification: {ident['rows']} rows, condition number {ident['condition_number']:.4g}"]
+    return "\n".join(lines)
+
+
+def write_outputs(result: CommissionResult, out: str | Path) -> dict[str, Path]:
+    """Write ``<boom>_commissioned.urdf``, ``commission.json`` and ``commission.txt`` into ``out``."""
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    data = report_data(result)
+    paths = {
+        "urdf": folder / f"{result.nominal.name}_commissioned.urdf",
+        "json": folder / "commission.json",
+        "text": folder / "commission.txt",
+    }
+    paths["urdf"].write_text(calibrated_urdf(result), encoding="utf-8")
+    paths["json"].write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    paths["text"].write_text(report_text(data) + "\n", encoding="utf-8")
+    return paths
