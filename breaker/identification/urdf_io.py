@@ -1,8 +1,8 @@
 """Writing identified parameters back: a URDF with new inertials, and a friction file.
 
 The URDF is the input file with only the ``<inertial>`` of each moving body replaced (mass,
-centre of mass, inertia about it in the link frame); comments and every ``breaker:`` element
-stay, so the file loads wherever the original does. Where ``friction`` is given, the
+centre of mass, inertia about it in the link frame); comments (the header before the root
+element too) and every ``breaker:`` element stay, so the file loads wherever the original does. Where ``friction`` is given, the
 ``coulomb`` and ``viscous`` attributes of each actuator's existing ``<breaker:friction>`` are
 set to the identified means (``static`` is raised to at least ``coulomb``); the full estimate, both
 directions and standard deviations, goes to a TOML file beside it. A body that Pinocchio
@@ -12,6 +12,7 @@ moving joint's child link and the other links lose their ``<inertial>``.
 
 from __future__ import annotations
 
+import re
 import shutil
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
@@ -95,7 +96,14 @@ def urdf_with_inertials(
             static = float(el.get("static", "0") or 0.0)
             if static < est.coulomb:
                 el.set("static", _fmt(est.coulomb))
-    return ET.tostring(root, encoding="unicode", xml_declaration=True)
+    # the comments before the root element (the file's header) are not in the tree: kept as text
+    head = re.match(r"\s*(?:<\?xml[^>]*\?>)?(.*?)(?=<robot\b)", boom.description.xml, flags=re.S)
+    prolog = head.group(1).strip() if head is not None else ""
+    text = ET.tostring(root, encoding="unicode", xml_declaration=True)
+    if prolog:
+        decl, _, rest = text.partition("\n")
+        text = f"{decl}\n{prolog}\n{rest}"
+    return text
 
 
 def friction_toml(friction: Sequence[FrictionEstimate], boom_name: str) -> str:

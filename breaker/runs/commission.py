@@ -191,7 +191,9 @@ def with_valves(nominal: Boom, valves: tuple[ValveMeasurement, ...]) -> Boom:
     """The nominal boom with the measured valves (URDF text edited, comments kept)."""
     from breaker.runs.commission_report import valves_urdf
 
-    return Boom.from_xml(valves_urdf(nominal.description.xml, valves))
+    calibrated = Boom.from_xml(valves_urdf(nominal.description.xml, valves))
+    # the nominal file's place: files it names relative to itself (the CAN database) resolve
+    return Boom(replace(calibrated.description, path=nominal.description.path))
 
 
 def commission(

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from breaker.errors import ModelError
-from breaker.identification import urdf_with_inertials
+from breaker.identification import urdf_with_inertials, write_results
 from breaker.runs.commission import CommissionResult
 from breaker.runs.commission_steps import ValveMeasurement
 
@@ -161,16 +162,19 @@ def report_text(data: dict[str, Any]) -> str:
 
 
 def write_outputs(result: CommissionResult, out: str | Path) -> dict[str, Path]:
-    """Write ``<boom>_commissioned.urdf``, ``commission.json`` and ``commission.txt`` into ``out``."""
+    """Write ``<boom>_commissioned.urdf`` (with the files it names relative to itself, and the
+    identification's ``<boom>_friction.toml``), ``commission.json`` and ``commission.txt`` into ``out``."""
     folder = Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
+    ident = result.identification
+    written = write_results(result.calibrated_valves, ident.bodies, ident.friction, folder)
     data = report_data(result)
     paths = {
         "urdf": folder / f"{result.nominal.name}_commissioned.urdf",
+        "friction": written["friction"],
         "json": folder / "commission.json",
         "text": folder / "commission.txt",
     }
-    paths["urdf"].write_text(calibrated_urdf(result), encoding="utf-8")
+    os.replace(written["urdf"], paths["urdf"])
     paths["json"].write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
     paths["text"].write_text(report_text(data) + "\n", encoding="utf-8")
     return paths
