@@ -199,7 +199,8 @@ def run_one(task: RunTask) -> dict[str, Any]:
         row.update({"sim_seed": drawn.sim_seed, "target": drawn.target})
         row.update({k: _cell(v) for k, v in drawn.values.items() if k != "target"})
         plant = Boom.from_xml(drawn.plant_xml)
-        controller, sensors = boom, drawn.sensors
+        controller = boom
+        sensors: Callable[[SensorSample], SensorSample] = drawn.sensors
         if task.commission:
             controller, sensors = _commissioned(boom, plant, task, drawn)
         record = run_target(

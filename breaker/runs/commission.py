@@ -55,8 +55,8 @@ from breaker.signals import Command, SensorSample
 __all__ = [
     "CommissionResult",
     "CommissionSettings",
-    "SensorCorrection",
     "SensedPlant",
+    "SensorCorrection",
     "check_start_pose",
     "commission",
     "commission_simulated",
@@ -230,8 +230,8 @@ def commission(
         for k, name in enumerate(nominal.actuator_names):
             # first towards the side with more room: the second side then travels back
             c = nominal.strokes(np.asarray(drv.sample.q, float))[k]
-            first = 1 if nominal.c_upper[k] - c >= c - nominal.c_lower[k] else -1
-            for sign in (first, -first):
+            side = 1 if nominal.c_upper[k] - c >= c - nominal.c_lower[k] else -1
+            for sign in (side, -side):
                 say(f"valve {name} {'extend' if sign > 0 else 'retract'}")
                 m = valve_test(drv, k, sign, settings)
                 check_valve(nominal, m, settings)
