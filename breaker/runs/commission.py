@@ -160,6 +160,27 @@ def _excitation(xml: str, settings: CommissionSettings) -> FourierTrajectory:
     ).trajectory
 
 
+def first_side(boom: Boom, q: np.ndarray, k: int, settings: CommissionSettings) -> int:
+    """Which side of valve ``k`` to test first (+1 extend, -1 retract); the second travels back.
+
+    The side that lifts the tool away from the grid, where its stroke has the room a test may
+    use; else (or for a joint that does not move the tool up or down) the side with more room.
+    """
+    c = boom.strokes(q)[k]
+    room_up, room_down = boom.c_upper[k] - c, c - boom.c_lower[k]
+    by_room = 1 if room_up >= room_down else -1
+    j = boom.joint_names.index(boom.actuators[k].joint)
+    dq = np.zeros(boom.nq)
+    dq[j] = 1e-4
+    dz = float(boom.tool_position(q + dq)[2] - boom.tool_position(q - dq)[2]) / 2e-4  # m/rad
+    dc = float(boom.state(q).J_c[k, j])
+    if abs(dz) < 0.05 or dc == 0.0:
+        return by_room
+    lifting = 1 if dz / dc > 0.0 else -1
+    need = settings.max_excursion * (boom.c_upper[k] - boom.c_lower[k])
+    return lifting if (room_up if lifting > 0 else room_down) >= need else by_room
+
+
 def start_pose(boom: Boom, settings: CommissionSettings | None = None) -> np.ndarray:
     """A safe start pose for ``boom``: where the identification excitation starts, far from the
     limits (joint angles, rad). On the simulator commissioning starts here; on the machine the
@@ -228,9 +249,7 @@ def commission(
         rest = measure_rest(drv, settings)
         valves: list[ValveMeasurement] = []
         for k, name in enumerate(nominal.actuator_names):
-            # first towards the side with more room: the second side then travels back
-            c = nominal.strokes(np.asarray(drv.sample.q, float))[k]
-            side = 1 if nominal.c_upper[k] - c >= c - nominal.c_lower[k] else -1
+            side = first_side(nominal, np.asarray(drv.sample.q, float), k, settings)
             for sign in (side, -side):
                 say(f"valve {name} {'extend' if sign > 0 else 'retract'}")
                 m = valve_test(drv, k, sign, settings)

@@ -50,7 +50,7 @@ class CommissionSettings:
         ramp_max: Largest spool the ramp reaches before the valve counts as dead.
         detect_rad: Joint motion that counts as "the stroke moves" (rad).
         step_offsets: Spool steps above the threshold (fractions of travel); the steps end early, after
-            three, once the stroke has used half of ``max_excursion``.
+            three, where the next could take the stroke past half of ``max_excursion``.
         step_s: Time each step is held (s).
         measure_s: Final part of each step the steady speed is measured over (s).
         max_excursion: Largest stroke excursion of one valve test, a fraction of the range.
@@ -84,7 +84,7 @@ class CommissionSettings:
     step_offsets: tuple[float, ...] = (0.01, 0.03, 0.05, 0.08, 0.12)
     step_s: float = 1.0
     measure_s: float = 0.5
-    max_excursion: float = 0.25
+    max_excursion: float = 0.2
     min_dp_pa: float = 5.0e5
     overlap_band: float = 0.3
     flow_ratio: float = 3.0
@@ -399,8 +399,9 @@ def valve_test(drv: Driver, k: int, sign: int, settings: CommissionSettings) -> 
         p_ins.append(float(np.mean([(r.p1 if sign > 0 else r.p2)[k] for r in rows])))
         p_outs.append(float(np.mean([(r.p2 if sign > 0 else r.p1)[k] for r in rows])))
         supplies.append(float(np.mean([r.extra.get("supply_pressure_pa", hyd.supply_pressure) for r in rows])))
-        if len(spools) >= 3 and excursion > 0.5 * settings.max_excursion * span:
-            break  # a fast side: enough steps for the line, and room kept
+        # a fast side: once the line has three points, no step that could use up the room
+        if len(spools) >= 3 and excursion + 2.0 * abs(speeds[-1]) * settings.step_s > 0.5 * settings.max_excursion * span:
+            break
     drv.hold(settings.settle_s)
     # 3. the valve law through the steps
     area_out = float(boom.area_2[k] if sign > 0 else boom.area_1[k])
