@@ -51,8 +51,11 @@ class CommissionSettings:
         detect_rad: Joint motion that counts as "the stroke moves" (rad).
         step_offsets: Spool steps above the threshold (fractions of travel); the steps end early, after
             three, where the next could take the stroke past half of ``max_excursion``.
-        step_s: Time each step is held (s).
-        measure_s: Final part of each step the steady speed is measured over (s).
+        step_s: Least time each step is held (s).
+        measure_s: Window the steady speed is measured over (s): a step is held on, window by
+            window, until two consecutive windows' speeds agree within ``steady_tolerance``.
+        step_max_s: Longest time a step is held (s).
+        steady_tolerance: Relative speed difference of two windows that counts as steady.
         max_excursion: Largest stroke excursion of one valve test, a fraction of the range.
         min_dp_pa: Floor of the metering-edge drop in the orifice law (Pa).
         overlap_band: Largest plausible overlap difference from the nominal (fraction of travel).
@@ -84,6 +87,8 @@ class CommissionSettings:
     step_offsets: tuple[float, ...] = (0.01, 0.03, 0.05, 0.08, 0.12)
     step_s: float = 1.0
     measure_s: float = 0.5
+    step_max_s: float = 4.0
+    steady_tolerance: float = 0.02
     max_excursion: float = 0.2
     min_dp_pa: float = 5.0e5
     overlap_band: float = 0.3
@@ -110,8 +115,10 @@ class CommissionSettings:
                 raise InvalidParameter(name, v, "finite and positive")
         if not 0.0 < self.ramp_max < 1.0:
             raise InvalidParameter("ramp_max", self.ramp_max, "in (0, 1) (fraction of spool travel)")
-        if not self.measure_s < self.step_s:
-            raise InvalidParameter("measure_s", self.measure_s, f"shorter than step_s {self.step_s:g} s")
+        if not self.measure_s < self.step_s <= self.step_max_s:
+            raise InvalidParameter("measure_s", self.measure_s, f"shorter than step_s {self.step_s:g} s (<= step_max_s)")
+        if not 0.0 < self.steady_tolerance < 1.0:
+            raise InvalidParameter("steady_tolerance", self.steady_tolerance, "in (0, 1)")
         if len(self.step_offsets) < 3 or any(not 0.0 <= s < 0.5 for s in self.step_offsets):
             raise InvalidParameter("step_offsets", self.step_offsets, "three or more spool steps in [0, 0.5)")
         if not 0.0 < self.max_excursion <= 1.0:
@@ -387,20 +394,35 @@ def valve_test(drv: Driver, k: int, sign: int, settings: CommissionSettings) -> 
     threshold = u
     # 2. the steps: steady speed and both chambers' pressures
     spools, speeds, p_ins, p_outs, supplies = [], [], [], [], []
-    n_step = round(settings.step_s / dt)
     n_meas = round(settings.measure_s / dt)
-    for offset in settings.step_offsets:
-        u_step = min(threshold + offset, 1.0)
-        rows = [drive(u_step) for _ in range(n_step)][-n_meas:]
+
+    def window_speed(rows: list[SensorSample]) -> float:
         tt = np.array([r.time for r in rows])
         cc = np.array([boom.strokes(np.asarray(r.q, float))[k] for r in rows])
+        return float(np.polyfit(tt - tt[0], cc, 1)[0])
+
+    for offset in settings.step_offsets:
+        u_step = min(threshold + offset, 1.0)
+        # held for step_s, then window by window until two windows agree (a heavy slew
+        # accelerates for seconds), at most step_max_s
+        rows = [drive(u_step) for _ in range(round((settings.step_s - settings.measure_s) / dt))]
+        last = [drive(u_step) for _ in range(n_meas)]
+        held = settings.step_s
+        while held < settings.step_max_s:
+            more = [drive(u_step) for _ in range(n_meas)]
+            held += settings.measure_s
+            v0, v1 = window_speed(last), window_speed(more)
+            rows, last = rows + last, more
+            if abs(v1 - v0) <= settings.steady_tolerance * abs(v1):
+                break
+        rows = last
         spools.append(u_step)
-        speeds.append(float(np.polyfit(tt - tt[0], cc, 1)[0]))
+        speeds.append(window_speed(rows))
         p_ins.append(float(np.mean([(r.p1 if sign > 0 else r.p2)[k] for r in rows])))
         p_outs.append(float(np.mean([(r.p2 if sign > 0 else r.p1)[k] for r in rows])))
         supplies.append(float(np.mean([r.extra.get("supply_pressure_pa", hyd.supply_pressure) for r in rows])))
         # a fast side: once the line has three points, no step that could use up the room
-        if len(spools) >= 3 and excursion + 2.0 * abs(speeds[-1]) * settings.step_s > 0.5 * settings.max_excursion * span:
+        if len(spools) >= 3 and excursion + 2.0 * abs(speeds[-1]) * settings.step_s > 0.8 * settings.max_excursion * span:
             break
     drv.hold(settings.settle_s)
     # 3. the valve law through the steps
