@@ -3,7 +3,8 @@
 Per actuator: ``v = K / (tau s + 1) (c_ref - c) + k_ff c_dot_ref + K_i int (c_ref - c) dt`` (stroke
 units per s), then the valve's inverse overlap model turns ``v`` into a spool set-point,
 saturated. The integral term (off unless ``integral_gain`` > 0) runs only while the caller says so
-(``integrate``), its output clamped to ``integral_limit``: it works off the static error an
+(``integrate``) and holds its value otherwise (no reset between phases: the hand-over is
+bumpless), its output clamped per actuator to ``integral_limit``: it works off the static error an
 overlap larger than the compensation assumes leaves (a small demand that stays in the deadband).
 """
 
@@ -26,7 +27,8 @@ class ActuatorController:
         feedforward: Velocity feedforward weight (0 = pure feedback, 1 = full).
         method: Discretisation method of the filter.
         integral_gain: Integral gain K_i on the stroke error (1/s^2); 0 for none.
-        integral_limit: Largest magnitude of the integral term (stroke units per s).
+        integral_limit: Largest magnitude of the integral term (stroke units per s), one value
+            or one per actuator.
     """
 
     def __init__(
@@ -37,7 +39,7 @@ class ActuatorController:
         feedforward: float = 1.0,
         method: str = "bilinear",
         integral_gain: float = 0.0,
-        integral_limit: float = 0.0,
+        integral_limit: float | np.ndarray = 0.0,
     ):
         if len(gains.gain) != len(valves.valves):
             raise InvalidParameter("gains", gains.gain, f"one per valve ({len(valves.valves)})")
@@ -45,12 +47,15 @@ class ActuatorController:
             raise InvalidParameter("feedforward", feedforward, "in [0, 2]")
         if not (np.isfinite(integral_gain) and integral_gain >= 0.0):
             raise InvalidParameter("integral_gain", integral_gain, "finite and non-negative (1/s^2)")
-        if not (np.isfinite(integral_limit) and integral_limit >= 0.0):
-            raise InvalidParameter("integral_limit", integral_limit, "finite and non-negative (per s)")
+        limit = np.asarray(integral_limit, float)
+        if limit.ndim == 0:
+            limit = np.full(len(gains.gain), float(limit))
+        if limit.shape != (len(gains.gain),) or not (np.isfinite(limit).all() and (limit >= 0.0).all()):
+            raise InvalidParameter("integral_limit", integral_limit, "finite and non-negative (per s), one or one per actuator")
         self.filter = FilteredP(gains, dt, method)
         self.dt = float(dt)
         self.integral_gain = float(integral_gain)
-        self.integral_limit = float(integral_limit)
+        self.integral_limit = limit
         self.integral = np.zeros(len(gains.gain))
         self.valves = valves
         self.feedforward = float(feedforward)

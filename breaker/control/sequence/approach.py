@@ -71,7 +71,6 @@ class Approach:
         work.z_stop = ctx.site.floor_z_m
         refs.impedance_on = True
         ctx.parts.impedance.reset()
-        ctx.parts.actuator.reset_integral()
         ctx.force_ref = 0.0
         refs.xd0 = np.zeros(4)
         ctx.reset_ik()

@@ -164,7 +164,8 @@ def assemble(
         gains=gains,
         valves=valves,
         actuator=ActuatorController(
-            gains, valves, cfg.dt, cfg.feedforward, integral_gain=cfg.integral_gain, integral_limit=cfg.integral_limit
+            gains, valves, cfg.dt, cfg.feedforward, integral_gain=cfg.integral_gain,
+            integral_limit=cfg.integral_limit_fraction * np.minimum(*valves.max_velocity()),
         ),
         estimator=ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz),
         detection=DetectionFilter(cfg.detection_cutoff_hz, cfg.dt),

@@ -22,7 +22,7 @@ from breaker.control.sequence.config import SequenceConfig
 from breaker.control.sequence.context import SequenceContext
 from breaker.control.sequence.operator import Operator
 from breaker.control.sequence.phase import Phase
-from breaker.control.sequence.phases import PHASES, enter
+from breaker.control.sequence.phases import INTEGRATING, PHASES, enter
 from breaker.control.sequence.result import CycleLog, TargetResult
 from breaker.errors import BreakerError, ControlError, UnreachableTarget
 from breaker.kinematics.closed_form import VERTICAL_PITCH
@@ -285,8 +285,8 @@ class BreakingSequence:
                 self._fault(f"tracking error {e_track:.3f} m above {limit} m")
                 return self._neutral(n)
         e_q = refs.q_ref - q
-        spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=ctx.integrate)
-        ctx.integrate = False
+        integrate = ctx.phase in INTEGRATING
+        spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=integrate)
         if not np.isfinite(spool).all():
             self._fault("non-finite valve command")
             return self._neutral(n)

@@ -58,14 +58,26 @@ class SequenceConfig:
             below where it met the rock (m), or ...
         break_speed_m_s: ... descending faster than this (m/s), once the feed force was
             established (before, a fast descent is the tool coming back from a bounce).
-        integral_gain: Integral gain of the actuator loop on the stroke error while settling
-            above the cell (1/s^2), against the static error of a valve overlap larger than the
-            compensation assumes; 0 for none. Reset when the approach starts. Off by default:
-            in the 40-run campaign (seed 0) a gain of 1 cut the median static error from 5.8 to
-            3.6 cm but the reset at the approach start disturbed the pressures the tare was
-            taken from (a false contact in the air).
-        integral_limit: Largest magnitude of that integral term (stroke units per s: m/s for a
-            cylinder, rad/s for a rotary actuator).
+        hammer_on_fraction: After contact the hammer stays off while the force reference ramps;
+            it starts once the estimate reaches this fraction of the feed force with the tool
+            held (1): a hammer run at a lower feed bounces off the rock (blank firing).
+        feed_timeout_s: A feed force that has not reached ``hammer_on_fraction`` this long after
+            contact ends the target (``"no_feed"``) with the hammer never on (s).
+        reapproach_drop_m: Before the hammer runs, a tool more than this below its contact point
+            met no rock (a stiff rock gives far less under the feed force): the contact is
+            withdrawn and the descent resumes (m).
+        max_reapproaches: Withdrawn contacts allowed per target; one more ends it as
+            ``"no_contact"``.
+        integral_gain: Integral gain of the actuator loop on the stroke error (1/s^2), against
+            the static error of a valve overlap larger than the compensation assumes; 0 for
+            none. It integrates in the slow phases near the cell (settle, approach, hammering,
+            stop), holds its value in the others and is never reset between phases (a bumpless
+            hand-over: a reset at the approach start once disturbed the pressures the tare was
+            taken from); the safe hold clears it.
+        integral_limit_fraction: Largest magnitude of that integral term as a fraction of the
+            actuator's full-opening speed (the slower direction's) (1): it must reach past the
+            overlap uncertainty (an overlap 0.05 of travel wider needs about 0.05 / (1 -
+            overlap) of the full opening).
         precontact_margin_m: The descent slows to the site's approach speed this far above the
             expected rock top (m), so rocks up to this much taller are met at approach speed.
         precontact_band_m: Above the pre-contact height by more than this, the descent may go
@@ -121,8 +133,12 @@ class SequenceConfig:
     contact_stop_ratio: float = 0.5
     break_drop_m: float = 0.003
     break_speed_m_s: float = 0.05
-    integral_gain: float = 0.0
-    integral_limit: float = 0.01
+    hammer_on_fraction: float = 0.5
+    feed_timeout_s: float = 4.0
+    reapproach_drop_m: float = 0.01
+    max_reapproaches: int = 2
+    integral_gain: float = 1.0
+    integral_limit_fraction: float = 0.1
     precontact_margin_m: float = 0.25
     precontact_band_m: float = 0.02
     ik_floor_offset_m: float = 0.01
@@ -146,20 +162,26 @@ class SequenceConfig:
             "dt", "gain_scale", "impedance_stiffness", "impedance_frequency", "impedance_damping_ratio",
             "environment_stiffness", "force_cutoff_hz", "detection_cutoff_hz", "settle_s", "force_ramp_s",
             "stop_s", "cartesian_accel_m_s2", "min_move_s", "max_tracking_error_m", "pose_tolerance_rad",
-            "tare_window_s", "tare_warn_fraction", "break_drop_m", "break_speed_m_s",
+            "tare_window_s", "tare_warn_fraction", "break_drop_m", "break_speed_m_s", "feed_timeout_s",
+            "reapproach_drop_m",
         )
         for name in positive:
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
-        for name in ("feedforward", "environment_damping", "integral_gain", "integral_limit", "precontact_margin_m", "precontact_band_m",
+        for name in ("feedforward", "environment_damping", "integral_gain", "precontact_margin_m", "precontact_band_m",
                      "ik_floor_offset_m", "joint_limit_margin_rad"):
             _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
-        for name in ("contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction"):
+        for name in ("contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction",
+                     "hammer_on_fraction"):
             _check(name, getattr(self, name), lambda v: 0.0 < v < 1.0, "in (0, 1)")
+        _check("integral_limit_fraction", self.integral_limit_fraction, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         _check("contact_stop_ratio", self.contact_stop_ratio, lambda v: 0.0 < v < 1.0, "in (0, 1)")
         _check("speed_cutoff_hz", self.speed_cutoff_hz, lambda v: 0.0 < v < 0.5 / self.dt, "positive, below Nyquist (Hz)")
         if self.tare_window_s > self.settle_s:
             raise InvalidParameter("tare_window_s", self.tare_window_s, f"at most settle_s = {self.settle_s:g} s")
         _check("joint_speed_fraction", self.joint_speed_fraction, lambda v: 0.0 < v <= 1.0, "in (0, 1]")
+        m = self.max_reapproaches
+        if isinstance(m, bool) or not isinstance(m, int) or m < 0:
+            raise InvalidParameter("max_reapproaches", m, "an integer >= 0")
         for name in ("contact_on_samples", "contact_off_samples", "path_check_samples", "plan_check_samples"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:

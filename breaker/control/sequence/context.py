@@ -82,7 +82,10 @@ class Work:
         cell_x: The cell's travel point above it: x, y, z (m), pitch (rad).
         descent_v: Current descent speed of the approach (m/s, positive down).
         z_stop: Lowest nominal height of the approach (m).
+        contact_t0: Time contact was detected (s).
         hammer_t0: Time the hammer started (s).
+        hammer_started: The hammer runs (the rock held the feed force).
+        reapproaches: Contacts withdrawn for this target (the descent resumed).
         ramp_from: Force the reference ramps from at contact (N).
         feed_established: The feed force has been reached once.
         contact_z: Measured tool height at the detected contact (m): the nominal of the hammering.
@@ -93,7 +96,10 @@ class Work:
     cell_x: np.ndarray = field(default_factory=lambda: np.zeros(4))
     descent_v: float = 0.0
     z_stop: float = 0.0
+    contact_t0: float = 0.0
     hammer_t0: float = 0.0
+    hammer_started: bool = False
+    reapproaches: int = 0
     ramp_from: float = 0.0
     feed_established: bool = False
     contact_z: float = 0.0
@@ -131,8 +137,6 @@ class SequenceContext:
         self.force_ref = 0.0
         self.detection_force = 0.0
         self.tool_vz = 0.0  # measured vertical tool speed (m/s, positive up)
-        #: the actuator loop's integral term runs this cycle (a phase sets it; cleared after use)
-        self.integrate = False
         self.faults: list[str] = []
         self.events: list[tuple[float, str]] = []
         self.target: int | None = None

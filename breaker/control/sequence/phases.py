@@ -137,6 +137,7 @@ class MoveAbove:
         ctx.result = TargetResult(target, t)
         ctx.results.append(ctx.result)
         ctx.work.cell_x = plan_target(ctx, target)
+        ctx.work.reapproaches = 0
         ctx.parts.detector.reset()
         ctx.parts.tare.start()
         ctx.cartesian_move(t, ctx.work.cell_x, fixed_time=True)
@@ -161,7 +162,6 @@ class Settle(_Still):
         if t - ctx.phase_t0 >= cfg.settle_s - cfg.tare_window_s:
             tare.add(ctx.parts.estimator.raw)
         if t - ctx.phase_t0 < cfg.settle_s:
-            ctx.integrate = True
             return None
         _fix_tare(ctx)
         if ctx.result is not None:
@@ -187,36 +187,48 @@ def _fix_tare(ctx: SequenceContext) -> None:
 
 
 class Hammer:
-    """Contact: the hammer runs, the force reference ramps to the feed force, until the break."""
+    """Contact: the force reference ramps to the feed force with the hammer off; the hammer starts
+    once the rock holds the feed (the estimate up, the tool not going down) and runs until the
+    break.
+
+    The hammer never runs without that evidence: a tool that keeps going down under the rising
+    force reference met no rock (the descent resumes, a re-approach), and a force that does not
+    build up within ``feed_timeout_s`` ends the target as ``"no_feed"`` with the hammer never on.
+    """
 
     phase = Phase.HAMMER
-    successors = (Phase.STOP,)
+    successors = (Phase.STOP, Phase.APPROACH)
 
     def enter(self, ctx: SequenceContext, t: float) -> None:
-        """Hammer on; the nominal stops where the rock is."""
+        """The nominal stops where the rock is; the force reference starts its ramp."""
         state = ctx.cycle_state()
         refs, work = ctx.refs, ctx.work
-        ctx.hammer_on = True
-        if ctx.result is not None:
+        ctx.hammer_on = False
+        if ctx.result is not None and ctx.result.contact_at is None:
             ctx.result.contact_at = t
         refs.x0 = refs.x0.copy()
         refs.x0[2] = work.contact_z = float(state.tool_position[2])
         refs.xd0 = np.zeros(4)
         work.descent_v = 0.0
-        work.hammer_t0 = t
+        work.contact_t0 = work.hammer_t0 = t
         work.ramp_from = max(float(ctx.force[2]), 0.0)
         work.feed_established = False
-        ctx.event(f"contact at z = {state.tool_position[2]:.3f} m: hammer on")
+        work.hammer_started = False
+        ctx.event(f"contact at z = {state.tool_position[2]:.3f} m: feed force ramp, hammer off")
 
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
-        """Regulate the feed force; a force drop is a break, the time limit a failure."""
+        """Regulate the feed force; start the hammer on evidence; a force drop while hammering
+        is a break, the time limit a failure."""
         cfg, work = ctx.config, ctx.work
         feed = ctx.site.feed_force_n
-        s = min((t - work.hammer_t0) / cfg.force_ramp_s, 1.0)
+        s = min((t - work.contact_t0) / cfg.force_ramp_s, 1.0)
         s = s * s * (3.0 - 2.0 * s)
         ctx.force_ref = work.ramp_from + s * (feed - work.ramp_from)
         ctx.impedance_reference(state, ctx.force_ref)
         fz = float(ctx.force[2])
+        drop = work.contact_z - float(state.tool_position[2])
+        if not work.hammer_started:
+            return self._press(ctx, t, fz, drop)
         fast = ctx.detection_force
         res = ctx.result
         if res is not None:
@@ -231,7 +243,7 @@ class Hammer:
         # (before the feed force is established a fast descent is the tool coming back from a
         # bounce off the rock: only a drop below the contact point counts then)
         speed_limit = cfg.break_speed_m_s if work.feed_established else math.inf
-        falling = tool_falling(work.contact_z - float(state.tool_position[2]), -ctx.tool_vz, cfg.break_drop_m, speed_limit)
+        falling = tool_falling(drop, -ctx.tool_vz, cfg.break_drop_m, speed_limit)
         if fast < limit and falling:
             if res is not None:
                 res.broken_at = t
@@ -239,6 +251,34 @@ class Hammer:
         limit_s = ctx.site.hammer_time_limit_s
         if t - work.hammer_t0 >= limit_s:
             return self._stop(ctx, "no_break", f"no break within {limit_s:g} s")
+        return None
+
+    def _press(self, ctx: SequenceContext, t: float, fz: float, drop: float) -> Phase | None:
+        """Before the hammer runs: start it, resume the descent, or give up."""
+        cfg, work = ctx.config, ctx.work
+        feed = ctx.site.feed_force_n
+        if drop > cfg.reapproach_drop_m:
+            # the rising force reference pushed the tool down: nothing holds it, no rock here
+            work.reapproaches += 1
+            text = f"no rock held the tool ({drop * 1e3:.0f} mm below the contact): "
+            if work.reapproaches > cfg.max_reapproaches:
+                return self._stop(ctx, "no_contact", text + f"{cfg.max_reapproaches} re-approaches done")
+            if ctx.result is not None:
+                ctx.result.withdrawn_contacts.append(work.contact_t0)
+                ctx.result.contact_at = None
+            ctx.event(text + "contact withdrawn, approach resumed")
+            ctx.parts.detector.reset()
+            ctx.refs.x0 = ctx.refs.x0.copy()
+            ctx.refs.x0[2] = work.contact_z - drop  # the descent resumes from where the tool is
+            return Phase.APPROACH
+        if fz >= cfg.hammer_on_fraction * feed:
+            ctx.hammer_on = True
+            work.hammer_started = True
+            work.hammer_t0 = t
+            ctx.event(f"feed force {fz:.0f} N held at z = {work.contact_z - drop:.3f} m: hammer on")
+            return None
+        if t - work.contact_t0 >= cfg.feed_timeout_s:
+            return self._stop(ctx, "no_feed", f"feed force not established within {cfg.feed_timeout_s:g} s: hammer never on")
         return None
 
     @staticmethod
@@ -351,6 +391,12 @@ PHASES: Mapping[Phase, PhaseHandler] = {
         Fold(), Hold(),
     )
 }
+
+
+#: The phases in which the actuator loop's integral term integrates (it holds its value in the
+#: others, and is never reset between phases): the slow ones near the cell, where the static
+#: error matters.
+INTEGRATING: frozenset[Phase] = frozenset({Phase.SETTLE, Phase.APPROACH, Phase.HAMMER, Phase.STOP})
 
 
 def enter(ctx: SequenceContext, t: float, phase: Phase) -> None:

@@ -19,12 +19,16 @@ class TargetResult:
         settled_at: End of the settle dwell above the cell (s), or None.
         standby_at: Time standby was reached again (s), or None.
         outcome: ``"broken"``, ``"no_break"`` (time limit), ``"no_contact"`` (reached the
-            floor), ``"stopped"`` or ``"fault"``; None while running.
+            floor, or nothing held the tool after the last allowed re-approach), ``"no_feed"``
+            (the feed force did not build up: the hammer never ran), ``"stopped"`` or
+            ``"fault"``; None while running.
         reason: Words for the outcome.
         max_tracking_error_m: Largest tool tracking error in free motion while running (m).
         static_error_m: Tool error at the end of the settle dwell (m), or None.
         feed_force_n: Mean estimated feed force once established (N), or None.
         hammer_time_s: Time the hammer ran (s).
+        withdrawn_contacts: Times (s) of contacts detected and then withdrawn before the hammer
+            ran, because the tool kept going down under the rising force reference.
     """
 
     target: int
@@ -39,6 +43,7 @@ class TargetResult:
     static_error_m: float | None = None
     feed_force_n: float | None = None
     hammer_time_s: float = 0.0
+    withdrawn_contacts: list[float] = field(default_factory=list)
     _force_sum: float = field(default=0.0, repr=False)
     _force_n: int = field(default=0, repr=False)
 
@@ -63,6 +68,7 @@ class TargetResult:
             "measured_static_error_m": self.static_error_m,
             "estimated_feed_force_n": self.feed_force_n,
             "hammer_time_s": self.hammer_time_s,
+            "withdrawn_contacts_s": list(self.withdrawn_contacts),
         }
 
 
