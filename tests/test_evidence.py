@@ -117,3 +117,37 @@ def test_actuator_integral_works_off_a_constant_error_within_its_limit():
     assert not pi.integral.any()
     with pytest.raises(InvalidParameter):
         ActuatorController(gains, valves, DT, integral_gain=-1.0)
+
+
+def test_actuator_integral_limit_per_actuator():
+    from breaker.control.actuator_controller import ActuatorController
+    from breaker.control.deadband import compensation_for
+    from breaker.control.filtered_p import FilteredPGains
+    from breaker.model import load_boom
+
+    boom = load_boom("x88_540r")
+    n = len(boom.actuators)
+    gains = FilteredPGains((1.0,) * n, (0.2228,) * n)
+    valves = compensation_for(boom)
+    limit = 0.1 * np.minimum(*valves.max_velocity())  # what the sequence gives it
+    pi = ActuatorController(gains, valves, DT, integral_gain=5.0, integral_limit=limit)
+    e = np.array([1.0, -0.05, 0.05, -0.05])[:n]
+    for _ in range(3000):
+        pi.step(e, np.zeros(n), integrate=True)
+    assert np.allclose(pi.integral, np.sign(e) * limit)  # each at its own bound
+    with pytest.raises(InvalidParameter):
+        ActuatorController(gains, valves, DT, integral_gain=1.0, integral_limit=np.ones(n + 1))
+    with pytest.raises(InvalidParameter):
+        ActuatorController(gains, valves, DT, integral_gain=1.0, integral_limit=-1.0)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("hammer_on_fraction", 1.0), ("hammer_on_fraction", 0.0), ("feed_timeout_s", 0.0),
+     ("reapproach_drop_m", -0.01), ("max_reapproaches", -1), ("max_reapproaches", 1.5),
+     ("integral_limit_fraction", 1.5), ("integral_gain", -1.0)],
+)
+def test_gate_and_integral_settings_are_validated(field, value):
+    with pytest.raises(InvalidParameter) as err:
+        SequenceConfig(**{field: value})
+    assert err.value.name == field

@@ -17,6 +17,7 @@ holds the three pieces the sequence combines against that:
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
@@ -26,25 +27,29 @@ from breaker.errors import InvalidParameter
 class ForceTare:
     """The free-air baseline of a force estimate, taken as the mean over a window of samples.
 
-    Between :meth:`start` and :meth:`fix` every :meth:`add` sample enters the mean; :meth:`fix`
-    makes the mean the offset that :meth:`apply` subtracts. Without a fixed tare the offset is
-    zero (the estimate passes unchanged).
+    Between :meth:`start` and :meth:`fix` the :meth:`add` samples enter the mean (the last
+    ``window`` of them when a window is given: a sliding window whose end need not be known in
+    advance); :meth:`fix` makes the mean the offset that :meth:`apply` subtracts. Without a fixed
+    tare the offset is zero (the estimate passes unchanged).
 
     Args:
         size: Number of components of the estimate.
+        window: Samples averaged at most (the latest); None for all since :meth:`start`.
     """
 
-    def __init__(self, size: int = 4):
+    def __init__(self, size: int = 4, window: int | None = None):
         if isinstance(size, bool) or not isinstance(size, int) or size < 1:
             raise InvalidParameter("size", size, "an integer >= 1")
+        if window is not None and (isinstance(window, bool) or not isinstance(window, int) or window < 1):
+            raise InvalidParameter("window", window, "None or an integer >= 1")
         self.offset = np.zeros(size)
-        self._sum = np.zeros(size)
-        self._n = 0
+        self.window = window
+        self._samples: deque[np.ndarray] = deque(maxlen=window)
 
     @property
     def samples(self) -> int:
         """Samples in the window being averaged."""
-        return self._n
+        return len(self._samples)
 
     def clear(self) -> None:
         """No offset, no window."""
@@ -53,18 +58,16 @@ class ForceTare:
 
     def start(self) -> None:
         """Open a new averaging window (the current offset stays applied until :meth:`fix`)."""
-        self._sum = np.zeros_like(self.offset)
-        self._n = 0
+        self._samples.clear()
 
     def add(self, force: np.ndarray) -> None:
         """One free-air sample of the untared estimate (N, N m)."""
-        self._sum = self._sum + np.asarray(force, float)
-        self._n += 1
+        self._samples.append(np.asarray(force, float).copy())
 
     def fix(self) -> np.ndarray:
         """Make the window's mean the offset and return it (N, N m); no samples keep the old one."""
-        if self._n > 0:
-            self.offset = self._sum / self._n
+        if self._samples:
+            self.offset = np.mean(np.array(self._samples), axis=0)
         return self.offset.copy()
 
     def apply(self, force: np.ndarray) -> np.ndarray:

@@ -170,7 +170,7 @@ def assemble(
         estimator=ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz),
         detection=DetectionFilter(cfg.detection_cutoff_hz, cfg.dt),
         detector=ContactDetector(on, cfg.contact_release_ratio * on, cfg.contact_on_samples, cfg.contact_off_samples),
-        tare=ForceTare(4),
+        tare=ForceTare(4, window=max(1, round(cfg.tare_window_s / cfg.dt))),
         speed=VerticalSpeed(cfg.dt, cfg.speed_cutoff_hz),
         tool_compliance_z=compliance_z,
         impedance_z=impedance_z,

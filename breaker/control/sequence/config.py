@@ -61,6 +61,11 @@ class SequenceConfig:
         hammer_on_fraction: After contact the hammer stays off while the force reference ramps;
             it starts once the estimate reaches this fraction of the feed force with the tool
             held (1): a hammer run at a lower feed bounces off the rock (blank firing).
+        hammer_on_hold_s: ... and has stayed above it this long (s): an impact peak does not
+            start the hammer.
+        hammer_pause_fraction: While hammering, a fast force estimate below this fraction of the
+            feed force with the tool not going through the rock is a lift-off: the hammer pauses
+            until the force is held again (1).
         feed_timeout_s: A feed force that has not reached ``hammer_on_fraction`` this long after
             contact ends the target (``"no_feed"``) with the hammer never on (s).
         reapproach_drop_m: Before the hammer runs, a tool more than this below its contact point
@@ -92,7 +97,11 @@ class SequenceConfig:
             like the thesis' 15 s and 20 s; None computes it from the distance, the site's
             travel speed, the acceleration limit, the joint velocity limits and the valves'
             speed (the thesis left this open).
-        settle_s: Dwell above the cell before the approach (s); static error is taken at its end.
+        settle_s: Shortest dwell above the cell before the approach (s); static error is taken at
+            its end.
+        settle_tolerance_m: The dwell goes on past ``settle_s`` while the measured tool error is
+            larger than this (m) ...
+        settle_max_s: ... up to this long in all (s), at least ``settle_s``.
         force_ramp_s: Ramp time of the force reference to the feed force (s).
         stop_s: Dwell after the break before retracting (s).
         joint_speed_fraction: Fraction of the joint velocity limits used by planned motions (1).
@@ -134,9 +143,11 @@ class SequenceConfig:
     break_drop_m: float = 0.003
     break_speed_m_s: float = 0.05
     hammer_on_fraction: float = 0.5
+    hammer_on_hold_s: float = 0.2
+    hammer_pause_fraction: float = 0.25
     feed_timeout_s: float = 4.0
     reapproach_drop_m: float = 0.01
-    max_reapproaches: int = 2
+    max_reapproaches: int = 8
     integral_gain: float = 1.0
     integral_limit_fraction: float = 0.1
     precontact_margin_m: float = 0.25
@@ -146,6 +157,8 @@ class SequenceConfig:
     joint_limit_margin_rad: float = 1e-6
     travel_time_s: float | None = None
     settle_s: float = 2.0
+    settle_tolerance_m: float = 0.004
+    settle_max_s: float = 6.0
     force_ramp_s: float = 0.6
     stop_s: float = 0.5
     joint_speed_fraction: float = 0.5
@@ -163,7 +176,7 @@ class SequenceConfig:
             "environment_stiffness", "force_cutoff_hz", "detection_cutoff_hz", "settle_s", "force_ramp_s",
             "stop_s", "cartesian_accel_m_s2", "min_move_s", "max_tracking_error_m", "pose_tolerance_rad",
             "tare_window_s", "tare_warn_fraction", "break_drop_m", "break_speed_m_s", "feed_timeout_s",
-            "reapproach_drop_m",
+            "reapproach_drop_m", "hammer_on_hold_s", "settle_tolerance_m",
         )
         for name in positive:
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
@@ -171,7 +184,7 @@ class SequenceConfig:
                      "ik_floor_offset_m", "joint_limit_margin_rad"):
             _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
         for name in ("contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction",
-                     "hammer_on_fraction"):
+                     "hammer_on_fraction", "hammer_pause_fraction"):
             _check(name, getattr(self, name), lambda v: 0.0 < v < 1.0, "in (0, 1)")
         _check("integral_limit_fraction", self.integral_limit_fraction, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         _check("contact_stop_ratio", self.contact_stop_ratio, lambda v: 0.0 < v < 1.0, "in (0, 1)")
@@ -179,6 +192,12 @@ class SequenceConfig:
         if self.tare_window_s > self.settle_s:
             raise InvalidParameter("tare_window_s", self.tare_window_s, f"at most settle_s = {self.settle_s:g} s")
         _check("joint_speed_fraction", self.joint_speed_fraction, lambda v: 0.0 < v <= 1.0, "in (0, 1]")
+        if not (isinstance(self.settle_max_s, int | float) and self.settle_max_s >= self.settle_s):
+            raise InvalidParameter("settle_max_s", self.settle_max_s, f"at least settle_s = {self.settle_s:g} s")
+        if self.hammer_pause_fraction >= self.hammer_on_fraction:
+            raise InvalidParameter(
+                "hammer_pause_fraction", self.hammer_pause_fraction, f"below hammer_on_fraction = {self.hammer_on_fraction:g}"
+            )
         m = self.max_reapproaches
         if isinstance(m, bool) or not isinstance(m, int) or m < 0:
             raise InvalidParameter("max_reapproaches", m, "an integer >= 0")

@@ -84,7 +84,9 @@ class Work:
         z_stop: Lowest nominal height of the approach (m).
         contact_t0: Time contact was detected (s).
         hammer_t0: Time the hammer started (s).
-        hammer_started: The hammer runs (the rock held the feed force).
+        hammer_started: The hammer has run (the rock held the feed force).
+        gate_t0: Since when the force estimate is above the hammer-on level (s), or None.
+        held_z: Lowest measured tool height with the force above the hammer-on level (m).
         reapproaches: Contacts withdrawn for this target (the descent resumed).
         ramp_from: Force the reference ramps from at contact (N).
         feed_established: The feed force has been reached once.
@@ -99,6 +101,8 @@ class Work:
     contact_t0: float = 0.0
     hammer_t0: float = 0.0
     hammer_started: bool = False
+    gate_t0: float | None = None
+    held_z: float = 0.0
     reapproaches: int = 0
     ramp_from: float = 0.0
     feed_established: bool = False

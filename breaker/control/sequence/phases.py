@@ -150,18 +150,26 @@ class MoveAbove:
 
 
 class Settle(_Still):
-    """Dwell above the cell; the static error is taken at the end."""
+    """Dwell above the cell until settled; the static error is taken at the end.
+
+    The dwell lasts ``settle_s``, and longer (up to ``settle_max_s``) while the measured tool
+    error is above ``settle_tolerance_m`` and the actuator loop's integral term works it off. The
+    tare is the mean over the last ``tare_window_s`` of the dwell, however long it was.
+    """
 
     phase = Phase.SETTLE
     successors = (Phase.APPROACH,)
 
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
-        """Hold the travel point for the settle time, then approach."""
+        """Hold the travel point until settled, then approach."""
         ctx.follow_cartesian(t, state)
         cfg, tare = ctx.config, ctx.parts.tare
-        if t - ctx.phase_t0 >= cfg.settle_s - cfg.tare_window_s:
-            tare.add(ctx.parts.estimator.raw)
-        if t - ctx.phase_t0 < cfg.settle_s:
+        tare.add(ctx.parts.estimator.raw)
+        dwell = t - ctx.phase_t0
+        if dwell < cfg.settle_s:
+            return None
+        error = float(np.linalg.norm(ctx.refs.x0[:3] - state.tool_position))
+        if error > cfg.settle_tolerance_m and dwell < cfg.settle_max_s:
             return None
         _fix_tare(ctx)
         if ctx.result is not None:
@@ -187,13 +195,17 @@ def _fix_tare(ctx: SequenceContext) -> None:
 
 
 class Hammer:
-    """Contact: the force reference ramps to the feed force with the hammer off; the hammer starts
-    once the rock holds the feed (the estimate up, the tool not going down) and runs until the
-    break.
+    """Contact: the force reference ramps to the feed force with the hammer off; the hammer runs
+    only while the rock holds the feed, until the break.
 
-    The hammer never runs without that evidence: a tool that keeps going down under the rising
-    force reference met no rock (the descent resumes, a re-approach), and a force that does not
-    build up within ``feed_timeout_s`` ends the target as ``"no_feed"`` with the hammer never on.
+    The hammer never runs without that evidence (:meth:`_gate`): the force estimate above
+    ``hammer_on_fraction`` of the feed force for ``hammer_on_hold_s`` on end. A tool that keeps
+    going down under the rising force reference met no rock (the contact is withdrawn, the descent
+    resumes); a force that does not build up within ``feed_timeout_s`` ends the target as
+    ``"no_feed"``. While hammering, a force that falls below ``hammer_pause_fraction`` of the feed
+    with the tool not going through the rock is a lift-off: the hammer pauses until the gate
+    passes again. A break is the force drop with the tool going below the lowest height the rock
+    held it at under load.
     """
 
     phase = Phase.HAMMER
@@ -207,18 +219,19 @@ class Hammer:
         if ctx.result is not None and ctx.result.contact_at is None:
             ctx.result.contact_at = t
         refs.x0 = refs.x0.copy()
-        refs.x0[2] = work.contact_z = float(state.tool_position[2])
+        refs.x0[2] = work.contact_z = work.held_z = float(state.tool_position[2])
         refs.xd0 = np.zeros(4)
         work.descent_v = 0.0
         work.contact_t0 = work.hammer_t0 = t
+        work.gate_t0 = None
         work.ramp_from = max(float(ctx.force[2]), 0.0)
         work.feed_established = False
         work.hammer_started = False
         ctx.event(f"contact at z = {state.tool_position[2]:.3f} m: feed force ramp, hammer off")
 
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
-        """Regulate the feed force; start the hammer on evidence; a force drop while hammering
-        is a break, the time limit a failure."""
+        """Regulate the feed force; run the hammer on evidence; a force drop with the tool going
+        through is a break, the time limit a failure."""
         cfg, work = ctx.config, ctx.work
         feed = ctx.site.feed_force_n
         s = min((t - work.contact_t0) / cfg.force_ramp_s, 1.0)
@@ -226,9 +239,11 @@ class Hammer:
         ctx.force_ref = work.ramp_from + s * (feed - work.ramp_from)
         ctx.impedance_reference(state, ctx.force_ref)
         fz = float(ctx.force[2])
-        drop = work.contact_z - float(state.tool_position[2])
+        z = float(state.tool_position[2])
+        if fz >= cfg.hammer_on_fraction * feed:
+            work.held_z = min(work.held_z, z)  # the rock holds the tool here under load
         if not work.hammer_started:
-            return self._press(ctx, t, fz, drop)
+            return self._press(ctx, t, fz, work.contact_z - z)
         fast = ctx.detection_force
         res = ctx.result
         if res is not None:
@@ -238,40 +253,58 @@ class Hammer:
         if not work.feed_established and fz >= cfg.feed_established_fraction * feed:
             work.feed_established = True
         # a break: the fast force falls below the contact release threshold (once the feed force
-        # was established, below a fraction of it) while the tool goes down
+        # was established, below a fraction of it) while the tool goes through the rock: below
+        # the lowest height the rock held it at, by a margin or fast (a tool coming back down
+        # from a lift-off is above that height)
         limit = cfg.contact_off_fraction * feed if work.feed_established else ctx.parts.detector.off_threshold
-        # (before the feed force is established a fast descent is the tool coming back from a
-        # bounce off the rock: only a drop below the contact point counts then)
-        speed_limit = cfg.break_speed_m_s if work.feed_established else math.inf
-        falling = tool_falling(drop, -ctx.tool_vz, cfg.break_drop_m, speed_limit)
-        if fast < limit and falling:
+        drop = work.held_z - z
+        speed_limit = cfg.break_speed_m_s if work.feed_established and drop > 0.0 else math.inf
+        if fast < limit and tool_falling(drop, -ctx.tool_vz, cfg.break_drop_m, speed_limit):
             if res is not None:
                 res.broken_at = t
             return self._stop(ctx, "broken", "the force dropped: rock broken")
         limit_s = ctx.site.hammer_time_limit_s
         if t - work.hammer_t0 >= limit_s:
             return self._stop(ctx, "no_break", f"no break within {limit_s:g} s")
+        if ctx.hammer_on and fast < cfg.hammer_pause_fraction * feed:
+            ctx.hammer_on = False
+            work.gate_t0 = None
+            ctx.event(f"force {fast:.0f} N: the tool lifted off, hammer paused")
+        elif not ctx.hammer_on and self._gate(ctx, t, fz):
+            ctx.hammer_on = True
+            ctx.event(f"feed force {fz:.0f} N held again: hammer on")
         return None
 
-    def _press(self, ctx: SequenceContext, t: float, fz: float, drop: float) -> Phase | None:
-        """Before the hammer runs: start it, resume the descent, or give up."""
+    @staticmethod
+    def _gate(ctx: SequenceContext, t: float, fz: float) -> bool:
+        """Whether the rock has held the force above the hammer-on level long enough."""
         cfg, work = ctx.config, ctx.work
-        feed = ctx.site.feed_force_n
+        if fz < cfg.hammer_on_fraction * ctx.site.feed_force_n:
+            work.gate_t0 = None
+            return False
+        if work.gate_t0 is None:
+            work.gate_t0 = t
+        return t - work.gate_t0 >= cfg.hammer_on_hold_s - 1e-9
+
+    def _press(self, ctx: SequenceContext, t: float, fz: float, drop: float) -> Phase | None:
+        """Before the hammer has run: start it, resume the descent, or give up."""
+        cfg, work = ctx.config, ctx.work
+        res = ctx.result
         if drop > cfg.reapproach_drop_m:
             # the rising force reference pushed the tool down: nothing holds it, no rock here
             work.reapproaches += 1
-            text = f"no rock held the tool ({drop * 1e3:.0f} mm below the contact): "
+            text = f"no rock held the tool ({drop * 1e3:.0f} mm below the contact): contact withdrawn"
+            if res is not None:
+                res.withdrawn_contacts.append(work.contact_t0)
+                res.contact_at = None
             if work.reapproaches > cfg.max_reapproaches:
-                return self._stop(ctx, "no_contact", text + f"{cfg.max_reapproaches} re-approaches done")
-            if ctx.result is not None:
-                ctx.result.withdrawn_contacts.append(work.contact_t0)
-                ctx.result.contact_at = None
-            ctx.event(text + "contact withdrawn, approach resumed")
+                return self._stop(ctx, "no_contact", text + f" {work.reapproaches} times")
+            ctx.event(text + ", approach resumed")
             ctx.parts.detector.reset()
             ctx.refs.x0 = ctx.refs.x0.copy()
             ctx.refs.x0[2] = work.contact_z - drop  # the descent resumes from where the tool is
             return Phase.APPROACH
-        if fz >= cfg.hammer_on_fraction * feed:
+        if self._gate(ctx, t, fz):
             ctx.hammer_on = True
             work.hammer_started = True
             work.hammer_t0 = t
