@@ -75,8 +75,8 @@ class SequenceConfig:
             ``"no_contact"``.
         integral_gain: Integral gain of the actuator loop on the stroke error (1/s^2), against
             the static error of a valve overlap larger than the compensation assumes; 0 for
-            none. It integrates in the slow phases near the cell (settle, approach, hammering,
-            stop), holds its value in the others and is never reset between phases (a bumpless
+            none. It integrates while settling above the cell and descending, holds its value in
+            the others (the hammering included) and is never reset between phases (a bumpless
             hand-over: a reset at the approach start once disturbed the pressures the tare was
             taken from); the safe hold clears it.
         integral_limit_fraction: Largest magnitude of that integral term as a fraction of the

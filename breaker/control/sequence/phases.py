@@ -427,9 +427,11 @@ PHASES: Mapping[Phase, PhaseHandler] = {
 
 
 #: The phases in which the actuator loop's integral term integrates (it holds its value in the
-#: others, and is never reset between phases): the slow ones near the cell, where the static
-#: error matters.
-INTEGRATING: frozenset[Phase] = frozenset({Phase.SETTLE, Phase.APPROACH, Phase.HAMMER, Phase.STOP})
+#: others, and is never reset between phases): the settle above the cell and the descent, where
+#: the static error matters. Not while hammering: against the rock the stroke error is the
+#: impedance's doing, and integrating it raised the feed force error from 9 to 16 % (nominal
+#: x88_540r, target 35).
+INTEGRATING: frozenset[Phase] = frozenset({Phase.SETTLE, Phase.APPROACH})
 
 
 def enter(ctx: SequenceContext, t: float, phase: Phase) -> None:
