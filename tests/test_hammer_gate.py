@@ -30,8 +30,8 @@ def test_a_detector_firing_in_the_air_never_starts_the_hammer():
     """A hair-trigger detector (2 % of the feed force, one sample, any slowdown counts as stopped)
     declares contact in free air again and again. Each time the rising force reference pushes the
     tool down with nothing holding it: the contact is withdrawn and the descent resumes, the hammer
-    never runs, and after the allowed re-approaches the controller reports no contact, which is
-    the truth (the tool never touched the rock)."""
+    never runs, and after the allowed re-approaches the controller reports that nothing held the
+    tool, which is the truth (it never touched the rock)."""
     cfg = SequenceConfig(contact_on_fraction=0.02, contact_on_samples=1, contact_stop_ratio=0.99, max_reapproaches=3)
     run = run_target(BOOM, SITE, 35, seed=35, config=cfg, max_time_s=200.0)
     report = build_report(run)
@@ -39,7 +39,7 @@ def test_a_detector_firing_in_the_air_never_starts_the_hammer():
     assert res is not None and len(res.withdrawn_contacts) == cfg.max_reapproaches + 1
     assert not run.hammer_on.any() and report["blank_firing_s"] == 0.0
     assert run.first_contact_time is None  # the truth: never touched
-    assert report["controller_outcome"] == "no_contact" and report["false_contacts"] == 0
+    assert report["controller_outcome"] == "no_hold" and report["false_contacts"] == 0
 
 
 def test_wider_valve_overlaps_hammer_only_on_the_rock():

@@ -72,7 +72,7 @@ class SequenceConfig:
             met no rock (a stiff rock gives far less under the feed force): the contact is
             withdrawn and the descent resumes (m).
         max_reapproaches: Withdrawn contacts allowed per target; one more ends it as
-            ``"no_contact"``.
+            ``"no_hold"``.
         integral_gain: Integral gain of the actuator loop on the stroke error (1/s^2), against
             the static error of a valve overlap larger than the compensation assumes; 0 for
             none. It integrates while settling above the cell and descending, holds its value in

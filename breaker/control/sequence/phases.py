@@ -298,7 +298,7 @@ class Hammer:
                 res.withdrawn_contacts.append(work.contact_t0)
                 res.contact_at = None
             if work.reapproaches > cfg.max_reapproaches:
-                return self._stop(ctx, "no_contact", text + f" {work.reapproaches} times")
+                return self._stop(ctx, "no_hold", text + f" {work.reapproaches} times")
             ctx.event(text + ", approach resumed")
             ctx.parts.detector.reset()
             ctx.refs.x0 = ctx.refs.x0.copy()

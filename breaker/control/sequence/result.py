@@ -19,7 +19,8 @@ class TargetResult:
         settled_at: End of the settle dwell above the cell (s), or None.
         standby_at: Time standby was reached again (s), or None.
         outcome: ``"broken"``, ``"no_break"`` (time limit), ``"no_contact"`` (reached the
-            floor, or nothing held the tool after the last allowed re-approach), ``"no_feed"``
+            floor), ``"no_hold"`` (contacts seen, but each time the tool went on down under the
+            rising force reference, up to the allowed re-approaches), ``"no_feed"``
             (the feed force did not build up: the hammer never ran), ``"stopped"`` or
             ``"fault"``; None while running.
         reason: Words for the outcome.
