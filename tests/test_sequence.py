@@ -171,13 +171,14 @@ def test_front_end_view_during_a_run():
     assert own["measured_static_error_m"] == pytest.approx(truth["static_error_m"], abs=2e-3)
     assert abs(own["estimated_feed_force_n"] - site.feed_force_n) < 0.1 * site.feed_force_n
     assert own["contact_at_s"] - run.first_contact_time == pytest.approx(truth["contact_detection_delay_s"])
-    # the hammer runs before the feed force reaches the hammer's breaking threshold
-    from breaker.model.hydraulics import read_hydraulics
-
-    threshold = read_hydraulics(boom.description).hammer.min_feed_force
+    # the hammer starts only on the rock holding the feed: in true contact, once the true force
+    # has reached the hammer-on level, and no later than the hold time (plus the estimate's lag)
+    cfg = seq.config
+    gate = cfg.hammer_on_fraction * site.feed_force_n
     first_on = int(np.flatnonzero(run.hammer_on)[0])
-    first_above = int(np.flatnonzero(run.tool_force_z > threshold)[0])
-    assert first_on < first_above
+    first_held = int(np.flatnonzero(run.tool_force_z >= gate)[0])
+    assert run.rock_contact[first_on]
+    assert 0.0 <= run.time[first_on] - run.time[first_held] <= cfg.hammer_on_hold_s + 0.1
     reach = seq.reachability()
     assert reach[35] is None and reach[61] is not None and "tilt" in reach[61]
 
