@@ -25,8 +25,8 @@ import numpy as np
 from breaker.control.sequence import SequenceConfig
 from breaker.model import Boom
 from breaker.model.site import Site
-from breaker.plants.sim import Rock, SimConfig
-from breaker.runs.envelope import Drawer, Envelope, base_rng, run_rng
+from breaker.plants.sim import ConvexRock, Rock, SimConfig
+from breaker.runs.envelope import Drawer, Envelope, base_rng, run_rng, shaped_rock
 from breaker.runs.perturb import perturb_urdf
 from breaker.runs.report import REPORT_KEYS, TARGET_KEYS, build_report, meets
 from breaker.runs.scenario import run_target
@@ -89,7 +89,7 @@ class Drawn:
     plant_xml: str
     sim_config: SimConfig
     sensors: SensorModel
-    rock: Rock
+    rock: Rock | ConvexRock
     target: int
     sim_seed: int
     values: dict[str, float]
@@ -173,10 +173,11 @@ def draw_run(task: RunTask, boom: Boom) -> Drawn:
     min_feed = None
     if env.range("rock.min_feed_force_scale") is not None:
         min_feed = feed_scale * boom.hydraulics.hammer.min_feed_force
-    rock = Rock(
+    disc = Rock(
         x + d.values["rock.dx_m"], y + d.values["rock.dy_m"], top, radius=radius, stiffness=stiffness,
         break_time=default.break_time if math.isnan(bt) else bt, min_feed_force=min_feed,
     )
+    rock = shaped_rock(env, task.seed, task.index, disc, site.grid_top_z_m, d.values)  # its own stream
     sim_seed = int(d.rng.integers(2**31))
     return Drawn(plant_xml, sim_config, sensors, rock, target, sim_seed, d.values)
 

@@ -5,7 +5,10 @@ A spec is a TOML file with sections ``[plant]``, ``[sensors]``, ``[rock]`` and `
 three is a range ``[low, high]`` drawn uniformly, per link, valve, direction, actuator or sensor
 where its name says so; a missing entry keeps the nominal value. ``[scenario] targets`` is
 ``"reachable"`` (any cell the sequence can serve, drawn uniformly) or a list of cells.
-``[plant] real_plants`` names plant URDFs of ``urdf/plants/`` (booms as they really behave,
+``[rock] shape`` is ``"flat"`` (the disc
+without sides, the default without the key) or ``"convex"`` (:func:`shaped_rock`: a random convex
+polyhedron from the run's own shape stream, :func:`shape_rng`, so every other draw stays as with
+the flat disc). ``[plant] real_plants`` names plant URDFs of ``urdf/plants/`` (booms as they really behave,
 e.g. ``thesis_boom``): each run then perturbs, instead of the controller's URDF, one base drawn
 uniformly among the controller's URDF and those plants that reconstruct it (their
 ``<breaker:plant model="...">`` names the controller's boom); the choice comes from its own
@@ -26,6 +29,8 @@ from typing import Any
 import numpy as np
 
 from breaker.errors import InvalidParameter, UnknownName
+from breaker.plants.sim import ConvexRock, Rock, random_rock
+from breaker.plants.sim.convex_rock import ROCK_FRICTION
 
 #: Every spec key: (section, key) -> (lowest allowed, highest allowed, unit and meaning).
 SPEC_KEYS: dict[tuple[str, str], tuple[float, float, str]] = {
@@ -47,12 +52,20 @@ SPEC_KEYS: dict[tuple[str, str], tuple[float, float, str]] = {
     ("rock", "break_time_s"): (0.0, math.inf, "hammering time the rock needs to break (s), > 0"),
     ("rock", "stiffness_n_m"): (0.0, math.inf, "rock contact stiffness (N/m), > 0"),
     ("rock", "min_feed_force_scale"): (0.0, math.inf, "factor on the hammer's breaking feed force, > 0"),
+    ("rock", "friction"): (0.0, 2.0, "Coulomb friction of the tool on a convex rock (1), >= 0"),
+    ("rock", "plateau"): (0.0, 0.9, "top ring radius of a convex rock over its base radius"),
+    ("rock", "tilt_rad"): (0.0, 1.2, "largest tilt of a convex rock's top faces (rad)"),
+    ("rock", "aspect"): (0.0, 1.0, "short over long axis of a convex rock's base, > 0"),
 }
 #: Keys whose drawn values must be strictly above their lowest allowed value.
 _STRICT = {
     "link_mass_scale", "hammer_mass_scale", "flow_gain_scale", "friction_scale", "bulk_modulus_scale",
-    "radius_pitch", "break_time_s", "stiffness_n_m", "min_feed_force_scale",
+    "radius_pitch", "break_time_s", "stiffness_n_m", "min_feed_force_scale", "aspect",
 }
+#: The rock shapes of ``[rock] shape``: the flat disc without sides, or a convex polyhedron.
+ROCK_SHAPES = ("flat", "convex")
+#: A convex rock is at least this tall above the grid top (m).
+MIN_ROCK_HEIGHT_M = 0.05
 SECTIONS = ("plant", "sensors", "rock", "scenario")
 
 
@@ -66,14 +79,18 @@ class Envelope:
         source: Where it was read from (for reproduction commands), or None.
         real_plants: Plant names of ``urdf/plants/`` the base of a run's plant is drawn among
             (with the controller's URDF), where they reconstruct the controller's boom.
+        rock_shape: One of :data:`ROCK_SHAPES`.
     """
 
     ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
     targets: str | tuple[int, ...] = "reachable"
     source: str | None = None
     real_plants: tuple[str, ...] = ()
+    rock_shape: str = "flat"
 
     def __post_init__(self) -> None:
+        if self.rock_shape not in ROCK_SHAPES:
+            raise InvalidParameter("rock.shape", self.rock_shape, " or ".join(f'"{v}"' for v in ROCK_SHAPES))
         for name, rng in self.ranges.items():
             section, _, key = name.partition(".")
             _check_range(section, key, rng)
@@ -94,7 +111,8 @@ def _check_range(section: str, key: str, value: object) -> tuple[float, float]:
     name = f"{section}.{key}"
     if (section, key) not in SPEC_KEYS:
         raise UnknownName(
-            "campaign spec key", name, [f"{s}.{k}" for s, k in SPEC_KEYS] + ["plant.real_plants", "scenario.targets"]
+            "campaign spec key", name,
+            [f"{s}.{k}" for s, k in SPEC_KEYS] + ["plant.real_plants", "rock.shape", "scenario.targets"],
         )
     if (
         not isinstance(value, list | tuple)
@@ -122,6 +140,7 @@ def parse_spec(data: dict[str, Any], source: str | None = None) -> Envelope:
     ranges: dict[str, tuple[float, float]] = {}
     targets: str | tuple[int, ...] = "reachable"
     real_plants: Any = ()
+    rock_shape: Any = "flat"
     for section, table in data.items():
         if section not in SECTIONS:
             raise UnknownName("campaign spec section", section, SECTIONS)
@@ -136,8 +155,11 @@ def parse_spec(data: dict[str, Any], source: str | None = None) -> Envelope:
             if (section, key) == ("plant", "real_plants"):
                 real_plants = tuple(value) if isinstance(value, list) else value
                 continue
+            if (section, key) == ("rock", "shape"):
+                rock_shape = value
+                continue
             ranges[f"{section}.{key}"] = _check_range(section, key, value)
-    return Envelope(ranges, targets, source, real_plants)
+    return Envelope(ranges, targets, source, real_plants, rock_shape)
 
 
 def load_spec(path: str | Path | None) -> Envelope:
@@ -173,6 +195,40 @@ def run_rng(seed: int, index: int) -> np.random.Generator:
 def base_rng(seed: int, index: int) -> np.random.Generator:
     """The separate generator of run ``index``'s base plant (``plant.real_plants``)."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 1]))
+
+
+def shape_rng(seed: int, index: int) -> np.random.Generator:
+    """The separate generator of run ``index``'s rock shape (``rock.shape = "convex"``)."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 2]))
+
+
+def shaped_rock(
+    envelope: Envelope, seed: int, index: int, disc: Rock, grid_top_z: float, values: dict[str, float]
+) -> Rock | ConvexRock:
+    """The run's rock in the envelope's shape: ``disc`` itself for ``"flat"``, else a convex rock
+    in its place.
+
+    The convex rock's base ring (radius ``disc.radius``, centred where the disc is) lies on the
+    grid top, its highest vertex at ``disc.top_z`` (at least :data:`MIN_ROCK_HEIGHT_M` above the
+    grid); stiffness, break time and feed threshold are the disc's. Friction, plateau, tilt and
+    aspect come from the spec (nominal without the key) and, with the polyhedron, from
+    :func:`shape_rng`; they go into ``values`` (``rock.shape`` 0 flat, 1 convex).
+    """
+    values["rock.shape"] = float(ROCK_SHAPES.index(envelope.rock_shape))
+    if envelope.rock_shape == "flat":
+        return disc
+    d = Drawer(envelope, shape_rng(seed, index))
+    friction = d.draw("rock.friction", "rock.friction", ROCK_FRICTION)
+    plateau = d.draw("rock.plateau", "rock.plateau", 0.4)
+    tilt = d.draw("rock.tilt_rad", "rock.tilt_rad", 0.15)
+    aspect = d.draw("rock.aspect", "rock.aspect", 1.0)
+    values.update(d.values)
+    top = max(disc.top_z, grid_top_z + MIN_ROCK_HEIGHT_M)
+    return random_rock(
+        d.rng, disc.x, disc.y, grid_top_z, top, disc.radius, plateau=plateau, tilt_rad=tilt, aspect=aspect,
+        stiffness=disc.stiffness, damping=disc.damping, friction=friction, break_time=disc.break_time,
+        min_feed_force=disc.min_feed_force,
+    )
 
 
 class Drawer:

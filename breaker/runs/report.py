@@ -38,6 +38,7 @@ Free motion is ``move_above``, ``settle``, ``approach``, ``stop``, ``retract``, 
 | ``false_breaks`` | count | == 0 | break detections before the rock truly broke (or of a rock never broken) |
 | ``grid_impacts`` | count | == 0 | the simulator's count of the tool touching the grid |
 | ``blank_firing_s`` | s | <= 0.2 | hammer on while the tool touches nothing, summed |
+| ``slips`` | count | report | the simulator's count of the tool sliding on the rock (episodes over 1 cm, :data:`~breaker.plants.sim.contact.SLIP_DISTANCE`) |
 | ``completed`` | bool | == True | the rock truly broke, the controller detected the break after it, and standby was reached again |
 
 A missing value (the metric could not be taken, e.g. no contact ever) fails its target.
@@ -81,6 +82,7 @@ REPORT_TARGETS: dict[str, tuple[str, float | bool | None, str]] = {
     "false_breaks": ("==", 0, "break detected before the rock truly broke"),
     "grid_impacts": ("==", 0, "tool touching the grid"),
     "blank_firing_s": ("<=", 0.2, "hammer on without contact, summed"),
+    "slips": ("report", None, "tool slides on the rock over 1 cm (simulator truth)"),
     "completed": ("==", True, "the rock truly broke, the break was seen after it, standby reached"),
 }
 REPORT_KEYS = tuple(REPORT_TARGETS)
@@ -279,12 +281,14 @@ def build_report(run: RunRecord) -> dict[str, Any]:
         "false_breaks": false_breaks,
         "grid_impacts": int(run.final.grid_impacts),
         "blank_firing_s": float(run.final.blank_firing_time),
+        "slips": int(run.final.slips),
         "completed": completed,
         "target": run.target,
         "boom": run.boom.name,
         "outcome": outcome,
         "controller_outcome": said,
         "reason": "" if res is None else res.reason,
+        "controller_slips": 0 if res is None else res.slips,
         "faults": list(seq.faults),
         "touched_rock": t_c is not None,
         "rock_broken": t_b is not None,

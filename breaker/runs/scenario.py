@@ -13,7 +13,7 @@ from breaker.model import Boom
 from breaker.model.site import Site
 from breaker.plants.can import virtual_can
 from breaker.plants.loop import run_loop
-from breaker.plants.sim import Rock, SimConfig, SimTruth, Simulator
+from breaker.plants.sim import ConvexRock, Rock, SimConfig, SimTruth, Simulator
 from breaker.signals import Command, SensorSample
 
 
@@ -69,7 +69,7 @@ def run_target(
     seed: int = 0,
     sim_config: SimConfig | None = None,
     config: SequenceConfig | None = None,
-    rock: Rock | None = None,
+    rock: Rock | ConvexRock | None = None,
     max_time_s: float = 400.0,
     progress: Callable[[float], None] | None = None,
     can: bool = False,
@@ -90,7 +90,7 @@ def run_target(
         seed: Seed of the sensor noise and the rock's break time.
         sim_config: Simulator settings (realistic sensors by default).
         config: Sequence settings.
-        rock: The rock; one on the cell at the expected height by default.
+        rock: The rock, flat or convex; a flat one on the cell at the expected height by default.
         max_time_s: Give up after this much simulated time (s).
         progress: Called with the simulated time after each cycle.
         can: Run the controller over the virtual CAN bus (the simulator as the boom's nodes,

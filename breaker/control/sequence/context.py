@@ -19,6 +19,7 @@ from breaker.control.sequence.config import SequenceConfig
 from breaker.control.sequence.motion import cartesian_duration, joint_duration
 from breaker.control.sequence.phase import Phase
 from breaker.control.sequence.result import TargetResult
+from breaker.control.slip import SlipWatch
 from breaker.control.trajectory import Quintic
 from breaker.errors import UnreachableTarget
 from breaker.kinematics.closed_form import VERTICAL_PITCH
@@ -88,6 +89,7 @@ class Work:
         contact_z: Measured tool height at the detected contact (m): the nominal of the hammering.
         stop_reason: Why the hammer stopped (for the stop phase's event).
         hold_reason: Why the sequence went to the safe hold.
+        slip: The target's slip evidence and re-approaches.
     """
 
     cell_x: np.ndarray = field(default_factory=lambda: np.zeros(4))
@@ -99,6 +101,7 @@ class Work:
     contact_z: float = 0.0
     stop_reason: str = ""
     hold_reason: str = ""
+    slip: SlipWatch = field(default_factory=SlipWatch)
 
 
 class SequenceContext:

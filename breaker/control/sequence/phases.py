@@ -20,6 +20,7 @@ from breaker.control.sequence.approach import Approach, plan_target
 from breaker.control.sequence.context import SequenceContext, log
 from breaker.control.sequence.phase import Phase
 from breaker.control.sequence.result import TargetResult
+from breaker.control.slip import SlipWatch
 from breaker.kinematics.closed_form import VERTICAL_PITCH
 from breaker.model import BoomState
 
@@ -139,6 +140,7 @@ class MoveAbove:
         ctx.work.cell_x = plan_target(ctx, target)
         ctx.parts.detector.reset()
         ctx.parts.tare.start()
+        ctx.work.slip = SlipWatch()
         ctx.cartesian_move(t, ctx.work.cell_x, fixed_time=True)
         ctx.event(f"target {target}: moving above the cell")
 
@@ -206,6 +208,7 @@ class Hammer:
         work.hammer_t0 = t
         work.ramp_from = max(float(ctx.force[2]), 0.0)
         work.feed_established = False
+        work.slip.start(state.tool_position)
         ctx.event(f"contact at z = {state.tool_position[2]:.3f} m: hammer on")
 
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
@@ -232,6 +235,12 @@ class Hammer:
         # bounce off the rock: only a drop below the contact point counts then)
         speed_limit = cfg.break_speed_m_s if work.feed_established else math.inf
         falling = tool_falling(work.contact_z - float(state.tool_position[2]), -ctx.tool_vz, cfg.break_drop_m, speed_limit)
+        slipped = work.slip.update(
+            t, state.tool_position, ctx.force, fast < limit, cfg.contact_on_fraction * feed, cfg.slip_lateral_m,
+            cfg.slip_tilt_ratio, cfg.slip_tilt_s,
+        )
+        if slipped is not None:
+            return self._slipped(ctx, slipped)
         if fast < limit and falling:
             if res is not None:
                 res.broken_at = t
@@ -240,6 +249,17 @@ class Hammer:
         if t - work.hammer_t0 >= limit_s:
             return self._stop(ctx, "no_break", f"no break within {limit_s:g} s")
         return None
+
+    @staticmethod
+    def _slipped(ctx: SequenceContext, reason: str) -> Phase:
+        """Hammer off; re-approach (a bounded number of times) or end the target ``"slipped"``."""
+        cfg, slip = ctx.config, ctx.work.slip
+        if ctx.result is not None:
+            ctx.result.slips = slip.slips
+        if slip.plan_retry(cfg.slip_retries, cfg.slip_shift_m, 0.5 * ctx.site.cell_pitch_m):
+            ctx.work.stop_reason = f"slip: {reason}; re-approach {slip.slips} of {cfg.slip_retries}"
+            return Phase.STOP
+        return Hammer._stop(ctx, "slipped", f"slip: {reason} ({slip.slips} times)")
 
     @staticmethod
     def _stop(ctx: SequenceContext, outcome: str, reason: str) -> Phase:
@@ -262,8 +282,11 @@ class Stop(_Still):
         ctx.force_ref = 0.0
         refs.impedance_on = False
         ctx.parts.impedance.reset()
-        # the nominal back where the tool met the rock (not where it fell to by the detection)
-        refs.x0 = np.array([*ctx.work.cell_x[:2], max(float(state.tool_position[2]), ctx.work.contact_z), VERTICAL_PITCH])
+        # the nominal back where the tool met the rock (not where it fell to by the detection);
+        # after a slip, where the tool is (going back over the rock's flank could hit it)
+        slip = ctx.work.slip
+        xy = state.tool_position[:2] if slip.pending else slip.approach_point(ctx.work.cell_x)[:2]
+        refs.x0 = np.array([*xy, max(float(state.tool_position[2]), ctx.work.contact_z), VERTICAL_PITCH])
         refs.xd0 = np.zeros(4)
         refs.cart_traj = None
         ctx.event(f"hammer off: {ctx.work.stop_reason}")
@@ -278,19 +301,33 @@ class Retract:
     """Back up to the travel point above the cell."""
 
     phase = Phase.RETRACT
-    successors = (Phase.RETURN,)
+    successors = (Phase.RETURN, Phase.SETTLE)
 
     def enter(self, ctx: SequenceContext, t: float) -> None:
-        """Hammer and impedance off; plan the move up."""
+        """Hammer and impedance off; plan the move up (straight up after a slip)."""
         ctx.hammer_on = False
         ctx.refs.impedance_on = False
         ctx.force_ref = 0.0
-        ctx.cartesian_move(t, ctx.work.cell_x, fixed_time=False)
+        ctx.cartesian_move(t, ctx.work.slip.retract_goal(ctx.work.cell_x, ctx.refs.x0), fixed_time=False)
 
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
-        """Follow the move; return to standby at its end."""
+        """Follow the move; return to standby at its end, or after a slip, move over the
+        re-approach point and settle there."""
         ctx.follow_cartesian(t, state)
-        return Phase.RETURN if ctx.cartesian_done(t) else None
+        if not ctx.cartesian_done(t):
+            return None
+        slip = ctx.work.slip
+        if not slip.pending:
+            return Phase.RETURN
+        if not slip.moving_over:
+            slip.moving_over = True
+            ctx.cartesian_move(t, slip.approach_point(ctx.work.cell_x), fixed_time=False)
+            return None
+        slip.pending = slip.moving_over = False
+        ctx.parts.detector.reset()
+        ctx.parts.tare.start()
+        ctx.event(f"re-approach {slip.shift[0]:+.3f} {slip.shift[1]:+.3f} m from the cell centre")
+        return Phase.SETTLE
 
 
 class Return:

@@ -19,12 +19,14 @@ class TargetResult:
         settled_at: End of the settle dwell above the cell (s), or None.
         standby_at: Time standby was reached again (s), or None.
         outcome: ``"broken"``, ``"no_break"`` (time limit), ``"no_contact"`` (reached the
-            floor), ``"stopped"`` or ``"fault"``; None while running.
+            floor), ``"slipped"`` (the tool slid off the rock at every re-approach), ``"stopped"``
+            or ``"fault"``; None while running.
         reason: Words for the outcome.
         max_tracking_error_m: Largest tool tracking error in free motion while running (m).
         static_error_m: Tool error at the end of the settle dwell (m), or None.
         feed_force_n: Mean estimated feed force once established (N), or None.
         hammer_time_s: Time the hammer ran (s).
+        slips: Slips of the tool on the rock the controller saw (:mod:`breaker.control.slip`).
     """
 
     target: int
@@ -39,6 +41,7 @@ class TargetResult:
     static_error_m: float | None = None
     feed_force_n: float | None = None
     hammer_time_s: float = 0.0
+    slips: int = 0
     _force_sum: float = field(default=0.0, repr=False)
     _force_n: int = field(default=0, repr=False)
 
@@ -63,6 +66,7 @@ class TargetResult:
             "measured_static_error_m": self.static_error_m,
             "estimated_feed_force_n": self.feed_force_n,
             "hammer_time_s": self.hammer_time_s,
+            "slips": self.slips,
         }
 
 

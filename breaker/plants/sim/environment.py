@@ -1,11 +1,19 @@
 """What the tool tip meets: the grid top at the site's height, rocks, the hammer, an injected force.
 
-The grid top (at ``SimConfig.grid_top_z``, the site's ``grid.top_z_m``) and every rock
+The grid top (at ``SimConfig.grid_top_z``, the site's ``grid.top_z_m``) and every flat rock
 (:class:`~breaker.plants.sim.rock.Rock`) push up on the tool tip as unilateral spring-dampers;
-touches of the grid are counted as impacts; a rock breaks after its drawn hammering time with
-enough feed force (the contact force low-passed over one blow period). The hammer adds a
+a convex rock (:class:`~breaker.plants.sim.convex_rock.ConvexRock`) pushes along the normal of
+its nearest face with Coulomb friction (:mod:`breaker.plants.sim.contact`), so an off-centre or
+sloped contact pushes sideways and the tool can slide off. Touches of the grid are counted as
+impacts; a rock breaks after its drawn hammering time with enough feed force (its contact force,
+the normal force for a convex rock, low-passed over one blow period). The hammer adds a
 sinusoidal percussive force along the tool axis at its blow frequency and counts blank-firing
 time (hammer on, tool touching nothing).
+
+The integrators treat the contact stiffness and damping implicitly along one direction,
+:attr:`Environment.normal` (Z for the grid and flat rocks; the normal of a convex rock's face;
+with several contacts of different normals at once, their stiffness-weighted mean direction, the
+summed stiffness); the friction's stick spring is explicit.
 """
 
 from __future__ import annotations
@@ -19,20 +27,37 @@ import numpy as np
 from breaker.errors import InvalidParameter
 from breaker.model.hydraulics import Hydraulics
 from breaker.plants.sim.config import SimConfig
+from breaker.plants.sim.contact import SurfaceContact
+from breaker.plants.sim.convex_rock import ConvexRock
 from breaker.plants.sim.rock import Rock, RockState
 
 ENGAGE_MARGIN = 0.05
 """Height above the highest contact surface below which the integrators evaluate contacts (m)."""
 
+_Z = np.array([0.0, 0.0, 1.0])
+
 
 class _RockRuntime:
     __slots__ = (
-        "above", "break_time", "broken", "broken_at", "feed", "first_contact", "force", "hammered",
-        "in_contact", "rock", "threshold",
+        "above",
+        "break_time",
+        "broken",
+        "broken_at",
+        "feed",
+        "first_contact",
+        "flat",
+        "force",
+        "hammered",
+        "in_contact",
+        "rock",
+        "surface",
+        "threshold",
     )
 
-    def __init__(self, rock: Rock, break_time: float, threshold: float):
+    def __init__(self, rock: Rock | ConvexRock, break_time: float, threshold: float, tip_radius: float):
         self.rock = rock
+        self.surface = SurfaceContact(rock, tip_radius) if isinstance(rock, ConvexRock) else None
+        self.flat = rock if isinstance(rock, Rock) else None
         self.break_time = break_time
         self.threshold = threshold
         self.hammered = 0.0
@@ -51,19 +76,24 @@ class Environment:
     Args:
         config: Simulator settings (grid height, stiffness, damping, impact separation).
         hydraulics: The boom's hydraulics (the hammer).
-        rocks: Rocks on the grid.
+        rocks: Rocks on the grid, flat or convex.
         rng: The simulator's generator (break times are drawn from it, in rock order).
         tool_axis_joint: The tool axis in the tool's joint frame.
+        tip_radius: Radius of the tool tip (m) against convex rocks (flat ones see a point).
 
     Attributes:
         hammer: Whether the hammer runs.
         t: Simulation time (s), advanced by the integrators.
         engage_z: Tool height below which contacts must be evaluated (m).
+        normal: The direction of the implicit contact stiffness of the last evaluation (unit,
+            base frame), or None for Z.
+        needs_velocity: Whether :meth:`tip_force` needs the horizontal tip velocity (a convex
+            rock is present).
     """
 
     def __init__(
-        self, config: SimConfig, hydraulics: Hydraulics, rocks: Sequence[Rock],
-        rng: np.random.Generator, tool_axis_joint: np.ndarray,
+        self, config: SimConfig, hydraulics: Hydraulics, rocks: Sequence[Rock | ConvexRock],
+        rng: np.random.Generator, tool_axis_joint: np.ndarray, tip_radius: float = 0.0,
     ):
         self.config = cfg = config
         hammer = hydraulics.hammer
@@ -77,10 +107,13 @@ class Environment:
             lo, hi = rock.break_range
             bt = lo if hi == lo else float(rng.uniform(lo, hi))
             thr = hammer.min_feed_force if rock.min_feed_force is None else rock.min_feed_force
-            self.rocks.append(_RockRuntime(rock, bt, thr))
+            self.rocks.append(_RockRuntime(rock, bt, thr, tip_radius))
         self._grid_z = cfg.grid_top_z
         floor = cfg.grid_top_z if cfg.grid else -math.inf
-        self.engage_z = max([floor] + [r.rock.top_z for r in self.rocks]) + ENGAGE_MARGIN
+        tops = [r.rock.top_z + (tip_radius if r.surface is not None else 0.0) for r in self.rocks]
+        self.engage_z = max([floor, *tops]) + ENGAGE_MARGIN
+        self.normal: np.ndarray | None = None
+        self.needs_velocity = any(r.surface is not None for r in self.rocks)
         self._names = [f"rock {i}" for i in range(len(self.rocks))]
         self.grid_contact = False
         self.grid_armed = True
@@ -121,19 +154,24 @@ class Environment:
 
     # ------------------------------------------------------------------ forces on the tip
     def tip_force(
-        self, tool: np.ndarray, zd: float, joint_placement: Any, h: float
+        self, tool: np.ndarray, zd: float, joint_placement: Any, h: float, vxy: tuple[float, float] = (0.0, 0.0)
     ) -> tuple[float, float, float, float, float]:
         """Force on the tool tip over the step starting at :attr:`t` (N, base frame), with the
-        contact stiffness (N/m) and damping (N s/m) along Z; updates the contact bookkeeping.
+        contact stiffness (N/m) and damping (N s/m) along :attr:`normal`; updates the contact
+        bookkeeping.
 
         Args:
             tool: Tool tip position at the half step (m).
             zd: Its vertical velocity (m/s).
             joint_placement: Pose of the tool's joint (a ``pin.SE3``): the tool axis.
             h: The step (s); the percussion is taken at its middle.
+            vxy: Its horizontal velocity (m/s), needed with convex rocks
+                (:attr:`needs_velocity`).
         """
-        fz, kz, cz = self._contacts(float(tool[0]), float(tool[1]), float(tool[2]), zd)
+        fcx, fcy, fz, kz, cz = self._contacts(float(tool[0]), float(tool[1]), float(tool[2]), zd, vxy, h)
         fx, fy, fz_ext = self.f_ext_xyz
+        fx += fcx
+        fy += fcy
         fz += fz_ext
         if self.hammer:
             axis = joint_placement.rotation @ self._axis_joint
@@ -151,21 +189,29 @@ class Environment:
         if self.contact is None and not self.grid_contact:
             return
         self.grid_contact = False
+        self.normal = None
         for r in self.rocks:
             r.in_contact = False
             r.force = 0.0
+            if r.surface is not None:
+                r.surface.release()
         self.tool_force[:] = 0.0
         self.contact = None
 
-    def _contacts(self, x: float, y: float, z: float, zd: float) -> tuple[float, float, float]:
+    def _contacts(
+        self, x: float, y: float, z: float, zd: float, vxy: tuple[float, float], h: float
+    ) -> tuple[float, float, float, float, float]:
+        fx = fy = 0.0
         fz = 0.0
         kz = 0.0
         cz = 0.0
         contact: str | None = None
         for i, r in enumerate(self.rocks):
-            rock = r.rock
             r.in_contact = False
             r.force = 0.0
+            rock = r.flat
+            if rock is None:
+                continue  # convex: below
             if z >= rock.top_z:
                 r.above = True
                 continue
@@ -185,6 +231,33 @@ class Environment:
             kz += rock.stiffness
             cz += rock.damping
             contact = self._names[i]
+        k_dir: np.ndarray | None = None  # stiffness-weighted normals of convex contacts
+        k_conv = 0.0  # their summed stiffness
+        if self.needs_velocity:
+            p, v = np.array([x, y, z]), np.array([vxy[0], vxy[1], zd])
+            for i, r in enumerate(self.rocks):
+                surface = r.surface
+                if surface is None:
+                    continue
+                if r.broken:
+                    surface.release()
+                    continue
+                f = surface.evaluate(p, v, h, self.t)
+                if f is None:
+                    continue
+                r.in_contact = True
+                r.force = surface.normal_force
+                if r.first_contact is None:
+                    r.first_contact = self.t
+                fx += float(f[0])
+                fy += float(f[1])
+                fz += float(f[2])
+                k = surface.rock.stiffness
+                k_dir = k * surface.normal if k_dir is None else k_dir + k * surface.normal
+                k_conv += k
+                kz += k
+                cz += surface.rock.damping
+                contact = self._names[i]
         grid = False
         cfg = self.config
         zg = z - self._grid_z  # height above the grid top
@@ -205,8 +278,15 @@ class Environment:
         if contact is not None and self.first_contact is None:
             self.first_contact = self.t
         self.contact = contact
+        if k_dir is not None:  # with the Z stiffness of flat rocks and the grid
+            k_dir = k_dir + (kz - k_conv) * _Z
+            self.normal = k_dir / float(np.linalg.norm(k_dir))
+        else:
+            self.normal = None
+        self.tool_force[0] = fx
+        self.tool_force[1] = fy
         self.tool_force[2] = fz
-        return fz, kz, cz
+        return fx, fy, fz, kz, cz
 
     # ------------------------------------------------------------------ hammering
     def account(self, h: float) -> None:
@@ -230,7 +310,17 @@ class Environment:
         """Ground truth of every rock, in the order given."""
         return tuple(
             RockState(
-                r.rock, r.break_time, r.hammered, r.broken, r.broken_at, r.in_contact, r.first_contact, r.force, r.feed
+                r.rock, r.break_time, r.hammered, r.broken, r.broken_at, r.in_contact, r.first_contact, r.force, r.feed,
+                *_slip_record(r.surface),
             )
             for r in self.rocks
         )
+
+
+def _slip_record(surface: SurfaceContact | None) -> tuple[int, float, bool, float | None, tuple[float, float, float] | None]:
+    """A convex rock's slips, sliding distance, sliding now, last slip time and contact normal."""
+    if surface is None:
+        return 0, 0.0, False, None, None
+    n = surface.normal
+    normal = (float(n[0]), float(n[1]), float(n[2])) if surface.in_contact else None
+    return surface.slips, surface.slide_distance, surface.sliding, surface.last_slip_time, normal

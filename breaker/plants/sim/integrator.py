@@ -18,7 +18,8 @@ The implicit velocity step is ``(M + h/2 D) dv = h (tau - C v - G)`` with ``D`` 
 actuator terms mapped through ``J_c``. :class:`FastIntegrator` serves booms whose ``J_c`` is
 diagonal (every cylinder spans exactly its joint): ``D`` is a joint-space diagonal handed to
 Pinocchio as joint armature, so one ABA call solves the step; a tool contact adds a rank-one
-term (Sherman-Morrison, two more ABA calls). :class:`GeneralIntegrator` serves any boom (CRBA
+term along the contact direction (Z, or a convex rock's face normal; Sherman-Morrison, two more
+ABA calls). :class:`GeneralIntegrator` serves any boom (CRBA
 and a dense solve); tests check that the two agree.
 """
 
@@ -107,12 +108,14 @@ class GeneralIntegrator(_Base):
         if env.active(float(tool[2])):
             jt = pin.computeFrameJacobian(model, self._jdata, qm, self._tool_frame, _LWA)[:3]
             jz = jt[2]
-            fx, fy, fz, kz, cz = env.tip_force(tool, float(jz @ v), oMi, h)
+            vxy = (float(jt[0] @ v), float(jt[1] @ v)) if env.needs_velocity else (0.0, 0.0)
+            fx, fy, fz, kz, cz = env.tip_force(tool, float(jz @ v), oMi, h, vxy)
             rhs = rhs + jt.T @ np.array([fx, fy, fz])
             if kz > 0.0 or cz > 0.0:
+                jn = jz if env.normal is None else env.normal @ jt  # the implicit contact direction
                 dz = cz + th * h * kz
-                rhs = rhs - th * h * dz * (jz @ a) * jz
-                w = w + dz * np.outer(jz, jz)
+                rhs = rhs - th * h * dz * (jn @ a) * jn
+                w = w + dz * np.outer(jn, jn)
         else:
             env.no_contact()
         dv = h * a + np.linalg.solve(mass + th * h * w, h * rhs)
@@ -201,23 +204,29 @@ class FastIntegrator(_Base):
         """
         h, th = self.h, THETA
         model, data = self.model, self.data
+        env = self.env
         jt = pin.computeFrameJacobian(model, self._jdata, q, self._tool_frame, _LWA)
         jz = jt[2]
-        fx, fy, fz, kz, cz = self.env.tip_force(tool, float(jz @ v), data.oMi[self.tool_joint], h)
+        vxy = (float(jt[0] @ v), float(jt[1] @ v)) if env.needs_velocity else (0.0, 0.0)
+        fx, fy, fz, kz, cz = env.tip_force(tool, float(jz @ v), data.oMi[self.tool_joint], h, vxy)
         stiff = kz > 0.0 or cz > 0.0
-        if fx == 0.0 and fy == 0.0:
+        n = env.normal
+        if fx == 0.0 and fy == 0.0 and n is None:
             if not stiff:
                 if fz == 0.0:
                     return acc
                 return np.asarray(pin.aba(model, data, q, v, tau_in + fz * jz, _WORLD))
             y = pin.aba(model, data, q, v, tau_in + jz, _WORLD) - acc  # A^-1 J_z^T
             z = acc + fz * y
+            jn = jz
         else:
             tau_env = fx * jt[0] + fy * jt[1] + fz * jz
             z = pin.aba(model, data, q, v, tau_in + tau_env, _WORLD)
             if not stiff:
                 return np.asarray(z)
-            y = pin.aba(model, data, q, v, tau_in + jz, _WORLD) - acc
+            # the implicit contact direction: Z, or the normal of a convex rock's face
+            jn = jz if n is None else float(n[0]) * jt[0] + float(n[1]) * jt[1] + float(n[2]) * jz
+            y = pin.aba(model, data, q, v, tau_in + jn, _WORLD) - acc
         s = th * h * (cz + th * h * kz)
-        return np.asarray(z - (s * float(jz @ z) / (1.0 + s * float(jz @ y))) * y)
+        return np.asarray(z - (s * float(jn @ z) / (1.0 + s * float(jn @ y))) * y)
 

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from breaker.errors import InvalidParameter
+
+if TYPE_CHECKING:
+    from breaker.plants.sim.convex_rock import ConvexRock
 
 ROCK_STIFFNESS = 3.0e7
 """Default contact stiffness of a rock on the tool tip (N/m): a boulder of a few decimetres on a
@@ -91,12 +95,19 @@ class RockState:
         broken_at: Simulation time it broke (s), or None.
         in_contact: Whether the tool touches it now.
         first_contact_time: Simulation time the tool first touched it (s), or None.
-        contact_force: Its force on the tool tip now, upwards (N).
+        contact_force: Its force on the tool tip now, upwards (N); for a convex rock the
+            normal force.
         feed_force: The contact force low-passed over one blow period (N), which the
             hammering threshold is compared with.
+        slips: Sliding episodes of the tool on it longer than
+            :data:`~breaker.plants.sim.contact.SLIP_DISTANCE` (convex rocks; 0 for flat ones).
+        slide_distance: Total distance the tool slid on it (m).
+        sliding: Whether the tool slides on it now (friction at the cone).
+        last_slip_time: Time the last slip was counted (s), or None.
+        contact_normal: The normal of the face touched now (unit, outward), or None.
     """
 
-    rock: Rock
+    rock: Rock | ConvexRock
     break_time: float
     hammered_time: float
     broken: bool
@@ -105,3 +116,8 @@ class RockState:
     first_contact_time: float | None
     contact_force: float
     feed_force: float
+    slips: int = 0
+    slide_distance: float = 0.0
+    sliding: bool = False
+    last_slip_time: float | None = None
+    contact_normal: tuple[float, float, float] | None = None

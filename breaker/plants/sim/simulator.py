@@ -33,6 +33,8 @@ from breaker.model.hydraulics import Hydraulics, read_hydraulics
 from breaker.plants.plant import Plant
 from breaker.plants.sim.circuit import Circuit
 from breaker.plants.sim.config import SimConfig
+from breaker.plants.sim.contact import tool_tip_radius
+from breaker.plants.sim.convex_rock import ConvexRock
 from breaker.plants.sim.environment import Environment
 from breaker.plants.sim.integrator import FastIntegrator, GeneralIntegrator, State
 from breaker.plants.sim.rock import Rock
@@ -54,7 +56,7 @@ class Simulator(Plant):
         boom: The boom model.
         config: Simulator settings (the grid height among them: pass the site's
             ``grid_top_z_m`` as ``SimConfig.grid_top_z``).
-        rocks: Rocks on the grid.
+        rocks: Rocks on the grid: flat discs or convex rocks.
         seed: Seed of the sensor noise and the rocks' break times.
         q0: Initial joint positions (rad); the boom's neutral posture when None.
         v0: Initial joint velocities (rad/s); zero when None.
@@ -81,7 +83,7 @@ class Simulator(Plant):
         self,
         boom: Boom,
         config: SimConfig | None = None,
-        rocks: Sequence[Rock] = (),
+        rocks: Sequence[Rock | ConvexRock] = (),
         seed: int = 0,
         q0: np.ndarray | Sequence[float] | None = None,
         v0: np.ndarray | Sequence[float] | None = None,
@@ -121,7 +123,9 @@ class Simulator(Plant):
         )
         fast = closed_form and cfg.fast_path
         self.circuit = Circuit(boom, hyd, cfg, diagonal=fast)
-        self.environment = env = Environment(cfg, hyd, rocks, self._rng, axis)  # draws break times
+        self.environment = env = Environment(  # draws break times
+            cfg, hyd, rocks, self._rng, axis, tool_tip_radius(boom.description)
+        )
         self._sensors = Sensors(cfg, self._rng, list(boom.actuator_names), self.circuit.ps, self.circuit.pt)
 
         q = boom.neutral() if q0 is None else np.array(q0, dtype=float)

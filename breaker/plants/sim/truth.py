@@ -33,7 +33,8 @@ class SimTruth:
         stroke_rates: Their rates (m/s; rad/s).
         actuator_forces: Hydraulic forces p1 A1 - p2 A2 (N; N m of shaft for motors).
         tool_position: Tool tip in the base frame (m).
-        tool_force: Force of rocks and grid on the tool tip, base frame (N).
+        tool_force: Force of rocks and grid on the tool tip, base frame (N): normal and friction
+            forces of convex rocks included.
         contact: What the tool touches: ``"rock <i>"``, ``"grid"``, or None.
         rocks: State of every rock, in the order given.
         grid_impacts: Number of times the tool has touched the grid (a touch counts again only
@@ -62,3 +63,8 @@ class SimTruth:
     first_contact_time: float | None
     hammer_on: bool
     external_force: np.ndarray
+
+    @property
+    def slips(self) -> int:
+        """Slips of the tool on the rocks so far (sliding episodes, summed over the rocks)."""
+        return sum(r.slips for r in self.rocks)

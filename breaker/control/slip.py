@@ -1,0 +1,130 @@
+"""Slip of the tool on a rock, from evidence the controller has: the measured tool position and
+the force estimate.
+
+A tool on a sloped face or near a rock's edge is pushed sideways by the rock (the face normal
+tilts away from the vertical) and slides once that push exceeds what friction holds. While the
+hammer runs on a contact, :class:`SlipWatch` declares a slip on any of:
+
+* the measured tool tip has moved more than ``slip_lateral_m`` sideways from where contact was
+  declared (it slides on the rock),
+* the force estimate has dropped below the break threshold after the tool had moved more than
+  half that sideways while the rock still pushed back (it slid off an edge: without this test
+  the drop and the fall would read as a break; the sideways motion of the fall itself after a
+  true break does not count),
+* the estimated force, above the contact threshold, is tilted from the vertical by more than
+  ``slip_tilt_ratio`` (horizontal over vertical) for ``slip_tilt_s``: the tool sits on a face
+  that steep, which a steel tool on rock (friction 0.4-0.7) does not hold once it is pushed.
+
+On a slip the sequence stops the hammer, lifts the tool straight up to the travel height and
+re-approaches, shifted by ``slip_shift_m`` against the slide (towards the rock's higher part),
+at most ``slip_retries`` times; then the target ends ``"slipped"``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class SlipWatch:
+    """The slip evidence of one target and its re-approaches.
+
+    Attributes:
+        slips: Slips declared for this target.
+        pending: A re-approach is due after the retract.
+        shift: Horizontal shift of the re-approach point from the cell's travel point (m).
+        reason: Words for the last slip.
+    """
+
+    def __init__(self) -> None:
+        self.slips = 0
+        self.pending = False
+        self.shift = np.zeros(2)
+        self.reason = ""
+        self._xy0 = np.zeros(2)
+        self._held = 0.0
+        self._tilt_since: float | None = None
+        self._dir = np.zeros(2)
+        self.moving_over = False
+
+    def start(self, tool: np.ndarray) -> None:
+        """Contact declared with the tool tip at ``tool`` (m): watch from here."""
+        self._xy0 = np.array(tool[:2], dtype=float)
+        self._held = 0.0
+        self._tilt_since = None
+        self.pending = False
+        self.moving_over = False
+
+    def lateral(self, tool: np.ndarray) -> np.ndarray:
+        """The tool's sideways displacement from the contact point (m, x and y)."""
+        return np.asarray(tool[:2], dtype=float) - self._xy0
+
+    def update(
+        self, t: float, tool: np.ndarray, force: np.ndarray, dropped: bool, min_force: float,
+        lateral_m: float, tilt_ratio: float, tilt_s: float,
+    ) -> str | None:
+        """One cycle of hammering; the reason of a slip, or None.
+
+        Args:
+            t: Time (s).
+            tool: Measured tool tip (m).
+            force: The tared force estimate (N, x y z first).
+            dropped: The force is below the break threshold now.
+            min_force: Vertical estimated force above which its tilt is judged (N).
+            lateral_m: Sideways motion that is a slip (m).
+            tilt_ratio: Horizontal over vertical estimated force that is a slip (1).
+            tilt_s: For how long the tilt must last (s).
+        """
+        d = self.lateral(tool)
+        dist = math.hypot(float(d[0]), float(d[1]))
+        if not dropped:
+            self._held = dist  # sideways motion while the rock still pushed back
+            if dist > lateral_m:
+                return self._slip(d, f"the tool slid {dist:.3f} m sideways on the rock")
+        elif self._held > 0.5 * lateral_m:
+            return self._slip(d, f"the force dropped after the tool slid {self._held:.3f} m sideways: off the rock")
+        fxy = np.asarray(force[:2], dtype=float)
+        fz = float(force[2])
+        side = math.hypot(float(fxy[0]), float(fxy[1]))
+        if dropped or fz <= min_force or side <= tilt_ratio * fz:
+            self._tilt_since = None
+            return None
+        if self._tilt_since is None:
+            self._tilt_since = t
+        if t - self._tilt_since >= tilt_s:
+            # the rock pushes the tool outwards: the slide goes along the horizontal force
+            return self._slip(fxy, f"the force tilted {math.degrees(math.atan2(side, fz)):.0f} deg from vertical")
+        return None
+
+    def _slip(self, direction: np.ndarray, reason: str) -> str:
+        self.slips += 1
+        n = float(np.linalg.norm(direction))
+        self._dir = direction / n if n > 1e-9 else np.zeros(2)
+        self.reason = reason
+        return reason
+
+    def plan_retry(self, retries: int, shift_m: float, limit_m: float) -> bool:
+        """After a slip: whether to re-approach (then :attr:`shift` moves against the slide,
+        at most ``limit_m`` from the cell's travel point in all)."""
+        if self.slips > retries:
+            self.pending = False
+            return False
+        shift = self.shift - shift_m * self._dir
+        n = float(np.linalg.norm(shift))
+        self.shift = shift * (limit_m / n) if n > limit_m else shift
+        self.pending = True
+        return True
+
+    def retract_goal(self, cell_x: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """Where the retract goes: the travel point the tool came down from, or, before a
+        re-approach, straight up from where the tool is (m, rad)."""
+        if not self.pending:
+            return self.approach_point(cell_x)
+        return np.array([float(x0[0]), float(x0[1]), float(cell_x[2]), float(cell_x[3])])
+
+    def approach_point(self, cell_x: np.ndarray) -> np.ndarray:
+        """The travel point of the re-approach: the cell's, shifted (m, rad)."""
+        out = np.array(cell_x, dtype=float)
+        out[:2] += self.shift
+        return out

@@ -1,0 +1,168 @@
+"""The contact law of a tool tip on a convex rock: penalty along the face normal, regularised Coulomb.
+
+The tip is a sphere of radius ``r`` (the ``radius`` of the URDF's ``<breaker:tool>``, 0 for a
+point). With ``d = max_i (n_i . p - b_i)`` over the rock's face planes at the tip centre ``p``
+(:meth:`~breaker.plants.sim.convex_rock.ConvexRock.plane_distance`, face ``i*``), the depth is
+``delta = r - d`` and the normal ``n = n_i*``. In contact (``delta > 0``):
+
+* normal force ``F_n = max(k delta - c (n . v), 0)`` along ``n`` (``k``, ``c`` the rock's
+  stiffness and damping, ``v`` the tip velocity): never pulling,
+* friction, regularised Coulomb with a stick spring (an elasto-plastic "bristle"): an anchor
+  point is laid where the contact starts; the tangential stretch is ``s = P_t (p - anchor)``
+  (``P_t = I - n n^T``) and the trial force ``F_try = -k_t s - c_t v_t``. If
+  ``|F_try| <= mu F_n`` the tip sticks (the force is ``F_try``: a tangential load below the
+  cone moves the tip only ``F/k_t``, with no creep); otherwise it slips: ``F_t = mu F_n
+  F_try / |F_try|`` and the anchor is moved so the spring holds exactly that force
+  (``s = -F_t / k_t``). Sliding dissipates ``mu F_n |v_t|``; the stuck spring stores and returns
+  its energy. The anchor is dropped when the contact ends.
+
+A slip, for the truth record, is one sliding episode (consecutive slipping steps) whose sliding
+distance exceeds :data:`SLIP_DISTANCE`.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from breaker.errors import InvalidParameter
+from breaker.model.description import BoomDescription
+from breaker.plants.sim.convex_rock import ConvexRock
+
+SLIP_DISTANCE = 0.01
+"""Sliding distance (m) from which one sliding episode counts as a slip in the truth record."""
+
+
+def tool_tip_radius(description: BoomDescription) -> float:
+    """The tool tip's radius (m): the optional ``radius`` of ``<breaker:tool>``, 0 (a point) without.
+
+    Raises:
+        InvalidParameter: A radius that is not a finite number >= 0.
+    """
+    root = ET.fromstring(description.xml)
+    tool = next((el for el in root.iter() if el.tag.endswith("}tool") or el.tag == "breaker:tool"), None)
+    raw = None if tool is None else tool.get("radius")
+    if raw is None:
+        return 0.0
+    try:
+        value = float(raw)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0.0):
+        raise InvalidParameter("breaker:tool radius", raw, "a finite radius >= 0 (m)")
+    return value
+
+
+class SurfaceContact:
+    """The contact state of the tool tip on one convex rock (anchor, sliding bookkeeping).
+
+    Args:
+        rock: The rock.
+        tip_radius: Radius of the tool tip (m), >= 0.
+
+    Attributes:
+        in_contact: The tip touched the rock in the last evaluation.
+        sliding: The friction was at the cone in the last evaluation.
+        normal: The last contact normal (unit, outward of the rock).
+        face: Its face index, or -1.
+        normal_force: Last normal force magnitude (N).
+        force: Last total force on the tip (N, base frame).
+        slips: Sliding episodes longer than :data:`SLIP_DISTANCE` so far.
+        slide_distance: Total sliding distance (m).
+        episode: Sliding distance of the current episode (m).
+        last_slip_time: Time the last counted slip started counting (s), or None.
+    """
+
+    __slots__ = (
+        "_anchor",
+        "episode",
+        "face",
+        "force",
+        "in_contact",
+        "last_slip_time",
+        "normal",
+        "normal_force",
+        "rock",
+        "slide_distance",
+        "sliding",
+        "slips",
+        "tip_radius",
+    )
+
+    def __init__(self, rock: ConvexRock, tip_radius: float = 0.0):
+        self.rock = rock
+        self.tip_radius = float(tip_radius)
+        self._anchor: np.ndarray | None = None
+        self.in_contact = False
+        self.sliding = False
+        self.normal = np.array([0.0, 0.0, 1.0])
+        self.face = -1
+        self.normal_force = 0.0
+        self.force = np.zeros(3)
+        self.slips = 0
+        self.slide_distance = 0.0
+        self.episode = 0.0
+        self.last_slip_time: float | None = None
+
+    def release(self) -> None:
+        """The tip is away from the rock: drop the anchor, end any sliding episode."""
+        self._anchor = None
+        self.in_contact = False
+        self.sliding = False
+        self.episode = 0.0
+        self.normal_force = 0.0
+        self.force = np.zeros(3)
+        self.face = -1
+
+    def evaluate(self, p: np.ndarray, v: np.ndarray, h: float, t: float) -> np.ndarray | None:
+        """The rock's force on the tip (N, base frame) over a step, or None without contact.
+
+        Args:
+            p: Tip centre (m).
+            v: Tip velocity (m/s).
+            h: The step (s): the sliding distance of the step is ``|v_t| h``.
+            t: Time at the step (s), for the slip record.
+        """
+        rock = self.rock
+        d, face = rock.plane_distance(p)
+        depth = self.tip_radius - d
+        if depth <= 0.0:
+            self.release()
+            return None
+        n = rock.normals[face]
+        vn = float(n @ v)
+        fn = rock.stiffness * depth - rock.damping * vn
+        if fn <= 0.0:
+            self.release()
+            return None
+        if self._anchor is None:
+            self._anchor = np.array(p, dtype=float)
+        rel = p - self._anchor
+        s = rel - float(n @ rel) * n
+        vt = v - vn * n
+        f_t = -rock.friction_stiffness * s - rock.friction_damping * vt
+        limit = rock.friction * fn
+        mag = math.sqrt(float(f_t @ f_t))
+        slipping = mag > limit
+        if slipping:
+            f_t = f_t * (limit / mag) if mag > 0.0 else f_t
+            # the anchor follows: the stick spring holds exactly the sliding force
+            self._anchor = p + f_t / rock.friction_stiffness - float(n @ rel) * n
+            step = math.sqrt(float(vt @ vt)) * h
+            self.slide_distance += step
+            before = self.episode
+            self.episode += step
+            if before < SLIP_DISTANCE <= self.episode:
+                self.slips += 1
+                self.last_slip_time = t
+        else:
+            self.episode = 0.0
+        self.in_contact = True
+        self.sliding = slipping
+        self.normal = n
+        self.face = face
+        self.normal_force = fn
+        self.force = fn * n + f_t
+        return self.force
