@@ -35,6 +35,9 @@ class RunRecord:
         final: The simulator's ground truth at the end.
         first_contact_time: First true contact with the rock (s), or None.
         timed_out: The run hit its time limit before the sequence finished.
+        extra: Further figures of the run.
+        tool_force_xy: True horizontal force of rocks and grid on the tool (N), shape (N, 2):
+            the push of a convex rock's sloped face and its friction.
     """
 
     boom: Boom
@@ -51,6 +54,7 @@ class RunRecord:
     first_contact_time: float | None
     timed_out: bool = False
     extra: dict[str, float] = field(default_factory=dict)
+    tool_force_xy: np.ndarray | None = None
 
 
 def default_rock(site: Site, target: int, **overrides: object) -> Rock:
@@ -139,6 +143,7 @@ def run_target(
         np.array([t.rocks[0].in_contact for t in truths], dtype=bool),
         np.array([t.hammer_on for t in truths], dtype=bool),
         final, final.rocks[0].first_contact_time, timed_out,
+        tool_force_xy=np.array([t.tool_force[:2] for t in truths]).reshape(len(truths), 2),
     )
 
 

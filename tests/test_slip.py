@@ -1,0 +1,148 @@
+"""Slip of the tool on a rock: the evidence against hand-built signals, and closed loop on an
+off-centre convex rock judged by the simulator's truth."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import breaker
+from breaker.control.sequence import SequenceConfig
+from breaker.control.slip import SlipWatch
+from breaker.errors import InvalidParameter
+from breaker.model.site import default_site
+from breaker.plants.sim import ConvexRock, Rock, random_rock
+from breaker.runs.envelope import Envelope, load_spec, parse_spec, shaped_rock
+from breaker.runs.report import build_report
+from breaker.runs.scenario import run_target
+
+FEED = 35000.0
+LATERAL, TILT, TILT_S = 0.04, 0.5, 0.1
+
+
+def watch_over(track: list[tuple[float, float, float, float, bool]]) -> tuple[SlipWatch, str | None]:
+    """Feed ``(t, x, fx, fz, dropped)`` samples (tool at (x, 0, 0)) after a contact at the origin."""
+    w = SlipWatch()
+    w.start(np.zeros(3))
+    for t, x, fx, fz, dropped in track:
+        reason = w.update(t, np.array([x, 0.0, 0.0]), np.array([fx, 0.0, fz, 0.0]), dropped, 0.15 * FEED,
+                          LATERAL, TILT, TILT_S)
+        if reason is not None:
+            return w, reason
+    return w, None
+
+
+def test_sliding_sideways_on_the_rock_is_a_slip_and_a_small_drift_is_not() -> None:
+    ts = np.arange(0.0, 1.0, 0.01)
+    _, reason = watch_over([(t, 0.06 * t, 0.0, FEED, False) for t in ts])
+    assert reason is not None and "slid" in reason
+    _, reason = watch_over([(t, 0.03 * t, 0.0, FEED, False) for t in ts])
+    assert reason is None
+
+
+def test_a_force_drop_after_sliding_is_a_slip_but_the_fall_after_a_break_is_not() -> None:
+    # 2.5 cm sideways with the rock pushing back, then the force goes: it slid off the edge
+    slide = [(0.01 * k, 0.001 * k, 0.0, FEED, False) for k in range(26)]
+    _, reason = watch_over([*slide, (0.27, 0.026, 0.0, 0.0, True)])
+    assert reason is not None and "dropped" in reason
+    # a break: the tool stood still until the drop, then the fall carries it 3 cm sideways
+    still = [(0.01 * k, 0.0, 0.0, FEED, False) for k in range(50)]
+    fall = [(0.5 + 0.01 * k, 0.003 * k, 0.0, 0.0, True) for k in range(11)]
+    _, reason = watch_over([*still, *fall])
+    assert reason is None
+
+
+def test_a_lasting_tilt_of_the_force_is_a_slip_and_a_brief_or_light_one_is_not() -> None:
+    fx = 0.6 * FEED  # 31 deg
+    _, reason = watch_over([(0.01 * k, 0.0, fx, FEED, False) for k in range(12)])
+    assert reason is not None and "tilted 31 deg" in reason
+    brief = [(0.01 * k, 0.0, fx if k < 5 else 0.0, FEED, False) for k in range(30)]
+    assert watch_over(brief)[1] is None
+    light = [(0.01 * k, 0.0, 0.6 * 3000.0, 3000.0, False) for k in range(30)]  # below the contact force
+    assert watch_over(light)[1] is None
+
+
+def test_the_re_approach_moves_against_the_slide_within_the_cell_and_is_bounded() -> None:
+    w, _ = watch_over([(0.01 * k, 0.001 * k, 0.0, FEED, False) for k in range(50)])  # slid towards +x
+    assert w.plan_retry(2, 0.1, 0.25)
+    assert np.allclose(w.shift, [-0.1, 0.0])
+    cell = np.array([3.0, 1.0, 0.6, -np.pi])
+    assert np.allclose(w.retract_goal(cell, np.array([3.05, 1.0, 0.3, -np.pi])), [3.05, 1.0, 0.6, -np.pi])
+    assert np.allclose(w.approach_point(cell), [2.9, 1.0, 0.6, -np.pi])
+    for _ in range(2):
+        w.start(np.zeros(3))
+        w.update(0.0, np.array([0.05, 0.0, 0.0]), np.array([0.0, 0.0, FEED]), False, 0.0, LATERAL, TILT, TILT_S)
+        retry = w.plan_retry(2, 0.1, 0.25)
+    assert not retry and w.slips == 3
+    assert np.linalg.norm(w.shift) <= 0.25 + 1e-12
+
+
+def test_slip_settings_are_validated() -> None:
+    for name, bad in (("slip_lateral_m", 0.0), ("slip_tilt_ratio", -1.0), ("slip_retries", -1), ("slip_retries", 1.5)):
+        with pytest.raises(InvalidParameter, match=name):
+            SequenceConfig(**{name: bad})
+
+
+# ------------------------------------------------------------------ the envelope's switch
+def test_the_flat_disc_stays_available_and_the_convex_rock_takes_its_place() -> None:
+    disc = Rock(3.0, 0.5, 0.3, radius=0.3, stiffness=2e7, break_time=3.0)
+    values: dict[str, float] = {}
+    assert shaped_rock(Envelope(), 0, 1, disc, 0.0, values) is disc and values["rock.shape"] == 0.0
+    env = dataclasses.replace(load_spec(None), source=None)
+    assert env.rock_shape == "convex"
+    rock = shaped_rock(env, 0, 1, disc, 0.0, values)
+    assert isinstance(rock, ConvexRock)
+    assert rock.base_z == pytest.approx(0.0) and rock.top_z == pytest.approx(0.3)
+    assert rock.stiffness == 2e7 and rock.break_time == 3.0
+    lo, hi = env.ranges["rock.friction"]
+    assert lo <= rock.friction <= hi and values["rock.friction"] == rock.friction
+    assert np.hypot(rock.x - 3.0, rock.y - 0.5) < 0.1 and rock.radius <= 0.3 + 1e-9
+    with pytest.raises(InvalidParameter, match=r"rock\.shape"):
+        parse_spec({"rock": {"shape": "cube"}})
+
+
+# ------------------------------------------------------------------ closed loop
+BOOM = breaker.load_boom()
+SITE = default_site(BOOM.name)
+
+
+def off_centre_rock(offset_m: float) -> ConvexRock:
+    x, y = SITE.cell_center(23)
+    return random_rock(np.random.default_rng(7), x + offset_m, y, SITE.grid_top_z_m, SITE.rock_top_z_m,
+                       0.6 * SITE.cell_pitch_m, break_time=4.0)
+
+
+def hammer_in_the_air(rec: object, rock: ConvexRock) -> float:
+    """Longest stretch (s) the hammer ran with the tool over 1 cm from the unbroken rock (truth)."""
+    t = rec.time  # type: ignore[attr-defined]
+    state = rec.final.rocks[0]  # type: ignore[attr-defined]
+    t_b = state.broken_at if state.broken else np.inf
+    gap = rock.signed_distance(rec.tool_position)  # type: ignore[attr-defined]
+    air = rec.hammer_on & (gap > 0.01) & (t < t_b)  # type: ignore[attr-defined]
+    return float(air.sum()) * float(np.median(np.diff(t)))
+
+
+def test_an_off_centre_rock_pushes_sideways_and_the_sequence_re_approaches_then_breaks_it() -> None:
+    rock = off_centre_rock(0.2)
+    rec = run_target(BOOM, SITE, 23, seed=0, rock=rock)
+    rep = build_report(rec)
+    side = np.hypot(*rec.tool_force_xy.T)[rec.rock_contact]
+    assert side.max() > 0.3 * SITE.feed_force_n  # the flank pushes the tool outwards
+    assert rec.final.slips >= 1  # and it slid (truth)
+    assert rec.sequence.result.slips >= 1 and any("re-approach" in text for _, text in rec.sequence.events)
+    assert rep["outcome"] == "broken" and rep["completed"] and rep["false_breaks"] == 0
+    assert hammer_in_the_air(rec, rock) == 0.0
+    assert rep["grid_impacts"] == 0
+
+
+def test_without_retries_a_slip_ends_the_target_slipped_with_the_hammer_off() -> None:
+    rock = off_centre_rock(0.2)
+    rec = run_target(BOOM, SITE, 23, seed=0, rock=rock, config=SequenceConfig(slip_retries=0))
+    rep = build_report(rec)
+    assert rep["outcome"] == "slipped" and not rep["completed"] and rep["false_breaks"] == 0
+    assert not rec.final.rocks[0].broken and rec.final.slips >= 1
+    assert hammer_in_the_air(rec, rock) == 0.0
+    hammering = rec.time[rec.hammer_on]
+    assert hammering.size and hammering[-1] - hammering[0] < 1.0  # stopped at the slip, not the time limit
