@@ -10,7 +10,7 @@ import pytest
 
 import breaker
 from breaker.control.sequence import SequenceConfig
-from breaker.control.slip import SlipWatch
+from breaker.control.slip import SlipLimits, SlipWatch
 from breaker.errors import InvalidParameter
 from breaker.model.site import default_site
 from breaker.plants.sim import ConvexRock, Rock, random_rock
@@ -19,16 +19,17 @@ from breaker.runs.report import build_report
 from breaker.runs.scenario import run_target
 
 FEED = 35000.0
-LATERAL, TILT, TILT_S = 0.04, 0.5, 0.1
+LIMITS = SlipLimits(lateral_m=0.04, lost_s=0.2, tilt_ratio=0.5, tilt_s=0.1, min_force_n=0.15 * FEED)
 
 
-def watch_over(track: list[tuple[float, float, float, float, bool]]) -> tuple[SlipWatch, str | None]:
-    """Feed ``(t, x, fx, fz, dropped)`` samples (tool at (x, 0, 0)) after a contact at the origin."""
+def watch_over(track: list[tuple[float, float, float, float, bool, bool]]) -> tuple[SlipWatch, str | None]:
+    """Feed ``(t, x, fx, fz, dropped, falling)`` samples (tool at (x, 0, 0), the rock pushing back
+    unless dropped) after a contact at the origin; the first slip's reason."""
     w = SlipWatch()
     w.start(np.zeros(3))
-    for t, x, fx, fz, dropped in track:
-        reason = w.update(t, np.array([x, 0.0, 0.0]), np.array([fx, 0.0, fz, 0.0]), dropped, 0.15 * FEED,
-                          LATERAL, TILT, TILT_S)
+    for t, x, fx, fz, dropped, falling in track:
+        force = np.array([fx, 0.0, fz, 0.0])
+        reason = w.update(t, np.array([x, 0.0, 0.0]), force, not dropped, dropped, falling, LIMITS)
         if reason is not None:
             return w, reason
     return w, None
@@ -36,36 +37,39 @@ def watch_over(track: list[tuple[float, float, float, float, bool]]) -> tuple[Sl
 
 def test_sliding_sideways_on_the_rock_is_a_slip_and_a_small_drift_is_not() -> None:
     ts = np.arange(0.0, 1.0, 0.01)
-    _, reason = watch_over([(t, 0.06 * t, 0.0, FEED, False) for t in ts])
+    _, reason = watch_over([(t, 0.06 * t, 0.0, FEED, False, False) for t in ts])
     assert reason is not None and "slid" in reason
-    _, reason = watch_over([(t, 0.03 * t, 0.0, FEED, False) for t in ts])
+    _, reason = watch_over([(t, 0.03 * t, 0.0, FEED, False, False) for t in ts])
     assert reason is None
 
 
-def test_a_force_drop_after_sliding_is_a_slip_but_the_fall_after_a_break_is_not() -> None:
-    # 2.5 cm sideways with the rock pushing back, then the force goes: it slid off the edge
-    slide = [(0.01 * k, 0.001 * k, 0.0, FEED, False) for k in range(26)]
-    _, reason = watch_over([*slide, (0.27, 0.026, 0.0, 0.0, True)])
-    assert reason is not None and "dropped" in reason
-    # a break: the tool stood still until the drop, then the fall carries it 3 cm sideways
-    still = [(0.01 * k, 0.0, 0.0, FEED, False) for k in range(50)]
-    fall = [(0.5 + 0.01 * k, 0.003 * k, 0.0, 0.0, True) for k in range(11)]
-    _, reason = watch_over([*still, *fall])
-    assert reason is None
+def test_the_sideways_fall_after_a_break_is_no_slip() -> None:
+    # the tool stood still until the force went, then the fall carries it 6 cm sideways and down
+    still = [(0.01 * k, 0.0, 0.0, FEED, False, False) for k in range(50)]
+    fall = [(0.5 + 0.01 * k, 0.006 * k, 0.0, 0.0, True, True) for k in range(11)]
+    assert watch_over([*still, *fall])[1] is None
+
+
+def test_a_force_gone_without_the_tool_going_down_is_a_slip_after_its_time() -> None:
+    still = [(0.01 * k, 0.0, 0.0, FEED, False, False) for k in range(20)]
+    lost = [(0.2 + 0.01 * k, 0.01, 0.0, 0.0, True, False) for k in range(26)]
+    _, reason = watch_over([*still, *lost])
+    assert reason is not None and "did not go down" in reason
+    assert watch_over([*still, *lost[:15]])[1] is None  # 0.14 s: not yet (a bounce)
 
 
 def test_a_lasting_tilt_of_the_force_is_a_slip_and_a_brief_or_light_one_is_not() -> None:
     fx = 0.6 * FEED  # 31 deg
-    _, reason = watch_over([(0.01 * k, 0.0, fx, FEED, False) for k in range(12)])
+    _, reason = watch_over([(0.01 * k, 0.0, fx, FEED, False, False) for k in range(12)])
     assert reason is not None and "tilted 31 deg" in reason
-    brief = [(0.01 * k, 0.0, fx if k < 5 else 0.0, FEED, False) for k in range(30)]
+    brief = [(0.01 * k, 0.0, fx if k < 5 else 0.0, FEED, False, False) for k in range(30)]
     assert watch_over(brief)[1] is None
-    light = [(0.01 * k, 0.0, 0.6 * 3000.0, 3000.0, False) for k in range(30)]  # below the contact force
+    light = [(0.01 * k, 0.0, 0.6 * 3000.0, 3000.0, False, False) for k in range(30)]  # below the contact force
     assert watch_over(light)[1] is None
 
 
 def test_the_re_approach_moves_against_the_slide_within_the_cell_and_is_bounded() -> None:
-    w, _ = watch_over([(0.01 * k, 0.001 * k, 0.0, FEED, False) for k in range(50)])  # slid towards +x
+    w, _ = watch_over([(0.01 * k, 0.001 * k, 0.0, FEED, False, False) for k in range(50)])  # slid towards +x
     assert w.plan_retry(2, 0.1, 0.25)
     assert np.allclose(w.shift, [-0.1, 0.0])
     cell = np.array([3.0, 1.0, 0.6, -np.pi])
@@ -73,14 +77,14 @@ def test_the_re_approach_moves_against_the_slide_within_the_cell_and_is_bounded(
     assert np.allclose(w.approach_point(cell), [2.9, 1.0, 0.6, -np.pi])
     for _ in range(2):
         w.start(np.zeros(3))
-        w.update(0.0, np.array([0.05, 0.0, 0.0]), np.array([0.0, 0.0, FEED]), False, 0.0, LATERAL, TILT, TILT_S)
+        w.update(0.0, np.array([0.05, 0.0, 0.0]), np.array([0.0, 0.0, FEED]), True, False, False, LIMITS)
         retry = w.plan_retry(2, 0.1, 0.25)
     assert not retry and w.slips == 3
     assert np.linalg.norm(w.shift) <= 0.25 + 1e-12
 
 
 def test_slip_settings_are_validated() -> None:
-    for name, bad in (("slip_lateral_m", 0.0), ("slip_tilt_ratio", -1.0), ("slip_retries", -1), ("slip_retries", 1.5)):
+    for name, bad in (("slip_lateral_m", 0.0), ("slip_lost_s", 0.0), ("slip_tilt_ratio", -1.0), ("slip_retries", -1), ("slip_retries", 1.5)):
         with pytest.raises(InvalidParameter, match=name):
             SequenceConfig(**{name: bad})
 

@@ -6,11 +6,10 @@ tilts away from the vertical) and slides once that push exceeds what friction ho
 hammer runs on a contact, :class:`SlipWatch` declares a slip on any of:
 
 * the measured tool tip has moved more than ``slip_lateral_m`` sideways from where contact was
-  declared (it slides on the rock),
-* the force estimate has dropped below the break threshold after the tool had moved more than
-  half that sideways while the rock still pushed back (it slid off an edge: without this test
-  the drop and the fall would read as a break; the sideways motion of the fall itself after a
-  true break does not count),
+  declared while the rock still pushes back at the feed force (it slides on the rock; the
+  sideways part of the fall after a true break comes with the force gone and does not count),
+* the force estimate has dropped below the break threshold and stays there for ``slip_lost_s``
+  without the tool going down (the tool is beside the rock, not through it: no break),
 * the estimated force, above the contact threshold, is tilted from the vertical by more than
   ``slip_tilt_ratio`` (horizontal over vertical) for ``slip_tilt_s``: the tool sits on a face
   that steep, which a steel tool on rock (friction 0.4-0.7) does not hold once it is pushed.
@@ -23,8 +22,29 @@ at most ``slip_retries`` times; then the target ends ``"slipped"``.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+
+
+@dataclass(frozen=True)
+class SlipLimits:
+    """The thresholds of the slip evidence (``SequenceConfig.slip_*``).
+
+    Attributes:
+        lateral_m: Sideways motion from the contact point, with the rock pushing back, that is a
+            slip (m).
+        lost_s: How long the force may stay dropped without the tool going down (s).
+        tilt_ratio: Horizontal over vertical estimated force that is a slip (1).
+        tilt_s: How long the tilt must last (s).
+        min_force_n: Vertical estimated force above which the tilt is judged (N).
+    """
+
+    lateral_m: float
+    lost_s: float
+    tilt_ratio: float
+    tilt_s: float
+    min_force_n: float
 
 
 class SlipWatch:
@@ -43,7 +63,7 @@ class SlipWatch:
         self.shift = np.zeros(2)
         self.reason = ""
         self._xy0 = np.zeros(2)
-        self._held = 0.0
+        self._lost_since: float | None = None
         self._tilt_since: float | None = None
         self._dir = np.zeros(2)
         self.moving_over = False
@@ -51,7 +71,7 @@ class SlipWatch:
     def start(self, tool: np.ndarray) -> None:
         """Contact declared with the tool tip at ``tool`` (m): watch from here."""
         self._xy0 = np.array(tool[:2], dtype=float)
-        self._held = 0.0
+        self._lost_since = None
         self._tilt_since = None
         self.pending = False
         self.moving_over = False
@@ -61,8 +81,8 @@ class SlipWatch:
         return np.asarray(tool[:2], dtype=float) - self._xy0
 
     def update(
-        self, t: float, tool: np.ndarray, force: np.ndarray, dropped: bool, min_force: float,
-        lateral_m: float, tilt_ratio: float, tilt_s: float,
+        self, t: float, tool: np.ndarray, force: np.ndarray, pushing: bool, dropped: bool, falling: bool,
+        limits: SlipLimits,
     ) -> str | None:
         """One cycle of hammering; the reason of a slip, or None.
 
@@ -70,29 +90,32 @@ class SlipWatch:
             t: Time (s).
             tool: Measured tool tip (m).
             force: The tared force estimate (N, x y z first).
-            dropped: The force is below the break threshold now.
-            min_force: Vertical estimated force above which its tilt is judged (N).
-            lateral_m: Sideways motion that is a slip (m).
-            tilt_ratio: Horizontal over vertical estimated force that is a slip (1).
-            tilt_s: For how long the tilt must last (s).
+            pushing: The rock pushes back as hard as the hammering needs (the fast estimate at
+                the established feed force, or above the contact threshold before).
+            dropped: The fast estimate is below the break threshold.
+            falling: The tool goes down (the break's motion evidence).
+            limits: The thresholds.
         """
         d = self.lateral(tool)
         dist = math.hypot(float(d[0]), float(d[1]))
-        if not dropped:
-            self._held = dist  # sideways motion while the rock still pushed back
-            if dist > lateral_m:
-                return self._slip(d, f"the tool slid {dist:.3f} m sideways on the rock")
-        elif self._held > 0.5 * lateral_m:
-            return self._slip(d, f"the force dropped after the tool slid {self._held:.3f} m sideways: off the rock")
+        if pushing and dist > limits.lateral_m:
+            return self._slip(d, f"the tool slid {dist:.3f} m sideways on the rock")
+        if dropped and not falling:
+            if self._lost_since is None:
+                self._lost_since = t
+            if t - self._lost_since >= limits.lost_s:
+                return self._slip(d, "the rock stopped pushing back and the tool did not go down: beside the rock")
+        else:
+            self._lost_since = None
         fxy = np.asarray(force[:2], dtype=float)
         fz = float(force[2])
         side = math.hypot(float(fxy[0]), float(fxy[1]))
-        if dropped or fz <= min_force or side <= tilt_ratio * fz:
+        if dropped or fz <= limits.min_force_n or side <= limits.tilt_ratio * fz:
             self._tilt_since = None
             return None
         if self._tilt_since is None:
             self._tilt_since = t
-        if t - self._tilt_since >= tilt_s:
+        if t - self._tilt_since >= limits.tilt_s:
             # the rock pushes the tool outwards: the slide goes along the horizontal force
             return self._slip(fxy, f"the force tilted {math.degrees(math.atan2(side, fz)):.0f} deg from vertical")
         return None

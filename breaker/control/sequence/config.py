@@ -94,8 +94,10 @@ class SequenceConfig:
         fold_after: Fold to rest once the last target is done.
         check_stability: Refuse an impedance unstable against the expected environment.
         slip_lateral_m: While hammering, the tool moving this far sideways from where contact
-            was declared is a slip (m); half of it with the force dropped is a slide off the
-            rock, not a break (:mod:`breaker.control.slip`).
+            was declared, with the rock pushing back at the feed force, is a slip (m)
+            (:mod:`breaker.control.slip`).
+        slip_lost_s: The force dropped this long without the tool going down is a slip (the
+            tool beside the rock) (s).
         slip_tilt_ratio: An estimated force above the contact threshold tilted more than this
             (horizontal over vertical: the tangent of the face's slope) is a slip (1).
         slip_tilt_s: ... for this long (s).
@@ -150,6 +152,7 @@ class SequenceConfig:
     fold_after: bool = False
     check_stability: bool = True
     slip_lateral_m: float = 0.04
+    slip_lost_s: float = 0.2
     slip_tilt_ratio: float = 0.5
     slip_tilt_s: float = 0.1
     slip_retries: int = 2
@@ -180,7 +183,7 @@ class SequenceConfig:
                 raise InvalidParameter(name, v, "an integer >= 1")
         if self.travel_time_s is not None:
             _check("travel_time_s", self.travel_time_s, lambda v: v > 0.0, "None or finite and positive (s)")
-        for name in ("slip_lateral_m", "slip_tilt_ratio", "slip_tilt_s"):
+        for name in ("slip_lateral_m", "slip_lost_s", "slip_tilt_ratio", "slip_tilt_s"):
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
         _check("slip_shift_m", self.slip_shift_m, lambda v: v >= 0.0, "finite and non-negative (m)")
         if isinstance(self.slip_retries, bool) or not isinstance(self.slip_retries, int) or self.slip_retries < 0:

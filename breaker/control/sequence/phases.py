@@ -20,7 +20,7 @@ from breaker.control.sequence.approach import Approach, plan_target
 from breaker.control.sequence.context import SequenceContext, log
 from breaker.control.sequence.phase import Phase
 from breaker.control.sequence.result import TargetResult
-from breaker.control.slip import SlipWatch
+from breaker.control.slip import SlipLimits, SlipWatch
 from breaker.kinematics.closed_form import VERTICAL_PITCH
 from breaker.model import BoomState
 
@@ -235,10 +235,10 @@ class Hammer:
         # bounce off the rock: only a drop below the contact point counts then)
         speed_limit = cfg.break_speed_m_s if work.feed_established else math.inf
         falling = tool_falling(work.contact_z - float(state.tool_position[2]), -ctx.tool_vz, cfg.break_drop_m, speed_limit)
-        slipped = work.slip.update(
-            t, state.tool_position, ctx.force, fast < limit, cfg.contact_on_fraction * feed, cfg.slip_lateral_m,
-            cfg.slip_tilt_ratio, cfg.slip_tilt_s,
-        )
+        pushing = fast >= (cfg.feed_established_fraction * feed if work.feed_established else ctx.parts.detector.on_threshold)
+        limits = SlipLimits(cfg.slip_lateral_m, cfg.slip_lost_s, cfg.slip_tilt_ratio, cfg.slip_tilt_s,
+                            cfg.contact_on_fraction * feed)
+        slipped = work.slip.update(t, state.tool_position, ctx.force, pushing, fast < limit, falling, limits)
         if slipped is not None:
             return self._slipped(ctx, slipped)
         if fast < limit and falling:
