@@ -137,7 +137,7 @@ def _slide_on(rock: ConvexRock, p: np.ndarray, v: np.ndarray, mass: float, secon
     work = 0.0
     for k in range(round(seconds / dt)):
         f = contact.evaluate(p, v, dt, k * dt)
-        f = np.zeros(3) if f is None else f
+        f = np.zeros(3) if f is None else np.asarray(f)
         v_new = v + dt * (f / mass - [0.0, 0.0, G])
         work += float(f @ (0.5 * (v + v_new))) * dt
         v = v_new

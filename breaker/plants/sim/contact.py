@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -65,10 +66,10 @@ class SurfaceContact:
     Attributes:
         in_contact: The tip touched the rock in the last evaluation.
         sliding: The friction was at the cone in the last evaluation.
-        normal: The last contact normal (unit, outward of the rock).
-        face: Its face index, or -1.
+        face: The face touched last, or -1.
+        normals: The rock's face normals as float triples.
         normal_force: Last normal force magnitude (N).
-        force: Last total force on the tip (N, base frame).
+        force: Last total force on the tip (N, base frame), a tuple.
         slips: Sliding episodes longer than :data:`SLIP_DISTANCE` so far.
         slide_distance: Total sliding distance (m).
         episode: Sliding distance of the current episode (m).
@@ -82,8 +83,8 @@ class SurfaceContact:
         "force",
         "in_contact",
         "last_slip_time",
-        "normal",
         "normal_force",
+        "normals",
         "rock",
         "slide_distance",
         "sliding",
@@ -94,13 +95,13 @@ class SurfaceContact:
     def __init__(self, rock: ConvexRock, tip_radius: float = 0.0):
         self.rock = rock
         self.tip_radius = float(tip_radius)
-        self._anchor: np.ndarray | None = None
+        self.normals = [(float(n[0]), float(n[1]), float(n[2])) for n in rock.normals]
+        self._anchor: tuple[float, float, float] | None = None
         self.in_contact = False
         self.sliding = False
-        self.normal = np.array([0.0, 0.0, 1.0])
         self.face = -1
         self.normal_force = 0.0
-        self.force = np.zeros(3)
+        self.force = (0.0, 0.0, 0.0)
         self.slips = 0
         self.slide_distance = 0.0
         self.episode = 0.0
@@ -113,10 +114,12 @@ class SurfaceContact:
         self.sliding = False
         self.episode = 0.0
         self.normal_force = 0.0
-        self.force = np.zeros(3)
+        self.force = (0.0, 0.0, 0.0)
         self.face = -1
 
-    def evaluate(self, p: np.ndarray, v: np.ndarray, h: float, t: float) -> np.ndarray | None:
+    def evaluate(
+        self, p: Sequence[float], v: Sequence[float], h: float, t: float
+    ) -> tuple[float, float, float] | None:
         """The rock's force on the tip (N, base frame) over a step, or None without contact.
 
         Args:
@@ -126,31 +129,40 @@ class SurfaceContact:
             t: Time at the step (s), for the slip record.
         """
         rock = self.rock
-        d, face = rock.plane_distance(p)
-        depth = self.tip_radius - d
+        px, py, pz = float(p[0]), float(p[1]), float(p[2])
+        d_all = rock.normals @ np.array((px, py, pz)) - rock.offsets
+        face = int(d_all.argmax())
+        depth = self.tip_radius - float(d_all[face])
         if depth <= 0.0:
             self.release()
             return None
-        n = rock.normals[face]
-        vn = float(n @ v)
+        nx, ny, nz = self.normals[face]
+        vx, vy, vz = float(v[0]), float(v[1]), float(v[2])
+        vn = nx * vx + ny * vy + nz * vz
         fn = rock.stiffness * depth - rock.damping * vn
         if fn <= 0.0:
             self.release()
             return None
         if self._anchor is None:
-            self._anchor = np.array(p, dtype=float)
-        rel = p - self._anchor
-        s = rel - float(n @ rel) * n
-        vt = v - vn * n
-        f_t = -rock.friction_stiffness * s - rock.friction_damping * vt
+            self._anchor = (px, py, pz)
+        ax, ay, az = self._anchor
+        rx, ry, rz = px - ax, py - ay, pz - az
+        rn = nx * rx + ny * ry + nz * rz
+        kt, ct = rock.friction_stiffness, rock.friction_damping
+        # tangential stretch s = P_t (p - anchor), tangential velocity v_t = P_t v
+        tvx, tvy, tvz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+        ftx = -kt * (rx - rn * nx) - ct * tvx
+        fty = -kt * (ry - rn * ny) - ct * tvy
+        ftz = -kt * (rz - rn * nz) - ct * tvz
         limit = rock.friction * fn
-        mag = math.sqrt(float(f_t @ f_t))
+        mag = math.sqrt(ftx * ftx + fty * fty + ftz * ftz)
         slipping = mag > limit
         if slipping:
-            f_t = f_t * (limit / mag) if mag > 0.0 else f_t
+            scale = limit / mag
+            ftx, fty, ftz = ftx * scale, fty * scale, ftz * scale
             # the anchor follows: the stick spring holds exactly the sliding force
-            self._anchor = p + f_t / rock.friction_stiffness - float(n @ rel) * n
-            step = math.sqrt(float(vt @ vt)) * h
+            self._anchor = (px + ftx / kt - rn * nx, py + fty / kt - rn * ny, pz + ftz / kt - rn * nz)
+            step = math.sqrt(tvx * tvx + tvy * tvy + tvz * tvz) * h
             self.slide_distance += step
             before = self.episode
             self.episode += step
@@ -161,8 +173,12 @@ class SurfaceContact:
             self.episode = 0.0
         self.in_contact = True
         self.sliding = slipping
-        self.normal = n
         self.face = face
         self.normal_force = fn
-        self.force = fn * n + f_t
-        return self.force
+        self.force = force = (fn * nx + ftx, fn * ny + fty, fn * nz + ftz)
+        return force
+
+    @property
+    def normal(self) -> np.ndarray:
+        """The last contact normal (unit, outward of the rock; +Z before any contact)."""
+        return np.array(self.normals[self.face]) if self.face >= 0 else np.array([0.0, 0.0, 1.0])

@@ -34,7 +34,6 @@ from breaker.plants.sim.rock import Rock, RockState
 ENGAGE_MARGIN = 0.05
 """Height above the highest contact surface below which the integrators evaluate contacts (m)."""
 
-_Z = np.array([0.0, 0.0, 1.0])
 
 
 class _RockRuntime:
@@ -112,7 +111,7 @@ class Environment:
         floor = cfg.grid_top_z if cfg.grid else -math.inf
         tops = [r.rock.top_z + (tip_radius if r.surface is not None else 0.0) for r in self.rocks]
         self.engage_z = max([floor, *tops]) + ENGAGE_MARGIN
-        self.normal: np.ndarray | None = None
+        self.normal: tuple[float, float, float] | None = None
         self.needs_velocity = any(r.surface is not None for r in self.rocks)
         self._names = [f"rock {i}" for i in range(len(self.rocks))]
         self.grid_contact = False
@@ -231,10 +230,10 @@ class Environment:
             kz += rock.stiffness
             cz += rock.damping
             contact = self._names[i]
-        k_dir: np.ndarray | None = None  # stiffness-weighted normals of convex contacts
+        kdx = kdy = kdz = 0.0  # stiffness-weighted normals of convex contacts
         k_conv = 0.0  # their summed stiffness
         if self.needs_velocity:
-            p, v = np.array([x, y, z]), np.array([vxy[0], vxy[1], zd])
+            p, v = (x, y, z), (vxy[0], vxy[1], zd)
             for i, r in enumerate(self.rocks):
                 surface = r.surface
                 if surface is None:
@@ -249,11 +248,14 @@ class Environment:
                 r.force = surface.normal_force
                 if r.first_contact is None:
                     r.first_contact = self.t
-                fx += float(f[0])
-                fy += float(f[1])
-                fz += float(f[2])
+                fx += f[0]
+                fy += f[1]
+                fz += f[2]
                 k = surface.rock.stiffness
-                k_dir = k * surface.normal if k_dir is None else k_dir + k * surface.normal
+                nx, ny, nz = surface.normals[surface.face]
+                kdx += k * nx
+                kdy += k * ny
+                kdz += k * nz
                 k_conv += k
                 kz += k
                 cz += surface.rock.damping
@@ -278,9 +280,10 @@ class Environment:
         if contact is not None and self.first_contact is None:
             self.first_contact = self.t
         self.contact = contact
-        if k_dir is not None:  # with the Z stiffness of flat rocks and the grid
-            k_dir = k_dir + (kz - k_conv) * _Z
-            self.normal = k_dir / float(np.linalg.norm(k_dir))
+        if k_conv > 0.0:  # with the Z stiffness of flat rocks and the grid
+            kdz += kz - k_conv
+            norm = math.sqrt(kdx * kdx + kdy * kdy + kdz * kdz)
+            self.normal = (kdx / norm, kdy / norm, kdz / norm)
         else:
             self.normal = None
         self.tool_force[0] = fx

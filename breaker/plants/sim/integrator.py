@@ -112,7 +112,7 @@ class GeneralIntegrator(_Base):
             fx, fy, fz, kz, cz = env.tip_force(tool, float(jz @ v), oMi, h, vxy)
             rhs = rhs + jt.T @ np.array([fx, fy, fz])
             if kz > 0.0 or cz > 0.0:
-                jn = jz if env.normal is None else env.normal @ jt  # the implicit contact direction
+                jn = jz if env.normal is None else np.array(env.normal) @ jt  # the implicit contact direction
                 dz = cz + th * h * kz
                 rhs = rhs - th * h * dz * (jn @ a) * jn
                 w = w + dz * np.outer(jn, jn)
@@ -225,7 +225,7 @@ class FastIntegrator(_Base):
             if not stiff:
                 return np.asarray(z)
             # the implicit contact direction: Z, or the normal of a convex rock's face
-            jn = jz if n is None else float(n[0]) * jt[0] + float(n[1]) * jt[1] + float(n[2]) * jz
+            jn = jz if n is None else n[0] * jt[0] + n[1] * jt[1] + n[2] * jz
             y = pin.aba(model, data, q, v, tau_in + jn, _WORLD) - acc
         s = th * h * (cz + th * h * kz)
         return np.asarray(z - (s * float(jn @ z) / (1.0 + s * float(jn @ y))) * y)
