@@ -73,6 +73,7 @@ def test_the_re_approach_moves_against_the_slide_within_the_cell_and_is_bounded(
     assert w.plan_retry(2, 0.1, 0.25)
     assert np.allclose(w.shift, [-0.1, 0.0])
     cell = np.array([3.0, 1.0, 0.6, -np.pi])
+    assert w.slid  # straight up from where the slide left the tool
     assert np.allclose(w.retract_goal(cell, np.array([3.05, 1.0, 0.3, -np.pi])), [3.05, 1.0, 0.6, -np.pi])
     assert np.allclose(w.approach_point(cell), [2.9, 1.0, 0.6, -np.pi])
     for _ in range(2):

@@ -135,7 +135,7 @@ def _summary_text(summary: dict[str, Any], out: Path) -> str:
         f"{summary['runs']} runs ({summary.get('engine')}, {summary.get('runs_per_minute') or 0:.1f} runs/min): "
         f"completed {summary['completed_rate']:.1%}, all targets met {summary['meets_all_targets_rate']:.1%}, "
         f"errors {summary['errors']}, false breaks {summary['false_breaks']}, false contacts {summary['false_contacts']}, "
-        f"grid impacts {summary['grid_impacts']}",
+        f"grid impacts {summary['grid_impacts']}, slips {summary.get('slips', 0)} in {summary.get('runs_with_slips', 0)} runs",
         f"  {'metric':<30}{'p50':>10}{'p95':>10}{'max':>10}  {'target':<12}within",
     ]
     for key, m in summary["metrics"].items():

@@ -53,6 +53,8 @@ class SlipWatch:
     Attributes:
         slips: Slips declared for this target.
         pending: A re-approach is due after the retract.
+        slid: The current contact ended in a slip (the stop and the retract then go straight
+            up from where the tool is: back over the rock's flank could hit it).
         shift: Horizontal shift of the re-approach point from the cell's travel point (m).
         reason: Words for the last slip.
     """
@@ -62,6 +64,7 @@ class SlipWatch:
         self.pending = False
         self.shift = np.zeros(2)
         self.reason = ""
+        self.slid = False
         self._xy0 = np.zeros(2)
         self._lost_since: float | None = None
         self._tilt_since: float | None = None
@@ -71,6 +74,7 @@ class SlipWatch:
     def start(self, tool: np.ndarray) -> None:
         """Contact declared with the tool tip at ``tool`` (m): watch from here."""
         self._xy0 = np.array(tool[:2], dtype=float)
+        self.slid = False
         self._lost_since = None
         self._tilt_since = None
         self.pending = False
@@ -122,6 +126,7 @@ class SlipWatch:
 
     def _slip(self, direction: np.ndarray, reason: str) -> str:
         self.slips += 1
+        self.slid = True
         n = float(np.linalg.norm(direction))
         self._dir = direction / n if n > 1e-9 else np.zeros(2)
         self.reason = reason
@@ -140,9 +145,9 @@ class SlipWatch:
         return True
 
     def retract_goal(self, cell_x: np.ndarray, x0: np.ndarray) -> np.ndarray:
-        """Where the retract goes: the travel point the tool came down from, or, before a
-        re-approach, straight up from where the tool is (m, rad)."""
-        if not self.pending:
+        """Where the retract goes: the travel point the tool came down from, or, after a slip,
+        straight up from where the tool is (m, rad)."""
+        if not self.slid:
             return self.approach_point(cell_x)
         return np.array([float(x0[0]), float(x0[1]), float(cell_x[2]), float(cell_x[3])])
 

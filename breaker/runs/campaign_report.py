@@ -156,6 +156,8 @@ def summarise(
         "false_breaks": total("false_breaks"),
         "false_contacts": total("false_contacts"),
         "grid_impacts": total("grid_impacts"),
+        "slips": total("slips"),
+        "runs_with_slips": sum(1 for r in rows if isinstance(r.get("slips"), int | float) and r["slips"]),
         "outcomes": {str(k): sum(1 for r in rows if r.get("outcome") == k) for k in sorted({str(r.get("outcome")) for r in rows})},
         "metrics": metric_stats(rows),
         "worst_runs": [

@@ -285,7 +285,7 @@ class Stop(_Still):
         # the nominal back where the tool met the rock (not where it fell to by the detection);
         # after a slip, where the tool is (going back over the rock's flank could hit it)
         slip = ctx.work.slip
-        xy = state.tool_position[:2] if slip.pending else slip.approach_point(ctx.work.cell_x)[:2]
+        xy = state.tool_position[:2] if slip.slid else slip.approach_point(ctx.work.cell_x)[:2]
         refs.x0 = np.array([*xy, max(float(state.tool_position[2]), ctx.work.contact_z), VERTICAL_PITCH])
         refs.xd0 = np.zeros(4)
         refs.cart_traj = None
