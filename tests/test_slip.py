@@ -19,7 +19,8 @@ from breaker.runs.report import build_report
 from breaker.runs.scenario import run_target
 
 FEED = 35000.0
-LIMITS = SlipLimits(lateral_m=0.04, lost_s=0.2, tilt_ratio=0.5, tilt_s=0.1, min_force_n=0.15 * FEED)
+LIMITS = SlipLimits(lateral_m=0.04, lost_s=0.2, tilt_ratio=0.5, tilt_s=0.1, min_force_n=0.15 * FEED, recent_m=0.01,
+                    window_s=0.3)
 
 
 def watch_over(track: list[tuple[float, float, float, float, bool, bool]]) -> tuple[SlipWatch, str | None]:
@@ -48,6 +49,18 @@ def test_the_sideways_fall_after_a_break_is_no_slip() -> None:
     still = [(0.01 * k, 0.0, 0.0, FEED, False, False) for k in range(50)]
     fall = [(0.5 + 0.01 * k, 0.006 * k, 0.0, 0.0, True, True) for k in range(11)]
     assert watch_over([*still, *fall])[1] is None
+
+
+def test_a_drop_right_after_sliding_is_a_slide_off_not_a_break() -> None:
+    # 1.5 cm sideways in the last 0.3 s with the rock pushing back, then the force goes and the
+    # tool falls: it slid off the edge
+    still = [(0.01 * k, 0.0, 0.0, FEED, False, False) for k in range(50)]
+    slide = [(0.5 + 0.01 * k, 0.0005 * k, 0.0, FEED, False, False) for k in range(31)]
+    _, reason = watch_over([*still, *slide, (0.81, 0.016, 0.0, 0.0, True, True)])
+    assert reason is not None and "just before the force dropped" in reason
+    # the same drift spread over seconds before the drop is no slide
+    slow = [(0.5 + 0.01 * k, 0.00005 * k, 0.0, FEED, False, False) for k in range(300)]
+    assert watch_over([*still, *slow, (3.5, 0.015, 0.0, 0.0, True, True)])[1] is None
 
 
 def test_a_force_gone_without_the_tool_going_down_is_a_slip_after_its_time() -> None:

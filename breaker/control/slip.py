@@ -8,6 +8,10 @@ hammer runs on a contact, :class:`SlipWatch` declares a slip on any of:
 * the measured tool tip has moved more than ``slip_lateral_m`` sideways from where contact was
   declared while the rock still pushes back at the feed force (it slides on the rock; the
   sideways part of the fall after a true break comes with the force gone and does not count),
+* the force estimate drops below the break threshold with the tool going down (what reads as a
+  break) after the tool moved more than ``slip_recent_m`` sideways over the last
+  ``slip_window_s`` with the rock still pushing back (it slid off an edge; a tool on a rock that
+  breaks stands still until the rock gives way),
 * the force estimate has dropped below the break threshold and stays there for ``slip_lost_s``
   without the tool going down (the tool is beside the rock, not through it: no break),
 * the estimated force, above the contact threshold, is tilted from the vertical by more than
@@ -22,6 +26,7 @@ at most ``slip_retries`` times; then the target ends ``"slipped"``.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +43,9 @@ class SlipLimits:
         tilt_ratio: Horizontal over vertical estimated force that is a slip (1).
         tilt_s: How long the tilt must last (s).
         min_force_n: Vertical estimated force above which the tilt is judged (N).
+        recent_m: Sideways motion over the last ``window_s`` with the rock pushing back that
+            makes a following force drop a slide off the rock, not a break (m).
+        window_s: That window (s).
     """
 
     lateral_m: float
@@ -45,6 +53,8 @@ class SlipLimits:
     tilt_ratio: float
     tilt_s: float
     min_force_n: float
+    recent_m: float = 0.01
+    window_s: float = 0.3
 
 
 class SlipWatch:
@@ -66,6 +76,7 @@ class SlipWatch:
         self.reason = ""
         self.slid = False
         self._xy0 = np.zeros(2)
+        self._recent: deque[tuple[float, float, float]] = deque()
         self._lost_since: float | None = None
         self._tilt_since: float | None = None
         self._dir = np.zeros(2)
@@ -74,6 +85,7 @@ class SlipWatch:
     def start(self, tool: np.ndarray) -> None:
         """Contact declared with the tool tip at ``tool`` (m): watch from here."""
         self._xy0 = np.array(tool[:2], dtype=float)
+        self._recent.clear()
         self.slid = False
         self._lost_since = None
         self._tilt_since = None
@@ -104,6 +116,18 @@ class SlipWatch:
         dist = math.hypot(float(d[0]), float(d[1]))
         if pushing and dist > limits.lateral_m:
             return self._slip(d, f"the tool slid {dist:.3f} m sideways on the rock")
+        recent = self._recent
+        if pushing:
+            recent.append((t, float(tool[0]), float(tool[1])))
+            while len(recent) > 2 and t - recent[1][0] >= limits.window_s:
+                recent.popleft()
+        elif dropped and falling and len(recent) > 1:
+            # the force went and the tool goes down: a break, unless it was sliding just before
+            (_, x0, y0), (_, x1, y1) = recent[0], recent[-1]
+            moved = math.hypot(x1 - x0, y1 - y0)
+            if moved > limits.recent_m:
+                return self._slip(np.array([x1 - x0, y1 - y0]),
+                                  f"the tool slid {moved:.3f} m sideways just before the force dropped: off the rock")
         if dropped and not falling:
             if self._lost_since is None:
                 self._lost_since = t

@@ -101,6 +101,9 @@ class SequenceConfig:
         slip_tilt_ratio: An estimated force above the contact threshold tilted more than this
             (horizontal over vertical: the tangent of the face's slope) is a slip (1).
         slip_tilt_s: ... for this long (s).
+        slip_recent_m: A force drop with the tool going down is a slide off the rock, not a
+            break, when the tool moved more than this sideways (m) ...
+        slip_window_s: ... over this last stretch with the rock pushing back (s).
         slip_retries: Re-approaches after a slip before the target ends ``"slipped"``.
         slip_shift_m: Each re-approach moves the travel point this far against the slide (m),
             at most half a cell pitch from the cell centre in all.
@@ -153,8 +156,10 @@ class SequenceConfig:
     check_stability: bool = True
     slip_lateral_m: float = 0.04
     slip_lost_s: float = 0.2
-    slip_tilt_ratio: float = 0.5
+    slip_tilt_ratio: float = 0.35
     slip_tilt_s: float = 0.1
+    slip_recent_m: float = 0.01
+    slip_window_s: float = 0.3
     slip_retries: int = 2
     slip_shift_m: float = 0.1
 
@@ -183,7 +188,7 @@ class SequenceConfig:
                 raise InvalidParameter(name, v, "an integer >= 1")
         if self.travel_time_s is not None:
             _check("travel_time_s", self.travel_time_s, lambda v: v > 0.0, "None or finite and positive (s)")
-        for name in ("slip_lateral_m", "slip_lost_s", "slip_tilt_ratio", "slip_tilt_s"):
+        for name in ("slip_lateral_m", "slip_lost_s", "slip_tilt_ratio", "slip_tilt_s", "slip_recent_m", "slip_window_s"):
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
         _check("slip_shift_m", self.slip_shift_m, lambda v: v >= 0.0, "finite and non-negative (m)")
         if isinstance(self.slip_retries, bool) or not isinstance(self.slip_retries, int) or self.slip_retries < 0:

@@ -237,7 +237,7 @@ class Hammer:
         falling = tool_falling(work.contact_z - float(state.tool_position[2]), -ctx.tool_vz, cfg.break_drop_m, speed_limit)
         pushing = fast >= (cfg.feed_established_fraction * feed if work.feed_established else ctx.parts.detector.on_threshold)
         limits = SlipLimits(cfg.slip_lateral_m, cfg.slip_lost_s, cfg.slip_tilt_ratio, cfg.slip_tilt_s,
-                            cfg.contact_on_fraction * feed)
+                            cfg.contact_on_fraction * feed, cfg.slip_recent_m, cfg.slip_window_s)
         slipped = work.slip.update(t, state.tool_position, ctx.force, pushing, fast < limit, falling, limits)
         if slipped is not None:
             return self._slipped(ctx, slipped)
