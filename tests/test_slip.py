@@ -52,12 +52,16 @@ def test_the_sideways_fall_after_a_break_is_no_slip() -> None:
 
 
 def test_a_drop_right_after_sliding_is_a_slide_off_not_a_break() -> None:
-    # 1.5 cm sideways in the last 0.3 s with the rock pushing back, then the force goes and the
-    # tool falls: it slid off the edge
+    # 1.5 cm sideways in 0.3 s with the rock pushing back, then the force goes and the tool
+    # falls: it slid off the edge
     still = [(0.01 * k, 0.0, 0.0, FEED, False, False) for k in range(50)]
-    slide = [(0.5 + 0.01 * k, 0.0005 * k, 0.0, FEED, False, False) for k in range(31)]
-    _, reason = watch_over([*still, *slide, (0.81, 0.016, 0.0, 0.0, True, True)])
+    slide = [(0.5 + 0.01 * k, 0.0005 * k, 0.0, FEED, False, False) for k in range(41)]
+    _, reason = watch_over([*still, *slide, (0.91, 0.021, 0.0, 0.0, True, True)])
     assert reason is not None and "just before the force dropped" in reason
+    # a break: still, then in the detection's delay the fall moves the tool 1.5 cm with the
+    # estimate still high
+    lunge = [(0.5 + 0.01 * k, 0.0015 * k, 0.0, FEED, False, True) for k in range(10)]
+    assert watch_over([*still, *lunge, (0.6, 0.016, 0.0, 0.0, True, True)])[1] is None
     # the same drift spread over seconds before the drop is no slide
     slow = [(0.5 + 0.01 * k, 0.00005 * k, 0.0, FEED, False, False) for k in range(300)]
     assert watch_over([*still, *slow, (3.5, 0.015, 0.0, 0.0, True, True)])[1] is None

@@ -9,9 +9,10 @@ hammer runs on a contact, :class:`SlipWatch` declares a slip on any of:
   declared while the rock still pushes back at the feed force (it slides on the rock; the
   sideways part of the fall after a true break comes with the force gone and does not count),
 * the force estimate drops below the break threshold with the tool going down (what reads as a
-  break) after the tool moved more than ``slip_recent_m`` sideways over the last
-  ``slip_window_s`` with the rock still pushing back (it slid off an edge; a tool on a rock that
-  breaks stands still until the rock gives way),
+  break) after the tool moved more than ``slip_recent_m`` sideways over ``slip_window_s`` with
+  the rock still pushing back, ending 0.1 s before the drop (it slid off an edge; a tool on a
+  rock that breaks stands still until the rock gives way, and the detection's delay, in which the
+  fall already moves it, is left out),
 * the force estimate has dropped below the break threshold and stays there for ``slip_lost_s``
   without the tool going down (the tool is beside the rock, not through it: no break),
 * the estimated force, above the contact threshold, is tilted from the vertical by more than
@@ -43,9 +44,12 @@ class SlipLimits:
         tilt_ratio: Horizontal over vertical estimated force that is a slip (1).
         tilt_s: How long the tilt must last (s).
         min_force_n: Vertical estimated force above which the tilt is judged (N).
-        recent_m: Sideways motion over the last ``window_s`` with the rock pushing back that
-            makes a following force drop a slide off the rock, not a break (m).
+        recent_m: Sideways motion over ``window_s`` with the rock pushing back, ending
+            ``lag_s`` before the force dropped, that makes the drop a slide off the rock, not a
+            break (m).
         window_s: That window (s).
+        lag_s: The time before the drop left out (s): the detection's delay, in which a break's
+            fall already moves the tool.
     """
 
     lateral_m: float
@@ -55,6 +59,7 @@ class SlipLimits:
     min_force_n: float
     recent_m: float = 0.01
     window_s: float = 0.3
+    lag_s: float = 0.1
 
 
 class SlipWatch:
@@ -119,11 +124,15 @@ class SlipWatch:
         recent = self._recent
         if pushing:
             recent.append((t, float(tool[0]), float(tool[1])))
-            while len(recent) > 2 and t - recent[1][0] >= limits.window_s:
+            while len(recent) > 2 and t - recent[1][0] >= limits.window_s + limits.lag_s:
                 recent.popleft()
-        elif dropped and falling and len(recent) > 1:
-            # the force went and the tool goes down: a break, unless it was sliding just before
-            (_, x0, y0), (_, x1, y1) = recent[0], recent[-1]
+        elif dropped and falling:
+            # the force went and the tool goes down: a break, unless it was sliding before (the
+            # last lag_s with the rock still pushing are left out: a break's fall starts there)
+            before = [r for r in recent if r[0] <= t - limits.lag_s]
+            if len(before) < 2:
+                return None
+            (_, x0, y0), (_, x1, y1) = before[0], before[-1]
             moved = math.hypot(x1 - x0, y1 - y0)
             if moved > limits.recent_m:
                 return self._slip(np.array([x1 - x0, y1 - y0]),
