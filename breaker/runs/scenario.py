@@ -13,7 +13,7 @@ from breaker.model import Boom
 from breaker.model.site import Site
 from breaker.plants.can import virtual_can
 from breaker.plants.loop import run_loop
-from breaker.plants.sim import Rock, SimConfig, SimTruth, Simulator
+from breaker.plants.sim import ConvexRock, Rock, SimConfig, SimTruth, Simulator
 from breaker.signals import Command, SensorSample
 
 
@@ -35,6 +35,9 @@ class RunRecord:
         final: The simulator's ground truth at the end.
         first_contact_time: First true contact with the rock (s), or None.
         timed_out: The run hit its time limit before the sequence finished.
+        extra: Further figures of the run.
+        tool_force_xy: True horizontal force of rocks and grid on the tool (N), shape (N, 2):
+            the push of a convex rock's sloped face and its friction.
     """
 
     boom: Boom
@@ -51,6 +54,7 @@ class RunRecord:
     first_contact_time: float | None
     timed_out: bool = False
     extra: dict[str, float] = field(default_factory=dict)
+    tool_force_xy: np.ndarray | None = None
 
 
 def default_rock(site: Site, target: int, **overrides: object) -> Rock:
@@ -69,7 +73,7 @@ def run_target(
     seed: int = 0,
     sim_config: SimConfig | None = None,
     config: SequenceConfig | None = None,
-    rock: Rock | None = None,
+    rock: Rock | ConvexRock | None = None,
     max_time_s: float = 400.0,
     progress: Callable[[float], None] | None = None,
     can: bool = False,
@@ -90,7 +94,7 @@ def run_target(
         seed: Seed of the sensor noise and the rock's break time.
         sim_config: Simulator settings (realistic sensors by default).
         config: Sequence settings.
-        rock: The rock; one on the cell at the expected height by default.
+        rock: The rock, flat or convex; a flat one on the cell at the expected height by default.
         max_time_s: Give up after this much simulated time (s).
         progress: Called with the simulated time after each cycle.
         can: Run the controller over the virtual CAN bus (the simulator as the boom's nodes,
@@ -139,6 +143,7 @@ def run_target(
         np.array([t.rocks[0].in_contact for t in truths], dtype=bool),
         np.array([t.hammer_on for t in truths], dtype=bool),
         final, final.rocks[0].first_contact_time, timed_out,
+        tool_force_xy=np.array([t.tool_force[:2] for t in truths]).reshape(len(truths), 2),
     )
 
 

@@ -114,6 +114,20 @@ class SequenceConfig:
         max_tracking_error_m: Larger tool tracking error is a fault (m).
         fold_after: Fold to rest once the last target is done.
         check_stability: Refuse an impedance unstable against the expected environment.
+        slip_lateral_m: While hammering, the tool moving this far sideways from where contact
+            was declared, with the rock pushing back at the feed force, is a slip (m)
+            (:mod:`breaker.control.slip`).
+        slip_lost_s: The force dropped this long without the tool going down is a slip (the
+            tool beside the rock) (s).
+        slip_tilt_ratio: An estimated force above the contact threshold tilted more than this
+            (horizontal over vertical: the tangent of the face's slope) is a slip (1).
+        slip_tilt_s: ... for this long (s).
+        slip_recent_m: A force drop with the tool going down is a slide off the rock, not a
+            break, when the tool moved more than this sideways (m) ...
+        slip_window_s: ... over this last stretch with the rock pushing back (s).
+        slip_retries: Re-approaches after a slip before the target ends ``"slipped"``.
+        slip_shift_m: Each re-approach moves the travel point this far against the slide (m),
+            at most half a cell pitch from the cell centre in all.
 
     Raises:
         InvalidParameter: A setting is out of range (its ``name`` is the field).
@@ -169,6 +183,14 @@ class SequenceConfig:
     max_tracking_error_m: float = 0.5
     fold_after: bool = False
     check_stability: bool = True
+    slip_lateral_m: float = 0.04
+    slip_lost_s: float = 0.2
+    slip_tilt_ratio: float = 0.35
+    slip_tilt_s: float = 0.1
+    slip_recent_m: float = 0.01
+    slip_window_s: float = 0.3
+    slip_retries: int = 2
+    slip_shift_m: float = 0.1
 
     def __post_init__(self) -> None:
         positive = (
@@ -207,6 +229,11 @@ class SequenceConfig:
                 raise InvalidParameter(name, v, "an integer >= 1")
         if self.travel_time_s is not None:
             _check("travel_time_s", self.travel_time_s, lambda v: v > 0.0, "None or finite and positive (s)")
+        for name in ("slip_lateral_m", "slip_lost_s", "slip_tilt_ratio", "slip_tilt_s", "slip_recent_m", "slip_window_s"):
+            _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
+        _check("slip_shift_m", self.slip_shift_m, lambda v: v >= 0.0, "finite and non-negative (m)")
+        if isinstance(self.slip_retries, bool) or not isinstance(self.slip_retries, int) or self.slip_retries < 0:
+            raise InvalidParameter("slip_retries", self.slip_retries, "an integer >= 0")
 
 
 def _check(name: str, value: object, ok: Callable[[float], bool], allowed: str) -> None:

@@ -21,8 +21,8 @@ class TargetResult:
         outcome: ``"broken"``, ``"no_break"`` (time limit), ``"no_contact"`` (reached the
             floor), ``"no_hold"`` (contacts seen, but each time the tool went on down under the
             rising force reference, up to the allowed re-approaches), ``"no_feed"``
-            (the feed force did not build up: the hammer never ran), ``"stopped"`` or
-            ``"fault"``; None while running.
+            (the feed force did not build up: the hammer never ran), ``"slipped"`` (the tool slid
+            off the rock at every re-approach), ``"stopped"`` or ``"fault"``; None while running.
         reason: Words for the outcome.
         max_tracking_error_m: Largest tool tracking error in free motion while running (m).
         static_error_m: Tool error at the end of the settle dwell (m), or None.
@@ -30,6 +30,7 @@ class TargetResult:
         hammer_time_s: Time the hammer ran (s).
         withdrawn_contacts: Times (s) of contacts detected and then withdrawn before the hammer
             ran, because the tool kept going down under the rising force reference.
+        slips: Slips of the tool on the rock the controller saw (:mod:`breaker.control.slip`).
     """
 
     target: int
@@ -45,6 +46,7 @@ class TargetResult:
     feed_force_n: float | None = None
     hammer_time_s: float = 0.0
     withdrawn_contacts: list[float] = field(default_factory=list)
+    slips: int = 0
     _force_sum: float = field(default=0.0, repr=False)
     _force_n: int = field(default=0, repr=False)
 
@@ -70,6 +72,7 @@ class TargetResult:
             "estimated_feed_force_n": self.feed_force_n,
             "hammer_time_s": self.hammer_time_s,
             "withdrawn_contacts_s": list(self.withdrawn_contacts),
+            "slips": self.slips,
         }
 
 

@@ -1,0 +1,191 @@
+"""Slip of the tool on a rock, from evidence the controller has: the measured tool position and
+the force estimate.
+
+A tool on a sloped face or near a rock's edge is pushed sideways by the rock (the face normal
+tilts away from the vertical) and slides once that push exceeds what friction holds. While the
+hammer runs on a contact, :class:`SlipWatch` declares a slip on any of:
+
+* the measured tool tip has moved more than ``slip_lateral_m`` sideways from where contact was
+  declared while the rock still pushes back at the feed force (it slides on the rock; the
+  sideways part of the fall after a true break comes with the force gone and does not count),
+* the force estimate drops below the break threshold with the tool going down (what reads as a
+  break) after the tool moved more than ``slip_recent_m`` sideways over ``slip_window_s`` with
+  the rock still pushing back, ending 0.1 s before the drop (it slid off an edge; a tool on a
+  rock that breaks stands still until the rock gives way, and the detection's delay, in which the
+  fall already moves it, is left out),
+* the force estimate has dropped below the break threshold and stays there for ``slip_lost_s``
+  without the tool going down (the tool is beside the rock, not through it: no break),
+* the estimated force, above the contact threshold, is tilted from the vertical by more than
+  ``slip_tilt_ratio`` (horizontal over vertical) for ``slip_tilt_s``: the tool sits on a face
+  that steep, which a steel tool on rock (friction 0.4-0.7) does not hold once it is pushed.
+
+On a slip the sequence stops the hammer, lifts the tool straight up to the travel height and
+re-approaches, shifted by ``slip_shift_m`` against the slide (towards the rock's higher part),
+at most ``slip_retries`` times; then the target ends ``"slipped"``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SlipLimits:
+    """The thresholds of the slip evidence (``SequenceConfig.slip_*``).
+
+    Attributes:
+        lateral_m: Sideways motion from the contact point, with the rock pushing back, that is a
+            slip (m).
+        lost_s: How long the force may stay dropped without the tool going down (s).
+        tilt_ratio: Horizontal over vertical estimated force that is a slip (1).
+        tilt_s: How long the tilt must last (s).
+        min_force_n: Vertical estimated force above which the tilt is judged (N).
+        recent_m: Sideways motion over ``window_s`` with the rock pushing back, ending
+            ``lag_s`` before the force dropped, that makes the drop a slide off the rock, not a
+            break (m).
+        window_s: That window (s).
+        lag_s: The time before the drop left out (s): the detection's delay, in which a break's
+            fall already moves the tool.
+    """
+
+    lateral_m: float
+    lost_s: float
+    tilt_ratio: float
+    tilt_s: float
+    min_force_n: float
+    recent_m: float = 0.01
+    window_s: float = 0.3
+    lag_s: float = 0.1
+
+
+class SlipWatch:
+    """The slip evidence of one target and its re-approaches.
+
+    Attributes:
+        slips: Slips declared for this target.
+        pending: A re-approach is due after the retract.
+        slid: The current contact ended in a slip (the stop and the retract then go straight
+            up from where the tool is: back over the rock's flank could hit it).
+        shift: Horizontal shift of the re-approach point from the cell's travel point (m).
+        reason: Words for the last slip.
+    """
+
+    def __init__(self) -> None:
+        self.slips = 0
+        self.pending = False
+        self.shift = np.zeros(2)
+        self.reason = ""
+        self.slid = False
+        self._xy0 = np.zeros(2)
+        self._recent: deque[tuple[float, float, float]] = deque()
+        self._lost_since: float | None = None
+        self._tilt_since: float | None = None
+        self._dir = np.zeros(2)
+        self.moving_over = False
+
+    def start(self, tool: np.ndarray) -> None:
+        """Contact declared with the tool tip at ``tool`` (m): watch from here."""
+        self._xy0 = np.array(tool[:2], dtype=float)
+        self._recent.clear()
+        self.slid = False
+        self._lost_since = None
+        self._tilt_since = None
+        self.pending = False
+        self.moving_over = False
+
+    def lateral(self, tool: np.ndarray) -> np.ndarray:
+        """The tool's sideways displacement from the contact point (m, x and y)."""
+        return np.asarray(tool[:2], dtype=float) - self._xy0
+
+    def update(
+        self, t: float, tool: np.ndarray, force: np.ndarray, pushing: bool, dropped: bool, falling: bool,
+        limits: SlipLimits,
+    ) -> str | None:
+        """One cycle of hammering; the reason of a slip, or None.
+
+        Args:
+            t: Time (s).
+            tool: Measured tool tip (m).
+            force: The tared force estimate (N, x y z first).
+            pushing: The rock pushes back as hard as the hammering needs (the fast estimate at
+                the established feed force, or above the contact threshold before).
+            dropped: The fast estimate is below the break threshold.
+            falling: The tool goes down (the break's motion evidence).
+            limits: The thresholds.
+        """
+        d = self.lateral(tool)
+        dist = math.hypot(float(d[0]), float(d[1]))
+        if pushing and dist > limits.lateral_m:
+            return self._slip(d, f"the tool slid {dist:.3f} m sideways on the rock")
+        recent = self._recent
+        if pushing:
+            recent.append((t, float(tool[0]), float(tool[1])))
+            while len(recent) > 2 and t - recent[1][0] >= limits.window_s + limits.lag_s:
+                recent.popleft()
+        elif dropped and falling:
+            # the force went and the tool goes down: a break, unless it was sliding before (the
+            # last lag_s with the rock still pushing are left out: a break's fall starts there)
+            before = [r for r in recent if r[0] <= t - limits.lag_s]
+            if len(before) < 2:
+                return None
+            (_, x0, y0), (_, x1, y1) = before[0], before[-1]
+            moved = math.hypot(x1 - x0, y1 - y0)
+            if moved > limits.recent_m:
+                return self._slip(np.array([x1 - x0, y1 - y0]),
+                                  f"the tool slid {moved:.3f} m sideways just before the force dropped: off the rock")
+        if dropped and not falling:
+            if self._lost_since is None:
+                self._lost_since = t
+            if t - self._lost_since >= limits.lost_s:
+                return self._slip(d, "the rock stopped pushing back and the tool did not go down: beside the rock")
+        else:
+            self._lost_since = None
+        fxy = np.asarray(force[:2], dtype=float)
+        fz = float(force[2])
+        side = math.hypot(float(fxy[0]), float(fxy[1]))
+        if dropped or fz <= limits.min_force_n or side <= limits.tilt_ratio * fz:
+            self._tilt_since = None
+            return None
+        if self._tilt_since is None:
+            self._tilt_since = t
+        if t - self._tilt_since >= limits.tilt_s:
+            # the rock pushes the tool outwards: the slide goes along the horizontal force
+            return self._slip(fxy, f"the force tilted {math.degrees(math.atan2(side, fz)):.0f} deg from vertical")
+        return None
+
+    def _slip(self, direction: np.ndarray, reason: str) -> str:
+        self.slips += 1
+        self.slid = True
+        n = float(np.linalg.norm(direction))
+        self._dir = direction / n if n > 1e-9 else np.zeros(2)
+        self.reason = reason
+        return reason
+
+    def plan_retry(self, retries: int, shift_m: float, limit_m: float) -> bool:
+        """After a slip: whether to re-approach (then :attr:`shift` moves against the slide,
+        at most ``limit_m`` from the cell's travel point in all)."""
+        if self.slips > retries:
+            self.pending = False
+            return False
+        shift = self.shift - shift_m * self._dir
+        n = float(np.linalg.norm(shift))
+        self.shift = shift * (limit_m / n) if n > limit_m else shift
+        self.pending = True
+        return True
+
+    def retract_goal(self, cell_x: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """Where the retract goes: the travel point the tool came down from, or, after a slip,
+        straight up from where the tool is (m, rad)."""
+        if not self.slid:
+            return self.approach_point(cell_x)
+        return np.array([float(x0[0]), float(x0[1]), float(cell_x[2]), float(cell_x[3])])
+
+    def approach_point(self, cell_x: np.ndarray) -> np.ndarray:
+        """The travel point of the re-approach: the cell's, shifted (m, rad)."""
+        out = np.array(cell_x, dtype=float)
+        out[:2] += self.shift
+        return out
