@@ -13,7 +13,9 @@ import numpy as np
 
 from breaker.control.deadband import DeadbandCompensation
 from breaker.control.filtered_p import FilteredP, FilteredPGains
+from breaker.control.pressure_feedback import PressureFeedback
 from breaker.errors import InvalidParameter
+from breaker.model import BoomState
 
 
 class ActuatorController:
@@ -27,6 +29,8 @@ class ActuatorController:
         method: Discretisation method of the filter.
         integral_gain: Integral gain K_i on the stroke error (1/s^2); 0 for none.
         integral_limit: Largest magnitude of the integral term (stroke units per s).
+        pressure_feedback: Active damping of the oil columns added to the velocity demand
+            (:mod:`breaker.control.pressure_feedback`); None for none.
     """
 
     def __init__(
@@ -38,6 +42,7 @@ class ActuatorController:
         method: str = "bilinear",
         integral_gain: float = 0.0,
         integral_limit: float = 0.0,
+        pressure_feedback: PressureFeedback | None = None,
     ):
         if len(gains.gain) != len(valves.valves):
             raise InvalidParameter("gains", gains.gain, f"one per valve ({len(valves.valves)})")
@@ -56,6 +61,7 @@ class ActuatorController:
         self.feedforward = float(feedforward)
         self.velocity_demand = np.zeros(len(gains.gain))
         self.spool = np.zeros(len(gains.gain))
+        self.pressure_feedback = pressure_feedback
 
     def reset(self) -> None:
         """Zero the filter state."""
@@ -63,6 +69,8 @@ class ActuatorController:
         self.integral[:] = 0.0
         self.velocity_demand[:] = 0.0
         self.spool[:] = 0.0
+        if self.pressure_feedback is not None:
+            self.pressure_feedback.reset()
 
     def reset_integral(self) -> None:
         """Zero the integral term only."""
@@ -75,6 +83,7 @@ class ActuatorController:
         p1: np.ndarray | None = None,
         p2: np.ndarray | None = None,
         integrate: bool = False,
+        state: BoomState | None = None,
     ) -> np.ndarray:
         """One control cycle.
 
@@ -84,6 +93,8 @@ class ActuatorController:
             p1: Measured piston-side pressures (Pa).
             p2: Measured rod-side pressures (Pa).
             integrate: Update the integral term this cycle (else it holds its value).
+            state: This cycle's model update; with the pressures it schedules the pressure
+                feedback (none without).
 
         Returns:
             Spool set-points (fraction of travel).
@@ -93,6 +104,8 @@ class ActuatorController:
             lim = self.integral_limit
             self.integral = np.clip(self.integral + self.integral_gain * e * self.dt, -lim, lim)
         v = self.filter.step(e) + self.feedforward * np.asarray(stroke_velocity_ref, float) + self.integral
+        if self.pressure_feedback is not None and state is not None and p1 is not None and p2 is not None:
+            v = v + self.pressure_feedback.step(state, p1, p2)
         self.velocity_demand = v
         self.spool = self.valves.spool(v, p1, p2)
         return self.spool

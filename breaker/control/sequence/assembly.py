@@ -22,6 +22,7 @@ from breaker.control.evidence import ForceTare, VerticalSpeed
 from breaker.control.filtered_p import FilteredPGains, gains_from_boom
 from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import ImpedanceFilter, TargetImpedance
+from breaker.control.pressure_feedback import feedback_for
 from breaker.control.qp_pose_solver import QpPoseSolver
 from breaker.control.sequence.config import SequenceConfig
 from breaker.control.stability import Environment, InnerLoop, check_stable, tool_compliance
@@ -159,12 +160,14 @@ def assemble(
     if cfg.check_stability:
         check_stable(impedance_z, environment, inner_loop)
     on = cfg.contact_on_fraction * site.feed_force_n
+    damping = feedback_for(boom, gains.gain, max(gains.tau), cfg.dt) if cfg.pressure_feedback else None
     return SequenceParts(
         ik=ik,
         gains=gains,
         valves=valves,
         actuator=ActuatorController(
-            gains, valves, cfg.dt, cfg.feedforward, integral_gain=cfg.integral_gain, integral_limit=cfg.integral_limit
+            gains, valves, cfg.dt, cfg.feedforward, integral_gain=cfg.integral_gain, integral_limit=cfg.integral_limit,
+            pressure_feedback=damping,
         ),
         estimator=ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz),
         detection=DetectionFilter(cfg.detection_cutoff_hz, cfg.dt),

@@ -285,7 +285,10 @@ class BreakingSequence:
                 self._fault(f"tracking error {e_track:.3f} m above {limit} m")
                 return self._neutral(n)
         e_q = refs.q_ref - q
-        spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=ctx.integrate)
+        if self.actuator.pressure_feedback is not None:
+            raw_z = float(self.estimator.raw[2] - self.parts.tare.offset[2])
+            self.actuator.pressure_feedback.muted = ctx.hammer_on and (not ctx.work.feed_established or raw_z > 0.5 * self.site.feed_force_n)
+        spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=ctx.integrate, state=state)
         ctx.integrate = False
         if not np.isfinite(spool).all():
             self._fault("non-finite valve command")

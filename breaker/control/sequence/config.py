@@ -93,6 +93,9 @@ class SequenceConfig:
         max_tracking_error_m: Larger tool tracking error is a fault (m).
         fold_after: Fold to rest once the last target is done.
         check_stability: Refuse an impedance unstable against the expected environment.
+        pressure_feedback: Damp the oil-column modes actively: high-passed actuator force fed
+            back into the velocity demand, designed per boom from its URDF
+            (:mod:`breaker.control.pressure_feedback`).
 
     Raises:
         InvalidParameter: A setting is out of range (its ``name`` is the field).
@@ -140,6 +143,7 @@ class SequenceConfig:
     max_tracking_error_m: float = 0.5
     fold_after: bool = False
     check_stability: bool = True
+    pressure_feedback: bool = True
 
     def __post_init__(self) -> None:
         positive = (
