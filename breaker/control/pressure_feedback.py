@@ -332,3 +332,4 @@ def feedback_for(boom: Boom, gains: tuple[float, ...], tau: float, dt: float, ru
     if design is None:
         design = _DESIGNS[key] = design_feedback(boom, gains, tau, dt, r)
     return PressureFeedback(boom, design) if design.active else None
+

@@ -220,3 +220,55 @@ def tool_compliance(boom: Boom, q: np.ndarray, hydraulics: Hydraulics | None = N
     jci = np.linalg.inv(s.J_c)
     j = s.J_task @ jci
     return np.asarray(j @ np.diag(1.0 / kh) @ j.T)
+
+
+@dataclass(frozen=True)
+class BreakRelease:
+    """What the oil columns do when a rock holding the tool's vertical force gives way.
+
+    The columns hold the compression ``F C_zz`` (``C_zz`` from :func:`tool_compliance`); released,
+    the tool falls along the columns' modes (joint-space ``M`` against ``J_c^T K_h J_c``),
+    ``z(t) = -F sum_i (phi_zi / omega_i)^2 (1 - cos omega_i t)`` with the mass-normalised mode
+    shapes' tool-Z components ``phi_zi``: undamped, its lowest point is at most ``2 F C_zz``
+    (one mode: exactly that, half a period after the release). The lowest point is sought over
+    one and a half periods of the mode with the largest share of ``C_zz`` (the first trough and
+    the one after it).
+
+    Attributes:
+        compliance_z: C_zz (m/N).
+        drop_m: The undamped drop's lowest point (m).
+        trough_s: Time of the first trough after the release (s): the time a catch has.
+        omega: The modes' frequencies (rad/s), ascending.
+        share: Each mode's share of ``C_zz`` (sums to 1).
+    """
+
+    compliance_z: float
+    drop_m: float
+    trough_s: float
+    omega: tuple[float, ...]
+    share: tuple[float, ...]
+
+
+def break_release(boom: Boom, q: np.ndarray, force: float, hydraulics: Hydraulics | None = None) -> BreakRelease:
+    """The undamped release of the vertical tool force ``force`` (N, the rock pushing up) at ``q``.
+
+    Raises:
+        ModelError: The URDF lacks the hydraulic elements.
+    """
+    h = boom.hydraulics if hydraulics is None else hydraulics
+    s = boom.state(q)
+    kq = s.J_c.T @ np.diag(hydraulic_stiffness(boom, s.strokes, h)) @ s.J_c
+    # M^-1/2 K M^-1/2 by a Cholesky factor of M: mass-normalised modes
+    low = np.linalg.cholesky(s.mass_matrix)
+    li = np.linalg.inv(low)
+    w2, v = np.linalg.eigh(li @ kq @ li.T)
+    phi = li.T @ v  # phi^T M phi = I, phi^T K phi = diag(w2)
+    pz = s.J_task[2] @ phi
+    modal = pz**2 / w2
+    cz = float(np.sum(modal))
+    w = np.sqrt(w2)
+    t = np.linspace(0.0, 3.0 * math.pi / float(w[int(np.argmax(modal))]), 2000)
+    drop = force * (modal[None, :] * (1.0 - np.cos(np.outer(t, w)))).sum(axis=1)
+    rising = np.flatnonzero(np.diff(drop) < 0.0)  # the first sample after which the drop shrinks
+    first = int(rising[0]) if rising.size else int(np.argmax(drop))
+    return BreakRelease(cz, float(drop.max()), float(t[first]), tuple(float(x) for x in w), tuple(float(x) for x in modal / cz))

@@ -18,13 +18,17 @@ import numpy as np
 from scipy.optimize import minimize
 
 from breaker.control.filtered_p import FilteredPGains, gains_from_boom
+from breaker.control.sequence.assembly import default_ik
+from breaker.control.sequence.config import SequenceConfig
+from breaker.control.stability import BreakRelease, break_release
 from breaker.errors import ModelError, SiteError
-from breaker.kinematics.closed_form import halton
+from breaker.kinematics.closed_form import VERTICAL_PITCH, halton
 from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import Boom
 from breaker.model.hydraulics import Hydraulics
 from breaker.model.site import Site
 from breaker.plants.can import CanDatabase
+from breaker.runs.report import REPORT_TARGETS
 
 #: Plausible distance (m) of a breaker boom's tool tip from its base, and of its cylinder bores.
 REACH_RANGE_M = (0.5, 40.0)
@@ -47,6 +51,8 @@ class Audit:
         reach_m: Largest tool-tip distance from the base over the joint box (m).
         box_samples: Joint-box configurations the strokes were checked at.
         site: The site, when one was given.
+        release: With a site: the undamped release of its feed force by a break, at the grid
+            centre on the rock top (:func:`~breaker.control.stability.break_release`).
     """
 
     boom: Boom
@@ -56,6 +62,7 @@ class Audit:
     reach_m: float
     box_samples: int
     site: Site | None
+    release: BreakRelease | None = None
 
     def summary(self) -> str:
         """One line: what was checked."""
@@ -64,8 +71,18 @@ class Audit:
         return (
             f"boom '{b.name}', {b.nq} joints ({', '.join(b.joint_names)}), {len(b.actuators)} actuators; "
             f"hydraulics, DBC ({len(self.can.bindings)} bound signals), gains, vertical-hammer workspace, "
-            f"strokes at {self.box_samples} joint-box samples, reach {self.reach_m:.2f} m{site}"
+            f"strokes at {self.box_samples} joint-box samples, reach {self.reach_m:.2f} m{site}{self._release()}"
         )
+
+    def _release(self) -> str:
+        r, s = self.release, self.site
+        if r is None or s is None:
+            return ""
+        limit = float(REPORT_TARGETS["break_lunge_m"][1])  # type: ignore[arg-type]
+        verdict = f"above the {limit * 100:g} cm lunge target" if r.drop_m > limit else f"within the {limit * 100:g} cm lunge target"
+        return (f"; a break releases the {s.feed_force_n / 1e3:g} kN feed's {s.feed_force_n * r.compliance_z * 100:.1f} cm "
+                f"of oil-column compression at the grid centre: undamped drop up to {r.drop_m * 100:.1f} cm, "
+                f"first trough {r.trough_s * 1e3:.0f} ms after the break, {verdict}")
 
 
 def box_samples(boom: Boom, n: int = BOX_SAMPLES) -> np.ndarray:
@@ -183,6 +200,10 @@ def audit(boom: Boom, site: Site | None = None) -> Audit:
     reach = check_sizes(boom, qs)
     check_strokes_over_box(boom, qs)
     check_vertical(boom, qs[:: max(1, len(qs) // 256)])
+    release = None
     if site is not None:
         check_site(site, boom)
-    return Audit(boom, hydraulics, can, gains, reach, len(qs), site)
+        centre = np.array([*site.grid_center_m, site.rock_top_z_m])
+        q = default_ik(boom, site, SequenceConfig()).solve(centre, VERTICAL_PITCH, float(site.standby_q[0]), True)
+        release = break_release(boom, q, site.feed_force_n)
+    return Audit(boom, hydraulics, can, gains, reach, len(qs), site, release)

@@ -285,9 +285,11 @@ class BreakingSequence:
                 self._fault(f"tracking error {e_track:.3f} m above {limit} m")
                 return self._neutral(n)
         e_q = refs.q_ref - q
-        if self.actuator.pressure_feedback is not None:
-            raw_z = float(self.estimator.raw[2] - self.parts.tare.offset[2])
-            self.actuator.pressure_feedback.muted = ctx.hammer_on and (not ctx.work.feed_established or raw_z > 0.5 * self.site.feed_force_n)
+        damper = self.actuator.pressure_feedback
+        if damper is not None:  # on at the release of the stored feed (a break) and through the stop
+            raw_z = float(self.estimator.raw[2] - tare.offset[2])
+            released = ctx.hammer_on and ctx.work.feed_established and raw_z < self.config.damping_release_fraction * self.site.feed_force_n
+            damper.muted = not (released or ctx.phase is Phase.STOP)
         spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=ctx.integrate, state=state)
         ctx.integrate = False
         if not np.isfinite(spool).all():

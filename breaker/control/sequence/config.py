@@ -95,7 +95,14 @@ class SequenceConfig:
         check_stability: Refuse an impedance unstable against the expected environment.
         pressure_feedback: Damp the oil-column modes actively: high-passed actuator force fed
             back into the velocity demand, designed per boom from its URDF
-            (:mod:`breaker.control.pressure_feedback`).
+            (:mod:`breaker.control.pressure_feedback`). It acts on the release of the stored
+            feed: while hammering once the feed force is established and the unfiltered force
+            estimate falls below ``damping_release_fraction`` of the feed force (the blows swing
+            it by less), and through the stop after the break; elsewhere it is muted (the lead
+            would turn pressure noise into spool chatter across the overlap).
+        damping_release_fraction: The stored feed counts as released (a break) when the
+            unfiltered force estimate falls below this fraction of the feed force, once the feed
+            was established: it starts the damper (1).
 
     Raises:
         InvalidParameter: A setting is out of range (its ``name`` is the field).
@@ -143,7 +150,8 @@ class SequenceConfig:
     max_tracking_error_m: float = 0.5
     fold_after: bool = False
     check_stability: bool = True
-    pressure_feedback: bool = True
+    pressure_feedback: bool = False
+    damping_release_fraction: float = 0.5
 
     def __post_init__(self) -> None:
         positive = (
@@ -157,7 +165,8 @@ class SequenceConfig:
         for name in ("feedforward", "environment_damping", "integral_gain", "integral_limit", "precontact_margin_m", "precontact_band_m",
                      "ik_floor_offset_m", "joint_limit_margin_rad"):
             _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
-        for name in ("contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction"):
+        for name in ("contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction",
+                     "damping_release_fraction"):
             _check(name, getattr(self, name), lambda v: 0.0 < v < 1.0, "in (0, 1)")
         _check("contact_stop_ratio", self.contact_stop_ratio, lambda v: 0.0 < v < 1.0, "in (0, 1)")
         _check("speed_cutoff_hz", self.speed_cutoff_hz, lambda v: 0.0 < v < 0.5 / self.dt, "positive, below Nyquist (Hz)")
