@@ -134,7 +134,7 @@ def test_break_release_modes_sum_to_the_tool_compliance_and_match_an_integrated_
     """The modal C_zz equals tool_compliance's direct inversion; the undamped drop equals an
     integration of M q'' = -J_c^T K_h J_c dq released from the static deflection under F."""
     boom = load_boom("x88_540r")
-    q = np.array([0.0, 0.9, -1.6, -0.9])
+    q = 0.5 * (boom.q_lower + boom.q_upper)
     f = 35e3
     rel = break_release(boom, q, f)
     assert rel.compliance_z == pytest.approx(float(tool_compliance(boom, q)[2, 2]), rel=1e-9)
