@@ -16,15 +16,26 @@ from breaker.errors import ControlError, UnknownName, UnreachableTarget
 from breaker.model import boom_names, load_boom
 from breaker.model.site import default_site
 from breaker.plants.sim import Rock, SimConfig, Simulator
-from breaker.runs.report import REPORT_KEYS, build_report, meets
+from breaker.runs.audit import site_break_release
+from breaker.runs.report import REPORT_KEYS, REPORT_TARGETS, build_report, meets
 from breaker.runs.scenario import default_rock, run_target
 
 BOOMS = {name: (load_boom(name), default_site(name)) for name in boom_names()}
 SUBSET = {"x88_540r": (11, 35, 64), "mc_compact": (12, 46, 63), "pc_pedestal": (11, 15, 23)}
-#: Targets today's controller misses on the nominal plant (the drop of the tool after the
-#: break, which the report now measures against the planned reference): the robust-control
-#: issue's input. Every other target must be met.
-KNOWN_SHORT = {"approach_overshoot_m", "break_lunge_m"}
+#: The drop of the tool after the break (and the stop window's overshoot, the same drop measured
+#: from the contact point) is oil-column physics: released, the feed's compression swings the
+#: tool through up to 2 F C_zz within about 0.1 s, before a mobile valve can act (an oracle that
+#: opens every valve fully upward at the true break instant took x88_540r cell 31 from 3.0 to
+#: 2.55 cm; control/pressure_feedback.py). A boom and site whose undamped release exceeds the
+#: lunge target may miss these two; one within it must meet them. Every other target must be met.
+LUNGE_KEYS = {"approach_overshoot_m", "break_lunge_m"}
+
+
+def known_short(name: str) -> set[str]:
+    """The keys boom ``name`` may miss on its site: the lunge's where the physics forbids it."""
+    boom, site = BOOMS[name]
+    beyond = site_break_release(boom, site).drop_m > REPORT_TARGETS["break_lunge_m"][1]
+    return LUNGE_KEYS if beyond else set()
 
 
 def _reachable(name: str) -> list[int]:
@@ -53,7 +64,14 @@ def test_target_completes_without_grid_impact(name, cell):
     assert report["completed"], report
     assert report["grid_impacts"] == 0
     missed = {k: report[k] for k in REPORT_KEYS if meets(k, report[k]) is False}
-    assert not set(missed) - KNOWN_SHORT, missed
+    assert not set(missed) - known_short(name), missed
+
+
+def test_only_the_booms_whose_release_exceeds_the_lunge_target_may_miss_it():
+    """The shipped reference boom's site stores too much (the exemption is not empty), the compact
+    boom's does not (it must meet the lunge)."""
+    assert known_short("x88_540r") == LUNGE_KEYS
+    assert known_short("mc_compact") == set()
 
 
 @pytest.mark.parametrize("name", sorted(BOOMS))
@@ -211,7 +229,7 @@ def test_sequence_on_the_qp_ik():
     report = build_report(run_target(boom, site, 34, seed=4, ik=ik))
     assert report["completed"] and report["grid_impacts"] == 0
     missed = {k: report[k] for k in REPORT_KEYS if meets(k, report[k]) is False}
-    assert not set(missed) - KNOWN_SHORT, missed
+    assert not set(missed) - known_short("mc_compact"), missed
 
 
 @pytest.mark.xfail(strict=True, reason="issue 14, open: pc_pedestal does not reach the 45 kN feed force on rows 5-6")

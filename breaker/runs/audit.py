@@ -186,6 +186,13 @@ def check_site(site: Site, boom: Boom) -> None:
     resolve_poses(site, boom).check_boom(boom)
 
 
+def site_break_release(boom: Boom, site: Site) -> BreakRelease:
+    """The undamped release of the site's feed force by a break at the grid centre on the rock top."""
+    centre = np.array([*site.grid_center_m, site.rock_top_z_m])
+    q = default_ik(boom, site, SequenceConfig()).solve(centre, VERTICAL_PITCH, float(site.standby_q[0]), True)
+    return break_release(boom, q, site.feed_force_n)
+
+
 def audit(boom: Boom, site: Site | None = None) -> Audit:
     """Run every check on a loaded boom (and its site).
 
@@ -203,7 +210,5 @@ def audit(boom: Boom, site: Site | None = None) -> Audit:
     release = None
     if site is not None:
         check_site(site, boom)
-        centre = np.array([*site.grid_center_m, site.rock_top_z_m])
-        q = default_ik(boom, site, SequenceConfig()).solve(centre, VERTICAL_PITCH, float(site.standby_q[0]), True)
-        release = break_release(boom, q, site.feed_force_n)
+        release = site_break_release(boom, site)
     return Audit(boom, hydraulics, can, gains, reach, len(qs), site, release)
