@@ -48,8 +48,8 @@ def test_release_of_the_stored_compression_matches_the_damped_peak(zeta):
     g = ideal_gain(zeta, K_H, MASS)
 
     def rhs(_t, y):
-        x, xd, f = y  # stroke past the loaded position (m), rate, actuator force (N)
-        return [xd, f / MASS, K_H * (-g * (f - 0.0) - xd)]
+        _x, xd, f = y  # stroke from the loaded position (m), its rate, the unbalanced force (N)
+        return [xd, f / MASS, K_H * (-g * f - xd)]
 
     # at t = 0 the actuator pushes f0 on a mass the load no longer holds: the force then decays
     sol = solve_ivp(rhs, (0.0, 0.5), [0.0, 0.0, -f0], max_step=1e-4, rtol=1e-9, atol=1e-12)

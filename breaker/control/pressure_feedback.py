@@ -18,6 +18,16 @@ double is still stable (a gain margin of 2). Everything scales with ``omega_h``,
 a table of the dimensionless gain ``zeta_i = g sqrt(k_h m) / 2`` over the channel's frequencies
 in the joint box; at run time the filter is scheduled on the current ``k_h`` and ``m``
 (:class:`PressureFeedback`). A channel where no gain adds damping gets none.
+
+Measured (``SequenceConfig.pressure_feedback``, off by default): on the shipped booms the linear
+design reaches a least damping ratio of 0.1-0.28 (0.00-0.01 without), but the break's first
+trough, 85-130 ms after the release (:func:`~breaker.control.stability.break_release`), is over
+before a 40 rad/s spool delivers flow: ``breaker demo`` lunges 2.44/2.50/2.26/3.01/2.52 cm with it
+against 2.44/2.47/1.99/3.01/2.52 cm without (the release is seen 30-45 ms after the break). Even
+an oracle opening every valve fully upward at the true break instant only took cell 31 from 3.0 to
+2.55 cm. Run in every phase it turns the pressure noise into spool chatter across the overlap
+(static error 0.3 -> 10-13 mm), so it is muted except from the release of the established feed
+through the stop.
 """
 
 from __future__ import annotations
@@ -240,14 +250,15 @@ def design_feedback(boom: Boom, gains: tuple[float, ...], tau: float, dt: float,
     for i in range(n):
         ah = h.actuators[i]
         rows = []
+        mass = float(m_of[i])
         for w in np.geomspace(w_lo[i], w_hi[i], r.frequencies):
-            m = float(m_of[i])
             ch = Channel(
-                stiffness=m * w * w, mass=m, viscous=ah.friction.viscous, gain=float(gains[i]), tau=tau,
+                stiffness=mass * w * w, mass=mass, viscous=ah.friction.viscous, gain=float(gains[i]), tau=tau,
                 valve_bandwidth=ah.valve.bandwidth, valve_damping=ah.valve.damping, delay=1.5 * dt,
             )
             rows.append((float(w), *ch.design(r)))
-        tables.append(ChannelTable(*(tuple(x) for x in zip(*rows, strict=True))))  # type: ignore[arg-type]
+        cols = list(zip(*rows, strict=True))
+        tables.append(ChannelTable(tuple(cols[0]), tuple(cols[1]), tuple(cols[2]), tuple(cols[3])))
     return FeedbackDesign(boom.name, tuple(tables), r, dt)
 
 
