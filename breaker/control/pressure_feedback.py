@@ -26,7 +26,7 @@ before a 40 rad/s spool delivers flow: ``breaker demo`` lunges 2.44/2.50/2.26/3.
 against 2.44/2.47/1.99/3.01/2.52 cm without (the release is seen 30-45 ms after the break). Even
 an oracle opening every valve fully upward at the true break instant only took cell 31 from 3.0 to
 2.55 cm. Run in every phase it turns the pressure noise into spool chatter across the overlap
-(static error 0.3 -> 10-13 mm), so it is muted except from the release of the established feed
+(static error 0.3-1 mm -> 9-13 mm), so it is muted except from the release of the established feed
 through the stop.
 """
 
