@@ -87,12 +87,11 @@ class Approach:
         v_max = site.approach_speed_m_s
         z = refs.x0[2]
         remaining = z - work.z_stop
-        # fast down to the pre-contact height, braking at the acceleration limit so the approach
-        # speed is reached there (v^2 = v_max^2 + 2 a (z - pre)), then the approach speed
+        # fast down to the pre-contact height, then the approach speed
         v_target = v_max
         pre = precontact_z(ctx)
         if z > pre + cfg.precontact_band_m:
-            v_target = min(site.travel_speed_m_s, math.sqrt(v_max * v_max + 2.0 * a * (z - pre)))
+            v_target = min(site.travel_speed_m_s, math.sqrt(max(2.0 * a * (z - pre), 0.0)) + v_max)
         v_brake = math.sqrt(max(2.0 * a * max(remaining, 0.0), 0.0))
         v_cmd = min(v_target, v_brake)
         dv = a * cfg.dt
