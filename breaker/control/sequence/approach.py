@@ -53,11 +53,8 @@ def plan_target(ctx: SequenceContext, target: int | str) -> np.ndarray:
 
 
 def precontact_z(ctx: SequenceContext) -> float:
-    """Height below which the descent goes at the approach speed (m): above the expected rock top
-    by the pre-contact margin, and at least by the rock-height uncertainty, so that the tallest
-    rock expected is met at the approach speed, never on the faster part of the descent."""
-    cfg = ctx.config
-    return ctx.site.rock_top_z_m + max(cfg.precontact_margin_m, cfg.rock_height_uncertainty_m)
+    """Height below which the descent goes at the approach speed (m)."""
+    return ctx.site.rock_top_z_m + ctx.config.precontact_margin_m
 
 
 class Approach:

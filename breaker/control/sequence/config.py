@@ -100,10 +100,6 @@ class SequenceConfig:
             estimate falls below ``damping_release_fraction`` of the feed force (the blows swing
             it by less), and through the stop after the break; elsewhere it is muted (the lead
             would turn pressure noise into spool chatter across the overlap).
-        rock_height_uncertainty_m: How much taller than the site's expected rock top a rock may
-            be (m): the descent reaches the approach speed at least this far above the expected
-            top (``precontact_margin_m`` if larger). The campaign's envelope draws rock tops
-            within +-0.3 m of the expected.
         damping_release_fraction: The stored feed counts as released (a break) when the
             unfiltered force estimate falls below this fraction of the feed force, once the feed
             was established: it starts the damper (1).
@@ -156,7 +152,6 @@ class SequenceConfig:
     check_stability: bool = True
     pressure_feedback: bool = False
     damping_release_fraction: float = 0.5
-    rock_height_uncertainty_m: float = 0.3
 
     def __post_init__(self) -> None:
         positive = (
@@ -168,7 +163,6 @@ class SequenceConfig:
         for name in positive:
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
         for name in ("feedforward", "environment_damping", "integral_gain", "integral_limit", "precontact_margin_m", "precontact_band_m",
-                     "rock_height_uncertainty_m",
                      "ik_floor_offset_m", "joint_limit_margin_rad"):
             _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
         for name in ("contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction",
