@@ -6,6 +6,7 @@ set ``BREAKER_FULL_SWEEP=1`` to run every reachable cell of both booms (a few mi
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import numpy as np
@@ -14,7 +15,7 @@ import pytest
 from breaker.control.sequence import BreakingSequence, Phase, SequenceConfig
 from breaker.errors import ControlError, UnknownName, UnreachableTarget
 from breaker.model import boom_names, load_boom
-from breaker.model.site import default_site
+from breaker.model.site import Site, default_site
 from breaker.plants.sim import Rock, SimConfig, Simulator
 from breaker.runs.audit import site_break_release
 from breaker.runs.report import REPORT_KEYS, REPORT_TARGETS, build_report, meets
@@ -26,16 +27,18 @@ SUBSET = {"x88_540r": (11, 35, 64), "mc_compact": (12, 46, 63), "pc_pedestal": (
 #: from the contact point) is oil-column physics: released, the feed's compression swings the
 #: tool through up to 2 F C_zz within about 0.1 s, before a mobile valve can act (an oracle that
 #: opens every valve fully upward at the true break instant took x88_540r cell 31 from 3.0 to
-#: 2.55 cm; control/pressure_feedback.py). A boom and site whose undamped release exceeds the
-#: lunge target may miss these two; one within it must meet them. Every other target must be met.
+#: 2.55 cm; control/pressure_feedback.py). A boom and site whose undamped release at a blow's
+#: peak exceeds the lunge target may miss these two (all three shipped ones: which target misses
+#: depends on the blow phase at the break); one within it must meet them. Every other target must
+#: be met.
 LUNGE_KEYS = {"approach_overshoot_m", "break_lunge_m"}
 
 
-def known_short(name: str) -> set[str]:
+def known_short(name: str, site: Site | None = None) -> set[str]:
     """The keys boom ``name`` may miss on its site: the lunge's where the physics forbids it."""
-    boom, site = BOOMS[name]
-    beyond = site_break_release(boom, site).drop_m > REPORT_TARGETS["break_lunge_m"][1]
-    return LUNGE_KEYS if beyond else set()
+    boom = BOOMS[name][0]
+    _, peak = site_break_release(boom, BOOMS[name][1] if site is None else site)
+    return LUNGE_KEYS if peak.drop_m > REPORT_TARGETS["break_lunge_m"][1] else set()
 
 
 def _reachable(name: str) -> list[int]:
@@ -67,11 +70,12 @@ def test_target_completes_without_grid_impact(name, cell):
     assert not set(missed) - known_short(name), missed
 
 
-def test_only_the_booms_whose_release_exceeds_the_lunge_target_may_miss_it():
-    """The shipped reference boom's site stores too much (the exemption is not empty), the compact
-    boom's does not (it must meet the lunge)."""
+def test_only_sites_whose_release_exceeds_the_lunge_target_may_miss_it():
+    """The reference site's 35 kN feed stores too much; the same boom on a site feeding 5 kN (2 x
+    13 kN x 4.5e-7 m/N = 1.2 cm at a blow's peak) must meet the lunge."""
+    site = BOOMS["x88_540r"][1]
     assert known_short("x88_540r") == LUNGE_KEYS
-    assert known_short("mc_compact") == set()
+    assert known_short("x88_540r", dataclasses.replace(site, feed_force_n=5000.0)) == set()
 
 
 @pytest.mark.parametrize("name", sorted(BOOMS))

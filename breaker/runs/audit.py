@@ -51,8 +51,9 @@ class Audit:
         reach_m: Largest tool-tip distance from the base over the joint box (m).
         box_samples: Joint-box configurations the strokes were checked at.
         site: The site, when one was given.
-        release: With a site: the undamped release of its feed force by a break, at the grid
-            centre on the rock top (:func:`~breaker.control.stability.break_release`).
+        release: With a site: the undamped release by a break at the grid centre on the rock
+            top, of the feed force and of the feed plus the percussive amplitude
+            (:func:`site_break_release`).
     """
 
     boom: Boom
@@ -62,7 +63,7 @@ class Audit:
     reach_m: float
     box_samples: int
     site: Site | None
-    release: BreakRelease | None = None
+    release: tuple[BreakRelease, BreakRelease] | None = None
 
     def summary(self) -> str:
         """One line: what was checked."""
@@ -75,14 +76,15 @@ class Audit:
         )
 
     def _release(self) -> str:
-        r, s = self.release, self.site
-        if r is None or s is None:
+        if self.release is None or self.site is None:
             return ""
+        (mean, peak), feed = self.release, self.site.feed_force_n
         limit = float(REPORT_TARGETS["break_lunge_m"][1])  # type: ignore[arg-type]
-        verdict = f"above the {limit * 100:g} cm lunge target" if r.drop_m > limit else f"within the {limit * 100:g} cm lunge target"
-        return (f"; a break releases the {s.feed_force_n / 1e3:g} kN feed's {s.feed_force_n * r.compliance_z * 100:.1f} cm "
-                f"of oil-column compression at the grid centre: undamped drop up to {r.drop_m * 100:.1f} cm, "
-                f"first trough {r.trough_s * 1e3:.0f} ms after the break, {verdict}")
+        verdict = "above" if peak.drop_m > limit else "within"
+        return (f"; a break releases the {feed / 1e3:g} kN feed's {feed * mean.compliance_z * 100:.1f} cm of "
+                f"oil-column compression at the grid centre: undamped drop {mean.drop_m * 100:.1f} cm, "
+                f"{peak.drop_m * 100:.1f} cm at a blow's peak, first trough {mean.trough_s * 1e3:.0f} ms after "
+                f"the break: {verdict} the {limit * 100:g} cm lunge target")
 
 
 def box_samples(boom: Boom, n: int = BOX_SAMPLES) -> np.ndarray:
@@ -186,11 +188,13 @@ def check_site(site: Site, boom: Boom) -> None:
     resolve_poses(site, boom).check_boom(boom)
 
 
-def site_break_release(boom: Boom, site: Site) -> BreakRelease:
-    """The undamped release of the site's feed force by a break at the grid centre on the rock top."""
+def site_break_release(boom: Boom, site: Site) -> tuple[BreakRelease, BreakRelease]:
+    """The undamped release by a break at the grid centre on the rock top: of the site's feed
+    force, and of the feed plus the hammer's percussive amplitude (a break at a blow's peak)."""
     centre = np.array([*site.grid_center_m, site.rock_top_z_m])
     q = default_ik(boom, site, SequenceConfig()).solve(centre, VERTICAL_PITCH, float(site.standby_q[0]), True)
-    return break_release(boom, q, site.feed_force_n)
+    peak = site.feed_force_n + boom.hydraulics.hammer.percussive_force
+    return break_release(boom, q, site.feed_force_n), break_release(boom, q, peak)
 
 
 def audit(boom: Boom, site: Site | None = None) -> Audit:
