@@ -286,10 +286,11 @@ class BreakingSequence:
                 return self._neutral(n)
         e_q = refs.q_ref - q
         damper = self.actuator.pressure_feedback
-        if damper is not None:  # on at the release of the stored feed (a break) and through the stop
+        if damper is not None:  # on at the release of the stored feed (a break), held until a move is planned
             raw_z = float(self.estimator.raw[2] - tare.offset[2])
             released = ctx.hammer_on and ctx.work.feed_established and raw_z < self.config.damping_release_fraction * self.site.feed_force_n
-            damper.muted = not (released or ctx.phase is Phase.STOP)
+            held = not damper.muted and not ctx.hammer_on and refs.cart_traj is None
+            damper.muted = not (released or held)
         spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=ctx.integrate, state=state)
         ctx.integrate = False
         if not np.isfinite(spool).all():
