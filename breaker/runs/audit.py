@@ -18,14 +18,18 @@ import numpy as np
 from scipy.optimize import minimize
 
 from breaker.control.filtered_p import FilteredPGains, gains_from_boom
+from breaker.control.sequence.assembly import default_ik
+from breaker.control.sequence.config import SequenceConfig
+from breaker.control.stability import BreakRelease, break_release
 from breaker.errors import BreakerError, ModelError, SiteError
-from breaker.kinematics.closed_form import ClosedFormIK, halton
+from breaker.kinematics.closed_form import VERTICAL_PITCH, ClosedFormIK, halton
 from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import Boom, Cylinder
 from breaker.model.actuator import forces_for_torques
 from breaker.model.hydraulics import Hydraulics
 from breaker.model.site import Site
 from breaker.plants.can import CanDatabase
+from breaker.runs.report import REPORT_TARGETS
 
 #: Plausible distance (m) of a breaker boom's tool tip from its base, and of its cylinder bores.
 REACH_RANGE_M = (0.5, 40.0)
@@ -56,6 +60,9 @@ class Audit:
             of the joint box where they cannot.
         feed_use: With a site, the largest share of an actuator's force the feed force takes
             over the reachable cells (at most 1).
+        release: With a site: the undamped release by a break at the grid centre on the rock
+            top, of the feed force and of the feed plus the percussive amplitude
+            (:func:`site_break_release`).
     """
 
     boom: Boom
@@ -67,6 +74,7 @@ class Audit:
     site: Site | None
     speed_short: dict[str, float] | None = None
     feed_use: float | None = None
+    release: tuple[BreakRelease, BreakRelease] | None = None
 
     def summary(self) -> str:
         """One line: what was checked."""
@@ -81,8 +89,19 @@ class Audit:
         return (
             f"boom '{b.name}', {b.nq} joints ({', '.join(b.joint_names)}), {len(b.actuators)} actuators; "
             f"hydraulics, DBC ({len(self.can.bindings)} bound signals), gains, vertical-hammer workspace, "
-            f"strokes at {self.box_samples} joint-box samples, reach {self.reach_m:.2f} m{site}{short}"
+            f"strokes at {self.box_samples} joint-box samples, reach {self.reach_m:.2f} m{site}{short}{self._release()}"
         )
+
+    def _release(self) -> str:
+        if self.release is None or self.site is None:
+            return ""
+        (mean, peak), feed = self.release, self.site.feed_force_n
+        limit = float(REPORT_TARGETS["break_lunge_m"][1])  # type: ignore[arg-type]
+        verdict = "above" if peak.drop_m > limit else "within"
+        return (f"; a break releases the {feed / 1e3:g} kN feed's {feed * mean.compliance_z * 100:.1f} cm of "
+                f"oil-column compression at the grid centre: undamped drop {mean.drop_m * 100:.1f} cm, "
+                f"{peak.drop_m * 100:.1f} cm at a blow's peak, first trough {mean.trough_s * 1e3:.0f} ms after "
+                f"the break: {verdict} the {limit * 100:g} cm lunge target")
 
 
 def box_samples(boom: Boom, n: int = BOX_SAMPLES) -> np.ndarray:
@@ -299,6 +318,15 @@ def check_site(site: Site, boom: Boom) -> None:
     resolve_poses(site, boom).check_boom(boom)
 
 
+def site_break_release(boom: Boom, site: Site) -> tuple[BreakRelease, BreakRelease]:
+    """The undamped release by a break at the grid centre on the rock top: of the site's feed
+    force, and of the feed plus the hammer's percussive amplitude (a break at a blow's peak)."""
+    centre = np.array([*site.grid_center_m, site.rock_top_z_m])
+    q = default_ik(boom, site, SequenceConfig()).solve(centre, VERTICAL_PITCH, float(site.standby_q[0]), True)
+    peak = site.feed_force_n + boom.hydraulics.hammer.percussive_force
+    return break_release(boom, q, site.feed_force_n), break_release(boom, q, peak)
+
+
 def audit(boom: Boom, site: Site | None = None) -> Audit:
     """Run every check on a loaded boom (and its site).
 
@@ -318,8 +346,10 @@ def audit(boom: Boom, site: Site | None = None) -> Audit:
     share = check_velocity_limits(boom, qs[:: max(1, len(qs) // 256)])
     short = {j: float(x) for j, x in zip(boom.joint_names, share, strict=True) if x > 0.0}
     feed = None
+    release = None
     if site is not None:
         check_site(site, boom)
         margins = check_feed_force(boom, site)
         feed = max((m[1] for m in margins.values()), default=None)
-    return Audit(boom, hydraulics, can, gains, reach, len(qs), site, short, feed)
+        release = site_break_release(boom, site)
+    return Audit(boom, hydraulics, can, gains, reach, len(qs), site, short, feed, release)

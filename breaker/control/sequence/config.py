@@ -128,6 +128,16 @@ class SequenceConfig:
         slip_retries: Re-approaches after a slip before the target ends ``"slipped"``.
         slip_shift_m: Each re-approach moves the travel point this far against the slide (m),
             at most half a cell pitch from the cell centre in all.
+        pressure_feedback: Damp the oil-column modes actively: high-passed actuator force fed
+            back into the velocity demand, designed per boom from its URDF
+            (:mod:`breaker.control.pressure_feedback`). It acts on the release of the stored
+            feed: while hammering once the feed force is established and the unfiltered force
+            estimate falls below ``damping_release_fraction`` of the feed force (the blows swing
+            it by less), and through the stop after the break; elsewhere it is muted (the lead
+            would turn pressure noise into spool chatter across the overlap).
+        damping_release_fraction: The stored feed counts as released (a break) when the
+            unfiltered force estimate falls below this fraction of the feed force, once the feed
+            was established: it starts the damper (1).
 
     Raises:
         InvalidParameter: A setting is out of range (its ``name`` is the field).
@@ -191,6 +201,8 @@ class SequenceConfig:
     slip_window_s: float = 0.3
     slip_retries: int = 2
     slip_shift_m: float = 0.1
+    pressure_feedback: bool = False
+    damping_release_fraction: float = 0.5
 
     def __post_init__(self) -> None:
         positive = (
@@ -206,7 +218,7 @@ class SequenceConfig:
                      "ik_floor_offset_m", "joint_limit_margin_rad"):
             _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
         for name in ("contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction",
-                     "hammer_on_fraction", "hammer_pause_fraction"):
+                     "hammer_on_fraction", "hammer_pause_fraction", "damping_release_fraction"):
             _check(name, getattr(self, name), lambda v: 0.0 < v < 1.0, "in (0, 1)")
         _check("integral_limit_fraction", self.integral_limit_fraction, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         _check("contact_stop_ratio", self.contact_stop_ratio, lambda v: 0.0 < v < 1.0, "in (0, 1)")
