@@ -125,13 +125,15 @@ def test_killed_controller_gives_the_node_safe_state_within_three_cycles(procs: 
     assert safe["ticks_since_sync"] <= 3  # the node's own cycles since the last SYNC
     end = node.json_line("; end ")
     assert end["fault"] is not None and end["nmt_state"] == 5
-    # the node's last status before the kill said enabled; its EMCY went out after the last SYNC
+    # the node sent its EMCY exactly once, for this trip (its place among the received frames is
+    # not asserted: under load a SYNC the bus server still held can be read after the trip)
     frames = list(read_log(procs.tmp / "node.blf"))
-    last_sync = max(i for i, f in enumerate(frames) if f.is_rx and f.arbitration_id == DB.sync.frame_id)
     emcy = DB.message("EmcyValveNode").frame_id
-    assert any(f.arbitration_id == emcy and not f.is_rx for f in frames[last_sync:])
+    sent = [i for i, f in enumerate(frames) if f.arbitration_id == emcy and not f.is_rx]
+    assert len(sent) == 1
+    # the node's last status before its EMCY said enabled
     status = DB.message("ValveStatus")
-    last_status = [f for f in frames[:last_sync + 20] if f.arbitration_id == status.frame_id and not f.is_rx][-1]
+    last_status = [f for f in frames[:sent[0]] if f.arbitration_id == status.frame_id and not f.is_rx][-1]
     assert DB.decode(status.frame_id, last_status.data).values["ValveEnabled"] == 1
 
 

@@ -34,19 +34,7 @@ TOLERANCE = {
 }
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(n, marks=pytest.mark.xfail(
-            strict=True,
-            reason="issue 14, open: five spools fill the valve frame at 10 bits (0.2 % of travel); "
-            "live and direct runs then differ by 5.3 mm in dynamic error (0.032 vs 0.037 m)",
-        ))
-        if n == "ql_twin"
-        else n
-        for n in boom_names()
-    ],
-)
+@pytest.mark.parametrize("name", boom_names())
 def test_sequence_over_can_gives_the_direct_report_and_replays(tmp_path: Path, name: str) -> None:
     boom = breaker.load_boom(name)
     site = default_site(boom.name)
