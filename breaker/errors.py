@@ -271,3 +271,19 @@ class RequestRefused(BreakerError):
 
 class VizError(BreakerError):
     """The preview cannot draw something: names what and why."""
+
+
+class PerceptionError(BreakerError):
+    """A depth scan or its file cannot be used; nothing may be moved on its account.
+
+    Attributes:
+        what: The item at fault (``"scan"``, ``"ply file"``).
+        value: The offending value (a count, a path).
+        reason: What is wrong and what is needed.
+    """
+
+    def __init__(self, what: str, value: object, reason: str):
+        self.what = what
+        self.value = value
+        self.reason = reason
+        super().__init__(f"{what} {value!r}: {reason}")

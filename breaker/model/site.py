@@ -49,7 +49,7 @@ if TYPE_CHECKING:
     from breaker.model import Boom
 
 
-# TOML layout: section -> key -> (Site field, kind). kind: "float", "int", "str", "xy", "q".
+# TOML layout: section -> key -> (Site field, kind). kind: "float", "int", "str", "xy", "xyz", "ij", "q".
 _LAYOUT: dict[str, dict[str, tuple[str, str]]] = {
     "": {"name": ("name", "str"), "boom": ("boom", "str")},
     "grid": {
@@ -59,6 +59,7 @@ _LAYOUT: dict[str, dict[str, tuple[str, str]]] = {
         "rows": ("rows", "int"),
         "columns": ("columns", "int"),
         "top_z_m": ("grid_top_z_m", "float"),
+        "bar_width_m": ("grid_bar_width_m", "float"),
     },
     "rock": {"top_height_m": ("rock_top_height_m", "float")},
     "motion": {
@@ -70,6 +71,16 @@ _LAYOUT: dict[str, dict[str, tuple[str, str]]] = {
     "hammer": {
         "feed_force_n": ("feed_force_n", "float"),
         "time_limit_s": ("hammer_time_limit_s", "float"),
+    },
+    "sensor": {
+        "position_m": ("sensor_position_m", "xyz"),
+        "look_at_m": ("sensor_look_at_m", "xyz"),
+        "fov_rad": ("sensor_fov_rad", "xy"),
+        "resolution": ("sensor_resolution", "ij"),
+        "rate_hz": ("sensor_rate_hz", "float"),
+        "range_noise_m": ("sensor_range_noise_m", "float"),
+        "dropout_probability": ("sensor_dropout_probability", "float"),
+        "max_range_m": ("sensor_max_range_m", "float"),
     },
     "poses": {
         "rest_rad": ("rest_q", "q"),
@@ -95,6 +106,8 @@ _OPTIONAL = {
     "grid_top_z_m",
     "approach_speed_m_s",
     "travel_speed_m_s",
+    "grid_bar_width_m",
+    *(fld for fld, _ in _LAYOUT["sensor"].values()),
 }
 _KEY_OF = {
     fld: (f"{sec}.{key}" if sec else key)
@@ -131,6 +144,18 @@ class Site:
         standby_tool_m: Standby as a tool tip position (m), or None.
         rest_pitch_rad: Tool pitch at rest when given as a position (rad; -pi is vertical).
         standby_pitch_rad: Tool pitch at standby when given as a position (rad).
+        grid_bar_width_m: Width of the grid's bars (m), or None when not given; a cell's
+            opening is ``cell_pitch_m - grid_bar_width_m``.
+        sensor_position_m: Depth sensor's optical centre (x, y, z), base frame (m); the
+            optional ``[sensor]`` table (all its keys are then required, see
+            :mod:`breaker.plants.sim.depth_sensor`), or None.
+        sensor_look_at_m: Point the sensor's optical axis passes through (m).
+        sensor_fov_rad: Field of view (horizontal, vertical) (rad), each in (0, pi).
+        sensor_resolution: Rays (horizontal, vertical), each >= 2.
+        sensor_rate_hz: Scans per second (Hz).
+        sensor_range_noise_m: Standard deviation of the range noise (m).
+        sensor_dropout_probability: Probability a ray returns nothing, in [0, 1).
+        sensor_max_range_m: Longest range that returns (m).
         path: The file it was loaded from, when known.
     """
 
@@ -155,6 +180,15 @@ class Site:
     standby_tool_m: tuple[float, float, float] | None = None
     rest_pitch_rad: float = -math.pi
     standby_pitch_rad: float = -math.pi
+    grid_bar_width_m: float | None = None
+    sensor_position_m: tuple[float, float, float] | None = None
+    sensor_look_at_m: tuple[float, float, float] | None = None
+    sensor_fov_rad: tuple[float, float] | None = None
+    sensor_resolution: tuple[int, int] | None = None
+    sensor_rate_hz: float | None = None
+    sensor_range_noise_m: float | None = None
+    sensor_dropout_probability: float | None = None
+    sensor_max_range_m: float | None = None
     path: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -206,6 +240,61 @@ class Site:
         for fld in ("rest_pitch_rad", "standby_pitch_rad"):
             if not math.isfinite(getattr(self, fld)):
                 raise bad(fld, "must be a finite number")
+        w = self.grid_bar_width_m
+        if w is not None and not (math.isfinite(w) and 0.0 < w < self.cell_pitch_m):
+            raise bad("grid_bar_width_m", f"must be a finite number in (0, cell_pitch_m = {self.cell_pitch_m:g})")
+        self._check_sensor(bad)
+
+    def _check_sensor(self, bad: Any) -> None:
+        """The optional ``[sensor]`` table: all of its keys or none, each in range."""
+        fields = [fld for fld, _ in _LAYOUT["sensor"].values()]
+        given = [fld for fld in fields if getattr(self, fld) is not None]
+        if not given:
+            return
+        for fld in fields:
+            if getattr(self, fld) is None:
+                raise bad(fld, "is required when the [sensor] table is given")
+        if self.grid_bar_width_m is None:
+            raise bad("grid_bar_width_m", "is required when the [sensor] table is given (it sees the bars)")
+        pos, at = np.asarray(self.sensor_position_m), np.asarray(self.sensor_look_at_m)
+        if not np.all(np.isfinite(pos)):
+            raise bad("sensor_position_m", "must be three finite numbers [x, y, z] (m)")
+        if not np.all(np.isfinite(at)) or np.linalg.norm(at - pos) < 1e-6:
+            raise bad("sensor_look_at_m", "must be three finite numbers away from sensor.position_m (m)")
+        fov = self.sensor_fov_rad or ()
+        if not all(0.0 < f < math.pi for f in fov):
+            raise bad("sensor_fov_rad", "must be two angles [horizontal, vertical] in (0, pi) (rad)")
+        res = self.sensor_resolution or ()
+        if not all(2 <= r <= 4096 for r in res):
+            raise bad("sensor_resolution", "must be two integers [horizontal, vertical] in 2..4096")
+        checks = (
+            ("sensor_rate_hz", 0.0, math.inf, "a rate > 0 (Hz)"),
+            ("sensor_max_range_m", 0.0, math.inf, "a range > 0 (m)"),
+        )
+        for fld, lo, hi, what in checks:
+            v = getattr(self, fld)
+            if not (math.isfinite(v) and lo < v < hi):
+                raise bad(fld, f"must be {what}")
+        if not (math.isfinite(self.sensor_range_noise_m) and self.sensor_range_noise_m >= 0.0):  # type: ignore[arg-type]
+            raise bad("sensor_range_noise_m", "must be a finite number >= 0 (m)")
+        if not (0.0 <= self.sensor_dropout_probability < 1.0):  # type: ignore[operator]
+            raise bad("sensor_dropout_probability", "must be a probability in [0, 1)")
+
+    @property
+    def has_sensor(self) -> bool:
+        """Whether the site places a depth sensor (the ``[sensor]`` table)."""
+        return self.sensor_position_m is not None
+
+    @property
+    def opening_m(self) -> float:
+        """Clear width of a cell's opening, ``cell_pitch_m - grid_bar_width_m`` (m).
+
+        Raises:
+            SiteError: The site gives no ``grid.bar_width_m``.
+        """
+        if self.grid_bar_width_m is None:
+            raise SiteError("grid.bar_width_m", None, "is required for the grid's openings", self.path)
+        return self.cell_pitch_m - self.grid_bar_width_m
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -427,6 +516,10 @@ def _convert(key: str, value: Any, kind: str, path: str | None) -> Any:
         raise SiteError(key, value, "must be a list of numbers", path)
     if kind == "xy" and len(value) != 2:
         raise SiteError(key, value, "must be a list of two numbers [x, y] (m)", path)
+    if kind == "ij":
+        if len(value) != 2 or any(isinstance(v, bool) or not isinstance(v, int) for v in value):
+            raise SiteError(key, value, "must be a list of two integers", path)
+        return tuple(value)
     if kind == "xyz" and len(value) != 3:
         raise SiteError(key, value, "must be a list of three numbers [x, y, z] (m)", path)
     return tuple(number(v) for v in value)

@@ -1,0 +1,170 @@
+"""Rocks from a scan: the grid plane, the points above it cut into rocks, each measured.
+
+:func:`perceive` reads one :class:`~breaker.perception.cloud.PointCloud` against its
+:class:`~breaker.model.site.Site` and returns a :class:`Scene`: the grid plane and one
+:class:`RockDetection` per rock (largest first), each with its size, top, whether it passes the
+grid's openings, and a :class:`BreakingPoint` near its top on a face flat enough for the hammer,
+with uncertainties.
+
+An unusable scan (no points, too few rays returned, too few points on the grid plane: a sensor
+dropout) raises :class:`~breaker.errors.PerceptionError`, so no detection, and nothing that could
+start a motion, comes out of it. An empty grid gives a :class:`Scene` with no detections.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from breaker.errors import PerceptionError
+from breaker.model.site import Site
+from breaker.perception.cloud import PointCloud
+from breaker.perception.config import PerceptionConfig
+from breaker.perception.plane import Plane, fit_plane
+from breaker.perception.segment import clusters
+
+
+@dataclass(frozen=True)
+class BreakingPoint:
+    """Where to hammer a rock.
+
+    Attributes:
+        point_m: The point on the rock's surface, base frame (m), shape (3,).
+        approach: Unit direction the tool moves along into the rock (the face normal reversed).
+        face_tilt_rad: The face's angle against the horizontal (rad).
+        point_sigma_m: Standard uncertainty of the point along the normal (m).
+        approach_sigma_rad: Standard uncertainty of the direction (rad).
+    """
+
+    point_m: np.ndarray
+    approach: np.ndarray
+    face_tilt_rad: float
+    point_sigma_m: float
+    approach_sigma_rad: float
+
+
+@dataclass(frozen=True)
+class RockDetection:
+    """One rock seen in a scan.
+
+    Attributes:
+        centroid_m: Mean of its points (m), shape (3,).
+        top_m: Its highest point (m), shape (3,).
+        extents_m: Footprint length and width along its principal axes, height above the grid (m).
+        extents_sigma_m: Standard uncertainty of each extent (m): the point spacing and noise.
+        passes: Whether it passes the grid's openings (second largest extent below the opening).
+        pass_margin_m: Second largest extent minus the opening (m): negative passes.
+        breaking_point: Where to hammer it, or None when no face near its top is flat enough.
+        cell: The grid cell under its top, or None off the grid.
+        points: Points it was measured from.
+    """
+
+    centroid_m: np.ndarray
+    top_m: np.ndarray
+    extents_m: tuple[float, float, float]
+    extents_sigma_m: float
+    passes: bool
+    pass_margin_m: float
+    breaking_point: BreakingPoint | None
+    cell: int | None
+    points: int
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What one scan shows.
+
+    Attributes:
+        time_s: The scan's time (s).
+        plane: The grid plane.
+        rocks: The rocks, largest first.
+    """
+
+    time_s: float
+    plane: Plane
+    rocks: tuple[RockDetection, ...]
+
+    @property
+    def too_big(self) -> tuple[RockDetection, ...]:
+        """The rocks that cannot pass the grid: the ones to break."""
+        return tuple(r for r in self.rocks if not r.passes)
+
+
+def perceive(cloud: PointCloud, site: Site, config: PerceptionConfig | None = None) -> Scene:
+    """The grid plane and the rocks of a scan.
+
+    Raises:
+        PerceptionError: The scan is unusable (see the module docstring).
+        SiteError: The site gives no ``grid.bar_width_m`` (the opening).
+    """
+    cfg = config or PerceptionConfig()
+    opening = site.opening_m
+    pts = cloud.points
+    if len(pts) == 0 or cloud.return_fraction < cfg.min_return_fraction:
+        raise PerceptionError(
+            "scan", f"{len(pts)} of {cloud.rays} rays",
+            f"returned under {cfg.min_return_fraction:g} of its rays: unusable, nothing is detected",
+        )
+    plane = fit_plane(pts, cfg.plane_threshold_m)
+    if plane.inliers < cfg.min_grid_points:
+        raise PerceptionError(
+            "scan", f"{plane.inliers} grid points",
+            f"fewer than {cfg.min_grid_points} on the grid plane: unusable, nothing is detected",
+        )
+    h = plane.height(pts)
+    above = pts[h > cfg.rock_height_m]
+    groups = clusters(above, cfg.cluster_radius_m, cfg.min_rock_points)
+    noise = float(site.sensor_range_noise_m or 0.0)
+    rocks = tuple(_measure(above[g], plane, site, opening, noise, cfg) for g in groups)
+    return Scene(cloud.time_s, plane, rocks)
+
+
+def _measure(p: np.ndarray, plane: Plane, site: Site, opening: float, noise: float, cfg: PerceptionConfig) -> RockDetection:
+    h = plane.height(p)
+    top = p[int(np.argmax(h))]
+    xy = p[:, :2] - p[:, :2].mean(axis=0)
+    _, vecs = np.linalg.eigh(xy.T @ xy)
+    proj = xy @ vecs
+    tree = cKDTree(p)
+    spacing = float(np.median(tree.query(p, k=2)[0][:, 1])) if len(p) > 1 else 0.0
+    span = proj.max(axis=0) - proj.min(axis=0) + spacing  # an edge lies about half a spacing out
+    ext = (float(span.max()), float(span.min()), float(h.max()) + 0.5 * spacing)
+    second = sorted(ext)[1]
+    cell = site.cell_at(float(top[0]), float(top[1]))
+    return RockDetection(
+        p.mean(axis=0), top, ext, math.hypot(spacing, noise), second < opening, second - opening,
+        _breaking_point(p, h, tree, plane, noise, cfg), cell, len(p),
+    )
+
+
+def _breaking_point(p: np.ndarray, h: np.ndarray, tree: cKDTree, plane: Plane, noise: float, cfg: PerceptionConfig) -> BreakingPoint | None:
+    """The flattest-enough surface point near the top, nearest the top's middle."""
+    cand = np.flatnonzero(h >= h.max() - cfg.top_band_m)
+    middle = p[cand, :2].mean(axis=0)
+    best: tuple[float, BreakingPoint] | None = None
+    for i in cand:
+        nb = tree.query_ball_point(p[i], cfg.normal_radius_m)
+        if len(nb) < cfg.min_normal_points:
+            continue
+        q = p[nb]
+        c = q.mean(axis=0)
+        _, sv, vt = np.linalg.svd(q - c, full_matrices=False)
+        n = vt[2] if vt[2] @ plane.normal > 0 else -vt[2]
+        tilt = math.acos(min(1.0, float(n @ plane.normal)))
+        if tilt > cfg.max_face_tilt_rad:
+            continue
+        rms = float(sv[2]) / math.sqrt(len(nb))
+        k = len(nb)
+        spread = float(sv[:2].mean()) / math.sqrt(k)  # the neighbourhood's RMS radius in its plane
+        bp = BreakingPoint(
+            c, -n, tilt,
+            math.sqrt(rms**2 + noise**2 / k),
+            math.atan2(math.sqrt(rms**2 + noise**2) / math.sqrt(k), max(spread, 1e-6)),
+        )
+        score = float(np.linalg.norm(p[i, :2] - middle)) + float(h.max() - h[i])
+        if best is None or score < best[0]:
+            best = (score, bp)
+    return None if best is None else best[1]
