@@ -16,6 +16,7 @@ LAYERS = {
     "model": 1,
     "kinematics": 2,
     "control": 3,
+    "perception": 3,
     "plants": 4,
     "identification": 4,
     "runs": 5,

@@ -16,6 +16,8 @@ class PerceptionConfig:
         plane_threshold_m: RANSAC inlier distance from the grid plane (m).
         rock_height_m: A point this far above the grid plane belongs to a rock (m).
         cluster_radius_m: Points closer than this are of one rock (m).
+        peak_prominence_m: Two peaks of one group are two rocks when both stand this far above
+            the valley between them (m).
         min_rock_points: Fewer points are not a rock (noise, a pebble).
         min_grid_points: A scan with fewer grid-plane points is unusable (heavy dropout).
         min_return_fraction: A scan returning fewer of its rays is unusable (1).
@@ -28,6 +30,7 @@ class PerceptionConfig:
     plane_threshold_m: float = 0.02
     rock_height_m: float = 0.03
     cluster_radius_m: float = 0.06
+    peak_prominence_m: float = 0.04
     min_rock_points: int = 15
     min_grid_points: int = 500
     min_return_fraction: float = 0.02

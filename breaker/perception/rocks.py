@@ -24,7 +24,7 @@ from breaker.model.site import Site
 from breaker.perception.cloud import PointCloud
 from breaker.perception.config import PerceptionConfig
 from breaker.perception.plane import Plane, fit_plane
-from breaker.perception.segment import clusters
+from breaker.perception.segment import clusters, split_by_peaks
 
 
 @dataclass(frozen=True)
@@ -116,7 +116,14 @@ def perceive(cloud: PointCloud, site: Site, config: PerceptionConfig | None = No
         )
     h = plane.height(pts)
     above = pts[h > cfg.rock_height_m]
-    groups = clusters(above, cfg.cluster_radius_m, cfg.min_rock_points)
+    ha = plane.height(above)
+    groups = [
+        g[part]
+        for g in clusters(above, cfg.cluster_radius_m, cfg.min_rock_points)
+        for part in split_by_peaks(above[g], ha[g], cfg.cluster_radius_m, cfg.peak_prominence_m)
+        if len(part) >= cfg.min_rock_points
+    ]
+    groups.sort(key=len, reverse=True)
     noise = float(site.sensor_range_noise_m or 0.0)
     rocks = tuple(_measure(above[g], plane, site, opening, noise, cfg) for g in groups)
     return Scene(cloud.time_s, plane, rocks)

@@ -26,3 +26,43 @@ def clusters(points: np.ndarray, radius_m: float, min_points: int) -> list[np.nd
     _, labels = connected_components(graph, directed=False)
     groups = [np.flatnonzero(labels == k) for k in np.unique(labels)]
     return sorted((g for g in groups if len(g) >= min_points), key=len, reverse=True)
+
+
+def split_by_peaks(points: np.ndarray, heights: np.ndarray, radius_m: float, prominence_m: float) -> list[np.ndarray]:
+    """Cut one connected group into rocks at the valleys between its peaks (persistence).
+
+    Points are visited from the highest down (a watershed on the neighbourhood graph); a point
+    joining two regions merges them unless both peaks stand more than ``prominence_m`` above it:
+    then it is a valley between two rocks and goes to the region of its nearest neighbour.
+
+    Returns:
+        Index arrays into ``points``, one per rock.
+    """
+    n = len(points)
+    order = np.argsort(-heights)
+    neighbours = cKDTree(points).query_ball_point(points, radius_m)
+    parent = np.full(n, -1)
+    peak = np.zeros(n)  # height of a region's peak, at its root
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = int(parent[i])
+        return i
+
+    for i in order:
+        i = int(i)
+        done = [j for j in neighbours[i] if parent[j] >= 0]
+        roots = {root(j) for j in done}
+        if not roots:
+            parent[i], peak[i] = i, heights[i]
+            continue
+        tall = sorted(roots, key=lambda r: -peak[r])
+        keep = tall[0]
+        for r in tall[1:]:
+            if peak[r] - heights[i] < prominence_m:  # a bump on the same rock: merge
+                parent[r] = keep
+        near = min(done, key=lambda j: float(np.sum((points[j] - points[i]) ** 2)))
+        parent[i] = root(near)
+    labels = np.array([root(i) for i in range(n)])
+    return [np.flatnonzero(labels == k) for k in np.unique(labels)]
