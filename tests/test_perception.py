@@ -199,3 +199,19 @@ def test_sensor_table_must_be_complete_and_in_range() -> None:
         dataclasses.replace(_site(), sensor_dropout_probability=1.0)
     with pytest.raises(SiteError, match="bar_width"):
         dataclasses.replace(_site(), grid_bar_width_m=_site().cell_pitch_m)
+
+
+# ------------------------------------------------------------------ command line
+def test_cli_perceive_writes_cloud_and_detections(tmp_path, capsys) -> None:
+    import json
+
+    from breaker.cli import main
+
+    assert main(["perceive", "--pile", "2", "--out", str(tmp_path)]) == 0
+    cloud = read_ply(tmp_path / "scan_000.ply")
+    data = json.loads((tmp_path / "detections.json").read_text())
+    assert cloud.rays == 200 * 160 and data["scans"][0]["points"] == len(cloud.points)
+    assert len(data["scans"][0]["rocks"]) >= 1
+    assert main(["perceive", "--site", str(tmp_path / "none.toml"), "--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("breaker perceive: error:")

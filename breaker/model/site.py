@@ -254,8 +254,6 @@ class Site:
         for fld in fields:
             if getattr(self, fld) is None:
                 raise bad(fld, "is required when the [sensor] table is given")
-        if self.grid_bar_width_m is None:
-            raise bad("grid_bar_width_m", "is required when the [sensor] table is given (it sees the bars)")
         pos, at = np.asarray(self.sensor_position_m), np.asarray(self.sensor_look_at_m)
         if not np.all(np.isfinite(pos)):
             raise bad("sensor_position_m", "must be three finite numbers [x, y, z] (m)")
@@ -275,9 +273,10 @@ class Site:
             v = getattr(self, fld)
             if not (math.isfinite(v) and lo < v < hi):
                 raise bad(fld, f"must be {what}")
-        if not (math.isfinite(self.sensor_range_noise_m) and self.sensor_range_noise_m >= 0.0):  # type: ignore[arg-type]
+        noise = float(self.sensor_range_noise_m or 0.0)
+        if not (math.isfinite(noise) and noise >= 0.0):
             raise bad("sensor_range_noise_m", "must be a finite number >= 0 (m)")
-        if not (0.0 <= self.sensor_dropout_probability < 1.0):  # type: ignore[operator]
+        if not (0.0 <= float(self.sensor_dropout_probability or 0.0) < 1.0):
             raise bad("sensor_dropout_probability", "must be a probability in [0, 1)")
 
     @property

@@ -42,7 +42,7 @@ class PerceptionConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.type == "int" or isinstance(v, int) and not isinstance(v, bool):
+            if f.type == "int":
                 if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                     raise InvalidParameter(f"PerceptionConfig.{f.name}", v, "an integer >= 1")
             elif not (isinstance(v, float) and math.isfinite(v) and v > 0.0):

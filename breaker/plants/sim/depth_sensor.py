@@ -52,12 +52,14 @@ class DepthSensor:
         seed: Seed of the noise and dropout generator.
 
     Raises:
-        SiteError: The site places no sensor.
+        SiteError: The site places no sensor, or gives no ``grid.bar_width_m``.
     """
 
     def __init__(self, site: Site, seed: int = 0):
         if not site.has_sensor:
             raise SiteError("sensor", None, "the site places no depth sensor (add a [sensor] table)", site.path)
+        if site.grid_bar_width_m is None:
+            raise SiteError("grid.bar_width_m", None, "is required by the depth sensor (it sees the bars)", site.path)
         self.site = site
         self.rng = np.random.default_rng(seed)
         self.position = np.asarray(site.sensor_position_m, dtype=float)

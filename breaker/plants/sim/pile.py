@@ -59,7 +59,7 @@ def random_pile(
     seed: int,
     *,
     count: tuple[int, int] = (3, 8),
-    size: tuple[float, float] = (0.3, 1.4),
+    size: tuple[float, float] = (0.4, 2.2),
     stack_probability: float = 0.2,
 ) -> tuple[PileRock, ...]:
     """A seeded random pile on the site's grid.
