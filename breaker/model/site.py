@@ -17,8 +17,18 @@ Example file::
     rows = 6
     columns = 6
     top_z_m = 0.0
+    bar_width_m = 0.06        # optional: the openings (needed by the depth sensor)
     [rock]
     top_height_m = 0.3
+    [sensor]                  # optional: a depth sensor (every key, or no table)
+    position_m = [2.25, 2.4, 4.0]
+    look_at_m = [2.25, 0.0, 0.0]
+    fov_rad = [0.8, 0.8]
+    resolution = [200, 160]
+    rate_hz = 5.0
+    range_noise_m = 0.005
+    dropout_probability = 0.02
+    max_range_m = 12.0
     [motion]
     clearance_m = 0.5
     floor_margin_m = 0.05

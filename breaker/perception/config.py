@@ -16,8 +16,8 @@ class PerceptionConfig:
         plane_threshold_m: RANSAC inlier distance from the grid plane (m).
         rock_height_m: A point this far above the grid plane belongs to a rock (m).
         cluster_radius_m: Points closer than this are of one rock (m).
-        peak_prominence_m: Two peaks of one group are two rocks when both stand this far above
-            the valley between them (m).
+        peak_prominence_m: Two peaks of one group are two rocks when the valley between them
+            dips this far below the line joining them (m).
         min_rock_points: Fewer points are not a rock (noise, a pebble).
         min_grid_points: A scan with fewer grid-plane points is unusable (heavy dropout).
         min_return_fraction: A scan returning fewer of its rays is unusable (1).

@@ -29,11 +29,14 @@ def clusters(points: np.ndarray, radius_m: float, min_points: int) -> list[np.nd
 
 
 def split_by_peaks(points: np.ndarray, heights: np.ndarray, radius_m: float, prominence_m: float) -> list[np.ndarray]:
-    """Cut one connected group into rocks at the valleys between its peaks (persistence).
+    """Cut one connected group into rocks at the valleys between its peaks.
 
-    Points are visited from the highest down (a watershed on the neighbourhood graph); a point
-    joining two regions merges them unless both peaks stand more than ``prominence_m`` above it:
-    then it is a valley between two rocks and goes to the region of its nearest neighbour.
+    Points are visited from the highest down (a watershed on the neighbourhood graph). A point
+    joining two regions is a valley between two rocks when it lies more than ``prominence_m``
+    below the straight line between the regions' peaks: the top of one convex rock lies above
+    every such chord, two rocks side by side dip below it. Otherwise the regions merge (a bump,
+    or a flank seen past an occlusion, of one rock). The point goes to its nearest neighbour's
+    region.
 
     Returns:
         Index arrays into ``points``, one per rock.
@@ -42,7 +45,7 @@ def split_by_peaks(points: np.ndarray, heights: np.ndarray, radius_m: float, pro
     order = np.argsort(-heights)
     neighbours = cKDTree(points).query_ball_point(points, radius_m)
     parent = np.full(n, -1)
-    peak = np.zeros(n)  # height of a region's peak, at its root
+    top = np.zeros(n, dtype=int)  # a region's highest point, at its root
 
     def root(i: int) -> int:
         while parent[i] != i:
@@ -50,17 +53,23 @@ def split_by_peaks(points: np.ndarray, heights: np.ndarray, radius_m: float, pro
             i = int(parent[i])
         return i
 
+    def dip(i: int, a: int, b: int) -> float:
+        pa, pb, q = points[a, :2], points[b, :2], points[i, :2]
+        ab = pb - pa
+        s = float(np.clip((q - pa) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+        return float(heights[a] + s * (heights[b] - heights[a]) - heights[i])
+
     for i in order:
         i = int(i)
         done = [j for j in neighbours[i] if parent[j] >= 0]
         roots = {root(j) for j in done}
         if not roots:
-            parent[i], peak[i] = i, heights[i]
+            parent[i], top[i] = i, i
             continue
-        tall = sorted(roots, key=lambda r: -peak[r])
+        tall = sorted(roots, key=lambda r: -heights[top[r]])
         keep = tall[0]
         for r in tall[1:]:
-            if peak[r] - heights[i] < prominence_m:  # a bump on the same rock: merge
+            if dip(i, int(top[keep]), int(top[r])) < prominence_m:
                 parent[r] = keep
         near = min(done, key=lambda j: float(np.sum((points[j] - points[i]) ** 2)))
         parent[i] = root(near)
