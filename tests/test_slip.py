@@ -168,3 +168,34 @@ def test_without_retries_a_slip_ends_the_target_slipped_with_the_hammer_off() ->
     assert hammer_in_the_air(rec, rock) == 0.0
     hammering = rec.time[rec.hammer_on]
     assert hammering.size and hammering[-1] - hammering[0] < 1.0  # stopped at the slip, not the time limit
+
+
+def test_a_bounce_off_the_rock_is_no_slip_and_the_same_loss_level_with_the_rock_is() -> None:
+    # the force gone for 0.3 s: with the tool above where the rock held it (it bounced up) the
+    # hammer pauses and the feed presses it back, no slip; at that height, a slip
+    w = SlipWatch()
+    w.start(np.zeros(3))
+    force = np.zeros(4)
+    ts = [0.01 * k for k in range(30)]
+    assert all(w.update(t, np.zeros(3), force, False, True, False, LIMITS, lifted=True) is None for t in ts)
+    reasons = [w.update(0.3 + t, np.zeros(3), force, False, True, False, LIMITS) for t in ts]
+    assert any(r is not None and "did not go down" in r for r in reasons)
+
+
+def test_a_slide_back_the_other_way_halves_the_re_approach_step() -> None:
+    # a ridge at x = 0.03 from the cell centre: the first contact (at 0) slides towards -x,
+    # the re-approach at +0.1 slides towards +x; the next point must lie between the two tried
+    # (a bisection), not back at 0 where it slid first
+    w = SlipWatch()
+    for x_contact, slide in ((0.0, -0.05), (0.1, +0.05)):
+        w.start(np.array([x_contact, 0.0, 0.0]))
+        w.update(0.0, np.array([x_contact + slide, 0.0, 0.0]), np.array([0.0, 0.0, FEED]), True, False, False, LIMITS)
+        assert w.plan_retry(5, 0.1, 0.25)
+    assert 0.0 < w.shift[0] < 0.1 and w.shift[0] == pytest.approx(0.05)
+    # the same direction again keeps stepping (the top is further on)
+    w = SlipWatch()
+    for x_contact in (0.0, 0.1):
+        w.start(np.array([x_contact, 0.0, 0.0]))
+        w.update(0.0, np.array([x_contact - 0.05, 0.0, 0.0]), np.array([0.0, 0.0, FEED]), True, False, False, LIMITS)
+        w.plan_retry(5, 0.1, 0.25)
+    assert w.shift[0] == pytest.approx(0.2)

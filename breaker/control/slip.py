@@ -14,14 +14,18 @@ hammer runs on a contact, :class:`SlipWatch` declares a slip on any of:
   rock that breaks stands still until the rock gives way, and the detection's delay, in which the
   fall already moves it, is left out),
 * the force estimate has dropped below the break threshold and stays there for ``slip_lost_s``
-  without the tool going down (the tool is beside the rock, not through it: no break),
+  without the tool going down (the tool is beside the rock, not through it: no break); not while
+  the tool is above the height the rock held it at (a bounce off the rock: the hammer pauses
+  and the feed presses it back),
 * the estimated force, above the contact threshold, is tilted from the vertical by more than
   ``slip_tilt_ratio`` (horizontal over vertical) for ``slip_tilt_s``: the tool sits on a face
   that steep, which a steel tool on rock (friction 0.4-0.7) does not hold once it is pushed.
 
 On a slip the sequence stops the hammer, lifts the tool straight up to the travel height and
 re-approaches, shifted by ``slip_shift_m`` against the slide (towards the rock's higher part),
-at most ``slip_retries`` times; then the target ends ``"slipped"``.
+at most ``slip_retries`` times; then the target ends ``"slipped"``. A slide against the previous
+one means the rock's top lies between the two points tried: the step halves from then on (a
+bisection, instead of going back to the point already tried).
 """
 
 from __future__ import annotations
@@ -85,6 +89,8 @@ class SlipWatch:
         self._lost_since: float | None = None
         self._tilt_since: float | None = None
         self._dir = np.zeros(2)
+        self._last_dir = np.zeros(2)
+        self._step_scale = 1.0
         self.moving_over = False
 
     def start(self, tool: np.ndarray) -> None:
@@ -103,7 +109,7 @@ class SlipWatch:
 
     def update(
         self, t: float, tool: np.ndarray, force: np.ndarray, pushing: bool, dropped: bool, falling: bool,
-        limits: SlipLimits,
+        limits: SlipLimits, lifted: bool = False,
     ) -> str | None:
         """One cycle of hammering; the reason of a slip, or None.
 
@@ -116,6 +122,7 @@ class SlipWatch:
             dropped: The fast estimate is below the break threshold.
             falling: The tool goes down (the break's motion evidence).
             limits: The thresholds.
+            lifted: The tool is above the height the rock held it at (a bounce, no slip).
         """
         d = self.lateral(tool)
         dist = math.hypot(float(d[0]), float(d[1]))
@@ -137,7 +144,7 @@ class SlipWatch:
             if moved > limits.recent_m:
                 return self._slip(np.array([x1 - x0, y1 - y0]),
                                   f"the tool slid {moved:.3f} m sideways just before the force dropped: off the rock")
-        if dropped and not falling:
+        if dropped and not falling and not lifted:
             if self._lost_since is None:
                 self._lost_since = t
             if t - self._lost_since >= limits.lost_s:
@@ -166,12 +173,16 @@ class SlipWatch:
         return reason
 
     def plan_retry(self, retries: int, shift_m: float, limit_m: float) -> bool:
-        """After a slip: whether to re-approach (then :attr:`shift` moves against the slide,
-        at most ``limit_m`` from the cell's travel point in all)."""
+        """After a slip: whether to re-approach (then :attr:`shift` moves ``shift_m`` against the
+        slide, halved for good once a slide reverses the previous one, at most ``limit_m`` from
+        the cell's travel point in all)."""
         if self.slips > retries:
             self.pending = False
             return False
-        shift = self.shift - shift_m * self._dir
+        if float(self._dir @ self._last_dir) < 0.0:
+            self._step_scale *= 0.5  # slid back the other way: the top is between the two points
+        self._last_dir = self._dir.copy()
+        shift = self.shift - self._step_scale * shift_m * self._dir
         n = float(np.linalg.norm(shift))
         self.shift = shift * (limit_m / n) if n > limit_m else shift
         self.pending = True

@@ -266,7 +266,8 @@ class Hammer:
         pushing = fast >= (cfg.feed_established_fraction * feed if work.feed_established else ctx.parts.detector.on_threshold)
         limits = SlipLimits(cfg.slip_lateral_m, cfg.slip_lost_s, cfg.slip_tilt_ratio, cfg.slip_tilt_s,
                             cfg.contact_on_fraction * feed, cfg.slip_recent_m, cfg.slip_window_s)
-        slipped = work.slip.update(t, state.tool_position, ctx.force, pushing, fast < limit, falling, limits)
+        slipped = work.slip.update(t, state.tool_position, ctx.force, pushing, fast < limit, falling, limits,
+                                   lifted=-drop > cfg.break_drop_m)
         if slipped is not None:
             return self._slipped(ctx, slipped)
         if fast < limit and falling:
