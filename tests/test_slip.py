@@ -199,19 +199,3 @@ def test_a_slide_back_the_other_way_halves_the_re_approach_step() -> None:
         w.update(0.0, np.array([x_contact - 0.05, 0.0, 0.0]), np.array([0.0, 0.0, FEED]), True, False, False, LIMITS)
         w.plan_retry(5, 0.1, 0.25)
     assert w.shift[0] == pytest.approx(0.2)
-
-
-def test_a_drop_with_the_tool_going_the_way_the_rock_pushed_it_is_off_the_edge_not_a_break() -> None:
-    # the tool presses on a face that pushes it towards +x (the tool's force on the rock has
-    # fx < 0); it stands still, then within the detection's delay the force goes and the tool
-    # moves 8 mm: towards +x it slipped off the edge, towards -x it is the boom springing back
-    # after a break (the push gone)
-    still = [(0.01 * k, 0.0, -0.3 * FEED, FEED, False, False) for k in range(50)]
-    for dx, slip in ((+0.008, True), (-0.008, False), (+0.002, False)):
-        lag = [(0.5 + 0.01 * k, dx * k / 9.0, -0.3 * FEED, FEED, False, True) for k in range(10)]
-        _, reason = watch_over([*still, *lag, (0.6, dx, 0.0, 0.0, True, True)])
-        assert (reason is not None and "off its edge" in reason) == slip, dx
-    # without a sideways push (a level top) there is no direction to judge: a break
-    level = [(0.01 * k, 0.0, 0.0, FEED, False, False) for k in range(50)]
-    lag = [(0.5 + 0.01 * k, 0.008 * k / 9.0, 0.0, FEED, False, True) for k in range(10)]
-    assert watch_over([*level, *lag, (0.6, 0.008, 0.0, 0.0, True, True)])[1] is None

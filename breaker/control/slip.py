@@ -12,10 +12,7 @@ hammer runs on a contact, :class:`SlipWatch` declares a slip on any of:
   break) after the tool moved more than ``slip_recent_m`` sideways over ``slip_window_s`` with
   the rock still pushing back, ending 0.1 s before the drop (it slid off an edge; a tool on a
   rock that breaks stands still until the rock gives way, and the detection's delay, in which the
-  fall already moves it, is left out), or if, since then, the tool went more than
-  ``off_edge_m`` the way the rock pushed it sideways (it slipped off the edge within the
-  detection's delay: after a break the rock's push is gone and the boom springs back the other
-  way, against that push),
+  fall already moves it, is left out),
 * the force estimate has dropped below the break threshold and stays there for ``slip_lost_s``
   without the tool going down (the tool is beside the rock, not through it: no break); not while
   the tool is above the height the rock held it at (a bounce off the rock: the hammer pauses
@@ -57,8 +54,6 @@ class SlipLimits:
         window_s: That window (s).
         lag_s: The time before the drop left out (s): the detection's delay, in which a break's
             fall already moves the tool.
-        off_edge_m: Motion since then along the rock's sideways push on the tool that makes the
-            drop a slip off the edge (m).
     """
 
     lateral_m: float
@@ -69,7 +64,6 @@ class SlipLimits:
     recent_m: float = 0.01
     window_s: float = 0.3
     lag_s: float = 0.1
-    off_edge_m: float = 0.005
 
 
 class SlipWatch:
@@ -91,7 +85,7 @@ class SlipWatch:
         self.reason = ""
         self.slid = False
         self._xy0 = np.zeros(2)
-        self._recent: deque[tuple[float, float, float, float, float]] = deque()
+        self._recent: deque[tuple[float, float, float]] = deque()
         self._lost_since: float | None = None
         self._tilt_since: float | None = None
         self._dir = np.zeros(2)
@@ -136,27 +130,20 @@ class SlipWatch:
             return self._slip(d, f"the tool slid {dist:.3f} m sideways on the rock")
         recent = self._recent
         if pushing:
-            recent.append((t, float(tool[0]), float(tool[1]), float(force[0]), float(force[1])))
+            recent.append((t, float(tool[0]), float(tool[1])))
             while len(recent) > 2 and t - recent[1][0] >= limits.window_s + limits.lag_s:
                 recent.popleft()
         elif dropped and falling:
             # the force went and the tool goes down: a break, unless it was sliding before (the
             # last lag_s with the rock still pushing are left out: a break's fall starts there)
             before = [r for r in recent if r[0] <= t - limits.lag_s]
-            if not before:
+            if len(before) < 2:
                 return None
-            (_, x0, y0, _, _), (_, x1, y1, fx, fy) = before[0], before[-1]
+            (_, x0, y0), (_, x1, y1) = before[0], before[-1]
             moved = math.hypot(x1 - x0, y1 - y0)
             if moved > limits.recent_m:
                 return self._slip(np.array([x1 - x0, y1 - y0]),
                                   f"the tool slid {moved:.3f} m sideways just before the force dropped: off the rock")
-            # the rock's push on the tool is -F (F: the tool's force on the rock)
-            push = math.hypot(fx, fy)
-            if push > limits.tilt_ratio * limits.min_force_n:
-                along = -((float(tool[0]) - x1) * fx + (float(tool[1]) - y1) * fy) / push
-                if along > limits.off_edge_m:
-                    return self._slip(np.array([-fx, -fy]),
-                                      f"the tool went {along * 1e3:.0f} mm the way the rock pushed it as the force dropped: off its edge")
         if dropped and not falling and not lifted:
             if self._lost_since is None:
                 self._lost_since = t
