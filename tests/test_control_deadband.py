@@ -1,12 +1,16 @@
 """Deadband compensation: the inverse valve model inverts the forward orifice model."""
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import breaker
 from breaker.control.actuator_controller import ActuatorController
-from breaker.control.deadband import DeadbandCompensation, ValveSpec
+from breaker.control.deadband import DeadbandCompensation, ValveSpec, compensation_for
 from breaker.control.filtered_p import FilteredPGains
 from breaker.errors import InvalidParameter
 
@@ -67,3 +71,43 @@ def test_actuator_controller_sign_and_feedforward():
 def test_bad_spec():
     with pytest.raises(InvalidParameter, match="overlap_pos"):
         ValveSpec(1e-3, 35e5, 1.0, 0.1, 0.01, 0.01)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    frac=st.floats(-0.9, 0.9),
+    gain_ext=st.floats(0.5, 1.9),
+    gain_ret=st.floats(0.5, 1.9),
+    p1=st.floats(20e5, 150e5),
+    p2=st.floats(5e5, 100e5),
+)
+def test_per_direction_flow_gains_follow_the_orifice_law(frac, gain_ext, gain_ret, p1, p2):
+    """A URDF valve whose two sides pass different flows: the spool the compensation gives passes
+    ``Q = g_side K_v o(u) sqrt(p_s - p_in)`` = ``A v`` on the side the motion opens (the plant's own
+    valve description, :class:`~breaker.model.hydraulics.ValveParams`, as the forward model)."""
+    boom = breaker.load_boom("x88_540r")
+    h = boom.hydraulics
+    acts = tuple(
+        dataclasses.replace(a, valve=dataclasses.replace(a.valve, flow_gain_extend=gain_ext, flow_gain_retract=gain_ret))
+        for a in h.actuators
+    )
+    comp = compensation_for(boom, dataclasses.replace(h, actuators=acts))
+    plain = compensation_for(boom)
+    vmax_pos, vmax_neg = plain.max_velocity()
+    v = frac * 0.5 * (vmax_pos if frac >= 0 else vmax_neg)
+    m = len(acts)
+    pa, pb = np.full(m, p1), np.full(m, p2)
+    u = comp.spool(v, pa, pb)
+    for k, a in enumerate(acts):
+        valve = a.valve
+        dp = h.supply_pressure - (p1 if v[k] >= 0 else p2)
+        q = valve.flow_gain(u[k]) * valve.flow_coefficient * valve.opening(u[k]) * math.sqrt(dp)
+        area = boom.area_1[k] if v[k] >= 0 else boom.area_2[k]
+        assert q == pytest.approx(area * v[k], rel=1e-9, abs=1e-15)
+    vp, vn = comp.max_velocity()
+    assert np.allclose(vp, gain_ext * vmax_pos) and np.allclose(vn, gain_ret * vmax_neg)
+
+
+def test_bad_flow_gain():
+    with pytest.raises(InvalidParameter, match="flow_gain_neg"):
+        ValveSpec(1e-3, 35e5, 0.2, 0.1, 0.01, 0.01, 1.0, 0.0)

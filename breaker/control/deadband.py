@@ -2,7 +2,8 @@
 
 Proportional valves have a large positive overlap: no flow until the spool leaves the deadband.
 The compensation inverts the valve's overlap model (thesis 4., after Nurmi and Mattila 2017):
-the demanded flow ``Q = A v`` is turned into an opening beyond the deadband, scaled by the
+the demanded flow ``Q = A v`` is turned into an opening beyond the deadband, divided by the flow
+gain of the side that opens (the two sides' metering notches differ), scaled by the
 metering-edge pressure drop when the chamber pressures are known (orifice law), and the
 deadband is added on top in the direction of motion. The result is saturated to the valve's
 travel.
@@ -25,10 +26,11 @@ from breaker.model.hydraulics import Hydraulics
 class ValveSpec:
     """What the compensation needs to know about one actuator's valve section.
 
-    The valve passes ``Q = nominal_flow * x * sqrt(dp / nominal_dp)`` per metering edge, where
+    The valve passes ``Q = g * nominal_flow * x * sqrt(dp / nominal_dp)`` per metering edge, where
     ``x`` in [0, 1] is the opening beyond the overlap: spool ``u`` > ``overlap_pos`` gives
     ``x = (u - overlap_pos) / (1 - overlap_pos)`` (positive flow, extending), and symmetric for
-    negative spool with ``overlap_neg``.
+    negative spool with ``overlap_neg``; ``g`` is the flow gain of that side (``flow_gain_pos``
+    or ``flow_gain_neg``).
 
     Attributes:
         nominal_flow_m3_s: Flow at full opening and the nominal drop (m^3/s).
@@ -37,6 +39,8 @@ class ValveSpec:
         overlap_neg: Deadband on the negative side (fraction of travel, [0, 1)).
         area_in_pos: Area fed when moving positive (m^2; m^3/rad for a motor).
         area_in_neg: Area fed when moving negative.
+        flow_gain_pos: Flow of the positive side relative to ``nominal_flow_m3_s`` (> 0).
+        flow_gain_neg: Same for the negative side.
     """
 
     nominal_flow_m3_s: float
@@ -45,9 +49,11 @@ class ValveSpec:
     overlap_neg: float
     area_in_pos: float
     area_in_neg: float
+    flow_gain_pos: float = 1.0
+    flow_gain_neg: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("nominal_flow_m3_s", "nominal_dp_pa", "area_in_pos", "area_in_neg"):
+        for name in ("nominal_flow_m3_s", "nominal_dp_pa", "area_in_pos", "area_in_neg", "flow_gain_pos", "flow_gain_neg"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise InvalidParameter(name, v, "finite and positive")
@@ -96,25 +102,28 @@ class DeadbandCompensation:
         self.spool_limit = float(spool_limit)
         self.threshold = float(threshold)
         v = self.valves
-        self._qn = np.array([s.nominal_flow_m3_s for s in v])
+        # each side's full-opening flow at the nominal drop (nominal_flow * 1.0 is nominal_flow
+        # exactly: a valve without per-side gains gives the same numbers as before)
+        self._qp = np.array([s.nominal_flow_m3_s * s.flow_gain_pos for s in v])
+        self._qm = np.array([s.nominal_flow_m3_s * s.flow_gain_neg for s in v])
         self._dpn = np.array([s.nominal_dp_pa for s in v])
         self._op = np.array([s.overlap_pos for s in v])
         self._on = np.array([s.overlap_neg for s in v])
         self._ap = np.array([s.area_in_pos for s in v])
         self._an = np.array([s.area_in_neg for s in v])
-        self._qn_list, self._dpn_list = self._qn.tolist(), self._dpn.tolist()
+        self._qp_list, self._qm_list, self._dpn_list = self._qp.tolist(), self._qm.tolist(), self._dpn.tolist()
         self._op_list, self._on_list = self._op.tolist(), self._on.tolist()
         self._ap_list, self._an_list = self._ap.tolist(), self._an.tolist()
 
     def max_velocity(self) -> tuple[np.ndarray, np.ndarray]:
         """Velocity at full opening and nominal drop, positive and negative (m/s, rad/s)."""
-        return self._qn / self._ap, self._qn / self._an
+        return self._qp / self._ap, self._qm / self._an
 
     def _openings(self, velocity: np.ndarray, p1: np.ndarray | None, p2: np.ndarray | None) -> list[float]:
         """:meth:`opening` on Python floats (a few actuators: cheaper than a dozen numpy calls,
         the same IEEE operations in the same order, so the same numbers)."""
         v = np.asarray(velocity, float).tolist()
-        ap, an, qn = self._ap_list, self._an_list, self._qn_list
+        ap, an, qp, qm = self._ap_list, self._an_list, self._qp_list, self._qm_list
         scaled = self.pressure_scaling and p1 is not None and p2 is not None
         if scaled:
             supply, floor, dpn = self.supply_pa, self.min_dp_pa, self._dpn_list
@@ -129,7 +138,7 @@ class DeadbandCompensation:
                 # meter-out edge passes the matching flow at the pressures it sets)
                 dp_in = supply - (pa[k] if pos else pb[k])
                 q = q / math.sqrt(max(dp_in, floor) / dpn[k])
-            out.append(min(max(q / qn[k], -1.0), 1.0))  # (a NaN stays NaN)
+            out.append(min(max(q / (qp[k] if pos else qm[k]), -1.0), 1.0))  # (a NaN stays NaN)
         return out
 
     def opening(self, velocity: np.ndarray, p1: np.ndarray | None = None, p2: np.ndarray | None = None) -> np.ndarray:
@@ -164,7 +173,8 @@ def compensation_for(
     spool_limit: float = 1.0,
     threshold: float = 0.0,
 ) -> DeadbandCompensation:
-    """The deadband compensation of a boom, from the valve overlap model in its URDF.
+    """The deadband compensation of a boom, from the valve overlap model in its URDF (overlaps and
+    flow gains per direction).
 
     Args:
         boom: The boom (actuator areas, motor displacements).
@@ -188,6 +198,8 @@ def compensation_for(
                 v.overlap_retract,
                 float(boom.area_1[k]),
                 float(boom.area_2[k]),
+                v.flow_gain_extend,
+                v.flow_gain_retract,
             )
         )
     return DeadbandCompensation(
