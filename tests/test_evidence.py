@@ -145,7 +145,7 @@ def test_actuator_integral_limit_per_actuator():
     ("field", "value"),
     [("hammer_on_fraction", 1.0), ("hammer_on_fraction", 0.0), ("feed_timeout_s", 0.0),
      ("reapproach_drop_m", -0.01), ("max_reapproaches", -1), ("max_reapproaches", 1.5),
-     ("integral_limit_fraction", 1.5), ("integral_gain", -1.0)],
+     ("integral_limit_fraction", 1.5), ("integral_gain", -1.0), ("hammer_on_percussion_ratio", -1.0)],
 )
 def test_gate_and_integral_settings_are_validated(field, value):
     with pytest.raises(InvalidParameter) as err:

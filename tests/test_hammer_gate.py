@@ -64,3 +64,21 @@ def test_wider_valve_overlaps_hammer_only_on_the_rock():
     # the integral action against the overlap: without it the same plant is left far off
     plain = build_report(run_target(BOOM, SITE, 35, seed=35, plant_boom=plant, config=SequenceConfig(integral_gain=0.0)))
     assert report["static_error_m"] < 0.25 * plain["static_error_m"]
+
+
+def test_a_feed_below_the_blows_does_not_start_the_hammer():
+    """A hammer-on level of 0.1 x feed (4.5 kN) is far below pc_pedestal's 12 kN percussive
+    amplitude: each blow would lift the tool off the rock. The gate waits for the held force to
+    outweigh the blows, so the tool touches nothing with the hammer on only after the rock broke
+    (until the break is seen), never in a bounce before."""
+    boom, site = load_boom("pc_pedestal"), default_site("pc_pedestal")
+    amplitude = boom.hydraulics.hammer.percussive_force
+    assert 0.1 * site.feed_force_n < amplitude  # the case the rule is for
+    cfg = SequenceConfig(hammer_on_fraction=0.1, hammer_pause_fraction=0.05)
+    run = run_target(boom, site, 31, seed=31, config=cfg)
+    rock = run.final.rocks[0]
+    assert rock.broken and rock.broken_at is not None
+    blank = run.hammer_on & ~run.rock_contact
+    assert not np.any(blank & (run.time < rock.broken_at))
+    first_on = int(np.flatnonzero(run.hammer_on)[0])
+    assert run.tool_force_z[first_on] >= amplitude

@@ -63,6 +63,9 @@ class SequenceConfig:
             held (1): a hammer run at a lower feed bounces off the rock (blank firing).
         hammer_on_hold_s: ... and has stayed above it this long (s): an impact peak does not
             start the hammer.
+        hammer_on_percussion_ratio: ... and above this multiple of the hammer's percussive force
+            amplitude (URDF ``<breaker:hammer percussive_force>``) (1): a feed the blows outweigh
+            lets each blow lift the tool off (blank firing).
         hammer_pause_fraction: While hammering, a fast force estimate below this fraction of the
             feed force with the tool not going through the rock is a lift-off: the hammer pauses
             until the force is held again (1).
@@ -203,6 +206,7 @@ class SequenceConfig:
     slip_shift_m: float = 0.1
     pressure_feedback: bool = False
     damping_release_fraction: float = 0.5
+    hammer_on_percussion_ratio: float = 1.0
 
     def __post_init__(self) -> None:
         positive = (
@@ -215,7 +219,7 @@ class SequenceConfig:
         for name in positive:
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
         for name in ("feedforward", "environment_damping", "integral_gain", "precontact_margin_m", "precontact_band_m",
-                     "ik_floor_offset_m", "joint_limit_margin_rad"):
+                     "ik_floor_offset_m", "joint_limit_margin_rad", "hammer_on_percussion_ratio"):
             _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
         for name in ("contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction",
                      "hammer_on_fraction", "hammer_pause_fraction", "damping_release_fraction"):

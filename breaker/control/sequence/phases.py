@@ -288,9 +288,13 @@ class Hammer:
 
     @staticmethod
     def _gate(ctx: SequenceContext, t: float, fz: float) -> bool:
-        """Whether the rock has held the force above the hammer-on level long enough."""
+        """Whether the rock has held the force above the hammer-on level long enough: the larger
+        of ``hammer_on_fraction`` of the feed and ``hammer_on_percussion_ratio`` times the
+        hammer's percussive force amplitude (its URDF ``<breaker:hammer percussive_force>``)."""
         cfg, work = ctx.config, ctx.work
-        if fz < cfg.hammer_on_fraction * ctx.site.feed_force_n:
+        # the held force must outweigh the blows too, or each one lifts the tool off the rock
+        percussion = cfg.hammer_on_percussion_ratio * ctx.boom.hydraulics.hammer.percussive_force
+        if fz < max(cfg.hammer_on_fraction * ctx.site.feed_force_n, percussion):
             work.gate_t0 = None
             return False
         if work.gate_t0 is None:
