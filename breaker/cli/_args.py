@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import signal
+import threading
+from collections.abc import Iterator
 
 
 def _number(text: str) -> float:
@@ -55,3 +59,26 @@ def port_number(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{value}: a port is 0 (any free port) to 65535")
     return value
 
+
+
+@contextlib.contextmanager
+def serving(tool: str, priority: int) -> Iterator[threading.Event]:
+    """A long-running tool's frame: SIGINT and SIGTERM set the event it yields (their handlers are
+    restored on exit; only on the main thread), and SCHED_FIFO at ``priority`` is asked for, what
+    was granted printed once, prefixed by ``tool``."""
+    from breaker.plants.can.realtime import request_real_time
+
+    done = threading.Event()
+
+    def on_signal(signum: int, frame: object) -> None:
+        done.set()
+
+    main = threading.current_thread() is threading.main_thread()
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
+    for line in request_real_time(priority, pin=False):
+        print(f"{tool}: {line}", flush=True)
+    try:
+        yield done
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)

@@ -3,12 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import signal
-import threading
 
-from breaker.cli._args import port_number, positive_seconds
+from breaker.cli._args import port_number, positive_seconds, serving
 from breaker.plants.can.loopback import BusServer
-from breaker.plants.can.realtime import request_real_time
 
 NAME = "can-bus"
 HELP = "serve a CAN bus on 127.0.0.1 for sim-node, run --can and drive in other processes (--interface remote)"
@@ -23,20 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Serve until SIGINT/SIGTERM (or ``--duration``); print the channel to connect to."""
-    done = threading.Event()
-
-    def on_signal(signum: int, frame: object) -> None:
-        done.set()
-
-    main = threading.current_thread() is threading.main_thread()
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
-    for line in request_real_time(args.priority, pin=False):
-        print(f"can-bus: {line}", flush=True)
-    try:
-        with BusServer(port=args.port) as server:
-            print(f"can-bus: --interface remote --channel {server.url}", flush=True)
-            done.wait(args.duration)
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+    with serving("can-bus", args.priority) as done, BusServer(port=args.port) as server:
+        print(f"can-bus: --interface remote --channel {server.url}", flush=True)
+        done.wait(args.duration)
     return 0

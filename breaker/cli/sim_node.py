@@ -11,15 +11,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
-import threading
 from typing import Any
 
-from breaker.cli._args import positive_seconds
+from breaker.cli._args import positive_seconds, serving
 from breaker.cli.run import boom_and_site
 from breaker.model import DEFAULT_BOOM
 from breaker.plants.can import CanConfig, VirtualBoomNode
-from breaker.plants.can.realtime import request_real_time
 from breaker.plants.sim import SimConfig, Simulator
 from breaker.runs.scenario import default_rock
 
@@ -64,43 +61,31 @@ def run(args: argparse.Namespace) -> int:
     rocks = [default_rock(site, cell) for cell in args.rock]
     sim = Simulator(boom, SimConfig(grid_top_z=site.grid_top_z_m), rocks=rocks, seed=args.seed, q0=site.rest_q)
     cfg = CanConfig(interface=args.interface, channel=args.channel, bitrate=args.bitrate)
-    done = threading.Event()
-
-    def on_signal(signum: int, frame: object) -> None:
-        done.set()
-
-    main = threading.current_thread() is threading.main_thread()
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
-    for line in request_real_time(args.priority, pin=False):
-        print(f"sim-node: {line}", flush=True)
-    try:
-        with VirtualBoomNode(sim, config=cfg, close_plant=True, sync_timeout_cycles=args.sync_timeout,
-                             log_path=args.log) as node:
-            print(
-                f"sim-node: boom {boom.name} on {args.interface} {args.channel!r}, "
-                f"{len(rocks)} rock(s); answering SYNC every {node.db.period * 1e3:.0f} ms, "
-                f"safe after {args.sync_timeout} SYNC periods without one",
-                flush=True,
-            )
-            shown = 0
-            waited = 0.0
-            while not done.is_set() and (args.duration is None or waited < args.duration):
-                done.wait(0.02)
-                waited += 0.02
-                for event in node.events[shown:]:
-                    _print_event(event)
-                shown = len(node.events)
-            node.kill()
+    with serving("sim-node", args.priority) as done, VirtualBoomNode(
+        sim, config=cfg, close_plant=True, sync_timeout_cycles=args.sync_timeout, log_path=args.log
+    ) as node:
+        print(
+            f"sim-node: boom {boom.name} on {args.interface} {args.channel!r}, "
+            f"{len(rocks)} rock(s); answering SYNC every {node.db.period * 1e3:.0f} ms, "
+            f"safe after {args.sync_timeout} SYNC periods without one",
+            flush=True,
+        )
+        shown = 0
+        waited = 0.0
+        while not done.is_set() and (args.duration is None or waited < args.duration):
+            done.wait(0.02)
+            waited += 0.02
             for event in node.events[shown:]:
                 _print_event(event)
-            truth = sim.truth
-            summary = {
-                "syncs": node.syncs, "ticks": node.ticks, "sim_time_s": round(sim.time, 4), "fault": node.fault,
-                "nmt_state": node.nmt.state, "rocks_broken": [bool(r.broken) for r in truth.rocks],
-                "grid_impacts": int(truth.grid_impacts),
-            }
-            print(f"sim-node: {node.syncs} SYNCs served; end {json.dumps(summary)}", flush=True)
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+            shown = len(node.events)
+        node.kill()
+        for event in node.events[shown:]:
+            _print_event(event)
+        truth = sim.truth
+        summary = {
+            "syncs": node.syncs, "ticks": node.ticks, "sim_time_s": round(sim.time, 4), "fault": node.fault,
+            "nmt_state": node.nmt.state, "rocks_broken": [bool(r.broken) for r in truth.rocks],
+            "grid_impacts": int(truth.grid_impacts),
+        }
+        print(f"sim-node: {node.syncs} SYNCs served; end {json.dumps(summary)}", flush=True)
     return 0
