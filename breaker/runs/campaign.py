@@ -332,7 +332,10 @@ def _run_dask(
         try:
             cluster = LocalCluster(
                 n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                dashboard_address=None, silence_logs=logging.ERROR,
+                # CRITICAL: a worker whose scheduler closes under a running task (Ctrl-C) logs its
+                # failed heartbeat as an ERROR with a traceback; a run's own failure reaches the
+                # client as the future's exception (the row's "error"), not through these logs
+                dashboard_address=None, silence_logs=logging.CRITICAL,
             )
         finally:
             if main:
