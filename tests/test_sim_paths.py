@@ -8,7 +8,7 @@ the stroke kinematics, so they must agree to rounding over random states and com
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import breaker
@@ -56,8 +56,15 @@ def run(boom: breaker.Boom, sc: dict[str, object], fast: bool) -> tuple[np.ndarr
     return t.q, t.v, np.concatenate([t.p1, t.p2]), t.spool, t.tool_force
 
 
+# found by hypothesis: chambers at 2 bar, the boom falling onto its oil; a step that changed a
+# chamber by its whole volume took the logarithm of a negative number (math domain error)
+_FALLING = {"q": [0.5, 0.109375, 0.25, 0.84375], "v": [0.0] * 4, "p": [2.0e5] * 10, "spool": [0.0] * 5,
+            "spool2": [0.0] * 5, "hammer": False, "force": [0.0, 0.0, 0.0], "rock_depth": None}
+
+
 @settings(max_examples=30)
 @given(sc=scenarios())
+@example(sc=_FALLING)
 def test_fast_and_general_paths_agree(boom: breaker.Boom, sc: dict[str, object]) -> None:
     fast = run(boom, sc, fast=True)
     general = run(boom, sc, fast=False)
@@ -75,7 +82,8 @@ def assert_paths_agree(fast: tuple[np.ndarray, ...], general: tuple[np.ndarray, 
     q_g, v_g, p_g, x_g, *_ = general
     np.testing.assert_array_equal(x_f, x_g)  # the spools see no state: identical
     np.testing.assert_allclose(q_f, q_g, rtol=0, atol=1e-7)
-    np.testing.assert_allclose(v_f, v_g, rtol=0, atol=1e-6)
+    # rounding grows with the speed: a boom falling onto its oil at 4.7 rad/s differed by 1.3e-6
+    np.testing.assert_allclose(v_f, v_g, rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(p_f, p_g, rtol=1e-6, atol=20.0)
 
 

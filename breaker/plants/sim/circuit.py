@@ -450,8 +450,13 @@ class Circuit:
                     vb = vol_b[k]
                     xa = a1 * dck / va
                     xb = -a2 * dck / vb
-                    pa += ga * va * (xa - log1p(xa))
-                    pb += gb * vb * (xb - log1p(xb))
+                    # (a step that changes a chamber by half its volume or more is outside what
+                    # the step can resolve anyway: the linear compression stands there, instead
+                    # of a logarithm that diverges as the volume goes to zero)
+                    if xa > -0.5:
+                        pa += ga * va * (xa - log1p(xa))
+                    if xb > -0.5:
+                        pb += gb * vb * (xb - log1p(xb))
                 p[k] = pa if pa > 0.0 else 0.0  # gauge pressure floors where a chamber cavitates
                 p[m + k] = pb if pb > 0.0 else 0.0
                 # spool: exact second-order response to the held set-point
