@@ -30,7 +30,7 @@ from breaker.runs.commission import (
     start_pose,
 )
 from breaker.runs.commission_report import calibrated_urdf, report_data, valves_urdf
-from breaker.runs.commission_steps import edge_flow, fit_valve_law
+from breaker.runs.commission_valve import edge_flow, fit_valve_law
 from breaker.runs.envelope import Drawer, load_spec, run_rng
 from breaker.runs.perturb import perturb_urdf
 
@@ -136,7 +136,7 @@ def test_the_calibrated_urdf_changes_only_what_was_measured() -> None:
 
 
 def test_valves_urdf_writes_both_sides_into_the_valve_element_only() -> None:
-    from breaker.runs.commission_steps import ValveMeasurement
+    from breaker.runs.commission_valve import ValveMeasurement
 
     def m(side: str, overlap: float, flow: float) -> ValveMeasurement:
         return ValveMeasurement("lift_cylinder", side, overlap, overlap, 0.0, flow, 0.0, (), (), (), 0.0)

@@ -46,10 +46,9 @@ from breaker.runs.commission_steps import (
     Driver,
     Guard,
     RestMeasurement,
-    ValveMeasurement,
     measure_rest,
-    valve_test,
 )
+from breaker.runs.commission_valve import ValveMeasurement, valve_test
 from breaker.signals import Command, SensorSample
 
 __all__ = [

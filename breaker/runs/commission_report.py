@@ -26,7 +26,7 @@ import numpy as np
 from breaker.errors import ModelError
 from breaker.identification import urdf_with_inertials, write_results
 from breaker.runs.commission import CommissionResult
-from breaker.runs.commission_steps import ValveMeasurement
+from breaker.runs.commission_valve import ValveMeasurement
 
 
 def _set_attr(tag: str, name: str, value: float) -> str:
