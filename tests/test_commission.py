@@ -247,3 +247,44 @@ def test_drawer_of_the_wide_envelope_draws_wider_than_the_default() -> None:
     assert default.range("plant.overlap_offset") == (-0.05, 0.05)
     d = Drawer(wide, run_rng(0, 0))
     assert Boom.from_xml(perturb_urdf(nominal().description.xml, d)).nq == nominal().nq
+
+
+@functools.cache
+def thesis_slew_tests() -> tuple[Boom, tuple]:  # type: ignore[type-arg]
+    """Both slew valve tests on the thesis plant (a fast, heavy slew on soft hoses whose speed
+    oscillates at the 0.7 s oil-column period), driven from the nominal model's start pose."""
+    from breaker.runs.commission import first_side
+    from breaker.runs.commission_steps import Driver, Guard
+    from breaker.runs.commission_valve import valve_test
+
+    plant = Boom.from_xml((Path(breaker.__file__).resolve().parents[1] / "urdf" / "plants" / "thesis_boom.urdf").read_text())
+    settings = CommissionSettings()
+    sim = Simulator(plant, SimConfig(grid_top_z=site().grid_top_z_m), q0=start_pose(nominal()), seed=1)
+    with sim:
+        drv = Driver(sim, Guard(nominal(), settings, site().grid_top_z_m))
+        side = first_side(nominal(), np.asarray(drv.sample.q, float), 0, settings)
+        return plant, tuple(valve_test(drv, 0, sign, settings) for sign in (side, -side))
+
+
+def test_the_thesis_slew_is_measured_within_its_travel_budget_counted_in_joint_angle() -> None:
+    plant, tests = thesis_slew_tests()
+    budget = CommissionSettings().max_excursion * (nominal().q_upper[0] - nominal().q_lower[0])  # rad of the slew
+    v = plant.hydraulics.actuator("slew_motor").valve
+    for m in tests:
+        assert m.excursion <= budget  # joint angle, not the shaft's (100 times more)
+        assert len(m.spool) >= 3
+        assert m.returns >= 1  # the steps did not fit one budget: the test drove back to make room
+    retract = next(m for m in tests if m.direction == "retract")
+    assert abs(retract.overlap - v.overlap_retract) <= OVERLAP_TOL  # the side without a notch
+
+
+def test_a_real_overrun_still_aborts_with_the_valves_neutral() -> None:
+    """A plan that fails (the joint keeps going after the spool is neutral: here a budget
+    smaller than the motion the ramp needs to see the joint move) is an abort, not a fit."""
+    settings = CommissionSettings(max_excursion=0.0003)
+    plant = Boom.from_xml((Path(breaker.__file__).resolve().parents[1] / "urdf" / "plants" / "thesis_boom.urdf").read_text())
+    sim = Simulator(plant, SimConfig(grid_top_z=site().grid_top_z_m), q0=start_pose(nominal()))
+    with sim:
+        with pytest.raises(CommissioningError, match="slew_motor travelled .* rad of its joint"):
+            commission(sim, nominal(), site().grid_top_z_m, settings)
+        assert not np.any(sim.last_command.spool)

@@ -86,6 +86,24 @@ def test_random_rock_rests_on_its_base_at_its_height_and_repeats_with_the_seed()
         ConvexRock.from_points(np.zeros((5, 3)))
 
 
+def test_a_rock_of_a_given_plan_area_covers_that_area_of_vertical_descents() -> None:
+    """The footprint rule: the rock a vertical descent meets over the disc's area pi r^2,
+    counted by ray casts on a grid (independent of the hull's own area)."""
+    assert box(1.0, 0.6).plan_area == pytest.approx(0.6, rel=1e-12)
+    r = 0.35
+    for seed, aspect in ((1, 0.6), (2, 1.0)):
+        rock = random_rock(np.random.default_rng(seed), 0.5, -0.2, 0.0, 0.3, r, aspect=aspect, plan_area=math.pi * r**2)
+        h = 0.01
+        xs = np.arange(rock.x - 2 * r, rock.x + 2 * r, h) + h / 2
+        ys = np.arange(rock.y - 2 * r, rock.y + 2 * r, h) + h / 2
+        hits = sum(rock.covers(float(x), float(y)) for x in xs for y in ys)
+        assert hits * h * h == pytest.approx(math.pi * r**2, rel=0.03)
+    drawn = random_rock(np.random.default_rng(1), 0.5, -0.2, 0.0, 0.3, r, aspect=0.6)
+    assert drawn.plan_area < 0.8 * math.pi * r**2  # without the rule the outline is smaller
+    with pytest.raises(InvalidParameter, match="plan_area"):
+        random_rock(np.random.default_rng(0), 0, 0, 0, 0.3, 0.3, plan_area=-1.0)
+
+
 # ------------------------------------------------------------------ the contact law
 @pytest.mark.parametrize("radius", [0.0, 0.05])
 def test_normal_force_is_stiffness_times_depth_along_the_face_normal(radius: float) -> None:

@@ -67,6 +67,25 @@ def test_a_drop_right_after_sliding_is_a_slide_off_not_a_break() -> None:
     assert watch_over([*still, *slow, (3.5, 0.015, 0.0, 0.0, True, True)])[1] is None
 
 
+def test_a_drop_after_the_force_turned_sideways_is_a_slide_off_and_a_steady_direction_a_break() -> None:
+    """The force direction before the drop: a tool reaching the edge is pushed outwards (the
+    force tilts by atan(0.25) = 14 deg over 0.3 s) before it loses the rock, while it moves
+    only 6 mm sideways (under ``recent_m``); a break keeps the direction it had, whatever its
+    bias from a tilted estimate (here 0.2 of the vertical force, constant)."""
+    bias = 0.2 * FEED
+    still = [(0.01 * k, 0.0, bias, FEED, False, False) for k in range(50)]
+    edge = [(0.5 + 0.01 * k, 0.0002 * k, bias + 0.25 * FEED * min(k / 20, 1.0), FEED, False, False) for k in range(31)]
+    drop = (0.81, 0.007, 0.0, 0.0, True, True)
+    w, reason = watch_over([*still, *edge, drop])
+    assert reason is not None and "turned" in reason
+    assert w.plan_retry(2, 0.1, 0.25) and w.shift[0] < 0.0  # re-approach against the outward push
+    steady = [(0.5 + 0.01 * k, 0.0002 * k, bias * (1.0 + 0.2 * np.sin(k)), FEED, False, False) for k in range(31)]
+    assert watch_over([*still, *steady, drop])[1] is None  # a break
+    # the tilt in the detection's delay (the fall of a break) is left out
+    late = [(0.5 + 0.01 * k, 0.0, bias + (0.4 * FEED if k > 22 else 0.0), FEED, False, k > 22) for k in range(31)]
+    assert watch_over([*still, *late, drop])[1] is None
+
+
 def test_a_force_gone_without_the_tool_going_down_is_a_slip_after_its_time() -> None:
     still = [(0.01 * k, 0.0, 0.0, FEED, False, False) for k in range(20)]
     lost = [(0.2 + 0.01 * k, 0.01, 0.0, 0.0, True, False) for k in range(26)]
@@ -120,7 +139,8 @@ def test_the_flat_disc_stays_available_and_the_convex_rock_takes_its_place() -> 
     assert rock.stiffness == 2e7 and rock.break_time == 3.0
     lo, hi = env.ranges["rock.friction"]
     assert lo <= rock.friction <= hi and values["rock.friction"] == rock.friction
-    assert np.hypot(rock.x - 3.0, rock.y - 0.5) < 0.1 and rock.radius <= 0.3 + 1e-9
+    assert np.hypot(rock.x - 3.0, rock.y - 0.5) < 0.1
+    assert rock.plan_area == pytest.approx(np.pi * 0.3**2, rel=1e-9)  # the disc's footprint
     with pytest.raises(InvalidParameter, match=r"rock\.shape"):
         parse_spec({"rock": {"shape": "cube"}})
 

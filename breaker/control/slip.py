@@ -13,6 +13,15 @@ hammer runs on a contact, :class:`SlipWatch` declares a slip on any of:
   the rock still pushing back, ending 0.1 s before the drop (it slid off an edge; a tool on a
   rock that breaks stands still until the rock gives way, and the detection's delay, in which the
   fall already moves it, is left out),
+* the same drop after the estimated force turned sideways: its horizontal part over its
+  vertical part (the force direction from the pressures of all cylinders), averaged over the
+  ``lag_s`` before the left-out delay, moved by more than ``turn_ratio`` from what it was over
+  the first ``window_s`` of established hammering. A slide off an edge first tilts the force (the contact moves onto the edge or the flank,
+  whose normal leans outwards, and the tool slides along it) and only then loses it; a break
+  drops the force along the hammer axis, its direction unchanged until the rock gives way, with
+  the tool going down. The motion alone cannot tell them apart within the detection's delay (a
+  break's fall carries the tool about as far sideways as a slide does); the force's direction
+  before the drop can,
 * the force estimate has dropped below the break threshold and stays there for ``slip_lost_s``
   without the tool going down (the tool is beside the rock, not through it: no break); not while
   the tool is above the height the rock held it at (a bounce off the rock: the hammer pauses
@@ -54,6 +63,9 @@ class SlipLimits:
         window_s: That window (s).
         lag_s: The time before the drop left out (s): the detection's delay, in which a break's
             fall already moves the tool.
+        turn_ratio: Change of the estimated force's horizontal-over-vertical ratio (a vector, x
+            and y) from its value over the first ``window_s`` of established pushing, averaged
+            over the ``lag_s`` before the left-out delay, that makes a drop a slide off (1).
     """
 
     lateral_m: float
@@ -64,6 +76,7 @@ class SlipLimits:
     recent_m: float = 0.01
     window_s: float = 0.3
     lag_s: float = 0.1
+    turn_ratio: float = 0.15
 
 
 class SlipWatch:
@@ -85,7 +98,10 @@ class SlipWatch:
         self.reason = ""
         self.slid = False
         self._xy0 = np.zeros(2)
-        self._recent: deque[tuple[float, float, float]] = deque()
+        self._recent: deque[tuple[float, float, float, float, float]] = deque()
+        self._base: np.ndarray | None = None
+        self._base_rows: list[np.ndarray] = []
+        self._push_t0: float | None = None
         self._lost_since: float | None = None
         self._tilt_since: float | None = None
         self._dir = np.zeros(2)
@@ -97,6 +113,9 @@ class SlipWatch:
         """Contact declared with the tool tip at ``tool`` (m): watch from here."""
         self._xy0 = np.array(tool[:2], dtype=float)
         self._recent.clear()
+        self._base = None
+        self._base_rows = []
+        self._push_t0 = None
         self.slid = False
         self._lost_since = None
         self._tilt_since = None
@@ -129,21 +148,32 @@ class SlipWatch:
         if pushing and dist > limits.lateral_m:
             return self._slip(d, f"the tool slid {dist:.3f} m sideways on the rock")
         recent = self._recent
+        fz_now = float(force[2])
         if pushing:
-            recent.append((t, float(tool[0]), float(tool[1])))
+            ratio = np.asarray(force[:2], dtype=float) / max(fz_now, limits.min_force_n)
+            recent.append((t, float(tool[0]), float(tool[1]), float(ratio[0]), float(ratio[1])))
             while len(recent) > 2 and t - recent[1][0] >= limits.window_s + limits.lag_s:
                 recent.popleft()
+            self._baseline(t, ratio, limits)
         elif dropped and falling:
             # the force went and the tool goes down: a break, unless it was sliding before (the
             # last lag_s with the rock still pushing are left out: a break's fall starts there)
             before = [r for r in recent if r[0] <= t - limits.lag_s]
             if len(before) < 2:
                 return None
-            (_, x0, y0), (_, x1, y1) = before[0], before[-1]
+            (_, x0, y0, *_), (_, x1, y1, *_) = before[0], before[-1]
             moved = math.hypot(x1 - x0, y1 - y0)
             if moved > limits.recent_m:
                 return self._slip(np.array([x1 - x0, y1 - y0]),
                                   f"the tool slid {moved:.3f} m sideways just before the force dropped: off the rock")
+            if self._base is not None:
+                last = [r for r in before if r[0] >= before[-1][0] - limits.lag_s]
+                tilt = np.array([[r[3], r[4]] for r in last]).mean(axis=0) - self._base
+                turn = math.hypot(float(tilt[0]), float(tilt[1]))
+                if turn > limits.turn_ratio:
+                    # the rock pushed the tool outwards before it lost it: the slide went that way
+                    return self._slip(tilt, f"the force turned {turn:.2f} sideways (of its vertical part) before it dropped: "
+                                            "slid off the rock")
         if dropped and not falling and not lifted:
             if self._lost_since is None:
                 self._lost_since = t
@@ -163,6 +193,17 @@ class SlipWatch:
             # the rock pushes the tool outwards: the slide goes along the horizontal force
             return self._slip(fxy, f"the force tilted {math.degrees(math.atan2(side, fz)):.0f} deg from vertical")
         return None
+
+    def _baseline(self, t: float, ratio: np.ndarray, limits: SlipLimits) -> None:
+        """The force direction of the established contact: the mean ratio over its first window."""
+        if self._base is not None:
+            return
+        if self._push_t0 is None:
+            self._push_t0 = t
+        self._base_rows.append(ratio)
+        if t - self._push_t0 >= limits.window_s:
+            self._base = np.mean(self._base_rows, axis=0)
+            self._base_rows = []
 
     def _slip(self, direction: np.ndarray, reason: str) -> str:
         self.slips += 1

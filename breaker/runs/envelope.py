@@ -208,8 +208,10 @@ def shaped_rock(
     """The run's rock in the envelope's shape: ``disc`` itself for ``"flat"``, else a convex rock
     in its place.
 
-    The convex rock's base ring (radius ``disc.radius``, centred where the disc is) lies on the
-    grid top, its highest vertex at ``disc.top_z`` (at least :data:`MIN_ROCK_HEIGHT_M` above the
+    The convex rock is centred where the disc is, with the disc's footprint: its outline seen
+    from above has the disc's area ``pi r^2`` (a vertical descent meets either over the same
+    area; the drawn aspect and jitter shape the outline, not its size). It lies on the grid
+    top, its highest vertex at ``disc.top_z`` (at least :data:`MIN_ROCK_HEIGHT_M` above the
     grid); stiffness, break time and feed threshold are the disc's. Friction, plateau, tilt and
     aspect come from the spec (nominal without the key) and, with the polyhedron, from
     :func:`shape_rng`; they go into ``values`` (``rock.shape`` 0 flat, 1 convex).
@@ -226,6 +228,7 @@ def shaped_rock(
     top = max(disc.top_z, grid_top_z + MIN_ROCK_HEIGHT_M)
     return random_rock(
         d.rng, disc.x, disc.y, grid_top_z, top, disc.radius, plateau=plateau, tilt_rad=tilt, aspect=aspect,
+        plan_area=math.pi * disc.radius**2,
         stiffness=disc.stiffness, damping=disc.damping, friction=friction, break_time=disc.break_time,
         min_feed_force=disc.min_feed_force,
     )

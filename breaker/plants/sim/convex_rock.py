@@ -182,6 +182,11 @@ class ConvexRock:
         return float(np.hypot(self.vertices[:, 0] - self.x, self.vertices[:, 1] - self.y).max())
 
     @property
+    def plan_area(self) -> float:
+        """Area of the rock seen from above (m^2): where a vertical descent meets it."""
+        return plan_view_area(self.vertices)
+
+    @property
     def center(self) -> np.ndarray:
         """Mean of the vertices (m)."""
         return np.asarray(self.vertices.mean(axis=0))
@@ -290,6 +295,7 @@ def random_rock(
     aspect: float = 1.0,
     jitter: float = 0.15,
     points_per_ring: int = 7,
+    plan_area: float | None = None,
     **properties: object,
 ) -> ConvexRock:
     """A random convex rock resting on its base at ``base_z``, its highest vertex at ``top_z``.
@@ -307,6 +313,10 @@ def random_rock(
         aspect: Short over long axis of the base, in (0, 1].
         jitter: Relative random spread of each ring point's radius, in [0, 0.5).
         points_per_ring: Points on each of the three rings (>= 3).
+        plan_area: Area of the rock's outline seen from above (m^2): where given, every point is
+            moved radially from the base centre by one factor so the hull's vertical projection
+            has this area (a flat disc of radius ``r`` has ``pi r^2``: the rock a vertical
+            descent meets over the same area as the disc); None keeps ``radius`` as drawn.
         **properties: The other :class:`ConvexRock` fields (stiffness, friction, break_time...).
 
     Raises:
@@ -322,6 +332,8 @@ def random_rock(
             raise InvalidParameter(f"random_rock.{name}", value, f"within [{lo:g}, {hi:g}]")
     if points_per_ring < 3:
         raise InvalidParameter("random_rock.points_per_ring", points_per_ring, ">= 3")
+    if plan_area is not None and not (math.isfinite(plan_area) and plan_area > 0.0):
+        raise InvalidParameter("random_rock.plan_area", plan_area, "finite and positive (m^2)")
     yaw = float(rng.uniform(0.0, 2.0 * math.pi))
     rings = []
     # (radius fraction, height fraction): base on the grid, flank, top plateau below the apex
@@ -341,7 +353,15 @@ def random_rock(
     apex_phi = float(rng.uniform(0.0, 2.0 * math.pi))
     apex = np.array([[apex_r * math.cos(apex_phi), aspect * apex_r * math.sin(apex_phi), height]])
     pts = np.vstack([*rings, apex])
+    if plan_area is not None:
+        pts[:, :2] *= math.sqrt(plan_area / plan_view_area(pts))
     c, s = math.cos(yaw), math.sin(yaw)
     rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     pts = pts @ rot.T + np.array([x, y, base_z])
     return ConvexRock.from_points(pts, **properties)
+
+
+def plan_view_area(points: np.ndarray) -> float:
+    """Area of the convex hull of ``points`` seen from above (m^2): its vertical projection."""
+    xy = np.asarray(points, dtype=float)[:, :2]
+    return float(ConvexHull(xy).volume)  # in 2-D, qhull's "volume" is the area
