@@ -285,6 +285,6 @@ def test_a_real_overrun_still_aborts_with_the_valves_neutral() -> None:
     plant = Boom.from_xml((Path(breaker.__file__).resolve().parents[1] / "urdf" / "plants" / "thesis_boom.urdf").read_text())
     sim = Simulator(plant, SimConfig(grid_top_z=site().grid_top_z_m), q0=start_pose(nominal()))
     with sim:
-        with pytest.raises(CommissioningError, match="slew_motor travelled .* rad of its joint"):
+        with pytest.raises(CommissioningError, match=r"slew_motor travelled .* rad of its joint"):
             commission(sim, nominal(), site().grid_top_z_m, settings)
         assert not np.any(sim.last_command.spool)
