@@ -92,7 +92,7 @@ def report_data(result: CommissionResult) -> dict[str, Any]:
             "overlap": m.overlap, "overlap_std": m.overlap_std,
             "overlap_nominal": v.overlap_extend if m.direction == "extend" else v.overlap_retract,
             "flow_m3_s": m.flow, "flow_std_m3_s": m.flow_std, "flow_nominal_m3_s": v.nominal_flow,
-            "threshold": m.threshold, "excursion": m.excursion,
+            "threshold": m.threshold, "excursion": m.excursion, "returns": m.returns,
             "steps": [{"spool": u, "speed": s, "p_in_pa": p} for u, s, p in zip(m.spool, m.speed, m.p_in, strict=True)],
         })
     model = nominal.model
