@@ -179,6 +179,16 @@ def test_an_off_centre_rock_pushes_sideways_and_the_sequence_re_approaches_then_
     assert rep["grid_impacts"] == 0
 
 
+def test_a_centred_rock_breaks_without_a_slip_in_the_truth_or_the_controller() -> None:
+    """The other side of the slide evidence: on the rock's plateau the force stays along the
+    hammer axis until the rock gives way, and the drop is a break (simulator truth agrees)."""
+    rock = off_centre_rock(0.0)
+    rec = run_target(BOOM, SITE, 23, seed=0, rock=rock)
+    rep = build_report(rec)
+    assert rec.final.slips == 0 and rec.sequence.result.slips == 0
+    assert rep["outcome"] == "broken" and rep["completed"] and rep["false_breaks"] == 0
+
+
 def test_without_retries_a_slip_ends_the_target_slipped_with_the_hammer_off() -> None:
     rock = off_centre_rock(0.2)
     rec = run_target(BOOM, SITE, 23, seed=0, rock=rock, config=SequenceConfig(slip_retries=0))
