@@ -207,10 +207,11 @@ def test_a_value_out_of_its_plausible_band_is_refused_with_the_bound() -> None:
 
 
 def test_a_step_leaving_its_bounds_stops_with_the_valves_neutral() -> None:
+    # a budget too small for three steps: the planner stops each before it, then the test refuses
     settings = CommissionSettings(max_excursion=0.002)
     sim = Simulator(nominal(), SimConfig(grid_top_z=site().grid_top_z_m), q0=start_pose(nominal()))
     with sim:
-        with pytest.raises(CommissioningError, match="travelled") as info:
+        with pytest.raises(CommissioningError, match="travel budget") as info:
             commission(sim, nominal(), site().grid_top_z_m, settings)
         assert info.value.step.startswith("valve ")
         assert not np.any(sim.last_command.spool) and not sim.last_command.enable

@@ -269,6 +269,10 @@ def valve_test(drv: Driver, k: int, sign: int, settings: CommissionSettings) -> 
         supplies.append(float(np.mean([r.extra.get("supply_pressure_pa", hyd.supply_pressure) for r in rows])))
         i += 1
     drv.hold(settings.settle_s)
+    if len(spools) < 3:
+        raise drv.abort(
+            f"{len(spools)} steps fitted the travel budget ({travel.budget:.4g} {travel.unit}); three or more are needed"
+        )
     # 3. the valve law through the steps
     area_out = float(boom.area_2[k] if sign > 0 else boom.area_1[k])
     z = edge_flow(
