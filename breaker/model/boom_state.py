@@ -18,6 +18,9 @@ from breaker.model.actuator_space import ActuatorSpace
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _TWO_PI = 2.0 * math.pi
+_new_tuple = tuple.__new__  # BoomState without its generated __new__'s Python call
+# numpy.linalg.inv's kernel (a private module of numpy's; the public wrapper where it is missing)
+_INV = getattr(getattr(np.linalg, "_umath_linalg", None), "inv", None) or (lambda a, signature: np.linalg.inv(a))
 
 
 class BoomState(NamedTuple):
@@ -92,27 +95,48 @@ def law_strokes(
 @numba.njit(cache=True)
 def _state_kernel(
     j6: np.ndarray,
-    axis: np.ndarray,
+    T: np.ndarray,
     q: np.ndarray,
     laws: np.ndarray,
-    col: int,
+    cols: np.ndarray,
     ref: float,
     out: np.ndarray,
-) -> None:  # pragma: no cover - compiled (tested through Boom.state)
-    """J_task (4n), strokes (m), J_c (m n) and the pitch, packed into ``out`` (a fresh array
-    from the caller: a kernel returning an array it allocated costs a Python call to box it)."""
+) -> float:  # pragma: no cover - compiled (tested through Boom.state)
+    """J_task (rows 0-3), J_c (rows 4 to 4 + m) and the strokes (the rows after, flat) into
+    ``out`` (a fresh (4 + m + r, n) array from the caller: a kernel returning an array it
+    allocated costs a Python call to box it); returns the pitch (rad). ``cols``: the pitch
+    joint's column, the tool axis' column of ``T``."""
     n, m = q.size, laws.shape[0]
-    jt = out[: 4 * n].reshape((4, n))
+    col, ax = cols[0], cols[1]
     n0, n1, n2 = j6[3, col], j6[4, col], j6[5, col]
     for j in range(n):
-        jt[0, j] = j6[0, j]
-        jt[1, j] = j6[1, j]
-        jt[2, j] = j6[2, j]
-        jt[3, j] = n0 * j6[3, j] + n1 * j6[4, j] + n2 * j6[5, j]
-    law_strokes(laws, q, out[4 * n : 4 * n + m], out[4 * n + m : 4 * n + m + m * n].reshape((m, n)))
-    pitch = math.atan2(axis[2], n0 * axis[1] - n1 * axis[0]) - 0.5 * math.pi
+        out[0, j] = j6[0, j]
+        out[1, j] = j6[1, j]
+        out[2, j] = j6[2, j]
+        out[3, j] = n0 * j6[3, j] + n1 * j6[4, j] + n2 * j6[5, j]
+    law_strokes(laws, q, out[4 + m :].ravel()[:m], out[4 : 4 + m])
+    pitch = math.atan2(T[2, ax], n0 * T[1, ax] - n1 * T[0, ax]) - 0.5 * math.pi
     pitch += _TWO_PI * round((ref - pitch) / _TWO_PI)
-    out[-1] = pitch
+    return pitch
+
+
+def square_inverse(a: np.ndarray) -> np.ndarray:
+    """The inverse of a square matrix: :func:`numpy.linalg.inv`'s own kernel (LAPACK ``gesv``
+    on the identity, the same numbers) without its Python wrapper (type checks and an error
+    state context, 3 us of a control cycle).
+
+    Args:
+        a: A float64 matrix, shape (n, n).
+
+    Raises:
+        numpy.linalg.LinAlgError: ``a`` is singular (an exactly zero pivot: the kernel returns
+            NaN everywhere, as numpy's error state would have turned into this error).
+        ValueError: ``a`` is not square.
+    """
+    out: np.ndarray = _INV(a, signature="d->d")
+    if out.size and out.flat[0] != out.flat[0]:  # NaN
+        raise np.linalg.LinAlgError("Singular matrix")
+    return out
 
 
 class StateUpdate(ActuatorSpace):
@@ -134,13 +158,17 @@ class StateUpdate(ActuatorSpace):
         self._crba_full = bool(np.allclose(m, m.T))
         # the compiled update (strokes by the law of cosines) where every actuator allows it
         self._state_laws = stroke_laws(self.actuators) if self.nq > 1 else None
+        self._state_fast = self._crba_full and self._tool_axis_column >= 0
         n, k = self.nq, len(self.actuators)
-        self._state_cuts = (4 * n, 4 * n + k, 4 * n + k + k * n, (4, n), (k, n))
-        self._state_size = 4 * n + k + k * n + 1
+        # its output: J_task, J_c, then the strokes in one row (or, beyond n actuators, flat)
+        self._state_shape = (4 + k + -(-k // n), n)
+        self._state_row = 4 + k if k <= n else -1
+        self._state_cols = np.array([self._pitch_col, max(self._tool_axis_column, 0)])
         if self._state_laws is not None:
             q = self.neutral()
-            out = np.empty(self._state_size)
-            _state_kernel(np.zeros((6, n)), np.zeros(3), q, self._state_laws, self._pitch_col, 0.0, out)
+            j6 = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame, _WORLD)
+            T = pin.updateFramePlacement(self.model, self.data, self.tool_frame).homogeneous
+            _state_kernel(j6, T, q, self._state_laws, self._state_cols, 0.0, np.empty(self._state_shape))
 
     def state(self, q: np.ndarray) -> BoomState:
         """Evaluate the whole model at ``q``: tool pose and Jacobians, G, M, strokes and J_c.
@@ -153,20 +181,19 @@ class StateUpdate(ActuatorSpace):
             q = self._q(q)
         model, data = self.model, self.data
         laws = self._state_laws
-        if laws is not None and self._crba_full and self._tool_axis_column >= 0:
-            # one compiled call for J_task, the strokes, J_c and the pitch (same formulas)
+        if laws is not None and self._state_fast:
+            # one compiled call for J_task, the strokes, J_c and the pitch (same formulas); the
+            # fields are views of two fresh arrays (out, T) and two copies
             j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
             T = pin.updateFramePlacement(model, data, self.tool_frame).homogeneous
-            axis = T[:3, self._tool_axis_column]
-            out = np.empty(self._state_size)
-            _state_kernel(j6, axis, q, laws, self._pitch_col, self._pitch_ref, out)
-            a, b, c_end, jt_shape, jc_shape = self._state_cuts
-            j_task = out[:a].reshape(jt_shape)
-            return BoomState(
-                q.copy(), T[:3, 3], T[:3, :3], axis, float(out[-1]), j_task[:3], j_task,
-                pin.computeGeneralizedGravity(model, data, q).copy(),
-                pin.crba(model, data, q).copy(), out[a:b], out[b:c_end].reshape(jc_shape),
-            )  # fmt: skip
+            out = np.empty(self._state_shape)
+            pitch = _state_kernel(j6, T, q, laws, self._state_cols, self._pitch_ref, out)
+            k, row = len(laws), self._state_row
+            return _new_tuple(BoomState, (
+                q.copy(), T[:3, 3], T[:3, :3], T[:3, self._tool_axis_column], pitch, out[:3], out[:4],
+                pin.computeGeneralizedGravity(model, data, q).copy(), pin.crba(model, data, q).copy(),
+                out[row, :k] if row >= 0 else out[4 + k :].ravel()[:k], out[4 : 4 + k],
+            ))  # fmt: skip
         j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
         if self.nq == 1:  # Pinocchio hands back a flat (6,) array when n = 1
             j6 = j6.reshape(6, 1)

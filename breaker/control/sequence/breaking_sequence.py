@@ -10,6 +10,7 @@ Operator stop and any fault go to the safe hold (valves neutral, hammer off).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -28,6 +29,7 @@ from breaker.errors import BreakerError, ControlError, UnreachableTarget
 from breaker.kinematics.closed_form import VERTICAL_PITCH
 from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import Boom, BoomState
+from breaker.model.boom_state import square_inverse
 from breaker.model.site import Site
 from breaker.signals import Command, SensorSample
 
@@ -247,8 +249,11 @@ class BreakingSequence:
         p2 = np.asarray(sample.p2, float)
         try:
             state = self.boom.state(q)
-            ctx.refs.J_task_inv = np.linalg.inv(state.J_task)
-        except (BreakerError, ValueError) as err:  # numpy's LinAlgError is a ValueError
+            ctx.refs.J_task_inv = square_inverse(state.J_task)  # numpy's inv without its wrapper
+        except (BreakerError, ValueError, ArithmeticError, RuntimeWarning) as err:
+            # numpy's LinAlgError is a ValueError; a singular matrix under an error state that
+            # raises is a FloatingPointError (an ArithmeticError) or, with warnings as errors,
+            # a RuntimeWarning
             self._fault(f"model update failed: {err}")
             return self._neutral(n)
         ctx.state = state
@@ -276,7 +281,8 @@ class BreakingSequence:
             return self._neutral(n)
         refs = ctx.refs
         if ctx.phase.free_motion:
-            e_track = float(np.linalg.norm(ctx.x_ref()[:3] - state.tool_position))
+            d = ctx.x_ref()[:3] - state.tool_position
+            e_track = math.sqrt(d.dot(d))  # (np.linalg.norm's own formula)
             res = ctx.result
             if res is not None and res.outcome is None:
                 res.max_tracking_error_m = max(res.max_tracking_error_m, e_track)
