@@ -78,8 +78,8 @@ class Boom(StateUpdate):
         self._pitch_col = int(model.joints[self._pitch_joint].idx_v)
         self._init_stroke_constants()
         self._init_state_constants()
-        self._pitch_ref = 0.0
-        self._pitch_ref = self.state(self.neutral()).pitch
+        self._set_pitch_ref(0.0)
+        self._set_pitch_ref(self.state(self.neutral()).pitch)
         self._check_stroke_range()
 
     # ------------------------------------------------------------------ construction

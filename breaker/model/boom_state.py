@@ -18,6 +18,7 @@ from breaker.model.actuator_space import ActuatorSpace
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _TWO_PI = 2.0 * math.pi
+_F64 = np.dtype(np.float64)  # (arrays of native float64 share this one dtype object)
 _new_tuple = tuple.__new__  # BoomState without its generated __new__'s Python call
 # numpy.linalg.inv's kernel (a private module of numpy's; the public wrapper where it is missing)
 _INV = getattr(getattr(np.linalg, "_umath_linalg", None), "inv", None) or (lambda a, signature: np.linalg.inv(a))
@@ -97,17 +98,17 @@ def _state_kernel(
     j6: np.ndarray,
     T: np.ndarray,
     q: np.ndarray,
-    laws: np.ndarray,
-    cols: np.ndarray,
-    ref: float,
+    table: np.ndarray,
     out: np.ndarray,
 ) -> float:  # pragma: no cover - compiled (tested through Boom.state)
     """J_task (rows 0-3), J_c (rows 4 to 4 + m) and the strokes (the rows after, flat) into
     ``out`` (a fresh (4 + m + r, n) array from the caller: a kernel returning an array it
-    allocated costs a Python call to box it); returns the pitch (rad). ``cols``: the pitch
-    joint's column, the tool axis' column of ``T``."""
-    n, m = q.size, laws.shape[0]
-    col, ax = cols[0], cols[1]
+    allocated costs a Python call to box it); returns the pitch (rad). ``table``: the rows of
+    :func:`stroke_laws`, then the pitch joint's column, the tool axis' column of ``T`` and the
+    pitch's reference (rad)."""
+    n, m = q.size, table.shape[0] - 1
+    laws = table[:m]
+    col, ax, ref = int(table[m, 0]), int(table[m, 1]), table[m, 2]
     n0, n1, n2 = j6[3, col], j6[4, col], j6[5, col]
     for j in range(n):
         out[0, j] = j6[0, j]
@@ -162,13 +163,24 @@ class StateUpdate(ActuatorSpace):
         n, k = self.nq, len(self.actuators)
         # its output: J_task, J_c, then the strokes in one row (or, beyond n actuators, flat)
         self._state_shape = (4 + k + -(-k // n), n)
-        self._state_row = 4 + k if k <= n else -1
-        self._state_cols = np.array([self._pitch_col, max(self._tool_axis_column, 0)])
+        row = 4 + k if k <= n else -1
+        self._state_views = (  # indices of the fields in T and in the output
+            (slice(None, 3), 3), (slice(None, 3), slice(None, 3)), (slice(None, 3), self._tool_axis_column),
+            slice(None, 3), slice(None, 4), (row, slice(None, k)) if row >= 0 else None, slice(4, 4 + k),
+        )  # fmt: skip
         if self._state_laws is not None:
+            par = [self._pitch_col, max(self._tool_axis_column, 0), 0.0, 0.0, 0.0]
+            self._state_table = np.vstack([self._state_laws, par])
             q = self.neutral()
             j6 = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame, _WORLD)
             T = pin.updateFramePlacement(self.model, self.data, self.tool_frame).homogeneous
-            _state_kernel(j6, T, q, self._state_laws, self._state_cols, 0.0, np.empty(self._state_shape))
+            _state_kernel(j6, T, q, self._state_table, np.empty(self._state_shape))
+
+    def _set_pitch_ref(self, ref: float) -> None:
+        """The pitch's reference (rad): :meth:`state` unwraps the pitch to within pi of it."""
+        self._pitch_ref = float(ref)
+        if self._state_laws is not None:
+            self._state_table[-1, 2] = self._pitch_ref
 
     def state(self, q: np.ndarray) -> BoomState:
         """Evaluate the whole model at ``q``: tool pose and Jacobians, G, M, strokes and J_c.
@@ -177,7 +189,7 @@ class StateUpdate(ActuatorSpace):
         :class:`Triangle` for cylinders that span exactly their joint (the same geometry as the
         eye frames, tested against them) and the eye-frame Jacobians otherwise.
         """
-        if type(q) is not np.ndarray or q.dtype != np.float64 or q.shape != self._q_shape:
+        if type(q) is not np.ndarray or q.dtype is not _F64 or q.shape != self._q_shape:
             q = self._q(q)
         model, data = self.model, self.data
         laws = self._state_laws
@@ -187,12 +199,12 @@ class StateUpdate(ActuatorSpace):
             j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
             T = pin.updateFramePlacement(model, data, self.tool_frame).homogeneous
             out = np.empty(self._state_shape)
-            pitch = _state_kernel(j6, T, q, laws, self._state_cols, self._pitch_ref, out)
-            k, row = len(laws), self._state_row
+            pitch = _state_kernel(j6, T, q, self._state_table, out)
+            pos, rot, axis, j_tool, j_task, strokes, j_c = self._state_views
             return _new_tuple(BoomState, (
-                q.copy(), T[:3, 3], T[:3, :3], T[:3, self._tool_axis_column], pitch, out[:3], out[:4],
+                q.copy(), T[pos], T[rot], T[axis], pitch, out[j_tool], out[j_task],
                 pin.computeGeneralizedGravity(model, data, q).copy(), pin.crba(model, data, q).copy(),
-                out[row, :k] if row >= 0 else out[4 + k :].ravel()[:k], out[4 : 4 + k],
+                out[strokes] if strokes is not None else out[4 + len(laws) :].ravel()[: len(laws)], out[j_c],
             ))  # fmt: skip
         j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
         if self.nq == 1:  # Pinocchio hands back a flat (6,) array when n = 1

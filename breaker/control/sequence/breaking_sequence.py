@@ -299,7 +299,7 @@ class BreakingSequence:
             held = not damper.muted and not ctx.hammer_on and refs.cart_traj is None
             damper.muted = not (released or held)
         spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=integrate, state=state)
-        if not np.isfinite(spool).all():
+        if not all(map(math.isfinite, spool.tolist())):
             self._fault("non-finite valve command")
             return self._neutral(n)
         self._record(t, state, spool)

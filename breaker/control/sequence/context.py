@@ -135,6 +135,7 @@ class SequenceContext:
         self.standby_x = np.array([*s.tool_position, s.pitch])
         self.q_lo = boom.q_lower - config.joint_limit_margin_rad
         self.q_hi = boom.q_upper + config.joint_limit_margin_rad
+        self._q_bounds = list(zip(self.q_lo.tolist(), self.q_hi.tolist(), strict=True))  # (per cycle, on floats)
         # ---- what front ends read
         self.phase = Phase.REST
         self.phase_t0 = 0.0
@@ -239,10 +240,9 @@ class SequenceContext:
         """
         refs = self.refs
         q = self.parts.ik.solve(x[:3], float(x[3]), float(refs.q_ref[0]), False)
-        bad = (q < self.q_lo) | (q > self.q_hi)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise UnreachableTarget(x[:3].tolist(), f"joint {self.boom.joint_names[i]!r} would leave its limits")
+        for i, (qi, (lo, hi)) in enumerate(zip(q.tolist(), self._q_bounds, strict=True)):
+            if qi < lo or qi > hi:
+                raise UnreachableTarget(x[:3].tolist(), f"joint {self.boom.joint_names[i]!r} would leave its limits")
         refs.q_ref = q
         refs.qd_ref = refs.J_task_inv @ xd
 

@@ -34,6 +34,9 @@ from breaker.plants.sim.environment import Environment
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _WORLD = pin.Convention.WORLD  # ABA that also leaves the joint placements oMi in data
+# numpy.linalg.solve's kernel for one right-hand side (a private module of numpy's; the public
+# function where it is missing)
+_SOLVE = getattr(getattr(np.linalg, "_umath_linalg", None), "solve1", None) or (lambda a, b, signature: np.linalg.solve(a, b))
 
 
 class State:
@@ -81,6 +84,9 @@ class GeneralIntegrator(_Base):
     def __init__(self, boom: Boom, model: pin.Model, circuit: Circuit, env: Environment):
         super().__init__(boom, model, circuit, env)
         self._kdata = boom.model.createData()
+        # CRBA fills the whole symmetric M (Pinocchio >= 3) or only its upper triangle
+        mass = pin.crba(model, self.data, boom.neutral())
+        self._mass_full = bool(np.array_equal(mass, mass.T))
 
     def run(self, s: State, steps: int) -> None:
         """Advance ``steps`` physics steps."""
@@ -104,7 +110,8 @@ class GeneralIntegrator(_Base):
         w = jc.T * dd @ jc
         rhs = -th * h * (w @ a)
         mass = pin.crba(model, data, qm)
-        mass = np.triu(mass) + np.triu(mass, 1).T
+        if not self._mass_full:
+            mass = np.triu(mass) + np.triu(mass, 1).T
         if env.active(float(tool[2])):
             jt = pin.computeFrameJacobian(model, self._jdata, qm, self._tool_frame, _LWA)[:3]
             jz = jt[2]
@@ -118,7 +125,9 @@ class GeneralIntegrator(_Base):
                 w = w + dz * np.outer(jn, jn)
         else:
             env.no_contact()
-        dv = h * a + np.linalg.solve(mass + th * h * w, h * rhs)
+        # numpy.linalg.solve's kernel without its wrapper: a singular matrix gives NaN, which
+        # the simulator reports as a divergence (PlantFault)
+        dv = h * a + _SOLVE(mass + th * h * w, h * rhs, signature="dd->d")
         c_pred = c + h * (jc @ (v + th * dv))
         q += h * (v + th * dv)
         v += dv

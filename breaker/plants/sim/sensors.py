@@ -47,7 +47,7 @@ class Sensors:
             ps = p.copy()
         else:
             res = cfg.encoder_resolution
-            qs = np.round(q / res) * res if res > 0 else q.copy()
+            qs = np.rint(q / res) * res if res > 0 else q.copy()  # (np.round at 0 decimals, without its wrapper)
             ps = p + self._offset
             if cfg.pressure_noise > 0:
                 ps = ps + self._rng.normal(0.0, cfg.pressure_noise, 2 * m)

@@ -21,6 +21,7 @@ seconds), as the trapped oil then depends on the refill history.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable, Sequence
 
@@ -263,7 +264,7 @@ class Simulator(Plant):
         if env.f_ext_fn is not None:
             env.set_tool_force(env.f_ext_fn(env.t))
         self._integrator.run(s, self._n_sub)
-        if not (np.all(np.isfinite(s.q)) and np.all(np.isfinite(s.p))):
+        if not (all(map(math.isfinite, s.q.tolist())) and all(map(math.isfinite, s.p.tolist()))):
             self._fault = f"simulation diverged at t = {env.t:.4f} s (non-finite state)"
             s.u = np.zeros(self.nm)
             env.hammer = False
