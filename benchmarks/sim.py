@@ -5,16 +5,20 @@ of simulated time with every spool commanded to neutral, sensors on (and, for in
 tool held on a rock with the hammer on: the contact path); beside it, in the same
 process, the raw Pinocchio ABA calls that the same number of physics steps need. Medians of a
 few repeats; the real-time factor from wall time and, beside it, from CPU time (less sensitive to
-other processes on a shared machine). Run: ``.venv/bin/python benchmarks/sim.py``.
+other processes on a shared machine). Then the growth with the joints (chain booms of 4 to 10
+joints). Run: ``.venv/bin/python benchmarks/sim.py``.
 """
 
 from __future__ import annotations
 
 import statistics
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from _chains import chain_boom
 
 import breaker
 from breaker.model import boom_names
@@ -94,5 +98,23 @@ def main() -> None:
             )
 
 
+def growth() -> None:
+    """The real-time factor (CPU) on chain booms of 4 to 10 joints (motors only, so both paths
+    apply), 10 s of closed-valve simulation each, median of REPEATS."""
+    seconds = SIM_TIME / 6.0
+    print(f"growth with the joints: chain booms (benchmarks/_chains.py), {seconds:.0f} s, x real time from CPU time")
+    print(f"{'joints':>6} {'fast':>7} {'general':>8} {'ABA share (fast)':>17}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in range(4, 11):
+            boom = chain_boom(n, Path(tmp))[0]
+            row = []
+            for fast in (True, False):
+                runs = [run_sim(boom, SimConfig(fast_path=fast), seconds) for _ in range(REPEATS)]
+                row.append((statistics.median(r[1] for r in runs), statistics.median(r[0] for r in runs), runs[0][2]))
+            aba = statistics.median(run_aba(boom, row[0][2]) for _ in range(REPEATS))
+            print(f"{n:>6} {seconds / row[0][0]:7.1f} {seconds / row[1][0]:8.1f} {aba / row[0][1]:17.1%}")
+
+
 if __name__ == "__main__":
     main()
+    growth()

@@ -116,7 +116,7 @@ def _state_kernel(
         out[2, j] = j6[2, j]
         out[3, j] = n0 * j6[3, j] + n1 * j6[4, j] + n2 * j6[5, j]
     law_strokes(laws, q, out[4 + m :].ravel()[:m], out[4 : 4 + m])
-    pitch = math.atan2(T[2, ax], n0 * T[1, ax] - n1 * T[0, ax]) - 0.5 * math.pi
+    pitch: float = math.atan2(T[2, ax], n0 * T[1, ax] - n1 * T[0, ax]) - 0.5 * math.pi
     pitch += _TWO_PI * round((ref - pitch) / _TWO_PI)
     return pitch
 
