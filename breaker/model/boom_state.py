@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -18,6 +18,10 @@ from breaker.model.actuator_space import ActuatorSpace
 
 _WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _TWO_PI = 2.0 * math.pi
+# the compiled update's calls as module globals (one lookup each, not two)
+_NDARRAY, _empty = np.ndarray, np.empty
+_jacobian, _placement = pin.computeFrameJacobian, pin.updateFramePlacement
+_gravity, _crba = pin.computeGeneralizedGravity, pin.crba
 _F64 = np.dtype(np.float64)  # (arrays of native float64 share this one dtype object)
 _new_tuple = tuple.__new__  # BoomState without its generated __new__'s Python call
 # numpy.linalg.inv's kernel (a private module of numpy's; the public wrapper where it is missing)
@@ -168,9 +172,14 @@ class StateUpdate(ActuatorSpace):
             (slice(None, 3), 3), (slice(None, 3), slice(None, 3)), (slice(None, 3), self._tool_axis_column),
             slice(None, 3), slice(None, 4), (row, slice(None, k)) if row >= 0 else None, slice(4, 4 + k),
         )  # fmt: skip
+        self._state_args: tuple[Any, ...] | None = None
         if self._state_laws is not None:
             par = [self._pitch_col, max(self._tool_axis_column, 0), 0.0, 0.0, 0.0]
             self._state_table = np.vstack([self._state_laws, par])
+            if self._state_fast:  # what the compiled update reads, in one attribute
+                self._state_args = (
+                    self.model, self.data, self.tool_frame, self._state_shape, self._state_table, *self._state_views
+                )
             q = self.neutral()
             j6 = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame, _WORLD)
             T = pin.updateFramePlacement(self.model, self.data, self.tool_frame).homogeneous
@@ -189,23 +198,24 @@ class StateUpdate(ActuatorSpace):
         :class:`Triangle` for cylinders that span exactly their joint (the same geometry as the
         eye frames, tested against them) and the eye-frame Jacobians otherwise.
         """
-        if type(q) is not np.ndarray or q.dtype is not _F64 or q.shape != self._q_shape:
+        if type(q) is not _NDARRAY or q.dtype is not _F64 or q.shape != self._q_shape:
             q = self._q(q)
-        model, data = self.model, self.data
         laws = self._state_laws
-        if laws is not None and self._state_fast:
+        args = self._state_args
+        if laws is not None and args is not None:
             # one compiled call for J_task, the strokes, J_c and the pitch (same formulas); the
             # fields are views of two fresh arrays (out, T) and two copies
-            j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
-            T = pin.updateFramePlacement(model, data, self.tool_frame).homogeneous
-            out = np.empty(self._state_shape)
-            pitch = _state_kernel(j6, T, q, self._state_table, out)
-            pos, rot, axis, j_tool, j_task, strokes, j_c = self._state_views
+            model, data, frame, shape, table, pos, rot, axis, j_tool, j_task, strokes, j_c = args
+            j6 = _jacobian(model, data, q, frame, _WORLD)
+            T = _placement(model, data, frame).homogeneous
+            out = _empty(shape)
+            pitch = _state_kernel(j6, T, q, table, out)
             return _new_tuple(BoomState, (
                 q.copy(), T[pos], T[rot], T[axis], pitch, out[j_tool], out[j_task],
-                pin.computeGeneralizedGravity(model, data, q).copy(), pin.crba(model, data, q).copy(),
+                _gravity(model, data, q).copy(), _crba(model, data, q).copy(),
                 out[strokes] if strokes is not None else out[4 + len(laws) :].ravel()[: len(laws)], out[j_c],
             ))  # fmt: skip
+        model, data = self.model, self.data
         j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
         if self.nq == 1:  # Pinocchio hands back a flat (6,) array when n = 1
             j6 = j6.reshape(6, 1)
