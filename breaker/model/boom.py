@@ -175,8 +175,9 @@ class Boom(StateUpdate):
     # ------------------------------------------------------------------ kinematics
     def tool_position(self, q: np.ndarray) -> np.ndarray:
         """Tool tip position in the base frame (m), shape (3,)."""
-        pin.framesForwardKinematics(self.model, self.data, self._q(q))
-        p: np.ndarray = self.data.oMf[self.tool_frame].translation.copy()
+        # the joints' placements and the tool frame's alone (not every frame's): the same products
+        pin.forwardKinematics(self.model, self.data, self._q(q))
+        p: np.ndarray = pin.updateFramePlacement(self.model, self.data, self.tool_frame).translation.copy()
         return p
 
     def tool_pose(self, q: np.ndarray) -> pin.SE3:
