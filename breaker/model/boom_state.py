@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, NamedTuple
 
 import numba
@@ -26,6 +27,11 @@ _F64 = np.dtype(np.float64)  # (arrays of native float64 share this one dtype ob
 _new_tuple = tuple.__new__  # BoomState without its generated __new__'s Python call
 # numpy.linalg.inv's kernel (a private module of numpy's; the public wrapper where it is missing)
 _INV = getattr(getattr(np.linalg, "_umath_linalg", None), "inv", None) or (lambda a, signature: np.linalg.inv(a))
+# A singular matrix comes back as NaN (raised below as LinAlgError); numpy's default error state
+# would also print "invalid value encountered in inv" from here: that one message is silenced.
+warnings.filterwarnings(
+    "ignore", message="invalid value encountered in inv", category=RuntimeWarning, module=__name__
+)
 
 
 class BoomState(NamedTuple):
