@@ -30,6 +30,19 @@ class ContactDetector:
         self.in_contact = False
         self._count = 0
 
+    def set_thresholds(self, on_threshold: float, off_threshold: float) -> None:
+        """New declaring and releasing thresholds (N), checked as at construction; the state stays.
+
+        Raises:
+            InvalidParameter: ``on_threshold`` not positive or ``off_threshold`` not in [0, on).
+        """
+        if not on_threshold > 0.0:
+            raise InvalidParameter("on_threshold", on_threshold, "positive (N)")
+        if not 0.0 <= off_threshold < on_threshold:
+            raise InvalidParameter("off_threshold", off_threshold, f"in [0, on_threshold={on_threshold:g}) N")
+        self.on_threshold = float(on_threshold)
+        self.off_threshold = float(off_threshold)
+
     def reset(self) -> None:
         """Back to no contact."""
         self.in_contact = False

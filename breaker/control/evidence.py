@@ -6,12 +6,15 @@ offsets shift it by a constant in free air, which reads as contact (or hides it)
 holds the three pieces the sequence combines against that:
 
 * :class:`ForceTare`: the free-air baseline of the estimate, averaged while the boom is settled
-  above the cell, subtracted from every later estimate of that target;
+  above the cell, subtracted from every later estimate of that target; its spread over the same
+  window is the estimate's noise level, which sizes the contact threshold;
 * :class:`VerticalSpeed`: the measured vertical tool speed (finite difference of the measured
   tool height, low-passed);
 * :func:`tool_stopped` and :func:`tool_falling`: the motion evidence. Contact needs the force
-  rise *and* the tool stopping (its measured descent well below the commanded one); a break
-  needs the force drop *and* the tool going down.
+  rise *and* the tool stopping (its measured descent well below the commanded one, and not going
+  up either: a boom hunting across its valve overlap turns round with a force peak); a break
+  needs the force drop *and* the tool going down;
+* :func:`contact_threshold`: the force that declares contact, from the measured noise level.
 """
 
 from __future__ import annotations
@@ -29,8 +32,9 @@ class ForceTare:
 
     Between :meth:`start` and :meth:`fix` the :meth:`add` samples enter the mean (the last
     ``window`` of them when a window is given: a sliding window whose end need not be known in
-    advance); :meth:`fix` makes the mean the offset that :meth:`apply` subtracts. Without a fixed
-    tare the offset is zero (the estimate passes unchanged).
+    advance); :meth:`fix` makes the mean the offset that :meth:`apply` subtracts and the standard
+    deviation the :attr:`spread`. Without a fixed tare the offset and the spread are zero (the
+    estimate passes unchanged).
 
     Args:
         size: Number of components of the estimate.
@@ -43,6 +47,7 @@ class ForceTare:
         if window is not None and (isinstance(window, bool) or not isinstance(window, int) or window < 1):
             raise InvalidParameter("window", window, "None or an integer >= 1")
         self.offset = np.zeros(size)
+        self.spread = np.zeros(size)
         self.window = window
         self._samples: deque[np.ndarray] = deque(maxlen=window)
 
@@ -52,8 +57,9 @@ class ForceTare:
         return len(self._samples)
 
     def clear(self) -> None:
-        """No offset, no window."""
+        """No offset, no spread, no window."""
         self.offset = np.zeros_like(self.offset)
+        self.spread = np.zeros_like(self.spread)
         self.start()
 
     def start(self) -> None:
@@ -65,9 +71,12 @@ class ForceTare:
         self._samples.append(np.asarray(force, float).copy())
 
     def fix(self) -> np.ndarray:
-        """Make the window's mean the offset and return it (N, N m); no samples keep the old one."""
+        """Make the window's mean the offset (and its standard deviation the spread) and return
+        the offset (N, N m); no samples keep the old ones."""
         if self._samples:
-            self.offset = np.mean(np.array(self._samples), axis=0)
+            window = np.array(self._samples)
+            self.offset = np.mean(window, axis=0)
+            self.spread = np.std(window, axis=0)
         return self.offset.copy()
 
     def apply(self, force: np.ndarray) -> np.ndarray:
@@ -120,6 +129,39 @@ def tool_stopped(measured_down_m_s: float, commanded_down_m_s: float, ratio: flo
         ratio: The tool counts as stopped below this fraction of the commanded speed (1).
     """
     return commanded_down_m_s > 0.0 and measured_down_m_s < ratio * commanded_down_m_s
+
+
+def tool_held(measured_down_m_s: float, commanded_down_m_s: float, ratio: float) -> bool:
+    """Whether the tool is held still while commanded down: its measured speed, up or down, below
+    a fraction of the commanded descent (a tool going up is not stopped by a rock under it).
+
+    Args:
+        measured_down_m_s: Measured descent speed (m/s, positive down).
+        commanded_down_m_s: Commanded descent speed (m/s, positive down).
+        ratio: The tool counts as held below this fraction of the commanded speed (1).
+    """
+    return commanded_down_m_s > 0.0 and abs(measured_down_m_s) < ratio * commanded_down_m_s
+
+
+def contact_threshold(floor_n: float, spread_n: float, spread_factor: float) -> float:
+    """The force that declares contact (N): the larger of a floor and a multiple of the free-air
+    noise level of the estimate (its standard deviation while settled), so that noise alone
+    crosses it with a Gaussian tail probability of ``spread_factor`` sigmas per sample.
+
+    Args:
+        floor_n: Smallest threshold (N), positive.
+        spread_n: Measured standard deviation of the estimate in free air (N), non-negative.
+        spread_factor: Multiple of the spread (1), non-negative.
+
+    Raises:
+        InvalidParameter: A negative or non-finite argument, or a floor that is not positive.
+    """
+    if not (math.isfinite(floor_n) and floor_n > 0.0):
+        raise InvalidParameter("floor_n", floor_n, "finite and positive (N)")
+    for name, v in (("spread_n", spread_n), ("spread_factor", spread_factor)):
+        if not (math.isfinite(v) and v >= 0.0):
+            raise InvalidParameter(name, v, "finite and non-negative")
+    return max(float(floor_n), float(spread_factor) * float(spread_n))
 
 
 def tool_falling(drop_m: float, down_speed_m_s: float, drop_limit_m: float, speed_limit_m_s: float) -> bool:

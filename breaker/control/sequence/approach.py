@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from breaker.control.evidence import tool_stopped
+from breaker.control.evidence import tool_held
 from breaker.control.sequence.context import SequenceContext
 from breaker.control.sequence.phase import Phase
 from breaker.errors import UnreachableTarget
@@ -68,6 +68,7 @@ class Approach:
         refs, work = ctx.refs, ctx.work
         refs.cart_traj = None
         work.descent_v = 0.0
+        work.held_samples = 0
         work.z_stop = ctx.site.floor_z_m
         refs.impedance_on = True
         ctx.parts.impedance.reset()
@@ -96,10 +97,13 @@ class Approach:
         refs.x0[2] = max(z - work.descent_v * cfg.dt, work.z_stop)
         refs.xd0 = np.array([0.0, 0.0, -work.descent_v, 0.0])
         ctx.impedance_reference(state, 0.0)
-        # contact: the force rise and the tool stopped while commanded down (a force offset of a
-        # wrong model rises without stopping the tool)
+        # contact: the force rise and the tool held still while commanded down (a force offset of
+        # a wrong model rises without stopping the tool; a boom hunting across its valve overlap
+        # turns round with a force peak, going up), over the detector's own number of samples
         rise = ctx.parts.detector.update(ctx.detection_force)
-        if rise and tool_stopped(-ctx.tool_vz, work.descent_v, cfg.contact_stop_ratio):
+        held = tool_held(-ctx.tool_vz, work.descent_v, cfg.contact_stop_ratio)
+        work.held_samples = work.held_samples + 1 if held else 0
+        if rise and work.held_samples >= cfg.contact_on_samples:
             return Phase.HAMMER
         if refs.x0[2] <= work.z_stop + _AT_STOP_M and work.descent_v < _STOPPED_M_S:
             ctx.finish_target("no_contact", "reached the floor height without touching a rock")

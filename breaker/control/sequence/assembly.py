@@ -85,6 +85,9 @@ class SequenceParts:
         detection: The faster low-pass of the raw Z force the contact detector sees.
         detector: The contact detector with hysteresis.
         tare: The free-air baseline of the force estimate.
+        noise: The free-air level of the detection-filtered Z estimate (its spread sizes the
+            contact threshold).
+        gravity: The untared estimate at standby, still (the model's gravity error there).
         speed: The measured vertical tool speed.
         tool_compliance_z: The oil columns' compliance at the tool along Z, at the grid centre
             on the rock top (m/N).
@@ -102,6 +105,8 @@ class SequenceParts:
     detection: DetectionFilter
     detector: ContactDetector
     tare: ForceTare
+    noise: ForceTare
+    gravity: ForceTare
     speed: VerticalSpeed
     tool_compliance_z: float
     impedance_z: TargetImpedance
@@ -174,6 +179,8 @@ def assemble(
         detection=DetectionFilter(cfg.detection_cutoff_hz, cfg.dt),
         detector=ContactDetector(on, cfg.contact_release_ratio * on, cfg.contact_on_samples, cfg.contact_off_samples),
         tare=ForceTare(4, window=max(1, round(cfg.tare_window_s / cfg.dt))),
+        noise=ForceTare(1, window=max(1, round(cfg.tare_window_s / cfg.dt))),
+        gravity=ForceTare(4, window=max(1, round(cfg.gravity_check_s / cfg.dt))),
         speed=VerticalSpeed(cfg.dt, cfg.speed_cutoff_hz),
         tool_compliance_z=compliance_z,
         impedance_z=impedance_z,

@@ -35,7 +35,13 @@ class SequenceConfig:
         force_cutoff_hz: Low-pass corner of the force estimate (Hz).
         detection_cutoff_hz: Low-pass corner of the estimate the contact detector sees (Hz),
             faster than the regulation's to keep the detection delay short.
-        contact_on_fraction: Contact is declared above this fraction of the feed force (1).
+        contact_on_fraction: Contact is declared above this fraction of the feed force (1), or
+            above ``contact_spread_factor`` times the free-air spread of the estimate when that
+            is larger.
+        contact_spread_factor: The contact threshold is at least this multiple of the standard
+            deviation of the (tared, detection-filtered) estimate over the settle's tare window
+            (1): a boom whose estimate swings in free air (hunting across a valve overlap, a
+            noisy sensor) needs a larger rise to count as contact.
         contact_release_ratio: The contact detector releases below this fraction of its
             declaring threshold (1).
         contact_on_samples: Consecutive samples above the threshold that declare contact.
@@ -52,8 +58,9 @@ class SequenceConfig:
             implausible for a sound model and sensors (wrong hammer mass, a pressure sensor
             offset): the sequence logs a warning event (1).
         speed_cutoff_hz: Low-pass corner of the measured vertical tool speed (Hz).
-        contact_stop_ratio: Contact needs the tool stopped as well as the force rise: its
-            measured descent speed below this fraction of the commanded one (1).
+        contact_stop_ratio: Contact needs the tool held as well as the force rise: its measured
+            vertical speed, up or down, below this fraction of the commanded descent (1) (a tool
+            going up is turning round in free air, not stopped by a rock under it).
         break_drop_m: A break needs the tool going down as well as the force drop: more than this
             below where it met the rock (m), or ...
         break_speed_m_s: ... descending faster than this (m/s), once the feed force was
@@ -74,8 +81,17 @@ class SequenceConfig:
         reapproach_drop_m: Before the hammer runs, a tool more than this below its contact point
             met no rock (a stiff rock gives far less under the feed force): the contact is
             withdrawn and the descent resumes (m).
-        max_reapproaches: Withdrawn contacts allowed per target; one more ends it as
-            ``"no_hold"``.
+        max_reapproaches: Withdrawn contacts allowed per target after the rock had held the
+            hammer-on force; one more ends it as ``"no_hold"``. A contact withdrawn before the
+            force ever reached that level is an air contact (the estimate rose in free air) and
+            does not count here ...
+        max_air_contacts: ... but against this bound, one more ending the target as
+            ``"no_hold"`` (each air contact resumes the descent lower, so the descent ends at the
+            floor in any case).
+        gravity_check_s: At standby, still, the mean of the untared estimate over this long is
+            the model's gravity error at the standby pose (s) ...
+        gravity_warn_fraction: ... logged as an event when its vertical part exceeds this
+            fraction of the feed force (1).
         integral_gain: Integral gain of the actuator loop on the stroke error (1/s^2), against
             the static error of a valve overlap larger than the compensation assumes; 0 for
             none. It integrates while settling above the cell and descending, holds its value in
@@ -158,6 +174,7 @@ class SequenceConfig:
     force_cutoff_hz: float = 5.0
     detection_cutoff_hz: float = 12.0
     contact_on_fraction: float = 0.15
+    contact_spread_factor: float = 4.0
     contact_release_ratio: float = 0.5
     contact_on_samples: int = 2
     contact_off_samples: int = 3
@@ -175,6 +192,9 @@ class SequenceConfig:
     feed_timeout_s: float = 4.0
     reapproach_drop_m: float = 0.01
     max_reapproaches: int = 8
+    max_air_contacts: int = 40
+    gravity_check_s: float = 0.5
+    gravity_warn_fraction: float = 0.3
     integral_gain: float = 1.0
     integral_limit_fraction: float = 0.1
     precontact_margin_m: float = 0.25
@@ -214,12 +234,12 @@ class SequenceConfig:
             "environment_stiffness", "force_cutoff_hz", "detection_cutoff_hz", "settle_s", "force_ramp_s",
             "stop_s", "cartesian_accel_m_s2", "min_move_s", "max_tracking_error_m", "pose_tolerance_rad",
             "tare_window_s", "tare_warn_fraction", "break_drop_m", "break_speed_m_s", "feed_timeout_s",
-            "reapproach_drop_m", "hammer_on_hold_s", "settle_tolerance_m",
+            "reapproach_drop_m", "hammer_on_hold_s", "settle_tolerance_m", "gravity_check_s", "gravity_warn_fraction",
         )
         for name in positive:
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
         for name in ("feedforward", "environment_damping", "integral_gain", "precontact_margin_m", "precontact_band_m",
-                     "ik_floor_offset_m", "joint_limit_margin_rad", "hammer_on_percussion_ratio"):
+                     "ik_floor_offset_m", "joint_limit_margin_rad", "hammer_on_percussion_ratio", "contact_spread_factor"):
             _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
         for name in ("contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction",
                      "hammer_on_fraction", "hammer_pause_fraction", "damping_release_fraction"):
@@ -236,9 +256,10 @@ class SequenceConfig:
             raise InvalidParameter(
                 "hammer_pause_fraction", self.hammer_pause_fraction, f"below hammer_on_fraction = {self.hammer_on_fraction:g}"
             )
-        m = self.max_reapproaches
-        if isinstance(m, bool) or not isinstance(m, int) or m < 0:
-            raise InvalidParameter("max_reapproaches", m, "an integer >= 0")
+        for name in ("max_reapproaches", "max_air_contacts"):
+            m = getattr(self, name)
+            if isinstance(m, bool) or not isinstance(m, int) or m < 0:
+                raise InvalidParameter(name, m, "an integer >= 0")
         for name in ("contact_on_samples", "contact_off_samples", "path_check_samples", "plan_check_samples"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:

@@ -88,7 +88,12 @@ class Work:
         hammer_started: The hammer has run (the rock held the feed force).
         gate_t0: Since when the force estimate is above the hammer-on level (s), or None.
         held_z: Lowest measured tool height with the force above the hammer-on level (m).
-        reapproaches: Contacts withdrawn for this target (the descent resumed).
+        reapproaches: Contacts withdrawn for this target after the force had reached the
+            hammer-on level (the descent resumed).
+        air_contacts: Contacts withdrawn before it ever did (rises of the estimate in free air).
+        gate_reached: Since the last contact, the force estimate reached the hammer-on level.
+        held_samples: Consecutive approach cycles with the tool held still (contact evidence).
+        gravity_checked: The gravity check of this standby visit is done.
         ramp_from: Force the reference ramps from at contact (N).
         feed_established: The feed force has been reached once.
         contact_z: Measured tool height at the detected contact (m): the nominal of the hammering.
@@ -106,6 +111,10 @@ class Work:
     gate_t0: float | None = None
     held_z: float = 0.0
     reapproaches: int = 0
+    air_contacts: int = 0
+    gate_reached: bool = False
+    held_samples: int = 0
+    gravity_checked: bool = False
     ramp_from: float = 0.0
     feed_established: bool = False
     contact_z: float = 0.0

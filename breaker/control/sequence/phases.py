@@ -15,7 +15,7 @@ from typing import Protocol
 
 import numpy as np
 
-from breaker.control.evidence import tool_falling
+from breaker.control.evidence import contact_threshold, tool_falling
 from breaker.control.sequence.approach import Approach, plan_target
 from breaker.control.sequence.context import SequenceContext, log
 from breaker.control.sequence.phase import Phase
@@ -113,16 +113,38 @@ class Standby(_Still):
             res.standby_at = t
         if not ctx.requests.pending and ctx.config.fold_after and ctx.results:
             ctx.requests.fold = True
+        ctx.parts.gravity.start()
+        ctx.work.gravity_checked = False
 
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
-        """The next queued target, else a requested fold."""
+        """The next queued target, else a requested fold; waiting, re-check the model's gravity."""
         ctx.hold_still()
+        _check_gravity(ctx, t)
         if ctx.requests.pending:
             return Phase.MOVE
         if ctx.requests.fold:
             ctx.requests.fold = False
             return Phase.FOLD
         return None
+
+
+def _check_gravity(ctx: SequenceContext, t: float) -> None:
+    """Still at standby (after a short dwell for the entry transient), the untared estimate is
+    the model's gravity error at the pose: logged once per visit when it is beyond the bound."""
+    cfg, gravity, work = ctx.config, ctx.parts.gravity, ctx.work
+    if work.gravity_checked or t - ctx.phase_t0 < cfg.gravity_check_s:
+        return
+    gravity.add(ctx.parts.estimator.raw)
+    if gravity.samples < (gravity.window or 1):
+        return
+    work.gravity_checked = True
+    error = gravity.fix()
+    limit = cfg.gravity_warn_fraction * ctx.site.feed_force_n
+    if abs(float(error[2])) > limit:
+        text = (f"gravity check at standby: the pressures hold {error[2]:+.0f} N more than the model's gravity "
+                f"(beyond {limit:.0f} N): masses or pressure sensors differ from the URDF")
+        ctx.event(text)
+        log.warning(text)
 
 
 class MoveAbove:
@@ -139,8 +161,10 @@ class MoveAbove:
         ctx.results.append(ctx.result)
         ctx.work.cell_x = plan_target(ctx, target)
         ctx.work.reapproaches = 0
+        ctx.work.air_contacts = 0
         ctx.parts.detector.reset()
         ctx.parts.tare.start()
+        ctx.parts.noise.start()
         ctx.work.slip = SlipWatch()
         ctx.cartesian_move(t, ctx.work.cell_x, fixed_time=True)
         ctx.event(f"target {target}: moving above the cell")
@@ -167,6 +191,7 @@ class Settle(_Still):
         ctx.follow_cartesian(t, state)
         cfg, tare = ctx.config, ctx.parts.tare
         tare.add(ctx.parts.estimator.raw)
+        ctx.parts.noise.add(np.array([ctx.detection_force]))
         dwell = t - ctx.phase_t0
         if dwell < cfg.settle_s:
             return None
@@ -188,12 +213,25 @@ def _fix_tare(ctx: SequenceContext) -> None:
     ctx.parts.detection.shift(float(offset[2] - before[2]))
     ctx.force = ctx.force - (offset - before)
     ctx.detection_force = ctx.parts.detection.output
+    _size_threshold(ctx)
     limit = ctx.config.tare_warn_fraction * ctx.site.feed_force_n
     if abs(float(offset[2])) > limit:
         text = (f"free-air force estimate {offset[2]:.0f} N exceeds {limit:.0f} N: the model's masses "
                 "or the pressure sensors are off (tared)")
         ctx.event(text)
         log.warning(text)
+
+
+def _size_threshold(ctx: SequenceContext) -> None:
+    """The contact detector's thresholds from the free-air spread of the estimate it sees."""
+    cfg, noise = ctx.config, ctx.parts.noise
+    noise.fix()
+    spread = float(noise.spread[0])
+    floor = cfg.contact_on_fraction * ctx.site.feed_force_n
+    on = contact_threshold(floor, spread, cfg.contact_spread_factor)
+    ctx.parts.detector.set_thresholds(on, cfg.contact_release_ratio * on)
+    if on > floor:
+        ctx.event(f"free-air force spread {spread:.0f} N: contact threshold {on:.0f} N (floor {floor:.0f} N)")
 
 
 class Hammer:
@@ -229,6 +267,7 @@ class Hammer:
         work.ramp_from = max(float(ctx.force[2]), 0.0)
         work.feed_established = False
         work.hammer_started = False
+        work.gate_reached = False
         work.slip.start(state.tool_position)
         ctx.event(f"contact at z = {state.tool_position[2]:.3f} m: feed force ramp, hammer off")
 
@@ -297,6 +336,7 @@ class Hammer:
         if fz < max(cfg.hammer_on_fraction * ctx.site.feed_force_n, percussion):
             work.gate_t0 = None
             return False
+        work.gate_reached = True
         if work.gate_t0 is None:
             work.gate_t0 = t
         return t - work.gate_t0 >= cfg.hammer_on_hold_s - 1e-9
@@ -306,14 +346,22 @@ class Hammer:
         cfg, work = ctx.config, ctx.work
         res = ctx.result
         if drop > cfg.reapproach_drop_m:
-            # the rising force reference pushed the tool down: nothing holds it, no rock here
-            work.reapproaches += 1
-            text = f"no rock held the tool ({drop * 1e3:.0f} mm below the contact): contact withdrawn"
+            # the rising force reference pushed the tool down: nothing holds it, no rock here.
+            # Before the force ever reached the hammer-on level it was an air contact (the
+            # estimate rose in free air): counted apart, against its own bound
+            air = not work.gate_reached
+            text = f"no rock held the tool ({drop * 1e3:.0f} mm below the contact): {'air ' if air else ''}contact withdrawn"
+            if air:
+                work.air_contacts += 1
+                count, limit = work.air_contacts, cfg.max_air_contacts
+            else:
+                work.reapproaches += 1
+                count, limit = work.reapproaches, cfg.max_reapproaches
             if res is not None:
-                res.withdrawn_contacts.append(work.contact_t0)
+                (res.air_contacts if air else res.withdrawn_contacts).append(work.contact_t0)
                 res.contact_at = None
-            if work.reapproaches > cfg.max_reapproaches:
-                return self._stop(ctx, "no_hold", text + f" {work.reapproaches} times")
+            if count > limit:
+                return self._stop(ctx, "no_hold", text + f" {count} times")
             ctx.event(text + ", approach resumed")
             ctx.parts.detector.reset()
             ctx.refs.x0 = ctx.refs.x0.copy()
@@ -405,6 +453,7 @@ class Retract:
         slip.pending = slip.moving_over = False
         ctx.parts.detector.reset()
         ctx.parts.tare.start()
+        ctx.parts.noise.start()
         ctx.event(f"re-approach {slip.shift[0]:+.3f} {slip.shift[1]:+.3f} m from the cell centre")
         return Phase.SETTLE
 

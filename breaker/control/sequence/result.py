@@ -30,6 +30,9 @@ class TargetResult:
         hammer_time_s: Time the hammer ran (s).
         withdrawn_contacts: Times (s) of contacts detected and then withdrawn before the hammer
             ran, because the tool kept going down under the rising force reference.
+        air_contacts: Times (s) of the withdrawn contacts at which the force estimate never
+            reached the hammer-on level: rises of the estimate in free air (a model or a boom
+            that differs from it), counted apart from ``withdrawn_contacts``.
         slips: Slips of the tool on the rock the controller saw (:mod:`breaker.control.slip`).
     """
 
@@ -46,6 +49,7 @@ class TargetResult:
     feed_force_n: float | None = None
     hammer_time_s: float = 0.0
     withdrawn_contacts: list[float] = field(default_factory=list)
+    air_contacts: list[float] = field(default_factory=list)
     slips: int = 0
     _force_sum: float = field(default=0.0, repr=False)
     _force_n: int = field(default=0, repr=False)
@@ -72,6 +76,7 @@ class TargetResult:
             "estimated_feed_force_n": self.feed_force_n,
             "hammer_time_s": self.hammer_time_s,
             "withdrawn_contacts_s": list(self.withdrawn_contacts),
+            "air_contacts_s": list(self.air_contacts),
             "slips": self.slips,
         }
 
