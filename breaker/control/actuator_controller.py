@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from breaker.control.adaptation import OverlapAdaptation
 from breaker.control.deadband import DeadbandCompensation
 from breaker.control.filtered_p import FilteredP, FilteredPGains
 from breaker.control.pressure_feedback import PressureFeedback
@@ -33,6 +34,9 @@ class ActuatorController:
             or one per actuator.
         pressure_feedback: Active damping of the oil columns added to the velocity demand
             (:mod:`breaker.control.pressure_feedback`); None for none.
+        adaptation: Online estimate of the valves' overlaps that adapts ``valves``
+            (:mod:`breaker.control.adaptation`), fed while the caller says so (``adapt``);
+            None for none.
     """
 
     def __init__(
@@ -45,6 +49,7 @@ class ActuatorController:
         integral_gain: float = 0.0,
         integral_limit: float | np.ndarray = 0.0,
         pressure_feedback: PressureFeedback | None = None,
+        adaptation: OverlapAdaptation | None = None,
     ):
         if len(gains.gain) != len(valves.valves):
             raise InvalidParameter("gains", gains.gain, f"one per valve ({len(valves.valves)})")
@@ -67,6 +72,8 @@ class ActuatorController:
         self.velocity_demand = np.zeros(len(gains.gain))
         self.spool = np.zeros(len(gains.gain))
         self.pressure_feedback = pressure_feedback
+        self.adaptation = adaptation
+        self._adapting = False
 
     def reset(self) -> None:
         """Zero the filter state."""
@@ -89,6 +96,8 @@ class ActuatorController:
         p2: np.ndarray | None = None,
         integrate: bool = False,
         state: BoomState | None = None,
+        adapt: bool = False,
+        t: float = 0.0,
     ) -> np.ndarray:
         """One control cycle.
 
@@ -99,12 +108,22 @@ class ActuatorController:
             p2: Measured rod-side pressures (Pa).
             integrate: Update the integral term this cycle (else it holds its value).
             state: This cycle's model update; with the pressures it schedules the pressure
-                feedback (none without).
+                feedback (none without) and gives the adaptation the measured strokes.
+            adapt: Feed the overlap adaptation this cycle (free motion: the strokes answer the
+                spools, nothing else holds them).
+            t: The cycle's time (s), for the adaptation's log.
 
         Returns:
             Spool set-points (fraction of travel).
         """
         e = np.asarray(stroke_error, float)
+        ad = self.adaptation
+        if ad is not None:
+            if adapt and self._adapting and state is not None and p1 is not None and p2 is not None:
+                ad.update(t, state.strokes, self.spool, p1, p2)  # the strokes answer last cycle's spool
+            elif not adapt and self._adapting:
+                ad.reset_windows()
+            self._adapting = adapt
         if integrate and self.integral_gain > 0.0:
             lim = self.integral_limit
             self.integral = np.clip(self.integral + self.integral_gain * e * self.dt, -lim, lim)

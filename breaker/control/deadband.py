@@ -115,6 +115,19 @@ class DeadbandCompensation:
         self._op_list, self._on_list = self._op.tolist(), self._on.tolist()
         self._ap_list, self._an_list = self._ap.tolist(), self._an.tolist()
 
+    def set_overlap(self, k: int, overlap_pos: float, overlap_neg: float) -> None:
+        """Compensate actuator ``k``'s valve with these overlaps from now on (fraction of travel;
+        an online estimate, :mod:`breaker.control.adaptation`); its spec stays the URDF's.
+
+        Raises:
+            InvalidParameter: An overlap outside [0, 1).
+        """
+        for name, v in (("overlap_pos", overlap_pos), ("overlap_neg", overlap_neg)):
+            if not (math.isfinite(v) and 0.0 <= v < 1.0):
+                raise InvalidParameter(name, v, "in [0, 1) (fraction of spool travel)")
+        self._op[k], self._on[k] = overlap_pos, overlap_neg
+        self._op_list[k], self._on_list[k] = float(overlap_pos), float(overlap_neg)
+
     def max_velocity(self) -> tuple[np.ndarray, np.ndarray]:
         """Velocity at full opening and nominal drop, positive and negative (m/s, rad/s)."""
         return self._qp / self._ap, self._qm / self._an

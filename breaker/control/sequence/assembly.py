@@ -16,6 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from breaker.control.actuator_controller import ActuatorController
+from breaker.control.adaptation import OverlapAdaptation
 from breaker.control.contact_detector import ContactDetector
 from breaker.control.deadband import DeadbandCompensation, compensation_for
 from breaker.control.evidence import ForceTare, VerticalSpeed
@@ -174,6 +175,7 @@ def assemble(
             gains, valves, cfg.dt, cfg.feedforward, integral_gain=cfg.integral_gain,
             integral_limit=cfg.integral_limit_fraction * np.minimum(*valves.max_velocity()),
             pressure_feedback=damping,
+            adaptation=None if cfg.adaptation is None else OverlapAdaptation(valves, cfg.dt, cfg.adaptation),
         ),
         estimator=ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz),
         detection=DetectionFilter(cfg.detection_cutoff_hz, cfg.dt),

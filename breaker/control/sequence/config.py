@@ -10,6 +10,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from breaker.control.adaptation import AdaptationSettings
 from breaker.control.filtered_p import FilteredPGains
 from breaker.errors import InvalidParameter
 
@@ -154,6 +155,9 @@ class SequenceConfig:
             estimate falls below ``damping_release_fraction`` of the feed force (the blows swing
             it by less), and through the stop after the break; elsewhere it is muted (the lead
             would turn pressure noise into spool chatter across the overlap).
+        adaptation: Learn the valves' overlaps online from how the strokes answer the spools in
+            free motion and compensate with the estimates (:mod:`breaker.control.adaptation`);
+            None keeps the URDF's overlaps.
         damping_release_fraction: The stored feed counts as released (a break) when the
             unfiltered force estimate falls below this fraction of the feed force, once the feed
             was established: it starts the damper (1).
@@ -227,6 +231,7 @@ class SequenceConfig:
     pressure_feedback: bool = False
     damping_release_fraction: float = 0.5
     hammer_on_percussion_ratio: float = 1.0
+    adaptation: AdaptationSettings | None = AdaptationSettings()
 
     def __post_init__(self) -> None:
         positive = (

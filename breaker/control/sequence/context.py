@@ -94,6 +94,7 @@ class Work:
         gate_reached: Since the last contact, the force estimate reached the hammer-on level.
         held_samples: Consecutive approach cycles with the tool held still (contact evidence).
         gravity_checked: The gravity check of this standby visit is done.
+        adaptation_logged: Entries of the overlap adaptation's log already made events.
         ramp_from: Force the reference ramps from at contact (N).
         feed_established: The feed force has been reached once.
         contact_z: Measured tool height at the detected contact (m): the nominal of the hammering.
@@ -115,6 +116,7 @@ class Work:
     gate_reached: bool = False
     held_samples: int = 0
     gravity_checked: bool = False
+    adaptation_logged: int = 0
     ramp_from: float = 0.0
     feed_established: bool = False
     contact_z: float = 0.0

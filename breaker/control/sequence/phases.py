@@ -526,7 +526,28 @@ PHASES: Mapping[Phase, PhaseHandler] = {
 INTEGRATING: frozenset[Phase] = frozenset({Phase.SETTLE, Phase.APPROACH})
 
 
+#: The phases in which the valves' overlap adaptation learns (:mod:`breaker.control.adaptation`):
+#: the moves, where only the valves and the boom's own load answer the spools. Not in contact
+#: (a rock holding the tool with the spool open would read as a wide overlap), nor at standby
+#: or in the stop (still, with the spool inside the deadband: nothing to learn).
+ADAPTING: frozenset[Phase] = frozenset({
+    Phase.UNFOLD, Phase.MOVE, Phase.SETTLE, Phase.APPROACH, Phase.RETRACT, Phase.RETURN, Phase.FOLD,
+})
+
+
 def enter(ctx: SequenceContext, t: float, phase: Phase) -> None:
     """Make ``phase`` current at ``t`` (s) and run its entry."""
     ctx.set_phase(t, phase)
     PHASES[phase].enter(ctx, t)
+
+
+def log_adaptation(ctx: SequenceContext) -> None:
+    """The overlap adaptation's new log entries as sequence events."""
+    ad = ctx.parts.actuator.adaptation
+    if ad is None:
+        return
+    names = [a.name for a in ctx.boom.actuators]
+    while ctx.work.adaptation_logged < len(ad.events):
+        _, k, side, old, new = ad.events[ctx.work.adaptation_logged]
+        ctx.work.adaptation_logged += 1
+        ctx.event(f"valve overlap of {names[k]} ({'extend' if side > 0 else 'retract'}) adapted {old:.3f} -> {new:.3f}")
