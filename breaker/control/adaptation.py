@@ -16,6 +16,9 @@ count. A window without motion says only that the overlap is at least ``|u|``: i
 estimate below ``|u|`` and is ignored otherwise. The estimate follows the samples slowly (a
 first-order update with time constant ``time_constant_s`` of accepted windows), bounded to
 ``bound`` either side of the URDF's overlap, and every move of more than ``log_step`` is logged.
+The compensation takes the estimate only once it differs from the URDF's overlap by more than
+``significance`` (the estimate's own scatter on a valve that matches its URDF): a valve as its
+URDF says is compensated exactly as without the adaptation.
 """
 
 from __future__ import annotations
@@ -46,6 +49,8 @@ class AdaptationSettings:
         min_dp_pa: Windows with a meter-in pressure drop below this are not used (Pa).
         log_step: A change of the estimate larger than this since the last logged value is
             logged (fraction of travel).
+        significance: The compensation uses the estimate once it is further than this from the
+            URDF's overlap, the URDF's value before (fraction of travel).
 
     Raises:
         InvalidParameter: A setting out of range (its name is the field).
@@ -59,6 +64,7 @@ class AdaptationSettings:
     still_fraction: float = 0.005
     min_dp_pa: float = 1.0e6
     log_step: float = 0.01
+    significance: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("window_s", "time_constant_s", "min_dp_pa", "log_step"):
@@ -67,6 +73,8 @@ class AdaptationSettings:
                 raise InvalidParameter(name, v, "finite and positive")
         if not (isinstance(self.hold_s, int | float) and math.isfinite(self.hold_s) and self.hold_s >= 0.0):
             raise InvalidParameter("hold_s", self.hold_s, "finite and non-negative (s)")
+        if not (isinstance(self.significance, int | float) and 0.0 <= self.significance < self.bound):
+            raise InvalidParameter("significance", self.significance, f"in [0, bound = {self.bound:g})")
         for name in ("bound", "max_opening", "still_fraction"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0.0 < v < 1.0):
@@ -115,6 +123,15 @@ class OverlapAdaptation:
         self._u_sum = np.zeros(n)
         self._dp_sum = np.zeros(n)
         self._count = np.zeros(n, dtype=int)
+
+    def compensated(self, k: int) -> tuple[float, float]:
+        """The overlaps actuator ``k``'s compensation uses (positive, negative side): each
+        estimate once significant, else the URDF's."""
+        sig = self.settings.significance
+        out = []
+        for est, prior in ((self.overlap_pos[k], self.prior_pos[k]), (self.overlap_neg[k], self.prior_neg[k])):
+            out.append(float(est) if abs(est - prior) > sig else float(prior))
+        return out[0], out[1]
 
     def reset_windows(self) -> None:
         """Forget the open windows (the estimates stay): call when the adaptation pauses."""
@@ -170,7 +187,7 @@ class OverlapAdaptation:
         lo, hi = max(prior - s.bound, 0.0), min(prior + s.bound, 0.95)
         est[k] = min(max(est[k] + step * (sample - est[k]), lo), hi)
         self.samples[k, 0 if pos else 1] += 1
-        self.valves.set_overlap(k, float(self.overlap_pos[k]), float(self.overlap_neg[k]))
+        self.valves.set_overlap(k, *self.compensated(k))
         logged = self._logged_pos if pos else self._logged_neg
         if abs(est[k] - logged[k]) > s.log_step:
             self.events.append((float(t), k, 1 if pos else -1, float(logged[k]), float(est[k])))
