@@ -69,6 +69,8 @@ class Approach:
         refs.cart_traj = None
         work.descent_v = 0.0
         work.held_samples = 0
+        work.moving_t = t
+        work.stuck_said = False
         work.z_stop = ctx.site.floor_z_m
         refs.impedance_on = True
         ctx.parts.impedance.reset()
@@ -100,11 +102,21 @@ class Approach:
         # contact: the force rise and the tool held still while commanded down (a force offset of
         # a wrong model rises without stopping the tool; a boom hunting across its valve overlap
         # turns round with a force peak, going up), over the detector's own number of samples
+        # (the rise and the stop together: a tool that stopped first is stuck in free air)
         rise = ctx.parts.detector.update(ctx.detection_force)
-        held = tool_held(-ctx.tool_vz, work.descent_v, cfg.contact_stop_ratio)
+        down = -ctx.tool_vz
+        if work.descent_v > 0.0 and down >= cfg.contact_stop_ratio * work.descent_v:
+            work.moving_t = t
+        held = tool_held(down, work.descent_v, cfg.contact_stop_ratio)
         work.held_samples = work.held_samples + 1 if held else 0
         if rise and work.held_samples >= cfg.contact_on_samples:
-            return Phase.HAMMER
+            stopped_with_rise = t - work.moving_t <= cfg.contact_moving_s
+            if stopped_with_rise or ctx.detection_force >= cfg.contact_force_fraction * site.feed_force_n:
+                return Phase.HAMMER
+            if not work.stuck_said:
+                work.stuck_said = True
+                ctx.event(f"force estimate {ctx.detection_force:.0f} N with the tool stopped {t - work.moving_t:.1f} s "
+                          "before it: stuck in free air, not a contact (more spool)")
         if refs.x0[2] <= work.z_stop + _AT_STOP_M and work.descent_v < _STOPPED_M_S:
             ctx.finish_target("no_contact", "reached the floor height without touching a rock")
             return Phase.RETRACT

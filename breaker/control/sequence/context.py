@@ -93,6 +93,8 @@ class Work:
         air_contacts: Contacts withdrawn before it ever did (rises of the estimate in free air).
         gate_reached: Since the last contact, the force estimate reached the hammer-on level.
         held_samples: Consecutive approach cycles with the tool held still (contact evidence).
+        moving_t: Last time the tool followed the commanded descent (s).
+        stuck_said: The stuck boom of this descent has been logged.
         gravity_checked: The gravity check of this standby visit is done.
         adaptation_logged: Entries of the overlap adaptation's log already made events.
         ramp_from: Force the reference ramps from at contact (N).
@@ -115,6 +117,8 @@ class Work:
     air_contacts: int = 0
     gate_reached: bool = False
     held_samples: int = 0
+    moving_t: float = 0.0
+    stuck_said: bool = False
     gravity_checked: bool = False
     adaptation_logged: int = 0
     ramp_from: float = 0.0

@@ -1,0 +1,168 @@
+"""Online overlap adaptation against the orifice law (closed form) and the simulator's truth.
+
+The synthetic valve below integrates the overlap model of :class:`ValveSpec` exactly (the flow
+``Q = g Q_n x sqrt(dp / dp_n)`` with ``x = (|u| - o) / (1 - o)`` beyond the plant's overlap
+``o``), written here from the formula, not from the code under test; the simulator test uses a
+plant URDF whose lift valve differs from the controller's by a known amount.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from breaker.control.adaptation import AdaptationSettings, OverlapAdaptation
+from breaker.control.deadband import DeadbandCompensation, ValveSpec
+from breaker.control.sequence import SequenceConfig
+from breaker.errors import InvalidParameter
+from breaker.model import Boom, load_boom
+from breaker.model.site import default_site
+from breaker.runs.report import build_report
+from breaker.runs.scenario import run_target
+
+DT = 0.01
+QN, DPN, AREA, SUPPLY = 1.6667e-3, 3.5e6, 0.012, 2.0e7
+P_IN = 8.0e6  # meter-in chamber pressure (Pa): drop 12 MPa
+
+
+def _valves(prior_pos: float, prior_neg: float, gain: float = 1.0) -> DeadbandCompensation:
+    return DeadbandCompensation([ValveSpec(QN, DPN, prior_pos, prior_neg, AREA, AREA, gain, gain)], SUPPLY)
+
+
+def _drive(ad: OverlapAdaptation, spools: list[float], overlap: float, gain: float, seconds: float) -> None:
+    """Feed ``seconds`` of a stroke answering the spools through the exact orifice law of a valve
+    with overlap ``overlap`` and flow gain ``gain``, each spool held for 0.5 s in turn."""
+    c = 0.0
+    hold = round(0.5 / DT)
+    for k in range(round(seconds / DT)):
+        u = spools[(k // hold) % len(spools)]
+        x = max(abs(u) - overlap, 0.0) / (1.0 - overlap)
+        c += math.copysign(1.0, u) * gain * QN * x * math.sqrt((SUPPLY - P_IN) / DPN) / AREA * DT
+        ad.update(k * DT, np.array([c]), np.array([u]), np.array([P_IN]), np.array([P_IN]))
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    prior=st.floats(0.1, 0.3),
+    delta=st.floats(-0.07, 0.07),
+    opening=st.floats(0.02, 0.2),
+)
+def test_the_estimate_converges_to_the_plants_overlap(prior, delta, opening):
+    """Whatever the plant's overlap within the bound of the URDF's, spools that open it by a small
+    amount both ways make the estimate converge to it, and the compensation then puts the spool
+    exactly where the plant's deadband ends plus the opening the demand needs."""
+    truth = prior + delta
+    valves = _valves(prior, prior)
+    ad = OverlapAdaptation(valves, DT, AdaptationSettings(significance=0.0))
+    u = truth + (1.0 - truth) * opening
+    _drive(ad, [u, -u], truth, 1.0, 80.0)
+    assert ad.overlap_pos[0] == pytest.approx(truth, abs=1e-3)
+    assert ad.overlap_neg[0] == pytest.approx(truth, abs=1e-3)
+    v = QN * 0.1 * math.sqrt((SUPPLY - P_IN) / DPN) / AREA  # the speed of an opening of 0.1
+    spool = valves.spool(np.array([v]), np.array([P_IN]), np.array([P_IN]))[0]
+    assert spool == pytest.approx(truth + (1.0 - truth) * 0.1, abs=1e-3)
+
+
+def test_a_flow_gain_error_biases_the_sample_by_the_closed_form():
+    """The plant's flow gain 15 % above the model's: the opening read from the flow is 1.15 x the
+    true one, so the overlap converges to ``(|u| - 1.15 x) / (1 - 1.15 x)``; the bias grows with
+    the opening (the reason only small openings count)."""
+    prior, truth, opening = 0.2, 0.23, 0.08
+    ad = OverlapAdaptation(_valves(prior, prior), DT, AdaptationSettings(significance=0.0))
+    u = truth + (1.0 - truth) * opening
+    _drive(ad, [u], truth, 1.15, 60.0)
+    x_read = 1.15 * opening
+    expected = (u - x_read) / (1.0 - x_read)
+    assert ad.overlap_pos[0] == pytest.approx(expected, abs=1e-4)
+    # the bias in closed form: -(1 - o) (x_read - x) / (1 - x_read), about 1 % of travel here
+    bias = -(1.0 - truth) * (x_read - opening) / (1.0 - x_read)
+    assert ad.overlap_pos[0] - truth == pytest.approx(bias, abs=1e-4)
+    assert ad.samples[0, 1] == 0  # the negative side never opened: not touched
+    assert ad.overlap_neg[0] == prior
+
+
+def test_no_motion_only_raises_an_estimate_below_the_spool():
+    prior = 0.2
+    ad = OverlapAdaptation(_valves(prior, prior), DT, AdaptationSettings(significance=0.0))
+    _drive(ad, [0.15, -0.15], 0.3, 1.0, 20.0)  # inside the estimated deadband, no flow: no news
+    assert ad.overlap_pos[0] == prior and ad.overlap_neg[0] == prior
+    _drive(ad, [0.26], 0.3, 1.0, 60.0)  # open beyond the estimate and still nothing moves
+    assert 0.259 < ad.overlap_pos[0] <= 0.26  # at least the spool, never more than it
+
+
+@settings(max_examples=20, deadline=None)
+@given(delta=st.sampled_from([-0.19, 0.3]), bound=st.floats(0.02, 0.1))
+def test_the_estimate_stays_within_its_bound(delta, bound):
+    prior = 0.2
+    ad = OverlapAdaptation(_valves(prior, prior), DT, AdaptationSettings(bound=bound, significance=0.0))
+    truth = prior + delta
+    u = truth + (1.0 - truth) * 0.05
+    _drive(ad, [u], truth, 1.0, 40.0)
+    assert prior - bound - 1e-12 <= ad.overlap_pos[0] <= prior + bound + 1e-12
+    assert ad.overlap_pos[0] == pytest.approx(prior + math.copysign(bound, delta))
+
+
+def test_an_insignificant_estimate_leaves_the_urdf_compensation():
+    """A plant 0.005 off the URDF: the estimate finds it, the compensation keeps the URDF's
+    overlap (the estimate is within its significance), so a valve as its URDF says is compensated
+    exactly as without the adaptation."""
+    prior = 0.2
+    valves = _valves(prior, prior)
+    reference = _valves(prior, prior)
+    ad = OverlapAdaptation(valves, DT, AdaptationSettings(significance=0.01))
+    _drive(ad, [0.25, -0.25], prior + 0.005, 1.0, 60.0)
+    assert ad.overlap_pos[0] == pytest.approx(prior + 0.005, abs=1e-3)
+    demand = np.array([0.01])
+    assert valves.spool(demand)[0] == reference.spool(demand)[0]
+    assert ad.events == []  # below the log step too
+
+
+def test_settings_are_checked():
+    for kw in ({"window_s": 0.0}, {"bound": 1.5}, {"significance": 0.2}, {"hold_s": -1.0}, {"max_opening": 0.0}):
+        with pytest.raises(InvalidParameter):
+            AdaptationSettings(**kw)  # type: ignore[arg-type]
+    with pytest.raises(InvalidParameter):
+        OverlapAdaptation(_valves(0.2, 0.2), 0.0)
+    with pytest.raises(InvalidParameter):
+        _valves(0.2, 0.2).set_overlap(0, 1.0, 0.2)
+
+
+def _lift_plant(delta: float) -> tuple[Boom, Boom, float, float]:
+    boom = load_boom("x88_540r")
+    xml = boom.description.xml
+    k = [a.name for a in boom.actuators].index("lift_cylinder")
+    valve = boom.hydraulics.actuators[k].valve
+    starts = [m.start() for m in re.finditer(r"<breaker:valve ", xml)]
+    i = starts[k]
+    j = xml.index("/>", i)
+    pos, neg = valve.overlap_extend + delta, valve.overlap_retract + delta
+    seg = re.sub(r'overlap_extend="[^"]*"', f'overlap_extend="{pos:.4f}"', xml[i:j])
+    seg = re.sub(r'overlap_retract="[^"]*"', f'overlap_retract="{neg:.4f}"', seg)
+    plant = Boom.from_xml(xml[:i] + seg + xml[j:])
+    assert plant.hydraulics.actuators[k].valve.overlap_extend == pytest.approx(pos)
+    return boom, plant, pos, neg
+
+
+@pytest.mark.parametrize("delta", [0.04, -0.04])
+def test_on_the_simulator_the_estimate_finds_the_plants_overlap_and_the_static_error_falls(delta):
+    """The simulated lift valve's overlap 0.04 of travel wider (narrower) than the URDF's: over
+    one target's moves the estimate converges to the simulator's overlap within 0.01 (friction,
+    the flow-gain scatter and the valve's own dynamics included), and the static error above the
+    cell is smaller than with the URDF's overlap compensated."""
+    boom, plant, pos, neg = _lift_plant(delta)
+    site = default_site("x88_540r")
+    k = [a.name for a in boom.actuators].index("lift_cylinder")
+    run = run_target(boom, site, 35, seed=35, plant_boom=plant)
+    ad = run.sequence.parts.actuator.adaptation
+    assert ad is not None
+    assert abs(ad.overlap_pos[k] - pos) < 0.01 and abs(ad.overlap_neg[k] - neg) < 0.01
+    adapted = build_report(run)
+    fixed = build_report(run_target(boom, site, 35, seed=35, plant_boom=plant, config=SequenceConfig(adaptation=None)))
+    assert adapted["completed"] and adapted["false_contacts"] == 0 and adapted["false_breaks"] == 0
+    assert adapted["static_error_m"] < fixed["static_error_m"]
+    assert any("lift_cylinder" in text and "adapted" in text for _, text in run.sequence.events)
