@@ -2,11 +2,23 @@
 
 from __future__ import annotations
 
+import math
+import statistics
+
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from breaker.control.contact_detector import ContactDetector
-from breaker.control.evidence import ForceTare, VerticalSpeed, tool_falling, tool_stopped
+from breaker.control.evidence import (
+    ForceTare,
+    VerticalSpeed,
+    contact_threshold,
+    tool_falling,
+    tool_held,
+    tool_stopped,
+)
 from breaker.control.sequence import SequenceConfig
 from breaker.errors import InvalidParameter
 
@@ -32,6 +44,68 @@ def test_tare_removes_a_free_air_offset():
     assert np.array_equal(tare.fix(), fixed)
     tare.clear()
     assert np.array_equal(tare.offset, np.zeros(4))
+
+
+def test_the_tare_spread_is_the_windows_standard_deviation():
+    rng = np.random.default_rng(1)
+    tare = ForceTare(1, window=50)
+    values = rng.normal(-3000.0, 700.0, 120)
+    tare.start()
+    for v in values:
+        tare.add(np.array([v]))
+    tare.fix()
+    last = values[-50:].tolist()  # the window keeps the latest 50
+    assert tare.spread[0] == pytest.approx(statistics.pstdev(last), rel=1e-12)
+    assert tare.offset[0] == pytest.approx(statistics.fmean(last), rel=1e-12)
+    tare.clear()
+    assert tare.spread[0] == 0.0
+
+
+@given(floor=st.floats(1.0, 1e5), spread=st.floats(0.0, 1e5), factor=st.floats(0.0, 10.0))
+def test_the_contact_threshold_is_the_larger_of_floor_and_spread_multiple(floor, spread, factor):
+    on = contact_threshold(floor, spread, factor)
+    assert on >= floor and on >= factor * spread
+    assert on in (floor, factor * spread)
+
+
+def test_the_contact_threshold_keeps_gaussian_noise_below_it():
+    """4 sigma: Gaussian noise of the measured spread crosses it on about 3e-5 of the samples
+    (the normal tail, erfc(4 / sqrt 2) / 2), so two samples on end practically never do."""
+    rng = np.random.default_rng(2)
+    sigma = 2500.0
+    on = contact_threshold(100.0, sigma, 4.0)
+    noise = rng.normal(0.0, sigma, 200_000)
+    rate = float(np.mean(noise > on))
+    assert rate == pytest.approx(0.5 * math.erfc(4.0 / math.sqrt(2.0)), abs=3e-5)
+    for bad in ((0.0, 1.0, 1.0), (1.0, -1.0, 1.0), (1.0, 1.0, math.nan)):
+        with pytest.raises(InvalidParameter):
+            contact_threshold(*bad)
+
+
+@given(measured=st.floats(-1.0, 1.0), commanded=st.floats(0.0, 0.5), ratio=st.floats(0.01, 0.99))
+def test_a_tool_going_up_or_down_fast_is_never_held(measured, commanded, ratio):
+    held = tool_held(measured, commanded, ratio)
+    assert held == (commanded > 0.0 and abs(measured) < ratio * commanded)
+    if held:
+        assert tool_stopped(measured, commanded, ratio)  # held implies stopped (not conversely)
+    assert tool_held(measured, commanded, ratio) == tool_held(-measured, commanded, ratio)
+
+
+def test_a_hunting_tool_turning_round_is_not_held():
+    """A tool hunting +-3 cm at 1.4 Hz across the valve overlap (the thesis plant in free air)
+    while commanded down at 0.05 m/s: its force estimate peaks at the top turning point, where the
+    tool stops going up for a moment. The one-sided stop evidence passes on every upward half;
+    the two-sided one only near the turning points, never for long."""
+    t = np.arange(0.0, 3.0, DT)
+    z = 0.8 - 0.05 * t + 0.03 * np.sin(2.0 * math.pi * 1.4 * t)
+    speed = VerticalSpeed(DT, 12.0)
+    down = np.array([-speed.update(float(zk)) for zk in z])
+    stopped = np.array([tool_stopped(d, 0.05, 0.5) for d in down])
+    held = np.array([tool_held(d, 0.05, 0.5) for d in down])
+    assert stopped.mean() > 0.4
+    assert held.mean() < 0.1
+    runs = np.diff(np.flatnonzero(np.diff(np.r_[0, held.astype(int), 0]) != 0))[::2]
+    assert runs.max() <= 3  # at most 30 ms on end
 
 
 def test_vertical_speed_follows_a_constant_descent():

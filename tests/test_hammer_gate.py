@@ -27,16 +27,20 @@ def _plant(plant: dict[str, list[float]]) -> Boom:
 
 
 def test_a_detector_firing_in_the_air_never_starts_the_hammer():
-    """A hair-trigger detector (2 % of the feed force, one sample, any slowdown counts as stopped)
+    """A hair-trigger detector (2 % of the feed force, one sample, any slowdown counts as held)
     declares contact in free air again and again. Each time the rising force reference pushes the
     tool down with nothing holding it: the contact is withdrawn and the descent resumes, the hammer
-    never runs, and after the allowed re-approaches the controller reports that nothing held the
-    tool, which is the truth (it never touched the rock)."""
-    cfg = SequenceConfig(contact_on_fraction=0.02, contact_on_samples=1, contact_stop_ratio=0.99, max_reapproaches=3)
+    never runs. The force never reached the hammer-on level, so these are air contacts: they do
+    not count against ``max_reapproaches`` (0 here) but against ``max_air_contacts``, after which
+    the controller reports that nothing held the tool, which is the truth (it never touched the
+    rock)."""
+    cfg = SequenceConfig(contact_on_fraction=0.02, contact_on_samples=1, contact_stop_ratio=0.99, contact_spread_factor=0.0,
+                         max_reapproaches=0, max_air_contacts=3)
     run = run_target(BOOM, SITE, 35, seed=35, config=cfg, max_time_s=200.0)
     report = build_report(run)
     res = run.sequence.result
-    assert res is not None and len(res.withdrawn_contacts) == cfg.max_reapproaches + 1
+    assert res is not None and len(res.air_contacts) == cfg.max_air_contacts + 1
+    assert res.withdrawn_contacts == []
     assert not run.hammer_on.any() and report["blank_firing_s"] == 0.0
     assert run.first_contact_time is None  # the truth: never touched
     assert report["controller_outcome"] == "no_hold" and report["false_contacts"] == 0

@@ -14,7 +14,10 @@ holds the three pieces the sequence combines against that:
   rise *and* the tool stopping (its measured descent well below the commanded one, and not going
   up either: a boom hunting across its valve overlap turns round with a force peak); a break
   needs the force drop *and* the tool going down;
-* :func:`contact_threshold`: the force that declares contact, from the measured noise level.
+* :func:`contact_threshold`: the force that declares contact, from the measured noise level;
+* :class:`FreeAirBaseline`: the slow drift of the estimate while the tool descends freely (a
+  model whose masses differ from the plant's is off by an amount that changes with the posture):
+  the detector sees the estimate less it, and the tare takes it at the contact.
 """
 
 from __future__ import annotations
@@ -82,6 +85,41 @@ class ForceTare:
     def apply(self, force: np.ndarray) -> np.ndarray:
         """The estimate minus its free-air baseline (N, N m)."""
         return np.asarray(force, float) - self.offset
+
+    def shift(self, delta: np.ndarray) -> None:
+        """Add ``delta`` (N, N m) to the offset: a free-air drift measured since the tare."""
+        self.offset = self.offset + np.asarray(delta, float)
+
+
+class FreeAirBaseline:
+    """A slow first-order follower of a (tared) force estimate, fed only while the tool is known
+    to be in free air: what the estimate reads with nothing touching the tool at the current
+    posture. A contact raises the estimate within tens of milliseconds; a wrong model's posture-
+    dependent offset drifts over the whole descent, far slower than ``time_constant_s``.
+
+    Args:
+        dt: Sample period (s).
+        time_constant_s: Time constant of the follower (s).
+
+    Raises:
+        InvalidParameter: A period or time constant that is not finite and positive.
+    """
+
+    def __init__(self, dt: float, time_constant_s: float):
+        for name, v in (("dt", dt), ("time_constant_s", time_constant_s)):
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0.0):
+                raise InvalidParameter(name, v, "finite and positive (s)")
+        self._a = 1.0 - math.exp(-float(dt) / float(time_constant_s))
+        self.value = 0.0
+
+    def reset(self, value: float = 0.0) -> None:
+        """Start again from ``value`` (N)."""
+        self.value = float(value)
+
+    def update(self, force: float) -> float:
+        """One free-air sample (N); returns the baseline (N)."""
+        self.value += self._a * (float(force) - self.value)
+        return self.value
 
 
 class VerticalSpeed:

@@ -103,21 +103,48 @@ class Approach:
         # a wrong model rises without stopping the tool; a boom hunting across its valve overlap
         # turns round with a force peak, going up), over the detector's own number of samples
         # (the rise and the stop together: a tool that stopped first is stuck in free air)
-        rise = ctx.parts.detector.update(ctx.detection_force)
+        # (the detector sees the estimate less its free-air drift since the tare)
+        baseline = ctx.parts.baseline
+        detector = ctx.parts.detector
+        relative = ctx.detection_force - _drift(ctx)
+        rise = detector.update(relative)
         down = -ctx.tool_vz
         if work.descent_v > 0.0 and down >= cfg.contact_stop_ratio * work.descent_v:
             work.moving_t = t
+            if not rise and relative < detector.on_threshold:
+                baseline.update(ctx.detection_force)
         held = tool_held(down, work.descent_v, cfg.contact_stop_ratio)
         work.held_samples = work.held_samples + 1 if held else 0
         if rise and work.held_samples >= cfg.contact_on_samples:
             stopped_with_rise = t - work.moving_t <= cfg.contact_moving_s
-            if stopped_with_rise or ctx.detection_force >= cfg.contact_force_fraction * site.feed_force_n:
+            if stopped_with_rise or relative >= cfg.contact_force_fraction * site.feed_force_n:
+                _retare(ctx)
                 return Phase.HAMMER
             if not work.stuck_said:
                 work.stuck_said = True
-                ctx.event(f"force estimate {ctx.detection_force:.0f} N with the tool stopped {t - work.moving_t:.1f} s "
+                ctx.event(f"force estimate {relative:.0f} N with the tool stopped {t - work.moving_t:.1f} s "
                           "before it: stuck in free air, not a contact (more spool)")
         if refs.x0[2] <= work.z_stop + _AT_STOP_M and work.descent_v < _STOPPED_M_S:
             ctx.finish_target("no_contact", "reached the floor height without touching a rock")
             return Phase.RETRACT
         return None
+
+
+def _drift(ctx: SequenceContext) -> float:
+    """The free-air drift of the estimate since the tare (N) where significant, else 0."""
+    b = ctx.parts.baseline.value
+    return b if abs(b) > ctx.config.baseline_significance * ctx.parts.detector.on_threshold else 0.0
+
+
+def _retare(ctx: SequenceContext) -> None:
+    """At contact, the free-air drift of the estimate since the tare joins the tare (the posture
+    barely changes from here to the break)."""
+    b = _drift(ctx)
+    if b == 0.0:
+        return
+    ctx.parts.tare.shift(np.array([0.0, 0.0, b, 0.0]))
+    ctx.parts.detection.shift(b)
+    ctx.detection_force = ctx.parts.detection.output
+    ctx.force = ctx.force - np.array([0.0, 0.0, b, 0.0])
+    ctx.parts.baseline.reset()
+    ctx.event(f"free-air drift of the force estimate since the tare: {b:+.0f} N, tared at the contact")

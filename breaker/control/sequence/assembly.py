@@ -19,7 +19,7 @@ from breaker.control.actuator_controller import ActuatorController
 from breaker.control.adaptation import OverlapAdaptation
 from breaker.control.contact_detector import ContactDetector
 from breaker.control.deadband import DeadbandCompensation, compensation_for
-from breaker.control.evidence import ForceTare, VerticalSpeed
+from breaker.control.evidence import ForceTare, FreeAirBaseline, VerticalSpeed
 from breaker.control.filtered_p import FilteredPGains, gains_from_boom
 from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import ImpedanceFilter, TargetImpedance
@@ -89,6 +89,7 @@ class SequenceParts:
         noise: The free-air level of the detection-filtered Z estimate (its spread sizes the
             contact threshold).
         gravity: The untared estimate at standby, still (the model's gravity error there).
+        baseline: The free-air drift of the detection estimate during the descent.
         speed: The measured vertical tool speed.
         tool_compliance_z: The oil columns' compliance at the tool along Z, at the grid centre
             on the rock top (m/N).
@@ -108,6 +109,7 @@ class SequenceParts:
     tare: ForceTare
     noise: ForceTare
     gravity: ForceTare
+    baseline: FreeAirBaseline
     speed: VerticalSpeed
     tool_compliance_z: float
     impedance_z: TargetImpedance
@@ -183,6 +185,7 @@ def assemble(
         tare=ForceTare(4, window=max(1, round(cfg.tare_window_s / cfg.dt))),
         noise=ForceTare(1, window=max(1, round(cfg.tare_window_s / cfg.dt))),
         gravity=ForceTare(4, window=max(1, round(cfg.gravity_check_s / cfg.dt))),
+        baseline=FreeAirBaseline(cfg.dt, cfg.baseline_time_constant_s),
         speed=VerticalSpeed(cfg.dt, cfg.speed_cutoff_hz),
         tool_compliance_z=compliance_z,
         impedance_z=impedance_z,

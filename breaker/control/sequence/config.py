@@ -68,6 +68,13 @@ class SequenceConfig:
             estimate then drifts up is a stuck boom in free air (friction, an overlap wider than
             compensated): logged, left to the integral action and the overlap adaptation (more
             spool), not a contact ...
+        baseline_time_constant_s: While the tool follows the descent freely, a slow follower
+            of the estimate with this time constant is its free-air drift since the tare (a
+            model whose masses differ from the plant's is off by a posture-dependent amount):
+            the detector sees the estimate less it, and at a contact it joins the tare (s) ...
+        baseline_significance: ... once it exceeds this fraction of the contact threshold
+            (below, the drift is within what the threshold allows for and the estimate is used
+            as tared) (1).
         contact_force_fraction: ... unless the estimate exceeds this fraction of the feed force
             with the tool held: then it is contact however the tool got there (1).
         break_drop_m: A break needs the tool going down as well as the force drop: more than this
@@ -198,6 +205,8 @@ class SequenceConfig:
     contact_stop_ratio: float = 0.5
     contact_moving_s: float = 0.5
     contact_force_fraction: float = 0.5
+    baseline_time_constant_s: float = 0.5
+    baseline_significance: float = 0.5
     break_drop_m: float = 0.003
     break_speed_m_s: float = 0.05
     hammer_on_fraction: float = 0.5
@@ -250,14 +259,14 @@ class SequenceConfig:
             "stop_s", "cartesian_accel_m_s2", "min_move_s", "max_tracking_error_m", "pose_tolerance_rad",
             "tare_window_s", "tare_warn_fraction", "break_drop_m", "break_speed_m_s", "feed_timeout_s",
             "reapproach_drop_m", "hammer_on_hold_s", "settle_tolerance_m", "gravity_check_s", "gravity_warn_fraction",
-            "contact_moving_s",
+            "contact_moving_s", "baseline_time_constant_s",
         )
         for name in positive:
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
         for name in ("feedforward", "environment_damping", "integral_gain", "precontact_margin_m", "precontact_band_m",
                      "ik_floor_offset_m", "joint_limit_margin_rad", "hammer_on_percussion_ratio", "contact_spread_factor"):
             _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
-        for name in ("contact_force_fraction", "contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction",
+        for name in ("baseline_significance", "contact_force_fraction", "contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction",
                      "hammer_on_fraction", "hammer_pause_fraction", "damping_release_fraction"):
             _check(name, getattr(self, name), lambda v: 0.0 < v < 1.0, "in (0, 1)")
         _check("integral_limit_fraction", self.integral_limit_fraction, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")

@@ -213,6 +213,7 @@ def _fix_tare(ctx: SequenceContext) -> None:
     ctx.parts.detection.shift(float(offset[2] - before[2]))
     ctx.force = ctx.force - (offset - before)
     ctx.detection_force = ctx.parts.detection.output
+    ctx.parts.baseline.reset()
     _size_threshold(ctx)
     limit = ctx.config.tare_warn_fraction * ctx.site.feed_force_n
     if abs(float(offset[2])) > limit:
@@ -345,12 +346,19 @@ class Hammer:
         """Before the hammer has run: start it, resume the descent, or give up."""
         cfg, work = ctx.config, ctx.work
         res = ctx.result
-        if drop > cfg.reapproach_drop_m:
+        timed_out = t - work.contact_t0 >= cfg.feed_timeout_s
+        # at the feed timeout, a force that never reached the hammer-on level and has fallen below
+        # the contact release: nothing pushes back (a stuck boom whose spools sit in the
+        # deadband while the reference went on down), not a rock that would not take the feed
+        slack = timed_out and not work.gate_reached and fz < ctx.parts.detector.off_threshold
+        if drop > cfg.reapproach_drop_m or slack:
             # the rising force reference pushed the tool down: nothing holds it, no rock here.
             # Before the force ever reached the hammer-on level it was an air contact (the
             # estimate rose in free air): counted apart, against its own bound
             air = not work.gate_reached
-            text = f"no rock held the tool ({drop * 1e3:.0f} mm below the contact): {'air ' if air else ''}contact withdrawn"
+            why = (f"{drop * 1e3:.0f} mm below the contact" if drop > cfg.reapproach_drop_m
+                   else f"{fz:.0f} N after {cfg.feed_timeout_s:g} s")
+            text = f"no rock held the tool ({why}): {'air ' if air else ''}contact withdrawn"
             if air:
                 work.air_contacts += 1
                 count, limit = work.air_contacts, cfg.max_air_contacts
@@ -373,7 +381,7 @@ class Hammer:
             work.hammer_t0 = t
             ctx.event(f"feed force {fz:.0f} N held at z = {work.contact_z - drop:.3f} m: hammer on")
             return None
-        if t - work.contact_t0 >= cfg.feed_timeout_s:
+        if timed_out:
             return self._stop(ctx, "no_feed", f"feed force not established within {cfg.feed_timeout_s:g} s: hammer never on")
         return None
 
