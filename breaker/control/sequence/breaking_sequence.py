@@ -21,9 +21,10 @@ from breaker.control.sequence.approach import plan_target
 from breaker.control.sequence.assembly import PoseSolver, assemble
 from breaker.control.sequence.config import SequenceConfig
 from breaker.control.sequence.context import SequenceContext
+from breaker.control.sequence.free_air import log_adaptation
 from breaker.control.sequence.operator import Operator
 from breaker.control.sequence.phase import Phase
-from breaker.control.sequence.phases import ADAPTING, INTEGRATING, PHASES, enter, log_adaptation
+from breaker.control.sequence.phases import ADAPTING, INTEGRATING, PHASES, enter
 from breaker.control.sequence.result import CycleLog, TargetResult
 from breaker.errors import BreakerError, ControlError, UnreachableTarget
 from breaker.kinematics.closed_form import VERTICAL_PITCH

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from breaker.control.adaptation import AdaptationSettings
 from breaker.control.filtered_p import FilteredPGains
@@ -250,7 +250,7 @@ class SequenceConfig:
     pressure_feedback: bool = False
     damping_release_fraction: float = 0.5
     hammer_on_percussion_ratio: float = 1.0
-    adaptation: AdaptationSettings | None = AdaptationSettings()
+    adaptation: AdaptationSettings | None = field(default_factory=AdaptationSettings)
 
     def __post_init__(self) -> None:
         positive = (

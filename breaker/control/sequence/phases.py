@@ -15,9 +15,10 @@ from typing import Protocol
 
 import numpy as np
 
-from breaker.control.evidence import contact_threshold, tool_falling
+from breaker.control.evidence import tool_falling
 from breaker.control.sequence.approach import Approach, plan_target
 from breaker.control.sequence.context import SequenceContext, log
+from breaker.control.sequence.free_air import check_gravity, fix_tare
 from breaker.control.sequence.phase import Phase
 from breaker.control.sequence.result import TargetResult
 from breaker.control.slip import SlipLimits, SlipWatch
@@ -119,32 +120,13 @@ class Standby(_Still):
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
         """The next queued target, else a requested fold; waiting, re-check the model's gravity."""
         ctx.hold_still()
-        _check_gravity(ctx, t)
+        check_gravity(ctx, t)
         if ctx.requests.pending:
             return Phase.MOVE
         if ctx.requests.fold:
             ctx.requests.fold = False
             return Phase.FOLD
         return None
-
-
-def _check_gravity(ctx: SequenceContext, t: float) -> None:
-    """Still at standby (after a short dwell for the entry transient), the untared estimate is
-    the model's gravity error at the pose: logged once per visit when it is beyond the bound."""
-    cfg, gravity, work = ctx.config, ctx.parts.gravity, ctx.work
-    if work.gravity_checked or t - ctx.phase_t0 < cfg.gravity_check_s:
-        return
-    gravity.add(ctx.parts.estimator.raw)
-    if gravity.samples < (gravity.window or 1):
-        return
-    work.gravity_checked = True
-    error = gravity.fix()
-    limit = cfg.gravity_warn_fraction * ctx.site.feed_force_n
-    if abs(float(error[2])) > limit:
-        text = (f"gravity check at standby: the pressures hold {error[2]:+.0f} N more than the model's gravity "
-                f"(beyond {limit:.0f} N): masses or pressure sensors differ from the URDF")
-        ctx.event(text)
-        log.warning(text)
 
 
 class MoveAbove:
@@ -198,41 +180,11 @@ class Settle(_Still):
         error = float(np.linalg.norm(ctx.refs.x0[:3] - state.tool_position))
         if error > cfg.settle_tolerance_m and dwell < cfg.settle_max_s:
             return None
-        _fix_tare(ctx)
+        fix_tare(ctx)
         if ctx.result is not None:
             ctx.result.settled_at = t
             ctx.result.static_error_m = float(np.linalg.norm(ctx.refs.x0[:3] - state.tool_position))
         return Phase.APPROACH
-
-
-def _fix_tare(ctx: SequenceContext) -> None:
-    """Make the settle's free-air mean the estimate's baseline; warn when it is implausible."""
-    tare = ctx.parts.tare
-    before = tare.offset.copy()
-    offset = tare.fix()
-    ctx.parts.detection.shift(float(offset[2] - before[2]))
-    ctx.force = ctx.force - (offset - before)
-    ctx.detection_force = ctx.parts.detection.output
-    ctx.parts.baseline.reset()
-    _size_threshold(ctx)
-    limit = ctx.config.tare_warn_fraction * ctx.site.feed_force_n
-    if abs(float(offset[2])) > limit:
-        text = (f"free-air force estimate {offset[2]:.0f} N exceeds {limit:.0f} N: the model's masses "
-                "or the pressure sensors are off (tared)")
-        ctx.event(text)
-        log.warning(text)
-
-
-def _size_threshold(ctx: SequenceContext) -> None:
-    """The contact detector's thresholds from the free-air spread of the estimate it sees."""
-    cfg, noise = ctx.config, ctx.parts.noise
-    noise.fix()
-    spread = float(noise.spread[0])
-    floor = cfg.contact_on_fraction * ctx.site.feed_force_n
-    on = contact_threshold(floor, spread, cfg.contact_spread_factor)
-    ctx.parts.detector.set_thresholds(on, cfg.contact_release_ratio * on)
-    if on > floor:
-        ctx.event(f"free-air force spread {spread:.0f} N: contact threshold {on:.0f} N (floor {floor:.0f} N)")
 
 
 class Hammer:
@@ -548,14 +500,3 @@ def enter(ctx: SequenceContext, t: float, phase: Phase) -> None:
     ctx.set_phase(t, phase)
     PHASES[phase].enter(ctx, t)
 
-
-def log_adaptation(ctx: SequenceContext) -> None:
-    """The overlap adaptation's new log entries as sequence events."""
-    ad = ctx.parts.actuator.adaptation
-    if ad is None:
-        return
-    names = [a.name for a in ctx.boom.actuators]
-    while ctx.work.adaptation_logged < len(ad.events):
-        _, k, side, old, new = ad.events[ctx.work.adaptation_logged]
-        ctx.work.adaptation_logged += 1
-        ctx.event(f"valve overlap of {names[k]} ({'extend' if side > 0 else 'retract'}) adapted {old:.3f} -> {new:.3f}")
