@@ -65,8 +65,10 @@ def test_wider_valve_overlaps_hammer_only_on_the_rock():
     assert lg.force[k][2] >= cfg.hammer_on_fraction * SITE.feed_force_n
     j = int(np.searchsorted(run.time, lg.time[k]))
     assert run.rock_contact[j]
-    # the integral action against the overlap: without it the same plant is left far off
-    plain = build_report(run_target(BOOM, SITE, 35, seed=35, plant_boom=plant, config=SequenceConfig(integral_gain=0.0)))
+    # the integral action (and the overlap adaptation) against the overlap: without either the
+    # same plant is left far off
+    plain = build_report(run_target(BOOM, SITE, 35, seed=35, plant_boom=plant,
+                                    config=SequenceConfig(integral_gain=0.0, adaptation=None)))
     assert report["static_error_m"] < 0.25 * plain["static_error_m"]
 
 
