@@ -101,9 +101,9 @@ class Approach:
         ctx.impedance_reference(state, 0.0)
         # contact: the force rise and the tool held still while commanded down (a force offset of
         # a wrong model rises without stopping the tool; a boom hunting across its valve overlap
-        # turns round with a force peak, going up), over the detector's own number of samples
-        # (the rise and the stop together: a tool that stopped first is stuck in free air)
-        # (the detector sees the estimate less its free-air drift since the tare)
+        # turns round with a force peak, going up), over the detector's own number of samples,
+        # the rise and the stop together (a tool that stopped first is stuck in free air). The
+        # detector sees the estimate less its free-air drift since the tare.
         baseline = ctx.parts.baseline
         detector = ctx.parts.detector
         relative = ctx.detection_force - _drift(ctx)
