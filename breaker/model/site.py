@@ -45,7 +45,6 @@ Example file::
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -54,76 +53,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from breaker.errors import SiteError, UnknownName
+from breaker.model.site_file import KEY_OF as _KEY_OF
+from breaker.model.site_file import LAYOUT as _LAYOUT
+from breaker.model.site_file import POSE_KEYS as _POSE_KEYS
+from breaker.model.site_file import read_toml, site_fields
 
 if TYPE_CHECKING:
     from breaker.model import Boom
-
-
-# TOML layout: section -> key -> (Site field, kind). kind: "float", "int", "str", "xy", "xyz", "ij", "q".
-_LAYOUT: dict[str, dict[str, tuple[str, str]]] = {
-    "": {"name": ("name", "str"), "boom": ("boom", "str")},
-    "grid": {
-        "center_m": ("grid_center_m", "xy"),
-        "yaw_rad": ("grid_yaw_rad", "float"),
-        "cell_pitch_m": ("cell_pitch_m", "float"),
-        "rows": ("rows", "int"),
-        "columns": ("columns", "int"),
-        "top_z_m": ("grid_top_z_m", "float"),
-        "bar_width_m": ("grid_bar_width_m", "float"),
-    },
-    "rock": {"top_height_m": ("rock_top_height_m", "float")},
-    "motion": {
-        "clearance_m": ("clearance_m", "float"),
-        "floor_margin_m": ("floor_margin_m", "float"),
-        "approach_speed_m_s": ("approach_speed_m_s", "float"),
-        "travel_speed_m_s": ("travel_speed_m_s", "float"),
-    },
-    "hammer": {
-        "feed_force_n": ("feed_force_n", "float"),
-        "time_limit_s": ("hammer_time_limit_s", "float"),
-    },
-    "sensor": {
-        "position_m": ("sensor_position_m", "xyz"),
-        "look_at_m": ("sensor_look_at_m", "xyz"),
-        "fov_rad": ("sensor_fov_rad", "xy"),
-        "resolution": ("sensor_resolution", "ij"),
-        "rate_hz": ("sensor_rate_hz", "float"),
-        "range_noise_m": ("sensor_range_noise_m", "float"),
-        "dropout_probability": ("sensor_dropout_probability", "float"),
-        "max_range_m": ("sensor_max_range_m", "float"),
-    },
-    "poses": {
-        "rest_rad": ("rest_q", "q"),
-        "standby_rad": ("standby_q", "q"),
-        "rest_tool_m": ("rest_tool_m", "xyz"),
-        "standby_tool_m": ("standby_tool_m", "xyz"),
-        "rest_pitch_rad": ("rest_pitch_rad", "float"),
-        "standby_pitch_rad": ("standby_pitch_rad", "float"),
-    },
-}
-#: A pose is given either as joint angles or as a tool position (the IK converts it).
-_POSE_KEYS = {"rest_q": "rest_tool_m", "standby_q": "standby_tool_m"}
-_OPTIONAL = {
-    "rest_q",
-    "standby_q",
-    "rest_tool_m",
-    "standby_tool_m",
-    "rest_pitch_rad",
-    "standby_pitch_rad",
-    "grid_yaw_rad",
-    "rows",
-    "columns",
-    "grid_top_z_m",
-    "approach_speed_m_s",
-    "travel_speed_m_s",
-    "grid_bar_width_m",
-    *(fld for fld, _ in _LAYOUT["sensor"].values()),
-}
-_KEY_OF = {
-    fld: (f"{sec}.{key}" if sec else key)
-    for sec, keys in _LAYOUT.items()
-    for key, (fld, _) in keys.items()
-}
 
 
 @dataclass(frozen=True)
@@ -313,19 +249,7 @@ class Site:
         Raises:
             SiteError: The file is missing, not TOML, or a key is missing, unknown or invalid.
         """
-        path = Path(path)
-        try:
-            with path.open("rb") as fh:
-                data = tomllib.load(fh)
-        except FileNotFoundError as err:
-            raise SiteError("file", str(path), "no such file", str(path)) from err
-        except tomllib.TOMLDecodeError as err:
-            raise SiteError("file", str(path), f"not valid TOML: {err}", str(path)) from err
-        except UnicodeDecodeError as err:
-            raise SiteError("file", str(path), f"not a text (UTF-8) TOML file: byte {err.start}", str(path)) from err
-        except OSError as err:
-            raise SiteError("file", str(path), f"cannot be read: {err.strerror}", str(path)) from err
-        return cls.from_mapping(data, str(path))
+        return cls.from_mapping(read_toml(path), str(path))
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any], path: str | None = None) -> Site:
@@ -334,40 +258,7 @@ class Site:
         Raises:
             SiteError: A key is missing, unknown, of the wrong type or out of range.
         """
-        values: dict[str, Any] = {}
-        for key, item in data.items():
-            if isinstance(item, Mapping):
-                if key not in _LAYOUT or key == "":
-                    raise SiteError(
-                        key,
-                        dict(item),
-                        f"unknown table; valid: {', '.join(s for s in _LAYOUT if s)}",
-                        path,
-                    )
-                table = _LAYOUT[key]
-                for sub, value in item.items():
-                    if sub not in table:
-                        raise SiteError(
-                            f"{key}.{sub}", value, f"unknown key; valid: {', '.join(table)}", path
-                        )
-                    fld, kind = table[sub]
-                    values[fld] = _convert(f"{key}.{sub}", value, kind, path)
-            elif key in _LAYOUT[""]:
-                fld, kind = _LAYOUT[""][key]
-                values[fld] = _convert(key, item, kind, path)
-            else:
-                valid = [*_LAYOUT[""], *(s for s in _LAYOUT if s)]
-                raise SiteError(key, item, f"unknown key; valid: {', '.join(valid)}", path)
-        for fld, key in _KEY_OF.items():
-            if fld not in values and fld not in _OPTIONAL:
-                raise SiteError(key, None, "is required", path)
-        for fld, tool in _POSE_KEYS.items():
-            if (fld in values) == (tool in values):
-                raise SiteError(
-                    _KEY_OF[fld], values.get(fld), f"give either {_KEY_OF[fld]} or {_KEY_OF[tool]}, not both or neither", path
-                )
-            values.setdefault(fld, ())
-        return cls(**values, path=path)
+        return cls(**site_fields(data, path), path=path)
 
     # ------------------------------------------------------------------ heights
     @property
@@ -503,35 +394,6 @@ class Site:
                     f"[{boom.q_lower[i]:.6g}, {boom.q_upper[i]:.6g}]",
                     self.path,
                 )
-
-
-def _convert(key: str, value: Any, kind: str, path: str | None) -> Any:
-    def number(v: Any) -> float:
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise SiteError(key, value, "must be a number", path)
-        return float(v)
-
-    if kind == "str":
-        if not isinstance(value, str):
-            raise SiteError(key, value, "must be a string", path)
-        return value
-    if kind == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise SiteError(key, value, "must be an integer", path)
-        return value
-    if kind == "float":
-        return number(value)
-    if not isinstance(value, list):
-        raise SiteError(key, value, "must be a list of numbers", path)
-    if kind == "xy" and len(value) != 2:
-        raise SiteError(key, value, "must be a list of two numbers [x, y] (m)", path)
-    if kind == "ij":
-        if len(value) != 2 or any(isinstance(v, bool) or not isinstance(v, int) for v in value):
-            raise SiteError(key, value, "must be a list of two integers", path)
-        return tuple(value)
-    if kind == "xyz" and len(value) != 3:
-        raise SiteError(key, value, "must be a list of three numbers [x, y, z] (m)", path)
-    return tuple(number(v) for v in value)
 
 
 def sites_dir() -> Path:

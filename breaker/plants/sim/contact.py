@@ -23,12 +23,10 @@ distance exceeds :data:`SLIP_DISTANCE`.
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
 import numpy as np
 
-from breaker.errors import InvalidParameter
 from breaker.model.description import BoomDescription
 from breaker.plants.sim.convex_rock import ConvexRock
 
@@ -37,23 +35,8 @@ SLIP_DISTANCE = 0.01
 
 
 def tool_tip_radius(description: BoomDescription) -> float:
-    """The tool tip's radius (m): the optional ``radius`` of ``<breaker:tool>``, 0 (a point) without.
-
-    Raises:
-        InvalidParameter: A radius that is not a finite number >= 0.
-    """
-    root = ET.fromstring(description.xml)
-    tool = next((el for el in root.iter() if el.tag.endswith("}tool") or el.tag == "breaker:tool"), None)
-    raw = None if tool is None else tool.get("radius")
-    if raw is None:
-        return 0.0
-    try:
-        value = float(raw)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value >= 0.0):
-        raise InvalidParameter("breaker:tool radius", raw, "a finite radius >= 0 (m)")
-    return value
+    """The tool tip's radius (m), read and checked by the model layer (``tool_radius_m``)."""
+    return description.tool_radius_m
 
 
 class SurfaceContact:
