@@ -10,6 +10,7 @@ import argparse
 
 from breaker.cli._args import positive
 from breaker.errors import UnknownName
+from breaker.kinematics.site_poses import resolve_poses
 from breaker.kinematics.workspace import (
     cell_reachability,
     format_cell_table,
@@ -55,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
             raise UnknownName(
                 "site (give one with --site FILE.toml) for boom", boom.name, err.choices
             ) from err
+    site = resolve_poses(site, boom)  # poses given as tool positions -> joint angles
     site.check_boom(boom)
     cells = cell_reachability(boom, site)
     print(f"boom {boom.name!r} ({boom.description.path})")

@@ -349,6 +349,7 @@ def audit(boom: Boom, site: Site | None = None) -> Audit:
     release = None
     if site is not None:
         check_site(site, boom)
+        site = resolve_poses(site, boom)  # poses given as tool positions become joint angles
         margins = check_feed_force(boom, site)
         feed = max((m[1] for m in margins.values()), default=None)
         release = site_break_release(boom, site)

@@ -32,6 +32,7 @@ from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import Boom, BoomState
 from breaker.model.boom_state import square_inverse
 from breaker.model.site import Site
+from breaker.model.task_inverse import task_right_inverse
 from breaker.signals import Command, SensorSample
 
 
@@ -250,7 +251,9 @@ class BreakingSequence:
         p2 = np.asarray(sample.p2, float)
         try:
             state = self.boom.state(q)
-            ctx.refs.J_task_inv = square_inverse(state.J_task)  # numpy's inv without its wrapper
+            J = state.J_task
+            # numpy's inv without its wrapper; more joints than the task: the side-tilt closure
+            ctx.refs.J_task_inv = square_inverse(J) if J.shape[0] == J.shape[1] else task_right_inverse(self.boom, state)
         except (BreakerError, ValueError, ArithmeticError, RuntimeWarning) as err:
             # numpy's LinAlgError is a ValueError; a singular matrix under an error state that
             # raises is a FloatingPointError (an ArithmeticError) or, with warnings as errors,

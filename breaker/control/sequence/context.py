@@ -168,7 +168,7 @@ class SequenceContext:
         # ---- working state
         self.requests = Requests()
         self.refs = References(
-            q_ref=self.rest_q.copy(), qd_ref=np.zeros(boom.nq), x0=self.standby_x.copy(), J_task_inv=np.eye(boom.nq)
+            q_ref=self.rest_q.copy(), qd_ref=np.zeros(boom.nq), x0=self.standby_x.copy(), J_task_inv=np.eye(boom.nq, 4)
         )
         self.work = Work()
         self.state: BoomState | None = None

@@ -13,6 +13,7 @@ from breaker.control.sequence.assembly import PoseSolver
 from breaker.control.sequence.config import SequenceConfig
 from breaker.control.trajectory import Quintic, quintic_duration
 from breaker.model import Boom
+from breaker.model.task_inverse import task_joint_rates
 
 #: The ends of a path are not sampled (speeds vanish there): first and last fraction checked.
 _PATH_ENDS = (0.02, 0.98)
@@ -52,7 +53,7 @@ def cartesian_duration(
         q = ik.solve(x[:3], float(x[3]), hint, True)
         hint = float(q[0])
         s = boom.state(q)
-        qd = np.linalg.solve(s.J_task, xd)
+        qd = task_joint_rates(boom, s, xd)
         ratio = max(ratio, speed_ratio(boom, valves, cfg, qd, s.J_c))
     return T * max(1.0, ratio)
 
