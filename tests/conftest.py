@@ -45,9 +45,14 @@ def unit_cube(n: int) -> st.SearchStrategy[np.ndarray]:
     return st.lists(st.floats(0.0, 1.0), min_size=n, max_size=n).map(np.array)
 
 
+#: Dimension of the unit-cube points drawn for configurations (cut to a boom's joints).
+MAX_JOINTS = 6
+
+
 def within_limits(boom: breaker.Boom, u: np.ndarray) -> np.ndarray:
-    """Map a point of the unit cube to a configuration inside the joint limits."""
-    return boom.q_lower + u * (boom.q_upper - boom.q_lower)
+    """Map a point of the unit cube (its first ``nq`` coordinates) to a configuration inside the
+    joint limits."""
+    return boom.q_lower + np.asarray(u)[: boom.nq] * (boom.q_upper - boom.q_lower)
 
 
 class Xml:

@@ -10,7 +10,7 @@ from hypothesis import given
 
 import breaker
 from breaker.model import Cylinder, RotaryMotor
-from tests.conftest import Xml, unit_cube, within_limits
+from tests.conftest import MAX_JOINTS, Xml, unit_cube, within_limits
 
 
 def _eyes_in_joint_plane(boom: breaker.Boom, cyl: Cylinder) -> tuple[np.ndarray, np.ndarray]:
@@ -18,7 +18,8 @@ def _eyes_in_joint_plane(boom: breaker.Boom, cyl: Cylinder) -> tuple[np.ndarray,
 
     All joints of the DH-layout booms rotate about their frame's z axis; the joint origin has
     rpy (pi/2, 0, 0) for the lift and none for tilt and breaker. In plain-frame files every
-    joint turns about -Y of an unrotated frame (independent of our reader).
+    joint turns about -Y of an unrotated frame; a side-tilt about +X of one (independent of our
+    reader).
     """
     xml = Xml(boom.name)
     el = xml.actuator(cyl.name)
@@ -28,6 +29,10 @@ def _eyes_in_joint_plane(boom: breaker.Boom, cyl: Cylinder) -> tuple[np.ndarray,
     }
     origin = xml.joint_origin(cyl.joint)
     base, rod = eyes["base"] - origin, eyes["rod"]
+    axis = xml.root.find(f"joint[@name='{cyl.joint}']/axis")
+    if axis is not None and [float(x) for x in str(axis.get("xyz")).split()] == [1.0, 0.0, 0.0]:
+        # a joint about +X of an unrotated origin (a side-tilt): the plane's (x, y, z) is (y, z, x)
+        return np.array([base[1], base[2], base[0]]), np.array([rod[1], rod[2], rod[0]])
     if xml.plain():  # joints about -Y: the joint plane's (x, y, z) is the link's (x, z, -y)
         return np.array([base[0], base[2], -base[1]]), np.array([rod[0], rod[2], -rod[1]])
     if cyl.joint == "lift":  # Rx(pi/2)^T: (x, y, z) -> (x, z, -y)
@@ -35,7 +40,7 @@ def _eyes_in_joint_plane(boom: breaker.Boom, cyl: Cylinder) -> tuple[np.ndarray,
     return base, rod
 
 
-@given(u=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS))
 def test_strokes_follow_the_law_of_cosines(boom: breaker.Boom, u: np.ndarray) -> None:
     """c^2 = a^2 + b^2 - 2 a b cos(q_n) (thesis Eq. 2.3), dc/dtheta = a b sin(q_n) / c."""
     q = within_limits(boom, u)
@@ -64,12 +69,12 @@ def test_motor_stroke_is_the_geared_shaft_angle(boom: breaker.Boom) -> None:
             assert boom.actuator_jacobian(q)[k, act.index] == act.gear_ratio
 
 
-@given(u=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS))
 def test_actuator_jacobian_matches_finite_differences(boom: breaker.Boom, u: np.ndarray) -> None:
     q = within_limits(boom, u)
     h = 1e-6
     fd = np.column_stack(
-        [(boom.strokes(q + h * e) - boom.strokes(q - h * e)) / (2 * h) for e in np.eye(4)]
+        [(boom.strokes(q + h * e) - boom.strokes(q - h * e)) / (2 * h) for e in np.eye(boom.nq)]
     )
     jc = boom.actuator_jacobian(q)
     np.testing.assert_allclose(jc, fd, atol=1e-8)
@@ -80,7 +85,7 @@ def test_actuator_jacobian_matches_finite_differences(boom: breaker.Boom, u: np.
     np.testing.assert_allclose(np.where(own, 0.0, jc), 0.0, atol=1e-12)
 
 
-@given(u=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS))
 def test_state_strokes_equal_the_eye_distances(boom: breaker.Boom, u: np.ndarray) -> None:
     """The closed-form fast path of Boom.state agrees with the eye-frame kinematics."""
     q = within_limits(boom, u)
@@ -89,7 +94,7 @@ def test_state_strokes_equal_the_eye_distances(boom: breaker.Boom, u: np.ndarray
     np.testing.assert_allclose(s.J_c, boom.actuator_jacobian(q), atol=1e-12)
 
 
-@given(u=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS))
 def test_stroke_joint_stroke_round_trip(boom: breaker.Boom, u: np.ndarray) -> None:
     q = within_limits(boom, u)
     c = boom.strokes(q)
@@ -100,7 +105,7 @@ def test_stroke_joint_stroke_round_trip(boom: breaker.Boom, u: np.ndarray) -> No
 
 def test_strokes_stay_inside_limits_over_the_joint_range(boom: breaker.Boom) -> None:
     rng = np.random.default_rng(1)
-    for u in rng.uniform(0, 1, (200, 4)):
+    for u in rng.uniform(0, 1, (200, boom.nq)):
         boom.check_stroke_limits(boom.strokes(within_limits(boom, u)), tol=1e-9)
 
 
@@ -128,23 +133,24 @@ def test_piston_areas_and_force(boom: breaker.Boom) -> None:
         assert f == pytest.approx(100e5 * A1 - 30e5 * A2)
 
 
-@given(u=unit_cube(4), w=unit_cube(10))
+@given(u=unit_cube(MAX_JOINTS), w=unit_cube(3 * MAX_JOINTS))
 def test_power_balance_across_actuator_joint_and_task_space(
     boom: breaker.Boom, u: np.ndarray, w: np.ndarray
 ) -> None:
     """f . c_dot = tau . q_dot = F . x_dot with tau = J_c^T f, F = J_x^-T tau (thesis 2.1.2)."""
     q = within_limits(boom, u)
-    v = 2 * w[:4] - 1
-    m = len(boom.actuators)
-    f = 1e5 * (2 * w[4 : 4 + m] - 1)
+    n, m = boom.nq, len(boom.actuators)
+    v = 2 * w[:n] - 1
+    f = 1e5 * (2 * w[n : n + m] - 1)
     s = boom.state(q)
     c_dot = s.J_c @ v
     tau = boom.joint_torques(q, f)
-    F = boom.tool_wrench(q, tau)
     x_dot = s.J_task @ v
     p = f @ c_dot
     assert tau @ v == pytest.approx(p, rel=1e-9, abs=1e-6)
-    assert F @ x_dot == pytest.approx(p, rel=1e-9, abs=1e-6)
+    if n == 4:  # a square task Jacobian (more joints: tests/test_task_inverse.py)
+        F = boom.tool_wrench(q, tau)
+        assert F @ x_dot == pytest.approx(p, rel=1e-9, abs=1e-6)
     f_back = boom.actuator_forces(q, tau)
     np.testing.assert_allclose(s.J_c.T @ f_back, tau, rtol=1e-9, atol=1e-6)
     if m == boom.nq:  # one actuator per joint: the forces are unique
@@ -178,14 +184,14 @@ def test_non_spanning_geometry_uses_the_general_path() -> None:
     assert abs(jc[2, 1]) > 1e-3  # the tilt stroke now depends on the lift angle
     h = 1e-6
     fd = np.column_stack(
-        [(boom.strokes(q + h * e) - boom.strokes(q - h * e)) / (2 * h) for e in np.eye(4)]
+        [(boom.strokes(q + h * e) - boom.strokes(q - h * e)) / (2 * h) for e in np.eye(boom.nq)]
     )
     np.testing.assert_allclose(jc, fd, atol=1e-8)
     np.testing.assert_allclose(boom.state(q).J_c, jc, atol=1e-12)
     np.testing.assert_allclose(boom.joints_from_strokes(boom.strokes(q)), q, atol=1e-9)
 
 
-@given(u=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS))
 def test_triangle_length_derivative_and_inverse(boom: breaker.Boom, u: np.ndarray) -> None:
     """The one stroke map: length against the eye distance, dc/dtheta against a central
     difference of it, and joint_angle inverting it."""

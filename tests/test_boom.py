@@ -10,7 +10,7 @@ from hypothesis import given
 from numpy import cos, sin
 
 import breaker
-from tests.conftest import BOOMS, Xml, unit_cube, urdf_file, within_limits
+from tests.conftest import BOOMS, MAX_JOINTS, Xml, unit_cube, urdf_file, within_limits
 
 G0 = 9.81
 
@@ -43,9 +43,11 @@ def thesis_tool_position(q: np.ndarray, p: dict[str, float]) -> np.ndarray:
 def test_both_urdfs_load_unchanged_in_pinocchio_and_yourdfpy(name: str) -> None:
     model = pin.buildModelFromUrdf(str(urdf_file(name)))
     robot = yourdfpy.URDF.load(str(urdf_file(name)))
-    assert model.nq == 4
-    assert list(robot.actuated_joint_names) == ["slew", "lift", "tilt", "breaker"]
-    assert list(model.names[1:]) == list(breaker.load_boom(name).joint_names)
+    boom = breaker.load_boom(name)
+    assert model.nq == boom.nq == len(Xml(name).root.findall("joint[@type='revolute']"))
+    assert list(robot.actuated_joint_names) == list(boom.joint_names)[: boom.nq]
+    assert list(robot.actuated_joint_names)[:4] == ["slew", "lift", "tilt", "breaker"]
+    assert list(model.names[1:]) == list(boom.joint_names)
 
 
 def test_reference_boom_matches_the_parameter_sheet() -> None:
@@ -59,14 +61,16 @@ def test_reference_boom_matches_the_parameter_sheet() -> None:
     assert [xml.link_com(xml.child(j))[0] for j in ("lift", "tilt", "breaker")] == [1.3, 0.9, 0.9]
 
 
-@given(u=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS))
 def test_forward_kinematics_matches_thesis_closed_form(boom: breaker.Boom, u: np.ndarray) -> None:
+    if boom.nq != 4:
+        pytest.skip("the thesis' closed form has four joints (yourdfpy is the reference for more)")
     q = within_limits(boom, u)
     expected = thesis_tool_position(q, Xml(boom.name).dh())
     np.testing.assert_allclose(boom.tool_position(q), expected, atol=1e-12)
 
 
-@given(u=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS))
 def test_forward_kinematics_matches_yourdfpy(boom: breaker.Boom, u: np.ndarray) -> None:
     q = within_limits(boom, u)
     robot = _yourdfpy(boom.name)
@@ -77,8 +81,10 @@ def test_forward_kinematics_matches_yourdfpy(boom: breaker.Boom, u: np.ndarray) 
     np.testing.assert_allclose(s.tool_rotation, T[:3, :3], atol=1e-12)
 
 
-@given(u=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS))
 def test_pitch_is_sum_of_planar_angles_and_axis_follows(boom: breaker.Boom, u: np.ndarray) -> None:
+    if boom.nq != 4:
+        pytest.skip("the thesis' pitch formula has four joints (finite differences test more)")
     q = within_limits(boom, u)
     s = boom.state(q)
     phi = q[1] + q[2] + q[3] + Xml(boom.name).dh()["phi0"]
@@ -90,13 +96,13 @@ def test_pitch_is_sum_of_planar_angles_and_axis_follows(boom: breaker.Boom, u: n
     )
 
 
-@given(u=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS))
 def test_task_jacobian_matches_finite_differences(boom: breaker.Boom, u: np.ndarray) -> None:
     q = within_limits(boom, u)
     h = 1e-6
-    fd = np.empty((4, 4))
-    for i in range(4):
-        dq = np.zeros(4)
+    fd = np.empty((4, boom.nq))
+    for i in range(boom.nq):
+        dq = np.zeros(boom.nq)
         dq[i] = h
         sp, sm = boom.state(q + dq), boom.state(q - dq)
         fd[:3, i] = (sp.tool_position - sm.tool_position) / (2 * h)
@@ -345,18 +351,18 @@ def _energies(
     return potential, kinetic
 
 
-@given(u=unit_cube(4), w=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS), w=unit_cube(MAX_JOINTS))
 def test_gravity_and_inertia_match_energies_from_yourdfpy(
     boom: breaker.Boom, u: np.ndarray, w: np.ndarray
 ) -> None:
-    """G = dP/dq and 1/2 v^T M v = K, energies from an independent URDF engine (both booms)."""
+    """G = dP/dq and 1/2 v^T M v = K, energies from an independent URDF engine (every boom)."""
     q = within_limits(boom, 0.05 + 0.9 * u)
-    v = 2 * w - 1
+    v = 2 * w[: boom.nq] - 1
     robot = _yourdfpy(boom.name)
     h = 1e-5
-    G_fd = np.empty(4)
-    for i in range(4):
-        dq = np.zeros(4)
+    G_fd = np.empty(boom.nq)
+    for i in range(boom.nq):
+        dq = np.zeros(boom.nq)
         dq[i] = h
         G_fd[i] = (_energies(robot, q + dq, v)[0] - _energies(robot, q - dq, v)[0]) / (2 * h)
     scale = np.abs(boom.gravity(q)).max()
@@ -365,12 +371,13 @@ def test_gravity_and_inertia_match_energies_from_yourdfpy(
     assert 0.5 * v @ boom.mass_matrix(q) @ v == pytest.approx(kinetic, rel=1e-6)
 
 
-@given(u=unit_cube(4), w=unit_cube(8))
+@given(u=unit_cube(MAX_JOINTS), w=unit_cube(2 * MAX_JOINTS))
 def test_dynamics_algorithms_are_consistent(
     boom: breaker.Boom, u: np.ndarray, w: np.ndarray
 ) -> None:
     q = within_limits(boom, u)
-    v, a = 2 * w[:4] - 1, 2 * w[4:] - 1
+    n = boom.nq
+    v, a = 2 * w[:n] - 1, 2 * w[MAX_JOINTS : MAX_JOINTS + n] - 1
     tau = boom.rnea(q, v, a)
     np.testing.assert_allclose(boom.mass_matrix(q) @ a + boom.nle(q, v), tau, rtol=1e-9, atol=1e-6)
     np.testing.assert_allclose(

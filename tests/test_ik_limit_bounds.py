@@ -14,10 +14,10 @@ import breaker
 from breaker.kinematics.limits.floor_limit import FloorLimit, tool_reach
 from breaker.kinematics.limits.stroke_limit import StrokeLimit
 from breaker.model import Cylinder
-from tests.conftest import unit_cube, within_limits
+from tests.conftest import MAX_JOINTS, unit_cube, within_limits
 
 
-@given(u=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS))
 def test_stroke_gradient_bound_holds(boom: breaker.Boom, u: np.ndarray) -> None:
     limit = StrokeLimit(boom)
     bound = limit.gradient_bound()
@@ -31,11 +31,11 @@ def test_stroke_gradient_bound_holds(boom: breaker.Boom, u: np.ndarray) -> None:
     assert np.abs(jc[rows]).max() <= bound
 
 
-@given(u=unit_cube(4), w=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS), w=unit_cube(MAX_JOINTS))
 def test_stroke_linearization_bound_holds(boom: breaker.Boom, u: np.ndarray, w: np.ndarray) -> None:
     limit = StrokeLimit(boom)
     q = within_limits(boom, u)
-    dq = 0.05 * (2 * w - 1)
+    dq = 0.05 * (2 * w[: boom.nq] - 1)
     rows = [k for k, a in enumerate(boom.actuators) if isinstance(a, Cylinder)]
     exact = boom.strokes(q + dq)[rows]
     linear = (boom.strokes(q) + boom.actuator_jacobian(q) @ dq)[rows]
@@ -47,12 +47,12 @@ def test_stroke_linearization_bound_holds(boom: breaker.Boom, u: np.ndarray, w: 
     assert np.abs(exact - linear).max() <= bound + 1e-12
 
 
-@given(u=unit_cube(4), w=unit_cube(4))
+@given(u=unit_cube(MAX_JOINTS), w=unit_cube(MAX_JOINTS))
 def test_floor_bounds_hold(boom: breaker.Boom, u: np.ndarray, w: np.ndarray) -> None:
     limit = FloorLimit(0.0, reach=tool_reach(boom))
     q = within_limits(boom, u)
     assert np.abs(boom.tool_jacobian(q)[2]).max() <= limit.gradient_bound()  # type: ignore[operator]
-    dq = 0.05 * (2 * w - 1)
+    dq = 0.05 * (2 * w[: boom.nq] - 1)
     exact = boom.tool_position(q + dq)[2]
     linear = boom.tool_position(q)[2] + boom.tool_jacobian(q)[2] @ dq
     bound = limit.linearization_bound(float(np.abs(dq).sum()))

@@ -12,6 +12,7 @@ from breaker.errors import InvalidParameter
 from breaker.kinematics.site_poses import resolve_poses
 from breaker.model import DEFAULT_BOOM, Boom, load_boom
 from breaker.model.site import Site, default_site, load_site
+from breaker.runs.audit import audit
 from breaker.runs.report import REPORT_KEYS, REPORT_TARGETS, build_report, meets
 from breaker.runs.scenario import default_rock, run_target
 
@@ -75,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
     if args.interface is not None:
         return _run_external(args)
     boom, site = boom_and_site(args.boom, args.site)
+    audit(boom, site)  # refuse what `breaker check` refuses (units, DBC, strokes, a grid out of reach)
     plant = None if args.plant is None else load_boom(args.plant)
     if plant is not None and (plant.nq != boom.nq or len(plant.actuators) != len(boom.actuators)):
         raise InvalidParameter("--plant", args.plant, f"a boom with the controller's {boom.nq} joints and actuators")

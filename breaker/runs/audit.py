@@ -24,6 +24,7 @@ from breaker.control.stability import BreakRelease, break_release
 from breaker.errors import BreakerError, ModelError, SiteError
 from breaker.kinematics.closed_form import VERTICAL_PITCH, ClosedFormIK, halton
 from breaker.kinematics.site_poses import resolve_poses
+from breaker.kinematics.workspace import vertical_reach_test
 from breaker.model import Boom, Cylinder
 from breaker.model.actuator import forces_for_torques
 from breaker.model.hydraulics import Hydraulics
@@ -318,6 +319,39 @@ def check_site(site: Site, boom: Boom) -> None:
     resolve_poses(site, boom).check_boom(boom)
 
 
+def check_grid_reach(boom: Boom, site: Site, reach_m: float) -> tuple[int, ...]:
+    """Some cell of the grid can be reached at the rock top with the hammer vertical.
+
+    Args:
+        boom: The boom.
+        site: Its site.
+        reach_m: The tool tip's largest distance from the base over the joint box (m).
+
+    Returns:
+        The reachable cells (a grid partly out of reach is the sequence's to report per target).
+
+    Raises:
+        SiteError: No cell is reachable, naming the nearest cell, its distance and the reach
+            (and a hint at units for a grid thousands of metres away).
+    """
+    test = vertical_reach_test(boom)
+    ok = tuple(n for n in site.cell_numbers() if test(site.cell_target(n, site.rock_top_z_m)))
+    if ok:
+        return ok
+    dist = {n: float(np.linalg.norm(site.cell_target(n, site.rock_top_z_m))) for n in site.cell_numbers()}
+    near = min(dist, key=lambda n: dist[n])
+    hint = " (site lengths are metres: a file in millimetres is 1000 times too large)" if dist[near] > 100.0 * reach_m else ""
+    raise SiteError(
+        "grid.center_m",
+        list(site.grid_center_m),
+        f"no cell of the {site.rows} x {site.columns} grid is reachable at the rock top "
+        f"(z {site.rock_top_z_m:g} m) with the hammer vertical: the nearest, cell {near}, is "
+        f"{dist[near]:.3g} m from the base, the tool reaches at most {reach_m:.3g} m{hint}; "
+        "place the grid within reach",
+        site.path,
+    )
+
+
 def site_break_release(boom: Boom, site: Site) -> tuple[BreakRelease, BreakRelease]:
     """The undamped release by a break at the grid centre on the rock top: of the site's feed
     force, and of the feed plus the hammer's percussive amplitude (a break at a blow's peak)."""
@@ -350,6 +384,7 @@ def audit(boom: Boom, site: Site | None = None) -> Audit:
     if site is not None:
         check_site(site, boom)
         site = resolve_poses(site, boom)  # poses given as tool positions become joint angles
+        check_grid_reach(boom, site, reach)
         margins = check_feed_force(boom, site)
         feed = max((m[1] for m in margins.values()), default=None)
         release = site_break_release(boom, site)
