@@ -42,13 +42,13 @@ def _pressures_for(boom, q, force, a=None):
 
 
 def _random_q(boom, u):
-    return boom.q_lower + (0.1 + 0.8 * np.asarray(u)) * (boom.q_upper - boom.q_lower)
+    return boom.q_lower + (0.1 + 0.8 * np.asarray(u)[: boom.nq]) * (boom.q_upper - boom.q_lower)
 
 
 @pytest.mark.parametrize("name", sorted(BOOMS))
 @settings(max_examples=25, deadline=None)
 @given(
-    u=st.lists(st.floats(0, 1), min_size=4, max_size=4),
+    u=st.lists(st.floats(0, 1), min_size=6, max_size=6),  # cut to the boom's joints
     fz=st.floats(-5e4, 5e4),
     fxy=st.lists(st.floats(-1e4, 1e4), min_size=2, max_size=2),
 )
@@ -67,7 +67,7 @@ def test_recovers_injected_tool_force(name, u, fz, fxy):
 def test_inertial_term(name):
     boom = BOOMS[name]
     q = boom.neutral()
-    a = np.array([0.05, -0.1, 0.08, 0.1])
+    a = np.array([0.05, -0.1, 0.08, 0.1, -0.07, 0.06])[: boom.nq]
     force = np.array([0.0, 0.0, 2e4])
     p1, p2 = _pressures_for(boom, q, force, a)
     s = boom.state(q)

@@ -50,6 +50,10 @@ def _thesis_fk(g: ArmGeometry, q: np.ndarray, phi0: float = 0.0) -> np.ndarray:
 @pytest.mark.parametrize("name", BOOMS)
 def test_geometry_reproduces_pinocchio_through_thesis_equation(name: str) -> None:
     b = boom(name)
+    if b.nq != 4:  # another structure: refused, naming why (the QP IK solves it)
+        with pytest.raises(ModelError, match="closed-form IK needs exactly 4 joints"):
+            ClosedFormIK(b)
+        return
     g = ClosedFormIK(b).geometry
     dh = Xml(name).dh()  # the file's own numbers, read with the standard library
     assert g.offsets == pytest.approx((0.0, 0.0, dh["phi0"]), abs=1e-12)
@@ -91,6 +95,8 @@ def test_geometry_follows_the_urdf_not_constants() -> None:
 @given(u=st.lists(st.floats(0.0, 1.0), min_size=4, max_size=4))
 def test_round_trip_any_pose(name: str, u: list[float]) -> None:
     b = boom(name)
+    if b.nq != 4:  # another structure: refused (test_geometry_reproduces_pinocchio_...)
+        return
     ik = ClosedFormIK(b)
     q = b.q_lower + np.array(u) * (b.q_upper - b.q_lower)
     s = b.state(q)

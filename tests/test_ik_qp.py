@@ -29,6 +29,7 @@ from breaker.kinematics import (
     default_backend_name,
     make_backend,
 )
+from breaker.kinematics.limits.floor_limit import tool_reach
 from breaker.kinematics.stroke_map import StrokeMap
 from breaker.model import Boom, boom_names, default_site
 
@@ -148,14 +149,15 @@ def test_bad_parameters() -> None:
 def test_converges_to_closed_form_on_thesis_cells(name: str) -> None:
     b = boom(name)
     site = default_site(name)
-    cf = ClosedFormIK(b)
+    cf = ClosedFormIK(b) if b.nq == 4 else None  # more joints: the FK and limits are the reference
     ik = QpIK.vertical(b, floor_z=site.floor_z_m)
     for cell in THESIS_CELLS:
         for z in (site.rock_top_z_m, site.travel_z_m):
             target = site.cell_target(cell, z)
             res = ik.solve(target, np.array(site.standby_q), tolerance=1e-6)
             assert res.reached, (cell, res)
-            assert res.q == pytest.approx(cf.solve(target), abs=1e-5)
+            if cf is not None:
+                assert res.q == pytest.approx(cf.solve(target), abs=1e-5)
             assert b.tool_position(res.q) == pytest.approx(target, abs=1e-6)
             assert axis_angle(b, res.q) < VERTICAL_TOLERANCE
             assert_inside(b, res.q, site.floor_z_m)
@@ -176,9 +178,13 @@ def test_unreachable_target_reports_nearest_vertical_pose(name: str) -> None:
     assert axis_angle(b, res.q) < VERTICAL_TOLERANCE  # the closest *vertical* pose
     assert_inside(b, res.q, site.floor_z_m)
     # it is at least as close as the closed form's boundary says is possible
-    with pytest.raises(UnreachableTarget) as info:
-        ClosedFormIK(b).solve(target)
-    assert res.position_error >= (info.value.distance or 0.0) - 1e-6
+    if b.nq == 4:
+        with pytest.raises(UnreachableTarget) as info:
+            ClosedFormIK(b).solve(target)
+        assert res.position_error >= (info.value.distance or 0.0) - 1e-6
+    else:  # no closed form: no closer than the triangle inequality allows
+        reach = tool_reach(b) + float(np.linalg.norm(b.model.jointPlacements[1].translation))
+        assert res.position_error >= np.linalg.norm(target) - reach - 1e-6
     with pytest.raises(UnreachableTarget) as info2:
         ik.solve(target, np.array(site.standby_q), raise_unreachable=True)
     assert info2.value.nearest is not None and info2.value.distance == pytest.approx(

@@ -22,11 +22,11 @@ sym = st.floats(-1.0, 1.0)
 @st.composite
 def scenarios(draw: st.DrawFn) -> dict[str, object]:
     return {
-        "q": draw(st.lists(st.floats(0.1, 0.9), min_size=4, max_size=4)),
-        "v": draw(st.lists(sym, min_size=4, max_size=4)),
-        "p": draw(st.lists(st.floats(0.2e6, 18e6), min_size=10, max_size=10)),  # up to 5 actuators
-        "spool": draw(st.lists(sym, min_size=5, max_size=5)),
-        "spool2": draw(st.lists(sym, min_size=5, max_size=5)),
+        "q": draw(st.lists(st.floats(0.1, 0.9), min_size=6, max_size=6)),  # cut to the joints
+        "v": draw(st.lists(sym, min_size=6, max_size=6)),
+        "p": draw(st.lists(st.floats(0.2e6, 18e6), min_size=14, max_size=14)),  # up to 7 actuators
+        "spool": draw(st.lists(sym, min_size=7, max_size=7)),
+        "spool2": draw(st.lists(sym, min_size=7, max_size=7)),
         "hammer": draw(st.booleans()),
         "force": draw(st.lists(st.floats(-2e4, 2e4), min_size=3, max_size=3)),
         "rock_depth": draw(st.one_of(st.none(), st.floats(0.0005, 0.02))),
@@ -44,7 +44,7 @@ def run(boom: breaker.Boom, sc: dict[str, object], fast: bool) -> tuple[np.ndarr
         rocks = [Rock(float(x), float(y), float(z) - float(sc["rock_depth"]), break_time=1e9)]  # type: ignore[arg-type]
     sim = Simulator(
         boom, SimConfig(ideal_sensors=True, fast_path=fast), rocks=rocks, q0=q, v0=v,
-        initial_pressures=(p[:m], p[5 : 5 + m]),
+        initial_pressures=(p[:m], p[7 : 7 + m]),
     )
     sim.set_tool_force(np.asarray(sc["force"]))
     sim.write(Command(np.asarray(sc["spool"])[:m], hammer_on=bool(sc["hammer"]), enable=True))
@@ -58,8 +58,8 @@ def run(boom: breaker.Boom, sc: dict[str, object], fast: bool) -> tuple[np.ndarr
 
 # found by hypothesis: chambers at 2 bar, the boom falling onto its oil; a step that changed a
 # chamber by its whole volume took the logarithm of a negative number (math domain error)
-_FALLING = {"q": [0.5, 0.109375, 0.25, 0.84375], "v": [0.0] * 4, "p": [2.0e5] * 10, "spool": [0.0] * 5,
-            "spool2": [0.0] * 5, "hammer": False, "force": [0.0, 0.0, 0.0], "rock_depth": None}
+_FALLING = {"q": [0.5, 0.109375, 0.25, 0.84375, 0.5, 0.5], "v": [0.0] * 6, "p": [2.0e5] * 14, "spool": [0.0] * 7,
+            "spool2": [0.0] * 7, "hammer": False, "force": [0.0, 0.0, 0.0], "rock_depth": None}
 
 
 @settings(max_examples=30)

@@ -10,7 +10,7 @@ import pytest
 
 import breaker
 from breaker.cli import main
-from tests.conftest import urdf_file
+from tests.conftest import Xml, urdf_file
 
 GOOD = urdf_file("x88_540r").read_text()
 
@@ -136,7 +136,9 @@ def test_missing_file_is_refused(tmp_path: Path) -> None:
 
 
 def test_good_files_pass(boom_name: str) -> None:
-    assert breaker.Boom.from_urdf(urdf_file(boom_name)).nq == 4
+    boom = breaker.Boom.from_urdf(urdf_file(boom_name))
+    moving = Xml(boom_name).root.findall("joint[@type='revolute']")  # read independently
+    assert boom.nq == len(moving) >= 4
 
 
 def test_check_prints_one_ok_line(capsys: pytest.CaptureFixture[str], boom_name: str) -> None:

@@ -48,7 +48,7 @@ def _vertical_samples(b: Boom, n: int = 200) -> np.ndarray:
             q4 = -math.pi - phi0 - q2 - q3
             if not b.q_lower[3] <= q4 <= b.q_upper[3]:
                 continue
-            q = np.array([0.0, q2, q3, q4])
+            q = np.r_[0.0, q2, q3, q4, np.zeros(b.nq - 4)]  # a side-tilt hangs the hammer at 0
             c = b.strokes(q)
             if np.any(c < b.c_lower) or np.any(c > b.c_upper):
                 continue
@@ -94,13 +94,13 @@ def test_reported_cells_are_true(name: str) -> None:
     Unreachable ones: the QP IK cannot reach them either, from several starts."""
     b = boom(name)
     site = default_site(name)
-    cf = ClosedFormIK(b)
+    cf = ClosedFormIK(b) if b.nq == 4 else None
     qp = QpIK.vertical(b)
     for c in cells(name):
         for z, ok in ((site.rock_top_z_m, c.at_rock_top), (site.travel_z_m, c.at_travel)):
             target = site.cell_target(c.number, z)
             if ok:
-                q = cf.solve(target)
+                q = cf.solve(target) if cf else qp.solve(target, np.array(site.standby_q), tolerance=1e-10).q
                 assert b.tool_position(q) == pytest.approx(target, abs=1e-9)
                 assert -b.tool_axis(q)[2] > math.cos(math.radians(0.1))
                 b.check_joint_limits(q, tol=1e-9)

@@ -13,6 +13,7 @@ import numpy as np
 
 from breaker.errors import InvalidParameter
 from breaker.model import Boom, BoomState
+from breaker.model.task_inverse import task_right_inverse
 
 
 class ForceEstimator:
@@ -74,6 +75,8 @@ class ForceEstimator:
         if self.inertia and a is not None:
             tau = tau - state.mass_matrix @ a
         # the force the environment exerts: tau_actuators + J^T F_ext = G (+ M a)
+        if J_task_inv is None and state.J_task.shape[0] != state.J_task.shape[1]:
+            J_task_inv = task_right_inverse(self.boom, state)  # more joints than the task
         if J_task_inv is not None:
             return np.asarray(-(J_task_inv.T @ tau))
         return np.asarray(-np.linalg.solve(state.J_task.T, tau))

@@ -23,11 +23,14 @@ from breaker.model.site import Site
 def vertical_reach_test(boom: Boom) -> Callable[[np.ndarray], bool]:
     """A function telling whether a tool tip position (m) is reachable with the hammer vertical.
 
-    Closed form for booms of the thesis' structure, else the QP IK from a few seeds.
+    Closed form for booms of the thesis' structure, else the QP IK: points beyond the tool's
+    reach from the first joint (triangle inequality) are out at once; others are solved from
+    the last configuration that reached (a scan's neighbour), then a few fixed seeds.
     """
     try:
         ik = ClosedFormIK(boom)
     except ModelError:
+        from breaker.kinematics.limits.floor_limit import tool_reach
         from breaker.kinematics.qp_ik import QpIK
 
         qp = QpIK.vertical(boom)
@@ -36,9 +39,19 @@ def vertical_reach_test(boom: Boom) -> Callable[[np.ndarray], bool]:
             0.25 * (3 * boom.q_lower + boom.q_upper),
             0.25 * (boom.q_lower + 3 * boom.q_upper),
         ]
+        first = boom.model.jointPlacements[1].translation.copy()
+        reach = tool_reach(boom)
+        last: list[np.ndarray] = []
 
         def by_qp(p: np.ndarray) -> bool:
-            return any(qp.solve(p, s, tolerance=1e-3).reached for s in seeds)
+            if float(np.linalg.norm(p - first)) > reach:
+                return False
+            for s in (*last, *seeds):
+                res = qp.solve(p, s, tolerance=1e-3)
+                if res.reached:
+                    last[:] = [res.q]
+                    return True
+            return False
 
         return by_qp
     return lambda p: ik.is_reachable(p, VERTICAL_PITCH)

@@ -5,14 +5,16 @@ coordinates. A boom of the thesis' structure has four joints and its task Jacobi
 (4 x n) is square. A boom with a fifth joint (a hammer side-tilt, rolling the hammer about an
 axis in the boom plane) has one joint more than the task: ``J_x`` has a null space, and a
 least-norm inverse would lean the hammer sideways to help the slew. The inverse here closes the
-task with the coordinate the sequence holds at zero, the tool's side-tilt: the rotation about the
-boom plane's horizontal radial direction ``t = n x z`` (``n`` the plane normal, the pitch joint's
-axis; ``z`` up), whose rate is ``t . omega``. The augmented Jacobian ``[J_x; t^T J_omega]`` is
-square for five joints; its inverse's first four columns are a right inverse of ``J_x`` whose
-joint rates keep the side-tilt still (and, transposed, the task force that a joint torque
-balances with no side-tilt moment). Booms with four joints get exactly ``J_x^-1`` (the same
-floating-point operations as before); with more than five the augmented system is solved in
-the least-squares, least-norm sense.
+task with the coordinate the sequence holds at zero, the tool's side-tilt ``s = asin(n . a)``:
+the angle of the tool axis ``a`` out of the boom plane (normal ``n``, the pitch joint's axis).
+Joints before the pitch joint (the slew) turn ``n`` and ``a`` together and leave ``s``
+unchanged; the others turn ``a`` at ``omega`` and ``ds/dt cos s = n . (omega x a) =
+(a x n) . omega``: the side-tilt row is ``(a x n)^T J_omega`` over the pitch joint and those after
+it, zero before. The augmented Jacobian ``[J_x; side-tilt row]`` is square for five joints; its
+inverse's first four columns are a right inverse of ``J_x`` whose joint rates keep the side-tilt
+still (and, transposed, the task force that joint torques balance with no side-tilt moment).
+Booms with four joints get exactly ``J_x^-1`` (the same floating-point operations as before);
+with more than five the augmented system is solved in the least-squares, least-norm sense.
 """
 
 from __future__ import annotations
@@ -26,15 +28,20 @@ from breaker.model.boom_state import BoomState
 TASK_DIM = 4
 
 
-def _augmented(boom: Boom, state: BoomState) -> np.ndarray:
-    """``[J_x; t^T J_omega]``: the task Jacobian closed with the side-tilt rate row, (5, n)."""
+def side_tilt_row(boom: Boom, state: BoomState) -> np.ndarray:
+    """The rate of the tool's side-tilt per joint rate, ``(a x n)^T J_omega`` from the pitch
+    joint on, shape (n,) (rad/s per rad/s; ``cos s`` times it at a side-tilt ``s``)."""
     j6 = boom.tool_frame_jacobian(state.q)
-    n = j6[3:, boom._pitch_col]
-    n = n / np.linalg.norm(n)
-    t = np.cross(n, np.array([0.0, 0.0, 1.0]))
-    norm = float(np.linalg.norm(t))
-    t = t / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])  # a vertical plane normal: any
-    return np.vstack([state.J_task, t @ j6[3:]])
+    col = boom._pitch_col
+    n = j6[3:, col] / np.linalg.norm(j6[3:, col])
+    row = np.cross(state.tool_axis, n) @ j6[3:]
+    row[:col] = 0.0
+    return np.asarray(row)
+
+
+def _augmented(boom: Boom, state: BoomState) -> np.ndarray:
+    """``[J_x; side-tilt row]``: the task Jacobian closed with the side-tilt rate, (5, n)."""
+    return np.vstack([state.J_task, side_tilt_row(boom, state)])
 
 
 def task_right_inverse(boom: Boom, state: BoomState) -> np.ndarray:
