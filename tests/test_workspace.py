@@ -33,7 +33,8 @@ def boom(name: str) -> Boom:
 
 def cells(name: str) -> tuple:
     if name not in _CELLS:
-        _CELLS[name] = cell_reachability(boom(name), default_site(name), dz=0.02)
+        # a boom without the closed form scans by the QP IK: a coarser height step
+        _CELLS[name] = cell_reachability(boom(name), default_site(name), dz=0.02 if boom(name).nq == 4 else 0.25)
     return _CELLS[name]
 
 
@@ -60,8 +61,16 @@ def _vertical_samples(b: Boom, n: int = 200) -> np.ndarray:
 @pytest.mark.parametrize("name", BOOMS)
 def test_region_matches_brute_force_sampling(name: str) -> None:
     b = boom(name)
-    ws = vertical_workspace(b, resolution=0.05, azimuth=0.0)
     pts = _vertical_samples(b)
+    if b.nq != 4:  # the QP IK scans: the four heights only, on rows of their own
+        for z in (0.0, 0.3, 0.8, 1.2):
+            band = pts[np.abs(pts[:, 1] - z) < 0.01]
+            rr = vertical_workspace(b, resolution=0.05, azimuth=0.0, z_range=(z, z)).radial_range(z)
+            assert rr is not None and band.size
+            assert rr[0] == pytest.approx(band[:, 0].min(), abs=0.08)
+            assert rr[1] == pytest.approx(band[:, 0].max(), abs=0.08)
+        return
+    ws = vertical_workspace(b, resolution=0.05, azimuth=0.0)
     for z in (0.0, 0.3, 0.8, 1.2):
         band = pts[np.abs(pts[:, 1] - z) < 0.01]
         rr = ws.radial_range(z)
