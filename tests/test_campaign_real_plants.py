@@ -50,3 +50,41 @@ def test_the_base_draw_leaves_every_other_draw_unchanged() -> None:
 def test_real_plants_must_be_names() -> None:
     with pytest.raises(InvalidParameter, match="real_plants"):
         parse_spec({"plant": {"real_plants": [3]}})
+
+
+def test_the_real_plant_physics_is_perturbed_around_the_thesis_plant_only() -> None:
+    """Every real-plant attribute scaled by its drawn factor (within its range); a nominal URDF unchanged."""
+    import xml.etree.ElementTree as ET
+
+    import numpy as np
+
+    from breaker.runs.envelope import Drawer
+    from breaker.runs.perturb import perturb_real_physics
+    from breaker.runs.thesis_experiment import load_plant
+
+    env = load_spec(None)
+    nominal = load_boom("x88_540r").description.xml
+    d0 = Drawer(env, np.random.default_rng(3))
+    assert perturb_real_physics(nominal, d0) == nominal and d0.values == {}
+    xml = load_plant("thesis_boom").description.xml
+    d = Drawer(env, np.random.default_rng(3))
+    out = perturb_real_physics(xml, d)
+    ns = "{https://github.com/breaker-boom/breaker/urdf/1}"
+    before, after = ET.fromstring(xml), ET.fromstring(out)
+    keys = {k.split(".")[1] for k in d.values}
+    assert {"side_flow_gain_scale", "notch_scale", "hose_modulus_scale", "backlash_scale", "command_delay_scale",
+            "counterbalance_crack_scale", "counterbalance_pilot_ratio_scale", "counterbalance_time_constant_scale"} <= keys
+    for column, factor in d.values.items():
+        key, attr, name = column.split(".")[1:]
+        lo, hi = env.range(f"plant.{key}")  # type: ignore[misc]
+        assert lo <= factor <= hi
+        if name == "hydraulics":
+            old = before.find(f"{ns}hydraulics").attrib["command_delay"]  # type: ignore[union-attr]
+            new = after.find(f"{ns}hydraulics").attrib["command_delay"]  # type: ignore[union-attr]
+        else:
+            tag = next(t for t, a, k, _ in __import__("breaker.runs.perturb", fromlist=["_REAL_PHYSICS"])._REAL_PHYSICS
+                       if a == attr and k == f"plant.{key}")
+            old = before.find(f"{ns}actuator[@name='{name}']/{ns}{tag}").attrib[attr]  # type: ignore[union-attr]
+            new = after.find(f"{ns}actuator[@name='{name}']/{ns}{tag}").attrib[attr]  # type: ignore[union-attr]
+        assert float(new) == pytest.approx(float(old) * factor), column
+    read_hydraulics(Boom.from_xml(out).description)  # still a valid plant

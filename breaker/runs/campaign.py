@@ -26,8 +26,8 @@ from breaker.control.sequence import SequenceConfig
 from breaker.model import Boom
 from breaker.model.site import Site
 from breaker.plants.sim import ConvexRock, Rock, SimConfig
-from breaker.runs.envelope import Drawer, Envelope, base_rng, run_rng, shaped_rock
-from breaker.runs.perturb import perturb_urdf
+from breaker.runs.envelope import Drawer, Envelope, base_rng, physics_rng, run_rng, shaped_rock
+from breaker.runs.perturb import perturb_real_physics, perturb_urdf
 from breaker.runs.report import REPORT_KEYS, TARGET_KEYS, build_report, meets
 from breaker.runs.scenario import run_target
 from breaker.signals import SensorSample
@@ -142,7 +142,9 @@ def draw_run(task: RunTask, boom: Boom) -> Drawn:
         pick = min(int(float(base_rng(task.seed, task.index).random()) * len(bases)), len(bases) - 1)
         base = bases[pick]
         d.values["plant.base"] = float(pick)  # 0: the controller's URDF, k: the k-th fitting real plant
-    plant_xml = perturb_urdf(base, d)
+    # the real-plant physics from a stream of its own (other draws unchanged); not table columns,
+    # which are the same for every run: they exist on real-plant bases only (physics_rng redraws them)
+    plant_xml = perturb_urdf(perturb_real_physics(base, Drawer(env, physics_rng(task.seed, task.index))), d)
     nominal = SimConfig()
     offsets = {}
     for port in ("p1", "p2"):

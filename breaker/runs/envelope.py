@@ -42,6 +42,14 @@ SPEC_KEYS: dict[tuple[str, str], tuple[float, float, str]] = {
     ("plant", "friction_scale"): (0.0, math.inf, "factor on each actuator's friction, > 0"),
     ("plant", "bulk_modulus_scale"): (0.0, math.inf, "factor on the oil's bulk modulus, > 0"),
     ("plant", "supply_pressure_offset_pa"): (-1.0e7, 1.0e7, "added to the supply pressure (Pa)"),
+    ("plant", "side_flow_gain_scale"): (0.0, math.inf, "factor on a real plant's per-direction valve flow gains, > 0"),
+    ("plant", "notch_scale"): (0.0, math.inf, "factor on a real plant's metering notches, >= 0"),
+    ("plant", "hose_modulus_scale"): (0.0, math.inf, "factor on a real plant's hose wall modulus, > 0"),
+    ("plant", "backlash_scale"): (0.0, math.inf, "factor on a real plant's gear backlash, >= 0"),
+    ("plant", "command_delay_scale"): (0.0, math.inf, "factor on a real plant's command delay, >= 0"),
+    ("plant", "counterbalance_crack_scale"): (0.0, math.inf, "factor on a real plant's counterbalance crack pressures, > 0"),
+    ("plant", "counterbalance_pilot_ratio_scale"): (0.0, math.inf, "factor on a real plant's counterbalance pilot ratios, > 0"),
+    ("plant", "counterbalance_time_constant_scale"): (0.0, math.inf, "factor on a real plant's counterbalance pilot lags, > 0"),
     ("sensors", "pressure_offset_pa"): (-1.0e7, 1.0e7, "fixed offset of each pressure sensor (Pa)"),
     ("sensors", "pressure_noise_pa"): (0.0, 1.0e7, "standard deviation of the pressure noise (Pa), >= 0"),
     ("sensors", "encoder_resolution_rad"): (0.0, 0.1, "joint encoder resolution (rad per count), >= 0"),
@@ -60,6 +68,8 @@ SPEC_KEYS: dict[tuple[str, str], tuple[float, float, str]] = {
 #: Keys whose drawn values must be strictly above their lowest allowed value.
 _STRICT = {
     "link_mass_scale", "hammer_mass_scale", "flow_gain_scale", "friction_scale", "bulk_modulus_scale",
+    "side_flow_gain_scale", "hose_modulus_scale", "counterbalance_crack_scale", "counterbalance_pilot_ratio_scale",
+    "counterbalance_time_constant_scale",
     "radius_pitch", "break_time_s", "stiffness_n_m", "min_feed_force_scale", "aspect",
 }
 #: The rock shapes of ``[rock] shape``: the flat disc without sides, or a convex polyhedron.
@@ -195,6 +205,11 @@ def run_rng(seed: int, index: int) -> np.random.Generator:
 def base_rng(seed: int, index: int) -> np.random.Generator:
     """The separate generator of run ``index``'s base plant (``plant.real_plants``)."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 1]))
+
+
+def physics_rng(seed: int, index: int) -> np.random.Generator:
+    """The separate generator of run ``index``'s real-plant physics (:func:`~breaker.runs.perturb.perturb_real_physics`)."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 3]))
 
 
 def shape_rng(seed: int, index: int) -> np.random.Generator:

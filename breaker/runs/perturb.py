@@ -15,6 +15,10 @@ like any other boom:
 * ``<breaker:hydraulics>``: ``bulk_modulus`` times ``plant.bulk_modulus_scale``,
   ``supply_pressure`` plus ``plant.supply_pressure_offset_pa`` (kept between the tank pressure
   and the relief setting).
+
+:func:`perturb_real_physics` moves, from a stream of its own, the physics only real-boom plants
+(``urdf/plants/``) carry, where the element is present: per-direction flow gains, metering
+notches, hoses' wall modulus, gear backlash, the command delay and counterbalance valves.
 """
 
 from __future__ import annotations
@@ -123,3 +127,59 @@ def perturb_urdf(xml: str, drawer: Drawer) -> str:
         _set(hyd, "supply_pressure", min(max(_f(hyd, "supply_pressure") + d, lo), hi))
     root.attrib["name"] = root.attrib.get("name", "boom")
     return ET.tostring(root, encoding="unicode")
+
+
+#: (element, attribute, spec key, lowest value kept) of the real-boom physics, per actuator.
+_REAL_PHYSICS = (
+    ("valve", "flow_gain_extend", "plant.side_flow_gain_scale", 1e-3),
+    ("valve", "flow_gain_retract", "plant.side_flow_gain_scale", 1e-3),
+    ("valve", "notch_extend", "plant.notch_scale", 0.0),
+    ("valve", "notch_retract", "plant.notch_scale", 0.0),
+    ("hose", "bulk_modulus", "plant.hose_modulus_scale", 1.0e6),
+    ("backlash", "angle", "plant.backlash_scale", 0.0),
+    ("counterbalance", "crack_pressure", "plant.counterbalance_crack_scale", 1.0e5),
+    ("counterbalance", "pilot_ratio", "plant.counterbalance_pilot_ratio_scale", 0.1),
+    ("counterbalance", "time_constant", "plant.counterbalance_time_constant_scale", 1e-3),
+)
+
+
+def perturb_real_physics(xml: str, drawer: Drawer) -> str:
+    """The URDF text with the real-boom physics present in it scaled by their spec keys.
+
+    One draw per attribute present (``plant.side_flow_gain_scale`` per valve and direction,
+    ``plant.notch_scale`` per notch, kept below ``1 - overlap``, ``plant.hose_modulus_scale``,
+    ``plant.backlash_scale``, the three ``plant.counterbalance_*_scale``, and
+    ``plant.command_delay_scale`` on ``<breaker:hydraulics command_delay>``); a URDF without
+    them (a controller's nominal model) comes back unchanged and draws nothing.
+
+    Raises:
+        ModelError: The URDF declares no ``breaker:`` namespace.
+    """
+    ns = _ns(xml)
+    ET.register_namespace("breaker", ns)
+    root = ET.fromstring(xml)
+    changed = False
+    for act in root.findall(f"{{{ns}}}actuator"):
+        name = act.attrib.get("name", "?")
+        valve = act.find(f"{{{ns}}}valve")
+        if valve is not None and "flow_gain" in valve.attrib:
+            both = valve.attrib.pop("flow_gain")
+            for direction in ("extend", "retract"):
+                valve.attrib.setdefault(f"flow_gain_{direction}", both)
+        for tag, attr, key, floor in _REAL_PHYSICS:
+            el = act.find(f"{{{ns}}}{tag}")
+            if el is None or attr not in el.attrib:
+                continue
+            value = max(_f(el, attr) * drawer.draw(key, f"{key}.{attr}.{name}", 1.0), floor)
+            if tag == "valve" and attr.startswith("notch_"):
+                side = attr.removeprefix("notch_")
+                overlap = float(el.attrib.get(f"overlap_{side}", el.attrib.get("overlap", "0")))
+                value = min(value, 0.99 * (1.0 - overlap))
+            _set(el, attr, value)
+            changed = True
+    hyd = root.find(f"{{{ns}}}hydraulics")
+    if hyd is not None and "command_delay" in hyd.attrib:
+        key = "plant.command_delay_scale"
+        _set(hyd, "command_delay", _f(hyd, "command_delay") * drawer.draw(key, f"{key}.command_delay.hydraulics", 1.0))
+        changed = True
+    return ET.tostring(root, encoding="unicode") if changed else xml

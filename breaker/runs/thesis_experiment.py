@@ -18,13 +18,13 @@ of the *plant* boom; the controller knows only the *model* boom.
 
 What the figures need, found by experiment on ``urdf/plants/thesis_boom.urdf`` (its comments
 give each value's reasoning): the 17 cm error and feedforward being no better than P need the
-real slew valve to pass 1.4-1.85 times the model's flow (P lag ``v / (g K)`` and feedforward lead
-``(g - 1) v / (g K)`` are equal at an effective gain ``g = 2``); the 3 cm static error on Y
-needs 0.006-0.014 of slew travel of uncompensated overlap per side; the lag on positive
-openings a short notch and the smaller gain on that side. The approach overshoot (the tool
-below its reference) comes from feedforward over-driving the overrunning lowering sections
-(lift retract, tilt extend), whose meter-out edges see the load pressure while the model rates
-them at 35 bar; with P alone the tool always lags above its reference (under 1 cm below it).
+real slew valve to pass 1.3-1.4 times the model's flow (P lag ``v / (g K)`` against the
+feedforward lead ``(g - 1) v / (g K)``, with the negative side's relay adding to the lead); the
+3 cm static error on Y at target 35 the positive side's 0.006 of travel of uncompensated
+overlap; the lag on positive openings that and a short notch. The tool below its reference in
+the approach comes from feedforward over-driving the overrunning lowering sections (lift
+retract, tilt extend), whose meter-out edges see the load pressure while the model rates them
+at 35 bar; with P alone the tool lags above it going down and below it coming up.
 Tried and not needed for these figures: the 30 ms command delay and the hose compliance (each
 changes the table by millimetres; the hose is kept for the measured 9 rad/s), slew backlash
 (0 or 3 mrad: the same table), a lift lowering gain of 1.6 to 2.0 alone (overshoot 6.5 to 7 cm
@@ -35,14 +35,22 @@ hunting), counterbalance valves on the lift and tilt (under 1 mm: the meter-in s
 compliance is invisible here: the thesis computed its Cartesian error from the joint encoders
 (sec. 4), as this does from the true joints.
 
-The slew's hunting and its static error are two readings of one plot: at rest the valve is
-either shut (the overlap wider than compensated: a fixed-point static error, no oscillation:
-``thesis_boom``) or opened by the compensation at every zero crossing of the error (narrower
-than compensated: a relay, the slew hunts, and the error's swing is what the thesis would read
-as its static error: ``thesis_boom_hunting``, whose lag on positive openings comes from a longer
-notch instead). ``slew_rest_reversals_per_s`` and ``rest_peak_error_y_m`` tell them apart. With
-P alone no plant tried puts the tool more than 1 cm below its reference in the approach: the
-thesis' 10 cm figure comes after its feedforward runs in its text, and feedforward reproduces it.
+What oscillates, and the approach overshoot, decided from the thesis' text (issue 19): the
+slew valve's signal "oscillating around zero" (Fig. 4.6) is one that feedforward "did smoothen
+... while the static accuracy remained practically the same"; feedforward acts only while the
+reference moves, so the oscillation is one during the slew's moves, and the static error at
+rest a shut valve. ``thesis_boom`` has both: its positive overlap is wider than compensated
+(lag on positive openings, a rest at the dead zone's edge: 3 cm on Y at target 35), its negative
+one narrower (a relay: negative moves track well, and where the reference is slow the slew runs
+ahead and the demand flips across zero; the last kick leaves it in the positive dead zone, shut).
+A signal crossing zero at rest needs the error to cross zero; a 3 cm static error is 100 counts
+of a 16-bit slew encoder at 3 m, so quantisation or noise cannot flip it there: a valve that
+hunts at rest (both overlaps narrower than compensated, the second reading of last session) has
+no static error but its swing, and feedforward cannot smooth it. The 10 cm "overshoot" on Z
+"during the approach movement" is the Z trace of the Cartesian error plots over the vertical
+movement, the tool below its reference (the thesis' margin above the grid): with P the tool
+lags below the rising reference of the return (10-11 cm here), with feedforward it runs ahead
+of the falling one (10 cm); ``approach_lead_m`` keeps the approach alone (under 1 cm with P).
 """
 
 from __future__ import annotations
@@ -267,13 +275,19 @@ def figures(run: ThesisRun, model: Boom) -> dict[str, float]:
     * ``max_cartesian_error_m``: max of ``|x0 - x|`` over the run (thesis' Delta C),
     * ``static_error_y_m``: ``|y0 - y|`` at the end of the rest above the target,
     * ``static_error_m``: ``|x0 - x|`` there,
-    * ``approach_overshoot_m``: how far the tool tip runs below its reference, from the
-      approach's start to the end of the rest after it (0 if never): the thesis reads it as
-      the margin to keep between the commanded height and the grid (sec. 4.2),
+    * ``approach_overshoot_m``: how far the tool tip runs below its reference on Z (0 if never)
+      over the vertical movement (approach, rest, return): the Z trace of the thesis' Cartesian
+      error plots there, which it reads as the margin to keep between the commanded height and
+      the grid (sec. 4.2); with P the tool lags below the rising reference of the return, with
+      feedforward it runs ahead of the falling one,
+    * ``approach_lead_m``: the same over the approach and the rest after it only,
     * ``slew_lag_positive_rad``, ``slew_lag_negative_rad``: the slew's largest tracking error
       while its reference moves positive, resp. negative (thesis: lag on positive openings),
     * ``slew_valve_reversals_per_s``: sign changes of the slew valve command (outside its
       overlap) per second over the run: its oscillation around zero,
+    * ``slew_moving_reversals_per_s``: sign changes of the slew valve command (the deadband
+      compensation jumps across zero with it) per second of the two slew moves (travel, back):
+      the thesis' "oscillating around zero", which feedforward smoothed (so while moving),
     * ``slew_rest_reversals_per_s``: the same over the four rests only (each after its first
       :data:`SETTLE_S`): hunting with the reference still,
     * ``rest_peak_error_y_m``: the largest ``|y0 - y|`` over the rest above the target after
@@ -290,8 +304,12 @@ def figures(run: ThesisRun, model: Boom) -> dict[str, float]:
     out["static_error_m"] = float(np.linalg.norm(e[k]))
     a0, _ = _window(run, "approach")
     _, a1 = _window(run, "rest down")
+    _, r1 = _window(run, "return")
+    below = run.x0[:, 2] - run.x[:, 2]
     sel = (t >= a0) & (t < a1)
-    out["approach_overshoot_m"] = float(max(0.0, np.max(run.x0[sel, 2] - run.x[sel, 2])))
+    out["approach_lead_m"] = float(max(0.0, np.max(below[sel])))
+    sel = (t >= a0) & (t < r1)
+    out["approach_overshoot_m"] = float(max(0.0, np.max(below[sel])))
     slew = 0
     dq_ref = np.gradient(run.q_ref[:, slew], t)
     err = np.abs(run.q_ref[:, slew] - run.q[:, slew])
@@ -304,6 +322,14 @@ def figures(run: ThesisRun, model: Boom) -> dict[str, float]:
     side = np.where(u > valve.overlap_extend, 1, np.where(u < -valve.overlap_retract, -1, 0))
     s = side[side != 0]
     out["slew_valve_reversals_per_s"] = float(np.count_nonzero(np.diff(s) != 0)) / float(t[-1] - t[0] + 1e-9)
+    flips, moving_s = 0, 0.0
+    for name in ("travel", "back"):
+        m0, m1 = _window(run, name)
+        sgn = np.sign(u[(t >= m0) & (t < m1)])
+        sgn = sgn[sgn != 0]
+        flips += int(np.count_nonzero(np.diff(sgn) != 0))
+        moving_s += m1 - m0
+    out["slew_moving_reversals_per_s"] = flips / moving_s
     reversals, still = 0, 0.0
     for name in ("rest above", "rest down", "rest up", "rest standby"):
         r0, r1 = _window(run, name)
@@ -322,7 +348,7 @@ def format_table(runs: list[ThesisRun]) -> str:
     """The simulated figures beside the thesis', one row per run."""
     head = (
         f"{'target':>6} {'ff':>3} {'plant':<19} {'max err m':>9} {'(thesis)':>8} {'static Y m':>10} {'(thesis)':>8} "
-        f"{'oversh m':>8} {'(thesis)':>8} {'lag+ rad':>8} {'lag- rad':>8} {'slew rev/s':>10} {'at rest':>7} "
+        f"{'oversh m':>8} {'(thesis)':>8} {'lag+ rad':>8} {'lag- rad':>8} {'moving rev/s':>12} {'at rest':>7} "
         f"{'rest pk Y m':>11} {'slew rms':>8}"
     )
     th = THESIS_FIGURES
@@ -333,7 +359,7 @@ def format_table(runs: list[ThesisRun]) -> str:
             f"{r.target:>6} {'on' if r.feedforward else 'off':>3} {r.plant:<19} {f['max_cartesian_error_m']:9.3f} "
             f"{th['max_cartesian_error_m']:8.2f} {f['static_error_y_m']:10.3f} {th['static_error_y_m']:8.2f} "
             f"{f['approach_overshoot_m']:8.3f} {th['approach_overshoot_m']:8.2f} {f['slew_lag_positive_rad']:8.3f} "
-            f"{f['slew_lag_negative_rad']:8.3f} {f['slew_valve_reversals_per_s']:10.2f} {f['slew_rest_reversals_per_s']:7.2f} "
+            f"{f['slew_lag_negative_rad']:8.3f} {f['slew_moving_reversals_per_s']:12.2f} {f['slew_rest_reversals_per_s']:7.2f} "
             f"{f['rest_peak_error_y_m']:11.3f} {f['slew_valve_rms']:8.3f}"
         )
     return "\n".join(lines)

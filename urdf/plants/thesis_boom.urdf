@@ -7,9 +7,11 @@
   this file; campaigns judge controllers on it.
 
   Figures it reproduces with the thesis protocol (Table 4.1 gains unscaled, no pressure feedback):
-  max Cartesian error about 17 cm, static error on Y about 3 cm, approach overshoot (tool below
-  its reference, with velocity feedforward) about 10 cm, lag on positive slew openings, and
-  feedforward no better than P. See urdf/README.md, "Plants".
+  max Cartesian error about 17 cm, static error on Y about 3 cm at target 35, the tool up to
+  about 10 cm below its reference on Z in the approach and return (P: lagging on the way up;
+  with feedforward: ahead on the way down), lag on positive slew openings, the slew valve's
+  signal oscillating around zero during negative slew moves (fewer reversals with feedforward),
+  no hunting at rest, and feedforward no better than P. See urdf/README.md, "Plants".
 
   Original header of x88_540r.urdf:
   Reference pedestal rock breaker boom of the class studied by Hulttinen (2017), "X88-540R".
@@ -129,23 +131,37 @@
     <breaker:motor displacement="1.6e-4" gear_ratio="100"/>
     <!-- hydraulics of this actuator (README.md, "Hydraulics"); friction in N m and rad/s of the motor shaft -->
     <!-- The slew valve: the thesis blames the slew for most of the error (sec. 4.2): "lag on
-         positive openings", negative openings that "track well during motion but end with notable
-         steady-state error at rest", "most of the poor performance can likely be attributed to
-         poorly identified and thus uncompensated deadband of the positive opening". So:
-         overlap_extend 0.226 against the model's 0.22 (0.006 of travel uncompensated: a
-         dead zone of about 0.014 rad of slew, 3 cm on Y at the 2 m radius of target 35);
-         overlap_retract 0.194 against 0.18 (static error after negative openings, 2 cm at
-         target 11); a short metering notch on the positive side (notch_extend 0.02: the flow
-         near the overlap grows quadratically, the lag grows at small openings); flow gains 1.4
-         and 1.85 over the model's nominal flow: the identified flow model did not match the
-         real valve (sec. 4, Fig. 4.3), and with Table 4.1's low slew gain (0.5 1/s) the real
-         slew tracked far better than the model's valve allows (the 17 cm maximum error needs
-         an effective loop gain about 2.3 to 3 times the nominal). With gains that high,
-         feedforward from the model's flow overdrives the slew: it makes the error no smaller
-         (thesis: "slightly negative effect"). -->
+         positive openings", negative openings that "track position well during motion, but end
+         up with notable steady-state error at rest", the valve's control signal "oscillating
+         around zero" (Fig. 4.6, target 35), which feedforward "did smoothen ... while the
+         static accuracy remained practically the same"; "most of the poor performance can
+         likely be attributed to poorly identified and thus uncompensated deadband of the
+         positive opening". Feedforward acts only while the reference moves, so the oscillation
+         it smoothed is one during motion, and the static error at rest (untouched by it) is a
+         shut valve: the two coexist when the sides differ. So:
+         overlap_extend 0.226 against the model's 0.22: 0.006 of travel uncompensated, a dead
+         zone of e = (0.006 / 0.78) Q_n / (D K N) = 0.0101 rad of slew (K = 0.5 1/s, D = 1.6e-4 /
+         2 pi m^3/rad, N = 100): positive openings lag, and the slew comes to rest at its edge
+         (3 cm on Y at target 35, whose last move is positive);
+         overlap_retract 0.172 against 0.18: the negative side overcompensated by 0.008, so any
+         negative demand opens the real valve (a relay of that height): negative moves track
+         well, and where the reference is slow the slew runs ahead, the demand flips to the
+         positive side (shut) and back: the signal oscillates around zero during the move; the
+         last kick leaves the slew inside the positive dead zone (static error after negative
+         openings, no hunting at rest: the valve stays shut there). Feedforward keeps the demand
+         one-signed for most of a move (fewer reversals);
+         a short metering notch on the positive side (notch_extend 0.02: the flow near the
+         overlap grows quadratically, the lag grows at small openings); flow gains 1.4 and 1.3
+         over the model's nominal flow: the identified flow model did not match the real valve
+         (sec. 4, Fig. 4.3), and with Table 4.1's low slew gain (0.5 1/s) the real slew tracked
+         far better than the model's valve allows (the 17 cm maximum error needs an effective
+         loop gain above the nominal). With these gains feedforward from the model's flow
+         overdrives the slew on negative moves (with the relay): it makes the error no smaller
+         (thesis: "slightly negative effect"). Rejected reading (issue 19): both overlaps
+         narrower than compensated hunts at rest, which feedforward cannot smooth. -->
     <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.226"
-                   overlap_retract="0.194" bandwidth="40" damping="0.8"
-                   flow_gain_extend="1.4" flow_gain_retract="1.85" notch_extend="0.02"/>
+                   overlap_retract="0.172" bandwidth="40" damping="0.8"
+                   flow_gain_extend="1.4" flow_gain_retract="1.3" notch_extend="0.02"/>
     <!-- Port volume: 1.5 l of motor, valve block and steel pipe at the oil's modulus; the rest of
          the nominal 4.5 l is the hose through the slew ring (below). -->
     <breaker:chambers dead_volume="1.5e-3" leakage="1e-13"/>
