@@ -59,7 +59,7 @@ def test_the_real_plant_physics_is_perturbed_around_the_thesis_plant_only() -> N
     import numpy as np
 
     from breaker.runs.envelope import Drawer
-    from breaker.runs.perturb import perturb_real_physics
+    from breaker.runs.perturb import _REAL_PHYSICS, perturb_real_physics
     from breaker.runs.thesis_experiment import load_plant
 
     env = load_spec(None)
@@ -82,8 +82,7 @@ def test_the_real_plant_physics_is_perturbed_around_the_thesis_plant_only() -> N
             old = before.find(f"{ns}hydraulics").attrib["command_delay"]  # type: ignore[union-attr]
             new = after.find(f"{ns}hydraulics").attrib["command_delay"]  # type: ignore[union-attr]
         else:
-            tag = next(t for t, a, k, _ in __import__("breaker.runs.perturb", fromlist=["_REAL_PHYSICS"])._REAL_PHYSICS
-                       if a == attr and k == f"plant.{key}")
+            tag = next(t for t, a, k, _ in _REAL_PHYSICS if a == attr and k == f"plant.{key}")
             old = before.find(f"{ns}actuator[@name='{name}']/{ns}{tag}").attrib[attr]  # type: ignore[union-attr]
             new = after.find(f"{ns}actuator[@name='{name}']/{ns}{tag}").attrib[attr]  # type: ignore[union-attr]
         assert float(new) == pytest.approx(float(old) * factor), column
