@@ -88,3 +88,7 @@ class Tracker:
                 out.append(replace(tr, misses=tr.misses + 1))
         self.tracks = tuple(out)
         return self.tracks
+
+    def drop(self, track_id: int) -> None:
+        """Forget a track (its rock was broken: what lies there now is new rocks, new tracks)."""
+        self.tracks = tuple(tr for tr in self.tracks if tr.id != track_id)

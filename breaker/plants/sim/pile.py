@@ -3,8 +3,8 @@
 :func:`random_pile` draws a count of rocks, each with a size (its base radius as a fraction of the
 site's cell opening: some small enough to fall through, most not), a height, an aspect and a yaw,
 placed at random on the grid. A rock placed where another lies is lifted to rest on it: by the
-least height that puts none of its vertices inside a rock already placed (a simple stacking; it
-may rest on one vertex). :class:`PileRock` keeps, with each rock, the truth perception is judged
+least height that puts none of its vertices inside a rock already placed and none of theirs inside
+it (a simple stacking; it may rest on one vertex). :class:`PileRock` keeps, with each rock, the truth perception is judged
 against: whether it passes the grid.
 
 A rock *passes* when the second largest of its three extents (the footprint's length and width
@@ -120,6 +120,10 @@ def _lift(rock: ConvexRock, others: list[ConvexRock]) -> tuple[float, int | None
         t = other.ray_cast(start, down)
         surface = other.top_z + 1.0 - t  # the other rock's top surface over each vertex
         need = np.where(np.isfinite(t), surface - v[:, 2], 0.0).max()
+        w = other.vertices  # and no vertex of the other inside it (a corner under its face)
+        below = rock.base_z - 1.0
+        t_up = rock.ray_cast(np.column_stack([w[:, :2], np.full(len(w), below)]), np.tile([0.0, 0.0, 1.0], (len(w), 1)))
+        need = max(float(need), float(np.where(np.isfinite(t_up), w[:, 2] - (below + t_up), 0.0).max()))
         if need > best:
             best, on = float(need), k
     if on is not None:  # the lift may push it into another: repeat on the shifted rock
@@ -127,3 +131,102 @@ def _lift(rock: ConvexRock, others: list[ConvexRock]) -> tuple[float, int | None
         more, _ = _lift(shifted, [o for i, o in enumerate(others) if i != on]) if len(others) > 1 else (0.0, None)
         best += more
     return best, on
+
+
+def split_rock(
+    rock: ConvexRock, rng: np.random.Generator, pieces: int = 2, spread_m: tuple[float, float] = (0.05, 0.15),
+) -> tuple[ConvexRock, ...]:
+    """A broken rock's fragments: the rock cut ``pieces - 1`` times by planes of random direction.
+
+    Each cut goes near the centre of the biggest piece so far (by its second largest extent, what
+    decides whether it passes the grid) with a normal drawn uniformly on the sphere; a cut that
+    leaves a sliver under 1 cm thick is skipped. The two sides of a cut move apart along its
+    normal's horizontal part by a gap drawn from ``spread_m`` (m). The fragments keep the rock's
+    contact properties; they float or overlap until :func:`settle` drops them.
+
+    Args:
+        rock: The rock.
+        rng: The generator.
+        pieces: Fragments wanted (>= 1).
+        spread_m: Range of the gap opened by each cut (m).
+
+    Raises:
+        InvalidParameter: ``pieces`` below 1.
+    """
+    if isinstance(pieces, bool) or not isinstance(pieces, int) or pieces < 1:
+        raise InvalidParameter("split_rock.pieces", pieces, "an integer >= 1")
+    parts = [rock.vertices]
+    for _ in range(pieces - 1):
+        parts.sort(key=lambda v: -sorted(extents(v))[1])
+        v = parts[0]
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        c = v.mean(axis=0) + n * float(rng.normal(0.0, 0.1 * float(np.ptp(v @ n))))
+        halves = _cut(v, n, float(n @ c))
+        if halves is None:
+            continue
+        h = np.array([n[0], n[1], 0.0])
+        h = h / np.linalg.norm(h) if np.linalg.norm(h) > 1e-3 else np.array([1.0, 0.0, 0.0])
+        gap = 0.5 * float(rng.uniform(*spread_m)) * h
+        parts = [halves[0] - gap, halves[1] + gap, *parts[1:]]
+    out = []
+    for v in parts:
+        try:
+            out.append(lying(ConvexRock.from_points(v, **_props(rock))))
+        except InvalidParameter:
+            continue  # a degenerate fragment: dust
+    return tuple(out)
+
+
+def lying(rock: ConvexRock) -> ConvexRock:
+    """The rock turned about its centroid to lie on its largest face (a fragment that toppled)."""
+    v = rock.vertices
+    areas = [
+        0.5 * float(np.linalg.norm(sum(np.cross(v[f[k]] - v[f[0]], v[f[k + 1]] - v[f[0]]) for k in range(1, len(f) - 1))))
+        for f in rock.faces
+    ]
+    n = rock.normals[int(np.argmax(areas))]
+    down = np.array([0.0, 0.0, -1.0])
+    axis = np.cross(n, down)
+    s, c = float(np.linalg.norm(axis)), float(n @ down)
+    if s < 1e-9:
+        rot = np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    else:
+        k = axis / s
+        kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        rot = np.eye(3) + s * kx + (1.0 - c) * (kx @ kx)  # Rodrigues: n -> down
+    centre = v.mean(axis=0)
+    return ConvexRock.from_points((v - centre) @ rot.T + centre, **_props(rock))
+
+
+def _cut(v: np.ndarray, n: np.ndarray, b: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """A convex point set's two halves by the plane ``n @ x = b`` (hulls of each side's points and
+    of the crossings of all point pairs: equal to the exact clip for a convex set), or None."""
+    s = v @ n - b
+    lo, hi = v[s < 0.0], v[s > 0.0]
+    if len(lo) < 3 or len(hi) < 3 or -s.min() < 0.01 or s.max() < 0.01:
+        return None
+    i, j = np.nonzero((s[:, None] < 0.0) & (s[None, :] > 0.0))
+    t = s[i] / (s[i] - s[j])
+    cross = v[i] + t[:, None] * (v[j] - v[i])
+    return np.vstack([lo, cross]), np.vstack([hi, cross])
+
+
+def settle(rocks: list[ConvexRock], grid_z: float) -> list[ConvexRock]:
+    """Rocks dropped onto the grid top (z = ``grid_z``, m) and onto each other, lowest first."""
+    out: list[ConvexRock] = []
+    for r in sorted(rocks, key=lambda r: r.base_z):
+        down = ConvexRock.from_points(r.vertices - np.array([0.0, 0.0, r.base_z - grid_z]), **_props(r))
+        lift, _ = _lift(down, out)
+        out.append(down if lift <= 0.0 else ConvexRock.from_points(down.vertices + np.array([0.0, 0.0, lift]), **_props(r)))
+    return out
+
+
+def shifted(rock: ConvexRock, dx: float, dy: float) -> ConvexRock:
+    """The rock moved horizontally by (dx, dy) (m): a rock that slid."""
+    return ConvexRock.from_points(rock.vertices + np.array([dx, dy, 0.0]), **_props(rock))
+
+
+def _props(rock: ConvexRock) -> dict[str, object]:
+    return {k: getattr(rock, k) for k in ("stiffness", "damping", "friction", "friction_stiffness",
+                                          "friction_damping", "break_time", "min_feed_force")}

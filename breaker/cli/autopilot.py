@@ -1,0 +1,54 @@
+"""``breaker autopilot [--boom B] [--site FILE] [--pile SEED] [--report FILE]``.
+
+Draws a rock pile from a seed on the site's grid and clears it with the autopilot
+(:mod:`breaker.runs.autopilot`): scan with the site's simulated depth sensor, choose, break,
+scan again, until the grid is clear or nothing left can be broken. Prints one line per tracked
+rock and the session's figures; ``--report`` writes them, with every event, as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from breaker.cli.perceive import _count
+from breaker.cli.run import boom_and_site
+from breaker.model import DEFAULT_BOOM
+from breaker.plants.sim.depth_sensor import DepthSensor
+from breaker.plants.sim.pile import random_pile
+from breaker.runs.autopilot import AutopilotConfig, run_autopilot, session_report
+
+NAME = "autopilot"
+HELP = "clear a seeded rock pile: scan, choose, break, re-scan (simulated depth sensor and boom)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``breaker autopilot``."""
+    parser.add_argument("--boom", default=DEFAULT_BOOM, help="shipped boom name or URDF path (default: %(default)s)")
+    parser.add_argument("--site", metavar="FILE", help="site TOML; the shipped site of the boom by default")
+    parser.add_argument("--pile", type=_count, default=0, metavar="SEED", help="seed of the rock pile (default: %(default)s)")
+    parser.add_argument("--report", metavar="FILE", help="write the per-rock report and the events as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Clear the pile and print what happened."""
+    boom, site = boom_and_site(args.boom, args.site)
+    pile = random_pile(site, args.pile)
+    cfg = AutopilotConfig()
+    result = run_autopilot(boom, site, [p.rock for p in pile], DepthSensor(site, seed=args.pile), seed=args.pile, config=cfg)
+    report = session_report(result)
+    report.update({"boom": boom.name, "site": site.name, "pile": args.pile})
+    s = report["summary"]
+    print(f"{boom.name} on {site.name}, pile {args.pile}: {s['stop_reason']}; {s['broken']} broken in "
+          f"{s['motions']} attempts, {s['time_s']:.0f} s simulated ({s['rocks_per_hour']:.0f} rocks/h); too big "
+          f"{s['initial_too_big']} at the start, {s['left_too_big']} left; blank firing {s['blank_firing_s']:.2f} s; "
+          f"{s['unusable_scans']} of {s['scans']} scans unusable")
+    for r in report["rocks"]:
+        what = r["reason"] or (f"{r['outcome']} after {r['attempts']} attempt(s)" if r["attempts"] else "")
+        at = "" if r["chosen_point_m"] is None else f" at {r['chosen_point_m']}"
+        size = " x ".join(f"{v:.2f}" for v in r["extents_m"])
+        print(f"  rock {r['track']} (seen {r['detected_s']:.1f} s, {size} m){at}: {what}")
+    if args.report:
+        Path(args.report).write_text(json.dumps(report, indent=1))
+    return 0

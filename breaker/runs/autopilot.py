@@ -1,0 +1,450 @@
+"""The autopilot: scan -> choose -> break -> re-scan, until the grid is clear or nothing left is reachable.
+
+Each round the site's depth sensor scans the grid with the boom at standby, perception reads the
+scan (:func:`~breaker.perception.perceive`) and the tracker keeps the rocks' identities over
+scans. Among the rocks too big to pass the grid, the autopilot chooses the highest one it can
+break (a breaking point on a flat enough face, inside the boom's reach, attempts left) and serves
+it with the rock-breaking sequence, closed loop on the simulator with the whole pile in it: the
+breaking point is the sequence's target (a one-cell site centred on it, its expected rock top at
+the point, :func:`point_site`). Then it scans again: a rock that broke is gone or lies there as
+fragments, a rock the tool slid off has slid; each is detected afresh, never hammered blind on
+an old detection.
+
+Nothing moves on a scan perception refuses (a sensor dropout, :class:`~breaker.errors.PerceptionError`):
+the autopilot scans again, up to ``scan_retries`` times, then stops. A scan with nothing too big
+ends the work ("grid clear").
+
+The simulated world (:class:`PileWorld`) is the plant's side: the pile's true rocks, what a
+break leaves (fragments, :func:`~breaker.plants.sim.pile.split_rock`; those that pass the grid
+fall through), and a rock the tool slid off pushed aside. The autopilot sees it only through
+the sensor.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Protocol
+
+import numpy as np
+
+from breaker.control.sequence import BreakingSequence, Phase, PoseSolver, SequenceConfig
+from breaker.errors import InvalidParameter, PerceptionError, UnreachableTarget
+from breaker.model import Boom
+from breaker.model.site import Site
+from breaker.perception import PerceptionConfig, PointCloud, RockDetection, Tracker, perceive
+from breaker.plants.loop import run_loop
+from breaker.plants.sim import ConvexRock, SimConfig, SimTruth, Simulator
+from breaker.plants.sim.pile import extents, passes_opening, settle, shifted, split_rock
+
+#: The one cell of a point site.
+POINT_CELL = 11
+
+
+class Scanner(Protocol):
+    """A depth sensor: one scan of the given rocks at a time (s)."""
+
+    @property
+    def period_s(self) -> float:
+        """Time between scans (s)."""
+        ...
+
+    def scan(self, rocks: Sequence[ConvexRock], time_s: float = 0.0) -> PointCloud:
+        """One scan."""
+        ...
+
+
+@dataclass(frozen=True)
+class AutopilotConfig:
+    """How the autopilot works.
+
+    Attributes:
+        max_attempts: Breaking attempts on one tracked rock before it is skipped (>= 1).
+        max_motions: Breaking attempts in all (>= 1).
+        scan_retries: Unusable scans in a row before the autopilot stops (>= 1).
+        run_time_limit_s: Simulated time limit of one attempt (s).
+        max_point_sigma_m: A breaking point less certain than this is not hammered (m).
+        fragments: Least and most fragments of a broken rock (world model).
+        slide_m: Range of how far a rock the tool slid off slides (m) (world model).
+        perception: How scans are read.
+    """
+
+    max_attempts: int = 2
+    max_motions: int = 40
+    scan_retries: int = 3
+    run_time_limit_s: float = 150.0
+    max_point_sigma_m: float = 0.02
+    fragments: tuple[int, int] = (2, 4)
+    slide_m: tuple[float, float] = (0.08, 0.2)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("max_attempts", "max_motions", "scan_retries"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InvalidParameter(f"AutopilotConfig.{name}", v, "an integer >= 1")
+        for name in ("run_time_limit_s", "max_point_sigma_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise InvalidParameter(f"AutopilotConfig.{name}", v, "a finite number > 0")
+        if not 1 <= self.fragments[0] <= self.fragments[1]:
+            raise InvalidParameter("AutopilotConfig.fragments", self.fragments, "1 <= low <= high")
+        if not 0.0 <= self.slide_m[0] <= self.slide_m[1]:
+            raise InvalidParameter("AutopilotConfig.slide_m", self.slide_m, "0 <= low <= high (m)")
+
+
+@dataclass
+class RockRecord:
+    """What the autopilot did about one tracked rock.
+
+    Attributes:
+        track: Its track number.
+        detected_s: Time of the first scan it was seen in (s).
+        extents_m: Its measured extents at the latest scan (m).
+        passes: Whether perception judged it to pass the grid.
+        chosen_point_m: The breaking point of the latest attempt (m), or None.
+        attempts: Breaking attempts on it.
+        outcome: The sequence's outcome of the latest attempt, or None.
+        broken: Whether the rock hammered in the latest attempt broke (simulator truth).
+        time_s: Simulated time of its attempts (s).
+        reason: Why it was skipped, or "".
+    """
+
+    track: int
+    detected_s: float
+    extents_m: tuple[float, float, float]
+    passes: bool
+    chosen_point_m: list[float] | None = None
+    attempts: int = 0
+    outcome: str | None = None
+    broken: bool = False
+    time_s: float = 0.0
+    reason: str = ""
+
+
+@dataclass
+class AutopilotResult:
+    """A whole autopilot session.
+
+    Attributes:
+        rocks: One record per tracked rock, by track number.
+        events: (time (s), words) in order: every scan and every motion.
+        stop_reason: Why it stopped.
+        time_s: Simulated time in all (s): scans and attempts.
+        motions: Breaking attempts started.
+        scans: Scans taken; ``unusable_scans`` of them refused.
+        unusable_scans: Scans perception refused (no motion followed).
+        blank_firing_s: Hammer on touching nothing, summed over attempts (s) (truth).
+        grid_impacts: Touches of the grid by the tool (truth).
+        broken: Rocks broken (truth).
+        left_too_big: True rocks still on the grid that cannot pass it at the end.
+        initial_too_big: True rocks at the start that cannot pass it.
+        min_distance_m: Least distance of the boom's collision geometry to the grid frame and
+            the pile over all travel, when measured (m), else None.
+        final_q: The boom's joint positions at the end (rad) (truth).
+    """
+
+    rocks: dict[int, RockRecord]
+    events: list[tuple[float, str]]
+    stop_reason: str
+    time_s: float
+    motions: int
+    scans: int
+    unusable_scans: int
+    blank_firing_s: float
+    grid_impacts: int
+    broken: int
+    left_too_big: int
+    initial_too_big: int
+    min_distance_m: float | None
+    final_q: np.ndarray
+
+    @property
+    def cleared(self) -> bool:
+        """Whether no rock too big to pass is left (truth)."""
+        return self.left_too_big == 0
+
+
+class PileWorld:
+    """The true pile the boom works on (the plant's side; the autopilot never reads it).
+
+    Args:
+        rocks: The rocks, base frame.
+        site: The site (grid height, opening).
+        seed: Seed of fragments and slides.
+        config: Fragment and slide ranges.
+    """
+
+    def __init__(self, rocks: Sequence[ConvexRock], site: Site, seed: int, config: AutopilotConfig):
+        self.rocks = list(rocks)
+        self.site = site
+        self.rng = np.random.default_rng(seed)
+        self.config = config
+
+    def too_big(self) -> int:
+        """Rocks that cannot pass the grid."""
+        return sum(not passes_opening(extents(r.vertices), self.site.opening_m) for r in self.rocks)
+
+    def after(self, truth: SimTruth, hammered_at: np.ndarray) -> tuple[int, int]:
+        """Apply an attempt's end (its truth): broken rocks split, rocks the tool slid off slide
+        away from ``hammered_at`` (m), all settle. Returns (rocks broken, fragments that fell through)."""
+        cfg, site = self.config, self.site
+        out: list[ConvexRock] = []
+        broken = fell = 0
+        tip = np.asarray(hammered_at, float)
+        for state, rock in zip(truth.rocks, self.rocks, strict=True):
+            if state.broken:
+                broken += 1
+                n = int(self.rng.integers(cfg.fragments[0], cfg.fragments[1] + 1))
+                for piece in split_rock(rock, self.rng, n):
+                    if passes_opening(extents(piece.vertices), site.opening_m):
+                        fell += 1
+                    else:
+                        out.append(piece)
+            elif state.slips > 0:
+                away = rock.center[:2] - tip[:2]
+                norm = float(np.linalg.norm(away))
+                yaw = math.atan2(away[1], away[0]) if norm > 1e-6 else float(self.rng.uniform(0, 2 * math.pi))
+                d = float(self.rng.uniform(*cfg.slide_m))
+                out.append(shifted(rock, d * math.cos(yaw), d * math.sin(yaw)))
+            else:
+                out.append(rock)
+        self.rocks = settle(out, site.grid_top_z_m) if (broken or len(out) != len(self.rocks) or out != self.rocks) else out
+        return broken, fell
+
+
+def point_site(site: Site, point: np.ndarray) -> Site:
+    """The site with one cell (:data:`POINT_CELL`) centred on ``point`` (m), the expected rock top at its height.
+
+    The breaking sequence serves cells; this makes a breaking point one.
+    """
+    return replace(
+        site, grid_center_m=(float(point[0]), float(point[1])), rows=1, columns=1,
+        rock_top_height_m=max(float(point[2]) - site.grid_top_z_m, 0.0),
+    )
+
+
+def _choose(
+    scene_rocks: Sequence[tuple[int, RockDetection]], records: dict[int, RockRecord], cfg: AutopilotConfig,
+    reach: Callable[[np.ndarray], str | None],
+) -> tuple[int, RockDetection] | None:
+    """The highest too-big rock with a certain breaking point in reach and attempts left; every
+    rock's record gets its reason (those below the choice: "waiting")."""
+    chosen: tuple[int, RockDetection] | None = None
+    for track, det in sorted(scene_rocks, key=lambda td: -float(td[1].top_m[2])):
+        rec = records[track]
+        bp = det.breaking_point
+        rec.reason = ""
+        if det.passes:
+            rec.reason = "passes the grid"
+        elif rec.attempts >= cfg.max_attempts:
+            rec.reason = f"not broken in {rec.attempts} attempts"
+        elif bp is None:
+            rec.reason = "no face near the top flat enough for the hammer"
+        elif bp.point_sigma_m > cfg.max_point_sigma_m:
+            rec.reason = f"breaking point uncertain ({bp.point_sigma_m:.3f} m > {cfg.max_point_sigma_m:g} m)"
+        elif chosen is not None:
+            rec.reason = "waiting: another rock was chosen first"
+        if rec.reason:
+            continue
+        assert bp is not None
+        why = reach(bp.point_m)
+        if why is not None:
+            rec.reason = f"out of reach: {why}"
+            continue
+        chosen = track, det
+    return chosen
+
+
+def run_autopilot(
+    boom: Boom,
+    site: Site,
+    rocks: Sequence[ConvexRock] | PileWorld,
+    sensor: Scanner,
+    *,
+    seed: int = 0,
+    config: AutopilotConfig | None = None,
+    sequence_config: SequenceConfig | None = None,
+    ik: Callable[[Site], PoseSolver] | None = None,
+    plant_boom: Boom | None = None,
+    on_attempt: Callable[[Simulator, BreakingSequence], Callable[[], None] | None] | None = None,
+) -> AutopilotResult:
+    """Clear a pile with the autopilot, the boom starting at standby.
+
+    Args:
+        boom: The controller's boom.
+        site: The site (with a depth sensor for ``sensor``).
+        rocks: The pile's true rocks, or the world holding them (what breaks and slides do).
+        sensor: The depth sensor (:class:`~breaker.plants.sim.depth_sensor.DepthSensor`).
+        seed: Seed of the simulator runs and of the world's fragments and slides.
+        config: Autopilot settings.
+        sequence_config: The breaking sequence's settings; by default the defaults without
+            re-approaches after a slip (``slip_retries=0``: the autopilot scans again instead).
+        ik: Builds the sequence's IK for a point site (the default IK when None).
+        plant_boom: The boom the simulator is built from (the controller's by default).
+        on_attempt: Called with each attempt's simulator and sequence before it runs; may
+            return a per-cycle hook (collision monitoring).
+    """
+    cfg = config or AutopilotConfig()
+    # after a slip the autopilot scans again (the rock may have slid) instead of re-approaching blind
+    seq_cfg = sequence_config or replace(SequenceConfig(), slip_retries=0)
+    world = rocks if isinstance(rocks, PileWorld) else PileWorld(rocks, site, seed, cfg)
+    tracker = Tracker(gate_m=0.5 * site.cell_pitch_m)
+    records: dict[int, RockRecord] = {}
+    events: list[tuple[float, str]] = []
+    q = np.asarray(BreakingSequence(boom, site, config=seq_cfg).standby_q, float).copy()
+    t = 0.0
+    motions = scans = unusable = grid_impacts = broken = 0
+    blank = 0.0
+    failed_scans = 0
+    initial = world.too_big()
+    stop = ""
+
+    while True:
+        t += sensor.period_s
+        scans += 1
+        try:
+            scene = perceive(sensor.scan(world.rocks, t), site, cfg.perception)
+        except PerceptionError as err:
+            unusable += 1
+            failed_scans += 1
+            events.append((t, f"scan unusable: {err}"))
+            if failed_scans >= cfg.scan_retries:
+                stop = f"{failed_scans} unusable scans in a row: the sensor is not usable"
+                break
+            continue
+        failed_scans = 0
+        tracks = [tr for tr in tracker.update(scene) if tr.misses == 0]
+        for tr in tracks:
+            rec = records.get(tr.id)
+            if rec is None:
+                rec = records[tr.id] = RockRecord(tr.id, tr.first_s, tr.rock.extents_m, tr.rock.passes)
+            rec.extents_m, rec.passes = tr.rock.extents_m, tr.rock.passes
+        events.append((t, f"scan: {len(scene.rocks)} rocks, {len(scene.too_big)} too big"))
+        if not scene.too_big:
+            stop = "grid clear"
+            break
+        if motions >= cfg.max_motions:
+            stop = f"{motions} attempts made: the limit"
+            break
+        sequences: dict[tuple[float, ...], BreakingSequence] = {}
+        reach = _reach_check(boom, site, ik, seq_cfg, sequences)
+        choice = _choose([(tr.id, tr.rock) for tr in tracks], records, cfg, reach)
+        if choice is None:
+            stop = "nothing left that can be broken"
+            break
+        track, det = choice
+        assert det.breaking_point is not None
+        point = det.breaking_point.point_m
+        seq = sequences[tuple(float(v) for v in point)]
+        rec = records[track]
+        rec.chosen_point_m = [round(float(v), 4) for v in point]
+        rec.attempts += 1
+        motions += 1
+        events.append((t, f"motion {motions}: rock {track} at {rec.chosen_point_m}"))
+        final = _attempt(boom if plant_boom is None else plant_boom, site, seq, world.rocks, q, seed * 1000 + motions,
+                         cfg.run_time_limit_s, on_attempt, plant_boom is None)
+        t += final.time
+        rec.time_s += final.time
+        res = seq.result
+        rec.outcome = None if res is None else res.outcome
+        hit = [s for s in final.rocks if s.first_contact_time is not None]
+        rec.broken = any(s.broken for s in hit)
+        blank += final.blank_firing_time
+        grid_impacts += final.grid_impacts
+        q = np.asarray(final.q, float).copy()
+        if rec.outcome == "broken":
+            tracker.drop(track)  # what lies there now are fragments: new rocks, new tracks
+        nb, fell = world.after(final, point)
+        broken += nb
+        events.append((t, f"attempt {motions} ended: {rec.outcome}; {nb} broken, {fell} fragments fell through"))
+        if seq.phase is Phase.HOLD:
+            stop = f"safe hold: {'; '.join(seq.faults) or 'stopped'}"
+            break
+
+    return AutopilotResult(
+        records, events, stop, t, motions, scans, unusable, blank, grid_impacts, broken,
+        world.too_big(), initial, None, q,
+    )
+
+
+def _reach_check(
+    boom: Boom, site: Site, ik: Callable[[Site], PoseSolver] | None, seq_cfg: SequenceConfig,
+    sequences: dict[tuple[float, ...], BreakingSequence],
+) -> Callable[[np.ndarray], str | None]:
+    """Why a breaking point cannot be served (None: it can; its sequence is kept in ``sequences``)."""
+
+    def reach(point: np.ndarray) -> str | None:
+        psite = point_site(site, point)
+        try:
+            seq = BreakingSequence(boom, psite, ik=None if ik is None else ik(psite), config=seq_cfg)
+            seq.plan_target(POINT_CELL)
+        except UnreachableTarget as err:
+            return err.reason
+        sequences[tuple(float(v) for v in point)] = seq
+        return None
+
+    return reach
+
+
+def _attempt(
+    plant: Boom, site: Site, seq: BreakingSequence, rocks: Sequence[ConvexRock], q: np.ndarray, seed: int,
+    limit_s: float, on_attempt: Callable[[Simulator, BreakingSequence], Callable[[], None] | None] | None,
+    own_copy: bool,
+) -> SimTruth:
+    """One breaking attempt, closed loop on a simulator of the pile, from ``q``; its final truth."""
+    dt = seq.config.dt
+    # the plant gets a model instance of its own (a shared Pinocchio Data would couple them)
+    sim = Simulator(
+        Boom(plant.description) if own_copy else plant, SimConfig(grid_top_z=site.grid_top_z_m),
+        rocks=rocks, seed=seed, q0=q, control_period=dt,
+    )
+    hook = on_attempt(sim, seq) if on_attempt is not None else None
+    seq.start(POINT_CELL)
+
+    def done(_: object = None) -> bool:
+        res = seq.result
+        return seq.phase is Phase.HOLD or (
+            res is not None and res.outcome is not None and res.standby_at is not None and not seq.busy
+        )
+
+    with sim:
+        result = run_loop(
+            sim, seq, round(limit_s / dt), stop=done, on_cycle=None if hook is None else (lambda s, c: hook()), record=False,
+        )
+        result.raise_error()
+        return sim.truth
+
+
+def summary(result: AutopilotResult) -> dict[str, Any]:
+    """The session's figures as plain data (SI units)."""
+    hours = result.time_s / 3600.0
+    return {
+        "stop_reason": result.stop_reason,
+        "cleared": result.cleared,
+        "initial_too_big": result.initial_too_big,
+        "left_too_big": result.left_too_big,
+        "broken": result.broken,
+        "motions": result.motions,
+        "scans": result.scans,
+        "unusable_scans": result.unusable_scans,
+        "time_s": result.time_s,
+        "rocks_per_hour": result.broken / hours if hours > 0 else 0.0,
+        "blank_firing_s": result.blank_firing_s,
+        "grid_impacts": result.grid_impacts,
+        "min_distance_m": result.min_distance_m,
+    }
+
+
+def session_report(result: AutopilotResult) -> dict[str, Any]:
+    """The summary, the per-rock records and the events as plain data (JSON-ready)."""
+    rocks = [
+        {
+            "track": r.track, "detected_s": round(r.detected_s, 3), "extents_m": [round(v, 4) for v in r.extents_m],
+            "passes": r.passes, "chosen_point_m": r.chosen_point_m, "attempts": r.attempts, "outcome": r.outcome,
+            "broken": r.broken, "time_s": round(r.time_s, 3), "reason": r.reason,
+        }
+        for r in sorted(result.rocks.values(), key=lambda r: r.track)
+    ]
+    return {"summary": summary(result), "rocks": rocks, "events": [[round(t, 3), e] for t, e in result.events]}

@@ -1,0 +1,178 @@
+"""The autopilot (issue 18): scan -> choose -> break -> re-scan, judged against the simulator's truth."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+
+from breaker.cli import main
+from breaker.errors import InvalidParameter
+from breaker.model import load_boom
+from breaker.model.site import default_site
+from breaker.perception import PointCloud
+from breaker.plants.sim import ConvexRock, SimTruth
+from breaker.plants.sim.depth_sensor import DepthSensor
+from breaker.plants.sim.pile import random_pile, settle, shifted, split_rock
+from breaker.runs.autopilot import AutopilotConfig, PileWorld, run_autopilot, session_report
+
+
+@pytest.fixture(scope="module")
+def x88():
+    return load_boom("x88_540r"), default_site("x88_540r")
+
+
+def _box(x: float, y: float, lx: float, ly: float, h: float, z0: float = 0.0, **props: object) -> ConvexRock:
+    c = np.array([[sx, sy, sz] for sx in (-0.5, 0.5) for sy in (-0.5, 0.5) for sz in (0.0, 1.0)])
+    return ConvexRock.from_points(c * [lx, ly, h] + [x, y, z0], **props)
+
+
+class _Dropping:
+    """A sensor whose first ``bad`` scans return nothing (a dropout), then the real sensor."""
+
+    def __init__(self, sensor: DepthSensor, bad: int):
+        self.sensor, self.bad, self.calls = sensor, bad, 0
+
+    @property
+    def period_s(self) -> float:
+        return self.sensor.period_s
+
+    def scan(self, rocks, time_s=0.0):
+        self.calls += 1
+        if self.calls <= self.bad:
+            return PointCloud(np.zeros((0, 3)), 32000, time_s, self.sensor.position)
+        return self.sensor.scan(rocks, time_s)
+
+
+# ---------------------------------------------------------------- the world: fragments and settling
+def test_split_rock_keeps_the_volume_and_each_piece_is_smaller() -> None:
+    rng = np.random.default_rng(4)
+    rock = _box(2.0, 0.0, 0.8, 0.6, 0.5)
+    pieces = split_rock(rock, rng, 3, spread_m=(0.0, 0.0))  # no gap: the pieces tile the rock
+    assert len(pieces) >= 2
+    whole = ConvexHull(rock.vertices).volume
+    assert sum(ConvexHull(p.vertices).volume for p in pieces) == pytest.approx(whole, rel=1e-6)
+    assert all(ConvexHull(p.vertices).volume < whole for p in pieces)
+
+
+def test_settle_rests_every_rock_on_the_grid_or_another_without_overlap() -> None:
+    rng = np.random.default_rng(7)
+    rocks = [*split_rock(_box(2.0, 0.0, 0.9, 0.7, 0.6, z0=0.3), rng, 4), _box(2.0, 0.0, 0.3, 0.3, 0.2, z0=0.5)]
+    out = settle(rocks, 0.0)
+    assert len(out) == len(rocks)
+    for i, a in enumerate(out):
+        assert a.base_z >= -1e-9
+        others = [b for j, b in enumerate(out) if j != i]
+        # resting: on the grid, or 2 mm lower it would overlap another rock
+        if a.base_z > 1e-6:
+            low = ConvexRock.from_points(a.vertices - [0.0, 0.0, 0.002])
+            assert any(
+                float(b.signed_distance(low.vertices).min()) < 0.0 or float(low.signed_distance(b.vertices).min()) < 0.0
+                for b in others
+            )
+        for b in others:  # no vertex of one rock inside another
+            assert float(b.signed_distance(a.vertices).min()) > -1e-6
+
+
+def test_pile_world_splits_a_broken_rock_and_drops_what_passes(x88) -> None:
+    _, site = x88
+    big = _box(2.25, 0.0, 1.0, 0.9, 0.6)
+    world = PileWorld([big], site, 0, AutopilotConfig(fragments=(4, 4)))
+
+    class _State:
+        broken, slips = True, 0
+
+    truth = replace_truth([_State()])
+    broken, fell = world.after(truth, np.array([2.25, 0.0, 0.6]))
+    assert broken == 1
+    assert len(world.rocks) + fell >= 2
+    assert all(r.base_z >= -1e-9 for r in world.rocks)
+
+
+def replace_truth(states: list[object]) -> SimTruth:
+    """A truth with only its rock states filled in (what :meth:`PileWorld.after` reads)."""
+    z = np.zeros(1)
+    return SimTruth(0.0, z, z, z, z, z, z, z, z, np.zeros(3), np.zeros(3), None, tuple(states), 0, 0.0, None, False, np.zeros(3))  # type: ignore[arg-type]
+
+
+def test_config_validates() -> None:
+    with pytest.raises(InvalidParameter):
+        AutopilotConfig(max_attempts=0)
+    with pytest.raises(InvalidParameter):
+        AutopilotConfig(fragments=(3, 2))
+
+
+# ---------------------------------------------------------------- nothing moves without a usable scan
+def test_a_dead_sensor_never_starts_a_motion(x88) -> None:
+    boom, site = x88
+    dead = replace(site, sensor_dropout_probability=0.999)
+    rocks = [p.rock for p in random_pile(dead, 2)]
+    res = run_autopilot(boom, dead, rocks, DepthSensor(dead, seed=2), config=AutopilotConfig(scan_retries=3))
+    assert res.motions == 0 and res.unusable_scans == res.scans == 3
+    assert "sensor" in res.stop_reason
+    assert not any("motion" in e for _, e in res.events)
+    np.testing.assert_array_equal(res.final_q, np.asarray(site.standby_q))  # the boom never moved
+    assert res.left_too_big == res.initial_too_big
+
+
+def test_an_empty_grid_never_starts_a_motion(x88) -> None:
+    boom, site = x88
+    res = run_autopilot(boom, site, [], DepthSensor(site, seed=0))
+    assert res.motions == 0 and res.stop_reason == "grid clear"
+    np.testing.assert_array_equal(res.final_q, np.asarray(site.standby_q))
+
+
+def test_dropouts_first_then_one_break_on_the_rock_seen(x88) -> None:
+    """Two dead scans (no motion), then a scan, one attempt on the rock the scan shows; the chosen
+    point lies on the true rock's top and the report says what happened."""
+    boom, site = x88
+    rock = _box(2.25, 0.25, 0.7, 0.6, 0.35, break_time=1.0)
+    sensor = _Dropping(DepthSensor(site, seed=1), bad=2)
+    res = run_autopilot(boom, site, [rock], sensor, config=AutopilotConfig(max_motions=1, fragments=(1, 1)))
+    kinds = [e.split(":")[0].split(" ")[0] for _, e in res.events]
+    assert kinds[:4] == ["scan", "scan", "scan", "motion"] and res.unusable_scans == 2
+    assert "unusable" in res.events[0][1] and "unusable" in res.events[1][1]
+    assert res.motions == 1
+    rec = next(r for r in res.rocks.values() if r.attempts)
+    p = np.asarray(rec.chosen_point_m)
+    assert abs(float(rock.signed_distance(p[None])[0])) < 0.02  # on the true surface
+    assert p[2] > rock.top_z - 0.03  # on its top
+    assert rec.broken and rec.outcome == "broken"
+    report = session_report(res)
+    assert json.loads(json.dumps(report))["rocks"][0]["attempts"] == 1
+
+
+def test_a_rock_that_slid_is_re_detected_not_hammered_blind(x88) -> None:
+    """The rock slides 0.3 m after an unbroken attempt: the next attempt aims where it lies now."""
+    boom, site = x88
+    site = replace(site, hammer_time_limit_s=1.0)
+    rock = _box(2.25, -0.3, 0.7, 0.6, 0.35, min_feed_force=1e9)  # never breaks
+
+    class Sliding(PileWorld):
+        def after(self, truth, hammered_at):
+            self.rocks = [shifted(r, 0.0, 0.3) for r in self.rocks]
+            return 0, 0
+
+    world = Sliding([rock], site, 0, AutopilotConfig())
+    res = run_autopilot(boom, site, world, DepthSensor(site, seed=3), config=AutopilotConfig(max_motions=2, max_attempts=5))
+    points = [np.array(json.loads(e.split(" at ")[1])) for _, e in res.events if e.startswith("motion")]
+    assert len(points) == 2
+    moved = shifted(rock, 0.0, 0.3)
+    assert moved.covers(points[1][0], points[1][1]) and not rock.covers(points[1][0], points[1][1])
+    assert abs(float(moved.signed_distance(points[1][None])[0])) < 0.02
+
+
+# ---------------------------------------------------------------- the command line
+def test_cli_writes_the_report(tmp_path, capsys) -> None:
+    site_file = tmp_path / "dead.toml"
+    text = Path(str(default_site("x88_540r").path)).read_text()
+    site_file.write_text(text.replace("dropout_probability = 0.02", "dropout_probability = 0.999"))
+    out = tmp_path / "r.json"
+    assert main(["autopilot", "--site", str(site_file), "--pile", "1", "--report", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report["summary"]["motions"] == 0 and report["summary"]["unusable_scans"] == 3
+    assert "sensor" in capsys.readouterr().out
