@@ -27,7 +27,11 @@
       <origin xyz="0 0 0.45" rpy="0 0 0"/>
       <geometry><cylinder radius="0.35" length="0.9"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="0 0 0.45" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.35" length="0.9"/></geometry>
+    </collision>
+</link>
 
   <!-- d1 = 0.90, a1 = -L1 = -0.25, alpha1 = +pi/2 -->
   <joint name="lift" type="revolute">
@@ -49,7 +53,11 @@
       <origin xyz="1.05 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><box size="0.25 0.22 2.1"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="1.05 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><box size="0.25 0.22 2.1"/></geometry>
+    </collision>
+</link>
 
   <joint name="tilt" type="revolute">
     <parent link="boom"/>
@@ -70,7 +78,11 @@
       <origin xyz="0.85 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><box size="0.22 0.2 1.7"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="0.85 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><box size="0.22 0.2 1.7"/></geometry>
+    </collision>
+</link>
 
   <joint name="breaker" type="revolute">
     <parent link="arm"/>
@@ -95,7 +107,15 @@
       <origin xyz="0.2 1.575 0" rpy="1.5707963267948966 0 0"/>
       <geometry><cylinder radius="0.05" length="0.35"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="0.2 0.7 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.18" length="1.4"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.2 1.575 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.35"/></geometry>
+    </collision>
+</link>
 
   <joint name="tool" type="fixed">
     <parent link="hammer"/>

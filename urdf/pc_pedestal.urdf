@@ -35,7 +35,15 @@
       <origin xyz="0.15 0 0.6" rpy="0 0 0"/>
       <geometry><box size="0.8 0.6 1.2"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="0 0 -0.5" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.5" length="1.0"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.15 0 0.6" rpy="0 0 0"/>
+      <geometry><box size="0.8 0.6 1.2"/></geometry>
+    </collision>
+</link>
 
   <joint name="lift" type="revolute">
     <parent link="slew_housing"/>
@@ -56,7 +64,11 @@
       <origin xyz="1.9 0 0" rpy="0 0 0"/>
       <geometry><box size="3.8 0.4 0.45"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="1.9 0 0" rpy="0 0 0"/>
+      <geometry><box size="3.8 0.4 0.45"/></geometry>
+    </collision>
+</link>
 
   <joint name="tilt" type="revolute">
     <parent link="boom"/>
@@ -77,7 +89,11 @@
       <origin xyz="1.4 0 0" rpy="0 0 0"/>
       <geometry><box size="2.8 0.35 0.35"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="1.4 0 0" rpy="0 0 0"/>
+      <geometry><box size="2.8 0.35 0.35"/></geometry>
+    </collision>
+</link>
 
   <joint name="breaker" type="revolute">
     <parent link="arm"/>
@@ -102,7 +118,15 @@
       <origin xyz="0.2 0 -2.0" rpy="0 0 0"/>
       <geometry><cylinder radius="0.08" length="0.3"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="0.15 0 -1.0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.3" length="2.0"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.2 0 -2.0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.08" length="0.3"/></geometry>
+    </collision>
+</link>
 
   <joint name="tool" type="fixed">
     <parent link="hammer"/>

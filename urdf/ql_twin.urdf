@@ -29,7 +29,11 @@
       <origin xyz="0 0 0.45" rpy="0 0 0"/>
       <geometry><cylinder radius="0.35" length="0.9"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="0 0 0.45" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.35" length="0.9"/></geometry>
+    </collision>
+</link>
 
   <!-- d1 = 0.90, a1 = -L1 = -0.25, alpha1 = +pi/2 -->
   <joint name="lift" type="revolute">
@@ -51,7 +55,11 @@
       <origin xyz="1.25 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><box size="0.26 0.24 2.5"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="1.25 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><box size="0.26 0.24 2.5"/></geometry>
+    </collision>
+</link>
 
   <joint name="tilt" type="revolute">
     <parent link="boom"/>
@@ -72,7 +80,11 @@
       <origin xyz="0.95 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><box size="0.22 0.2 1.9"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="0.95 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><box size="0.22 0.2 1.9"/></geometry>
+    </collision>
+</link>
 
   <joint name="breaker" type="revolute">
     <parent link="arm"/>
@@ -97,7 +109,15 @@
       <origin xyz="0.2 1.725 0" rpy="1.5707963267948966 0 0"/>
       <geometry><cylinder radius="0.055" length="0.35"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="0.2 0.8 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.2" length="1.5"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.2 1.725 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.055" length="0.35"/></geometry>
+    </collision>
+</link>
 
   <joint name="tool" type="fixed">
     <parent link="hammer"/>

@@ -29,7 +29,11 @@
       <origin xyz="0 0 0.6" rpy="0 0 0"/>
       <geometry><cylinder radius="0.45" length="1.2"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="0 0 0.6" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.45" length="1.2"/></geometry>
+    </collision>
+</link>
 
   <!-- DH row 1: d1 = 1.20, a1 = -L1 = -0.40, alpha1 = +pi/2 -->
   <joint name="lift" type="revolute">
@@ -51,7 +55,11 @@
       <origin xyz="1.4 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><box size="0.35 0.3 2.8"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="1.4 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><box size="0.35 0.3 2.8"/></geometry>
+    </collision>
+</link>
 
   <joint name="tilt" type="revolute">
     <parent link="boom"/>
@@ -72,7 +80,11 @@
       <origin xyz="1.1 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><box size="0.3 0.25 2.2"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="1.1 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><box size="0.3 0.25 2.2"/></geometry>
+    </collision>
+</link>
 
   <joint name="breaker" type="revolute">
     <parent link="arm"/>
@@ -97,7 +109,15 @@
       <origin xyz="0.3 2.175 0" rpy="1.5707963267948966 0 0"/>
       <geometry><cylinder radius="0.07" length="0.55"/></geometry>
     </visual>
-  </link>
+      <collision>
+      <origin xyz="0.3 0.95 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.25" length="1.9"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.3 2.175 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.07" length="0.55"/></geometry>
+    </collision>
+</link>
 
   <!-- DH row 5: a5 = L6 = 2.45, alpha5 = -pi/2, theta5 = pi/2 (fixed) after a4 = L4 = 0.30 -->
   <joint name="tool" type="fixed">

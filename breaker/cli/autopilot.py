@@ -1,4 +1,4 @@
-"""``breaker autopilot [--boom B] [--site FILE] [--pile SEED] [--report FILE]``.
+"""``breaker autopilot [--boom B] [--site FILE] [--pile SEED] [--min-distance M] [--report FILE]``.
 
 Draws a rock pile from a seed on the site's grid and clears it with the autopilot
 (:mod:`breaker.runs.autopilot`): scan with the site's simulated depth sensor, choose, break,
@@ -12,6 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
+from breaker.cli._args import non_negative
 from breaker.cli.perceive import _count
 from breaker.cli.run import boom_and_site
 from breaker.model import DEFAULT_BOOM
@@ -28,6 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--boom", default=DEFAULT_BOOM, help="shipped boom name or URDF path (default: %(default)s)")
     parser.add_argument("--site", metavar="FILE", help="site TOML; the shipped site of the boom by default")
     parser.add_argument("--pile", type=_count, default=0, metavar="SEED", help="seed of the rock pile (default: %(default)s)")
+    parser.add_argument("--min-distance", type=non_negative, metavar="M",
+                        help="keep the boom this far from the grid frame and the seen pile in travel (m; a QP IK limit)")
     parser.add_argument("--report", metavar="FILE", help="write the per-rock report and the events as JSON")
 
 
@@ -35,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     """Clear the pile and print what happened."""
     boom, site = boom_and_site(args.boom, args.site)
     pile = random_pile(site, args.pile)
-    cfg = AutopilotConfig()
+    cfg = AutopilotConfig(min_distance_m=args.min_distance)
     result = run_autopilot(boom, site, [p.rock for p in pile], DepthSensor(site, seed=args.pile), seed=args.pile, config=cfg)
     report = session_report(result)
     report.update({"boom": boom.name, "site": site.name, "pile": args.pile})

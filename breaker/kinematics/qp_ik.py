@@ -121,6 +121,7 @@ class QpIK(LimitStack, ExactCheck):
         axis_weight: float = 1e4,
         posture_weight: float = 1e-6,
         fused: bool = True,
+        extra_limits: Sequence[Limit] = (),
     ) -> QpIK:
         """The boom's standard IK: tool position, hammer vertical (dominant), posture; joint,
         stroke and velocity limits, an optional stroke-rate limit and an optional floor.
@@ -137,6 +138,8 @@ class QpIK(LimitStack, ExactCheck):
             fused: Form each step's QP with the compiled kernels of
                 :mod:`breaker.kinematics.fused_step` (the same QP as the task and limit
                 objects give, several times faster); False for the general code alone.
+            extra_limits: Further limits (a collision distance); with any, every step runs the
+                general code (the compiled kernels know only the standard limits).
 
         Raises:
             UnknownName: The solver is not installed.
@@ -153,9 +156,10 @@ class QpIK(LimitStack, ExactCheck):
         floor = None if floor_z is None else FloorLimit(floor_z, reach=tool_reach(boom))
         if floor is not None:
             limits.append(floor)
+        limits += extra_limits
         ik = cls(boom, [position, axis, posture], limits, solver=solver)
         ik.position, ik.axis, ik.posture, ik.floor = position, axis, posture, floor
-        ik._fused = FusedVertical.make(ik) if fused else None
+        ik._fused = FusedVertical.make(ik) if fused and not extra_limits else None
         return ik
 
     # ------------------------------------------------------------------ one control cycle

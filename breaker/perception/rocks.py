@@ -14,7 +14,7 @@ start a motion, comes out of it. An empty grid gives a :class:`Scene` with no de
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -60,6 +60,7 @@ class RockDetection:
         breaking_point: Where to hammer it, or None when no face near its top is flat enough.
         cell: The grid cell under its top, or None off the grid.
         points: Points it was measured from.
+        surface_m: Those points (m), shape (points, 3), read-only: its seen surface.
     """
 
     centroid_m: np.ndarray
@@ -71,6 +72,7 @@ class RockDetection:
     breaking_point: BreakingPoint | None
     cell: int | None
     points: int
+    surface_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -143,8 +145,14 @@ def _measure(p: np.ndarray, plane: Plane, site: Site, opening: float, noise: flo
     cell = site.cell_at(float(top[0]), float(top[1]))
     return RockDetection(
         p.mean(axis=0), top, ext, math.hypot(spacing, noise), second < opening, second - opening,
-        _breaking_point(p, h, tree, plane, noise, cfg), cell, len(p),
+        _breaking_point(p, h, tree, plane, noise, cfg), cell, len(p), _frozen(p),
     )
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    out = np.array(a, dtype=float)
+    out.setflags(write=False)
+    return out
 
 
 def _breaking_point(p: np.ndarray, h: np.ndarray, tree: cKDTree, plane: Plane, noise: float, cfg: PerceptionConfig) -> BreakingPoint | None:

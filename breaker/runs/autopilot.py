@@ -37,6 +37,7 @@ from breaker.perception import PerceptionConfig, PointCloud, RockDetection, Trac
 from breaker.plants.loop import run_loop
 from breaker.plants.sim import ConvexRock, SimConfig, SimTruth, Simulator
 from breaker.plants.sim.pile import extents, passes_opening, settle, shifted, split_rock
+from breaker.runs.autopilot_collision import TravelGuard
 
 #: The one cell of a point site.
 POINT_CELL = 11
@@ -68,6 +69,12 @@ class AutopilotConfig:
         fragments: Least and most fragments of a broken rock (world model).
         slide_m: Range of how far a rock the tool slid off slides (m) (world model).
         perception: How scans are read.
+        min_distance_m: Keep the boom's collision geometry this far from the grid frame and the
+            seen pile in free travel (m) (a limit of the QP IK); None for no collision limit.
+        collision_allowance_m: Added to ``min_distance_m`` in the IK for tracking and
+            perception errors (m).
+        monitor_every: With ``min_distance_m``, the true least distance is evaluated every this
+            many control cycles of free travel (the report's ``min_distance_m``).
     """
 
     max_attempts: int = 2
@@ -78,9 +85,16 @@ class AutopilotConfig:
     fragments: tuple[int, int] = (2, 4)
     slide_m: tuple[float, float] = (0.08, 0.2)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    min_distance_m: float | None = None
+    collision_allowance_m: float = 0.05
+    monitor_every: int = 5
 
     def __post_init__(self) -> None:
-        for name in ("max_attempts", "max_motions", "scan_retries"):
+        if self.min_distance_m is not None and not (math.isfinite(self.min_distance_m) and self.min_distance_m >= 0.0):
+            raise InvalidParameter("AutopilotConfig.min_distance_m", self.min_distance_m, "None or a finite distance >= 0 (m)")
+        if not (math.isfinite(self.collision_allowance_m) and self.collision_allowance_m >= 0.0):
+            raise InvalidParameter("AutopilotConfig.collision_allowance_m", self.collision_allowance_m, "a finite distance >= 0 (m)")
+        for name in ("max_attempts", "max_motions", "scan_retries", "monitor_every"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise InvalidParameter(f"AutopilotConfig.{name}", v, "an integer >= 1")
@@ -298,6 +312,7 @@ def run_autopilot(
     motions = scans = unusable = grid_impacts = broken = 0
     blank = 0.0
     failed_scans = 0
+    min_dist: float | None = None
     initial = world.too_big()
     stop = ""
 
@@ -329,7 +344,12 @@ def run_autopilot(
             stop = f"{motions} attempts made: the limit"
             break
         sequences: dict[tuple[float, ...], BreakingSequence] = {}
-        reach = _reach_check(boom, site, ik, seq_cfg, sequences)
+        guard = None
+        make_ik = ik
+        if cfg.min_distance_m is not None:
+            guard = TravelGuard(boom, site, scene.rocks, cfg.min_distance_m, cfg.collision_allowance_m)
+            make_ik = _guarded(guard, seq_cfg)
+        reach = _reach_check(boom, site, make_ik, seq_cfg, sequences, guard)
         choice = _choose([(tr.id, tr.rock) for tr in tracks], records, cfg, reach)
         if choice is None:
             stop = "nothing left that can be broken"
@@ -343,8 +363,11 @@ def run_autopilot(
         rec.attempts += 1
         motions += 1
         events.append((t, f"motion {motions}: rock {track} at {rec.chosen_point_m}"))
+        monitor = _Monitor(guard, cfg.monitor_every, on_attempt)
         final = _attempt(boom if plant_boom is None else plant_boom, site, seq, world.rocks, q, seed * 1000 + motions,
-                         cfg.run_time_limit_s, on_attempt, plant_boom is None)
+                         cfg.run_time_limit_s, monitor, plant_boom is None)
+        if monitor.closest < math.inf:
+            min_dist = monitor.closest if min_dist is None else min(min_dist, monitor.closest)
         t += final.time
         rec.time_s += final.time
         res = seq.result
@@ -365,18 +388,52 @@ def run_autopilot(
 
     return AutopilotResult(
         records, events, stop, t, motions, scans, unusable, blank, grid_impacts, broken,
-        world.too_big(), initial, None, q,
+        world.too_big(), initial, min_dist, q,
     )
+
+
+def _guarded(guard: TravelGuard, seq_cfg: SequenceConfig) -> Callable[[Site], PoseSolver]:
+    return lambda psite: guard.ik(psite, seq_cfg)
+
+
+class _Monitor:
+    """The per-cycle hook of an attempt: the travel guard's phase switch, the true least distance
+    in free travel every ``every`` cycles, and the caller's hook."""
+
+    def __init__(self, guard: TravelGuard | None, every: int, user: Callable[[Simulator, BreakingSequence], Callable[[], None] | None] | None):
+        self.guard, self.every, self.user = guard, every, user
+        self.closest = math.inf
+
+    def __call__(self, sim: Simulator, seq: BreakingSequence) -> Callable[[], None] | None:
+        inner = self.user(sim, seq) if self.user is not None else None
+        guard = self.guard
+        if guard is None:
+            return inner
+        count = [0]
+
+        def hook() -> None:
+            guard.follow(seq)
+            if guard.limit.active:
+                count[0] += 1
+                if count[0] % self.every == 0:
+                    d, _ = guard.model.distances(sim.truth.q)
+                    self.closest = min(self.closest, float(d.min()))
+            if inner is not None:
+                inner()
+
+        return hook
 
 
 def _reach_check(
     boom: Boom, site: Site, ik: Callable[[Site], PoseSolver] | None, seq_cfg: SequenceConfig,
-    sequences: dict[tuple[float, ...], BreakingSequence],
+    sequences: dict[tuple[float, ...], BreakingSequence], guard: TravelGuard | None,
 ) -> Callable[[np.ndarray], str | None]:
     """Why a breaking point cannot be served (None: it can; its sequence is kept in ``sequences``)."""
 
     def reach(point: np.ndarray) -> str | None:
         psite = point_site(site, point)
+        if guard is not None:
+            psite = replace(psite, clearance_m=guard.travel_clearance(site, float(point[2])))
         try:
             seq = BreakingSequence(boom, psite, ik=None if ik is None else ik(psite), config=seq_cfg)
             seq.plan_target(POINT_CELL)

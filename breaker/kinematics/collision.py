@@ -1,0 +1,199 @@
+"""Collision distances of the boom, and a minimum distance as a limit of the QP IK.
+
+:class:`CollisionModel` reads the boom's collision geometry (the URDF's ``<collision>``
+elements) into Pinocchio's geometry model (coal shapes) and adds the obstacles: the grid frame
+(a slab under the grid's outline, its top at ``grid.top_z_m``) and convex rocks (their vertices,
+base frame). Its pairs: every boom shape against every obstacle, and the boom's shapes against
+each other on links two or more joints apart (self collision). :meth:`CollisionModel.distances`
+gives each pair's distance (m; negative inside), and with Jacobians the rate of each distance
+per joint: for nearest points ``p_a`` on a boom link and ``p_b`` on an obstacle or another link,
+``d' = n . (v(p_a) - v(p_b))`` with ``n`` the unit vector from ``p_b`` to ``p_a``.
+
+:class:`CollisionLimit` is a nonlinear state limit of :class:`~breaker.kinematics.QpIK`: one
+linearised row per pair, ``-J_d dq <= d - d_min``, the exact distances at the step's end point as
+its margins. With a velocity damper (Faverjon and Tournassoud) a pair closer than an influence
+distance ``d_i`` may approach only at ``v_max (d - d_min) / (d_i - d_min)`` (m/s), so the reference
+slows down gradually and a hydraulic boom lagging it does not overshoot the distance. Switch it on (:attr:`CollisionLimit.active`) for free travel only: in a contact
+approach the tool meets a rock by design.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from breaker.errors import InvalidParameter, ModelError
+from breaker.kinematics.configuration import Configuration
+from breaker.kinematics.constraint import Constraint
+from breaker.kinematics.limits.limit import Limit
+from breaker.model import Boom
+from breaker.model.site import Site
+
+#: Thickness of the grid frame's slab below its top (m): a shape, not a number of a boom.
+GRID_SLAB_M = 0.2
+
+
+class CollisionModel:
+    """The boom's collision shapes, the obstacles and their distances.
+
+    Args:
+        boom: The boom (its URDF must give ``<collision>`` elements).
+        site: The site: the grid frame is an obstacle.
+        rocks: Obstacles as convex point sets, base frame (m), each shape (V, 3).
+        self_collision: Include pairs of the boom's own links two or more joints apart.
+
+    Raises:
+        ModelError: The URDF gives no collision geometry.
+        InvalidParameter: A rock is not a point set spanning a volume.
+    """
+
+    def __init__(self, boom: Boom, site: Site, rocks: Sequence[np.ndarray] = (), self_collision: bool = True):
+        coal = _coal()
+        self.boom = boom
+        self.model = boom.model
+        self.data = self.model.createData()
+        geom = pin.buildGeomFromUrdfString(self.model, boom.description.xml, pin.GeometryType.COLLISION)
+        n_boom = len(geom.geometryObjects)
+        if n_boom == 0:
+            raise ModelError(
+                "collision", 0, "the URDF gives no <collision> elements: the boom has no collision geometry",
+                boom.description.path and str(boom.description.path),
+            )
+        self.boom_shapes = [o.name for o in geom.geometryObjects]
+        c, s = math.cos(site.grid_yaw_rad), math.sin(site.grid_yaw_rad)
+        frame = pin.SE3(
+            np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]),
+            np.array([*site.grid_center_m, site.grid_top_z_m - 0.5 * GRID_SLAB_M]),
+        )
+        size = (site.rows * site.cell_pitch_m, site.columns * site.cell_pitch_m, GRID_SLAB_M)
+        obstacles: list[tuple[str, Any, pin.SE3]] = [("grid_frame", coal.Box(*size), frame)]
+        for k, v in enumerate(rocks):
+            pts = np.asarray(v, dtype=float)
+            if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 4:
+                raise InvalidParameter(f"rocks[{k}]", pts.shape, "at least 4 points (m), shape (V, 3)")
+            obstacles.append((f"rock_{k}", _convex(pts), pin.SE3.Identity()))
+        for name, shape, placement in obstacles:
+            geom.addGeometryObject(pin.GeometryObject(name, 0, 0, placement, shape))
+        self.obstacles = [name for name, _, _ in obstacles]
+        objs = geom.geometryObjects
+        for a in range(n_boom):
+            for b in range(n_boom, len(objs)):
+                geom.addCollisionPair(pin.CollisionPair(a, b))
+        if self_collision:
+            for a in range(n_boom):
+                for b in range(a + 1, n_boom):
+                    if abs(objs[a].parentJoint - objs[b].parentJoint) >= 2:
+                        geom.addCollisionPair(pin.CollisionPair(a, b))
+        self.geom = geom
+        self.geom_data = pin.GeometryData(geom)
+        self.pairs = [(objs[p.first].name, objs[p.second].name) for p in geom.collisionPairs]
+
+    def distances(self, q: np.ndarray, jacobians: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+        """Each pair's distance at ``q`` (m; negative: penetration depth), and with ``jacobians``
+        their rates per joint (m/rad), shape (pairs, nq)."""
+        model, data, geom, gdata = self.model, self.data, self.geom, self.geom_data
+        q = np.asarray(q, dtype=float)
+        if jacobians:
+            pin.computeJointJacobians(model, data, q)
+        else:
+            pin.forwardKinematics(model, data, q)
+        pin.updateGeometryPlacements(model, data, geom, gdata)
+        pin.computeDistances(geom, gdata)
+        d = np.array([r.min_distance for r in gdata.distanceResults])
+        if not jacobians:
+            return d, None
+        J = np.zeros((len(d), model.nv))
+        objs = geom.geometryObjects
+        for k, (pair, res) in enumerate(zip(geom.collisionPairs, gdata.distanceResults, strict=True)):
+            pa, pb = np.asarray(res.getNearestPoint1()), np.asarray(res.getNearestPoint2())
+            diff = pa - pb
+            nrm = float(np.linalg.norm(diff))
+            n = diff / nrm if nrm > 1e-9 else -np.asarray(res.normal)  # coal's normal points from 1 to 2
+            J[k] = n @ self._point_jacobian(objs[pair.first].parentJoint, pa)
+            J[k] -= n @ self._point_jacobian(objs[pair.second].parentJoint, pb)
+        return d, J
+
+    def min_distance(self, q: np.ndarray) -> tuple[float, tuple[str, str]]:
+        """The least distance at ``q`` (m) and its pair's shape names."""
+        d, _ = self.distances(q)
+        k = int(np.argmin(d))
+        return float(d[k]), self.pairs[k]
+
+    def _point_jacobian(self, joint: int, point: np.ndarray) -> np.ndarray:
+        """Translational Jacobian of a point fixed on ``joint``'s body (base frame), shape (3, nv)."""
+        if joint == 0:
+            return np.zeros((3, self.model.nv))
+        J = pin.getJointJacobian(self.model, self.data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        r = point - self.data.oMi[joint].translation
+        return np.asarray(J[:3] - _skew(r) @ J[3:])
+
+
+class CollisionLimit(Limit):
+    """``d + J_d dq >= d_min`` for every pair of a :class:`CollisionModel` (m).
+
+    Args:
+        collision: The collision model.
+        d_min: The least distance allowed (m), >= 0.
+        active: Start switched on.
+        damper: ``(d_i, v_max)``: influence distance (m, > ``d_min``) and approach speed at it
+            (m/s, > 0) of the velocity damper; None for the bare distance rows.
+
+    Raises:
+        InvalidParameter: ``d_min`` negative or not finite, or a bad damper.
+    """
+
+    def __init__(self, collision: CollisionModel, d_min: float, active: bool = False,
+                 damper: tuple[float, float] | None = None):
+        if not (math.isfinite(d_min) and d_min >= 0.0):
+            raise InvalidParameter("CollisionLimit.d_min", d_min, "a finite distance >= 0 (m)")
+        if damper is not None and not (math.isfinite(damper[0]) and damper[0] > d_min and math.isfinite(damper[1]) and damper[1] > 0.0):
+            raise InvalidParameter("CollisionLimit.damper", damper, "(influence distance > d_min (m), speed > 0 (m/s))")
+        self.collision = collision
+        self.d_min = float(d_min)
+        self.active = active
+        self.damper = damper
+        self.closest = math.inf  # least distance seen at a step's end while active (m)
+
+    def constraint(self, configuration: Configuration, dt: float) -> Constraint:
+        """One row per pair: ``-J_d dq <= d - d_min`` (with the damper, the lesser of that and
+        ``v_max dt (d - d_min) / (d_i - d_min)`` where ``d < d_i``)."""
+        d, J = self.collision.distances(configuration.q, jacobians=True)
+        assert J is not None
+        h = d - self.d_min
+        if self.damper is not None:
+            d_i, v = self.damper
+            h = np.where((d < d_i) & (h > 0.0), np.minimum(h, v * dt * h / (d_i - self.d_min)), h)
+        return Constraint(-J, h)
+
+    def margin(self, end: Configuration) -> np.ndarray:
+        """Exact ``d - d_min`` at ``end`` (m)."""
+        d, _ = self.collision.distances(end.q)
+        self.closest = min(self.closest, float(d.min()))
+        return d - self.d_min
+
+
+def _coal() -> Any:
+    """The coal module (installed with Pinocchio; untyped: used through Any)."""
+    return importlib.import_module("coal")
+
+
+def _skew(r: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+def _convex(points: np.ndarray) -> Any:
+    """A coal convex hull of ``points`` (its own qhull)."""
+    coal = _coal()
+
+    vec = coal.StdVec_Vec3s()
+    for v in points:
+        vec.append(np.asarray(v, dtype=float))
+    try:
+        return coal.Convex.convexHull(vec, False, None)
+    except Exception as err:  # coal raises its own C++ errors for a flat set
+        raise InvalidParameter("rock points", points.shape, f"points spanning a volume ({err})") from None
