@@ -260,12 +260,13 @@ class CampaignResult:
 
 
 def run_campaign(
-    tasks: Sequence[RunTask],
+    tasks: Sequence[Any],
     *,
     scheduler: str | None = None,
     workers: int | None = None,
     progress: bool = True,
     on_row: Callable[[list[dict[str, Any]]], None] | None = None,
+    runner: Callable[[Any], dict[str, Any]] | None = None,
 ) -> CampaignResult:
     """Run the tasks on a Dask cluster (or serially with ``workers=0`` and no scheduler).
 
@@ -277,6 +278,8 @@ def run_campaign(
             serially in this process.
         progress: Show a progress bar over runs.
         on_row: Called with the rows so far after each finished run (for checkpoints).
+        runner: Runs one task into its row (a picklable module-level function); :func:`run_one`
+            by default (the autopilot's campaigns give theirs).
 
     Ctrl-C stops the campaign: the runs finished so far are returned with ``interrupted``.
     """
@@ -301,9 +304,9 @@ def run_campaign(
     try:
         if serial:
             for task in tasks:
-                add(run_one(task))
+                add((runner or run_one)(task))
         else:
-            _run_dask(tasks, scheduler, n, add)
+            _run_dask(tasks, scheduler, n, add, runner or run_one)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -313,7 +316,8 @@ def run_campaign(
 
 
 def _run_dask(
-    tasks: Sequence[RunTask], scheduler: str | None, workers: int, add: Callable[[dict[str, Any]], None]
+    tasks: Sequence[Any], scheduler: str | None, workers: int, add: Callable[[dict[str, Any]], None],
+    runner: Callable[[Any], dict[str, Any]],
 ) -> None:
     import importlib
     import logging
@@ -347,7 +351,7 @@ def _run_dask(
     try:
         by_key = {}
         for task in tasks:
-            fut = client.submit(run_one, task, key=f"breaker-run-{task.seed}-{task.index}", pure=False)
+            fut = client.submit(runner, task, key=f"breaker-run-{task.seed}-{task.index}", pure=False)
             futures.append(fut)
             by_key[fut.key] = task
         for fut in as_completed(futures):
