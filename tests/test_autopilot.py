@@ -176,3 +176,34 @@ def test_cli_writes_the_report(tmp_path, capsys) -> None:
     report = json.loads(out.read_text())
     assert report["summary"]["motions"] == 0 and report["summary"]["unusable_scans"] == 3
     assert "sensor" in capsys.readouterr().out
+
+
+# ---------------------------------------------------------------- the campaign
+def test_campaign_rows_and_figures(x88) -> None:
+    """Two piles under a dead sensor on the campaign engine (serial): rows without motions; the
+    figures summed by hand."""
+    boom, site = x88
+    from breaker.runs.autopilot_campaign import AutopilotTask, aggregate, run_autopilot_task
+    from breaker.runs.campaign import run_campaign
+    from breaker.runs.envelope import load_spec
+
+    dead = replace(site, sensor_dropout_probability=0.999)
+    tasks = [AutopilotTask(i, 5, boom.description.xml, dead, load_spec(None), AutopilotConfig(min_distance_m=0.1)) for i in range(2)]
+    res = run_campaign(tasks, workers=0, runner=run_autopilot_task, progress=False)
+    assert [r["index"] for r in res.rows] == [0, 1] and all(r["error"] == "" for r in res.rows)
+    assert all(r["motions"] == 0 and not r["collision"] for r in res.rows)
+    assert [r["pile"] for r in res.rows] == [500015, 500016]
+    fig = aggregate(res.rows)
+    assert fig["runs"] == 2 and fig["attempts"] == 0 and fig["collisions"] == 0
+    assert fig["cleared"] == sum(r["initial_too_big"] == 0 for r in res.rows)
+    rows = [
+        {"cleared": True, "time_s": 1800.0, "broken": 3, "motions": 4, "blank_firing_s": 0.5, "collision": False,
+         "closer_than_distance": False, "min_distance_m": 0.2, "unusable_scans": 1, "stop_reason": "grid clear", "error": ""},
+        {"cleared": False, "time_s": 1800.0, "broken": 1, "motions": 3, "blank_firing_s": 0.25, "collision": True,
+         "closer_than_distance": True, "min_distance_m": -0.01, "unusable_scans": 0, "stop_reason": "safe hold: x", "error": ""},
+        {"index": 2, "error": "boom"},
+    ]
+    fig = aggregate(rows)
+    assert fig["clearance_rate"] == 0.5 and fig["rocks_per_hour"] == 4.0 and fig["errors"] == 1
+    assert fig["collisions"] == 1 and fig["least_distance_m"] == -0.01 and fig["blank_firing_s"] == 0.75
+    assert fig["stops"] == {"grid clear": 1, "safe hold": 1}
