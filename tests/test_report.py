@@ -1,9 +1,9 @@
 """The run report's metrics against hand-built traces whose true values are known by construction.
 
-A trace: settle above the cell, a descent at a known speed onto a rock of known height, hammering
+A trace: a move down onto the travel point above the cell, settle there, a descent at a known speed onto a rock of known height, hammering
 at a known force, the rock breaking at a known time with the tool dropping a known distance,
 the controller's nominal reset to the measured position at the break (as the sequence does),
-stop, retract. No simulator: each expected number is the one put into the trace.
+stop, retract, standby. No simulator: each expected number is the one put into the trace.
 """
 
 from __future__ import annotations
@@ -38,6 +38,10 @@ def trace(
     touches: bool = True,
     late_dip: tuple[float, float] | None = None,
     slide_m: float = 0.0,
+    arrival_m: float = 0.0,
+    rebound_m: float = 0.0,
+    retract_over_m: float = 0.0,
+    stop_recovers: bool = False,
 ) -> RunRecord:
     """A hand-built run.
 
@@ -52,16 +56,36 @@ def trace(
             reference once, that long after the stop ended.
         slide_m: The tool slides this far sideways (+Y) on the rock while hammering, linearly
             up to the break, and stays there.
+        arrival_m: At the end of the move onto the travel point the tool goes this far past it
+            along the move's direction and comes back (a half sine over the first second of the
+            settle).
+        stop_recovers: In the stop the tool comes back up from where the break left it to the
+            reference it held while hammering (linearly in 0.3 s) ...
+        rebound_m: ... and goes this far above it (a half sine over the stop's last 0.2 s).
+        retract_over_m: After the retract's end the tool goes this far above its goal (a half
+            sine over the first 0.4 s of the standby).
     """
     xc, yc = SITE.cell_center(CELL)
-    rows: list[tuple[str, float, float, float, bool]] = []  # phase, x0_z, z, F, in_rock
+    rows: list[tuple[str, float, float, float, bool, float, float]] = []  # phase, x0_z, z, F, in_rock, x0_dx, dx
 
-    def add(phase: str, seconds: float, x0_z, z, f, rock) -> None:  # type: ignore[no-untyped-def]
+    def add(phase: str, seconds: float, x0_z, z, f, rock, dx0=None, dx=None) -> None:  # type: ignore[no-untyped-def]
         for i in range(round(seconds / dt)):
             s = i * dt
-            rows.append((phase, x0_z(s), z(s), f(s), rock(s)))
+            rows.append((phase, x0_z(s), z(s), f(s), rock(s), dx0(s) if dx0 else 0.0, dx(s) if dx else 0.0))
 
-    add("settle", 1.0, lambda s: Z_ABOVE, lambda s: Z_ABOVE, lambda s: 0.0, lambda s: False)
+    def bump(s: float, width: float) -> float:
+        return math.sin(math.pi * s / width) if 0.0 <= s <= width else 0.0
+
+    # the move: from 0.4 m back (-X) and 0.3 m up onto the travel point, u = (0.8, 0, -0.6)
+    move = 2.0
+
+    def along(s: float) -> float:
+        return min(1.0, s / (move - 0.1))  # at the goal on the last samples, as a finished move
+
+    add("move_above", move, lambda s: Z_ABOVE + 0.3 * (1.0 - along(s)), lambda s: Z_ABOVE + 0.3 * (1.0 - along(s)),
+        lambda s: 0.0, lambda s: False, lambda s: -0.4 * (1.0 - along(s)), lambda s: -0.4 * (1.0 - along(s)))
+    add("settle", 2.0, lambda s: Z_ABOVE, lambda s: Z_ABOVE - 0.6 * arrival_m * bump(s, 1.0), lambda s: 0.0,
+        lambda s: False, None, lambda s: 0.8 * arrival_m * bump(s, 1.0))
     t_descent = (Z_ABOVE - Z_ROCK) / SPEED
     add("approach", t_descent, lambda s: Z_ABOVE - SPEED * s, lambda s: Z_ABOVE - SPEED * s,
         lambda s: 0.0, lambda s: False)
@@ -86,11 +110,19 @@ def trace(
     add("hammering", t_seen - start if broke else t_hammer, lambda s: Z_ROCK, z_h, f_h,
         lambda s: touches and not (broke and start + s >= t_b))
     z_stop = rows[-1][2] if broke else Z_ROCK
-    add("stop", 0.5, lambda s: z_stop, lambda s: z_stop, lambda s: 0.0, lambda s: False)
+
+    def z_stopped(s: float) -> float:
+        if not stop_recovers:
+            return z_stop
+        return z_stop + (Z_ROCK - z_stop) * min(1.0, s / 0.3) + rebound_m * bump(s - 0.3, 0.2)
+
+    add("stop", 0.5, lambda s: z_stop, z_stopped, lambda s: 0.0, lambda s: False)
+    if stop_recovers:
+        z_stop = Z_ROCK
     t_stop_end = len(rows) * dt
 
     def retract(s: float) -> float:
-        return z_stop + (Z_ABOVE - z_stop) * min(1.0, s / 2.0)
+        return z_stop + (Z_ABOVE - z_stop) * min(1.0, s / 1.9)
 
     def retract_true(s: float) -> float:
         if late_dip is not None and abs(t_stop_end + s - (t_stop_end + late_dip[0])) < dt / 2:
@@ -98,7 +130,8 @@ def trace(
         return retract(s)
 
     add("retract", 2.0, retract, retract_true, lambda s: 0.0, lambda s: False)
-    add("standby", 0.5, lambda s: Z_ABOVE, lambda s: Z_ABOVE, lambda s: 0.0, lambda s: False)
+    add("standby", 0.5, lambda s: Z_ABOVE, lambda s: Z_ABOVE + retract_over_m * bump(s, 0.4), lambda s: 0.0,
+        lambda s: False)
 
     n = len(rows)
     time = np.arange(n) * dt
@@ -107,19 +140,21 @@ def trace(
     z = np.array([r[2] for r in rows])
     f = np.array([r[3] for r in rows])
     rock = np.array([r[4] for r in rows])
+    dx0 = np.array([r[5] for r in rows])
+    dx = np.array([r[6] for r in rows])
     y_true = np.full(n, yc)
     if slide_m:
         hammer_rows = np.flatnonzero(np.array(phase) == "hammering")
         k0, k1 = int(hammer_rows[0]), int(np.searchsorted(time, t_b - 1e-9))
         y_true[k0:k1] = yc + slide_m * (time[k0:k1] - time[k0]) / (time[k1] - time[k0])
         y_true[k1:] = yc + slide_m * (time[k1 - 1] - time[k0]) / (time[k1] - time[k0])
-    x_true = np.column_stack([np.full(n, xc), y_true, z])
+    x_true = np.column_stack([xc + dx, y_true, z])
     q = np.tile(np.asarray(SITE.standby_q, float), (n, 1))
     lg = CycleLog()
     for k in range(n):
         lg.time.append(float(time[k]))
         lg.phase.append(phase[k])
-        lg.x0.append(np.array([xc, yc, z0[k], -math.pi]))
+        lg.x0.append(np.array([xc + dx0[k], yc, z0[k], -math.pi]))
         lg.force.append(np.array([0.0, 0.0, f[k], 0.0]))  # a perfect estimate of the raw force
         lg.hammer.append(phase[k] == "hammering")
     contact_at = t_c + detect_shift_s
@@ -154,8 +189,10 @@ def test_reset_nominal_no_longer_hides_the_drop_after_the_break():
     # against the planned reference (the contact point held while hammering) the drop counts
     assert report["max_cartesian_error_m"] == pytest.approx(drop, abs=1e-9)
     assert report["break_lunge_m"] == pytest.approx(drop, abs=1e-9)
-    assert report["approach_overshoot_m"] == pytest.approx(drop, abs=1e-9)
-    assert meets("break_lunge_m", report["break_lunge_m"]) is False
+    # ... once: below the reference it is the lunge, not an overshoot as well
+    assert report["approach_overshoot_m"] == pytest.approx(0.0, abs=1e-12)
+    assert meets("break_lunge_m", report["break_lunge_m"]) is True  # 3 cm: issue 13's target
+    assert meets("break_lunge_m", build_report(trace(drop=0.031))["break_lunge_m"]) is False
     assert report["completed"] and report["false_breaks"] == 0 and report["outcome"] == "broken"
 
 
@@ -211,10 +248,40 @@ def test_false_early_detection_fails():
 
 @pytest.mark.parametrize("dt", [0.01, 0.005])
 def test_windows_are_seconds_not_samples(dt):
-    """A dip 1.2 s after the stop's end is inside the 1.5 s window at any sample rate."""
-    r = build_report(trace(dt=dt, drop=0.0, late_dip=(1.2, 0.04)))
-    assert r["approach_overshoot_m"] == pytest.approx(0.04, abs=1e-6)
+    """An excursion above the retract's goal 0.2 s after its end is in the 1.5 s window at any
+    sample rate; a dip below the moving reference during the retract is lag, not overshoot."""
+    r = build_report(trace(dt=dt, drop=0.0, retract_over_m=0.004, late_dip=(1.2, 0.04)))
+    assert r["approach_overshoot_m"] == pytest.approx(0.004, abs=1e-6)
+    assert r["max_cartesian_error_m"] == pytest.approx(0.04, abs=1e-6)
     assert r["break_lunge_m"] == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "overshoot", "lunge"),
+    [
+        ({"arrival_m": 0.012}, 0.012, 0.0),  # past the travel point along the move's direction
+        ({"stop_recovers": True, "rebound_m": 0.007}, 0.007, 0.025),  # back past the held reference
+        ({"retract_over_m": 0.009}, 0.009, 0.0),  # above the retract's goal
+        ({"stop_recovers": True}, 0.0, 0.025),  # the lunge alone: no overshoot
+        ({"arrival_m": 0.012, "stop_recovers": True, "rebound_m": 0.007, "retract_over_m": 0.009}, 0.012, 0.025),
+    ],
+)
+def test_overshoot_and_lunge_are_told_apart(kwargs, overshoot, lunge):
+    """Known excursions past the reference and a known drop: each counted once, where it is."""
+    drop = 0.025 if kwargs.get("stop_recovers") else 0.0
+    r = build_report(trace(drop=drop, **kwargs))
+    assert r["approach_overshoot_m"] == pytest.approx(overshoot, abs=1e-9)
+    assert r["break_lunge_m"] == pytest.approx(lunge, abs=1e-9)
+
+
+def test_an_excursion_across_the_move_is_error_not_overshoot():
+    """Sideways of the move's direction (Y, the move runs in X-Z) the tool goes past nothing."""
+    run = trace(drop=0.0)
+    settle = np.flatnonzero(np.array(run.sequence.log.phase) == "settle")
+    run.tool_position[settle[10:40], 1] += 0.015
+    r = build_report(run)
+    assert r["approach_overshoot_m"] == pytest.approx(0.0, abs=1e-12)
+    assert r["max_cartesian_error_m"] == pytest.approx(0.015, abs=1e-9)
 
 
 def test_sideways_drift_while_hammering():

@@ -23,8 +23,8 @@ Free motion is ``move_above``, ``settle``, ``approach``, ``stop``, ``retract``, 
 |---|---|---|---|
 | ``max_cartesian_error_m`` | m | <= 0.05 | max ``|x_plan - x|`` over free motion |
 | ``static_error_m`` | m | <= 0.01 | ``|x0 - x|`` at the end of the settle dwell above the cell |
-| ``approach_overshoot_m`` | m | <= 0.02 | largest excursion past ``x_plan`` at the turning points: below it from the start of ``stop`` to ``OVERSHOOT_WINDOW_S`` after its end, above it for ``OVERSHOOT_WINDOW_S`` after the retract ends, below it while settling |
-| ``break_lunge_m`` | m | <= 0.02 | drop of ``x`` (Z) after the true break: ``z(t_b)`` minus the lowest ``z`` from ``t_b`` to the end of ``stop`` |
+| ``approach_overshoot_m`` | m | <= 0.02 | the position loop's own excursion past its held reference, largest of: at each arrival (end of ``move_above``, ``retract``, ``return``), ``u . (x - x_plan)`` with ``u`` the move's unit direction, from the move's end while ``x_plan`` holds the goal, for ``OVERSHOOT_WINDOW_S`` (after ``move_above``: through the whole settle); in ``stop``, ``z - z_plan`` (above the reference) from the lowest ``z`` of the stop to its end. The drop below the reference after a break is ``break_lunge_m``, not counted here again |
+| ``break_lunge_m`` | m | <= 0.03 | drop of ``x`` (Z) after the true break: ``z(t_b)`` minus the lowest ``z`` from ``t_b`` to the end of ``stop``. The target is issue 13's 3 cm: released, the feed's oil-column compression ``F C_zz`` swings the tool through up to ``2 F C_zz`` (:func:`~breaker.control.stability.break_release`: 3.0-3.1 cm at the feed force on x88_540r and ql_twin) within the first trough, 85-135 ms, before a valve can deliver flow |
 | ``max_tool_tilt_deg`` | deg | <= 1.0 | true tool axis against the vertical, every sample with the tip over the grid (not in rest, unfold, fold) |
 | ``contact_detection_delay_s`` | s | abs <= 0.10 | detected contact minus ``t_c``; its absolute value is compared, so a false early detection fails |
 | ``impact_speed_m_s`` | m/s | <= 0.10 | true downward tool speed over the last control period before ``t_c`` |
@@ -56,7 +56,7 @@ import numpy as np
 from breaker.control.sequence import FREE_MOTION, Phase
 from breaker.runs.scenario import RunRecord
 
-#: Window after the stop's end and the retract's end in which overshoot is sought (s).
+#: Window after a move's end in which overshoot is sought (s).
 OVERSHOOT_WINDOW_S = 1.5
 #: Window after the first true contact in which the impact peak is sought (s).
 IMPACT_WINDOW_S = 0.5
@@ -67,8 +67,8 @@ STEADY_AFTER_S = 1.0
 REPORT_TARGETS: dict[str, tuple[str, float | bool | None, str]] = {
     "max_cartesian_error_m": ("<=", 0.05, "max distance tool to planned reference during free motion (stop included)"),
     "static_error_m": ("<=", 0.01, "tool error at rest above the target (thesis 0.03)"),
-    "approach_overshoot_m": ("<=", 0.02, "excursion past the planned reference at the turning points"),
-    "break_lunge_m": ("<=", 0.02, "drop of the tool after the true break"),
+    "approach_overshoot_m": ("<=", 0.02, "the position loop's excursion past its held reference (arrivals, the stop after the lunge)"),
+    "break_lunge_m": ("<=", 0.03, "drop of the tool after the true break (issue 13: the released oil-column compression)"),
     "max_tool_tilt_deg": ("<=", 1.0, "largest deviation of the tool axis from vertical, above the grid"),
     "contact_detection_delay_s": ("abs<=", 0.10, "detected contact minus true first contact (absolute value)"),
     "impact_speed_m_s": ("<=", 0.10, "true downward tool speed at the first rock contact"),
@@ -91,7 +91,9 @@ TARGET_KEYS = tuple(k for k, (op, _, _) in REPORT_TARGETS.items() if op != "repo
 
 #: Free motion in the report: the sequence's free-motion phases and the stop after the break.
 FREE = (*(p.value for p in FREE_MOTION), Phase.STOP.value)
-_STOP, _HAMMER, _SETTLE, _RETRACT = Phase.STOP.value, Phase.HAMMER.value, Phase.SETTLE.value, Phase.RETRACT.value
+_STOP, _HAMMER, _SETTLE, _MOVE = Phase.STOP.value, Phase.HAMMER.value, Phase.SETTLE.value, Phase.MOVE.value
+#: The Cartesian moves whose arrival is a turning point.
+_ARRIVALS = (_MOVE, Phase.RETRACT.value, Phase.RETURN.value)
 
 
 def meets(key: str, value: object) -> bool | None:
@@ -141,6 +143,49 @@ def planned_reference(phase: np.ndarray, x0: np.ndarray) -> np.ndarray:
     return plan
 
 
+def _stretches(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last + 1) of each run of True in ``mask``."""
+    d = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
+
+
+def arrival_overshoots(t: np.ndarray, phase: np.ndarray, plan: np.ndarray, x: np.ndarray) -> list[float]:
+    """The overshoot (m) at the end of each Cartesian move (``move_above``, ``retract``,
+    ``return``): the largest ``u . (x - x_plan)``, ``u`` the unit vector from the move's start to
+    its goal, from the move's last sample while ``x_plan`` stays at the goal (1 mm), for
+    :data:`OVERSHOOT_WINDOW_S`; after ``move_above`` through the settle that follows as well.
+    A lag behind the moving reference is tracking error, not overshoot (``max_cartesian_error_m``).
+    """
+    out: list[float] = []
+    for name in _ARRIVALS:
+        for a, b in _stretches(phase == name):
+            goal = plan[b - 1]
+            path = goal - plan[a]
+            length = float(np.linalg.norm(path))
+            if length < 1e-6:
+                continue
+            u = path / length
+            end = b - 1
+            k = end
+            while k + 1 < t.size and np.linalg.norm(plan[k + 1] - goal) <= 1e-3 and (
+                t[k + 1] - t[end] <= OVERSHOOT_WINDOW_S or (name == _MOVE and phase[k + 1] == _SETTLE)
+            ):
+                k += 1
+            out.append(float(np.max((x[end : k + 1] - plan[end : k + 1]) @ u)))
+    return out
+
+
+def stop_overshoot(phase: np.ndarray, plan: np.ndarray, x: np.ndarray) -> float:
+    """The overshoot (m) in each ``stop``: the largest ``z - z_plan`` from the stretch's lowest
+    ``z`` to its end (the loop bringing the tool back up past the held reference); what is below
+    the reference is the lunge (:func:`build_report`'s ``break_lunge_m``)."""
+    worst = 0.0
+    for a, b in _stretches(phase == _STOP):
+        low = a + int(np.argmin(x[a:b, 2]))
+        worst = max(worst, float(np.max(x[low:b, 2] - plan[low:b, 2])))
+    return worst
+
+
 def blow_mean(f: np.ndarray, t: np.ndarray, blow_hz: float) -> np.ndarray:
     """``f`` averaged over one blow period centred on each sample (same length as ``f``)."""
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.01
@@ -188,18 +233,11 @@ def build_report(run: RunRecord) -> dict[str, Any]:
     settle = np.flatnonzero(phase == _SETTLE)
     static = float(np.linalg.norm(x0[settle[-1]] - x_true[settle[-1]])) if settle.size else math.nan
 
-    # ---- turning points (windows in seconds)
-    over: list[float] = []
+    # ---- turning points (windows in seconds): the loop's excursions past a held reference
     stop = np.flatnonzero(phase == _STOP)
+    over = arrival_overshoots(lt, phase, plan, x_true)
     if stop.size:
-        w = (lt >= lt[stop[0]]) & (lt <= lt[stop[-1]] + OVERSHOOT_WINDOW_S)
-        over.append(float(np.max(plan[w, 2] - x_true[w, 2])))
-    retract = np.flatnonzero(phase == _RETRACT)
-    if retract.size:
-        w = (lt >= lt[retract[-1]]) & (lt <= lt[retract[-1]] + OVERSHOOT_WINDOW_S)
-        over.append(float(np.max(x_true[w, 2] - plan[w, 2])))
-    if settle.size:
-        over.append(float(np.max(plan[settle, 2] - x_true[settle, 2])))
+        over.append(stop_overshoot(phase, plan, x_true))
     overshoot = max(0.0, *over) if over else math.nan
 
     lunge = math.nan
