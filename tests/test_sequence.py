@@ -6,7 +6,6 @@ set ``BREAKER_FULL_SWEEP=1`` to run every reachable cell of both booms (a few mi
 
 from __future__ import annotations
 
-import dataclasses
 import os
 
 import numpy as np
@@ -15,30 +14,18 @@ import pytest
 from breaker.control.sequence import BreakingSequence, Phase, SequenceConfig
 from breaker.errors import ControlError, UnknownName, UnreachableTarget
 from breaker.model import boom_names, load_boom
-from breaker.model.site import Site, default_site
+from breaker.model.site import default_site
 from breaker.plants.sim import Rock, SimConfig, Simulator
-from breaker.runs.audit import site_break_release
-from breaker.runs.report import REPORT_KEYS, REPORT_TARGETS, build_report, meets
+from breaker.runs.report import REPORT_KEYS, build_report, meets
 from breaker.runs.scenario import default_rock, run_target
 
 BOOMS = {name: (load_boom(name), default_site(name)) for name in boom_names()}
-SUBSET = {"x88_540r": (11, 35, 64), "mc_compact": (12, 46, 63), "pc_pedestal": (11, 15, 23)}
-#: The drop of the tool after the break (and the stop window's overshoot, the same drop measured
-#: from the contact point) is oil-column physics: released, the feed's compression swings the
-#: tool through up to 2 F C_zz within about 0.1 s, before a mobile valve can act (an oracle that
-#: opens every valve fully upward at the true break instant took x88_540r cell 31 from 3.0 to
-#: 2.55 cm; control/pressure_feedback.py). A boom and site whose undamped release at a blow's
-#: peak exceeds the lunge target may miss these two (all three shipped ones: which target misses
-#: depends on the blow phase at the break); one within it must meet them. Every other target must
-#: be met.
-LUNGE_KEYS = {"approach_overshoot_m", "break_lunge_m"}
-
-
-def known_short(name: str, site: Site | None = None) -> set[str]:
-    """The keys boom ``name`` may miss on its site: the lunge's where the physics forbids it."""
-    boom = BOOMS[name][0]
-    _, peak = site_break_release(boom, BOOMS[name][1] if site is None else site)
-    return LUNGE_KEYS if peak.drop_m > REPORT_TARGETS["break_lunge_m"][1] else set()
+SUBSET = {"x88_540r": (11, 35, 64), "mc_compact": (12, 46, 63), "pc_pedestal": (11, 15, 23), "ql_twin": (11, 35, 23)}
+#: Every target must be met on every boom, the break lunge's 3 cm included (issue 13's target):
+#: released, the feed's oil-column compression swings the tool through up to 2 F C_zz (3.0-3.1
+#: cm at the feed on x88_540r and ql_twin, :func:`~breaker.control.stability.break_release`);
+#: the early break evidence and the catch (control/sequence/catch.py) keep the first trough within
+#: it. The overshoot no longer counts the same drop again (runs/report.py).
 
 
 def _reachable(name: str) -> list[int]:
@@ -67,15 +54,7 @@ def test_target_completes_without_grid_impact(name, cell):
     assert report["completed"], report
     assert report["grid_impacts"] == 0
     missed = {k: report[k] for k in REPORT_KEYS if meets(k, report[k]) is False}
-    assert not set(missed) - known_short(name), missed
-
-
-def test_only_sites_whose_release_exceeds_the_lunge_target_may_miss_it():
-    """The reference site's 35 kN feed stores too much; the same boom on a site feeding 5 kN (2 x
-    13 kN x 4.5e-7 m/N = 1.2 cm at a blow's peak) must meet the lunge."""
-    site = BOOMS["x88_540r"][1]
-    assert known_short("x88_540r") == LUNGE_KEYS
-    assert known_short("x88_540r", dataclasses.replace(site, feed_force_n=5000.0)) == set()
+    assert not missed, missed
 
 
 @pytest.mark.parametrize("name", sorted(BOOMS))
@@ -234,7 +213,7 @@ def test_sequence_on_the_qp_ik():
     report = build_report(run_target(boom, site, 34, seed=4, ik=ik))
     assert report["completed"] and report["grid_impacts"] == 0
     missed = {k: report[k] for k in REPORT_KEYS if meets(k, report[k]) is False}
-    assert not set(missed) - known_short("mc_compact"), missed
+    assert not missed, missed
 
 
 @pytest.mark.xfail(strict=True, reason="issue 14, open: pc_pedestal does not reach the 45 kN feed force on rows 5-6")

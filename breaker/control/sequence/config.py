@@ -81,6 +81,17 @@ class SequenceConfig:
             below where it met the rock (m), or ...
         break_speed_m_s: ... descending faster than this (m/s), once the feed force was
             established (before, a fast descent is the tool coming back from a bounce).
+        break_force_fraction: Early break evidence, force side: once the feed was established,
+            the unfiltered force estimate below this fraction of the feed force ... (1)
+        break_rate_per_s: ... and falling faster than this many feed forces per second (1/s)
+            (:class:`~breaker.control.sequence.catch.ReleaseWatch`); with the motion evidence
+            (``break_drop_m``, ``break_speed_m_s``) it is a break, 30-40 ms before the filtered
+            estimate falls below ``contact_off_fraction``.
+        catch_speed_fraction: After a break the stop feeds forward an upward tool speed of this
+            fraction of what the valves give at full opening (1), 0 for none ...
+        catch_travel_ratio: ... until the cylinders have moved up by this multiple of the
+            oil-column compression ``F C_zz`` that held the feed (1) ...
+        catch_max_s: ... and at most this long (s).
         hammer_on_fraction: After contact the hammer stays off while the force reference ramps;
             it starts once the estimate reaches this fraction of the feed force with the tool
             held (1): a hammer run at a lower feed bounces off the rock (blank firing).
@@ -209,6 +220,11 @@ class SequenceConfig:
     baseline_significance: float = 0.5
     break_drop_m: float = 0.003
     break_speed_m_s: float = 0.05
+    break_force_fraction: float = 0.8
+    break_rate_per_s: float = 6.0
+    catch_speed_fraction: float = 1.0
+    catch_travel_ratio: float = 1.0
+    catch_max_s: float = 0.3
     hammer_on_fraction: float = 0.5
     hammer_on_hold_s: float = 0.2
     hammer_pause_fraction: float = 0.25
@@ -259,7 +275,7 @@ class SequenceConfig:
             "stop_s", "cartesian_accel_m_s2", "min_move_s", "max_tracking_error_m", "pose_tolerance_rad",
             "tare_window_s", "tare_warn_fraction", "break_drop_m", "break_speed_m_s", "feed_timeout_s",
             "reapproach_drop_m", "hammer_on_hold_s", "settle_tolerance_m", "gravity_check_s", "gravity_warn_fraction",
-            "contact_moving_s", "baseline_time_constant_s",
+            "contact_moving_s", "baseline_time_constant_s", "break_rate_per_s", "catch_max_s", "catch_travel_ratio",
         )
         for name in positive:
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
@@ -267,9 +283,10 @@ class SequenceConfig:
                      "ik_floor_offset_m", "joint_limit_margin_rad", "hammer_on_percussion_ratio", "contact_spread_factor"):
             _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
         for name in ("baseline_significance", "contact_force_fraction", "contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction",
-                     "hammer_on_fraction", "hammer_pause_fraction", "damping_release_fraction"):
+                     "hammer_on_fraction", "hammer_pause_fraction", "damping_release_fraction", "break_force_fraction"):
             _check(name, getattr(self, name), lambda v: 0.0 < v < 1.0, "in (0, 1)")
         _check("integral_limit_fraction", self.integral_limit_fraction, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
+        _check("catch_speed_fraction", self.catch_speed_fraction, lambda v: 0.0 <= v <= 4.0, "in [0, 4]")
         _check("contact_stop_ratio", self.contact_stop_ratio, lambda v: 0.0 < v < 1.0, "in (0, 1)")
         _check("speed_cutoff_hz", self.speed_cutoff_hz, lambda v: 0.0 < v < 0.5 / self.dt, "positive, below Nyquist (Hz)")
         if self.tare_window_s > self.settle_s:

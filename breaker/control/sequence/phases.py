@@ -17,6 +17,7 @@ import numpy as np
 
 from breaker.control.evidence import tool_falling
 from breaker.control.sequence.approach import Approach, plan_target
+from breaker.control.sequence.catch import ReleaseWatch, catch_rate, stored_compression
 from breaker.control.sequence.context import SequenceContext, log
 from breaker.control.sequence.free_air import check_gravity, fix_tare
 from breaker.control.sequence.phase import Phase
@@ -222,6 +223,7 @@ class Hammer:
         work.hammer_started = False
         work.gate_reached = False
         work.slip.start(state.tool_position)
+        work.release = ReleaseWatch(ctx.config.dt)
         ctx.event(f"contact at z = {state.tool_position[2]:.3f} m: feed force ramp, hammer off")
 
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
@@ -235,8 +237,12 @@ class Hammer:
         ctx.impedance_reference(state, ctx.force_ref)
         fz = float(ctx.force[2])
         z = float(state.tool_position[2])
-        if fz >= cfg.hammer_on_fraction * feed:
-            work.held_z = min(work.held_z, z)  # the rock holds the tool here under load
+        raw = float(ctx.parts.estimator.raw[2] - ctx.parts.tare.offset[2])
+        work.release.update(raw)
+        if fz >= cfg.hammer_on_fraction * feed and -ctx.tool_vz < cfg.break_speed_m_s:
+            # the rock holds the tool here under load (not a tool already falling through it while
+            # the filtered estimate still reads the load)
+            work.held_z = min(work.held_z, z)
         if not work.hammer_started:
             return self._press(ctx, t, fz, work.contact_z - z)
         fast = ctx.detection_force
@@ -255,16 +261,28 @@ class Hammer:
         drop = work.held_z - z
         speed_limit = cfg.break_speed_m_s if work.feed_established and drop > 0.0 else math.inf
         falling = tool_falling(drop, -ctx.tool_vz, cfg.break_drop_m, speed_limit)
+        # the early evidence: the unfiltered estimate falling fast (the pressures answer the
+        # release at once, the filtered estimates 30-40 ms later) with the tool going down fast
+        # and further below the height the rock held it at than the rock gives under the feed
+        # and a blow (the expected rock stiffness): a tool coming back down fast from a bounce
+        # meets the rock at that height
+        give = (feed + ctx.boom.hydraulics.hammer.percussive_force) / cfg.environment_stiffness
+        early = (work.feed_established and drop > give and -ctx.tool_vz > cfg.break_speed_m_s
+                 and work.release.released(raw, feed, cfg.break_force_fraction, cfg.break_rate_per_s))
+        lost = fast < limit or early
         pushing = fast >= (cfg.feed_established_fraction * feed if work.feed_established else ctx.parts.detector.on_threshold)
         limits = SlipLimits(cfg.slip_lateral_m, cfg.slip_lost_s, cfg.slip_tilt_ratio, cfg.slip_tilt_s,
                             cfg.contact_on_fraction * feed, cfg.slip_recent_m, cfg.slip_window_s)
-        slipped = work.slip.update(t, state.tool_position, ctx.force, pushing, fast < limit, falling, limits,
+        slipped = work.slip.update(t, state.tool_position, ctx.force, pushing, lost, falling, limits,
                                    lifted=-drop > cfg.break_drop_m)
         if slipped is not None:
             return self._slipped(ctx, slipped)
-        if fast < limit and falling:
+        if (fast < limit and falling) or early:
             if res is not None:
                 res.broken_at = t
+            work.catch_travel = cfg.catch_travel_ratio * stored_compression(ctx.boom, state.q, feed)
+            work.catch_rate = cfg.catch_speed_fraction * catch_rate(state, ctx.parts.valves, work.catch_travel)
+            work.catch_left = 1.0 if work.catch_rate > 0.0 else 0.0
             return self._stop(ctx, "broken", "the force dropped: rock broken")
         limit_s = ctx.site.hammer_time_limit_s
         if t - work.hammer_t0 >= limit_s:
@@ -377,11 +395,29 @@ class Stop(_Still):
         refs.xd0 = np.zeros(4)
         refs.cart_traj = None
         ctx.event(f"hammer off: {ctx.work.stop_reason}")
+        work = ctx.work
+        if work.catch_left > 0.0:
+            d = work.catch_travel
+            ctx.event(f"catch: the columns' deflection {d[0] * 1e3:+.1f} {d[1] * 1e3:+.1f} {d[2] * 1e3:+.1f} mm "
+                      f"{d[3] * 1e3:+.1f} mrad fed forward in {1e3 / work.catch_rate:.0f} ms")
 
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
-        """Hold for the stop dwell, then retract."""
+        """Hold for the stop dwell, then retract. After a break the catch feeds the upward speed
+        forward until the cylinders have moved up by the compression the oil columns held (or
+        ``catch_max_s``), then holds."""
+        work = ctx.work
+        if work.catch_left > 0.0 and t - ctx.phase_t0 < ctx.config.catch_max_s:
+            step = min(work.catch_rate * ctx.config.dt, work.catch_left)
+            ctx.refs.xd0 = work.catch_travel * (step / ctx.config.dt)
+            work.catch_left -= step
+        else:
+            work.catch_left = 0.0
+            ctx.refs.xd0 = np.zeros(4)
         ctx.follow_cartesian(t, state)
-        return Phase.RETRACT if t - ctx.phase_t0 >= ctx.config.stop_s else None
+        if t - ctx.phase_t0 < ctx.config.stop_s:
+            return None
+        work.catch_left = 0.0
+        return Phase.RETRACT
 
 
 class Retract:
