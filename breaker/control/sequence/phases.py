@@ -400,6 +400,8 @@ class Stop(_Still):
             d = work.catch_travel
             ctx.event(f"catch: the columns' deflection {d[0] * 1e3:+.1f} {d[1] * 1e3:+.1f} {d[2] * 1e3:+.1f} mm "
                       f"{d[3] * 1e3:+.1f} mrad fed forward in {1e3 / work.catch_rate:.0f} ms")
+        # the references of this very cycle: the catch starts in the cycle that saw the break
+        self.step(ctx, t, state)
 
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
         """Hold for the stop dwell, then retract. After a break the catch feeds the upward speed
