@@ -15,7 +15,7 @@ import pytest
 
 from breaker.control.sequence import SequenceConfig
 from breaker.control.sequence.assembly import assemble
-from breaker.control.sequence.catch import ReleaseWatch, catch_rate, stored_compression
+from breaker.control.sequence.catch import Catch, ReleaseWatch, catch_rate, early_break, stored_compression
 from breaker.control.stability import tool_compliance
 from breaker.errors import InvalidParameter
 from breaker.model import load_boom
@@ -73,6 +73,30 @@ def test_catch_rate_drives_the_slowest_actuator_at_full_opening():
     assert np.all(np.abs(strokes) <= full * (1 + 1e-9))
     assert np.max(np.abs(strokes) / full) == pytest.approx(1.0)
     assert catch_rate(state, parts.valves, np.zeros(4)) == 0.0
+
+
+def test_the_catch_feeds_exactly_its_travel_then_nothing():
+    travel = np.array([0.02, -0.007, 0.017, 0.0068])
+    catch = Catch()
+    assert not catch.active and np.all(catch.velocity(0.01, 0.0, 0.3) == 0.0)
+    catch.start(travel, 29.0)  # 1/29 s: three full periods and a part
+    fed = np.zeros(4)
+    for k in range(10):
+        fed += 0.01 * catch.velocity(0.01, 0.01 * k, 0.3)
+    assert fed == pytest.approx(travel, abs=1e-15) and not catch.active
+    catch.start(travel, 1.0)  # one second of feed, cut at max_s
+    fed = sum(0.01 * catch.velocity(0.01, 0.01 * k, 0.05) for k in range(20))
+    assert fed == pytest.approx(0.05 * travel) and not catch.active
+    catch.start(travel, 0.0)
+    assert not catch.active
+
+
+def test_early_break_needs_the_tool_through_what_the_rock_gives():
+    # a landing from a bounce: released-looking force, fast, but at the held height
+    assert not early_break(0.00004, 0.053, True, 0.0005, 0.05)
+    assert early_break(0.003, 0.129, True, 0.0014, 0.05)  # x88_540r 20 ms after a break
+    assert not early_break(0.003, 0.129, False, 0.0014, 0.05)  # the force says no
+    assert not early_break(0.003, 0.02, True, 0.0014, 0.05)  # slow: the filtered path decides
 
 
 def test_bounces_on_a_rock_that_never_breaks_are_never_a_break():

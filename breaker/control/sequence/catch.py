@@ -88,3 +88,51 @@ def catch_rate(state: BoomState, valves: DeadbandCompensation, travel: np.ndarra
     if not used.any():
         return 0.0
     return float(np.min(limit[used] / need[used]))
+
+
+class Catch:
+    """The travel the stop after a break feeds forward, and how much of it is left.
+
+    :meth:`start` takes the travel (x, y, z, pitch; m, rad) and its rate (fractions per second);
+    each :meth:`velocity` feeds one control period of it, none once it is fed or ``max_s`` has
+    passed since the start.
+    """
+
+    def __init__(self) -> None:
+        self.travel = np.zeros(4)
+        self.rate = 0.0
+        self.left = 0.0
+
+    @property
+    def active(self) -> bool:
+        """Whether part of the travel is still to feed."""
+        return self.left > 0.0
+
+    def start(self, travel: np.ndarray, rate: float) -> None:
+        """Feed ``travel`` (m, rad) at ``rate`` (1/s); nothing for a zero rate."""
+        self.travel = np.asarray(travel, float).copy()
+        self.rate = float(rate)
+        self.left = 1.0 if self.rate > 0.0 else 0.0
+
+    def clear(self) -> None:
+        """Nothing more to feed."""
+        self.left = 0.0
+
+    def velocity(self, dt: float, elapsed: float, max_s: float) -> np.ndarray:
+        """The feedforward of the next period ``dt`` (s) (m/s, rad/s), ``elapsed`` (s) after the start."""
+        if self.left <= 0.0 or elapsed >= max_s:
+            self.left = 0.0
+            return np.zeros(4)
+        step = min(self.rate * dt, self.left)
+        self.left -= step
+        return self.travel * (step / dt)
+
+
+def early_break(
+    drop_m: float, down_speed_m_s: float, released: bool, give_m: float, speed_limit_m_s: float
+) -> bool:
+    """The early break: the force estimate shows the release (:meth:`ReleaseWatch.released`)
+    with the tool going down faster than ``speed_limit_m_s`` (m/s) and further below the height
+    the rock held it at than the rock gives, ``give_m`` (m). A tool coming back down fast from a
+    bounce meets the rock at that height: the speed alone does not do here."""
+    return released and drop_m > give_m and down_speed_m_s > speed_limit_m_s

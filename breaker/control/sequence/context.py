@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from breaker.control.sequence.assembly import SequenceParts
-from breaker.control.sequence.catch import ReleaseWatch
+from breaker.control.sequence.catch import Catch, ReleaseWatch
 from breaker.control.sequence.config import SequenceConfig
 from breaker.control.sequence.motion import cartesian_duration, joint_duration
 from breaker.control.sequence.phase import Phase
@@ -106,10 +106,7 @@ class Work:
         slip: The target's slip evidence and re-approaches.
         release: The rate of the unfiltered force estimate while hammering (the break's early
             evidence).
-        catch_travel: The travel (x, y, z, pitch; m, rad) the stop after a break feeds forward:
-            the oil columns' deflection under the feed.
-        catch_rate: ... at this rate (fractions of it per second) ...
-        catch_left: ... of which this fraction is still to feed (0: no catch).
+        catch: What the stop after a break feeds forward (the oil columns' deflection).
     """
 
     cell_x: np.ndarray = field(default_factory=lambda: np.zeros(4))
@@ -135,9 +132,7 @@ class Work:
     hold_reason: str = ""
     slip: SlipWatch = field(default_factory=SlipWatch)
     release: ReleaseWatch = field(default_factory=lambda: ReleaseWatch(0.01))
-    catch_travel: np.ndarray = field(default_factory=lambda: np.zeros(4))
-    catch_rate: float = 0.0
-    catch_left: float = 0.0
+    catch: Catch = field(default_factory=Catch)
 
 
 class SequenceContext:

@@ -17,7 +17,7 @@ import numpy as np
 
 from breaker.control.evidence import tool_falling
 from breaker.control.sequence.approach import Approach, plan_target
-from breaker.control.sequence.catch import ReleaseWatch, catch_rate, stored_compression
+from breaker.control.sequence.catch import ReleaseWatch, catch_rate, early_break, stored_compression
 from breaker.control.sequence.context import SequenceContext, log
 from breaker.control.sequence.free_air import check_gravity, fix_tare
 from breaker.control.sequence.phase import Phase
@@ -224,6 +224,7 @@ class Hammer:
         work.gate_reached = False
         work.slip.start(state.tool_position)
         work.release = ReleaseWatch(ctx.config.dt)
+        work.catch.clear()
         ctx.event(f"contact at z = {state.tool_position[2]:.3f} m: feed force ramp, hammer off")
 
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
@@ -262,13 +263,11 @@ class Hammer:
         speed_limit = cfg.break_speed_m_s if work.feed_established and drop > 0.0 else math.inf
         falling = tool_falling(drop, -ctx.tool_vz, cfg.break_drop_m, speed_limit)
         # the early evidence: the unfiltered estimate falling fast (the pressures answer the
-        # release at once, the filtered estimates 30-40 ms later) with the tool going down fast
-        # and further below the height the rock held it at than the rock gives under the feed
-        # and a blow (the expected rock stiffness): a tool coming back down fast from a bounce
-        # meets the rock at that height
+        # release at once, the filtered estimates 30-40 ms later), the tool going through what
+        # the rock gives under the feed and a blow (the expected rock stiffness)
         give = (feed + ctx.boom.hydraulics.hammer.percussive_force) / cfg.environment_stiffness
-        early = (work.feed_established and drop > give and -ctx.tool_vz > cfg.break_speed_m_s
-                 and work.release.released(raw, feed, cfg.break_force_fraction, cfg.break_rate_per_s))
+        released = work.release.released(raw, feed, cfg.break_force_fraction, cfg.break_rate_per_s)
+        early = work.feed_established and early_break(drop, -ctx.tool_vz, released, give, cfg.break_speed_m_s)
         lost = fast < limit or early
         pushing = fast >= (cfg.feed_established_fraction * feed if work.feed_established else ctx.parts.detector.on_threshold)
         limits = SlipLimits(cfg.slip_lateral_m, cfg.slip_lost_s, cfg.slip_tilt_ratio, cfg.slip_tilt_s,
@@ -280,9 +279,8 @@ class Hammer:
         if (fast < limit and falling) or early:
             if res is not None:
                 res.broken_at = t
-            work.catch_travel = cfg.catch_travel_ratio * stored_compression(ctx.boom, state.q, feed)
-            work.catch_rate = cfg.catch_speed_fraction * catch_rate(state, ctx.parts.valves, work.catch_travel)
-            work.catch_left = 1.0 if work.catch_rate > 0.0 else 0.0
+            travel = cfg.catch_travel_ratio * stored_compression(ctx.boom, state.q, feed)
+            work.catch.start(travel, cfg.catch_speed_fraction * catch_rate(state, ctx.parts.valves, travel))
             return self._stop(ctx, "broken", "the force dropped: rock broken")
         limit_s = ctx.site.hammer_time_limit_s
         if t - work.hammer_t0 >= limit_s:
@@ -374,7 +372,9 @@ class Hammer:
 
 
 class Stop(_Still):
-    """Hammer off at once; dwell where the tool is before retracting."""
+    """Hammer off at once; dwell where the tool met the rock before retracting. After a break the
+    catch (:mod:`breaker.control.sequence.catch`) feeds the oil columns' deflection forward
+    from the cycle that saw the break."""
 
     phase = Phase.STOP
     successors = (Phase.RETRACT,)
@@ -395,30 +395,23 @@ class Stop(_Still):
         refs.xd0 = np.zeros(4)
         refs.cart_traj = None
         ctx.event(f"hammer off: {ctx.work.stop_reason}")
-        work = ctx.work
-        if work.catch_left > 0.0:
-            d = work.catch_travel
+        catch = ctx.work.catch
+        if catch.active:
+            d = catch.travel
             ctx.event(f"catch: the columns' deflection {d[0] * 1e3:+.1f} {d[1] * 1e3:+.1f} {d[2] * 1e3:+.1f} mm "
-                      f"{d[3] * 1e3:+.1f} mrad fed forward in {1e3 / work.catch_rate:.0f} ms")
+                      f"{d[3] * 1e3:+.1f} mrad fed forward in {1e3 / catch.rate:.0f} ms")
         # the references of this very cycle: the catch starts in the cycle that saw the break
         self.step(ctx, t, state)
 
     def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
-        """Hold for the stop dwell, then retract. After a break the catch feeds the upward speed
-        forward until the cylinders have moved up by the compression the oil columns held (or
-        ``catch_max_s``), then holds."""
-        work = ctx.work
-        if work.catch_left > 0.0 and t - ctx.phase_t0 < ctx.config.catch_max_s:
-            step = min(work.catch_rate * ctx.config.dt, work.catch_left)
-            ctx.refs.xd0 = work.catch_travel * (step / ctx.config.dt)
-            work.catch_left -= step
-        else:
-            work.catch_left = 0.0
-            ctx.refs.xd0 = np.zeros(4)
+        """Hold for the stop dwell, then retract. After a break the catch feeds the columns'
+        deflection forward at full valve opening (at most ``catch_max_s``), then holds."""
+        cfg, catch = ctx.config, ctx.work.catch
+        ctx.refs.xd0 = catch.velocity(cfg.dt, t - ctx.phase_t0, cfg.catch_max_s)
         ctx.follow_cartesian(t, state)
-        if t - ctx.phase_t0 < ctx.config.stop_s:
+        if t - ctx.phase_t0 < cfg.stop_s:
             return None
-        work.catch_left = 0.0
+        catch.clear()
         return Phase.RETRACT
 
 
