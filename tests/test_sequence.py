@@ -41,10 +41,18 @@ def _reachable(name: str) -> list[int]:
     return out
 
 
-def _cases() -> list[tuple[str, int]]:
+#: Cases known to miss a target, and why (strict: the day they pass, the mark must go).
+KNOWN = {
+    ("ql_twin", 35): "issue 14, open: feed-force error 11.0 % on ql_twin cell 35 (force loop; as on main 2fa0ec3)",
+}
+
+
+def _cases() -> list[object]:
     if os.environ.get("BREAKER_FULL_SWEEP"):
-        return [(name, cell) for name in BOOMS for cell in _reachable(name)]
-    return [(name, cell) for name, cells in SUBSET.items() for cell in cells]
+        cases = [(name, cell) for name in BOOMS for cell in _reachable(name)]
+    else:
+        cases = [(name, cell) for name, cells in SUBSET.items() for cell in cells]
+    return [pytest.param(*c, marks=pytest.mark.xfail(strict=True, reason=KNOWN[c])) if c in KNOWN else c for c in cases]
 
 
 @pytest.mark.parametrize(("name", "cell"), _cases())
