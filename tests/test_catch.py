@@ -15,7 +15,13 @@ import pytest
 
 from breaker.control.sequence import SequenceConfig
 from breaker.control.sequence.assembly import assemble
-from breaker.control.sequence.catch import Catch, ReleaseWatch, catch_rate, early_break, stored_compression
+from breaker.control.sequence.catch import (
+    Catch,
+    ReleaseWatch,
+    catch_rate,
+    early_break,
+    stored_compression,
+)
 from breaker.control.stability import tool_compliance
 from breaker.errors import InvalidParameter
 from breaker.model import load_boom
