@@ -267,7 +267,10 @@ class Hammer:
         # the rock gives under the feed and a blow (the expected rock stiffness)
         give = (feed + ctx.boom.hydraulics.hammer.percussive_force) / cfg.environment_stiffness
         released = work.release.released(raw, feed, cfg.break_force_fraction, cfg.break_rate_per_s)
-        early = work.feed_established and early_break(drop, -ctx.tool_vz, released, give, cfg.break_speed_m_s)
+        # only with the rock pushing straight up: on a flank (a sideways push) a slide-off looks
+        # the same in 20 ms, and the slip watch needs the longer path to tell them apart
+        square = math.hypot(float(ctx.force[0]), float(ctx.force[1])) < cfg.slip_tilt_ratio * max(fz, 0.0)
+        early = work.feed_established and square and early_break(drop, -ctx.tool_vz, released, give, cfg.break_speed_m_s)
         lost = fast < limit or early
         pushing = fast >= (cfg.feed_established_fraction * feed if work.feed_established else ctx.parts.detector.on_threshold)
         limits = SlipLimits(cfg.slip_lateral_m, cfg.slip_lost_s, cfg.slip_tilt_ratio, cfg.slip_tilt_s,
