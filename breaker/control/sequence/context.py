@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from breaker.control.sequence.assembly import SequenceParts
+from breaker.control.sequence.catch import Catch, ReleaseWatch
 from breaker.control.sequence.config import SequenceConfig
 from breaker.control.sequence.motion import cartesian_duration, joint_duration
 from breaker.control.sequence.phase import Phase
@@ -103,6 +104,9 @@ class Work:
         stop_reason: Why the hammer stopped (for the stop phase's event).
         hold_reason: Why the sequence went to the safe hold.
         slip: The target's slip evidence and re-approaches.
+        release: The rate of the unfiltered force estimate while hammering (the break's early
+            evidence).
+        catch: What the stop after a break feeds forward (the oil columns' deflection).
     """
 
     cell_x: np.ndarray = field(default_factory=lambda: np.zeros(4))
@@ -127,6 +131,8 @@ class Work:
     stop_reason: str = ""
     hold_reason: str = ""
     slip: SlipWatch = field(default_factory=SlipWatch)
+    release: ReleaseWatch = field(default_factory=lambda: ReleaseWatch(0.01))
+    catch: Catch = field(default_factory=Catch)
 
 
 class SequenceContext:
