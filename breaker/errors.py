@@ -339,3 +339,26 @@ class PerceptionError(BreakerError):
         self.value = value
         self.reason = reason
         super().__init__(f"{what} {value!r}: {reason}")
+
+
+class NodeMismatch(PlantFault):
+    """A CAN node is not the device the boom's description (its DBC and EDS files) names, or
+    does not hold the configuration the controller wrote: the controller refuses to enable.
+
+    Attributes:
+        node: The node, e.g. ``"EncoderLift (0x22)"``.
+        obj: The object, e.g. ``"1018h sub 2 (Product code)"``.
+        value: What the node holds (or why it refused the value).
+        expected: What the description asks for.
+    """
+
+    def __init__(self, node: str, obj: str, value: object, expected: object):
+        self.node = node
+        self.obj = obj
+        self.value = value
+        self.expected = expected
+        super().__init__(f"node {node}: object {obj} is {_shown(value)}, the boom's description asks for {_shown(expected)}")
+
+
+def _shown(value: object) -> str:
+    return f"0x{value:X}" if isinstance(value, int) and not isinstance(value, bool) and value > 9 else str(value)

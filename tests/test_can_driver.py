@@ -148,10 +148,19 @@ def test_realtime_paces_the_cycle(tmp_path: Path) -> None:
     assert ids.count(0x701) >= 2
 
 
-def test_no_node_fails_at_startup_and_closes_the_bus() -> None:
-    boom = breaker.load_boom("x88_540r")
-    with pytest.raises(PlantFault, match=r"no complete answer to the first SYNC.*EncoderSlewPosition"):
-        CanPlant(boom, _lockstep(startup_timeout_s=0.1))
+@pytest.mark.parametrize(
+    ("name", "said"),
+    [
+        # CANopen devices (EDS files): the first SDO of the configuration goes unanswered
+        ("x88_540r", r"node ValveNode \(0x10\) does not answer SDO \(object 1000h"),
+        # a DBC without EDS files: no answer to SYNC
+        ("ql_twin", r"no complete answer to the first SYNC.*Encoder"),
+    ],
+)
+def test_no_node_fails_at_startup_and_closes_the_bus(name: str, said: str) -> None:
+    boom = breaker.load_boom(name)
+    with pytest.raises(PlantFault, match=said):
+        CanPlant(boom, _lockstep(startup_timeout_s=0.1, sdo_timeout_s=0.1))
 
 
 def test_unknown_interface_is_a_plant_error() -> None:

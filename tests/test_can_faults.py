@@ -55,12 +55,14 @@ def _run(
     ch = channel()
     log_path = tmp_path / "run.blf"
     cfg = CanConfig(channel=ch, realtime=realtime, reply_timeout_s=reply_timeout_s, log_path=str(log_path))
-    node_bus = FaultyBus(can.Bus(interface="virtual", channel=ch), drop_rate=drop_rate, seed=seed)
+    # the loss starts once the controller has configured the nodes (SDO) and they answer SYNC
+    node_bus = FaultyBus(can.Bus(interface="virtual", channel=ch), drop_rate=0.0, seed=seed)
     ctrl = SineController(BOOM.nq, 0.3)
     with VirtualBoomNode(ScriptedPlant(BOOM), database=DB, config=cfg, bus=node_bus) as node:
         try:
             unheard = len(node_bus.delivered)
             with CanPlant(BOOM, cfg, database=DB) as plant:
+                node_bus.drop_rate = drop_rate
                 run = Run(plant, node, node_bus, log_path, at, unheard)
                 for k in range(cycles):
                     if k == at:
@@ -222,9 +224,10 @@ def _expected_first_loss_fault(bus: FaultyBus, stale: int) -> int | None:
 
 def test_random_frame_loss(tmp_path: Path) -> None:
     """10 % of the node's frames lost: tolerated until a frame due on SYNC is lost three times in a
-    row; then exactly that cycle latches the fault. (Seed 3 first loses one three times in a row
-    in cycle 273; before that about half of all cycles lose a frame.)"""
-    run = _run(tmp_path, lambda r: None, at=0, cycles=300, drop_rate=0.1, seed=3, reply_timeout_s=0.05)
+    row; then exactly that cycle latches the fault. (Seed 1 first loses one three times in a row
+    in cycle 223, the loss starting after the SDO configuration; before that about half of all
+    cycles lose a frame.)"""
+    run = _run(tmp_path, lambda r: None, at=0, cycles=300, drop_rate=0.1, seed=1, reply_timeout_s=0.05)
     bus = run.node_bus
     assert 0.07 < len(bus.dropped) / (len(bus.dropped) + len(bus.delivered)) < 0.13
     expected = _expected_first_loss_fault(bus, stale=run.plant.config.stale_cycles)

@@ -95,7 +95,7 @@ def test_garbage_on_the_spool_feedback_is_caught(tmp_path: Path, data: bytes, at
 
 @FUZZ
 @given(
-    frame=st.sampled_from([m for m in DB.received]),
+    frame=st.sampled_from([m for m in DB.received if not 0x580 <= m.frame_id < 0x600]),  # SDO: canopen's, not watched
     lengths=st.lists(st.integers(0, 8), min_size=CanConfig().malformed_limit + 1, max_size=8),
     at=st.integers(3, 20),
 )

@@ -62,10 +62,13 @@ def port_number(text: str) -> int:
 
 
 @contextlib.contextmanager
-def serving(tool: str, priority: int) -> Iterator[threading.Event]:
+def serving(
+    tool: str, priority: int, cpu: int | None = None, pin: bool = False, refused: list[str] | None = None
+) -> Iterator[threading.Event]:
     """A long-running tool's frame: SIGINT and SIGTERM set the event it yields (their handlers are
-    restored on exit; only on the main thread), and SCHED_FIFO at ``priority`` is asked for, what
-    was granted printed once, prefixed by ``tool``."""
+    restored on exit; only on the main thread), and SCHED_FIFO at ``priority`` (and with ``pin``
+    the CPU ``cpu``, the last one when None) is asked for, what was refused printed once,
+    prefixed by ``tool``, and appended to ``refused``."""
     from breaker.plants.can.realtime import request_real_time
 
     done = threading.Event()
@@ -75,8 +78,10 @@ def serving(tool: str, priority: int) -> Iterator[threading.Event]:
 
     main = threading.current_thread() is threading.main_thread()
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
-    for line in request_real_time(priority, pin=False):
+    for line in request_real_time(priority, cpu, pin=pin):
         print(f"{tool}: {line}", flush=True)
+        if refused is not None:
+            refused.append(line)
     try:
         yield done
     finally:

@@ -20,16 +20,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import threading
 from typing import Any
 
 import numpy as np
 
+from breaker.cli._args import serving
 from breaker.cli.run import boom_and_site
 from breaker.model import DEFAULT_BOOM
 from breaker.plants.can import CanConfig, CanPlant
-from breaker.plants.can.realtime import request_real_time
 from breaker.signals import Command, SensorSample
 
 NAME = "drive"
@@ -100,7 +99,7 @@ def event(kind: str, **info: Any) -> None:
 
 def drive(args: argparse.Namespace, realtime: bool) -> dict[str, Any]:
     """The control loop against the bus; the report."""
-    from breaker.control.sequence import BreakingSequence, Phase
+    from breaker.control.sequence import BreakingSequence
 
     boom, site = boom_and_site(args.boom, args.site)
     sequence = None
@@ -114,52 +113,50 @@ def drive(args: argparse.Namespace, realtime: bool) -> dict[str, Any]:
         overrun_limit=args.overrun_limit, log_path=args.can_log,
         reply_timeout_s=0.5 if not realtime else 0.05, startup_timeout_s=5.0,
     )
-    done = threading.Event()
+    refused: list[str] = []
+    with serving("drive", args.priority if realtime else 0, args.cpu, pin=realtime, refused=refused) as done:
+        return _loop(args, boom, cfg, controller, sequence, done, realtime, refused)
 
-    def on_signal(signum: int, frame: object) -> None:
-        done.set()
 
-    main = threading.current_thread() is threading.main_thread()
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
-    refused = request_real_time(args.priority, args.cpu) if realtime else []
-    for line in refused:
-        print(f"drive: {line}", flush=True)
+def _loop(
+    args: argparse.Namespace, boom: Any, cfg: CanConfig, controller: Any, sequence: Any,
+    done: threading.Event, realtime: bool, refused: list[str],
+) -> dict[str, Any]:
+    """The cycles, until the budget, the sequence's end or a signal; the report."""
+    from breaker.control.sequence import Phase
+
     faults: list[dict[str, Any]] = []
     last_ok = -1
     k = 0
-    try:
-        plant = CanPlant(boom, cfg)
-        with plant:
-            event("started", cycle=plant.cycle)
-            while not done.is_set() and (args.cycles is None or k < args.cycles):
+    plant = CanPlant(boom, cfg)
+    with plant:
+        event("started", cycle=plant.cycle)
+        while not done.is_set() and (args.cycles is None or k < args.cycles):
+            sample = plant.read()
+            if sample.fault is None:
+                if plant.answered:
+                    last_ok = plant.cycle
+            elif not faults or faults[-1]["reason"] != sample.fault or faults[-1].get("recovered"):
+                faults.append({"reason": sample.fault, "cycle": plant.watchdog.fault_cycle, "last_complete": last_ok})
+                event("fault", **faults[-1])
+            elif args.recover and plant.recover():
+                faults[-1]["recovered"] = plant.cycle
+                event("recovered", cycle=plant.cycle, reason=faults[-1]["reason"])
                 sample = plant.read()
-                if sample.fault is None:
-                    if plant.answered:
-                        last_ok = plant.cycle
-                elif not faults or faults[-1]["reason"] != sample.fault or faults[-1].get("recovered"):
-                    faults.append({"reason": sample.fault, "cycle": plant.watchdog.fault_cycle, "last_complete": last_ok})
-                    event("fault", **faults[-1])
-                elif args.recover and plant.recover():
-                    faults[-1]["recovered"] = plant.cycle
-                    event("recovered", cycle=plant.cycle, reason=faults[-1]["reason"])
-                    sample = plant.read()
-                plant.write(controller.step(sample))
-                plant.advance()
-                k += 1
-                if k % 100 == 0:
-                    event("cycle", cycle=k)
-                if sequence is not None and _finished(sequence, Phase.HOLD):
-                    break
-            plant.write(Command.neutral(len(boom.actuators)))
-            report: dict[str, Any] = {
-                "interface": args.interface, "channel": str(args.channel), "realtime": realtime,
-                "cycles": k, "period_ms": plant.control_period * 1e3,
-                "lateness": lateness_stats(plant.lateness, plant.control_period), "overruns": plant.overruns,
-                "faults": faults, "fault": plant.fault, "scheduler_refused": refused,
-            }
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+            plant.write(controller.step(sample))
+            plant.advance()
+            k += 1
+            if k % 100 == 0:
+                event("cycle", cycle=k)
+            if sequence is not None and _finished(sequence, Phase.HOLD):
+                break
+        plant.write(Command.neutral(len(boom.actuators)))
+        report: dict[str, Any] = {
+            "interface": args.interface, "channel": str(args.channel), "realtime": realtime,
+            "cycles": k, "period_ms": plant.control_period * 1e3,
+            "lateness": lateness_stats(plant.lateness, plant.control_period), "overruns": plant.overruns,
+            "faults": faults, "fault": plant.fault, "scheduler_refused": refused,
+        }
     if sequence is not None:
         res = sequence.result
         report["outcome"] = None if res is None else res.outcome

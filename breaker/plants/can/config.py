@@ -29,6 +29,8 @@ class CanConfig:
             also ends at the next cycle's start.
         startup_timeout_s: Longest wait for the first complete set of answers (s).
         heartbeat_timeout_s: Heartbeat consumer time (s): a node silent for longer is lost.
+        sdo_timeout_s: Longest wait for one SDO answer while the nodes are configured at start
+            (s); no retry (python-canopen's client).
         jump_margin: An encoder may move at most ``jump_margin`` times the joint's URDF
             velocity limit between two samples (plus two counts).
         joint_margin_rad: An encoder may read at most this far outside its joint's limits (rad).
@@ -51,6 +53,7 @@ class CanConfig:
     reply_timeout_s: float = 0.5
     startup_timeout_s: float = 2.0
     heartbeat_timeout_s: float = 0.3
+    sdo_timeout_s: float = 0.5
     jump_margin: float = 2.0
     joint_margin_rad: float = 0.1
     malformed_limit: int = 2
@@ -63,7 +66,7 @@ class CanConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.stale_cycles, int) or self.stale_cycles < 0:
             raise InvalidParameter("stale_cycles", self.stale_cycles, "an integer >= 0 (SYNC cycles)")
-        for name in ("reply_timeout_s", "startup_timeout_s", "heartbeat_timeout_s", "jump_margin"):
+        for name in ("reply_timeout_s", "startup_timeout_s", "heartbeat_timeout_s", "sdo_timeout_s", "jump_margin"):
             value = getattr(self, name)
             if not value > 0.0:
                 raise InvalidParameter(name, value, "a positive number")

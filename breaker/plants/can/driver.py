@@ -15,6 +15,12 @@ side file ``<log>.json`` says which (:func:`~breaker.plants.can.log.log_clock`).
 ``Notifier`` thread and never blocks the control loop. Any watchdog fault drives the safe state
 at once (neutral spools, valves disabled, hammer off), latches, and is reported in
 ``SensorSample.fault``; commands are ignored from then on.
+
+Where the DBC names EDS files, the nodes are CANopen devices (:attr:`CanPlant.devices`,
+canopen RemoteNodes): between the NMT reset and the start the driver checks each one's identity
+and configures it by SDO (:mod:`breaker.plants.can.remote_devices`), and refuses to start and
+enable them (:class:`~breaker.errors.NodeMismatch`) when one is not what the boom's description
+says.
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ from breaker.plants.can import nmt
 from breaker.plants.can.config import CanConfig
 from breaker.plants.can.database import CanDatabase
 from breaker.plants.can.log import TrafficLog
+from breaker.plants.can.remote_devices import RemoteDevices
 from breaker.plants.can.watchdog import Freshness, Watchdog
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
@@ -75,7 +82,9 @@ class CanPlant(Plant):
     Raises:
         PlantError: The interface cannot be opened.
         PlantFault: No complete set of answers to the first SYNC within
-            ``config.startup_timeout_s``.
+            ``config.startup_timeout_s``, or a node does not answer SDO.
+        NodeMismatch: A node's identity or configuration differs from the boom's description
+            (its DBC and EDS files); the nodes are not started.
         ModelError: The DBC does not fit the boom.
     """
 
@@ -113,6 +122,8 @@ class CanPlant(Plant):
         self.session: int | None = None
         bits = self.config.bitrate or self.database.bitrate
         self._frame_s = {m.frame_id: (47 + 8 * m.length) / bits for m in self.database.db.messages}
+        #: The nodes as CANopen devices (canopen RemoteNodes; empty without EDS files).
+        self.devices = RemoteDevices(self.database, self._send_raw, timeout_s=self.config.sdo_timeout_s)
         try:
             if self.config.log_path is not None:
                 self.traffic = TrafficLog(
@@ -137,6 +148,10 @@ class CanPlant(Plant):
             try:
                 if self.traffic is not None:
                     self._log(msg)
+                if not msg.is_extended_id and self.devices.handles(msg.arbitration_id):
+                    self.watchdog.frames += 1
+                    self.devices.feed(msg.arbitration_id, bytes(msg.data), msg.timestamp)
+                    return
                 self.watchdog.on_frame(msg)
             except Exception as err:  # never let the reception thread die on one frame
                 log.exception("CAN reception failed on %s", msg)
@@ -159,6 +174,16 @@ class CanPlant(Plant):
             except can.CanError as err:
                 self.watchdog.trip(f"CAN send of {m.name} failed: {err}")
                 return
+            msg.timestamp = time.time()
+            self.sent += 1
+            if self.traffic is not None:
+                self._log(msg)
+
+    def _send_raw(self, can_id: int, data: bytes) -> None:
+        """Send one frame of the CANopen stack's (an SDO request), logged like every other."""
+        msg = can.Message(arbitration_id=can_id, data=data, is_extended_id=False, is_rx=False)
+        with self._cond:
+            self.bus.send(msg, timeout=self.control_period)
             msg.timestamp = time.time()
             self.sent += 1
             if self.traffic is not None:
@@ -242,6 +267,15 @@ class CanPlant(Plant):
         """Reset and start the nodes (NMT), then SYNC until every frame due on SYNC has answered
         one (frames may be lost at start)."""
         self._nmt(nmt.RESET_COMMUNICATION)
+        if self.devices:
+            try:
+                self.devices.configure(self.config.heartbeat_timeout_s)
+            except PlantFault as err:
+                # the nodes stay pre-operational (no process data, valves neutral): never enabled
+                log.error("CAN plant refuses to start the nodes: %s", err)
+                with self._cond:
+                    self.watchdog.trip(str(err))
+                raise
         self._nmt(nmt.START)
         self._open_session()
         deadline = time.monotonic() + self.config.startup_timeout_s
@@ -267,13 +301,16 @@ class CanPlant(Plant):
         self._t0 = self._cycle_start - self.watchdog.cycle * self.control_period
         with self._cond:
             self.watchdog.started = True
+            self.watchdog.booted.clear()
         if self.watchdog.fault is not None and not self._safe_entered:
             self._enter_safe_state()
 
     def recover(self) -> bool:
         """Bring the nodes back after a latched fault, through NMT; whether the fault is cleared.
 
-        Only when every node's heartbeat is back (a restarted node announces itself): the
+        Only when every node's heartbeat is back, or every node announced its boot-up since
+        the last attempt (a restarted node announces itself; it may send no further heartbeat
+        until it is configured): the
         nodes are reset (which clears a safe state they latched) and started, and the fault is
         cleared once every frame due on SYNC has answered one. The controller must enable the
         valves again itself. Without a fault it does nothing and returns True.
@@ -285,12 +322,16 @@ class CanPlant(Plant):
         with self._cond:
             if self.watchdog.fault is None:
                 return True
-            if not self.watchdog.alive():
+            booted = self.watchdog.booted >= set(m.name for m in self.database.heartbeats)
+            if not (self.watchdog.alive() or booted):
                 return False
             old = self.watchdog
             fault = str(old.fault)
             self.watchdog = self._new_watchdog()
+            if not booted:  # boot-ups that come during this attempt count for the next one
+                self.watchdog.booted = old.booted
             self.watchdog.cycle = old.cycle
+            self.watchdog.since = old.cycle
             self.watchdog.frames = old.frames
             self.watchdog.ignored = old.ignored
         self._safe_entered = False

@@ -16,6 +16,10 @@ the valves neutral; a reset clears a latched safe state and boots again. A node 
 bus that crosses processes runs on its own clock too (``sync_timeout_cycles``): a timer checks
 every SYNC period that SYNC keeps coming (SYNC lost: safe state), and sends the heartbeats at
 their period when no SYNC clocks them, so a controller that starts later hears the node.
+
+Where the DBC names EDS files, the devices are canopen LocalNodes (:attr:`devices`,
+:mod:`breaker.plants.can.local_devices`): SDO servers whose object dictionaries set the heartbeat
+periods, the heartbeat consumer time, which TPDOs go out and how often, and the resolutions.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from breaker.plants.can.config import CanConfig
 from breaker.plants.can.database import CanDatabase
 from breaker.plants.can.driver import open_bus
 from breaker.plants.can.guard import CommandGuard, Verdict
+from breaker.plants.can.local_devices import LocalDevices
 from breaker.plants.can.log import TrafficLog
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
@@ -139,6 +144,8 @@ class VirtualBoomNode:
         self.traffic = None if log_path is None else TrafficLog(log_path)
         self._stop = threading.Event()
         self._timer: threading.Thread | None = None
+        #: The devices' object dictionaries and SDO servers (empty without EDS files).
+        self.devices = LocalDevices(self.db, self._send_raw)
         self._boot()
         self.notifier = can.Notifier(self.bus, [self._on_message], timeout=0.05)
         if sync_timeout_cycles is not None:
@@ -153,6 +160,10 @@ class VirtualBoomNode:
                     return
                 if self.traffic is not None:
                     self.traffic.on_message_received(msg)
+                if self.devices.handles(msg.arbitration_id) and not msg.is_extended_id:
+                    if self.nmt.state != nmt.STOPPED:  # no SDO in stopped (CiA 301)
+                        self.devices.feed(msg.arbitration_id, bytes(msg.data), msg.timestamp)
+                    return
                 self._handle(msg)
         except Exception as err:  # a node must never die on a frame
             log.exception("virtual boom node: error handling %s", msg)
@@ -205,8 +216,10 @@ class VirtualBoomNode:
         self.events.append(rec)
         log.info("virtual boom node: %s", rec)
 
-    def _boot(self) -> None:
-        """Boot (at start and after an NMT reset): neutral valves, no session, boot-up heartbeat."""
+    def _boot(self, communication_only: bool = False) -> None:
+        """Boot (at start and after an NMT reset): neutral valves, no session, the devices'
+        dictionaries reset, boot-up heartbeat."""
+        self.devices.reset(communication_only)
         self.fault = None
         self.error_code = 0
         self.applied = Command.neutral(len(self.plant.boom.actuators))
@@ -236,7 +249,7 @@ class VirtualBoomNode:
         self._event("nmt", command=nmt.COMMAND_NAMES.get(specifier, f"0x{specifier:02X}"),
                     state=nmt.state_name(self.nmt.state))
         if reset:
-            self._boot()
+            self._boot(communication_only=specifier == nmt.RESET_COMMUNICATION)
         elif not self.nmt.operational:
             self.applied = Command.neutral(len(self.plant.boom.actuators))
         elif before != nmt.OPERATIONAL:
@@ -268,7 +281,12 @@ class VirtualBoomNode:
             else:
                 why = "missing"
             self._trip(f"{self.db.command.name} {why} for {late} SYNCs (limit {limit})", ERROR_RPDO_TIMEOUT)
-        if self._hb_controller is not None and self.syncs - self._hb_sync > self._hb_limit:
+        hb_limit: int | None = self._hb_limit
+        valve = self._status_node()
+        if self.devices.has(valve):
+            consumer = self.devices.consumer_time_s(valve)
+            hb_limit = None if consumer is None else max(1, math.ceil(consumer / self.db.period - 1e-9))
+        if self._hb_controller is not None and hb_limit is not None and self.syncs - self._hb_sync > hb_limit:
             self._trip(
                 f"controller heartbeat lost for {(self.syncs - self._hb_sync) * self.db.period * 1e3:.0f} ms",
                 ERROR_HEARTBEAT,
@@ -278,7 +296,7 @@ class VirtualBoomNode:
         n = len(self.plant.boom.actuators)
         if self.fault is not None or self._command is None or not self.nmt.operational:
             return Command.neutral(n)
-        v = self._command
+        v = self.devices.from_wire(self.db.command.frame_id, self._command)
         enable = v[str(self.db.enable_signal)] == 1
         spool = np.array([v[s] for s in self.db.spool_signals]) if enable else np.zeros(n)
         return Command(spool, hammer_on=enable and v[str(self.db.hammer_signal)] == 1, enable=enable)
@@ -327,8 +345,8 @@ class VirtualBoomNode:
         """While SYNC comes, the heartbeats follow it (every so many SYNCs, as in lock-step);
         without SYNC for a heartbeat period they go out by the node's clock."""
         for m in self.db.heartbeats:
-            every = max(1, round((m.cycle_time or 100) / 1000.0 / self.db.period))
-            if self._ticks_since_sync >= every and self._ticks_since_sync % every == 0:
+            every = self._hb_every(m)
+            if every is not None and self._ticks_since_sync >= every and self._ticks_since_sync % every == 0:
                 self._transmit(m.name, {s.name: float(self.nmt.state) for s in m.signals})
 
     # ------------------------------------------------------------ transmission
@@ -340,6 +358,7 @@ class VirtualBoomNode:
             data = self._frozen_data[name]
         else:
             vals = {k: v + self.offsets.get(f"{name}.{k}", 0.0) for k, v in values.items()}
+            vals = self.devices.to_wire(m.frame_id, vals)
             data = self.db.encode(m, vals, counter, saturate=True)  # a sensor saturates
             self._frozen_data[name] = data
         msg = can.Message(arbitration_id=m.frame_id, data=data, is_extended_id=False, is_rx=False)
@@ -350,6 +369,18 @@ class VirtualBoomNode:
                 self.traffic.on_message_received(msg)
         except can.CanError as err:
             log.warning("virtual boom node: send of %s failed: %s", name, err)
+
+    def _send_raw(self, can_id: int, data: bytes) -> None:
+        """Send one frame of the devices' own (an SDO answer) on the bus, and log it."""
+        msg = can.Message(arbitration_id=can_id, data=data, is_extended_id=False, is_rx=False)
+        try:
+            self.bus.send(msg)
+        except can.CanError as err:
+            log.warning("virtual boom node: send of 0x%03X failed: %s", can_id, err)
+            return
+        if self.traffic is not None:
+            msg.timestamp = time.time()
+            self.traffic.on_message_received(msg)
 
     def _answer(self, s: SensorSample, counter: int) -> None:
         db = self.db
@@ -382,12 +413,25 @@ class VirtualBoomNode:
         k = self.syncs - 1
         if self.nmt.operational:
             for m, every in db.periodic:
-                if k % every == 0:
+                due = self.devices.tpdo_every(m.frame_id, every)
+                if due is not None and k % due == 0:  # None: a disabled PDO
                     self._transmit(m.name, values.get(m.name, {}), counter & 0x0F)
         for m in db.heartbeats:
-            every = max(1, round((m.cycle_time or 100) / 1000.0 / db.period))
-            if k % every == 0:
+            hb_every = self._hb_every(m)
+            if hb_every is not None and k % hb_every == 0:
                 self._transmit(m.name, values.get(m.name, {}))
+
+    def _hb_every(self, m: Any) -> int | None:
+        """SYNC periods between one heartbeat message's frames: the device's 1017h where it
+        has an EDS (None: it sends none), else the DBC period."""
+        sender = m.senders[0] if m.senders else ""
+        if self.devices.has(sender):
+            return self.devices.heartbeat_every(sender, self.db.period)
+        return max(1, round((m.cycle_time or 100) / 1000.0 / self.db.period))
+
+    def _status_node(self) -> str:
+        """The DBC node that consumes the controller's heartbeat (the valve node)."""
+        return self._status.senders[0] if self._status is not None and self._status.senders else ""
 
     # ------------------------------------------------------------ life cycle
     @property

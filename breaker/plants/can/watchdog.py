@@ -62,6 +62,8 @@ class Watchdog:
         self.cfg = config
         self.period = database.period
         self.cycle = -1
+        #: The cycle this watchdog began watching in (a recovery's); slower frames are due from it.
+        self.since = 0
         self.sync_counter = 0
         #: Malformed and ignored frames by kind (``unknown_id``, ``length``, ``decode``,
         #: ``error_frame``, ``remote``, ``own_id``).
@@ -154,7 +156,7 @@ class Watchdog:
         if name in self._heartbeats:
             state = int(next(iter(d.values.values())))
             self.nmt_states[name] = state
-            if self.started and state == nmt.BOOT_UP:
+            if state == nmt.BOOT_UP:  # a node (re)booted: it announces itself once (1017h may be 0)
                 self.booted.add(name)
             if self.started and state != nmt.OPERATIONAL:
                 self.trip(
@@ -254,7 +256,7 @@ class Watchdog:
         for name, every in self._every.items():
             if name in self._on_sync:
                 continue
-            last = self._rx_cycle.get(name, 0)
+            last = self._rx_cycle.get(name, self.since)
             if c - last > (limit + 1) * every:
                 frame_id = self.db.message(name).frame_id
                 self.trip(
@@ -262,7 +264,7 @@ class Watchdog:
                     f"(period {every}, limit {(limit + 1) * every})"
                 )
         for name in sorted(self._heartbeats):
-            last = self._rx_cycle.get(name, 0)
+            last = self._rx_cycle.get(name, self.since)
             if c - last > self._hb_limit:
                 frame_id = self.db.message(name).frame_id
                 self.trip(
