@@ -9,9 +9,9 @@ import shutil
 from pathlib import Path
 
 import can
-import numpy as np
 import canopen
 import cantools
+import numpy as np
 import pytest
 from can_support import ScriptedPlant, channel, no_open_buses  # noqa: F401
 from canopen.sdo.exceptions import SdoAbortedError
