@@ -140,7 +140,8 @@ def test_killed_controller_gives_the_node_safe_state_within_three_cycles(procs: 
 def test_restarted_node_is_recovered_through_nmt(procs: Procs) -> None:
     procs.bus()
     first = procs.node("node1")
-    _drive(procs, "ctrl", "--cycles", "1500", "--recover")
+    # 30 s: a restarted sim-node takes 10-20 s to import on a loaded 2-core machine
+    _drive(procs, "ctrl", "--cycles", "3000", "--recover")
     ctrl = procs.all[-1]
     ctrl.wait_for('"cycle": 100')
     first.kill()

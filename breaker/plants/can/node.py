@@ -254,6 +254,9 @@ class VirtualBoomNode:
             self.applied = Command.neutral(len(self.plant.boom.actuators))
         elif before != nmt.OPERATIONAL:
             self._rearm()
+            # SYNC is due from the start on: the time spent pre-operational (being configured by
+            # SDO, without SYNC) is no SYNC lost
+            self._ticks_since_sync = 0
 
     def _trip(self, reason: str, code: int) -> None:
         with self._lock:
