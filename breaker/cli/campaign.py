@@ -143,6 +143,13 @@ def _summary_text(summary: dict[str, Any], out: Path) -> str:
         f"grid impacts {summary['grid_impacts']}, slips {summary.get('slips', 0)} in {summary.get('runs_with_slips', 0)} runs",
         f"  {'metric':<30}{'p50':>10}{'p95':>10}{'max':>10}  {'target':<12}within",
     ]
+    if summary.get("reachable_runs") is not None:
+        rate = summary.get("completed_rate_reachable")
+        lines.insert(1, (
+            f"  rock reachable in {summary['reachable_runs']} runs (truth), completed among them "
+            f"{'-' if rate is None else f'{rate:.1%}'}; the others ended {summary.get('unreachable_outcomes')}"
+            " (their correct outcome: no_contact)"
+        ))
     for key, m in summary["metrics"].items():
         def f(v: float | None) -> str:
             return "-" if v is None else f"{v:.4g}"

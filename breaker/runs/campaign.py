@@ -183,8 +183,25 @@ def draw_run(task: RunTask, boom: Boom) -> Drawn:
         break_time=default.break_time if math.isnan(bt) else bt, min_feed_force=min_feed,
     )
     rock = shaped_rock(env, task.seed, task.index, disc, site.grid_top_z_m, d.values)  # its own stream
+    d.values["truth.reachable"] = float(reachable(rock, x, y, site.floor_z_m))
     sim_seed = int(d.rng.integers(2**31))
     return Drawn(plant_xml, sim_config, sensors, rock, target, sim_seed, d.values)
+
+
+def reachable(rock: Rock | ConvexRock, x: float, y: float, floor_z: float) -> bool:
+    """Whether the drawn rock can be met by the sequence at all (simulator truth, m).
+
+    The sequence descends the vertical through the cell centre ``(x, y)`` down to the site's
+    approach floor ``floor_z`` (grid top + floor margin) and no further. The rock is reachable
+    when that vertical enters it above the floor: a rock drawn lower, or off-centre so far that
+    the vertical passes beside it, has ``no_contact`` as its correct outcome. The tool's radius
+    is not counted (a rock touched only by the tool's rim is called unreachable).
+    """
+    if isinstance(rock, ConvexRock):
+        top = rock.top_z + 1.0
+        dist = float(rock.ray_cast(np.array([x, y, top]), np.array([0.0, 0.0, -1.0])))
+        return math.isfinite(dist) and top - dist > floor_z
+    return math.hypot(x - rock.x, y - rock.y) <= rock.radius and rock.top_z > floor_z
 
 
 def _cell(value: object) -> object:

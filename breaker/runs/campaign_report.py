@@ -2,7 +2,8 @@
 
 Summary: ``runs`` (rows in the table), ``errors`` (runs that raised), ``completed_rate`` (share
 of rows with ``completed``), ``false_breaks``, ``false_contacts``, ``grid_impacts`` (sums over
-the runs), per metric ``p50``, ``p95``, ``max`` (of the absolute value for ``abs<=`` targets;
+the runs), ``reachable_runs`` / ``completed_rate_reachable`` / ``unreachable_outcomes`` (from
+the truth column ``truth.reachable``: whether the rock can be met at all), per metric ``p50``, ``p95``, ``max`` (of the absolute value for ``abs<=`` targets;
 missing values left out and counted in ``missing``) and ``within_target`` (share of all rows
 that meet it: a missing value does not), the worst runs with the command reproducing each alone,
 and the Spearman rank correlation of every drawn parameter with each failure (not completed,
@@ -100,6 +101,24 @@ def correlations(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> dict
     return out
 
 
+def reachable_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The completion among the runs whose rock the sequence can meet (``truth.reachable``, see
+    :func:`breaker.runs.campaign.reachable`), and the outcomes of the others (correct:
+    ``no_contact``). Empty for rows without the column (older tables)."""
+    marked = [r for r in rows if isinstance(r.get("truth.reachable"), int | float)]
+    if not marked:
+        return {}
+    ok = [r for r in marked if r["truth.reachable"] >= 0.5]
+    out = [r for r in marked if r["truth.reachable"] < 0.5]
+    return {
+        "reachable_runs": len(ok),
+        "completed_rate_reachable": (sum(1 for r in ok if r.get("completed") is True) / len(ok)) if ok else None,
+        "unreachable_outcomes": {
+            str(k): sum(1 for r in out if r.get("outcome") == k) for k in sorted({str(r.get("outcome")) for r in out})
+        },
+    }
+
+
 def metric_stats(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per metric with a target: p50, p95, max, missing and within_target (share of all rows)."""
     out = {}
@@ -152,6 +171,7 @@ def summarise(
         "runs": n,
         "errors": sum(1 for r in rows if r.get("error")),
         "completed_rate": (sum(1 for r in rows if r.get("completed") is True) / n) if n else None,
+        **reachable_summary(rows),
         "meets_all_targets_rate": (sum(1 for r in rows if r.get("meets_targets") is True) / n) if n else None,
         "false_breaks": total("false_breaks"),
         "false_contacts": total("false_contacts"),
