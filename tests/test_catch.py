@@ -72,13 +72,13 @@ def test_catch_rate_drives_the_slowest_actuator_at_full_opening():
     parts = assemble(BOOM, SITE, SequenceConfig())
     state = BOOM.state(np.asarray(SITE.standby_q, float))
     travel = stored_compression(BOOM, state.q, SITE.feed_force_n)
-    rate = catch_rate(state, parts.valves, travel)
+    rate = catch_rate(state, parts.valves, travel, np.linalg.inv(state.J_task))
     strokes = rate * (state.J_c @ np.linalg.solve(state.J_task, travel))
     pos, neg = parts.valves.max_velocity()
     full = np.where(strokes >= 0.0, np.abs(pos), np.abs(neg))
     assert np.all(np.abs(strokes) <= full * (1 + 1e-9))
     assert np.max(np.abs(strokes) / full) == pytest.approx(1.0)
-    assert catch_rate(state, parts.valves, np.zeros(4)) == 0.0
+    assert catch_rate(state, parts.valves, np.zeros(4), np.linalg.inv(state.J_task)) == 0.0
 
 
 def test_the_catch_feeds_exactly_its_travel_then_nothing():

@@ -76,11 +76,12 @@ def stored_compression(boom: Boom, q: np.ndarray, force: float) -> np.ndarray:
     return np.asarray(max(force, 0.0) * tool_compliance(boom, np.asarray(q, float))[:, 2], float)
 
 
-def catch_rate(state: BoomState, valves: DeadbandCompensation, travel: np.ndarray) -> float:
+def catch_rate(state: BoomState, valves: DeadbandCompensation, travel: np.ndarray, J_task_inv: np.ndarray) -> float:
     """How fast (1/s: fractions of ``travel`` per second) the valves at full opening move the
     tool along ``travel`` (x, y, z, pitch) at ``state``'s posture, the slowest actuator deciding:
-    each actuator needs the stroke rate ``J_c J_task^-1 travel`` per unit rate."""
-    rate = state.J_c @ np.linalg.solve(state.J_task, np.asarray(travel, float))
+    each actuator needs the stroke rate ``J_c W travel`` per unit rate, ``W`` the cycle's right
+    inverse of the task Jacobian (``J_task^-1`` on a four-joint boom, shape (n, 4))."""
+    rate = state.J_c @ (J_task_inv @ np.asarray(travel, float))
     pos, neg = valves.max_velocity()
     limit = np.where(rate >= 0.0, np.abs(pos), np.abs(neg))
     need = np.abs(rate)

@@ -283,7 +283,7 @@ class Hammer:
             if res is not None:
                 res.broken_at = t
             travel = cfg.catch_travel_ratio * stored_compression(ctx.boom, state.q, feed)
-            work.catch.start(travel, cfg.catch_speed_fraction * catch_rate(state, ctx.parts.valves, travel))
+            work.catch.start(travel, cfg.catch_speed_fraction * catch_rate(state, ctx.parts.valves, travel, ctx.refs.J_task_inv))
             return self._stop(ctx, "broken", "the force dropped: rock broken")
         limit_s = ctx.site.hammer_time_limit_s
         if t - work.hammer_t0 >= limit_s:
