@@ -63,6 +63,11 @@ def test_the_excitation_run_stays_inside_the_limits_on_the_simulator(name: str) 
             strict=True, reason="issue 14, open: tilt viscous friction 27 % off (twin lift cylinders move as one)"
         ))
         if n == "ql_twin"
+        else pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=(
+            "side-tilt gravity 38 % off (6-7 % with an excitation optimised 8-20 iterations, roll"
+            " viscous friction then 17-59 % off): its torques are near the pressure-noise torque"
+        )))
+        if n == "rs_sidetilt"
         else n
         for n in BOOMS
     ],

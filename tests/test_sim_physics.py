@@ -23,6 +23,7 @@ from breaker.model import NAMESPACE, Cylinder, RotaryMotor
 from breaker.model.hydraulics import FrictionParams, Hydraulics, read_hydraulics
 from breaker.plants.sim import SimConfig, Simulator
 from breaker.signals import Command
+from tests.conftest import MAX_JOINTS, unit_cube
 
 # ------------------------------------------------------------------------------------ helpers
 
@@ -104,7 +105,14 @@ def twins(one: breaker.Boom, joint: str) -> list[int]:
 
 
 def posture(boom: breaker.Boom, u: np.ndarray) -> np.ndarray:
-    return boom.q_lower + (0.15 + 0.7 * u) * (boom.q_upper - boom.q_lower)
+    """A configuration 15 % inside the joint limits from a point of the unit cube (its first
+    ``nq`` coordinates)."""
+    return boom.q_lower + (0.15 + 0.7 * np.asarray(u)[: boom.nq]) * (boom.q_upper - boom.q_lower)
+
+
+#: Joint speeds (rad/s) that move every actuator by about a millimetre (or a milliradian of
+#: slew) over the energy tests, per joint from the slew out (cut to a boom's joints).
+NUDGE = np.array([5e-3, 1e-2, 1.5e-2, 2e-2, 2e-2, 2e-2])
 
 
 QUIET = SimConfig(friction=False, leakage=False, ideal_sensors=True, grid=False)
@@ -113,7 +121,7 @@ QUIET = SimConfig(friction=False, leakage=False, ideal_sensors=True, grid=False)
 
 
 @settings(max_examples=4, deadline=None)
-@given(u=st.lists(st.floats(0.0, 1.0), min_size=4, max_size=4).map(np.array))
+@given(u=unit_cube(MAX_JOINTS))
 def test_static_hold_pressures_balance_gravity(boom: breaker.Boom, u: np.ndarray) -> None:
     q0 = posture(boom, u)
     assume(boom.tool_position(q0)[2] > 0.5)
@@ -214,15 +222,15 @@ def test_slew_motor_natural_frequency(boom: breaker.Boom) -> None:
 
 @settings(max_examples=3, deadline=None)
 @given(
-    u=st.lists(st.floats(0.0, 1.0), min_size=4, max_size=4).map(np.array),
-    w=st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).map(np.array),
+    u=unit_cube(MAX_JOINTS),
+    w=st.lists(st.floats(-1.0, 1.0), min_size=MAX_JOINTS, max_size=MAX_JOINTS).map(np.array),
 )
 def test_energy_is_conserved_with_valves_closed(boom: breaker.Boom, u: np.ndarray, w: np.ndarray) -> None:
     q0 = posture(boom, u)
     assume(boom.tool_position(q0)[2] > 0.5)
+    w = w[: boom.nq]
     assume(np.max(np.abs(w)) > 0.3)
-    # joint speeds that move every actuator by about a millimetre (or a milliradian of slew)
-    v0 = w * np.array([5e-3, 1e-2, 1.5e-2, 2e-2])
+    v0 = w * NUDGE[: boom.nq]
     hyd = read_hydraulics(boom.description)
     sim = Simulator(boom, dataclasses.replace(QUIET, hold_low_pressure=4e6), q0=q0, v0=v0)
     motor = np.array([isinstance(a, RotaryMotor) for a in boom.actuators] * 2)
@@ -452,9 +460,9 @@ def test_the_default_step_is_converged_for_moderate_valve_commands(boom: breaker
         tool, p = [], []
         for i in range(300):
             if i == 10:
-                sim.write(Command(sign * np.array([0.35, 0.4, -0.35, 0.4])[joint], enable=True))
+                sim.write(Command(sign * np.array([0.35, 0.4, -0.35, 0.4, 0.4])[joint], enable=True))
             if i == 110:
-                sim.write(Command(sign * np.array([-0.35, -0.3, 0.4, -0.4])[joint], enable=True))
+                sim.write(Command(sign * np.array([-0.35, -0.3, 0.4, -0.4, -0.4])[joint], enable=True))
             if i == 200:
                 sim.write(Command(np.zeros(m), enable=True))
             sim.advance()
@@ -509,7 +517,7 @@ def test_general_step_for_a_cylinder_spanning_two_joints(boom: breaker.Boom) -> 
     f_sim = s.p1 * two.area_1 - s.p2 * two.area_2
     assert np.allclose(f_sim, two.actuator_forces(s.q, two.gravity(s.q)), rtol=1e-3, atol=20.0)
     # energy with valves closed
-    v0 = np.array([5e-3, 1e-2, -1.5e-2, 2e-2])
+    v0 = NUDGE[: two.nq] * np.array([1.0, 1.0, -1.0, 1.0, -1.0, 1.0])[: two.nq]
     sim = Simulator(two, dataclasses.replace(QUIET, hold_low_pressure=4e6), v0=v0)
     motor = np.array([isinstance(a, RotaryMotor) for a in two.actuators] * 2)
     model, data = two.model, two.model.createData()

@@ -20,6 +20,7 @@ from breaker import load_boom, urdf_path
 from breaker.errors import InvalidParameter, UnknownName, VizError
 from breaker.model import Boom, boom_names, default_site
 from breaker.viz import COLORS, Preview
+from tests.conftest import MAX_JOINTS, within_limits
 
 BOOMS = boom_names()
 ROOT = "/meshcat/breaker"
@@ -40,7 +41,7 @@ def setup(request: pytest.FixtureRequest) -> Iterator[tuple[Boom, Preview, yourd
 
 
 def _q_in_limits(boom: Boom, u: list[float]) -> np.ndarray:
-    return boom.q_lower + np.array(u) * (boom.q_upper - boom.q_lower)
+    return within_limits(boom, np.array(u))
 
 
 def _yourdfpy_link(robot: yourdfpy.URDF, q: np.ndarray, link: str) -> np.ndarray:
@@ -48,11 +49,11 @@ def _yourdfpy_link(robot: yourdfpy.URDF, q: np.ndarray, link: str) -> np.ndarray
     return np.asarray(robot.get_transform(frame_to=link, frame_from=robot.base_link))
 
 
-unit4 = st.lists(st.floats(0.0, 1.0), min_size=4, max_size=4)
+unit = st.lists(st.floats(0.0, 1.0), min_size=MAX_JOINTS, max_size=MAX_JOINTS)
 
 
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(u=unit4)
+@given(u=unit)
 def test_link_visuals_follow_independent_fk(setup: tuple[Boom, Preview, yourdfpy.URDF], u: list[float]) -> None:
     boom, preview, robot = setup
     q = _q_in_limits(boom, u)
@@ -106,7 +107,7 @@ def _segment(scene_matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(u=unit4)
+@given(u=unit)
 def test_cylinders_span_their_eyes_and_stretch(setup: tuple[Boom, Preview, yourdfpy.URDF], u: list[float]) -> None:
     boom, preview, robot = setup
     q = _q_in_limits(boom, u)
@@ -306,7 +307,7 @@ def test_preview_is_safe_from_several_threads(setup: tuple[Boom, Preview, yourdf
         try:
             while not stop.is_set():
                 k += 1
-                preview.set_q(_q_in_limits(boom, [0.5 + 0.4 * math.sin(0.1 * k + i) for i in range(4)]))
+                preview.set_q(_q_in_limits(boom, [0.5 + 0.4 * math.sin(0.1 * k + i) for i in range(boom.nq)]))
         except BaseException as err:  # pragma: no cover - reported below
             errors.append(err)
 

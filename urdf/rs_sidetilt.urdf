@@ -30,6 +30,10 @@
       <origin xyz="0 0 0.45" rpy="0 0 0"/>
       <geometry><cylinder radius="0.35" length="0.9"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="0 0 0.45" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.35" length="0.9"/></geometry>
+    </collision>
   </link>
 
   <!-- d1 = 0.90, a1 = -L1 = -0.25, alpha1 = +pi/2 -->
@@ -52,6 +56,10 @@
       <origin xyz="1.05 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><box size="0.25 0.22 2.1"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="1.05 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><box size="0.25 0.22 2.1"/></geometry>
+    </collision>
   </link>
 
   <joint name="tilt" type="revolute">
@@ -73,6 +81,10 @@
       <origin xyz="0.85 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><box size="0.22 0.2 1.7"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="0.85 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><box size="0.22 0.2 1.7"/></geometry>
+    </collision>
   </link>
 
   <joint name="breaker" type="revolute">
@@ -94,6 +106,10 @@
       <origin xyz="0.1 0.15 0" rpy="0 0 0"/>
       <geometry><box size="0.3 0.35 0.5"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="0.1 0.15 0" rpy="0 0 0"/>
+      <geometry><box size="0.3 0.35 0.5"/></geometry>
+    </collision>
   </link>
 
   <!-- side-tilt: about the bracket's x axis through the tool line, 0.35 m below the breaker pivot -->
@@ -120,6 +136,14 @@
       <origin xyz="0 1.225 0" rpy="1.5707963267948966 0 0"/>
       <geometry><cylinder radius="0.05" length="0.35"/></geometry>
     </visual>
+    <collision>
+      <origin xyz="0 0.35 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.19" length="1.4"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0 1.225 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.35"/></geometry>
+    </collision>
   </link>
 
   <joint name="tool" type="fixed">

@@ -17,6 +17,7 @@ import numpy as np
 
 from breaker.control import ActuatorController, FilteredPGains
 from breaker.control.deadband import compensation_for
+from breaker.control.filtered_p import THESIS_GAIN, gains_from_boom
 from breaker.errors import IdentificationError, PlantError
 from breaker.identification.excitation import FourierTrajectory
 from breaker.identification.log import ExperimentLog
@@ -35,7 +36,10 @@ class ExcitationController:
         periods: Number of periods to run.
         lead_in: Duration of the blend from the first sample's posture to ``q(0)`` (s).
         dt: Control period (s).
-        gain_scale: Factor on the thesis' Table 4.1 filtered-P gains.
+        gain_scale: Factor on the thesis' Table 4.1 filtered-P gains. A boom whose joints the
+            table does not fit (a fifth, side-tilt joint) tracks with its own per-actuator gains
+            (:func:`~breaker.control.filtered_p.gains_from_boom`: its URDF's, designed for gain
+            margin 4 where it gives none), unscaled.
     """
 
     def __init__(
@@ -56,11 +60,14 @@ class ExcitationController:
         self.periods = int(periods)
         self.lead_in = float(lead_in)
         self.dt = float(dt)
-        table = FilteredPGains.for_actuators(boom.nq)  # thesis Table 4.1, one entry per joint
-        if len(boom.actuators) != boom.nq:  # several actuators on a joint take its entry
-            joint = [a.index for a in boom.actuators]
-            table = FilteredPGains(tuple(table.gain[i] for i in joint), tuple(table.tau[i] for i in joint))
-        gains = FilteredPGains(tuple(gain_scale * k for k in table.gain), table.tau)
+        if boom.nq == len(THESIS_GAIN):
+            table = FilteredPGains.for_actuators(boom.nq)  # thesis Table 4.1, one entry per joint
+            if len(boom.actuators) != boom.nq:  # several actuators on a joint take its entry
+                joint = [a.index for a in boom.actuators]
+                table = FilteredPGains(tuple(table.gain[i] for i in joint), tuple(table.tau[i] for i in joint))
+            gains = FilteredPGains(tuple(gain_scale * k for k in table.gain), table.tau)
+        else:
+            gains = gains_from_boom(boom)
         self.actuator = ActuatorController(gains, compensation_for(boom), dt)
         self._t0: float | None = None
         self._q_start: np.ndarray | None = None

@@ -255,8 +255,17 @@ class StateUpdate(ActuatorSpace):
         return self.state(q).J_task
 
     def tool_wrench(self, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Task-space force F_x = J_x^-T tau: (Fx, Fy, Fz) in N and the pitch moment in N m."""
-        return np.linalg.solve(self.state(q).J_task.T, np.asarray(tau, float))
+        """Task-space force F_x = J_x^-T tau: (Fx, Fy, Fz) in N and the pitch moment in N m.
+
+        With more joints than the task (a hammer side-tilt) ``W^T tau`` with the right inverse
+        ``W`` of :func:`breaker.model.task_inverse.task_right_inverse` (no side-tilt moment).
+        """
+        state = self.state(q)
+        if state.J_task.shape[0] == state.J_task.shape[1]:
+            return np.linalg.solve(state.J_task.T, np.asarray(tau, float))
+        from breaker.model.task_inverse import task_right_inverse  # it imports Boom: no cycle at load
+
+        return np.asarray(task_right_inverse(self, state).T @ np.asarray(tau, float))  # type: ignore[arg-type]
 
     def combined_jacobian(self, q: np.ndarray) -> np.ndarray:
         """J = J_x J_c^-1, mapping actuator velocities to task velocities (x, y, z, pitch); with
