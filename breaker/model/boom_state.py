@@ -263,7 +263,9 @@ class StateUpdate(ActuatorSpace):
         state = self.state(q)
         if state.J_task.shape[0] == state.J_task.shape[1]:
             return np.linalg.solve(state.J_task.T, np.asarray(tau, float))
-        from breaker.model.task_inverse import task_right_inverse  # it imports Boom: no cycle at load
+        from breaker.model.task_inverse import (
+            task_right_inverse,  # it imports Boom: no cycle at load
+        )
 
         return np.asarray(task_right_inverse(self, state).T @ np.asarray(tau, float))  # type: ignore[arg-type]
 
