@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -130,3 +131,21 @@ class Xml:
             "L6": -tx * math.sin(phi0) + tz * math.cos(phi0),
             "phi0": phi0,
         }
+
+
+def yourdfpy_link_frames(robot: Any, q: np.ndarray) -> dict[str, np.ndarray]:
+    """Every link's world pose (4x4) at ``q`` from yourdfpy's own joint transforms composed along
+    the tree (an independent reference for our Pinocchio model; yourdfpy's scene graph caches
+    transforms and does not always see small configuration steps, so it is not used)."""
+    values = dict(zip(robot.actuated_joint_names, q, strict=True))
+    world = {robot.base_link: np.eye(4)}
+    pending = list(robot.robot.joints)
+    while pending:
+        joint = pending.pop(0)
+        if joint.parent not in world:
+            pending.append(joint)
+            continue
+        matrix, _ = robot._forward_kinematics_joint(joint, q=values.get(joint.name, 0.0))
+        world[joint.child] = world[joint.parent] @ matrix
+    return world
+

@@ -10,7 +10,15 @@ from hypothesis import given
 from numpy import cos, sin
 
 import breaker
-from tests.conftest import BOOMS, MAX_JOINTS, Xml, unit_cube, urdf_file, within_limits
+from tests.conftest import (
+    BOOMS,
+    MAX_JOINTS,
+    Xml,
+    unit_cube,
+    urdf_file,
+    within_limits,
+    yourdfpy_link_frames,
+)
 
 G0 = 9.81
 
@@ -318,18 +326,7 @@ def _energies(
     """
 
     def poses(qq: np.ndarray) -> dict[str, np.ndarray]:
-        # compose yourdfpy's own joint transforms along the tree (its scene graph caches
-        # transforms and does not always see small configuration steps)
-        values = dict(zip(robot.actuated_joint_names, qq, strict=True))
-        world = {robot.base_link: np.eye(4)}
-        pending = list(robot.robot.joints)
-        while pending:
-            joint = pending.pop(0)
-            if joint.parent not in world:
-                pending.append(joint)
-                continue
-            matrix, _ = robot._forward_kinematics_joint(joint, q=values.get(joint.name, 0.0))
-            world[joint.child] = world[joint.parent] @ matrix
+        world = yourdfpy_link_frames(robot, qq)
         return {
             name: world[name] @ link.inertial.origin
             for name, link in robot.link_map.items()

@@ -16,7 +16,7 @@ from hypothesis import given
 
 import breaker
 from breaker.model.task_inverse import side_tilt_row, task_joint_rates, task_right_inverse
-from tests.conftest import MAX_JOINTS, unit_cube, urdf_file, within_limits
+from tests.conftest import MAX_JOINTS, unit_cube, urdf_file, within_limits, yourdfpy_link_frames
 
 _ROBOTS: dict[str, yourdfpy.URDF] = {}
 
@@ -30,16 +30,7 @@ def _robot(name: str) -> yourdfpy.URDF:
 def _side_tilt(boom: breaker.Boom, q: np.ndarray) -> float:
     """asin(n . a) by composing yourdfpy's joint transforms along the tree (no cache)."""
     robot = _robot(boom.name)
-    values = dict(zip(robot.actuated_joint_names, q, strict=True))
-    world = {robot.base_link: np.eye(4)}
-    pending = list(robot.robot.joints)
-    while pending:
-        joint = pending.pop(0)
-        if joint.parent not in world:
-            pending.append(joint)
-            continue
-        matrix, _ = robot._forward_kinematics_joint(joint, q=values.get(joint.name, 0.0))
-        world[joint.child] = world[joint.parent] @ matrix
+    world = yourdfpy_link_frames(robot, q)
     pitch_joint = robot.joint_map[boom.joint_names[boom._pitch_col]]
     n = world[pitch_joint.child][:3, :3] @ np.asarray(pitch_joint.axis, float)
     a = world[boom.description.tool_link][:3, :3] @ np.asarray(boom.description.tool_axis)
