@@ -112,10 +112,18 @@ def test_round_trip_any_pose(name: str, u: list[float]) -> None:
         assert q2 == pytest.approx(q, abs=1e-8)
 
 
+
+def _closed_form(b: breaker.Boom) -> ClosedFormIK:
+    """The boom's closed form; the test does not apply to a boom it does not fit (a five-joint
+    boom: the refusal itself is tested on its own)."""
+    if b.nq != 4:
+        pytest.skip(f"{b.name}: the closed form serves four-joint booms only")
+    return ClosedFormIK(b)
+
 @pytest.mark.parametrize("name", BOOMS)
 def test_vertical_solution_is_vertical(name: str) -> None:
     b = boom(name)
-    ik = ClosedFormIK(b)
+    ik = _closed_form(b)
     target = np.array(b.tool_position(np.array(breaker.model.default_site(name).standby_q)))
     q = ik.solve(target + np.array([0.3, 0.2, -0.2]))
     axis = b.tool_axis(q)
@@ -127,7 +135,7 @@ def test_vertical_solution_is_vertical(name: str) -> None:
 @pytest.mark.parametrize("name", BOOMS)
 def test_beyond_reach(name: str) -> None:
     b = boom(name)
-    ik = ClosedFormIK(b)
+    ik = _closed_form(b)
     g = ik.geometry
     target = np.array([30.0, 0.0, 0.5])
     with pytest.raises(UnreachableTarget, match="beyond the arm's reach") as info:
@@ -144,7 +152,7 @@ def test_beyond_reach(name: str) -> None:
 @pytest.mark.parametrize("name", BOOMS)
 def test_limits_make_targets_unreachable(name: str) -> None:
     b = boom(name)
-    ik = ClosedFormIK(b)
+    ik = _closed_form(b)
     # the boom lowered past its lift limit, hammer vertical: geometrically reachable but not
     # inside the limits
     q_out = 0.5 * (b.q_lower + b.q_upper)

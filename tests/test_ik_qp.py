@@ -229,6 +229,8 @@ def test_no_step_ever_breaks_a_limit(name: str, data: st.DataObject) -> None:
 @given(data=st.data())
 def test_stays_vertical_toward_reachable_targets(name: str, data: st.DataObject) -> None:
     b = boom(name)
+    if b.nq != 4:
+        pytest.skip(f"{name}: the start poses come from the closed form, which serves four-joint booms only")
     site = default_site(name)
     cf = ClosedFormIK(b)
     cells = site.cell_numbers()

@@ -8,10 +8,12 @@ the stroke kinematics, so they must agree to rounding over random states and com
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import breaker
+from breaker.errors import PlantFault
 from breaker.plants.sim import Rock, SimConfig, Simulator
 from breaker.signals import Command
 
@@ -62,12 +64,30 @@ _FALLING = {"q": [0.5, 0.109375, 0.25, 0.84375, 0.5, 0.5], "v": [0.0] * 6, "p": 
             "spool2": [0.0] * 7, "hammer": False, "force": [0.0, 0.0, 0.0], "rock_depth": None}
 
 
+# found by hypothesis: ql_twin at 2 bar with its breaker joint high and the tilt low falls 0.74 rad
+# past the breaker joint's lower limit within 16 cycles, through its cylinder's end stop, to where
+# its H-link cannot close (a plant bug, pre-existing: test_a_falling_boom_stays_inside_its_end_stops)
+_THROUGH_THE_STOP = {**_FALLING, "q": [0.5, 0.109375, 0.125, 0.75, 0.5, 0.5]}
+
+
+def run_or_fault(boom: breaker.Boom, sc: dict[str, object], fast: bool) -> tuple[np.ndarray, ...] | str:
+    """:func:`run`'s state, or the message of the PlantFault the simulator stopped with."""
+    try:
+        return run(boom, sc, fast=fast)
+    except PlantFault as err:
+        return str(err)
+
+
 @settings(max_examples=30)
 @given(sc=scenarios())
 @example(sc=_FALLING)
+@example(sc=_THROUGH_THE_STOP)
 def test_fast_and_general_paths_agree(boom: breaker.Boom, sc: dict[str, object]) -> None:
-    fast = run(boom, sc, fast=True)
-    general = run(boom, sc, fast=False)
+    fast = run_or_fault(boom, sc, fast=True)
+    general = run_or_fault(boom, sc, fast=False)
+    if isinstance(fast, str) or isinstance(general, str):  # a fault: both paths, the same one
+        assert fast == general
+        return
     assert_paths_agree(fast, general)
     # the tool force: a rock's 3e7 N/m turns the 1 um bound into 30 N
     np.testing.assert_allclose(fast[4], general[4], rtol=0, atol=30.0)
@@ -95,3 +115,13 @@ def test_fast_and_general_paths_agree_with_the_real_boom_physics_on(sc: dict[str
 
     boom = load_plant("thesis_boom")
     assert_paths_agree(run(boom, sc, fast=True), run(boom, sc, fast=False))
+
+
+@pytest.mark.xfail(strict=True, reason="plant bug found by hypothesis: ql_twin at 2 bar passes its breaker "
+                   "cylinder's end stop (0.82 m) and leaves the H-link's closing range; not yet analysed")
+def test_a_falling_boom_stays_inside_its_end_stops() -> None:
+    boom = breaker.load_boom("ql_twin")
+    q, *_ = run(boom, _THROUGH_THE_STOP, fast=False)
+    lower = boom.model.lowerPositionLimit
+    assert np.all(q >= lower - 0.1)  # an end stop just past the joint limit holds the fall
+

@@ -263,9 +263,16 @@ class Simulator(Plant):
         env, s = self.environment, self._state
         if env.f_ext_fn is not None:
             env.set_tool_force(env.f_ext_fn(env.t))
-        self._integrator.run(s, self._n_sub)
+        try:
+            self._integrator.run(s, self._n_sub)
+        except InvalidParameter as err:  # a joint left its mechanism's range (a linkage that cannot close)
+            s.q[:] = math.nan
+            mechanism = str(err)
+        else:
+            mechanism = ""
         if not (all(map(math.isfinite, s.q.tolist())) and all(map(math.isfinite, s.p.tolist()))):
-            self._fault = f"simulation diverged at t = {env.t:.4f} s (non-finite state)"
+            why = f"a joint left its mechanism's range: {mechanism}" if mechanism else "non-finite state"
+            self._fault = f"simulation diverged at t = {env.t:.4f} s ({why})"
             s.u = np.zeros(self.nm)
             env.hammer = False
             self._sample = self._take_sample()
