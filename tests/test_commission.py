@@ -274,7 +274,9 @@ def test_the_thesis_slew_is_measured_within_its_travel_budget_counted_in_joint_a
     for m in tests:
         assert m.excursion <= budget  # joint angle, not the shaft's (100 times more)
         assert len(m.spool) >= 3
-        assert m.returns >= 1  # the steps did not fit one budget: the test drove back to make room
+    # the fast side's steps did not fit one budget: its test drove back to make room (the slow
+    # side of the thesis slew, flow gain 1.3 since the reading of issue 19, fits without)
+    assert any(m.returns >= 1 for m in tests), [(m.direction, m.returns) for m in tests]
     retract = next(m for m in tests if m.direction == "retract")
     assert abs(retract.overlap - v.overlap_retract) <= OVERLAP_TOL  # the side without a notch
 
