@@ -143,8 +143,10 @@ class OverlapAdaptation:
         """One cycle of free motion: measured strokes (m, rad), the spool commanded at the previous
         cycle (the one the strokes answered), and the measured chamber pressures (Pa)."""
         v = self.valves
-        c = np.asarray(strokes, float)
-        u = np.asarray(spool, float)
+        # plain floats: this runs every control cycle, and numpy scalar indexing costs more
+        c = np.asarray(strokes, float).tolist()
+        u = np.asarray(spool, float).tolist()
+        p1, p2 = np.asarray(p1, float).tolist(), np.asarray(p2, float).tolist()
         for k in range(len(u)):
             side = 1.0 if u[k] > 0.0 else (-1.0 if u[k] < 0.0 else 0.0)
             if side != self._side[k]:

@@ -65,8 +65,8 @@ def log_adaptation(ctx: SequenceContext) -> None:
     ad = ctx.parts.actuator.adaptation
     if ad is None:
         return
-    names = [a.name for a in ctx.boom.actuators]
-    while ctx.work.adaptation_logged < len(ad.events):
+    while ctx.work.adaptation_logged < len(ad.events):  # nothing built on the cycles without news
         _, k, side, old, new = ad.events[ctx.work.adaptation_logged]
         ctx.work.adaptation_logged += 1
-        ctx.event(f"valve overlap of {names[k]} ({'extend' if side > 0 else 'retract'}) adapted {old:.3f} -> {new:.3f}")
+        name = ctx.boom.actuators[k].name
+        ctx.event(f"valve overlap of {name} ({'extend' if side > 0 else 'retract'}) adapted {old:.3f} -> {new:.3f}")
