@@ -9,20 +9,18 @@ from any phase; leaving it is the hold handler's (on the operator's resume).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Protocol
 
 import numpy as np
 
-from breaker.control.evidence import tool_falling
 from breaker.control.sequence.approach import Approach, plan_target
-from breaker.control.sequence.catch import ReleaseWatch, catch_rate, early_break, stored_compression
 from breaker.control.sequence.context import SequenceContext, log
 from breaker.control.sequence.free_air import check_gravity, fix_tare
+from breaker.control.sequence.hammer import Hammer
 from breaker.control.sequence.phase import Phase
 from breaker.control.sequence.result import TargetResult
-from breaker.control.slip import SlipLimits, SlipWatch
+from breaker.control.slip import SlipWatch
 from breaker.kinematics.closed_form import VERTICAL_PITCH
 from breaker.model import BoomState
 
@@ -186,192 +184,6 @@ class Settle(_Still):
             ctx.result.settled_at = t
             ctx.result.static_error_m = float(np.linalg.norm(ctx.refs.x0[:3] - state.tool_position))
         return Phase.APPROACH
-
-
-class Hammer:
-    """Contact: the force reference ramps to the feed force with the hammer off; the hammer runs
-    only while the rock holds the feed, until the break.
-
-    The hammer never runs without that evidence (:meth:`_gate`): the force estimate above
-    ``hammer_on_fraction`` of the feed force for ``hammer_on_hold_s`` on end. A tool that keeps
-    going down under the rising force reference met no rock (the contact is withdrawn, the descent
-    resumes); a force that does not build up within ``feed_timeout_s`` ends the target as
-    ``"no_feed"``. While hammering, a force that falls below ``hammer_pause_fraction`` of the feed
-    with the tool not going through the rock is a lift-off: the hammer pauses until the gate
-    passes again. A break is the force drop with the tool going below the lowest height the rock
-    held it at under load.
-    """
-
-    phase = Phase.HAMMER
-    successors = (Phase.STOP, Phase.APPROACH)
-
-    def enter(self, ctx: SequenceContext, t: float) -> None:
-        """The nominal stops where the rock is; the force reference starts its ramp."""
-        state = ctx.cycle_state()
-        refs, work = ctx.refs, ctx.work
-        ctx.hammer_on = False
-        if ctx.result is not None and ctx.result.contact_at is None:
-            ctx.result.contact_at = t
-        refs.x0 = refs.x0.copy()
-        refs.x0[2] = work.contact_z = work.held_z = float(state.tool_position[2])
-        refs.xd0 = np.zeros(4)
-        work.descent_v = 0.0
-        work.contact_t0 = work.hammer_t0 = t
-        work.gate_t0 = None
-        work.ramp_from = max(float(ctx.force[2]), 0.0)
-        work.feed_established = False
-        work.hammer_started = False
-        work.gate_reached = False
-        work.slip.start(state.tool_position)
-        work.release = ReleaseWatch(ctx.config.dt)
-        work.catch.clear()
-        ctx.event(f"contact at z = {state.tool_position[2]:.3f} m: feed force ramp, hammer off")
-
-    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
-        """Regulate the feed force; run the hammer on evidence; a force drop with the tool going
-        through is a break, the time limit a failure."""
-        cfg, work = ctx.config, ctx.work
-        feed = ctx.site.feed_force_n
-        s = min((t - work.contact_t0) / cfg.force_ramp_s, 1.0)
-        s = s * s * (3.0 - 2.0 * s)
-        ctx.force_ref = work.ramp_from + s * (feed - work.ramp_from)
-        ctx.impedance_reference(state, ctx.force_ref)
-        fz = float(ctx.force[2])
-        z = float(state.tool_position[2])
-        raw = float(ctx.parts.estimator.raw[2] - ctx.parts.tare.offset[2])
-        work.release.update(raw)
-        if fz >= cfg.hammer_on_fraction * feed and -ctx.tool_vz < cfg.break_speed_m_s:
-            # the rock holds the tool here under load (not a tool already falling through it while
-            # the filtered estimate still reads the load)
-            work.held_z = min(work.held_z, z)
-        if not work.hammer_started:
-            return self._press(ctx, t, fz, work.contact_z - z)
-        fast = ctx.detection_force
-        res = ctx.result
-        if res is not None:
-            res.hammer_time_s = t - work.hammer_t0
-            if work.feed_established:
-                res.add_feed_sample(fz)
-        if not work.feed_established and fz >= cfg.feed_established_fraction * feed:
-            work.feed_established = True
-        # a break: the fast force falls below the contact release threshold (once the feed force
-        # was established, below a fraction of it) while the tool goes through the rock: below
-        # the lowest height the rock held it at, by a margin or fast (a tool coming back down
-        # from a lift-off is above that height)
-        limit = cfg.contact_off_fraction * feed if work.feed_established else ctx.parts.detector.off_threshold
-        drop = work.held_z - z
-        speed_limit = cfg.break_speed_m_s if work.feed_established and drop > 0.0 else math.inf
-        falling = tool_falling(drop, -ctx.tool_vz, cfg.break_drop_m, speed_limit)
-        # the early evidence: the unfiltered estimate falling fast (the pressures answer the
-        # release at once, the filtered estimates 30-40 ms later), the tool going through what
-        # the rock gives under the feed and a blow (the expected rock stiffness)
-        give = (feed + ctx.boom.hydraulics.hammer.percussive_force) / cfg.environment_stiffness
-        released = work.release.released(raw, feed, cfg.break_force_fraction, cfg.break_rate_per_s)
-        # only with the rock pushing straight up: on a flank (a sideways push) a slide-off looks
-        # the same in 20 ms, and the slip watch needs the longer path to tell them apart
-        square = math.hypot(float(ctx.force[0]), float(ctx.force[1])) < cfg.slip_tilt_ratio * max(fz, 0.0)
-        early = work.feed_established and square and early_break(drop, -ctx.tool_vz, released, give, cfg.break_speed_m_s)
-        lost = fast < limit or early
-        pushing = fast >= (cfg.feed_established_fraction * feed if work.feed_established else ctx.parts.detector.on_threshold)
-        limits = SlipLimits(cfg.slip_lateral_m, cfg.slip_lost_s, cfg.slip_tilt_ratio, cfg.slip_tilt_s,
-                            cfg.contact_on_fraction * feed, cfg.slip_recent_m, cfg.slip_window_s)
-        slipped = work.slip.update(t, state.tool_position, ctx.force, pushing, lost, falling, limits,
-                                   lifted=-drop > cfg.break_drop_m)
-        if slipped is not None:
-            return self._slipped(ctx, slipped)
-        if (fast < limit and falling) or early:
-            if res is not None:
-                res.broken_at = t
-            travel = cfg.catch_travel_ratio * stored_compression(ctx.boom, state.q, feed)
-            work.catch.start(travel, cfg.catch_speed_fraction * catch_rate(state, ctx.parts.valves, travel, ctx.refs.J_task_inv))
-            return self._stop(ctx, "broken", "the force dropped: rock broken")
-        limit_s = ctx.site.hammer_time_limit_s
-        if t - work.hammer_t0 >= limit_s:
-            return self._stop(ctx, "no_break", f"no break within {limit_s:g} s")
-        if ctx.hammer_on and fast < cfg.hammer_pause_fraction * feed:
-            ctx.hammer_on = False
-            work.gate_t0 = None
-            ctx.event(f"force {fast:.0f} N: the tool lifted off, hammer paused")
-        elif not ctx.hammer_on and self._gate(ctx, t, fz):
-            ctx.hammer_on = True
-            ctx.event(f"feed force {fz:.0f} N held again: hammer on")
-        return None
-
-    @staticmethod
-    def _gate(ctx: SequenceContext, t: float, fz: float) -> bool:
-        """Whether the rock has held the force above the hammer-on level long enough: the larger
-        of ``hammer_on_fraction`` of the feed and ``hammer_on_percussion_ratio`` times the
-        hammer's percussive force amplitude (its URDF ``<breaker:hammer percussive_force>``)."""
-        cfg, work = ctx.config, ctx.work
-        # the held force must outweigh the blows too, or each one lifts the tool off the rock
-        percussion = cfg.hammer_on_percussion_ratio * ctx.boom.hydraulics.hammer.percussive_force
-        if fz < max(cfg.hammer_on_fraction * ctx.site.feed_force_n, percussion):
-            work.gate_t0 = None
-            return False
-        work.gate_reached = True
-        if work.gate_t0 is None:
-            work.gate_t0 = t
-        return t - work.gate_t0 >= cfg.hammer_on_hold_s - 1e-9
-
-    def _press(self, ctx: SequenceContext, t: float, fz: float, drop: float) -> Phase | None:
-        """Before the hammer has run: start it, resume the descent, or give up."""
-        cfg, work = ctx.config, ctx.work
-        res = ctx.result
-        timed_out = t - work.contact_t0 >= cfg.feed_timeout_s
-        # at the feed timeout, a force that never reached the hammer-on level and has fallen below
-        # the contact release: nothing pushes back (a stuck boom whose spools sit in the
-        # deadband while the reference went on down), not a rock that would not take the feed
-        slack = timed_out and not work.gate_reached and fz < ctx.parts.detector.off_threshold
-        if drop > cfg.reapproach_drop_m or slack:
-            # the rising force reference pushed the tool down: nothing holds it, no rock here.
-            # Before the force ever reached the hammer-on level it was an air contact (the
-            # estimate rose in free air): counted apart, against its own bound
-            air = not work.gate_reached
-            why = (f"{drop * 1e3:.0f} mm below the contact" if drop > cfg.reapproach_drop_m
-                   else f"{fz:.0f} N after {cfg.feed_timeout_s:g} s")
-            text = f"no rock held the tool ({why}): {'air ' if air else ''}contact withdrawn"
-            if air:
-                work.air_contacts += 1
-                count, limit = work.air_contacts, cfg.max_air_contacts
-            else:
-                work.reapproaches += 1
-                count, limit = work.reapproaches, cfg.max_reapproaches
-            if res is not None:
-                (res.air_contacts if air else res.withdrawn_contacts).append(work.contact_t0)
-                res.contact_at = None
-            if count > limit:
-                return self._stop(ctx, "no_hold", text + f" {count} times")
-            ctx.event(text + ", approach resumed")
-            ctx.parts.detector.reset()
-            ctx.refs.x0 = ctx.refs.x0.copy()
-            ctx.refs.x0[2] = work.contact_z - drop  # the descent resumes from where the tool is
-            return Phase.APPROACH
-        if self._gate(ctx, t, fz):
-            ctx.hammer_on = True
-            work.hammer_started = True
-            work.hammer_t0 = t
-            ctx.event(f"feed force {fz:.0f} N held at z = {work.contact_z - drop:.3f} m: hammer on")
-            return None
-        if timed_out:
-            return self._stop(ctx, "no_feed", f"feed force not established within {cfg.feed_timeout_s:g} s: hammer never on")
-        return None
-
-    @staticmethod
-    def _slipped(ctx: SequenceContext, reason: str) -> Phase:
-        """Hammer off; re-approach (a bounded number of times) or end the target ``"slipped"``."""
-        cfg, slip = ctx.config, ctx.work.slip
-        if ctx.result is not None:
-            ctx.result.slips = slip.slips
-        if slip.plan_retry(cfg.slip_retries, cfg.slip_shift_m, 0.5 * ctx.site.cell_pitch_m):
-            ctx.work.stop_reason = f"slip: {reason}; re-approach {slip.slips} of {cfg.slip_retries}"
-            return Phase.STOP
-        return Hammer._stop(ctx, "slipped", f"slip: {reason} ({slip.slips} times)")
-
-    @staticmethod
-    def _stop(ctx: SequenceContext, outcome: str, reason: str) -> Phase:
-        ctx.finish_target(outcome, reason)
-        ctx.work.stop_reason = reason
-        return Phase.STOP
 
 
 class Stop(_Still):
