@@ -2,6 +2,14 @@
 
 The admittance ``Z_T^-1(s) = 1 / (m_d s^2 + b_d s + k_d)`` turns a force error (N) into a
 position modification (m): ``x_ref = x0 + Z_T^-1 (F_ext - F_ref)``.
+
+Against a stiff rock (``k_e >> k_d``) that admittance alone leaves the force short of its
+reference by ``k_d`` times whatever the position loop does not deliver (a spool held in the valve
+overlap under load, a sagging column): 2 mm at ``k_d = 1e6`` N/m is 2 kN. An axis may therefore
+carry integral action on the force error, ``A(s) = (1 + w_i / s) Z_T^-1(s)``
+(:func:`integral_admittance`), whose steady state is the force reference exactly for any constant
+position error and any rock stiffness; its state is bounded (anti-windup) and runs only when
+the caller asks (:meth:`ImpedanceFilter.step`'s ``integrate``).
 """
 
 from __future__ import annotations
@@ -156,22 +164,81 @@ class DiscreteAdmittance:
         return sum(self.num) / sum(self.den)
 
 
+def integral_admittance(impedance: TargetImpedance, integral_frequency: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(1 + w_i / s) / (m_d s^2 + b_d s + k_d)`` as (numerator, denominator), highest power first.
+
+    Args:
+        impedance: The target impedance.
+        integral_frequency: ``w_i`` (rad/s); 0 gives the plain admittance.
+
+    Raises:
+        InvalidParameter: ``integral_frequency`` is negative.
+    """
+    wi = _positive("integral_frequency", integral_frequency, allow_zero=True)
+    if wi == 0.0:
+        return impedance.admittance()
+    return np.array([1.0, wi]), np.array([impedance.mass, impedance.damping, impedance.stiffness, 0.0])
+
+
+def integral_coupled_poles(impedance: TargetImpedance, integral_frequency: float, env_stiffness: float) -> np.ndarray:
+    """Poles (1/s) of ``A(s)`` (:func:`integral_admittance`) closed around a spring ``k_e`` (N/m)
+    through an ideal position loop: roots of ``s (m s^2 + b s + k_d) + k_e (s + w_i)``.
+
+    Routh: stable for every ``k_e >= 0`` exactly when ``w_i < b_d / m_d`` (the cubic's
+    ``b (k_d + k_e) > m k_e w_i``).
+    """
+    k_e = _positive("env_stiffness", env_stiffness, allow_zero=True)
+    wi = _positive("integral_frequency", integral_frequency, allow_zero=True)
+    m, b, k = impedance.mass, impedance.damping, impedance.stiffness
+    return np.roots([m, b, k + k_e, k_e * wi])
+
+
 class ImpedanceFilter:
     """Per-axis discrete admittances, run once per control cycle.
 
     Each axis is either compliant (a :class:`TargetImpedance`) or stiff (``None``: no position
-    modification). The filter is a direct-form-II-transposed IIR per axis.
+    modification). The filter is a direct-form-II-transposed IIR per axis. A compliant axis may
+    carry integral action on the force error (``integral``: ``w_i`` in rad/s, see
+    :func:`integral_admittance`): a trapezoidal integrator ``I = w_i int e dt`` (N), bounded by
+    ``integral_limit`` (N), adds to the error the admittance filters, so its steady state is
+    the force reference.
 
     Args:
         axes: One target impedance (or None for a stiff axis) per Cartesian axis.
         dt: Control period (s).
         method: Discretisation method of :func:`scipy.signal.cont2discrete`.
+        integral: ``w_i`` per axis (rad/s), 0 for none; None for none on any axis.
+        integral_limit: Bound of each axis' integrator (N); None for unbounded.
+
+    Raises:
+        InvalidParameter: A ``w_i`` is negative or not below the axis' ``b_d / m_d`` (unstable
+            against a stiff spring), or the limit is not positive.
     """
 
-    def __init__(self, axes: Sequence[TargetImpedance | None], dt: float, method: str = "bilinear"):
+    def __init__(
+        self,
+        axes: Sequence[TargetImpedance | None],
+        dt: float,
+        method: str = "bilinear",
+        integral: Sequence[float] | None = None,
+        integral_limit: float | None = None,
+    ):
         self.axes = tuple(axes)
         self.dt = _positive("dt", dt)
         n = len(self.axes)
+        wi = np.zeros(n) if integral is None else np.array([float(w) for w in integral])
+        if wi.shape != (n,):
+            raise InvalidParameter("integral", list(wi), f"one frequency per axis ({n})")
+        for w, imp in zip(wi.tolist(), self.axes, strict=True):
+            _positive("integral", w, allow_zero=True)
+            if imp is None and w > 0.0:
+                raise InvalidParameter("integral", w, "0 on a stiff axis")
+            if imp is not None and w >= imp.damping / imp.mass:
+                raise InvalidParameter("integral", w, f"below b_d / m_d = {imp.damping / imp.mass:.4g} rad/s")
+        self.integral = wi
+        self.integral_limit = math.inf if integral_limit is None else _positive("integral_limit", integral_limit)
+        self._i = np.zeros(n)
+        self._e_prev = np.zeros(n)
         self._b = np.zeros((n, 3))
         self._a = np.zeros((n, 3))
         self._active = np.zeros(n, dtype=bool)
@@ -192,8 +259,10 @@ class ImpedanceFilter:
         self.output = np.zeros(n)
 
     def reset(self, output: np.ndarray | None = None) -> None:
-        """Clear the state (and optionally start from a steady ``output``, m)."""
+        """Clear the state, the integrators' too (and optionally start from a steady ``output``, m)."""
         self._s[:] = 0.0
+        self._i[:] = 0.0
+        self._e_prev[:] = 0.0
         self.output = np.zeros(len(self.axes))
         if output is not None:
             out = np.asarray(output, float)
@@ -205,16 +274,27 @@ class ImpedanceFilter:
                 self._s[i, 0] = b[1] * u - a[1] * out[i] + self._s[i, 1]
             self.output = np.where(self._active, out, 0.0)
 
-    def step(self, force_error: np.ndarray) -> np.ndarray:
+    @property
+    def integral_state(self) -> np.ndarray:
+        """The integrators' output ``w_i int e dt`` per axis (N)."""
+        return self._i.copy()
+
+    def step(self, force_error: np.ndarray, integrate: bool = False) -> np.ndarray:
         """Advance one sample.
 
         Args:
             force_error: F_ext - F_ref per axis (N).
+            integrate: Run the integrators this sample (else they hold their state).
 
         Returns:
             The position modification x_mod per axis (m).
         """
         u = np.where(self._active, force_error, 0.0)
+        if integrate:
+            lim = self.integral_limit
+            self._i = np.clip(self._i + 0.5 * self.dt * self.integral * (u + self._e_prev), -lim, lim)
+        self._e_prev = u
+        u = u + self._i
         b, a, s = self._b, self._a, self._s
         y = b[:, 0] * u + s[:, 0]
         s[:, 0] = b[:, 1] * u - a[:, 1] * y + s[:, 1]

@@ -191,5 +191,9 @@ def assemble(
         impedance_z=impedance_z,
         inner_loop=inner_loop,
         environment=environment,
-        impedance=ImpedanceFilter([None, None, impedance_z], cfg.dt),
+        impedance=ImpedanceFilter(
+            [None, None, impedance_z], cfg.dt,
+            integral=[0.0, 0.0, cfg.feed_integral_ratio * impedance_z.damping / impedance_z.mass],
+            integral_limit=cfg.feed_integral_limit_fraction * site.feed_force_n,
+        ),
     )

@@ -149,6 +149,16 @@ class SequenceConfig:
             larger than this (m) ...
         settle_max_s: ... up to this long in all (s), at least ``settle_s``.
         force_ramp_s: Ramp time of the force reference to the feed force (s).
+        feed_integral_ratio: Integral action on the feed-force error while the hammer phase
+            regulates it, ``w_i`` over the Z impedance's ``b_d / m_d`` (below 1: stable against
+            any rock stiffness, :func:`~breaker.control.impedance.integral_coupled_poles`);
+            0 for none (1).
+        feed_feedforward_fraction: While the feed force ramps, this fraction of the flow that
+            compresses the oil columns at the ramp's rate (the rate times the URDF's compliance at
+            the tool, :func:`~breaker.control.stability.tool_compliance`) is fed forward as a
+            downward reference velocity (1; below 1 for oil stiffer than the URDF's).
+        feed_integral_limit_fraction: Bound of that integrator, over the feed force (1): its
+            reference shift is at most this fraction of the feed over ``k_d``.
         stop_s: Dwell after the break before retracting (s).
         joint_speed_fraction: Fraction of the joint velocity limits used by planned motions (1).
         cartesian_accel_m_s2: Acceleration limit of Cartesian moves (m/s^2).
@@ -246,6 +256,9 @@ class SequenceConfig:
     settle_tolerance_m: float = 0.004
     settle_max_s: float = 6.0
     force_ramp_s: float = 0.6
+    feed_integral_ratio: float = 0.25
+    feed_integral_limit_fraction: float = 1.0
+    feed_feedforward_fraction: float = 0.75
     stop_s: float = 0.5
     joint_speed_fraction: float = 0.5
     cartesian_accel_m_s2: float = 0.1
@@ -285,6 +298,9 @@ class SequenceConfig:
         for name in ("baseline_significance", "contact_force_fraction", "contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction",
                      "hammer_on_fraction", "hammer_pause_fraction", "damping_release_fraction", "break_force_fraction"):
             _check(name, getattr(self, name), lambda v: 0.0 < v < 1.0, "in (0, 1)")
+        _check("feed_integral_ratio", self.feed_integral_ratio, lambda v: 0.0 <= v < 1.0, "in [0, 1)")
+        _check("feed_feedforward_fraction", self.feed_feedforward_fraction, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
+        _check("feed_integral_limit_fraction", self.feed_integral_limit_fraction, lambda v: v > 0.0, "finite and positive")
         _check("integral_limit_fraction", self.integral_limit_fraction, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         _check("catch_speed_fraction", self.catch_speed_fraction, lambda v: 0.0 <= v <= 4.0, "in [0, 4]")
         _check("contact_stop_ratio", self.contact_stop_ratio, lambda v: 0.0 < v < 1.0, "in (0, 1)")

@@ -107,6 +107,8 @@ class Work:
         release: The rate of the unfiltered force estimate while hammering (the break's early
             evidence).
         catch: What the stop after a break feeds forward (the oil columns' deflection).
+        feed_compliance: The oil columns' vertical compliance at the tool where it met the rock
+            (m/N): the flow the feed force's ramp needs is its rate times this.
     """
 
     cell_x: np.ndarray = field(default_factory=lambda: np.zeros(4))
@@ -133,6 +135,7 @@ class Work:
     slip: SlipWatch = field(default_factory=SlipWatch)
     release: ReleaseWatch = field(default_factory=lambda: ReleaseWatch(0.01))
     catch: Catch = field(default_factory=Catch)
+    feed_compliance: float = 0.0
 
 
 class SequenceContext:
@@ -215,11 +218,12 @@ class SequenceContext:
             x[2] = max(x[2] + float(self.parts.impedance.output[2]), min(self.site.floor_z_m, x[2]))
         return x
 
-    def impedance_reference(self, state: BoomState, force_ref: float) -> None:
-        """Filter the Z force error through the impedance and solve the IK for the result."""
+    def impedance_reference(self, state: BoomState, force_ref: float, integrate: bool = False) -> None:
+        """Filter the Z force error through the impedance (its integral action running with
+        ``integrate``) and solve the IK for the result."""
         refs = self.refs
         err = np.array([0.0, 0.0, float(self.force[2]) - force_ref])
-        x_mod = float(self.parts.impedance.step(err)[2])
+        x_mod = float(self.parts.impedance.step(err, integrate)[2])
         xd_mod = (x_mod - refs.x_mod_prev) / self.config.dt
         refs.x_mod_prev = x_mod
         xd = refs.xd0.copy()

@@ -15,6 +15,7 @@ from breaker.control.sequence.catch import ReleaseWatch, catch_rate, early_break
 from breaker.control.sequence.context import SequenceContext
 from breaker.control.sequence.phase import Phase
 from breaker.control.slip import SlipLimits
+from breaker.control.stability import tool_compliance
 from breaker.model import BoomState
 
 
@@ -49,6 +50,11 @@ class Hammer:
         work.contact_t0 = work.hammer_t0 = t
         work.gate_t0 = None
         work.ramp_from = max(float(ctx.force[2]), 0.0)
+        work.feed_compliance = float(tool_compliance(ctx.boom, state.q)[2, 2])
+        # the admittance starts from the tool where it met the rock: what it made of the impact
+        # in the approach (a reference above the tool) would pull the tool off the rock
+        ctx.parts.impedance.reset()
+        ctx.refs.x_mod_prev = 0.0
         work.feed_established = False
         work.hammer_started = False
         work.gate_reached = False
@@ -62,10 +68,27 @@ class Hammer:
         through is a break, the time limit a failure."""
         cfg, work = ctx.config, ctx.work
         feed = ctx.site.feed_force_n
-        s = min((t - work.contact_t0) / cfg.force_ramp_s, 1.0)
-        s = s * s * (3.0 - 2.0 * s)
+        u = min((t - work.contact_t0) / cfg.force_ramp_s, 1.0)
+        s = u * u * (3.0 - 2.0 * u)
         ctx.force_ref = work.ramp_from + s * (feed - work.ramp_from)
-        ctx.impedance_reference(state, ctx.force_ref)
+        # the force rises only as fast as the valves compress the oil columns and the rock gives:
+        # through the ramp that flow at the ramp's rate is fed forward, a downward reference
+        # velocity, with the nominal on the tool (however far this rock gives under the rising
+        # load) and the admittance at rest, so the position loop takes nothing back. From the
+        # ramp's end the nominal holds and the admittance regulates, with integral action (its
+        # steady state: the estimate at the feed, whatever the position loop leaves under load)
+        # while the estimate is within the feed band (``feed_established_fraction``): not through
+        # a slow rise (it would wind up and overshoot), a lift-off, a slide-off or the break (it
+        # would wind the reference down)
+        if u < 1.0:
+            rate = 6.0 * u * (1.0 - u) * (feed - work.ramp_from) / cfg.force_ramp_s
+            ctx.refs.x0[2] = float(state.tool_position[2])
+            ctx.refs.xd0[2] = -cfg.feed_feedforward_fraction * rate * (work.feed_compliance + 1.0 / cfg.environment_stiffness)
+            ctx.solve(ctx.x_ref(), ctx.refs.xd0, state)
+        else:
+            ctx.refs.xd0[2] = 0.0
+            near = abs(float(ctx.force[2]) - ctx.force_ref) <= (1.0 - cfg.feed_established_fraction) * feed
+            ctx.impedance_reference(state, ctx.force_ref, integrate=near)
         fz = float(ctx.force[2])
         z = float(state.tool_position[2])
         raw = float(ctx.parts.estimator.raw[2] - ctx.parts.tare.offset[2])
