@@ -157,6 +157,8 @@ class SequenceConfig:
             compresses the oil columns at the ramp's rate (the rate times the URDF's compliance at
             the tool, :func:`~breaker.control.stability.tool_compliance`) is fed forward as a
             downward reference velocity (1; below 1 for oil stiffer than the URDF's).
+        feed_ramp_feedback: Through the ramp the force error (reference minus estimate) is fed
+            back into that flow at this gain over ``force_ramp_s`` (1/s per unit ratio, 1).
         feed_integral_limit_fraction: Bound of that integrator, over the feed force (1): its
             reference shift is at most this fraction of the feed over ``k_d``.
         stop_s: Dwell after the break before retracting (s).
@@ -259,6 +261,7 @@ class SequenceConfig:
     feed_integral_ratio: float = 0.25
     feed_integral_limit_fraction: float = 1.0
     feed_feedforward_fraction: float = 0.75
+    feed_ramp_feedback: float = 2.0
     stop_s: float = 0.5
     joint_speed_fraction: float = 0.5
     cartesian_accel_m_s2: float = 0.1
@@ -300,6 +303,7 @@ class SequenceConfig:
             _check(name, getattr(self, name), lambda v: 0.0 < v < 1.0, "in (0, 1)")
         _check("feed_integral_ratio", self.feed_integral_ratio, lambda v: 0.0 <= v < 1.0, "in [0, 1)")
         _check("feed_feedforward_fraction", self.feed_feedforward_fraction, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
+        _check("feed_ramp_feedback", self.feed_ramp_feedback, lambda v: v >= 0.0, "finite and non-negative")
         _check("feed_integral_limit_fraction", self.feed_integral_limit_fraction, lambda v: v > 0.0, "finite and positive")
         _check("integral_limit_fraction", self.integral_limit_fraction, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         _check("catch_speed_fraction", self.catch_speed_fraction, lambda v: 0.0 <= v <= 4.0, "in [0, 4]")

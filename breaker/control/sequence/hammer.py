@@ -83,7 +83,11 @@ class Hammer:
         if u < 1.0:
             rate = 6.0 * u * (1.0 - u) * (feed - work.ramp_from) / cfg.force_ramp_s
             ctx.refs.x0[2] = float(state.tool_position[2])
-            ctx.refs.xd0[2] = -cfg.feed_feedforward_fraction * rate * (work.feed_compliance + 1.0 / cfg.environment_stiffness)
+            # with the force error fed back at the ramp's own pace (an impact above the ramp, an
+            # estimate that lagged it at contact, oil stiffer than the URDF's: taken back)
+            error = ctx.force_ref - float(ctx.force[2])
+            demand = cfg.feed_feedforward_fraction * rate + cfg.feed_ramp_feedback / cfg.force_ramp_s * error
+            ctx.refs.xd0[2] = -demand * (work.feed_compliance + 1.0 / cfg.environment_stiffness)
             ctx.solve(ctx.x_ref(), ctx.refs.xd0, state)
         else:
             ctx.refs.xd0[2] = 0.0
