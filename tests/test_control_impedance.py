@@ -8,7 +8,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import signal
 
-from breaker.control.impedance import ImpedanceFilter, TargetImpedance, integral_admittance, integral_coupled_poles
+from breaker.control.impedance import (
+    ImpedanceFilter,
+    TargetImpedance,
+    integral_admittance,
+    integral_coupled_poles,
+)
 from breaker.errors import InvalidParameter
 
 THESIS = TargetImpedance.design(stiffness=1e6, natural_frequency=2 * 2 * math.pi, damping_ratio=1.5)

@@ -42,9 +42,7 @@ def _reachable(name: str) -> list[int]:
 
 
 #: Cases known to miss a target, and why (strict: the day they pass, the mark must go).
-KNOWN = {
-    ("ql_twin", 35): "issue 14, open: feed-force error 11.0 % on ql_twin cell 35 (force loop; as on main 2fa0ec3)",
-}
+KNOWN: dict[tuple[str, int], str] = {}
 
 
 def _cases() -> list[object]:
@@ -224,8 +222,9 @@ def test_sequence_on_the_qp_ik():
     assert not missed, missed
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14, open: pc_pedestal does not reach the 45 kN feed force on rows 5-6")
 def test_pedestal_boom_far_rows_reach_the_feed_force():
+    """Row 5-6 of pc_pedestal (45 kN feed) reached the feed only with the ramp's flow fed forward
+    and the integral action (the plain admittance stayed short)."""
     boom, site = BOOMS["pc_pedestal"]
     report = build_report(run_target(boom, site, 53, seed=53))
     assert report["completed"] and meets("contact_force_error_rel", report["contact_force_error_rel"])
