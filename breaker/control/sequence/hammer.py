@@ -19,6 +19,12 @@ from breaker.control.stability import tool_compliance
 from breaker.model import BoomState
 
 
+def _ramp_fed(ctx: SequenceContext) -> bool:
+    """Whether the ramp's flow is fed (``feed_feedforward_fraction`` or ``feed_ramp_feedback``);
+    with neither, the ramp runs through the admittance as before."""
+    return ctx.config.feed_feedforward_fraction > 0.0 or ctx.config.feed_ramp_feedback > 0.0
+
+
 class Hammer:
     """Contact: the force reference ramps to the feed force with the hammer off; the hammer runs
     only while the rock holds the feed, until the break.
@@ -51,10 +57,11 @@ class Hammer:
         work.gate_t0 = None
         work.ramp_from = max(float(ctx.force[2]), 0.0)
         work.feed_compliance = float(tool_compliance(ctx.boom, state.q)[2, 2])
-        # the admittance starts from the tool where it met the rock: what it made of the impact
-        # in the approach (a reference above the tool) would pull the tool off the rock
-        ctx.parts.impedance.reset()
-        ctx.refs.x_mod_prev = 0.0
+        if _ramp_fed(ctx):
+            # the admittance starts from the tool where it met the rock: what it made of the
+            # impact in the approach (a reference above the tool) would pull the tool off the rock
+            ctx.parts.impedance.reset()
+            ctx.refs.x_mod_prev = 0.0
         work.feed_established = False
         work.hammer_started = False
         work.gate_reached = False
@@ -80,7 +87,7 @@ class Hammer:
         # while the estimate is within the feed band (``feed_established_fraction``): not through
         # a slow rise (it would wind up and overshoot), a lift-off, a slide-off or the break (it
         # would wind the reference down)
-        if u < 1.0:
+        if u < 1.0 and _ramp_fed(ctx):
             rate = 6.0 * u * (1.0 - u) * (feed - work.ramp_from) / cfg.force_ramp_s
             ctx.refs.x0[2] = float(state.tool_position[2])
             # with the force error fed back at the ramp's own pace (an impact above the ramp, an
@@ -89,9 +96,9 @@ class Hammer:
             demand = cfg.feed_feedforward_fraction * rate + cfg.feed_ramp_feedback / cfg.force_ramp_s * error
             ctx.refs.xd0[2] = -demand * (work.feed_compliance + 1.0 / cfg.environment_stiffness)
             ctx.solve(ctx.x_ref(), ctx.refs.xd0, state)
-        else:
+        else:  # (without the ramp's flow, main's admittance through the ramp)
             ctx.refs.xd0[2] = 0.0
-            near = abs(float(ctx.force[2]) - ctx.force_ref) <= (1.0 - cfg.feed_established_fraction) * feed
+            near = u >= 1.0 and  abs(float(ctx.force[2]) - ctx.force_ref) <= (1.0 - cfg.feed_established_fraction) * feed
             ctx.impedance_reference(state, ctx.force_ref, integrate=near)
         fz = float(ctx.force[2])
         z = float(state.tool_position[2])
