@@ -42,7 +42,10 @@ def _reachable(name: str) -> list[int]:
 
 
 #: Cases known to miss a target, and why (strict: the day they pass, the mark must go).
-KNOWN: dict[tuple[str, int], str] = {}
+KNOWN = {
+    ("ql_twin", 35): "issue 14, open: feed-force error 11.0 % on ql_twin cell 35 (force loop; as on main 2fa0ec3; "
+    "passes with SequenceConfig(feed_integral_ratio=0.25, feed_feedforward_fraction=0.75, feed_ramp_feedback=2.0))",
+}
 
 
 def _cases() -> list[object]:
@@ -222,11 +225,19 @@ def test_sequence_on_the_qp_ik():
     assert not missed, missed
 
 
+@pytest.mark.xfail(strict=True, reason="issue 14, open: pc_pedestal does not reach the 45 kN feed force on rows 5-6")
 def test_pedestal_boom_far_rows_reach_the_feed_force():
-    """Row 5-6 of pc_pedestal (45 kN feed) reached the feed only with the ramp's flow fed forward
-    and the integral action (the plain admittance stayed short)."""
     boom, site = BOOMS["pc_pedestal"]
     report = build_report(run_target(boom, site, 53, seed=53))
+    assert report["completed"] and meets("contact_force_error_rel", report["contact_force_error_rel"])
+
+
+def test_pedestal_far_row_with_the_fed_ramp_and_integral():
+    """The same row with the ramp's oil-column flow fed forward and the integral action on
+    (SequenceConfig's feed_* settings): the feed force is reached and held."""
+    boom, site = BOOMS["pc_pedestal"]
+    cfg = SequenceConfig(feed_integral_ratio=0.25, feed_feedforward_fraction=0.75, feed_ramp_feedback=2.0)
+    report = build_report(run_target(boom, site, 53, seed=53, config=cfg))
     assert report["completed"] and meets("contact_force_error_rel", report["contact_force_error_rel"])
 
 

@@ -159,6 +159,10 @@ class SequenceConfig:
             downward reference velocity (1; below 1 for oil stiffer than the URDF's).
         feed_ramp_feedback: Through the ramp the force error (reference minus estimate) is fed
             back into that flow at this gain over ``force_ramp_s`` (1/s per unit ratio, 1).
+            Off by default (all three 0: main's hammer phase) until the position loop's overlap
+            compensation holds the spools still under load: measured on (0.25 / 0.75 / 2.0) the
+            nominal demo's feed error falls (ql_twin cell 35 0.110 -> 0.013), on perturbed plants
+            the force collapses at the ramp's end on some draws (see the h13force report).
         feed_integral_limit_fraction: Bound of that integrator, over the feed force (1): its
             reference shift is at most this fraction of the feed over ``k_d``.
         stop_s: Dwell after the break before retracting (s).
@@ -258,10 +262,10 @@ class SequenceConfig:
     settle_tolerance_m: float = 0.004
     settle_max_s: float = 6.0
     force_ramp_s: float = 0.6
-    feed_integral_ratio: float = 0.25
+    feed_integral_ratio: float = 0.0
     feed_integral_limit_fraction: float = 1.0
-    feed_feedforward_fraction: float = 0.75
-    feed_ramp_feedback: float = 2.0
+    feed_feedforward_fraction: float = 0.0
+    feed_ramp_feedback: float = 0.0
     stop_s: float = 0.5
     joint_speed_fraction: float = 0.5
     cartesian_accel_m_s2: float = 0.1
