@@ -70,12 +70,16 @@ def gains_from_boom(boom: Boom, scale: float = 1.0) -> FilteredPGains:
 
     An actuator may carry ``<breaker:position_control gain="..." tau="..."/>`` (1/s, s), as
     ``breaker tune --write`` puts there; an actuator without it takes the gain designed by
-    :func:`breaker.control.gain_design.design_gains` (times ``scale``) and its time constant.
+    :func:`breaker.control.gain_design.design_gains` and its time constant. Every gain, the
+    URDF's or the designed one, is multiplied by ``scale``; the time constants are not.
 
     Raises:
+        InvalidParameter: ``scale`` is not finite and positive.
         ModelError: An attribute is not a positive number, or the gains must be designed and
             the URDF lacks the hydraulic elements.
     """
+    if not (np.isfinite(scale) and scale > 0.0):
+        raise InvalidParameter("gain_scale", scale, "finite and positive (1)")
     designed: FilteredPGains | None = None
     gains: list[float] = []
     taus: list[float] = []
@@ -89,7 +93,7 @@ def gains_from_boom(boom: Boom, scale: float = 1.0) -> FilteredPGains:
                     from breaker.control.gain_design import design_gains  # it builds on this module
 
                     designed = design_gains(boom).gains
-                values.append(scale * designed.gain[k] if attr == "gain" else designed.tau[k])
+                values.append(designed.gain[k] if attr == "gain" else designed.tau[k])
                 continue
             try:
                 v = float(raw)
@@ -98,7 +102,7 @@ def gains_from_boom(boom: Boom, scale: float = 1.0) -> FilteredPGains:
             if not (np.isfinite(v) and v > 0.0):
                 raise ModelError(f"actuator '{spec.name}' breaker:position_control", raw, f"{attr} must be positive")
             values.append(v)
-        gains.append(values[0])
+        gains.append(scale * values[0])
         taus.append(values[1])
     return FilteredPGains(tuple(gains), tuple(taus))
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from breaker.control import ActuatorController, FilteredPGains
 from breaker.control.deadband import compensation_for
-from breaker.control.filtered_p import THESIS_GAIN, gains_from_boom
+from breaker.control.filtered_p import THESIS_GAIN, THESIS_TAU, gains_from_boom
 from breaker.errors import IdentificationError, PlantError
 from breaker.identification.excitation import FourierTrajectory
 from breaker.identification.log import ExperimentLog
@@ -25,6 +25,30 @@ from breaker.model import Boom
 from breaker.plants.loop import NeutralController, StopReason, run_loop
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
+
+
+#: The factor on thesis Table 4.1 for excitation tracking (twice the table's gains).
+THESIS_TABLE_SCALE = 2.0
+
+
+def tracking_gains(boom: Boom, gain_scale: float | None = None) -> FilteredPGains:
+    """The filtered-P gains an identification run tracks with, one per actuator.
+
+    A boom with the thesis' four joints takes Table 4.1 by joint (several actuators on a joint
+    share its entry) times ``gain_scale`` (:data:`THESIS_TABLE_SCALE` when None); any other boom
+    takes its own gains (:func:`~breaker.control.filtered_p.gains_from_boom`: its URDF's, designed
+    from it where absent) times ``gain_scale`` (1 when None).
+
+    Raises:
+        IdentificationError: ``gain_scale`` is not finite and positive.
+    """
+    if gain_scale is not None and not (np.isfinite(gain_scale) and gain_scale > 0.0):
+        raise IdentificationError("option 'gain_scale'", f"must be finite and positive, got {gain_scale!r}")
+    if boom.nq != len(THESIS_GAIN):
+        return gains_from_boom(boom, 1.0 if gain_scale is None else float(gain_scale))
+    scale = THESIS_TABLE_SCALE if gain_scale is None else float(gain_scale)
+    joint = [a.index for a in boom.actuators]  # several actuators on a joint take its entry
+    return FilteredPGains(tuple(scale * THESIS_GAIN[i] for i in joint), tuple(THESIS_TAU[i] for i in joint))
 
 
 class ExcitationController:
@@ -36,10 +60,8 @@ class ExcitationController:
         periods: Number of periods to run.
         lead_in: Duration of the blend from the first sample's posture to ``q(0)`` (s).
         dt: Control period (s).
-        gain_scale: Factor on the thesis' Table 4.1 filtered-P gains. A boom whose joints the
-            table does not fit (a fifth, side-tilt joint) tracks with its own per-actuator gains
-            (:func:`~breaker.control.filtered_p.gains_from_boom`: its URDF's, designed for gain
-            margin 4 where it gives none), unscaled.
+        gain_scale: Factor on the tracking gains (:func:`tracking_gains`); None for its default
+            (2 on thesis Table 4.1, 1 on a boom's own gains).
     """
 
     def __init__(
@@ -49,7 +71,7 @@ class ExcitationController:
         periods: int = 3,
         lead_in: float = 6.0,
         dt: float = 0.01,
-        gain_scale: float = 2.0,
+        gain_scale: float | None = None,
     ):
         if periods < 1:
             raise IdentificationError("option 'periods'", f"must be >= 1, got {periods!r}")
@@ -60,14 +82,7 @@ class ExcitationController:
         self.periods = int(periods)
         self.lead_in = float(lead_in)
         self.dt = float(dt)
-        if boom.nq == len(THESIS_GAIN):
-            table = FilteredPGains.for_actuators(boom.nq)  # thesis Table 4.1, one entry per joint
-            if len(boom.actuators) != boom.nq:  # several actuators on a joint take its entry
-                joint = [a.index for a in boom.actuators]
-                table = FilteredPGains(tuple(table.gain[i] for i in joint), tuple(table.tau[i] for i in joint))
-            gains = FilteredPGains(tuple(gain_scale * k for k in table.gain), table.tau)
-        else:
-            gains = gains_from_boom(boom)
+        gains = tracking_gains(boom, gain_scale)
         self.actuator = ActuatorController(gains, compensation_for(boom), dt)
         self._t0: float | None = None
         self._q_start: np.ndarray | None = None
@@ -109,6 +124,7 @@ def run_excitation(
     periods: int = 3,
     lead_in: float = 6.0,
     settle: float = 1.0,
+    gain_scale: float | None = None,
 ) -> ExperimentLog:
     """Run the excitation on ``plant`` and return what its sensors saw.
 
@@ -121,8 +137,9 @@ def run_excitation(
         periods: Number of periods.
         lead_in: Blend time to the start posture (s).
         settle: Time held at the end (s).
+        gain_scale: Factor on the tracking gains (:func:`tracking_gains`).
     """
-    ctrl = ExcitationController(plant.boom, trajectory, periods, lead_in, plant.control_period)
+    ctrl = ExcitationController(plant.boom, trajectory, periods, lead_in, plant.control_period, gain_scale)
     cycles = round((ctrl.duration + settle) / plant.control_period)
     result = run_loop(plant, ctrl, cycles, stop=lambda sample: sample.fault is not None, safe_at_end=True)
     result.raise_error()

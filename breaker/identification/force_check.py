@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from breaker.control import ActuatorController, FilteredPGains, ForceEstimator
+from breaker.control import ActuatorController, ForceEstimator
 from breaker.control.deadband import compensation_for
 from breaker.identification.estimate import FrictionEstimate
 from breaker.identification.excitation import FourierTrajectory
@@ -59,6 +59,7 @@ def check_force_estimates(
     settle_s: float = 2.0,
     hold_s: float = 2.0,
     seed: int = 0,
+    gain_scale: float | None = None,
 ) -> ForceCheck:
     """Hold each posture under each tool force; compare every model's estimate with the truth.
 
@@ -71,11 +72,14 @@ def check_force_estimates(
         settle_s: Time to settle after the force is applied (s).
         hold_s: Time compared (s).
         seed: Seed of the simulator's sensor noise.
+        gain_scale: Factor on the holding gains (:func:`~breaker.identification.experiment.tracking_gains`,
+            the boom's own for a boom outside thesis Table 4.1, any number of actuators).
     """
+    from breaker.identification.experiment import tracking_gains
+
     errors: dict[str, list[np.ndarray]] = {k: [] for k in models}
     dt = 0.01
-    table = FilteredPGains.for_actuators(len(plant_boom.actuators))
-    gains = FilteredPGains(tuple(2.0 * k for k in table.gain), table.tau)
+    gains = tracking_gains(plant_boom, gain_scale)
     n_settle, n_hold = round(settle_s / dt), round(hold_s / dt)
     for i, q_hold in enumerate(np.asarray(postures, float)):
         c_ref = plant_boom.state(q_hold).strokes

@@ -24,7 +24,8 @@ class SequenceConfig:
         gains: Actuator filtered-P gains (1/s, s); None reads them from the boom's URDF
             (``<breaker:position_control gain tau/>`` in an actuator, as ``breaker tune
             --write`` puts there) and designs them from the URDF where absent.
-        gain_scale: Factor on the designed gains used where the URDF gives none.
+        gain_scale: Factor on the gains read from the URDF or designed from it (with ``gains``
+            None; 1 keeps them).
         feedforward: Velocity feedforward weight (1).
         impedance_stiffness: k_d along Z (N/m).
         impedance_frequency: Natural frequency of the coupled Z impedance (rad/s).
