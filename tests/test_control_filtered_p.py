@@ -61,7 +61,7 @@ def test_gains_from_the_urdf():
     )
     assert tagged != xml
     g = gains_from_boom(Boom.from_xml(tagged), 2.0)
-    assert g.gain[1] == 1.9 and g.tau[1] == 0.3
+    assert g.gain[1] == pytest.approx(2.0 * 1.9) and g.tau[1] == 0.3  # the scale applies to the URDF's gain too
     assert g.gain[0] == 2.0 * designed.gain[0] and g.tau[0] == designed.tau[0]
     bad = tagged.replace('gain="1.9"', 'gain="-1"')
     with pytest.raises(ModelError, match="position_control"):
