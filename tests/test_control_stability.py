@@ -161,3 +161,37 @@ def test_tool_compliance_against_the_simulator():
         mean = np.mean(track[100:], axis=0) - z0
         c = tool_compliance(boom, q)
         assert mean[2] == pytest.approx(c[2, 2] * force[2], rel=0.05)
+
+
+def test_break_release_swing_against_the_simulator():
+    """The undamped tool swing of :func:`break_release`, all three axes (the modal sum), against
+    the simulator (an independent engine: its own chambers, valves closed, no friction) when the
+    same vertical force steps onto the tool: a step on and a release are mirror images."""
+    import math
+
+    from breaker.control.stability import break_release, tool_compliance
+    from breaker.model import load_boom
+    from breaker.model.site import default_site
+    from breaker.plants.sim import SimConfig, Simulator
+    from breaker.signals import Command
+
+    for name in boom_names():
+        boom, site = load_boom(name), default_site(name)
+        q = np.array(site.standby_q)
+        force = 2e4
+        release = break_release(boom, q, force)
+        # beyond the static deflection's length (the columns overshoot it), which may point sideways
+        static = tool_compliance(boom, q)[:3, 2] * force
+        assert release.swing_m > float(np.linalg.norm(static)) > 0.0
+        cfg = SimConfig(friction=False, leakage=False, ideal_sensors=True, hold_low_pressure=60e5)
+        dt = 0.0025
+        with Simulator(boom, cfg, q0=q, control_period=dt) as sim:
+            sim.set_tool_force(np.array([0.0, 0.0, force]))
+            hold = Command(np.zeros(len(boom.actuators)))
+            x0 = sim.truth.tool_position.copy()
+            far = 0.0
+            for _ in range(round(3.0 * math.pi / min(release.omega) / dt)):
+                sim.write(hold)
+                sim.advance()
+                far = max(far, float(np.linalg.norm(sim.truth.tool_position - x0)))
+        assert far == pytest.approx(release.swing_m, rel=0.1), (name, far, release.swing_m)

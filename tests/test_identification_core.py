@@ -228,9 +228,9 @@ def _log(name: str, duration: float, seed: int = 0) -> ExperimentLog:
     "name",
     [
         pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=(
-            "side-tilt gravity 9.7 % off: its 509 N m peak torque against 13 N m rms pressure-noise"
-            " residual, the excitation rolling the hammer over -0.03..0.21 of +-0.30 rad; noiseless"
-            " 0.08 %, 960 s 5.1 %, optimised excitations 0.4-5 % with slew/roll viscous 15-44 % off"
+            "tilt viscous friction 10.1 % off (6608 against 6000 N s/m, 5 sigma of its 122 N s/m): the"
+            " side-tilt gravity, 9.7 % off while the excitation's centre left the roll at +0.09 of"
+            " +-0.30 rad, is 0.7 % off with the roll centred (excitation._center)"
         )))
         if n == "rs_sidetilt"
         else n

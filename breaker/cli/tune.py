@@ -6,13 +6,20 @@ import argparse
 import re
 from pathlib import Path
 
+import numpy as np
+
 from breaker.cli.run import boom_and_site
 from breaker.control.filtered_p import THESIS_GAIN, THESIS_TAU
 from breaker.control.gain_design import DesignRules, GainDesign, design_gains
 from breaker.control.sequence.assembly import assemble
 from breaker.control.sequence.config import SequenceConfig
-from breaker.control.stability import coupled_poles
-from breaker.errors import ModelError
+from breaker.cli.demo import THESIS_TARGETS
+from breaker.control.sequence import PoseSolver
+from breaker.control.stability import break_release, coupled_poles
+from breaker.errors import BreakerError, ModelError
+from breaker.kinematics.closed_form import VERTICAL_PITCH
+from breaker.model.site import Site
+from breaker.runs.report import REPORT_TARGETS
 from breaker.model import DEFAULT_BOOM, Boom, boom_names, urdf_path
 
 NAME = "tune"
@@ -57,6 +64,28 @@ def write_gains(path: Path, design: GainDesign) -> str:
     return text
 
 
+def release_line(boom: Boom, site: Site, ik: PoseSolver) -> str:
+    """The undamped break release at the site's feed force on the demo's cells: the tool's largest
+    swing (all three axes) and when, against the max Cartesian error target (``!`` beyond it)."""
+    limit = float(REPORT_TARGETS["max_cartesian_error_m"][1])
+    cells = []
+    for cell in THESIS_TARGETS:
+        if cell not in site.cell_numbers():
+            continue
+        x, y = site.cell_center(cell)
+        try:
+            q = ik.solve(np.array([x, y, site.rock_top_z_m]), VERTICAL_PITCH, float(site.standby_q[0]), True)
+        except BreakerError:
+            cells.append(f"{cell} unreachable")
+            continue
+        r = break_release(boom, q, site.feed_force_n)
+        cells.append(f"{cell} {100 * r.swing_m:.2f}{'!' if r.swing_m > limit else ''} cm at {1e3 * r.swing_s:.0f} ms")
+    return (
+        f"break release at the feed force {site.feed_force_n / 1e3:g} kN, undamped oil columns: tool swing "
+        + "; ".join(cells) + f" (max Cartesian error target {100 * limit:g} cm; ! beyond it)"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     """Print the design (and write it)."""
     rules = DesignRules(gain_margin=args.gain_margin, phase_margin_deg=args.phase_margin)
@@ -92,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
         f"k_d {z.stiffness:.4g} N/m; coupled poles' slowest decay {-max(p.real for p in poles):.3g} 1/s "
         f"(damping ratio >= {min(-p.real / abs(p) for p in poles if abs(p) > 0):.2f})"
     )
+    print(release_line(boom, site, parts.ik))
     if args.write:
         path = Path(args.boom) if args.boom not in boom_names() else urdf_path(args.boom)
         text = write_gains(path, design)

@@ -236,12 +236,18 @@ class BreakRelease:
     one and a half periods of the mode with the largest share of ``C_zz`` (the first trough and
     the one after it).
 
+    The same modes move the tool sideways too (``J_x phi_i`` has x and y components: the
+    columns' coupling ``C_xz``, ``C_yz``): ``swing_m`` is the largest undamped distance of the tool
+    from where the rock held it, all three axes, over one and a half periods of the slowest mode.
+
     Attributes:
         compliance_z: C_zz (m/N).
         drop_m: The undamped drop's lowest point (m).
         trough_s: Time of the first trough after the release (s): the time a catch has.
         omega: The modes' frequencies (rad/s), ascending.
         share: Each mode's share of ``C_zz`` (sums to 1).
+        swing_m: The undamped tool's largest distance from the held point (m), x, y and z.
+        swing_s: Its time after the release (s).
     """
 
     compliance_z: float
@@ -249,6 +255,8 @@ class BreakRelease:
     trough_s: float
     omega: tuple[float, ...]
     share: tuple[float, ...]
+    swing_m: float = math.nan
+    swing_s: float = math.nan
 
 
 def break_release(boom: Boom, q: np.ndarray, force: float, hydraulics: Hydraulics | None = None) -> BreakRelease:
@@ -270,7 +278,15 @@ def break_release(boom: Boom, q: np.ndarray, force: float, hydraulics: Hydraulic
     cz = float(np.sum(modal))
     w = np.sqrt(w2)
     t = np.linspace(0.0, 3.0 * math.pi / float(w[int(np.argmax(modal))]), 2000)
-    drop = force * (modal[None, :] * (1.0 - np.cos(np.outer(t, w)))).sum(axis=1)
+    shape = 1.0 - np.cos(np.outer(t, w))  # (T, modes)
+    drop = force * shape @ modal
     rising = np.flatnonzero(np.diff(drop) < 0.0)  # the first sample after which the drop shrinks
     first = int(rising[0]) if rising.size else int(np.argmax(drop))
-    return BreakRelease(cz, float(drop.max()), float(t[first]), tuple(float(x) for x in w), tuple(float(x) for x in modal / cz))
+    t_swing = np.linspace(0.0, 3.0 * math.pi / float(w.min()), 4000)  # 1.5 periods of the slowest mode
+    path = force * (1.0 - np.cos(np.outer(t_swing, w))) @ ((s.J_task[:3] @ phi) * (pz / w2)[None, :]).T  # (T, 3)
+    dist = np.linalg.norm(path, axis=1)
+    k = int(np.argmax(dist))
+    return BreakRelease(
+        cz, float(drop.max()), float(t[first]), tuple(float(x) for x in w), tuple(float(x) for x in modal / cz),
+        float(dist[k]), float(t_swing[k]),
+    )

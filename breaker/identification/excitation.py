@@ -152,12 +152,26 @@ def regressor_condition(
 
 
 def _center(boom: Boom, limits: ExcitationLimits, rng: np.random.Generator) -> np.ndarray:
-    """A posture far from the joint limits with the tool well above the grid."""
+    """A posture far from the joint limits with the tool well above the grid.
+
+    The joint box's middle when the tool clears the grid there; otherwise the sampled posture
+    farthest from its nearest limit (relative to the span), then each joint moved in turn as far
+    towards its middle as the clearance allows. A joint the clearance does not constrain (a
+    hammer side-tilt) thus sits at its middle, where the excitation can swing it both
+    ways: a centre left wherever the random draw put it (a side-tilt at +0.09 of +-0.30 rad) costs
+    that joint half its amplitude and the gravity parameters it would show.
+    """
     span = boom.q_upper - boom.q_lower
+    mid = 0.5 * (boom.q_lower + boom.q_upper)
+
+    def clear(q: np.ndarray) -> bool:
+        return bool(boom.tool_position(q)[2] >= limits.clearance + 0.5)
+
+    if clear(mid):
+        return mid
     best, best_score = boom.neutral(), -np.inf
     for q in np.vstack([boom.neutral(), rng.uniform(boom.q_lower + 0.2 * span, boom.q_upper - 0.2 * span, (300, boom.nq))]):
-        z = boom.tool_position(q)[2]
-        if z < limits.clearance + 0.5:
+        if not clear(q):
             continue
         score = float(np.min(np.minimum(q - boom.q_lower, boom.q_upper - q) / span))
         if score > best_score:
@@ -166,6 +180,28 @@ def _center(boom: Boom, limits: ExcitationLimits, rng: np.random.Generator) -> n
         raise IdentificationError(
             "excitation", f"no posture with the tool at least {limits.clearance + 0.5:.2f} m above the grid"
         )
+    best = np.array(best, float)
+    # a joint gravity never loads (a vertical slew) is left where drawn: the dynamics do not
+    # depend on its angle, so its centre shows no parameter
+    probe = np.random.default_rng(0).uniform(boom.q_lower, boom.q_upper, (8, boom.nq))
+    g_peak = np.max(np.abs([boom.gravity(q) for q in probe]), axis=0)
+    loaded = g_peak > 1e-9 * max(float(g_peak.max()), 1.0)
+    for _ in range(8):  # towards the middle, joint by joint (margins only grow), until it stays
+        before = best.copy()
+        for j in np.flatnonzero(loaded):
+            lo, hi = 0.0, 1.0
+            trial = best.copy()
+            trial[j] = mid[j]
+            if clear(trial):
+                best = trial
+                continue
+            for _ in range(16):
+                f = 0.5 * (lo + hi)
+                trial[j] = best[j] + f * (mid[j] - best[j])
+                lo, hi = (f, hi) if clear(trial) else (lo, f)
+            best[j] = best[j] + lo * (mid[j] - best[j])
+        if np.max(np.abs(best - before) / span) < 1e-4:
+            break
     return best
 
 
