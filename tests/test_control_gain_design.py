@@ -85,6 +85,7 @@ def test_tune_writes_the_design_into_the_urdf(tmp_path: Path, capsys: pytest.Cap
     assert main(["tune", str(path), "--site", str(src.parent.parent / "sites" / "mc_compact.toml"), "--write"]) == 0
     out = capsys.readouterr().out
     assert "gain margin" in out and "impedance Z" in out and "wrote" in out
+    assert "break release at the feed force 16 kN" in out and "tool swing 11 " in out  # the site's feed
     written = gains_from_boom(Boom.from_urdf(path))
     assert written.gain == pytest.approx(design_gains(Boom.from_urdf(path)).gains.gain, abs=5e-4)
     assert path.read_text().count("<breaker:position_control") == 4  # replaced, not added

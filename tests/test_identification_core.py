@@ -224,19 +224,9 @@ def _log(name: str, duration: float, seed: int = 0) -> ExperimentLog:
     )
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=(
-            "tilt viscous friction 10.1 % off (6608 against 6000 N s/m, 5 sigma of its 122 N s/m): the"
-            " side-tilt gravity, 9.7 % off while the excitation's centre left the roll at +0.09 of"
-            " +-0.30 rad, is 0.7 % off with the roll centred (excitation._center)"
-        )))
-        if n == "rs_sidetilt"
-        else n
-        for n in BOOMS
-    ],
-)
+# rs_sidetilt was a strict xfail (side-tilt gravity 9.7 % off) while the excitation's centre left
+# the roll at +0.09 of +-0.30 rad; centred (excitation._center), its gravity is 0.7 % off
+@pytest.mark.parametrize("name", BOOMS)
 def test_identification_from_a_prior_off_by_20_percent(name: str) -> None:
     true = boom(name)
     prior, data = _data(name)

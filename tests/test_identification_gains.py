@@ -10,11 +10,12 @@ import pytest
 import breaker
 from breaker.control.filtered_p import THESIS_GAIN, THESIS_TAU, gains_from_boom
 from breaker.errors import BreakerError, IdentificationError, InvalidParameter
-from breaker.identification.experiment import ExcitationController, tracking_gains
 from breaker.identification.excitation import FourierTrajectory
+from breaker.identification.experiment import ExcitationController, tracking_gains
 from breaker.identification.force_check import check_force_estimates
 from breaker.plants.sim import SimConfig
 from tests.conftest import urdf_file
+
 
 def urdf_gains(name: str) -> dict[str, tuple[float, float]]:
     """Each actuator's ``<breaker:position_control gain tau>`` read with the standard library."""

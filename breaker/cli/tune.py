@@ -8,19 +8,19 @@ from pathlib import Path
 
 import numpy as np
 
+from breaker.cli.demo import THESIS_TARGETS
 from breaker.cli.run import boom_and_site
 from breaker.control.filtered_p import THESIS_GAIN, THESIS_TAU
 from breaker.control.gain_design import DesignRules, GainDesign, design_gains
+from breaker.control.sequence import PoseSolver
 from breaker.control.sequence.assembly import assemble
 from breaker.control.sequence.config import SequenceConfig
-from breaker.cli.demo import THESIS_TARGETS
-from breaker.control.sequence import PoseSolver
 from breaker.control.stability import break_release, coupled_poles
 from breaker.errors import BreakerError, ModelError
 from breaker.kinematics.closed_form import VERTICAL_PITCH
+from breaker.model import DEFAULT_BOOM, Boom, boom_names, urdf_path
 from breaker.model.site import Site
 from breaker.runs.report import REPORT_TARGETS
-from breaker.model import DEFAULT_BOOM, Boom, boom_names, urdf_path
 
 NAME = "tune"
 HELP = "design the position-loop gains and filter of a boom from its URDF; print them with margins; --write puts them in the URDF"
@@ -67,7 +67,8 @@ def write_gains(path: Path, design: GainDesign) -> str:
 def release_line(boom: Boom, site: Site, ik: PoseSolver) -> str:
     """The undamped break release at the site's feed force on the demo's cells: the tool's largest
     swing (all three axes) and when, against the max Cartesian error target (``!`` beyond it)."""
-    limit = float(REPORT_TARGETS["max_cartesian_error_m"][1])
+    bound = REPORT_TARGETS["max_cartesian_error_m"][1]
+    limit = float(bound) if isinstance(bound, float) else 0.05
     cells = []
     for cell in THESIS_TARGETS:
         if cell not in site.cell_numbers():

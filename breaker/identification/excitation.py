@@ -162,7 +162,7 @@ def _center(boom: Boom, limits: ExcitationLimits, rng: np.random.Generator) -> n
     that joint half its amplitude and the gravity parameters it would show.
     """
     span = boom.q_upper - boom.q_lower
-    mid = 0.5 * (boom.q_lower + boom.q_upper)
+    mid: np.ndarray = 0.5 * (boom.q_lower + boom.q_upper)
 
     def clear(q: np.ndarray) -> bool:
         return bool(boom.tool_position(q)[2] >= limits.clearance + 0.5)

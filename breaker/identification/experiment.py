@@ -26,7 +26,6 @@ from breaker.plants.loop import NeutralController, StopReason, run_loop
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
 
-
 #: The factor on thesis Table 4.1 for excitation tracking (twice the table's gains).
 THESIS_TABLE_SCALE = 2.0
 
