@@ -80,3 +80,17 @@ def test_force_check_holds_a_boom_of_any_actuator_count(boom: breaker.Boom) -> N
         pytest.fail(f"force check refused {name}: {err}")
     assert out.samples == 50
     assert out.rms_norm["model"] < 0.1 * float(np.linalg.norm(force))
+
+
+def test_the_sequence_takes_gain_scale_on_a_boom_with_urdf_gains() -> None:
+    """``SequenceConfig.gain_scale`` reaches the actuator loop of a shipped boom, whose URDF gives
+    every gain (it used to scale only the designed gains an URDF lacks, i.e. nothing)."""
+    from breaker.control.sequence import SequenceConfig
+    from breaker.control.sequence.assembly import assemble
+    from breaker.model.site import default_site
+
+    boom = breaker.load_boom("ql_twin")
+    table = urdf_gains(boom.name)
+    parts = assemble(boom, default_site(boom.name), SequenceConfig(gain_scale=0.5, check_stability=False))
+    assert parts.gains.gain == pytest.approx([0.5 * table[a.name][0] for a in boom.actuators])
+    assert parts.gains.tau == pytest.approx([table[a.name][1] for a in boom.actuators])
