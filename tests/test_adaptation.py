@@ -1,4 +1,4 @@
-"""Online overlap adaptation against the orifice law (closed form) and the simulator's truth.
+"""Online overlap and flow-gain adaptation against the orifice law (closed form) and the simulator's truth.
 
 The synthetic valve below integrates the overlap model of :class:`ValveSpec` exactly (the flow
 ``Q = g Q_n x sqrt(dp / dp_n)`` with ``x = (|u| - o) / (1 - o)`` beyond the plant's overlap
@@ -13,7 +13,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 
 from breaker.control.adaptation import AdaptationSettings, OverlapAdaptation
@@ -46,34 +46,41 @@ def _drive(ad: OverlapAdaptation, spools: list[float], overlap: float, gain: flo
         ad.update(k * DT, np.array([c]), np.array([u]), np.array([P_IN]), np.array([P_IN]))
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, phases=(Phase.explicit, Phase.reuse, Phase.generate))
 @given(
     prior=st.floats(0.1, 0.3),
     delta=st.floats(-0.07, 0.07),
-    opening=st.floats(0.02, 0.2),
+    opening=st.floats(0.02, 0.06),
+    wide=st.floats(0.2, 0.4),
+    gain=st.floats(0.6, 1.9),
 )
-def test_the_estimate_converges_to_the_plants_overlap(prior, delta, opening):
-    """Whatever the plant's overlap within the bound of the URDF's, spools that open it by a small
-    amount both ways make the estimate converge to it, and the compensation then puts the spool
-    exactly where the plant's deadband ends plus the opening the demand needs."""
+def test_overlap_and_flow_gain_converge_to_the_plants(prior, delta, opening, wide, gain):
+    """Whatever the plant's overlap within the bound of the URDF's and its flow gain within the
+    ratio bound, spools that open it by a small and by a larger amount both ways make both
+    estimates converge to the plant's, and the compensation then puts the spool exactly where
+    the plant's deadband ends plus the opening the demand needs at the plant's gain."""
     truth = prior + delta
     valves = _valves(prior, prior)
-    ad = OverlapAdaptation(valves, DT, AdaptationSettings(significance=0.0))
-    u = truth + (1.0 - truth) * opening
-    _drive(ad, [u, -u], truth, 1.0, 80.0)
-    assert ad.overlap_pos[0] == pytest.approx(truth, abs=1e-3)
-    assert ad.overlap_neg[0] == pytest.approx(truth, abs=1e-3)
-    v = QN * 0.1 * math.sqrt((SUPPLY - P_IN) / DPN) / AREA  # the speed of an opening of 0.1
+    ad = OverlapAdaptation(valves, DT, AdaptationSettings(significance=0.0, gain_significance=0.0))
+    u1 = truth + (1.0 - truth) * opening
+    u2 = truth + (1.0 - truth) * wide
+    _drive(ad, [u1, -u1, u2, -u2], truth, gain, 300.0)
+    for est in (ad.overlap_pos[0], ad.overlap_neg[0]):
+        assert est == pytest.approx(truth, abs=2e-3)
+    for est in (ad.gain_pos[0], ad.gain_neg[0]):
+        assert est == pytest.approx(gain, rel=1e-2)
+    v = gain * QN * 0.1 * math.sqrt((SUPPLY - P_IN) / DPN) / AREA  # the plant's speed at an opening of 0.1
     spool = valves.spool(np.array([v]), np.array([P_IN]), np.array([P_IN]))[0]
-    assert spool == pytest.approx(truth + (1.0 - truth) * 0.1, abs=1e-3)
+    assert spool == pytest.approx(truth + (1.0 - truth) * 0.1, abs=3e-3)
 
 
-def test_a_flow_gain_error_biases_the_sample_by_the_closed_form():
-    """The plant's flow gain 15 % above the model's: the opening read from the flow is 1.15 x the
-    true one, so the overlap converges to ``(|u| - 1.15 x) / (1 - 1.15 x)``; the bias grows with
-    the opening (the reason only small openings count)."""
+def test_without_gain_adaptation_a_flow_gain_error_biases_the_sample_by_the_closed_form():
+    """Flow-gain adaptation off, the plant's flow gain 15 % above the model's: the opening read
+    from the flow is 1.15 x the true one, so the overlap converges to
+    ``(|u| - 1.15 x) / (1 - 1.15 x)``; the bias grows with the opening (the reason only small
+    openings feed the overlap, and the flow gain is learnt beside it)."""
     prior, truth, opening = 0.2, 0.23, 0.08
-    ad = OverlapAdaptation(_valves(prior, prior), DT, AdaptationSettings(significance=0.0))
+    ad = OverlapAdaptation(_valves(prior, prior), DT, AdaptationSettings(significance=0.0, gain_min_opening=1.0))
     u = truth + (1.0 - truth) * opening
     _drive(ad, [u], truth, 1.15, 60.0)
     x_read = 1.15 * opening
@@ -84,6 +91,35 @@ def test_a_flow_gain_error_biases_the_sample_by_the_closed_form():
     assert ad.overlap_pos[0] - truth == pytest.approx(bias, abs=1e-4)
     assert ad.samples[0, 1] == 0  # the negative side never opened: not touched
     assert ad.overlap_neg[0] == prior
+    assert ad.gain_pos[0] == 1.0 and ad.gain_samples.sum() == 0
+
+
+def test_the_gain_sample_follows_the_closed_form_at_a_wrong_overlap():
+    """Overlap learning starved (no small openings), the overlap estimate stays at the URDF's
+    0.2 while the plant's is 0.23: a window at the commanded opening ``x_c = (|u| - 0.2) / 0.8``
+    reads the gain ``g x / x_c`` (``x`` the plant's opening), the closed-form bias of a wrong
+    overlap, and the compensation's speed at that spool is then the plant's."""
+    prior, truth, gain, opening = 0.2, 0.23, 1.4, 0.3
+    valves = _valves(prior, prior)
+    ad = OverlapAdaptation(valves, DT, AdaptationSettings(significance=0.0, gain_significance=0.0, max_opening=0.05))
+    u = truth + (1.0 - truth) * opening
+    _drive(ad, [u], truth, gain, 60.0)
+    assert ad.overlap_pos[0] == prior and ad.samples.sum() == 0
+    x_c = (u - prior) / (1.0 - prior)
+    assert ad.gain_pos[0] == pytest.approx(gain * opening / x_c, rel=1e-6)
+    v = gain * QN * opening * math.sqrt((SUPPLY - P_IN) / DPN) / AREA
+    assert valves.spool(np.array([v]), np.array([P_IN]), np.array([P_IN]))[0] == pytest.approx(u, abs=1e-9)
+
+
+@settings(max_examples=10, deadline=None)
+@given(ratio=st.sampled_from([0.2, 5.0]), bound=st.floats(1.2, 3.0))
+def test_the_gain_estimate_stays_within_its_ratio_bound(ratio, bound):
+    prior = 0.2
+    ad = OverlapAdaptation(_valves(prior, prior, gain=1.3), DT, AdaptationSettings(gain_ratio_bound=bound, significance=0.0))
+    u = prior + (1.0 - prior) * 0.9  # wide: even a fifth of the gain shows an opening of 0.18
+    _drive(ad, [u], prior, 1.3 * ratio, 40.0)
+    assert 1.3 / bound - 1e-12 <= ad.gain_pos[0] <= 1.3 * bound + 1e-12
+    assert ad.gain_pos[0] == pytest.approx(1.3 * bound ** math.copysign(1.0, ratio - 1.0))
 
 
 def test_no_motion_only_raises_an_estimate_below_the_spool():
@@ -123,13 +159,19 @@ def test_an_insignificant_estimate_leaves_the_urdf_compensation():
 
 
 def test_settings_are_checked():
-    for kw in ({"window_s": 0.0}, {"bound": 1.5}, {"significance": 0.2}, {"hold_s": -1.0}, {"max_opening": 0.0}):
+    for kw in (
+        {"window_s": 0.0}, {"bound": 1.5}, {"significance": 0.2}, {"hold_s": -1.0}, {"max_opening": 0.0},
+        {"prior_windows": 0.5}, {"gain_min_opening": 0.0}, {"gain_ratio_bound": 1.0}, {"gain_significance": 2.0},
+        {"gain_log_step": 0.0},
+    ):
         with pytest.raises(InvalidParameter):
             AdaptationSettings(**kw)  # type: ignore[arg-type]
     with pytest.raises(InvalidParameter):
         OverlapAdaptation(_valves(0.2, 0.2), 0.0)
     with pytest.raises(InvalidParameter):
         _valves(0.2, 0.2).set_overlap(0, 1.0, 0.2)
+    with pytest.raises(InvalidParameter):
+        _valves(0.2, 0.2).set_flow_gain(0, 0.0, 1.0)
 
 
 def _lift_plant(delta: float) -> tuple[Boom, Boom, float, float]:

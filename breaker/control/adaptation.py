@@ -1,24 +1,33 @@
 """Online adaptation of the valve deadband compensation from how the strokes answer the spools.
 
 The compensation (:mod:`breaker.control.deadband`) adds the URDF's overlap to every spool
-command; a real valve's overlap differs (wear, temperature, another spool), and a wider one leaves
-a static error, a narrower one makes the loop hunt across the deadband. During free motion the
-valve's own answer tells the overlap: over a window in which the spool kept one side open, the
-stroke moved ``dc`` in ``T``, so the valve passed ``Q = A dc / T``; the model's orifice law at the
-measured meter-in drop turns that flow into the opening ``x`` beyond the overlap it needs, and a
-spool ``u`` that gives the opening ``x`` means an overlap
+command and divides the flow by the URDF's flow gain of the side that opens; a real valve differs
+(wear, temperature, another spool or metering notch), and a wider overlap or a smaller flow gain
+leaves the stroke behind a moving reference, a narrower or a larger one makes it run ahead.
+During free motion the valve's own answer tells both: over a window in which the spool kept one
+side open, the stroke moved ``dc`` in ``T``, so the valve passed ``Q = A dc / T``; the model's
+orifice law at the measured meter-in drop turns that flow into the normalised flow
+``y = Q / (Q_n sqrt(dp / dp_n)) = g x``, the opening ``x`` beyond the overlap times the side's
+flow gain ``g``. The valve's line ``y = g (|u| - o) / (1 - o)`` then gives, per window,
 
-    ``o = (|u| - x) / (1 - x)``             (from ``|u| = o + (1 - o) x``).
+    ``o = (|u| - x) / (1 - x)`` with ``x = y / g``          (the overlap, at the gain estimate)
+    ``g = y / x_c`` with ``x_c = (|u| - o) / (1 - o)``     (the gain, at the overlap estimate)
 
-The flow gain enters through ``x``; near the deadband (small ``x``) a flow-gain error moves the
-sample little (``do = -(1 - o) dx`` with ``dx = x dg / g``), so only windows with a small opening
-count. A window without motion says only that the overlap is at least ``|u|``: it raises an
-estimate below ``|u|`` and is ignored otherwise. The estimate follows the samples slowly (a
-first-order update with time constant ``time_constant_s`` of accepted windows), bounded to
-``bound`` either side of the URDF's overlap, and every move of more than ``log_step`` is logged.
-The compensation takes the estimate only once it differs from the URDF's overlap by more than
-``significance`` (the estimate's own scatter on a valve that matches its URDF): a valve as its
-URDF says is compensated exactly as without the adaptation.
+An overlap sample moves little with a gain error where the opening is small
+(``do = -(1 - o) dx`` with ``dx = x dg / g``) and a gain sample little with an overlap error where
+it is large (``dg / g = -(1 - x_c) do / ((1 - o) x_c)``), so windows whose flow shows an opening below
+``gain_min_opening`` (at the gain estimate) feed the overlap and the wider ones the gain (when the
+spool opens at least half that beyond the overlap estimate; else the overlap): on an exact valve model the pair converges to the truth (the
+product of the two sensitivities is below one when the openings differ). A window without motion
+says only that the overlap is at least ``|u|``: it raises an estimate below ``|u|`` and is ignored
+otherwise. Each estimate follows its samples slowly (a first-order update with time constant
+``time_constant_s`` of accepted windows; the first windows weigh as much as ``prior_windows`` of
+the URDF's value, so a plant far from its URDF is learnt within its first move), bounded to
+``bound`` either side of the URDF's overlap and within ``gain_ratio_bound`` of its flow gain, and
+every move of more than ``log_step`` (overlap) or ``gain_log_step`` (relative gain) is logged. The
+compensation takes an estimate only once it differs from the URDF's by more than ``significance``
+(overlap) or ``gain_significance`` (relative gain), the estimates' own scatter on a valve that
+matches its URDF: a valve as its URDF says is compensated exactly as without the adaptation.
 """
 
 from __future__ import annotations
@@ -51,6 +60,17 @@ class AdaptationSettings:
             logged (fraction of travel).
         significance: The compensation uses the estimate once it is further than this from the
             URDF's overlap, the URDF's value before (fraction of travel).
+        prior_windows: The URDF's value weighs as much as this many windows at the start: the
+            update's step is ``max(window_s / time_constant_s, 1 / (prior_windows + n))`` after
+            ``n`` accepted windows (1).
+        gain_min_opening: Windows whose flow shows an opening of at least this (at the gain
+            estimate) feed the flow-gain estimate, the others the overlap (1); ``1`` for no
+            flow-gain adaptation.
+        gain_ratio_bound: The flow-gain estimate stays within this factor of the URDF's (> 1).
+        gain_significance: The compensation uses the flow-gain estimate once its ratio to the
+            URDF's differs from 1 by more than this (1).
+        gain_log_step: A relative change of the flow-gain estimate larger than this since the
+            last logged value is logged (1).
 
     Raises:
         InvalidParameter: A setting out of range (its name is the field).
@@ -65,6 +85,11 @@ class AdaptationSettings:
     min_dp_pa: float = 1.0e6
     log_step: float = 0.01
     significance: float = 0.01
+    prior_windows: float = 5.0
+    gain_min_opening: float = 0.08
+    gain_ratio_bound: float = 2.5
+    gain_significance: float = 0.05
+    gain_log_step: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("window_s", "time_constant_s", "min_dp_pa", "log_step"):
@@ -79,23 +104,38 @@ class AdaptationSettings:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0.0 < v < 1.0):
                 raise InvalidParameter(name, v, "in (0, 1)")
+        if not (isinstance(self.prior_windows, int | float) and math.isfinite(self.prior_windows) and self.prior_windows >= 1.0):
+            raise InvalidParameter("prior_windows", self.prior_windows, "finite and at least 1 (windows)")
+        if not (isinstance(self.gain_min_opening, int | float) and 0.0 < self.gain_min_opening <= 1.0):
+            raise InvalidParameter("gain_min_opening", self.gain_min_opening, "in (0, 1] (1: no flow-gain adaptation)")
+        if not (isinstance(self.gain_ratio_bound, int | float) and math.isfinite(self.gain_ratio_bound) and self.gain_ratio_bound > 1.0):
+            raise InvalidParameter("gain_ratio_bound", self.gain_ratio_bound, "finite and above 1")
+        if not (isinstance(self.gain_significance, int | float) and 0.0 <= self.gain_significance < self.gain_ratio_bound - 1.0):
+            raise InvalidParameter("gain_significance", self.gain_significance, f"in [0, gain_ratio_bound - 1 = {self.gain_ratio_bound - 1.0:g})")
+        if not (isinstance(self.gain_log_step, int | float) and math.isfinite(self.gain_log_step) and self.gain_log_step > 0.0):
+            raise InvalidParameter("gain_log_step", self.gain_log_step, "finite and positive")
 
 
 class OverlapAdaptation:
-    """Per actuator and direction, the effective overlap of the valve, estimated online and written
-    into the deadband compensation it adapts.
+    """Per actuator and direction, the effective overlap and flow gain of the valve, estimated
+    online and written into the deadband compensation it adapts.
 
     Args:
-        valves: The compensation to adapt (its URDF overlaps are the prior and the centre of the
-            bound).
+        valves: The compensation to adapt (its URDF overlaps and flow gains are the priors and
+            the centres of the bounds).
         dt: Sample period (s).
-        settings: How the estimate learns.
+        settings: How the estimates learn.
 
     Attributes:
         overlap_pos: Current estimate of each valve's overlap on the positive side.
         overlap_neg: Same on the negative side.
-        samples: Accepted windows per actuator and side, shape (n, 2) (positive, negative).
-        events: Logged changes: (time s, actuator index, side +1/-1, old, new).
+        gain_pos: Current estimate of each valve's flow gain on the positive side (relative to
+            its nominal flow, as ``ValveSpec.flow_gain_pos``).
+        gain_neg: Same on the negative side.
+        samples: Accepted overlap windows per actuator and side, shape (n, 2) (positive, negative).
+        gain_samples: Accepted flow-gain windows, same shape.
+        events: Logged changes of the overlaps: (time s, actuator index, side +1/-1, old, new).
+        gain_events: Logged changes of the flow gains, the same tuples.
     """
 
     def __init__(self, valves: DeadbandCompensation, dt: float, settings: AdaptationSettings | None = None):
@@ -112,11 +152,19 @@ class OverlapAdaptation:
         self.overlap_neg = self.prior_neg.copy()
         self._logged_pos = self.prior_pos.copy()
         self._logged_neg = self.prior_neg.copy()
+        self.gain_prior_pos = np.array([v.flow_gain_pos for v in valves.valves])
+        self.gain_prior_neg = np.array([v.flow_gain_neg for v in valves.valves])
+        self.gain_pos = self.gain_prior_pos.copy()
+        self.gain_neg = self.gain_prior_neg.copy()
+        self._glogged_pos = self.gain_prior_pos.copy()
+        self._glogged_neg = self.gain_prior_neg.copy()
         self._window = max(1, round(s.window_s / self.dt))
         self._hold = round(s.hold_s / self.dt)
         self._vmax = np.minimum(*valves.max_velocity())
         self.samples = np.zeros((n, 2), dtype=int)
+        self.gain_samples = np.zeros((n, 2), dtype=int)
         self.events: list[tuple[float, int, int, float, float]] = []
+        self.gain_events: list[tuple[float, int, int, float, float]] = []
         self._side = np.zeros(n)  # the side the spool keeps open (+1, -1) or 0
         self._since = np.zeros(n, dtype=int)  # cycles on that side
         self._c0 = np.zeros(n)
@@ -132,6 +180,20 @@ class OverlapAdaptation:
         for est, prior in ((self.overlap_pos[k], self.prior_pos[k]), (self.overlap_neg[k], self.prior_neg[k])):
             out.append(float(est) if abs(est - prior) > sig else float(prior))
         return out[0], out[1]
+
+    def compensated_gains(self, k: int) -> tuple[float, float]:
+        """The flow gains actuator ``k``'s compensation uses (positive, negative side): each
+        estimate once its ratio to the URDF's is significant, else the URDF's."""
+        sig = self.settings.gain_significance
+        out = []
+        for est, prior in ((self.gain_pos[k], self.gain_prior_pos[k]), (self.gain_neg[k], self.gain_prior_neg[k])):
+            out.append(float(est) if abs(est / prior - 1.0) > sig else float(prior))
+        return out[0], out[1]
+
+    def _step(self, n: int) -> float:
+        """The update's weight for the ``n``-th accepted window (0-based) of one side."""
+        s = self.settings
+        return min(max(s.window_s / s.time_constant_s, 1.0 / (s.prior_windows + n + 1.0)), 1.0)
 
     def reset_windows(self) -> None:
         """Forget the open windows (the estimates stay): call when the adaptation pauses."""
@@ -173,24 +235,45 @@ class OverlapAdaptation:
         if dp < s.min_dp_pa:
             return
         pos = side > 0.0
+        j = 0 if pos else 1
         area = spec.area_in_pos if pos else spec.area_in_neg
-        gain = spec.flow_gain_pos if pos else spec.flow_gain_neg
+        est = self.overlap_pos if pos else self.overlap_neg
+        gains = self.gain_pos if pos else self.gain_neg
         flow = side * speed * area  # positive along the open side
         still = abs(speed) < s.still_fraction * float(self._vmax[k])
-        x = 0.0 if still or flow <= 0.0 else flow / (gain * spec.nominal_flow_m3_s * math.sqrt(dp / spec.nominal_dp_pa))
+        y = 0.0 if still or flow <= 0.0 else flow / (spec.nominal_flow_m3_s * math.sqrt(dp / spec.nominal_dp_pa))
+        x = y / gains[k]  # the opening the flow shows at the gain estimate
+        x_cmd = (u_abs - est[k]) / (1.0 - est[k])  # the opening the spool gives at the overlap estimate
+        if x >= s.gain_min_opening and x_cmd >= 0.5 * s.gain_min_opening:
+            self._gain_sample(t, k, pos, y / x_cmd)
+            return  # a wide window is the gain's: it would tie the overlap to the gain's error
         if x > s.max_opening:
             return
-        est = self.overlap_pos if pos else self.overlap_neg
         if x == 0.0 and u_abs <= est[k]:
             return  # inside the estimated deadband and no flow: no news
         sample = (u_abs - x) / (1.0 - x)
         prior = (self.prior_pos if pos else self.prior_neg)[k]
-        step = min(s.window_s / s.time_constant_s, 1.0)
         lo, hi = max(prior - s.bound, 0.0), min(prior + s.bound, 0.95)
-        est[k] = min(max(est[k] + step * (sample - est[k]), lo), hi)
-        self.samples[k, 0 if pos else 1] += 1
+        est[k] = min(max(est[k] + self._step(int(self.samples[k, j])) * (sample - est[k]), lo), hi)
+        self.samples[k, j] += 1
         self.valves.set_overlap(k, *self.compensated(k))
         logged = self._logged_pos if pos else self._logged_neg
         if abs(est[k] - logged[k]) > s.log_step:
             self.events.append((float(t), k, 1 if pos else -1, float(logged[k]), float(est[k])))
             logged[k] = est[k]
+
+    def _gain_sample(self, t: float, k: int, pos: bool, sample: float) -> None:
+        """A flow-gain sample of actuator ``k``'s side (the normalised flow over the commanded
+        opening)."""
+        s = self.settings
+        j = 0 if pos else 1
+        gains = self.gain_pos if pos else self.gain_neg
+        prior = float((self.gain_prior_pos if pos else self.gain_prior_neg)[k])
+        lo, hi = prior / s.gain_ratio_bound, prior * s.gain_ratio_bound
+        gains[k] = min(max(gains[k] + self._step(int(self.gain_samples[k, j])) * (sample - gains[k]), lo), hi)
+        self.gain_samples[k, j] += 1
+        self.valves.set_flow_gain(k, *self.compensated_gains(k))
+        logged = self._glogged_pos if pos else self._glogged_neg
+        if abs(gains[k] / logged[k] - 1.0) > s.gain_log_step:
+            self.gain_events.append((float(t), k, 1 if pos else -1, float(logged[k]), float(gains[k])))
+            logged[k] = gains[k]

@@ -128,6 +128,22 @@ class DeadbandCompensation:
         self._op[k], self._on[k] = overlap_pos, overlap_neg
         self._op_list[k], self._on_list[k] = float(overlap_pos), float(overlap_neg)
 
+    def set_flow_gain(self, k: int, flow_gain_pos: float, flow_gain_neg: float) -> None:
+        """Compensate actuator ``k``'s valve with these flow gains from now on (relative to its
+        nominal flow, as :class:`ValveSpec`; an online estimate, :mod:`breaker.control.adaptation`);
+        its spec stays the URDF's.
+
+        Raises:
+            InvalidParameter: A gain that is not finite and positive.
+        """
+        for name, g in (("flow_gain_pos", flow_gain_pos), ("flow_gain_neg", flow_gain_neg)):
+            if not (math.isfinite(g) and g > 0.0):
+                raise InvalidParameter(name, g, "finite and positive")
+        spec = self.valves[k]
+        self._qp[k] = spec.nominal_flow_m3_s * flow_gain_pos
+        self._qm[k] = spec.nominal_flow_m3_s * flow_gain_neg
+        self._qp_list[k], self._qm_list[k] = float(self._qp[k]), float(self._qm[k])
+
     def max_velocity(self) -> tuple[np.ndarray, np.ndarray]:
         """Velocity at full opening and nominal drop, positive and negative (m/s, rad/s)."""
         return self._qp / self._ap, self._qm / self._an

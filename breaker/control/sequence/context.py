@@ -98,6 +98,7 @@ class Work:
         stuck_said: The stuck boom of this descent has been logged.
         gravity_checked: The gravity check of this standby visit is done.
         adaptation_logged: Entries of the overlap adaptation's log already made events.
+        gain_adaptation_logged: Entries of the flow-gain adaptation's log already made events.
         ramp_from: Force the reference ramps from at contact (N).
         feed_established: The feed force has been reached once.
         contact_z: Measured tool height at the detected contact (m): the nominal of the hammering.
@@ -127,6 +128,7 @@ class Work:
     stuck_said: bool = False
     gravity_checked: bool = False
     adaptation_logged: int = 0
+    gain_adaptation_logged: int = 0
     ramp_from: float = 0.0
     feed_established: bool = False
     contact_z: float = 0.0

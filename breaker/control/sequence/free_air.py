@@ -61,7 +61,7 @@ def size_threshold(ctx: SequenceContext) -> None:
 
 
 def log_adaptation(ctx: SequenceContext) -> None:
-    """The overlap adaptation's new log entries as sequence events."""
+    """The valve adaptation's new log entries (overlaps, flow gains) as sequence events."""
     ad = ctx.parts.actuator.adaptation
     if ad is None:
         return
@@ -70,3 +70,8 @@ def log_adaptation(ctx: SequenceContext) -> None:
         ctx.work.adaptation_logged += 1
         name = ctx.boom.actuators[k].name
         ctx.event(f"valve overlap of {name} ({'extend' if side > 0 else 'retract'}) adapted {old:.3f} -> {new:.3f}")
+    while ctx.work.gain_adaptation_logged < len(ad.gain_events):
+        _, k, side, old, new = ad.gain_events[ctx.work.gain_adaptation_logged]
+        ctx.work.gain_adaptation_logged += 1
+        name = ctx.boom.actuators[k].name
+        ctx.event(f"valve flow gain of {name} ({'extend' if side > 0 else 'retract'}) adapted {old:.3f} -> {new:.3f}")
