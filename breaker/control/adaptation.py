@@ -19,8 +19,9 @@ it is large (``dg / g = -(1 - x_c) do / ((1 - o) x_c)``), so windows whose flow 
 ``gain_min_opening`` (at the gain estimate) feed the overlap and the wider ones the gain (when the
 spool opens at least half that beyond the overlap estimate; else the overlap): on an exact valve model the pair converges to the truth (the
 product of the two sensitivities is below one when the openings differ). A window without motion
-says only that the overlap is at least ``|u|``: it raises an estimate below ``|u|`` and is ignored
-otherwise. Each estimate follows its samples slowly (a first-order update with time constant
+says only that the overlap is at least ``|u|``: it raises an estimate below ``|u|`` (with the weight
+``still_step``, more than a window with motion: the stroke stands while the error grows) and is
+ignored otherwise. Each estimate follows its samples slowly (a first-order update with time constant
 ``time_constant_s`` of accepted windows; the first windows weigh as much as ``prior_windows`` of
 the URDF's value, so a plant far from its URDF is learnt within its first move), bounded to
 ``bound`` either side of the URDF's overlap and within ``gain_ratio_bound`` of its flow gain, and
@@ -71,6 +72,9 @@ class AdaptationSettings:
             URDF's differs from 1 by more than this (1).
         gain_log_step: A relative change of the flow-gain estimate larger than this since the
             last logged value is logged (1).
+        still_step: The weight of a window without motion at a spool beyond the overlap estimate
+            (it proves the overlap at least that spool, so it may weigh more than the first-order
+            step: the stroke waits for the estimate while the position error grows) (1).
 
     Raises:
         InvalidParameter: A setting out of range (its name is the field).
@@ -90,6 +94,7 @@ class AdaptationSettings:
     gain_ratio_bound: float = 2.5
     gain_significance: float = 0.05
     gain_log_step: float = 0.05
+    still_step: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("window_s", "time_constant_s", "min_dp_pa", "log_step"):
@@ -100,6 +105,8 @@ class AdaptationSettings:
             raise InvalidParameter("hold_s", self.hold_s, "finite and non-negative (s)")
         if not (isinstance(self.significance, int | float) and 0.0 <= self.significance < self.bound):
             raise InvalidParameter("significance", self.significance, f"in [0, bound = {self.bound:g})")
+        if not (isinstance(self.still_step, int | float) and 0.0 < self.still_step <= 1.0):
+            raise InvalidParameter("still_step", self.still_step, "in (0, 1]")
         for name in ("bound", "max_opening", "still_fraction"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0.0 < v < 1.0):
@@ -254,7 +261,10 @@ class OverlapAdaptation:
         sample = (u_abs - x) / (1.0 - x)
         prior = (self.prior_pos if pos else self.prior_neg)[k]
         lo, hi = max(prior - s.bound, 0.0), min(prior + s.bound, 0.95)
-        est[k] = min(max(est[k] + self._step(int(self.samples[k, j])) * (sample - est[k]), lo), hi)
+        step = self._step(int(self.samples[k, j]))
+        if x == 0.0:  # no motion beyond the estimate: the overlap is at least the spool
+            step = max(step, s.still_step)
+        est[k] = min(max(est[k] + step * (sample - est[k]), lo), hi)
         self.samples[k, j] += 1
         self.valves.set_overlap(k, *self.compensated(k))
         logged = self._logged_pos if pos else self._logged_neg
