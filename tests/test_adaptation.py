@@ -162,7 +162,7 @@ def test_settings_are_checked():
     for kw in (
         {"window_s": 0.0}, {"bound": 1.5}, {"significance": 0.2}, {"hold_s": -1.0}, {"max_opening": 0.0},
         {"prior_windows": 0.5}, {"gain_min_opening": 0.0}, {"gain_ratio_bound": 1.0}, {"gain_significance": 2.0},
-        {"gain_log_step": 0.0},
+        {"gain_log_step": 0.0}, {"still_step": 1.5},
     ):
         with pytest.raises(InvalidParameter):
             AdaptationSettings(**kw)  # type: ignore[arg-type]
@@ -208,3 +208,49 @@ def test_on_the_simulator_the_estimate_finds_the_plants_overlap_and_the_static_e
     assert adapted["completed"] and adapted["false_contacts"] == 0 and adapted["false_breaks"] == 0
     assert adapted["static_error_m"] < fixed["static_error_m"]
     assert any("lift_cylinder" in text and "adapted" in text for _, text in run.sequence.events)
+
+
+def test_a_still_window_beyond_the_estimate_raises_it_by_its_weight():
+    """A spool held beyond the estimate with nothing moving proves the overlap at least that
+    spool: with ``still_step`` 1 the first such window puts the estimate on the spool."""
+    prior = 0.2
+    ad = OverlapAdaptation(_valves(prior, prior), DT, AdaptationSettings(significance=0.0, still_step=1.0))
+    _drive(ad, [0.24], 0.3, 1.0, 0.25)  # one window: 0.1 s hold, 0.1 s window
+    assert ad.samples[0, 0] == 1
+    assert ad.overlap_pos[0] == pytest.approx(0.24, abs=1e-12)
+
+
+def _wrist_plant(overlap_delta: float, gain: float) -> tuple[Boom, Boom, int]:
+    """x88_540r and a plant whose breaker (wrist) valve's retract side has ``overlap_delta`` more
+    overlap and the flow gain ``gain``: the campaign's strongest correlate of tilt and tracking
+    error (the wrist lags while it retracts slowly in the move above the cell)."""
+    boom = load_boom("x88_540r")
+    xml = boom.description.xml
+    k = [a.name for a in boom.actuators].index("breaker_cylinder")
+    valve = boom.hydraulics.actuators[k].valve
+    i = [m.start() for m in re.finditer(r"<breaker:valve ", xml)][k]
+    j = xml.index("/>", i)
+    seg = re.sub(r'overlap_retract="[^"]*"', f'overlap_retract="{valve.overlap_retract + overlap_delta:.4f}"', xml[i:j])
+    seg = re.sub(r'\s*flow_gain_retract="[^"]*"', "", seg) + f' flow_gain_retract="{gain:g}"'
+    plant = Boom.from_xml(xml[:i] + seg + xml[j:])
+    assert plant.hydraulics.actuators[k].valve.flow_gain_retract == pytest.approx(gain)
+    return boom, plant, k
+
+
+def test_on_the_simulator_a_wider_weaker_wrist_valve_is_learnt_and_the_tilt_falls():
+    """The wrist valve's retract side 0.05 of travel wider and with 0.8 of the URDF's flow gain:
+    the adapted run tracks closer and holds the tool nearer vertical than the run that keeps the
+    URDF's compensation, and its retract overlap estimate ends nearer the plant's than the URDF's."""
+    boom, plant, k = _wrist_plant(0.05, 0.8)
+    site = default_site("x88_540r")
+    truth = plant.hydraulics.actuators[k].valve.overlap_retract
+    prior = boom.hydraulics.actuators[k].valve.overlap_retract
+    run = run_target(boom, site, 35, seed=35, plant_boom=plant)
+    adapted = build_report(run)
+    fixed = build_report(run_target(boom, site, 35, seed=35, plant_boom=plant, config=SequenceConfig(adaptation=None)))
+    ad = run.sequence.parts.actuator.adaptation
+    assert ad is not None
+    assert abs(ad.overlap_neg[k] - truth) < abs(prior - truth) / 2.0
+    assert adapted["completed"] and adapted["false_contacts"] == 0 and adapted["false_breaks"] == 0
+    assert adapted["max_tool_tilt_deg"] < fixed["max_tool_tilt_deg"]
+    assert adapted["max_cartesian_error_m"] < fixed["max_cartesian_error_m"]

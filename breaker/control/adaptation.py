@@ -19,9 +19,8 @@ it is large (``dg / g = -(1 - x_c) do / ((1 - o) x_c)``), so windows whose flow 
 ``gain_min_opening`` (at the gain estimate) feed the overlap and the wider ones the gain (when the
 spool opens at least half that beyond the overlap estimate; else the overlap): on an exact valve model the pair converges to the truth (the
 product of the two sensitivities is below one when the openings differ). A window without motion
-says only that the overlap is at least ``|u|``: it raises an estimate below ``|u|`` (with the weight
-``still_step``, more than a window with motion: the stroke stands while the error grows) and is
-ignored otherwise. Each estimate follows its samples slowly (a first-order update with time constant
+says only that the overlap is at least ``|u|``: it raises an estimate below ``|u|`` (at least with the
+weight ``still_step``, off by default) and is ignored otherwise. Each estimate follows its samples slowly (a first-order update with time constant
 ``time_constant_s`` of accepted windows; the first windows weigh as much as ``prior_windows`` of
 the URDF's value, so a plant far from its URDF is learnt within its first move), bounded to
 ``bound`` either side of the URDF's overlap and within ``gain_ratio_bound`` of its flow gain, and
@@ -72,9 +71,13 @@ class AdaptationSettings:
             URDF's differs from 1 by more than this (1).
         gain_log_step: A relative change of the flow-gain estimate larger than this since the
             last logged value is logged (1).
-        still_step: The weight of a window without motion at a spool beyond the overlap estimate
-            (it proves the overlap at least that spool, so it may weigh more than the first-order
-            step: the stroke waits for the estimate while the position error grows) (1).
+        still_step: The least weight of a window without motion at a spool beyond the overlap
+            estimate (it proves the overlap at least that spool, so it may weigh more than the
+            first-order step: the stroke waits for the estimate while the position error grows);
+            0 for the first-order step alone. Off by default: 0.5 learnt a wider wrist deadband
+            within the first move (mc_compact campaign run 27: max error 8.0 -> 3.3 cm, tilt 2.9 ->
+            1.0 deg) but the contact's and the slew gear's stand-stills read as overlap too, and
+            it turned 5 of 20 mc_compact breaks into false slips (1).
 
     Raises:
         InvalidParameter: A setting out of range (its name is the field).
@@ -94,7 +97,7 @@ class AdaptationSettings:
     gain_ratio_bound: float = 2.5
     gain_significance: float = 0.05
     gain_log_step: float = 0.05
-    still_step: float = 0.5
+    still_step: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("window_s", "time_constant_s", "min_dp_pa", "log_step"):
@@ -105,8 +108,8 @@ class AdaptationSettings:
             raise InvalidParameter("hold_s", self.hold_s, "finite and non-negative (s)")
         if not (isinstance(self.significance, int | float) and 0.0 <= self.significance < self.bound):
             raise InvalidParameter("significance", self.significance, f"in [0, bound = {self.bound:g})")
-        if not (isinstance(self.still_step, int | float) and 0.0 < self.still_step <= 1.0):
-            raise InvalidParameter("still_step", self.still_step, "in (0, 1]")
+        if not (isinstance(self.still_step, int | float) and 0.0 <= self.still_step <= 1.0):
+            raise InvalidParameter("still_step", self.still_step, "in [0, 1]")
         for name in ("bound", "max_opening", "still_fraction"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0.0 < v < 1.0):
