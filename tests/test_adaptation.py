@@ -28,6 +28,8 @@ from breaker.runs.scenario import run_target
 DT = 0.01
 QN, DPN, AREA, SUPPLY = 1.6667e-3, 3.5e6, 0.012, 2.0e7
 P_IN = 8.0e6  # meter-in chamber pressure (Pa): drop 12 MPa
+#: The flow-gain adaptation on (off by default) with its fast start.
+GAINS = {"gain_min_opening": 0.08, "prior_windows": 5.0}
 
 
 def _valves(prior_pos: float, prior_neg: float, gain: float = 1.0) -> DeadbandCompensation:
@@ -61,7 +63,7 @@ def test_overlap_and_flow_gain_converge_to_the_plants(prior, delta, opening, wid
     the plant's deadband ends plus the opening the demand needs at the plant's gain."""
     truth = prior + delta
     valves = _valves(prior, prior)
-    ad = OverlapAdaptation(valves, DT, AdaptationSettings(significance=0.0, gain_significance=0.0))
+    ad = OverlapAdaptation(valves, DT, AdaptationSettings(significance=0.0, gain_significance=0.0, **GAINS))
     u1 = truth + (1.0 - truth) * opening
     u2 = truth + (1.0 - truth) * wide
     _drive(ad, [u1, -u1, u2, -u2], truth, gain, 300.0)
@@ -80,7 +82,7 @@ def test_without_gain_adaptation_a_flow_gain_error_biases_the_sample_by_the_clos
     ``(|u| - 1.15 x) / (1 - 1.15 x)``; the bias grows with the opening (the reason only small
     openings feed the overlap, and the flow gain is learnt beside it)."""
     prior, truth, opening = 0.2, 0.23, 0.08
-    ad = OverlapAdaptation(_valves(prior, prior), DT, AdaptationSettings(significance=0.0, gain_min_opening=1.0))
+    ad = OverlapAdaptation(_valves(prior, prior), DT, AdaptationSettings(significance=0.0))
     u = truth + (1.0 - truth) * opening
     _drive(ad, [u], truth, 1.15, 60.0)
     x_read = 1.15 * opening
@@ -101,7 +103,7 @@ def test_the_gain_sample_follows_the_closed_form_at_a_wrong_overlap():
     overlap, and the compensation's speed at that spool is then the plant's."""
     prior, truth, gain, opening = 0.2, 0.23, 1.4, 0.3
     valves = _valves(prior, prior)
-    ad = OverlapAdaptation(valves, DT, AdaptationSettings(significance=0.0, gain_significance=0.0, max_opening=0.05))
+    ad = OverlapAdaptation(valves, DT, AdaptationSettings(significance=0.0, gain_significance=0.0, max_opening=0.05, **GAINS))
     u = truth + (1.0 - truth) * opening
     _drive(ad, [u], truth, gain, 60.0)
     assert ad.overlap_pos[0] == prior and ad.samples.sum() == 0
@@ -115,7 +117,7 @@ def test_the_gain_sample_follows_the_closed_form_at_a_wrong_overlap():
 @given(ratio=st.sampled_from([0.2, 5.0]), bound=st.floats(1.2, 3.0))
 def test_the_gain_estimate_stays_within_its_ratio_bound(ratio, bound):
     prior = 0.2
-    ad = OverlapAdaptation(_valves(prior, prior, gain=1.3), DT, AdaptationSettings(gain_ratio_bound=bound, significance=0.0))
+    ad = OverlapAdaptation(_valves(prior, prior, gain=1.3), DT, AdaptationSettings(gain_ratio_bound=bound, significance=0.0, **GAINS))
     u = prior + (1.0 - prior) * 0.9  # wide: even a fifth of the gain shows an opening of 0.18
     _drive(ad, [u], prior, 1.3 * ratio, 40.0)
     assert 1.3 / bound - 1e-12 <= ad.gain_pos[0] <= 1.3 * bound + 1e-12
@@ -239,13 +241,14 @@ def _wrist_plant(overlap_delta: float, gain: float) -> tuple[Boom, Boom, int]:
 
 def test_on_the_simulator_a_wider_weaker_wrist_valve_is_learnt_and_the_tilt_falls():
     """The wrist valve's retract side 0.05 of travel wider and with 0.8 of the URDF's flow gain:
-    the adapted run tracks closer and holds the tool nearer vertical than the run that keeps the
+    with the flow-gain adaptation and the stand-still weight on, the adapted run tracks closer and holds the tool nearer vertical than the run that keeps the
     URDF's compensation, and its retract overlap estimate ends nearer the plant's than the URDF's."""
     boom, plant, k = _wrist_plant(0.05, 0.8)
     site = default_site("x88_540r")
     truth = plant.hydraulics.actuators[k].valve.overlap_retract
     prior = boom.hydraulics.actuators[k].valve.overlap_retract
-    run = run_target(boom, site, 35, seed=35, plant_boom=plant)
+    opt_in = SequenceConfig(adaptation=AdaptationSettings(**GAINS, still_step=0.5))
+    run = run_target(boom, site, 35, seed=35, plant_boom=plant, config=opt_in)
     adapted = build_report(run)
     fixed = build_report(run_target(boom, site, 35, seed=35, plant_boom=plant, config=SequenceConfig(adaptation=None)))
     ad = run.sequence.parts.actuator.adaptation

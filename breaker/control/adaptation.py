@@ -65,7 +65,11 @@ class AdaptationSettings:
             ``n`` accepted windows (1).
         gain_min_opening: Windows whose flow shows an opening of at least this (at the gain
             estimate) feed the flow-gain estimate, the others the overlap (1); ``1`` for no
-            flow-gain adaptation.
+            flow-gain adaptation. Off by default (with ``prior_windows`` 30 the defaults give
+            the overlap-only adaptation of before, demo unchanged): 0.08 with ``prior_windows``
+            5 halves the thesis plant's error but the gains learnt in free motion (meter-out
+            governed, overrunning loads) then shape the hammer phase's force loop too: ql_twin's
+            nominal demo feed-force error 0.097 -> 0.126 (target 11), 0.081 -> 0.117 (15).
         gain_ratio_bound: The flow-gain estimate stays within this factor of the URDF's (> 1).
         gain_significance: The compensation uses the flow-gain estimate once its ratio to the
             URDF's differs from 1 by more than this (1).
@@ -92,8 +96,8 @@ class AdaptationSettings:
     min_dp_pa: float = 1.0e6
     log_step: float = 0.01
     significance: float = 0.01
-    prior_windows: float = 5.0
-    gain_min_opening: float = 0.08
+    prior_windows: float = 30.0
+    gain_min_opening: float = 1.0
     gain_ratio_bound: float = 2.5
     gain_significance: float = 0.05
     gain_log_step: float = 0.05
