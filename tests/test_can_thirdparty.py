@@ -125,10 +125,11 @@ class _Hammer:
         return breaker.signals.Command(np.zeros(len(BOOM.actuators)), hammer_on=self.k <= self.cycles // 2, enable=True)
 
 
-def test_unmodelled_signals_are_marked_not_available_and_hammer_pressure_is_modelled(tmp_path: Path) -> None:
-    """No constant that looks measured: the oil temperature goes out as the DBC's "not
-    available" value; the hammer line carries the supply pressure while the hammer runs and the
-    tank pressure when it does not (checked against the same frame's own supply and tank)."""
+def test_signals_a_plant_does_not_report_are_marked_not_available(tmp_path: Path) -> None:
+    """No constant that looks measured: a plant without an oil or hammer circuit model (the
+    scripted stand-in) gets its oil temperature and hammer pressure sent as the DBC's "not
+    available" value, which cantools decodes as such (the simulator models both:
+    tests/test_sim_thermal.py)."""
     path = tmp_path / "run.blf"
     cfg = CanConfig(channel=channel(), realtime=False, log_path=str(path))
     n = 100
@@ -137,18 +138,15 @@ def test_unmodelled_signals_are_marked_not_available_and_hammer_pressure_is_mode
         for _ in range(n):
             plant.write(ctrl.step(plant.read()))
             plant.advance()
-        assert np.isnan(plant.read().extra["oil_temperature_k"]) and plant.fault is None
+        extra = plant.read().extra
+        assert np.isnan(extra["oil_temperature_k"]) and np.isnan(extra["hammer_pressure_pa"]) and plant.fault is None
+        assert extra["supply_pressure_pa"] == pytest.approx(21e6, abs=2000.0)
     hyd = DBC.get_message_by_name("Hydraulics")
-    status = DBC.get_message_by_name("ValveStatus")
-    hammer_actual = None
-    seen = {True: 0, False: 0}
+    seen = 0
     for f in can.LogReader(str(path)):
-        if f.arbitration_id == status.frame_id:
-            hammer_actual = status.decode(bytes(f.data))["HammerOnActual"] == 1
-        if f.arbitration_id == hyd.frame_id and hammer_actual is not None:
+        if f.arbitration_id == hyd.frame_id:
             v = hyd.decode(bytes(f.data))
-            assert str(v["OilTemperature"]) == "not available"
-            want = v["SupplyPressure"] if hammer_actual else v["TankPressure"]
-            assert v["HammerPressure"] == pytest.approx(want, abs=2000.0)  # one bit
-            seen[hammer_actual] += 1
-    assert seen[True] >= 2 and seen[False] >= 2
+            assert str(v["OilTemperature"]) == "not available" and str(v["HammerPressure"]) == "not available"
+            assert v["SupplyPressure"] == pytest.approx(21e6, abs=2000.0)
+            seen += 1
+    assert seen >= 5

@@ -75,6 +75,8 @@ class VirtualBoomNode:
         offsets: Added to a signal's physical value before encoding, by ``"Message.Signal"``
             (fault injection: a sensor offset).
         frozen: Messages whose frame is repeated unchanged from now on (a stuck device).
+        stuck: Signals (``"Message.Signal"``) holding the value they had when added while their
+            frame, alive counter and CRC stay live (a sensor frozen behind a healthy node).
         silent: Messages no longer sent (a dead device).
         fault: The node's latched fault, or None.
         events: What the node did, in order: dicts with ``event`` (``"nmt"``, ``"safe"``,
@@ -104,6 +106,8 @@ class VirtualBoomNode:
         self._close_plant = close_plant
         self.offsets: dict[str, float] = {}
         self.frozen: set[str] = set()
+        self.stuck: set[str] = set()
+        self._stuck_values: dict[str, float] = {}
         self.silent: set[str] = set()
         self.fault: str | None = None
         self.error_code = 0
@@ -361,6 +365,9 @@ class VirtualBoomNode:
             data = self._frozen_data[name]
         else:
             vals = {k: v + self.offsets.get(f"{name}.{k}", 0.0) for k, v in values.items()}
+            for k in vals:
+                if (key := f"{name}.{k}") in self.stuck:
+                    vals[k] = self._stuck_values.setdefault(key, vals[k])
             vals = self.devices.to_wire(m.frame_id, vals)
             data = self.db.encode(m, vals, counter, saturate=True)  # a sensor saturates
             self._frozen_data[name] = data
@@ -393,13 +400,9 @@ class VirtualBoomNode:
         for (msg, sig), x in zip(db.p1_signals + db.p2_signals, list(s.p1) + list(s.p2), strict=True):
             values.setdefault(msg, {})[sig] = float(x)
         spool_actual = {f"spool_{a}": float(x) for a, x in zip(self.plant.boom.actuator_names, self.applied.spool, strict=True)}
-        modelled = dict(spool_actual)
-        supply, tank = s.extra.get("supply_pressure_pa"), s.extra.get("tank_pressure_pa")
-        if supply is not None and tank is not None:
-            # the hammer feed line: the supply while the hammer valve is open, else the tank
-            modelled["hammer_pressure_pa"] = supply if self.applied.hammer_on else tank
+        # what the plant does not report goes out as "not available" (never a made-up constant)
         for msg, sig, key in db.extra_signals:
-            x = s.extra.get(key, modelled.get(key))
+            x = s.extra.get(key, spool_actual.get(key))
             if x is not None:
                 values.setdefault(msg, {})[sig] = float(x)
         for b in db.bindings:

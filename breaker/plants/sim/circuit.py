@@ -168,6 +168,9 @@ class Circuit:
         self.armature: list[float] = [0.0] * boom.nq
         self.strokes: list[float] = list(zero)
         self._jac: list[float] = list(zero)
+        self.pump: list[float] = [0.0, 0.0]
+        """Of the last ``forces`` call: the flow the supply edges ask at the supply pressure
+        (m^3/s) and its sum of flow times pressure drop (m^3/s Pa) (plants/sim/thermal.py)."""
         self._krows = joint_stroke_rows(boom) if diagonal else []
         self.forces = self._forces_kernel(diagonal)
         self.settle = self._settle_kernel(diagonal)
@@ -209,6 +212,7 @@ class Circuit:
         lash_on = any(w > 0.0 for w in lash_w)
         cbv_rows, cbv = self.cbv_rows, self.cbv_open
         cbv_on = any(r is not None for r in cbv_rows)
+        pump = self.pump
 
         def forces(x: list[float], p: list[float], pos: list[float], vel: list[float], c: list[float]) -> None:
             """One step's actuator forces into ``g`` and ``dd`` (and ``tau``, ``armature``).
@@ -224,7 +228,7 @@ class Circuit:
                     ``diagonal`` unused (:attr:`strokes`).
             """
             # supply edges first: the pump's flow limit is shared by all sections
-            total = 0.0
+            total = wdp = 0.0
             for k in span:
                 kve, ove, ie, we, hwe, iwe, kvr, ovr, ir, wr, hwr, iwr = vrows[k]
                 xk = x[k]
@@ -245,6 +249,7 @@ class Circuit:
                         r4 = r**-0.25
                         qa_ = oa * d * r4
                         sa_ = oa * (0.5 * d * d + d0sq) * r4 / r
+                        wdp += qa_ * d
                 if ob > 0.0:
                     d = ps - p[m + k]
                     if d > 0.0:
@@ -252,9 +257,12 @@ class Circuit:
                         r4 = r**-0.25
                         qb_ = ob * d * r4
                         sb_ = ob * (0.5 * d * d + d0sq) * r4 / r
+                        wdp += qb_ * d
                 qs_a[k], qs_b[k], ss_a[k], ss_b[k] = qa_, qb_, sa_, sb_
                 total += qa_ + qb_
             scale = qp / total if total > qp else 1.0
+            pump[0] = total
+            pump[1] = wdp
             for k in span:
                 a1, a2, va0, sva, vb0, svb, clo, cup, leak, fc, fs, vs, ve, fv, ks, ds, hca, hcb, i, cyl, gear, k0, k1, off = rows_k[k]
                 if diagonal:

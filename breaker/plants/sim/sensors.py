@@ -1,7 +1,10 @@
 """The simulated sensors: what a controller sees of the simulator, once per control period.
 
 Joint angles quantised to the encoder resolution; chamber pressures with a fixed seeded offset
-per sensor and seeded white noise (or the truth itself with ``SimConfig.ideal_sensors``).
+per sensor and seeded white noise (or the truth itself with ``SimConfig.ideal_sensors``). The
+hydraulic unit's transducers (pump line, hammer inlet: the same noise as the chambers', drawn
+from a generator of their own so that the chambers' noise does not change with them) and the oil
+temperature report :mod:`~breaker.plants.sim.thermal`'s model.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ class Sensors:
         config: Simulator settings (resolution, noise, offsets).
         rng: The simulator's generator; the offsets are drawn now, the noise per sample.
         spool_names: The actuator names (the ``spool_<name>`` extras).
-        supply_pressure: Reported supply pressure (Pa).
+        supply_pressure: Reported supply pressure where :meth:`sample` is given none (Pa).
         tank_pressure: Reported tank pressure (Pa).
     """
 
@@ -34,12 +37,17 @@ class Sensors:
         self._keys = [f"spool_{name}" for name in spool_names]
         self._ps = supply_pressure
         self._pt = tank_pressure
+        seq = getattr(rng.bit_generator, "seed_seq", None)
+        # spawning leaves the simulator's own stream untouched
+        self._aux = np.random.default_rng(seq.spawn(1)[0] if isinstance(seq, np.random.SeedSequence) else 0)
 
     def sample(
-        self, t: float, q: np.ndarray, p: np.ndarray, spool: np.ndarray, hammer_on: bool, fault: str | None
+        self, t: float, q: np.ndarray, p: np.ndarray, spool: np.ndarray, hammer_on: bool, fault: str | None,
+        hydraulic: tuple[float, float, float] | None = None,
     ) -> SensorSample:
         """The sample at time ``t`` (s) of the true joints ``q`` (rad), pressures ``p`` (Pa, A
-        chambers then B) and spool positions."""
+        chambers then B) and spool positions; ``hydraulic``: the true pump line and hammer inlet
+        pressures (Pa) and oil temperature (K)."""
         cfg = self.config
         m = self._m
         if cfg.ideal_sensors:
@@ -52,6 +60,13 @@ class Sensors:
             if cfg.pressure_noise > 0:
                 ps = ps + self._rng.normal(0.0, cfg.pressure_noise, 2 * m)
         extra = {"supply_pressure_pa": self._ps, "tank_pressure_pa": self._pt}
+        if hydraulic is not None:
+            supply, hammer, temperature = hydraulic
+            tank = self._pt
+            if not cfg.ideal_sensors and cfg.pressure_noise > 0:
+                supply, tank, hammer = (supply, tank, hammer) + self._aux.normal(0.0, cfg.pressure_noise, 3)
+            extra.update(supply_pressure_pa=float(supply), tank_pressure_pa=float(tank),
+                         hammer_pressure_pa=float(hammer), oil_temperature_k=float(temperature))
         extra.update(zip(self._keys, spool.tolist(), strict=True))
         return SensorSample(
             time=t, q=qs, p1=ps[:m].copy(), p2=ps[m:].copy(), hammer_on=hammer_on, fault=fault, extra=extra,

@@ -41,6 +41,7 @@ from breaker.plants.sim.environment import Environment
 from breaker.plants.sim.integrator import FastIntegrator, GeneralIntegrator, State
 from breaker.plants.sim.rock import Rock
 from breaker.plants.sim.sensors import Sensors
+from breaker.plants.sim.thermal import OilThermal
 from breaker.plants.sim.truth import SimTruth, frozen
 from breaker.signals import Command, SensorSample
 
@@ -130,6 +131,8 @@ class Simulator(Plant):
             cfg, hyd, rocks, self._rng, axis, tool_tip_radius(boom.description)
         )
         self._sensors = Sensors(cfg, self._rng, list(boom.actuator_names), self.circuit.ps, self.circuit.pt)
+        #: Oil temperature, pump line and hammer circuit (:mod:`~breaker.plants.sim.thermal`).
+        self.thermal = OilThermal(boom, hyd)
 
         q = boom.neutral() if q0 is None else np.array(q0, dtype=float)
         if q.shape != (n,):
@@ -277,8 +280,11 @@ class Simulator(Plant):
             env.hammer = False
             self._sample = self._take_sample()
             raise PlantFault(self._fault)
+        rates = self.boom.strokes_and_jacobian(s.q, self._kdata)[1] @ s.v
+        self.thermal.advance(self.control_period, s.p, rates, env.hammer, *self.circuit.pump)
         self._sample = self._take_sample()
 
     def _take_sample(self) -> SensorSample:
-        s = self._state
-        return self._sensors.sample(self.environment.t, s.q, s.p, s.x, self.environment.hammer, self._fault)
+        s, env, th = self._state, self.environment, self.thermal
+        hydraulic = (th.supply_pressure, th.hammer_pressure(env.t, env.hammer), th.temperature)
+        return self._sensors.sample(env.t, s.q, s.p, s.x, env.hammer, self._fault, hydraulic)
