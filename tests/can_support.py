@@ -59,11 +59,15 @@ class ScriptedPlant(Plant):
     """A kinematic stand-in boom: joint speed proportional to spool, pressures holding gravity.
 
     Each joint moves at ``spool * v_max`` (URDF velocity limit); chamber pressures are the
-    ones that hold the gravity load (``J_c^T f = G``) on top of the tank pressure.
+    ones that hold the gravity load (``J_c^T f = G``) on top of the tank pressure, with seeded
+    white noise of ``noise`` (Pa) per transducer.
     """
 
-    def __init__(self, boom: Boom, q0: np.ndarray | None = None, period: float = 0.01):
+    def __init__(self, boom: Boom, q0: np.ndarray | None = None, period: float = 0.01,
+                 noise: float = 0.3e5, seed: int = 0):
         super().__init__(boom, period)
+        self.noise = noise
+        self.seed = seed
         self.q = boom.neutral().copy() if q0 is None else np.array(q0, dtype=float)
         self.t = 0.0
         self.command = Command.neutral(len(boom.actuators))
@@ -74,6 +78,9 @@ class ScriptedPlant(Plant):
         tank = 2e5
         p1 = tank + np.maximum(f, 0.0) / self.boom.area_1
         p2 = tank + np.maximum(-f, 0.0) / self.boom.area_2
+        if self.noise > 0.0:  # a live transducer's noise (the frozen-value check looks for it), seeded by step
+            e = np.random.default_rng([self.seed, self.steps]).normal(0.0, self.noise, 2 * p1.size)
+            p1, p2 = p1 + e[: p1.size], p2 + e[p1.size:]
         return SensorSample(
             time=self.t, q=self.q.copy(), p1=p1, p2=p2, hammer_on=self.command.hammer_on,
             extra={"supply_pressure_pa": 21e6, "tank_pressure_pa": tank},

@@ -41,6 +41,17 @@ class CanConfig:
             overrun (the missed cycles are skipped, never sent in a burst); more than this many
             within ``overrun_window`` cycles latch a fault.
         overrun_window: The window of ``overrun_limit`` (cycles).
+        standby_settle_cycles: Cycles after the last enabled valve command before the boom counts
+            as at standby (the pressures settle), for the standby offset check
+            (:mod:`breaker.plants.can.plausibility`).
+        gravity_uncertainty: The model's gravity load may be off by this fraction at standby.
+        offset_limit_pa: A transducer offset accepted at standby (Pa); beyond it (plus noise,
+            model uncertainty and static friction) the driver refuses to go on.
+        frozen_window: Readings over which a pressure's noise is estimated (cycles).
+        frozen_noise_fraction: A pressure whose noise over the window is below this fraction of
+            its transducer's noise is frozen.
+        pressure_noise_pa: Transducer noise (Pa, one standard deviation) for pressure signals
+            without a ``SensorNoise`` DBC attribute; None: those are not checked for freezing.
         log_path: Record all traffic to this file (``.blf``, ``.asc``, ``.log`` candump, ...).
         bus_kwargs: Further keyword arguments for ``can.Bus``.
     """
@@ -60,6 +71,12 @@ class CanConfig:
     malformed_window_s: float = 1.0
     overrun_limit: int = 3
     overrun_window: int = 100
+    standby_settle_cycles: int = 20
+    gravity_uncertainty: float = 0.3
+    offset_limit_pa: float = 5.0e5
+    frozen_window: int = 50
+    frozen_noise_fraction: float = 0.1
+    pressure_noise_pa: float | None = None
     log_path: str | None = None
     bus_kwargs: Mapping[str, Any] = field(default_factory=dict)
 
@@ -80,5 +97,16 @@ class CanConfig:
             raise InvalidParameter("malformed_window_s", self.malformed_window_s, "a positive number (s)")
         if not self.joint_margin_rad >= 0.0:
             raise InvalidParameter("joint_margin_rad", self.joint_margin_rad, "an angle >= 0 (rad)")
+        if not isinstance(self.standby_settle_cycles, int) or self.standby_settle_cycles < 0:
+            raise InvalidParameter("standby_settle_cycles", self.standby_settle_cycles, "an integer >= 0 (cycles)")
+        if not isinstance(self.frozen_window, int) or self.frozen_window < 3:
+            raise InvalidParameter("frozen_window", self.frozen_window, "an integer >= 3 (cycles)")
+        for name in ("gravity_uncertainty", "offset_limit_pa"):
+            if not getattr(self, name) >= 0.0:
+                raise InvalidParameter(name, getattr(self, name), "a number >= 0")
+        if not 0.0 < self.frozen_noise_fraction < 1.0:
+            raise InvalidParameter("frozen_noise_fraction", self.frozen_noise_fraction, "in (0, 1)")
+        if self.pressure_noise_pa is not None and not self.pressure_noise_pa > 0.0:
+            raise InvalidParameter("pressure_noise_pa", self.pressure_noise_pa, "a noise > 0 Pa or None")
         if self.bitrate is not None and self.bitrate <= 0:
             raise InvalidParameter("bitrate", self.bitrate, "a positive bit rate (bit/s) or None (the DBC's)")

@@ -332,6 +332,7 @@ class CanPlant(Plant):
                 self.watchdog.booted = old.booted
             self.watchdog.cycle = old.cycle
             self.watchdog.since = old.cycle
+            self.watchdog.last_enable_cmd = old.last_enable_cmd  # at standby only once the boom settled
             self.watchdog.frames = old.frames
             self.watchdog.ignored = old.ignored
         self._safe_entered = False
@@ -352,6 +353,8 @@ class CanPlant(Plant):
         reason = self.watchdog.fault
         log.warning("CAN plant safe stop: %s", reason)
         self._send_command(Command.neutral(len(self.boom.actuators)))
+        for handler in (*log.handlers, *logging.getLogger().handlers):
+            handler.flush()  # the reason on disk before anything else can go wrong
         emcy = self.database.controller_emcy
         if emcy is not None and not self._faulted_sent:
             self._faulted_sent = True

@@ -27,6 +27,7 @@ from breaker.errors import MalformedFrame
 from breaker.plants.can import nmt
 from breaker.plants.can.config import CanConfig
 from breaker.plants.can.database import CanDatabase, plausible_range
+from breaker.plants.can.plausibility import Plausibility
 from breaker.signals import SensorSample
 
 log = logging.getLogger(__name__)
@@ -111,7 +112,11 @@ class Watchdog:
         self._hammer = [(b.message, b.signal) for b in database.bindings if b.role == "hammer_actual"]
         self._enabled = [(b.message, b.signal) for b in database.bindings if b.role == "valve_enabled"]
         self._last_hammer_cmd = -(1 << 30)
-        self._last_enable_cmd = -(1 << 30)
+        #: The cycle of the last enabled valve command (a recovery's watchdog inherits it).
+        self.last_enable_cmd = -(1 << 30)
+        #: The offset-at-standby and frozen-value checks.
+        self.plausibility = Plausibility(database, config)
+        self._p_messages = [m for m, _ in database.p1_signals + database.p2_signals]
         self._ranges = {}
         for b in database.bindings:
             if b.role in ("p1", "p2", "extra"):
@@ -202,7 +207,7 @@ class Watchdog:
     def note_command(self, enable: bool, hammer_on: bool) -> None:
         """The controller sent a valve command in the current cycle (as it went on the wire)."""
         if enable:
-            self._last_enable_cmd = self.cycle
+            self.last_enable_cmd = self.cycle
         if enable and hammer_on:
             self._last_hammer_cmd = self.cycle
 
@@ -280,7 +285,7 @@ class Watchdog:
         window = self.cfg.stale_cycles + 1
         for (msg, sig), last, what in (
             *((h, self._last_hammer_cmd, "hammer valve reports on") for h in self._hammer),
-            *((e, self._last_enable_cmd, "valves report enabled") for e in self._enabled),
+            *((e, self.last_enable_cmd, "valves report enabled") for e in self._enabled),
         ):
             if self._value_cycle.get(msg) != self.cycle:
                 continue
@@ -334,6 +339,25 @@ class Watchdog:
                         f"at most {allowed:.4f} rad ({self.cfg.jump_margin} x v_max {boom.v_max[j]:.3g} rad/s)"
                     )
         self._q_prev, self._q_prev_cycle = q, q_cycle
+        self._check_pressures(q)
+
+    def _check_pressures(self, q: np.ndarray) -> None:
+        """The frozen-value check every cycle; the offset check while at standby."""
+        pl = self.plausibility
+        p = np.array([self._value(m, s) for m, s in self.db.p1_signals + self.db.p2_signals])
+        fresh = np.array([self._value_cycle.get(m) == self.cycle for m in self._p_messages])
+        why = pl.frozen(p, fresh)
+        if why is not None:
+            self.trip(why)
+        if self.cycle - self.last_enable_cmd <= self.cfg.standby_settle_cycles:
+            pl.end_standby()
+            return
+        if not fresh.all():
+            return
+        m = len(self.db.p1_signals)
+        why = pl.standby(q, p[:m], p[m:], self._q_count)
+        if why is not None:
+            self.trip(why)
 
     # ------------------------------------------------------------ results
     def _value(self, msg: str, sig: str) -> float:
