@@ -44,6 +44,8 @@ class CanConfig:
         standby_settle_cycles: Cycles after the last enabled valve command before the boom counts
             as at standby (the pressures settle), for the standby offset check
             (:mod:`breaker.plants.can.plausibility`).
+        standby_min_samples: Samples of a still boom at standby before the offset check judges
+            (the first sample at boot, before any valve command was enabled).
         gravity_uncertainty: The model's gravity load may be off by this fraction at standby.
         offset_limit_pa: A transducer offset accepted at standby (Pa); beyond it (plus noise,
             model uncertainty and static friction) the driver refuses to go on.
@@ -72,6 +74,7 @@ class CanConfig:
     overrun_limit: int = 3
     overrun_window: int = 100
     standby_settle_cycles: int = 20
+    standby_min_samples: int = 10
     gravity_uncertainty: float = 0.3
     offset_limit_pa: float = 5.0e5
     frozen_window: int = 50
@@ -99,6 +102,8 @@ class CanConfig:
             raise InvalidParameter("joint_margin_rad", self.joint_margin_rad, "an angle >= 0 (rad)")
         if not isinstance(self.standby_settle_cycles, int) or self.standby_settle_cycles < 0:
             raise InvalidParameter("standby_settle_cycles", self.standby_settle_cycles, "an integer >= 0 (cycles)")
+        if not isinstance(self.standby_min_samples, int) or self.standby_min_samples < 1:
+            raise InvalidParameter("standby_min_samples", self.standby_min_samples, "an integer >= 1 (cycles)")
         if not isinstance(self.frozen_window, int) or self.frozen_window < 3:
             raise InvalidParameter("frozen_window", self.frozen_window, "an integer >= 3 (cycles)")
         for name in ("gravity_uncertainty", "offset_limit_pa"):

@@ -6,12 +6,15 @@ frame (live alive counter, right CRC):
 * **Offset at standby.** With the valves shut and the boom still, every actuator's pressure
   force holds the gravity load: ``p_A A_A - p_B A_B = f_g(q)``, ``f_g`` the model's gravity
   torques mapped through the actuators (:meth:`~breaker.model.Boom.actuator_forces`). The
-  residual, averaged over the standby samples, may be at most
+  residual, averaged over the last ``CanConfig.standby_min_samples`` samples of a still boom,
+  may be at most
   ``z sigma_f / sqrt(n) + u |f_g| + F_static + A_A offset_limit``: the transducers' noise
   (``sigma_f = sqrt((A_A sigma_A)^2 + (A_B sigma_B)^2)``, ``z`` = 5), the model's uncertainty
   (``CanConfig.gravity_uncertainty``, a fraction of the load: mass and centre-of-mass errors),
   the seals' static friction that can hold part of the load, and the offset accepted as a
-  transducer's ordinary one (``CanConfig.offset_limit_pa``). A chamber reading below the tank
+  transducer's ordinary one (``CanConfig.offset_limit_pa``). Checked for cylinders away from
+  their end stops (within ``STOP_MARGIN_M`` a stop may carry load); not for motors, whose gear
+  play and brake hold whatever pressure a stop trapped. A chamber reading below the tank
   pressure by more than ``z sigma + offset_limit`` (the anti-cavitation valves refill it) is
   an offset too, with no model needed. Policy: every standby check's residuals are logged as
   the offset they amount to on either chamber (:attr:`Plausibility.standby_offsets`); beyond the
@@ -39,6 +42,7 @@ from collections import deque
 import numpy as np
 
 from breaker.errors import ModelError
+from breaker.model import Cylinder
 from breaker.plants.can.config import CanConfig
 from breaker.plants.can.database import CanDatabase
 
@@ -46,6 +50,15 @@ log = logging.getLogger(__name__)
 
 #: Standard deviations of noise a standby residual may hold.
 Z_NOISE = 5.0
+#: The boom is still while every joint a cylinder drives stays this close to the window's first
+#: sample (rad; plus two encoder counts): a few millimetres at the tool, whose inertia is nil.
+STILL_ANGLE = 2e-3
+#: Settled: the residual's spread over the window within this many noise deviations, plus
+#: ``SETTLED_LOAD`` of the gravity load (a boom ringing after a stop swings far more).
+SETTLED_NOISE = 8.0
+SETTLED_LOAD = 0.02
+#: A cylinder this close to an end of its stroke may rest on the stop: no gravity check (m).
+STOP_MARGIN_M = 0.01
 #: Attribute of a pressure signal giving its transducer's noise (Pa, one standard deviation).
 NOISE_ATTRIBUTE = "SensorNoise"
 
@@ -88,6 +101,14 @@ class Plausibility:
         except ModelError:  # a boom without hydraulics: no friction allowance, no tank check
             self._static = np.zeros(m)
             self._tank = -math.inf
+        self._cyl = np.array([isinstance(a, Cylinder) for a in boom.actuators])
+        #: Joints whose stillness counts: those a cylinder drives (a motor's joint, a slew on
+        #: its gear play, may swing slowly: the model's gravity follows the configuration, and
+        #: the inertia of so slow a swing is negligible).
+        self._still = np.zeros(boom.nq, dtype=bool)
+        self._still[[a.index for a in boom.actuators if isinstance(a, Cylinder)]] = True
+        self._lower = np.array([float(a.lower) for a in boom.actuators]) + STOP_MARGIN_M
+        self._upper = np.array([float(a.upper) for a in boom.actuators]) - STOP_MARGIN_M
         self._names = [f"{msg}.{sig}" for msg, sig in db.p1_signals + db.p2_signals]
         quanta = [abs(db.message(msg).get_signal_by_name(sig).scale) for msg, sig in db.p1_signals + db.p2_signals]
         self._frozen_on = [s > 0.0 and s >= 0.5 * q for s, q in zip(self._sigma, quanta, strict=True)]
@@ -95,10 +116,10 @@ class Plausibility:
             if not on:
                 log.info("frozen-value check off for %s: noise %.3g Pa against a quantum of %.3g Pa", name, s, q)
         self._window: list[deque[float]] = [deque(maxlen=config.frozen_window) for _ in self._names]
-        self._sum = np.zeros(m)
-        self._p_sum = np.zeros(2 * m)
-        self._n = 0
+        self._resid: deque[np.ndarray] = deque(maxlen=config.standby_min_samples)
+        self._press: deque[np.ndarray] = deque(maxlen=config.standby_min_samples)
         self._q0: np.ndarray | None = None
+        self._logged = False
         self.standby_offsets: dict[str, tuple[float, float, float]] = {}
         self.checked = 0
 
@@ -128,34 +149,44 @@ class Plausibility:
     # ------------------------------------------------------------ offset at standby
     def end_standby(self) -> None:
         """Standby is over (valves enabled, or the boom moved): the averages start afresh."""
-        self._n = 0
-        self._sum[:] = 0.0
-        self._p_sum[:] = 0.0
+        self._resid.clear()
+        self._press.clear()
         self._q0 = None
+        self._logged = False
 
-    def standby(self, q: np.ndarray, p1: np.ndarray, p2: np.ndarray, counts: np.ndarray) -> str | None:
+    def standby(
+        self, q: np.ndarray, p1: np.ndarray, p2: np.ndarray, counts: np.ndarray, at_boot: bool = False
+    ) -> str | None:
         """One standby sample (valves shut long enough): the reason when a transducer is off.
+
+        The verdict waits for ``CanConfig.standby_min_samples`` samples of a still boom whose
+        residual has settled (a boom ringing after a stop holds pressures that are not its
+        gravity load); at boot (no
+        valve command was ever enabled: the boom stands since the nodes were reset) the first
+        sample is judged, so that a bad transducer is found before the valves are enabled.
 
         Args:
             q: Joint angles (rad).
             p1: Chamber A pressures (Pa).
             p2: Chamber B pressures (Pa).
-            counts: Each encoder's count (rad): the boom is still while every joint stays
-                within two counts of the first standby sample.
+            counts: Each encoder's count (rad): the boom is still while every joint a cylinder
+                drives stays within ``STILL_ANGLE`` and two counts of the window's first sample.
+            at_boot: No valve command was enabled yet.
         """
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(p1)) and np.all(np.isfinite(p2))):
             return None
-        if self._q0 is None or np.any(np.abs(q - self._q0) > 2.0 * counts):
+        still = 2.0 * counts + STILL_ANGLE
+        moved = np.abs(q - self._q0) > still if self._q0 is not None else self._still
+        if np.any(moved & self._still):
             self.end_standby()  # moving: a still boom is needed
             self._q0 = q.copy()
         boom = self.db.boom
         fg = boom.actuator_forces(q, boom.gravity(q))
-        self._sum += self._a1 * p1 - self._a2 * p2 - fg
-        self._p_sum += np.concatenate([p1, p2])
-        self._n += 1
+        self._resid.append(self._a1 * p1 - self._a2 * p2 - fg)
+        self._press.append(np.concatenate([p1, p2]))
         self.checked += 1
-        n = self._n
-        r = self._sum / n
+        n = len(self._resid)
+        r = np.mean(self._resid, axis=0)
         m = self._a1.size
         s1, s2 = self._sigma[:m], self._sigma[m:]
         sigma_f = np.hypot(self._a1 * s1, self._a2 * s2)
@@ -165,20 +196,28 @@ class Plausibility:
         self.standby_offsets = {
             a: (float(r[k]), float(r[k] / self._a1[k]), float(-r[k] / self._a2[k])) for k, a in enumerate(names)
         }
-        if n == 1:
+        if n < self.cfg.standby_min_samples and not at_boot:
+            return None
+        c = boom.strokes_closed_form(q)
+        checked = self._cyl & (c > self._lower) & (c < self._upper)
+        spread = np.ptp(np.array(self._resid), axis=0)
+        if np.any(checked & (spread > SETTLED_NOISE * sigma_f + SETTLED_LOAD * np.abs(fg))):
+            return None  # still ringing
+        if not self._logged:
+            self._logged = True
             log.info(
                 "standby pressure check: %s",
                 "; ".join(f"{a} residual {v[0]:.0f} (A {v[1] / 1e5:+.2f} bar or B {v[2] / 1e5:+.2f} bar)"
                           for a, v in self.standby_offsets.items()),
             )
-        for k in np.flatnonzero(np.abs(r) > tol):
+        for k in np.flatnonzero(checked & (np.abs(r) > tol)):
             a = names[k]
             return (
                 f"pressure transducers of actuator '{a}' implausible at standby: the pressure force "
                 f"{r[k] + fg[k]:.0f} against the gravity load {fg[k]:.0f} (residual {r[k]:.0f}, at most {tol[k]:.0f}): "
                 f"an offset of {r[k] / self._a1[k] / 1e5:+.1f} bar on A or {-r[k] / self._a2[k] / 1e5:+.1f} bar on B"
             )
-        pm = self._p_sum / n
+        pm = np.mean(self._press, axis=0)
         allowed = Z_NOISE * self._sigma / math.sqrt(n) + limit
         for i in np.flatnonzero(pm < self._tank - allowed):
             return (

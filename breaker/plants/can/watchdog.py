@@ -355,7 +355,7 @@ class Watchdog:
         if not fresh.all():
             return
         m = len(self.db.p1_signals)
-        why = pl.standby(q, p[:m], p[m:], self._q_count)
+        why = pl.standby(q, p[:m], p[m:], self._q_count, at_boot=self.last_enable_cmd < -(1 << 29))
         if why is not None:
             self.trip(why)
 
