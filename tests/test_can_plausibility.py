@@ -68,7 +68,7 @@ def test_offset_at_start_refuses_to_enable(
     with caplog.at_level(logging.INFO), VirtualBoomNode(sim, config=cfg) as node:
         node.offsets[signal] = offset
         with CanPlant(BOOM, cfg) as plant:
-            reading = getattr(plant.read(), "p1")[list(BOOM.actuator_names).index(
+            reading = plant.read().p1[list(BOOM.actuator_names).index(
                 "lift_cylinder" if signal == LIFT_A else "tilt_cylinder")]
             assert lo <= reading <= hi  # the range check cannot see it
             assert plant.fault is not None and said in plant.fault
@@ -111,7 +111,7 @@ def test_frozen_value_with_a_live_counter(signal: str) -> None:
         _move(plant, 60, hammer=True)
         assert plant.fault is None
         node.stuck.add(signal)
-        for k in range(cfg.frozen_window + 2):
+        for k in range(cfg.frozen_window + 2):  # noqa: B007 (k read after the loop)
             _move(plant, 1, hammer=True)
             if plant.fault is not None:
                 break

@@ -35,6 +35,7 @@ frame (live alive counter, right CRC):
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 from collections import deque
@@ -137,7 +138,7 @@ class Plausibility:
             if len(w) < n:
                 continue
             v = list(w)
-            s2 = sum((b - a) ** 2 for a, b in zip(v, v[1:], strict=False)) / (2 * (n - 1))
+            s2 = sum((b - a) ** 2 for a, b in itertools.pairwise(v)) / (2 * (n - 1))
             limit = floor * self._sigma[i]
             if s2 < limit * limit:
                 return (

@@ -26,8 +26,9 @@ import numpy as np
 from breaker.errors import MalformedFrame
 from breaker.plants.can import nmt
 from breaker.plants.can.config import CanConfig
-from breaker.plants.can.database import CanDatabase, plausible_range
+from breaker.plants.can.database import CanDatabase
 from breaker.plants.can.plausibility import Plausibility
+from breaker.plants.can.roles import plausible_range
 from breaker.signals import SensorSample
 
 log = logging.getLogger(__name__)

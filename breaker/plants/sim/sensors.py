@@ -64,7 +64,7 @@ class Sensors:
             supply, hammer, temperature = hydraulic
             tank = self._pt
             if not cfg.ideal_sensors and cfg.pressure_noise > 0:
-                supply, tank, hammer = (supply, tank, hammer) + self._aux.normal(0.0, cfg.pressure_noise, 3)
+                supply, tank, hammer = np.array([supply, tank, hammer]) + self._aux.normal(0.0, cfg.pressure_noise, 3)
             extra.update(supply_pressure_pa=float(supply), tank_pressure_pa=float(tank),
                          hammer_pressure_pa=float(hammer), oil_temperature_k=float(temperature))
         extra.update(zip(self._keys, spool.tolist(), strict=True))
