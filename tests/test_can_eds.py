@@ -35,8 +35,13 @@ def _value(text: str, node_id: int) -> int:
     return int(text, 0)
 
 
-def _nodes() -> dict[str, tuple[int, Path]]:
-    db = cantools.database.load_file(str(DBC))
+#: Every shipped DBC; the other booms' own carry the encoders' EDS (their valve and analog
+#: nodes differ from the shared EDS files and have none yet: no SDO configuration for them).
+DBCS = sorted(ROOT.glob("*.dbc"))
+
+
+def _nodes(dbc: Path = DBC) -> dict[str, tuple[int, Path]]:
+    db = cantools.database.load_file(str(dbc))
     out = {}
     for n in db.nodes:
         eds = n.dbc.attributes.get("EdsFile")
@@ -57,13 +62,22 @@ def test_every_device_node_names_an_eds_that_exists() -> None:
         assert int(cp["1018sub2"]["DefaultValue"], 0) == int(cp["DeviceInfo"]["ProductNumber"], 0)
 
 
-def test_dbc_and_eds_agree_on_cob_ids_lengths_and_scaling() -> None:
-    db = cantools.database.load_file(str(DBC))
+@pytest.mark.parametrize("dbc", DBCS, ids=lambda p: p.stem)
+def test_every_dbc_gives_its_encoders_an_eds(dbc: Path) -> None:
+    encoders = {n for n in _nodes(dbc) if n.startswith("Encoder")}
+    assert encoders == {"EncoderSlew", "EncoderLift", "EncoderTilt", "EncoderBreaker"}
+
+
+@pytest.mark.parametrize("dbc", DBCS, ids=lambda p: p.stem)
+def test_dbc_and_eds_agree_on_cob_ids_lengths_and_scaling(dbc: Path) -> None:
+    db = cantools.database.load_file(str(dbc))
     by_id = {m.frame_id: m for m in db.messages}
     period_ms = db.get_message_by_name("SYNC").cycle_time
     seen = set()
-    for name, (nid, path) in _nodes().items():
+    nodes = _nodes(dbc)
+    for name, (nid, path) in nodes.items():
         cp = _eds(path)
+        assert by_id[0x580 + nid].senders == [name] and by_id[0x600 + nid].senders == ["Controller"]  # SDO
         assert by_id[0x700 + nid].senders == [name]  # heartbeat
         assert by_id[0x80 + nid].senders == [name]  # EMCY
         assert _value(cp["1014"]["DefaultValue"], nid) == 0x80 + nid
@@ -93,8 +107,8 @@ def test_dbc_and_eds_agree_on_cob_ids_lengths_and_scaling() -> None:
                     assert s.scale == pytest.approx(int(cp["2405"]["DefaultValue"], 0) / 1000)
                     assert s.offset == pytest.approx(int(cp["2406"]["DefaultValue"], 0) / 1000)
     # every process-data message of the DBC is some device's PDO
-    pdo_like = {m.name for m in db.messages if 0x180 <= m.frame_id < 0x580}
-    assert pdo_like <= seen | {"EmcyController"}, pdo_like - seen
+    pdo_like = {m.name for m in db.messages if 0x180 <= m.frame_id < 0x580 and m.senders[0] in nodes}
+    assert pdo_like <= seen, pdo_like - seen
 
 
 def test_the_module_accepts_the_shipped_files_and_plans_the_configuration() -> None:
