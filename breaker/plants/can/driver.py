@@ -21,6 +21,13 @@ canopen RemoteNodes): between the NMT reset and the start the driver checks each
 and configures it by SDO (:mod:`breaker.plants.can.remote_devices`), and refuses to start and
 enable them (:class:`~breaker.errors.NodeMismatch`) when one is not what the boom's description
 says.
+
+The CiA 301 services are python-canopen's where the DBC's frames are theirs: the NMT master
+(``canopen.nmt.NmtMaster``, 2-byte command frame at 0x000), the SYNC producer
+(``canopen.sync.SyncProducer``, 1-byte counter) and the controller's EMCY producer
+(``canopen.emcy.EmcyProducer``, 8 bytes), all sending through our bus and log; the watchdog
+parses the nodes' EMCY with ``canopen.emcy.EmcyConsumer``. A DBC whose frames differ is served
+by its own encoding.
 """
 
 from __future__ import annotations
@@ -42,6 +49,7 @@ from breaker.plants.can.config import CanConfig
 from breaker.plants.can.database import CanDatabase
 from breaker.plants.can.log import TrafficLog
 from breaker.plants.can.remote_devices import RemoteDevices
+from breaker.plants.can.services import MasterServices
 from breaker.plants.can.watchdog import Freshness, Watchdog
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
@@ -124,6 +132,11 @@ class CanPlant(Plant):
         self._frame_s = {m.frame_id: (47 + 8 * m.length) / bits for m in self.database.db.messages}
         #: The nodes as CANopen devices (canopen RemoteNodes; empty without EDS files).
         self.devices = RemoteDevices(self.database, self._send_raw, timeout_s=self.config.sdo_timeout_s)
+        #: python-canopen's NMT master, SYNC and EMCY producers, on our bus and log.
+        self.services = MasterServices(self.database, self._send_raw)
+        self._nmt_master = self.services.nmt
+        self._sync_producer = self.services.sync
+        self._emcy_producer = self.services.emcy
         try:
             if self.config.log_path is not None:
                 self.traffic = TrafficLog(
@@ -180,10 +193,14 @@ class CanPlant(Plant):
                 self._log(msg)
 
     def _send_raw(self, can_id: int, data: bytes) -> None:
-        """Send one frame of the CANopen stack's (an SDO request), logged like every other."""
+        """Send one frame of the CANopen stack's (SDO, NMT, SYNC, EMCY), logged like every other."""
         msg = can.Message(arbitration_id=can_id, data=data, is_extended_id=False, is_rx=False)
         with self._cond:
-            self.bus.send(msg, timeout=self.control_period)
+            try:
+                self.bus.send(msg, timeout=self.control_period)
+            except can.CanError as err:
+                self.watchdog.trip(f"CAN send of 0x{can_id:03X} failed: {err}")
+                return
             msg.timestamp = time.time()
             self.sent += 1
             if self.traffic is not None:
@@ -231,6 +248,10 @@ class CanPlant(Plant):
         m = self.database.nmt
         if m is None:
             return
+        if self._nmt_master is not None:
+            self._nmt_master.id = node
+            self._nmt_master.send_command(specifier)
+            return
         roles = {b.role: b.signal for b in self.database.bindings if b.message == m.name}
         self._send(m.name, {roles["nmt_command"]: specifier, roles["nmt_node"]: node})
 
@@ -240,7 +261,10 @@ class CanPlant(Plant):
         with self._cond:
             self.watchdog.begin_cycle(self._sync_counter)
         self._cycle_start = time.monotonic()
-        self._send(self.database.sync.name, {self.database.sync_counter_signal: self._sync_counter})
+        if self._sync_producer is not None:
+            self._sync_producer.transmit(self._sync_counter)
+        else:
+            self._send(self.database.sync.name, {self.database.sync_counter_signal: self._sync_counter})
         self._heartbeat()
 
     def _wait_replies(self, timeout: float) -> None:
@@ -358,6 +382,9 @@ class CanPlant(Plant):
         emcy = self.database.controller_emcy
         if emcy is not None and not self._faulted_sent:
             self._faulted_sent = True
+            if self._emcy_producer is not None:
+                self._emcy_producer.send(EMCY_COMMUNICATION)
+                return
             code_sig = next(b.signal for b in self.database.bindings if b.message == emcy.name and b.role == "emcy_code")
             self._send(emcy.name, {code_sig: EMCY_COMMUNICATION})
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import can
 import numpy as np
+from canopen.emcy import EmcyConsumer
 
 from breaker.errors import MalformedFrame
 from breaker.plants.can import nmt
@@ -85,6 +86,8 @@ class Watchdog:
         self.started = False
         #: The newest NMT state each heartbeat reported, by heartbeat message name.
         self.nmt_states: dict[str, int] = {}
+        #: python-canopen's EMCY consumer per emergency message received (its log, active errors).
+        self.emcy: dict[str, EmcyConsumer] = {}
         #: Heartbeats that announced a boot-up (a node restarted) since start-up.
         self.booted: set[str] = set()
         self._values: dict[str, dict[str, float]] = {}
@@ -171,9 +174,15 @@ class Watchdog:
                 )
             return
         if name in self._emcy:
-            code = int(d.values[self._role_signal(name, "emcy_code")])
+            if len(msg.data) == 8:  # CiA 301 EMCY: python-canopen's consumer parses it
+                consumer = self.emcy.setdefault(name, EmcyConsumer())  # type: ignore[no-untyped-call]
+                consumer.on_emcy(msg.arbitration_id, bytes(msg.data), msg.timestamp)  # type: ignore[no-untyped-call]
+                entry = consumer.log[-1]
+                code, desc = entry.code, f" ({entry.get_desc()})" if entry.get_desc() else ""
+            else:
+                code, desc = int(d.values[self._role_signal(name, "emcy_code")]), ""
             if code != 0:
-                self.trip(f"{name} (0x{d.message.frame_id:03X}): emergency, error code 0x{code:04X}")
+                self.trip(f"{name} (0x{d.message.frame_id:03X}): emergency, error code 0x{code:04X}{desc}")
             return
         answered = cycle
         if d.counter is not None and name in self._on_sync:
