@@ -27,6 +27,7 @@ from breaker.errors import InvalidParameter, PlantError, PlantFault
 from breaker.model import boom_names, default_site
 from breaker.plants import run_loop
 from breaker.plants.can import CanConfig, CanDatabase, CanPlant, VirtualBoomNode, bus_load, read_log
+from breaker.plants.can.database import dbc_path
 from breaker.plants.sim import Simulator
 from breaker.signals import Command
 
@@ -153,14 +154,25 @@ def test_realtime_paces_the_cycle(tmp_path: Path) -> None:
     [
         # CANopen devices (EDS files): the first SDO of the configuration goes unanswered
         ("x88_540r", r"node ValveNode \(0x10\) does not answer SDO \(object 1000h"),
-        # a DBC without EDS files: no answer to SYNC
-        ("ql_twin", r"no complete answer to the first SYNC.*Encoder"),
+        # only the encoders have EDS files: they are configured first
+        ("ql_twin", r"node EncoderSlew \(0x21\) does not answer SDO \(object 1000h"),
     ],
 )
 def test_no_node_fails_at_startup_and_closes_the_bus(name: str, said: str) -> None:
     boom = breaker.load_boom(name)
     with pytest.raises(PlantFault, match=said):
         CanPlant(boom, _lockstep(startup_timeout_s=0.1, sdo_timeout_s=0.1))
+
+
+def test_no_node_without_eds_fails_on_the_first_sync(tmp_path: Path) -> None:
+    """A DBC naming no EDS files: no SDO configuration, the first SYNC goes unanswered."""
+    boom = breaker.load_boom("ql_twin")
+    text = dbc_path(boom).read_text()
+    stripped = "\n".join(line for line in text.splitlines() if not line.startswith('BA_ "EdsFile" BU_'))
+    (tmp_path / "plain.dbc").write_text(stripped + "\n")
+    db = CanDatabase.from_file(tmp_path / "plain.dbc", boom)
+    with pytest.raises(PlantFault, match=r"no complete answer to the first SYNC.*Encoder"):
+        CanPlant(boom, _lockstep(startup_timeout_s=0.1, sdo_timeout_s=0.1), database=db)
 
 
 def test_unknown_interface_is_a_plant_error() -> None:
