@@ -42,7 +42,9 @@ def _lockstep(**kw: object) -> CanConfig:
 def test_lockstep_loop_matches_direct_loop(name: str) -> None:
     """Same controller, same plant: over CAN the samples differ only by the frames' quantisation."""
     boom = breaker.load_boom(name)
-    cfg = _lockstep()
+    # lock-step waits for the answers; a loaded machine can stall the node's thread for longer
+    # than the default reply timeout, after which a command would reach the node a cycle late
+    cfg = _lockstep(reply_timeout_s=5.0)
     n = 200
     with VirtualBoomNode(ScriptedPlant(boom), config=cfg), CanPlant(boom, cfg) as plant:
         over_can = run_loop(plant, SineController(boom.nq), n)
@@ -64,7 +66,7 @@ def test_lockstep_loop_matches_direct_loop(name: str) -> None:
 
 def test_lockstep_with_the_simulator() -> None:
     boom = breaker.load_boom("x88_540r")
-    cfg = _lockstep()
+    cfg = _lockstep(reply_timeout_s=5.0)  # see test_lockstep_loop_matches_direct_loop
     n = 150
     with VirtualBoomNode(Simulator(boom, seed=3), config=cfg), CanPlant(boom, cfg) as plant:
         over_can = run_loop(plant, SineController(boom.nq, 0.6), n)
@@ -132,7 +134,10 @@ def test_traffic_log_formats(tmp_path: Path, suffix: str) -> None:
 def test_realtime_paces_the_cycle(tmp_path: Path) -> None:
     boom = breaker.load_boom("mc_compact")
     # generous staleness: this test is about pacing, on a machine that may be busy
-    cfg = CanConfig(channel=channel(), realtime=True, stale_cycles=10, log_path=str(tmp_path / "rt.asc"))
+    # and overruns tolerated: the overrun policy is a timing matter (benchmarks/), this test's
+    # assertions are about logic
+    cfg = CanConfig(channel=channel(), realtime=True, stale_cycles=10, overrun_limit=1000,
+                    log_path=str(tmp_path / "rt.asc"))
     n = 30
     with VirtualBoomNode(ScriptedPlant(boom), config=cfg), CanPlant(boom, cfg) as plant:
         result = run_loop(plant, SineController(boom.nq), n)
