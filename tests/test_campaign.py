@@ -80,8 +80,10 @@ def test_default_spec_covers_the_issue_ranges():
     assert covers("plant.link_mass_scale", 0.8, 1.2) and covers("plant.hammer_mass_scale", 0.7, 1.3)
     assert covers("plant.overlap_offset", -0.05, 0.05) and covers("plant.flow_gain_scale", 0.85, 1.15)
     assert covers("plant.friction_scale", 0.5, 2.0) and covers("plant.bulk_modulus_scale", 0.5, 1.5)
-    assert covers("sensors.pressure_offset_pa", -5e5, 5e5) and covers("rock.top_offset_m", -0.3, 0.3)
-    assert covers("rock.center_offset_m", 0.0, 0.25)
+    assert covers("sensors.pressure_offset_pa", -5e5, 5e5)
+    # the rocks scaled by the site (the old absolute draw is campaigns/offcentre.toml)
+    assert covers("rock.center_offset_opening", 0.0, 0.3) and r["rock.center_offset_opening"][1] < 0.5
+    assert r["rock.radius_opening"][0] > 0.5 and covers("rock.top_height_scale", 0.8, 1.2)
 
 
 # ------------------------------------------------------------------ draws and the perturbed plant

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from pathlib import Path
 
 import numpy as np
 from hypothesis import given, settings
@@ -48,7 +49,8 @@ def test_a_box_is_reachable_over_its_top_face_only():
 def test_every_drawn_run_carries_the_truth_and_agrees_with_the_geometry():
     boom = load_boom("x88_540r")
     site = default_site("x88_540r")
-    tasks = make_tasks(boom.description.xml, site, load_spec(None), [11, 35, 15, 31, 23], 30, 3)
+    offcentre = Path(__file__).resolve().parent.parent / "campaigns" / "offcentre.toml"
+    tasks = make_tasks(boom.description.xml, site, load_spec(offcentre), [11, 35, 15, 31, 23], 30, 3)
     seen = set()
     for task in tasks:
         drawn = draw_run(task, boom)
@@ -59,7 +61,7 @@ def test_every_drawn_run_carries_the_truth_and_agrees_with_the_geometry():
         expected = inside and rock.top_z > site.floor_z_m
         assert drawn.values["truth.reachable"] == float(expected)
         seen.add(expected)
-    assert seen == {True, False}  # the default envelope draws both kinds
+    assert seen == {True, False}  # the off-centre envelope draws both kinds
 
 
 def test_summary_counts_completion_among_reachable_runs():

@@ -26,7 +26,16 @@ from breaker.control.sequence import SequenceConfig
 from breaker.model import Boom
 from breaker.model.site import Site
 from breaker.plants.sim import ConvexRock, Rock, SimConfig
-from breaker.runs.envelope import Drawer, Envelope, base_rng, physics_rng, run_rng, shaped_rock
+from breaker.runs.envelope import (
+    ROCK_UNITS,
+    Drawer,
+    Envelope,
+    base_rng,
+    physics_rng,
+    rock_geometry,
+    run_rng,
+    shaped_rock,
+)
 from breaker.runs.perturb import perturb_real_physics, perturb_urdf
 from breaker.runs.report import REPORT_KEYS, TARGET_KEYS, build_report, meets
 from breaker.runs.scenario import run_target
@@ -165,12 +174,8 @@ def draw_run(task: RunTask, boom: Boom) -> Drawn:
     target = task.targets[min(int(u_target * len(task.targets)), len(task.targets) - 1)]
     d.values["target"] = float(target)
     x, y = site.cell_center(target)
-    top = site.rock_top_z_m + d.draw("rock.top_offset_m", "rock.top_offset_m", 0.0)
-    r = d.draw("rock.center_offset_m", "rock.center_offset_m", 0.0)
-    angle = 2.0 * math.pi * float(d.rng.random())
-    d.values["rock.center_angle_rad"] = angle
+    top, r, angle, radius = rock_geometry(d, site, task.seed, task.index)
     d.values["rock.dx_m"], d.values["rock.dy_m"] = r * math.cos(angle), r * math.sin(angle)
-    radius = d.draw("rock.radius_pitch", "rock.radius_pitch", 0.45) * site.cell_pitch_m
     default = Rock(x, y, top)
     bt = d.draw("rock.break_time_s", "rock.break_time_s", math.nan)
     stiffness = d.draw("rock.stiffness_n_m", "rock.stiffness_n_m", default.stiffness)
@@ -182,7 +187,8 @@ def draw_run(task: RunTask, boom: Boom) -> Drawn:
         x + d.values["rock.dx_m"], y + d.values["rock.dy_m"], top, radius=radius, stiffness=stiffness,
         break_time=default.break_time if math.isnan(bt) else bt, min_feed_force=min_feed,
     )
-    rock = shaped_rock(env, task.seed, task.index, disc, site.grid_top_z_m, d.values)  # its own stream
+    cell = (x, y) if env.range(ROCK_UNITS[1][1]) is not None else None  # the physical envelope: over the cell
+    rock = shaped_rock(env, task.seed, task.index, disc, site.grid_top_z_m, d.values, cell)  # its own stream
     d.values["truth.reachable"] = float(reachable(rock, x, y, site.floor_z_m))
     sim_seed = int(d.rng.integers(2**31))
     return Drawn(plant_xml, sim_config, sensors, rock, target, sim_seed, d.values)

@@ -29,8 +29,9 @@ from typing import Any
 import numpy as np
 
 from breaker.errors import InvalidParameter, UnknownName
+from breaker.model.site import Site
 from breaker.plants.sim import ConvexRock, Rock, random_rock
-from breaker.plants.sim.convex_rock import ROCK_FRICTION
+from breaker.plants.sim.convex_rock import ROCK_FRICTION, plan_view_centroid
 
 #: Every spec key: (section, key) -> (lowest allowed, highest allowed, unit and meaning).
 SPEC_KEYS: dict[tuple[str, str], tuple[float, float, str]] = {
@@ -55,6 +56,10 @@ SPEC_KEYS: dict[tuple[str, str], tuple[float, float, str]] = {
     ("sensors", "encoder_resolution_rad"): (0.0, 0.1, "joint encoder resolution (rad per count), >= 0"),
     ("sensors", "delay_s"): (0.0, 1.0, "sensor delay (s, rounded to whole control periods), >= 0"),
     ("rock", "top_offset_m"): (-10.0, 10.0, "rock top against the site's expected height (m)"),
+    ("rock", "top_height_scale"): (0.0, 10.0, "rock top above the grid top in the site's expected rock heights, > 0"),
+    ("rock", "center_offset_opening"): (0.0, 0.5, "distance of the rock's centre from the cell centre in cell openings, < 0.5 (inside the cell)"),
+    ("rock", "radius_opening"): (0.5, 10.0, "rock radius in cell openings, > 0.5 (too big to pass the grid)"),
+    ("rock", "flatness"): (0.0, 10.0, "rock height over its diameter at the least, > 0"),
     ("rock", "center_offset_m"): (0.0, 10.0, "distance of the rock's centre from the cell centre (m), >= 0"),
     ("rock", "radius_pitch"): (0.0, 10.0, "rock top radius in cell pitches, > 0"),
     ("rock", "break_time_s"): (0.0, math.inf, "hammering time the rock needs to break (s), > 0"),
@@ -70,8 +75,17 @@ _STRICT = {
     "link_mass_scale", "hammer_mass_scale", "flow_gain_scale", "friction_scale", "bulk_modulus_scale",
     "side_flow_gain_scale", "hose_modulus_scale", "counterbalance_crack_scale", "counterbalance_pilot_ratio_scale",
     "counterbalance_time_constant_scale",
-    "radius_pitch", "break_time_s", "stiffness_n_m", "min_feed_force_scale", "aspect",
+    "radius_pitch", "top_height_scale", "radius_opening", "flatness", "break_time_s", "stiffness_n_m", "min_feed_force_scale", "aspect",
 }
+#: Pairs of keys that are one draw in two units (a spec gives at most one of each pair): the
+#: absolute metres (or pitches) of the old envelope, or the units scaled by the site's cell opening
+#: and expected rock height (:func:`rock_geometry`). Either maps the same uniform number, so a
+#: spec in the old units draws exactly as before.
+ROCK_UNITS = (
+    ("rock.top_offset_m", "rock.top_height_scale"),
+    ("rock.center_offset_m", "rock.center_offset_opening"),
+    ("rock.radius_pitch", "rock.radius_opening"),
+)
 #: The rock shapes of ``[rock] shape``: the flat disc without sides, or a convex polyhedron.
 ROCK_SHAPES = ("flat", "convex")
 #: A convex rock is at least this tall above the grid top (m).
@@ -109,6 +123,9 @@ class Envelope:
                 raise InvalidParameter("scenario.targets", self.targets, '"reachable" or a list of cell numbers')
         elif not self.targets or not all(isinstance(c, int) and not isinstance(c, bool) for c in self.targets):
             raise InvalidParameter("scenario.targets", self.targets, '"reachable" or a non-empty list of cell numbers')
+        for pair in ROCK_UNITS:
+            if all(k in self.ranges for k in pair):
+                raise InvalidParameter(pair[1], self.ranges[pair[1]], f"not together with {pair[0]} (the same draw in another unit)")
         if not isinstance(self.real_plants, tuple) or not all(isinstance(p, str) and p for p in self.real_plants):
             raise InvalidParameter("plant.real_plants", self.real_plants, "a list of plant names (urdf/plants/NAME.urdf)")
 
@@ -217,8 +234,53 @@ def shape_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 2]))
 
 
+def size_rng(seed: int, index: int) -> np.random.Generator:
+    """The separate generator of run ``index``'s rock flatness (``rock.flatness``)."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 4]))
+
+
+def cell_opening(site: Site) -> float:
+    """Clear width of a cell's opening (m): ``pitch - bar``, the pitch where the site gives no bar."""
+    return site.opening_m if site.grid_bar_width_m is not None else site.cell_pitch_m
+
+
+def rock_geometry(d: Drawer, site: Site, seed: int, index: int) -> tuple[float, float, float, float]:
+    """Draw the rock's top height, centre offset and radius in the units the spec gives them.
+
+    Three draws of ``d`` (top, offset and its direction, radius; see :data:`ROCK_UNITS`), each in
+    metres (``top_offset_m`` around the expected top, ``center_offset_m``, ``radius_pitch`` in
+    pitches) or scaled by the site: ``top_height_scale`` in expected rock heights above the grid
+    top, ``center_offset_opening`` and ``radius_opening`` in cell openings (:func:`cell_opening`).
+    With ``rock.flatness`` (from :func:`size_rng`) the rock is at least that fraction of its
+    diameter tall; with ``top_height_scale`` its top stays at most half the site's clearance above
+    the expected top (the tool moves over the cells a clearance above it).
+
+    Returns:
+        (top_z (m, base frame), centre offset (m), its direction (rad), radius (m)).
+    """
+    opening = cell_opening(site)
+    expected = site.rock_top_height_m
+    top_key, top = d.draw_either(ROCK_UNITS[0], 0.0)
+    height = top * expected if top_key == ROCK_UNITS[0][1] else expected + top
+    off_key, off = d.draw_either(ROCK_UNITS[1], 0.0)
+    offset = off * opening if off_key == ROCK_UNITS[1][1] else off
+    angle = 2.0 * math.pi * float(d.rng.random())
+    d.values["rock.center_angle_rad"] = angle
+    rad_key, rad = d.draw_either(ROCK_UNITS[2], 0.45)
+    radius = rad * (opening if rad_key == ROCK_UNITS[2][1] else site.cell_pitch_m)
+    if d.envelope.range("rock.flatness") is not None:
+        size = Drawer(d.envelope, size_rng(seed, index))
+        height = max(height, size.draw("rock.flatness", "rock.flatness", 0.5) * 2.0 * radius)
+        d.values.update(size.values)
+    if top_key == ROCK_UNITS[0][1]:
+        height = min(height, expected + 0.5 * site.clearance_m)
+    d.values["rock.height_m"], d.values["rock.offset_m"], d.values["rock.radius_m"] = height, offset, radius
+    return site.grid_top_z_m + height, offset, angle, radius
+
+
 def shaped_rock(
-    envelope: Envelope, seed: int, index: int, disc: Rock, grid_top_z: float, values: dict[str, float]
+    envelope: Envelope, seed: int, index: int, disc: Rock, grid_top_z: float, values: dict[str, float],
+    cell: tuple[float, float] | None = None,
 ) -> Rock | ConvexRock:
     """The run's rock in the envelope's shape: ``disc`` itself for ``"flat"``, else a convex rock
     in its place.
@@ -229,7 +291,9 @@ def shaped_rock(
     top, its highest vertex at ``disc.top_z`` (at least :data:`MIN_ROCK_HEIGHT_M` above the
     grid); stiffness, break time and feed threshold are the disc's. Friction, plateau, tilt and
     aspect come from the spec (nominal without the key) and, with the polyhedron, from
-    :func:`shape_rng`; they go into ``values`` (``rock.shape`` 0 flat, 1 convex).
+    :func:`shape_rng`; they go into ``values`` (``rock.shape`` 0 flat, 1 convex). With ``cell``
+    (the cell centre, m), a polyhedron whose outline leaves the vertical through it outside is
+    moved towards it (the same shape) until the vertical meets it: the rock lies over the cell.
     """
     values["rock.shape"] = float(ROCK_SHAPES.index(envelope.rock_shape))
     if envelope.rock_shape == "flat":
@@ -241,12 +305,34 @@ def shaped_rock(
     aspect = d.draw("rock.aspect", "rock.aspect", 1.0)
     values.update(d.values)
     top = max(disc.top_z, grid_top_z + MIN_ROCK_HEIGHT_M)
-    return random_rock(
-        d.rng, disc.x, disc.y, grid_top_z, top, disc.radius, plateau=plateau, tilt_rad=tilt, aspect=aspect,
-        plan_area=math.pi * disc.radius**2,
-        stiffness=disc.stiffness, damping=disc.damping, friction=friction, break_time=disc.break_time,
-        min_feed_force=disc.min_feed_force,
-    )
+    state = d.rng.bit_generator.state
+
+    def build(x: float, y: float) -> ConvexRock:
+        d.rng.bit_generator.state = state
+        return random_rock(
+            d.rng, x, y, grid_top_z, top, disc.radius, plateau=plateau, tilt_rad=tilt, aspect=aspect,
+            plan_area=math.pi * disc.radius**2,
+            stiffness=disc.stiffness, damping=disc.damping, friction=friction, break_time=disc.break_time,
+            min_feed_force=disc.min_feed_force,
+        )
+
+    rock = build(disc.x, disc.y)
+    if cell is None:
+        return rock
+    # the outline's centroid where the disc's centre is, then towards the cell centre until the
+    # vertical through it meets the rock (the same shape, moved)
+    x0, y0 = 2.0 * np.array([disc.x, disc.y]) - plan_view_centroid(rock.vertices)
+    for k in range(_RECENTRE_STEPS + 1):
+        frac = 1.0 - k / _RECENTRE_STEPS
+        rock = build(cell[0] + frac * (x0 - cell[0]), cell[1] + frac * (y0 - cell[1]))
+        if math.isfinite(float(rock.ray_cast(np.array([cell[0], cell[1], top + 1.0]), _DOWN))):
+            break
+    assert rock is not None
+    return rock
+
+
+_RECENTRE_STEPS = 8
+_DOWN = np.array([0.0, 0.0, -1.0])
 
 
 class Drawer:
@@ -260,6 +346,18 @@ class Drawer:
         self.envelope = envelope
         self.rng = rng
         self.values: dict[str, float] = {}
+
+    def draw_either(self, keys: tuple[str, ...], nominal: float) -> tuple[str, float]:
+        """One draw for the first of ``keys`` the spec gives (in its own unit); the key and the
+        value, or the first key and ``nominal`` when the spec gives none."""
+        u = float(self.rng.random())
+        for key in keys:
+            rng = self.envelope.range(key)
+            if rng is not None:
+                self.values[key] = rng[0] + u * (rng[1] - rng[0])
+                return key, self.values[key]
+        self.values[keys[0]] = nominal
+        return keys[0], nominal
 
     def draw(self, key: str, column: str, nominal: float) -> float:
         """Draw ``key`` (``"section.key"``) into ``column``; ``nominal`` when not in the spec."""

@@ -365,3 +365,13 @@ def plan_view_area(points: np.ndarray) -> float:
     """Area of the convex hull of ``points`` seen from above (m^2): its vertical projection."""
     xy = np.asarray(points, dtype=float)[:, :2]
     return float(ConvexHull(xy).volume)  # in 2-D, qhull's "volume" is the area
+
+
+def plan_view_centroid(points: np.ndarray) -> np.ndarray:
+    """Centroid (x, y) of the convex hull of ``points`` seen from above (m)."""
+    xy = np.asarray(points, dtype=float)[:, :2]
+    poly = xy[ConvexHull(xy).vertices]
+    x, y = poly[:, 0], poly[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (3.0 * cross.sum())
