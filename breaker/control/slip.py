@@ -35,6 +35,11 @@ re-approaches, shifted by ``slip_shift_m`` against the slide (towards the rock's
 at most ``slip_retries`` times; then the target ends ``"slipped"``. A slide against the previous
 one means the rock's top lies between the two points tried: the step halves from then on (a
 bisection, instead of going back to the point already tried).
+
+A slip judged on a drop that read as a break (the tool fell as the force went) is kept as
+:attr:`SlipWatch.break_like_t`: when the re-approach then finds no rock down to the floor, the
+rock is gone, and the drop was its break after all (a rock the tool slid off is still there);
+the next contact clears it.
 """
 
 from __future__ import annotations
@@ -89,6 +94,8 @@ class SlipWatch:
             up from where the tool is: back over the rock's flank could hit it).
         shift: Horizontal shift of the re-approach point from the cell's travel point (m).
         reason: Words for the last slip.
+        break_like_t: Time of the last slip's drop when the tool fell with the force, as in a
+            break (s), until the next contact; None otherwise.
     """
 
     def __init__(self) -> None:
@@ -97,6 +104,7 @@ class SlipWatch:
         self.shift = np.zeros(2)
         self.reason = ""
         self.slid = False
+        self.break_like_t: float | None = None
         self._xy0 = np.zeros(2)
         self._recent: deque[tuple[float, float, float, float, float]] = deque()
         self._base: np.ndarray | None = None
@@ -112,6 +120,7 @@ class SlipWatch:
     def start(self, tool: np.ndarray) -> None:
         """Contact declared with the tool tip at ``tool`` (m): watch from here."""
         self._xy0 = np.array(tool[:2], dtype=float)
+        self.break_like_t = None
         self._recent.clear()
         self._base = None
         self._base_rows = []
@@ -164,6 +173,7 @@ class SlipWatch:
             (_, x0, y0, *_), (_, x1, y1, *_) = before[0], before[-1]
             moved = math.hypot(x1 - x0, y1 - y0)
             if moved > limits.recent_m:
+                self.break_like_t = t
                 return self._slip(np.array([x1 - x0, y1 - y0]),
                                   f"the tool slid {moved:.3f} m sideways just before the force dropped: off the rock")
             if self._base is not None:
@@ -172,6 +182,7 @@ class SlipWatch:
                 turn = math.hypot(float(tilt[0]), float(tilt[1]))
                 if turn > limits.turn_ratio:
                     # the rock pushed the tool outwards before it lost it: the slide went that way
+                    self.break_like_t = t
                     return self._slip(tilt, f"the force turned {turn:.2f} sideways (of its vertical part) before it dropped: "
                                             "slid off the rock")
         if dropped and not falling and not lifted:

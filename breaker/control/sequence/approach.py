@@ -125,6 +125,15 @@ class Approach:
                 ctx.event(f"force estimate {relative:.0f} N with the tool stopped {t - work.moving_t:.1f} s "
                           "before it: stuck in free air, not a contact (more spool)")
         if refs.x0[2] <= work.z_stop + _AT_STOP_M and work.descent_v < _STOPPED_M_S:
+            dropped_t = work.slip.break_like_t
+            if dropped_t is not None and ctx.result is not None:
+                # the re-approach after a slide-off meets no rock: the rock is gone, the drop
+                # that read as a break was one
+                ctx.result.broken_at = dropped_t
+                ctx.finish_target("broken", f"the re-approach found no rock: the force drop at {dropped_t:.2f} s "
+                                            "was the break")
+                ctx.event(f"no rock under the re-approach: the drop at {dropped_t:.2f} s was the break")
+                return Phase.RETRACT
             ctx.finish_target("no_contact", "reached the floor height without touching a rock")
             return Phase.RETRACT
         return None
@@ -148,3 +157,14 @@ def _retare(ctx: SequenceContext) -> None:
     ctx.force = ctx.force - np.array([0.0, 0.0, b, 0.0])
     ctx.parts.baseline.reset()
     ctx.event(f"free-air drift of the force estimate since the tare: {b:+.0f} N, tared at the contact")
+
+
+def raise_threshold(ctx: SequenceContext) -> None:
+    """After an air contact: the descent's contact threshold times ``air_threshold_growth``, at
+    most ``contact_force_fraction`` of the feed (reset by the next settle's sizing)."""
+    cfg, detector = ctx.config, ctx.parts.detector
+    cap = cfg.contact_force_fraction * ctx.site.feed_force_n
+    on = min(detector.on_threshold * cfg.air_threshold_growth, cap)
+    if on > detector.on_threshold:
+        detector.set_thresholds(on, cfg.contact_release_ratio * on)
+        ctx.event(f"contact threshold raised to {on:.0f} N after an air contact")

@@ -204,6 +204,13 @@ class SequenceConfig:
         damping_release_fraction: The stored feed counts as released (a break) when the
             unfiltered force estimate falls below this fraction of the feed force, once the feed
             was established: it starts the damper (1).
+        air_check_s: After the force ramp, a contact whose force estimate has not stayed above
+            the contact threshold for this long (s) is withdrawn as an air contact at once, not at
+            the feed timeout: a rock pushes back as the reference ramps onto it, free air does not.
+        air_threshold_growth: Each air contact multiplies the contact threshold of the descent by
+            this factor (> 1), at most up to ``contact_force_fraction`` of the feed: a boom whose
+            estimate rises in free air (friction stick-slip, a wrong model) then needs a rise
+            larger than the ones free air gave (1).
 
     Raises:
         InvalidParameter: A setting is out of range (its ``name`` is the field).
@@ -288,6 +295,8 @@ class SequenceConfig:
     damping_release_fraction: float = 0.5
     hammer_on_percussion_ratio: float = 1.0
     adaptation: AdaptationSettings | None = field(default_factory=AdaptationSettings)
+    air_check_s: float = 1.0
+    air_threshold_growth: float = 1.25
 
     def __post_init__(self) -> None:
         positive = (
@@ -335,6 +344,8 @@ class SequenceConfig:
             _check("travel_time_s", self.travel_time_s, lambda v: v > 0.0, "None or finite and positive (s)")
         for name in ("slip_lateral_m", "slip_lost_s", "slip_tilt_ratio", "slip_tilt_s", "slip_recent_m", "slip_window_s"):
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
+        _check("air_check_s", self.air_check_s, lambda v: v > 0.0, "finite and positive (s)")
+        _check("air_threshold_growth", self.air_threshold_growth, lambda v: v >= 1.0, "at least 1")
         _check("slip_shift_m", self.slip_shift_m, lambda v: v >= 0.0, "finite and non-negative (m)")
         if isinstance(self.slip_retries, bool) or not isinstance(self.slip_retries, int) or self.slip_retries < 0:
             raise InvalidParameter("slip_retries", self.slip_retries, "an integer >= 0")

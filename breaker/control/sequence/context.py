@@ -109,6 +109,11 @@ class Work:
         catch: What the stop after a break feeds forward (the oil columns' deflection).
         feed_compliance: The oil columns' vertical compliance at the tool where it met the rock
             (m/N): the flow the feed force's ramp needs is its rate times this.
+        rise_t: Since the detected contact, the last time the force estimate rose through the
+            contact threshold and stayed above it (s), or None while it is below; ``rise_z``
+            the measured tool height then (m).
+        claim_pending: The detected contact is the target's first claim, made at ``rise_t`` once
+            the rock held the feed (a detection in free air just above the rock is not claimed).
     """
 
     cell_x: np.ndarray = field(default_factory=lambda: np.zeros(4))
@@ -130,6 +135,9 @@ class Work:
     ramp_from: float = 0.0
     feed_established: bool = False
     contact_z: float = 0.0
+    rise_t: float | None = None
+    rise_z: float = 0.0
+    claim_pending: bool = False
     stop_reason: str = ""
     hold_reason: str = ""
     slip: SlipWatch = field(default_factory=SlipWatch)

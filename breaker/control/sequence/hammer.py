@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from breaker.control.evidence import tool_falling
+from breaker.control.sequence.approach import raise_threshold
 from breaker.control.sequence.catch import ReleaseWatch, catch_rate, early_break, stored_compression
 from breaker.control.sequence.context import SequenceContext
 from breaker.control.sequence.phase import Phase
@@ -47,6 +48,7 @@ class Hammer:
         state = ctx.cycle_state()
         refs, work = ctx.refs, ctx.work
         ctx.hammer_on = False
+        work.claim_pending = ctx.result is not None and ctx.result.contact_at is None
         if ctx.result is not None and ctx.result.contact_at is None:
             ctx.result.contact_at = t
         refs.x0 = refs.x0.copy()
@@ -65,6 +67,7 @@ class Hammer:
         work.feed_established = False
         work.hammer_started = False
         work.gate_reached = False
+        work.rise_t, work.rise_z = t, work.contact_z
         work.slip.start(state.tool_position)
         work.release = ReleaseWatch(ctx.config.dt)
         work.catch.clear()
@@ -181,22 +184,33 @@ class Hammer:
         """Before the hammer has run: start it, resume the descent, or give up."""
         cfg, work = ctx.config, ctx.work
         res = ctx.result
+        # the contact is claimed where the force rose for good: a detection in free air just above
+        # the rock (a sticking boom's force peak) is followed by the ramp creeping the tool down
+        # onto it, the estimate falling back below the threshold in between
+        if fz < ctx.parts.detector.on_threshold:
+            work.rise_t = None
+        elif work.rise_t is None:
+            work.rise_t, work.rise_z = t, work.contact_z - drop
         timed_out = t - work.contact_t0 >= cfg.feed_timeout_s
         # at the feed timeout, a force that never reached the hammer-on level and has fallen below
         # the contact release: nothing pushes back (a stuck boom whose spools sit in the
         # deadband while the reference went on down), not a rock that would not take the feed
         slack = timed_out and not work.gate_reached and fz < ctx.parts.detector.off_threshold
+        # well after the ramp, a force never back above the contact threshold: free air
+        slack = slack or (not work.gate_reached and work.rise_t is None
+                          and t - work.contact_t0 >= cfg.force_ramp_s + cfg.air_check_s)
         if drop > cfg.reapproach_drop_m or slack:
             # the rising force reference pushed the tool down: nothing holds it, no rock here.
             # Before the force ever reached the hammer-on level it was an air contact (the
             # estimate rose in free air): counted apart, against its own bound
             air = not work.gate_reached
             why = (f"{drop * 1e3:.0f} mm below the contact" if drop > cfg.reapproach_drop_m
-                   else f"{fz:.0f} N after {cfg.feed_timeout_s:g} s")
+                   else f"{fz:.0f} N after {t - work.contact_t0:.1f} s")
             text = f"no rock held the tool ({why}): {'air ' if air else ''}contact withdrawn"
             if air:
                 work.air_contacts += 1
                 count, limit = work.air_contacts, cfg.max_air_contacts
+                raise_threshold(ctx)
             else:
                 work.reapproaches += 1
                 count, limit = work.reapproaches, cfg.max_reapproaches
@@ -211,6 +225,15 @@ class Hammer:
             ctx.refs.x0[2] = work.contact_z - drop  # the descent resumes from where the tool is
             return Phase.APPROACH
         if self._gate(ctx, t, fz):
+            # claimed later only when the tool went down between: further than the rock gives under
+            # the feed and a blow (detected just above the rock); else the detection stands
+            give = (ctx.site.feed_force_n + ctx.boom.hydraulics.hammer.percussive_force) / cfg.environment_stiffness
+            if (res is not None and work.claim_pending and work.rise_t is not None and work.rise_t > work.contact_t0
+                    and work.contact_z - work.rise_z > give):
+                res.contact_at = work.rise_t
+                ctx.event(f"contact claimed at {work.rise_t:.2f} s: the force rose for good "
+                          f"{work.rise_t - work.contact_t0:.2f} s after the detection")
+            work.claim_pending = False
             ctx.hammer_on = True
             work.hammer_started = True
             work.hammer_t0 = t
