@@ -374,4 +374,5 @@ def plan_view_centroid(points: np.ndarray) -> np.ndarray:
     x, y = poly[:, 0], poly[:, 1]
     xn, yn = np.roll(x, -1), np.roll(y, -1)
     cross = x * yn - xn * y
-    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (3.0 * cross.sum())
+    area3 = 3.0 * float(cross.sum())
+    return np.array([float(((x + xn) * cross).sum()) / area3, float(((y + yn) * cross).sum()) / area3])
