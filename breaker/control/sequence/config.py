@@ -186,7 +186,9 @@ class SequenceConfig:
             (horizontal over vertical: the tangent of the face's slope) is a slip (1).
         slip_tilt_s: ... for this long (s).
         slip_recent_m: A force drop with the tool going down is a slide off the rock, not a
-            break, when the tool moved more than this sideways (m) ...
+            break, when the tool moved more than this sideways (m) ... (5 mm: a tool skating off
+            a rock's edge moves that far in 0.3 s, a held one does not; a true break taken for a
+            slide-off costs a re-approach, which finds no rock and reports the break)
         slip_window_s: ... over this last stretch with the rock pushing back (s).
         slip_retries: Re-approaches after a slip before the target ends ``"slipped"``.
         slip_shift_m: Each re-approach moves the travel point this far against the slide (m),
@@ -287,7 +289,7 @@ class SequenceConfig:
     slip_lost_s: float = 0.2
     slip_tilt_ratio: float = 0.35
     slip_tilt_s: float = 0.1
-    slip_recent_m: float = 0.01
+    slip_recent_m: float = 0.005
     slip_window_s: float = 0.3
     slip_retries: int = 2
     slip_shift_m: float = 0.1
