@@ -5,6 +5,11 @@ A spec is a TOML file with sections ``[plant]``, ``[sensors]``, ``[rock]`` and `
 three is a range ``[low, high]`` drawn uniformly, per link, valve, direction, actuator or sensor
 where its name says so; a missing entry keeps the nominal value. ``[scenario] targets`` is
 ``"reachable"`` (any cell the sequence can serve, drawn uniformly) or a list of cells.
+The rock's place and size come in one of two unit sets (:data:`ROCK_UNITS`,
+:func:`rock_geometry`): scaled by the site (``top_height_scale``, ``center_offset_opening``,
+``radius_opening``, ``flatness``: the shipped default, whose rocks lie on the grid over the chosen
+cell, too big to pass it, as tall as their size implies) or in absolute metres (``top_offset_m``,
+``center_offset_m``, ``radius_pitch``: ``campaigns/offcentre.toml``, rocks the cell may miss).
 ``[rock] shape`` is ``"flat"`` (the disc
 without sides, the default without the key) or ``"convex"`` (:func:`shaped_rock`: a random convex
 polyhedron from the run's own shape stream, :func:`shape_rng`, so every other draw stays as with
