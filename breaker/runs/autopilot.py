@@ -23,24 +23,37 @@ the sensor.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from breaker.control.sequence import BreakingSequence, Phase, PoseSolver, SequenceConfig
-from breaker.errors import InvalidParameter, PerceptionError, UnreachableTarget
+from breaker.errors import BreakerError, InvalidParameter, PerceptionError, UnreachableTarget
 from breaker.model import Boom
 from breaker.model.site import Site
-from breaker.perception import PerceptionConfig, PointCloud, RockDetection, Tracker, perceive
-from breaker.plants.loop import run_loop
-from breaker.plants.sim import ConvexRock, SimConfig, SimTruth, Simulator
-from breaker.plants.sim.pile import extents, passes_opening, settle, shifted, split_rock
+from breaker.perception import (
+    PerceptionConfig,
+    PointCloud,
+    RockDetection,
+    Scene,
+    Track,
+    Tracker,
+    perceive,
+)
+from breaker.plants.sim import ConvexRock, Simulator
+from breaker.runs.autopilot_attempt import POINT_CELL, Monitor, attempt
 from breaker.runs.autopilot_collision import TravelGuard
+from breaker.runs.autopilot_report import session_report, summary
+from breaker.runs.autopilot_world import PileWorld
 
-#: The one cell of a point site.
-POINT_CELL = 11
+__all__ = [
+    "AutopilotConfig", "AutopilotResult", "PileWorld", "Proposal", "RockRecord", "point_site", "run_autopilot",
+    "session_report", "summary",
+]
+
 
 
 class Scanner(Protocol):
@@ -75,6 +88,8 @@ class AutopilotConfig:
             perception errors (m).
         monitor_every: With ``min_distance_m``, the true least distance is evaluated every this
             many control cycles of free travel (the report's ``min_distance_m``).
+        require_approval: Every chosen target waits for the operator's decision (the ``gate``
+            of :func:`run_autopilot`) before the boom moves; without a gate nothing moves.
     """
 
     max_attempts: int = 2
@@ -88,6 +103,7 @@ class AutopilotConfig:
     min_distance_m: float | None = None
     collision_allowance_m: float = 0.05
     monitor_every: int = 5
+    require_approval: bool = False
 
     def __post_init__(self) -> None:
         if self.min_distance_m is not None and not (math.isfinite(self.min_distance_m) and self.min_distance_m >= 0.0):
@@ -123,6 +139,7 @@ class RockRecord:
         broken: Whether the rock hammered in the latest attempt broke (simulator truth).
         time_s: Simulated time of its attempts (s).
         reason: Why it was skipped, or "".
+        declined: Whether the operator skipped it (it is not proposed again).
     """
 
     track: int
@@ -135,6 +152,28 @@ class RockRecord:
     broken: bool = False
     time_s: float = 0.0
     reason: str = ""
+    declined: bool = False
+
+
+@dataclass(frozen=True)
+class Proposal:
+    """A target the autopilot chose, put to the operator before the boom moves.
+
+    Attributes:
+        track: The rock's track number.
+        rock: Its detection in the latest scan (the breaking point is the target).
+        scene: The latest scan's perception.
+        time_s: Simulated time of the scan (s).
+    """
+
+    track: int
+    rock: RockDetection
+    scene: Scene
+    time_s: float
+
+
+#: What the operator's gate answers to a :class:`Proposal`.
+APPROVE, SKIP, STOP = "approve", "skip", "stop"
 
 
 @dataclass
@@ -180,54 +219,6 @@ class AutopilotResult:
         return self.left_too_big == 0
 
 
-class PileWorld:
-    """The true pile the boom works on (the plant's side; the autopilot never reads it).
-
-    Args:
-        rocks: The rocks, base frame.
-        site: The site (grid height, opening).
-        seed: Seed of fragments and slides.
-        config: Fragment and slide ranges.
-    """
-
-    def __init__(self, rocks: Sequence[ConvexRock], site: Site, seed: int, config: AutopilotConfig):
-        self.rocks = list(rocks)
-        self.site = site
-        self.rng = np.random.default_rng(seed)
-        self.config = config
-
-    def too_big(self) -> int:
-        """Rocks that cannot pass the grid."""
-        return sum(not passes_opening(extents(r.vertices), self.site.opening_m) for r in self.rocks)
-
-    def after(self, truth: SimTruth, hammered_at: np.ndarray) -> tuple[int, int]:
-        """Apply an attempt's end (its truth): broken rocks split, rocks the tool slid off slide
-        away from ``hammered_at`` (m), all settle. Returns (rocks broken, fragments that fell through)."""
-        cfg, site = self.config, self.site
-        out: list[ConvexRock] = []
-        broken = fell = 0
-        tip = np.asarray(hammered_at, float)
-        for state, rock in zip(truth.rocks, self.rocks, strict=True):
-            if state.broken:
-                broken += 1
-                n = int(self.rng.integers(cfg.fragments[0], cfg.fragments[1] + 1))
-                for piece in split_rock(rock, self.rng, n):
-                    if passes_opening(extents(piece.vertices), site.opening_m):
-                        fell += 1
-                    else:
-                        out.append(piece)
-            elif state.slips > 0:
-                away = rock.center[:2] - tip[:2]
-                norm = float(np.linalg.norm(away))
-                yaw = math.atan2(away[1], away[0]) if norm > 1e-6 else float(self.rng.uniform(0, 2 * math.pi))
-                d = float(self.rng.uniform(*cfg.slide_m))
-                out.append(shifted(rock, d * math.cos(yaw), d * math.sin(yaw)))
-            else:
-                out.append(rock)
-        self.rocks = settle(out, site.grid_top_z_m) if (broken or len(out) != len(self.rocks) or out != self.rocks) else out
-        return broken, fell
-
-
 def point_site(site: Site, point: np.ndarray) -> Site:
     """The site with one cell (:data:`POINT_CELL`) centred on ``point`` (m), the expected rock top at its height.
 
@@ -250,7 +241,9 @@ def _choose(
         rec = records[track]
         bp = det.breaking_point
         rec.reason = ""
-        if det.passes:
+        if rec.declined:
+            rec.reason = "skipped by the operator"
+        elif det.passes:
             rec.reason = "passes the grid"
         elif rec.attempts >= cfg.max_attempts:
             rec.reason = f"not broken in {rec.attempts} attempts"
@@ -283,6 +276,9 @@ def run_autopilot(
     ik: Callable[[Site], PoseSolver] | None = None,
     plant_boom: Boom | None = None,
     on_attempt: Callable[[Simulator, BreakingSequence], Callable[[], None] | None] | None = None,
+    gate: Callable[[Proposal], str] | None = None,
+    on_scan: Callable[[PointCloud, Scene | None, Sequence[Track]], None] | None = None,
+    stop_event: threading.Event | None = None,
 ) -> AutopilotResult:
     """Clear a pile with the autopilot, the boom starting at standby.
 
@@ -299,6 +295,12 @@ def run_autopilot(
         plant_boom: The boom the simulator is built from (the controller's by default).
         on_attempt: Called with each attempt's simulator and sequence before it runs; may
             return a per-cycle hook (collision monitoring).
+        gate: The operator's decision on each chosen target before the boom moves: ``"approve"``,
+            ``"skip"`` (the rock is not proposed again) or ``"stop"``. Without one every target is
+            approved, unless ``config.require_approval``: then the autopilot stops unmoved.
+        on_scan: Called with every scan, its perception (None when refused) and the live tracks.
+        stop_event: Set from any thread, it ends the attempt under way at the next cycle (the
+            boom holds where it is: valves neutral, hammer off) and the session.
     """
     cfg = config or AutopilotConfig()
     # after a slip the autopilot scans again (the rock may have slid) instead of re-approaching blind
@@ -317,11 +319,17 @@ def run_autopilot(
     stop = ""
 
     while True:
+        if stop_event is not None and stop_event.is_set():
+            stop = "stopped by the operator"
+            break
         t += sensor.period_s
         scans += 1
+        cloud = sensor.scan(world.rocks, t)
         try:
-            scene = perceive(sensor.scan(world.rocks, t), site, cfg.perception)
+            scene = perceive(cloud, site, cfg.perception)
         except PerceptionError as err:
+            if on_scan is not None:
+                on_scan(cloud, None, [])
             unusable += 1
             failed_scans += 1
             events.append((t, f"scan unusable: {err}"))
@@ -336,6 +344,8 @@ def run_autopilot(
             if rec is None:
                 rec = records[tr.id] = RockRecord(tr.id, tr.first_s, tr.rock.extents_m, tr.rock.passes)
             rec.extents_m, rec.passes = tr.rock.extents_m, tr.rock.passes
+        if on_scan is not None:
+            on_scan(cloud, scene, tracks)
         events.append((t, f"scan: {len(scene.rocks)} rocks, {len(scene.too_big)} too big"))
         if not scene.too_big:
             stop = "grid clear"
@@ -355,17 +365,25 @@ def run_autopilot(
             stop = "nothing left that can be broken"
             break
         track, det = choice
+        rec = records[track]
+        answer = _decide(gate, cfg, Proposal(track, det, scene, t))
+        if answer == SKIP:
+            rec.declined, rec.reason = True, "skipped by the operator"
+            events.append((t, f"rock {track} skipped by the operator"))
+            continue
+        if answer != APPROVE:
+            stop = "stopped by the operator" if answer == STOP else answer
+            break
         assert det.breaking_point is not None
         point = det.breaking_point.point_m
         seq = sequences[tuple(float(v) for v in point)]
-        rec = records[track]
         rec.chosen_point_m = [round(float(v), 4) for v in point]
         rec.attempts += 1
         motions += 1
         events.append((t, f"motion {motions}: rock {track} at {rec.chosen_point_m}"))
-        monitor = _Monitor(guard, cfg.monitor_every, on_attempt)
-        final = _attempt(boom if plant_boom is None else plant_boom, site, seq, world.rocks, q, seed * 1000 + motions,
-                         cfg.run_time_limit_s, monitor, plant_boom is None)
+        monitor = Monitor(guard, cfg.monitor_every, on_attempt)
+        final = attempt(boom if plant_boom is None else plant_boom, site, seq, world.rocks, q, seed * 1000 + motions,
+                         cfg.run_time_limit_s, monitor, plant_boom is None, stop_event)
         if monitor.closest < math.inf:
             min_dist = monitor.closest if min_dist is None else min(min_dist, monitor.closest)
         t += final.time
@@ -382,6 +400,9 @@ def run_autopilot(
         nb, fell = world.after(final, point)
         broken += nb
         events.append((t, f"attempt {motions} ended: {rec.outcome}; {nb} broken, {fell} fragments fell through"))
+        if stop_event is not None and stop_event.is_set():
+            stop = "stopped by the operator"
+            break
         if seq.phase is Phase.HOLD:
             stop = f"safe hold: {'; '.join(seq.faults) or 'stopped'}"
             break
@@ -392,36 +413,19 @@ def run_autopilot(
     )
 
 
+def _decide(gate: Callable[[Proposal], str] | None, cfg: AutopilotConfig, proposal: Proposal) -> str:
+    """The operator's answer to a proposal; any answer but approve or skip stops (with its words)."""
+    if gate is None:
+        return "approval required but no operator to approve" if cfg.require_approval else APPROVE
+    try:
+        answer = gate(proposal)
+    except BreakerError as err:
+        return f"approval failed: {err}"
+    return answer if answer in (APPROVE, SKIP, STOP) else f"no approval ({str(answer)[:80]})"
+
+
 def _guarded(guard: TravelGuard, seq_cfg: SequenceConfig) -> Callable[[Site], PoseSolver]:
     return lambda psite: guard.ik(psite, seq_cfg)
-
-
-class _Monitor:
-    """The per-cycle hook of an attempt: the travel guard's phase switch, the true least distance
-    in free travel every ``every`` cycles, and the caller's hook."""
-
-    def __init__(self, guard: TravelGuard | None, every: int, user: Callable[[Simulator, BreakingSequence], Callable[[], None] | None] | None):
-        self.guard, self.every, self.user = guard, every, user
-        self.closest = math.inf
-
-    def __call__(self, sim: Simulator, seq: BreakingSequence) -> Callable[[], None] | None:
-        inner = self.user(sim, seq) if self.user is not None else None
-        guard = self.guard
-        if guard is None:
-            return inner
-        count = [0]
-
-        def hook() -> None:
-            guard.follow(seq)
-            if guard.limit.active:
-                count[0] += 1
-                if count[0] % self.every == 0:
-                    d, _ = guard.model.distances(sim.truth.q)
-                    self.closest = min(self.closest, float(d.min()))
-            if inner is not None:
-                inner()
-
-        return hook
 
 
 def _reach_check(
@@ -443,65 +447,3 @@ def _reach_check(
         return None
 
     return reach
-
-
-def _attempt(
-    plant: Boom, site: Site, seq: BreakingSequence, rocks: Sequence[ConvexRock], q: np.ndarray, seed: int,
-    limit_s: float, on_attempt: Callable[[Simulator, BreakingSequence], Callable[[], None] | None] | None,
-    own_copy: bool,
-) -> SimTruth:
-    """One breaking attempt, closed loop on a simulator of the pile, from ``q``; its final truth."""
-    dt = seq.config.dt
-    # the plant gets a model instance of its own (a shared Pinocchio Data would couple them)
-    sim = Simulator(
-        Boom(plant.description) if own_copy else plant, SimConfig(grid_top_z=site.grid_top_z_m),
-        rocks=rocks, seed=seed, q0=q, control_period=dt,
-    )
-    hook = on_attempt(sim, seq) if on_attempt is not None else None
-    seq.start(POINT_CELL)
-
-    def done(_: object = None) -> bool:
-        res = seq.result
-        return seq.phase is Phase.HOLD or (
-            res is not None and res.outcome is not None and res.standby_at is not None and not seq.busy
-        )
-
-    with sim:
-        result = run_loop(
-            sim, seq, round(limit_s / dt), stop=done, on_cycle=None if hook is None else (lambda s, c: hook()), record=False,
-        )
-        result.raise_error()
-        return sim.truth
-
-
-def summary(result: AutopilotResult) -> dict[str, Any]:
-    """The session's figures as plain data (SI units)."""
-    hours = result.time_s / 3600.0
-    return {
-        "stop_reason": result.stop_reason,
-        "cleared": result.cleared,
-        "initial_too_big": result.initial_too_big,
-        "left_too_big": result.left_too_big,
-        "broken": result.broken,
-        "motions": result.motions,
-        "scans": result.scans,
-        "unusable_scans": result.unusable_scans,
-        "time_s": result.time_s,
-        "rocks_per_hour": result.broken / hours if hours > 0 else 0.0,
-        "blank_firing_s": result.blank_firing_s,
-        "grid_impacts": result.grid_impacts,
-        "min_distance_m": result.min_distance_m,
-    }
-
-
-def session_report(result: AutopilotResult) -> dict[str, Any]:
-    """The summary, the per-rock records and the events as plain data (JSON-ready)."""
-    rocks = [
-        {
-            "track": r.track, "detected_s": round(r.detected_s, 3), "extents_m": [round(v, 4) for v in r.extents_m],
-            "passes": r.passes, "chosen_point_m": r.chosen_point_m, "attempts": r.attempts, "outcome": r.outcome,
-            "broken": r.broken, "time_s": round(r.time_s, 3), "reason": r.reason,
-        }
-        for r in sorted(result.rocks.values(), key=lambda r: r.track)
-    ]
-    return {"summary": summary(result), "rocks": rocks, "events": [[round(t, 3), e] for t, e in result.events]}

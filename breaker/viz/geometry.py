@@ -26,6 +26,12 @@ COLORS: dict[str, int] = {
     "tool": 0x101010,
     "force": 0xFF00FF,
     "workspace": 0x17BECF,
+    "cloud": 0x2F6FD0,
+    "detection_too_big": 0xFF8C00,
+    "detection_passes": 0x7CFC00,
+    "detection_pending": 0xFF1493,
+    "detection_target": 0xFF0000,
+    "detection_skipped": 0x707070,
 }
 
 DEFAULT_GRAY = np.array([0.9, 0.9, 0.9, 1.0])

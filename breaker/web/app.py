@@ -19,6 +19,18 @@ needs this server's ``Origin``, JSON content and the ``X-CSRF-Token`` header, se
 ``POST /api/heartbeat``  ``{}``: the operator is there (see :mod:`breaker.web.presence`)
 =======================  ===================================================================
 
+With an autopilot (:mod:`breaker.web.autopilot`), under the same rules:
+
+===============================  ===========================================================
+``GET /api/autopilot``           its state, the latest scan's detections, the target waiting
+                                 for a decision and that decision's one-time ticket
+``POST /api/autopilot/approve``  ``{"track": 3, "ticket": "...", "confirmed": true}``: break it
+                                 (moves the boom)
+``POST /api/autopilot/skip``     ``{"track": 3, "ticket": "..."}``: leave that rock
+===============================  ===========================================================
+
+``POST /api/stop`` stops the autopilot too (the attempt under way holds at the next cycle).
+
 A refused request is a 4xx with ``{"detail": reason}``; nothing the client sends gives a 5xx.
 """
 
@@ -27,7 +39,7 @@ from __future__ import annotations
 import asyncio
 import json
 import math
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +57,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, Valida
 from starlette.concurrency import run_in_threadpool
 
 from breaker.errors import RequestRefused, SessionError
+from breaker.web.autopilot import AutopilotRunner
 from breaker.web.presence import Presence
 from breaker.web.security import AccessPolicy, AuditLog, Guard, Sessions, is_loopback
 from breaker.web.session import MAX_REASON, Session
@@ -73,6 +86,14 @@ class StopRequest(_Body):
 class MoveRequest(_Body):
     """Body of ``POST /api/resume`` and ``POST /api/rest``."""
 
+    confirmed: StrictBool = False
+
+
+class DecisionRequest(_Body):
+    """Body of ``POST /api/autopilot/approve`` and ``/skip``."""
+
+    track: StrictInt = Field(ge=0, le=1_000_000)
+    ticket: str = Field(min_length=1, max_length=128)
     confirmed: StrictBool = False
 
 
@@ -121,6 +142,7 @@ def create_app(
     audit: AuditLog,
     meshcat_url: str | None = None,
     closing: Callable[[], bool] = lambda: False,
+    autopilot: AutopilotRunner | None = None,
 ) -> Any:
     """The web application for one operator session, behind its :class:`Guard`.
 
@@ -132,6 +154,7 @@ def create_app(
         meshcat_url: Address of the meshcat view embedded in the page, if any (on loopback: the
             page frames it through this server, see :mod:`breaker.web.view_proxy`).
         closing: Whether the server is shutting down (ends the event streams).
+        autopilot: The autopilot whose targets the page approves or skips, if any.
     """
     sessions = Sessions(policy)
     app = FastAPI(title="breaker operator", docs_url=None, redoc_url=None, openapi_url=None)
@@ -207,6 +230,7 @@ def create_app(
             "meshcat_url": _view_url(meshcat_url, sessions.view_ticket(sid), request.headers.get("host", ""),
                                      policy),
             "heartbeat_timeout_s": presence.timeout_s,
+            "autopilot": autopilot is not None,
         }
 
     def snapshot(since: int) -> dict[str, Any]:
@@ -257,6 +281,8 @@ def create_app(
     async def stop(request: Request) -> dict[str, Any]:
         body: StopRequest = await write(request, "stop", StopRequest)
         session.request_stop(body.reason)  # never waits on the loop
+        if autopilot is not None:
+            autopilot.stop(body.reason)  # never waits either
         audit.write(_client(request), f"stop: {body.reason}", "ok")
         return {"ok": True}
 
@@ -282,6 +308,8 @@ def create_app(
         presence.beat()
         return {"ok": True}
 
+    if autopilot is not None:
+        _autopilot_routes(app, autopilot, reader, write, act, presence, audit)
     if not meshcat_url:
         return Guard(app, policy)
     frame_src = " ".join(sorted(policy.origins))  # the view under this server's other loopback name
@@ -302,3 +330,34 @@ def _view_url(meshcat_url: str | None, ticket: str | None, page_host: str, polic
         name = "localhost" if name != "localhost" else "127.0.0.1"
     scheme = "https" if policy.tls else "http"
     return f"{scheme}://{name}:{policy.port}{PREFIX}{ticket}/"
+
+
+def _autopilot_routes(
+    app: FastAPI, autopilot: AutopilotRunner, reader: Callable[[Request], str],
+    write: Callable[[Request, str, type[_Body]], Awaitable[Any]],
+    act: Callable[[Request, str, Callable[[], None]], Awaitable[dict[str, Any]]],
+    presence: Presence, audit: AuditLog,
+) -> None:
+    """The autopilot's routes: its state, approve and skip (both through :meth:`Sessions.check_write`)."""
+
+    @app.get("/api/autopilot")
+    def autopilot_state(request: Request) -> dict[str, Any]:
+        reader(request)
+        return autopilot.state()
+
+    @app.post("/api/autopilot/approve")
+    async def approve(request: Request) -> dict[str, Any]:
+        body: DecisionRequest = await write(request, "autopilot approve", DecisionRequest)
+        action = f"autopilot approve rock {body.track}"
+        if not body.confirmed:
+            audit.write(_client(request), action, "refused: not confirmed")
+            raise RequestRefused(428, "an approved target moves the boom: confirm it (\"confirmed\": true)")
+        presence.beat()  # the heartbeat clock starts with the motion
+        result = await act(request, action, lambda: autopilot.decide(body.track, body.ticket, "approve"))
+        return {**result, "track": body.track}
+
+    @app.post("/api/autopilot/skip")
+    async def skip(request: Request) -> dict[str, Any]:
+        body: DecisionRequest = await write(request, "autopilot skip", DecisionRequest)
+        result = await act(request, f"autopilot skip rock {body.track}", lambda: autopilot.decide(body.track, body.ticket, "skip"))
+        return {**result, "track": body.track}

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from types import TracebackType
 
 from breaker.errors import InvalidParameter
+from breaker.web.autopilot import AutopilotRunner
 from breaker.web.session import Session
 
 
@@ -26,6 +27,7 @@ class Presence:
         timeout_s: Longest gap between heartbeats while the boom moves (s).
         period_s: How often the watcher looks (s).
         on_lost: Called with the stop reason when presence is lost (the audit log).
+        autopilot: An autopilot whose approved attempts count as moving too (stopped with the session).
 
     Raises:
         InvalidParameter: A time that is not a finite positive number, or a period not shorter
@@ -39,6 +41,7 @@ class Presence:
         timeout_s: float = 1.5,
         period_s: float = 0.02,
         on_lost: Callable[[str], None] | None = None,
+        autopilot: AutopilotRunner | None = None,
     ):
         if not 0.0 < timeout_s < 3600.0:
             raise InvalidParameter("heartbeat timeout", timeout_s, "0 < timeout < 3600 s")
@@ -48,6 +51,7 @@ class Presence:
         self.timeout_s = float(timeout_s)
         self.period_s = float(period_s)
         self.on_lost = on_lost
+        self.autopilot = autopilot
         self._last = time.monotonic()
         self._lock = threading.Lock()
         self._quit = threading.Event()
@@ -71,7 +75,8 @@ class Presence:
     def _watch(self) -> None:
         while not self._quit.wait(self.period_s):
             status = self.session.status(since=1 << 62)
-            if not status["busy"] or status["hold"]:
+            auto = self.autopilot is not None and self.autopilot.moving
+            if not auto and (not status["busy"] or status["hold"]):
                 continue
             with self._lock:
                 last = self._last
@@ -79,6 +84,8 @@ class Presence:
             if gap > self.timeout_s:
                 reason = f"operator presence lost: no heartbeat for {gap:.1f} s (limit {self.timeout_s:g} s)"
                 self.session.request_stop(reason)
+                if self.autopilot is not None:
+                    self.autopilot.stop(reason)
                 self.last_beat_before_loss, self.lost_at = last, time.monotonic()
                 if self.on_lost is not None:
                     self.on_lost(reason)

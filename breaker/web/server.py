@@ -24,6 +24,7 @@ import uvicorn
 
 from breaker.errors import ServerError
 from breaker.web.app import create_app
+from breaker.web.autopilot import AutopilotRunner
 from breaker.web.presence import Presence
 from breaker.web.security import AccessPolicy, AuditLog, is_loopback
 from breaker.web.session import Session
@@ -46,6 +47,8 @@ class OperatorServer:
         audit_path: File the operator actions are appended to (None: the log only).
         heartbeat_timeout_s: Longest heartbeat gap while the boom moves before the safe hold (s).
         max_body_bytes: Largest request body accepted.
+        autopilot: An autopilot whose targets the page approves or skips (its routes, STOP and
+            the presence watch cover it too); started and closed by the caller.
 
     Raises:
         ServerError: The address cannot be bound, or it is beyond loopback without TLS.
@@ -63,6 +66,7 @@ class OperatorServer:
         audit_path: str | Path | None = None,
         heartbeat_timeout_s: float = 1.5,
         max_body_bytes: int = 16 * 1024,
+        autopilot: AutopilotRunner | None = None,
     ):
         self.session = session
         if not 0 <= port < 65536:
@@ -87,13 +91,13 @@ class OperatorServer:
                                    max_body_bytes=max_body_bytes)
         self.audit = AuditLog(audit_path)
         self.presence = Presence(
-            session, timeout_s=heartbeat_timeout_s,
+            session, timeout_s=heartbeat_timeout_s, autopilot=autopilot,
             on_lost=lambda reason: self.audit.write("server", "presence watch", f"safe hold: {reason}"),
         )
         self._closing = False
         self.app = create_app(
             session, self.policy, presence=self.presence, audit=self.audit, meshcat_url=meshcat_url,
-            closing=lambda: self._closing,
+            closing=lambda: self._closing, autopilot=autopilot,
         )
         config = uvicorn.Config(
             self.app, log_level="warning", access_log=False, lifespan="off", timeout_graceful_shutdown=2,
