@@ -178,3 +178,44 @@ def test_autopilot_travel_keeps_the_distance_to_the_true_pile(x88) -> None:
     assert len(qs) > 100
     assert min(ind.min_distance(q) for q in qs[::3]) >= d_min
     assert res.min_distance_m is not None and res.min_distance_m >= d_min
+
+
+def test_broad_phase_bounds_never_exceed_the_distance_and_near_pairs_are_exact(x88) -> None:
+    """The broad phase's value of a culled pair is a lower bound of its exact distance (and at
+    least the cutoff); a pair below the cutoff gets the exact distance and rates."""
+    boom, site = x88
+    rocks = [_box_points(2.25 + 0.6 * k, 0.4 * (k - 1), 0.5, 0.4, 0.3 + 0.2 * k) for k in range(3)]
+    cm = CollisionModel(boom, site, rocks)
+    rng = np.random.default_rng(3)
+    culled = 0
+    for _ in range(12):
+        q = np.array(site.standby_q) + rng.normal(0, 0.25, boom.nq)
+        exact, J = cm.distances(q, jacobians=True)
+        for cutoff in (0.2, 0.6):
+            d, Jc = cm.distances(q, jacobians=True, cutoff=cutoff)
+            left = np.ones(len(d), bool)
+            left[cm.last_evaluated] = False  # answered by the broad phase
+            culled += int(left.sum())
+            assert np.all(d[left] <= exact[left] + 1e-5) and np.all(d[left] >= cutoff)  # a lower bound
+            assert not Jc[left].any()
+            np.testing.assert_allclose(d[~left], exact[~left], atol=1e-5)  # (coal's GJK tolerance, warm starts)
+            assert not np.any(left & (exact < cutoff))  # every pair closer than the cutoff is evaluated
+    assert culled > 0  # the broad phase answered some pairs
+
+
+def test_an_inactive_collision_limit_leaves_the_qp_step_unchanged(x88) -> None:
+    """With the collision limit off, the QP IK (then on its compiled kernels) steps exactly as the
+    IK without it and evaluates no distance; switched on, it does."""
+    boom, site = x88
+    cm = CollisionModel(boom, site, [_box_points(2.3, 0.0, 0.6, 0.6, 1.2)])
+    limit = CollisionLimit(cm, 0.1, active=False, damper=(0.4, 0.5))
+    plain = QpIK.vertical(boom, q_posture=np.array(site.standby_q))
+    guarded = QpIK.vertical(boom, q_posture=np.array(site.standby_q), extra_limits=[limit])
+    q = np.array(site.standby_q)
+    target = boom.tool_position(q) + np.array([0.3, 0.0, -0.6])
+    a, b = plain.step(q, 0.01, target), guarded.step(q, 0.01, target)
+    np.testing.assert_allclose(b.q_next, a.q_next, atol=1e-12)
+    assert cm.evaluated == 0  # no distance was needed
+    limit.active = True
+    guarded.step(q, 0.01, target)
+    assert cm.evaluated > 0

@@ -36,6 +36,10 @@ from breaker.model.site import Site
 
 #: Thickness of the grid frame's slab below its top (m): a shape, not a number of a boom.
 GRID_SLAB_M = 0.2
+#: A pair is evaluated exactly when its broad-phase bound is within this of the limit's reach
+#: (the damper's influence distance, else the least distance) (m): far more than one control
+#: step of travel, so a pair left out cannot reach the limit before it is evaluated again.
+CUTOFF_MARGIN_M = 0.15
 
 
 class CollisionModel:
@@ -92,10 +96,33 @@ class CollisionModel:
         self.geom = geom
         self.geom_data = pin.GeometryData(geom)
         self.pairs = [(objs[p.first].name, objs[p.second].name) for p in geom.collisionPairs]
+        # broad phase: each shape's local box (its AABB in its own frame), the pairs' indices
+        lo, hi = [], []
+        for o in objs:
+            o.geometry.computeLocalAABB()
+            lo.append(np.asarray(o.geometry.aabb_local.min_, dtype=float))
+            hi.append(np.asarray(o.geometry.aabb_local.max_, dtype=float))
+        self._local_lo, self._local_hi = np.array(lo), np.array(hi)
+        self._first = np.array([p.first for p in geom.collisionPairs], dtype=int)
+        self._second = np.array([p.second for p in geom.collisionPairs], dtype=int)
+        self._joints = [o.parentJoint for o in objs]
+        #: Narrow-phase evaluations made (pairs), and pairs the broad phase answered.
+        self.evaluated = self.culled = 0
+        #: The pairs evaluated exactly by the latest :meth:`distances`.
+        self.last_evaluated: list[int] = []
 
-    def distances(self, q: np.ndarray, jacobians: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+    def distances(
+        self, q: np.ndarray, jacobians: bool = False, cutoff: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """Each pair's distance at ``q`` (m; negative: penetration depth), and with ``jacobians``
-        their rates per joint (m/rad), shape (pairs, nq)."""
+        their rates per joint (m/rad), shape (pairs, nq).
+
+        With ``cutoff`` (m), a broad phase first bounds each pair's distance from below by the
+        distance of the two shapes' world-aligned boxes (each shape's local box, placed); a pair
+        whose bound is at least ``cutoff`` is not evaluated: its entry is that bound (a lower
+        bound of the true distance, itself >= ``cutoff``) and its rates are zero. Pairs below
+        the cutoff are exact.
+        """
         model, data, geom, gdata = self.model, self.data, self.geom, self.geom_data
         q = np.asarray(q, dtype=float)
         if jacobians:
@@ -103,32 +130,65 @@ class CollisionModel:
         else:
             pin.forwardKinematics(model, data, q)
         pin.updateGeometryPlacements(model, data, geom, gdata)
-        pin.computeDistances(geom, gdata)
-        d = np.array([r.min_distance for r in gdata.distanceResults])
+        n = len(self.pairs)
+        if cutoff is None:
+            pin.computeDistances(geom, gdata)
+            near: list[int] = list(range(n))
+            d = np.array([r.min_distance for r in gdata.distanceResults])
+            results = list(gdata.distanceResults)
+        else:
+            d = self._bounds()
+            near = np.flatnonzero(d < cutoff).tolist()
+            results = [None] * n
+            for k in near:
+                res = pin.computeDistance(geom, gdata, k)
+                results[k] = res
+                d[k] = res.min_distance
+            self.culled += n - len(near)
+        self.evaluated += len(near)
+        self.last_evaluated = list(near)
         if not jacobians:
             return d, None
-        J = np.zeros((len(d), model.nv))
-        objs = geom.geometryObjects
-        for k, (pair, res) in enumerate(zip(geom.collisionPairs, gdata.distanceResults, strict=True)):
+        J = np.zeros((n, model.nv))
+        joint_jac: dict[int, np.ndarray] = {}
+        for k in near:
+            res = results[k]
+            assert res is not None
             pa, pb = np.asarray(res.getNearestPoint1()), np.asarray(res.getNearestPoint2())
             diff = pa - pb
             nrm = float(np.linalg.norm(diff))
-            n = diff / nrm if nrm > 1e-9 else -np.asarray(res.normal)  # coal's normal points from 1 to 2
-            J[k] = n @ self._point_jacobian(objs[pair.first].parentJoint, pa)
-            J[k] -= n @ self._point_jacobian(objs[pair.second].parentJoint, pb)
+            u = diff / nrm if nrm > 1e-9 else -np.asarray(res.normal)  # coal's normal points from 1 to 2
+            J[k] = u @ self._point_jacobian(self._joints[self._first[k]], pa, joint_jac)
+            J[k] -= u @ self._point_jacobian(self._joints[self._second[k]], pb, joint_jac)
         return d, J
 
-    def min_distance(self, q: np.ndarray) -> tuple[float, tuple[str, str]]:
-        """The least distance at ``q`` (m) and its pair's shape names."""
-        d, _ = self.distances(q)
+    def _bounds(self) -> np.ndarray:
+        """Per pair a lower bound of its distance (m): the gap between the shapes' world boxes."""
+        oMg = self.geom_data.oMg
+        R = np.array([m.rotation for m in oMg])  # (G, 3, 3)
+        t = np.array([m.translation for m in oMg])  # (G, 3)
+        c = 0.5 * (self._local_lo + self._local_hi)
+        h = 0.5 * (self._local_hi - self._local_lo)
+        wc = np.einsum("gij,gj->gi", R, c) + t
+        wh = np.einsum("gij,gj->gi", np.abs(R), h)
+        gap = np.abs(wc[self._first] - wc[self._second]) - wh[self._first] - wh[self._second]
+        return np.asarray(np.linalg.norm(np.maximum(gap, 0.0), axis=1))
+
+    def min_distance(self, q: np.ndarray, cutoff: float | None = None) -> tuple[float, tuple[str, str]]:
+        """The least distance at ``q`` (m) and its pair's shape names (exact below ``cutoff``,
+        see :meth:`distances`)."""
+        d, _ = self.distances(q, cutoff=cutoff)
         k = int(np.argmin(d))
         return float(d[k]), self.pairs[k]
 
-    def _point_jacobian(self, joint: int, point: np.ndarray) -> np.ndarray:
-        """Translational Jacobian of a point fixed on ``joint``'s body (base frame), shape (3, nv)."""
+    def _point_jacobian(self, joint: int, point: np.ndarray, cache: dict[int, np.ndarray]) -> np.ndarray:
+        """Translational Jacobian of a point fixed on ``joint``'s body (base frame), shape (3, nv);
+        ``cache`` keeps each joint's Jacobian for one configuration."""
         if joint == 0:
             return np.zeros((3, self.model.nv))
-        J = pin.getJointJacobian(self.model, self.data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        J = cache.get(joint)
+        if J is None:
+            J = cache[joint] = pin.getJointJacobian(self.model, self.data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         r = point - self.data.oMi[joint].translation
         return np.asarray(J[:3] - _skew(r) @ J[3:])
 
@@ -142,6 +202,9 @@ class CollisionLimit(Limit):
         active: Start switched on.
         damper: ``(d_i, v_max)``: influence distance (m, > ``d_min``) and approach speed at it
             (m/s, > 0) of the velocity damper; None for the bare distance rows.
+
+    Pairs whose broad-phase bound is beyond :attr:`cutoff` (the reach plus
+    :data:`CUTOFF_MARGIN_M`) get a zero row (see :meth:`CollisionModel.distances`).
 
     Raises:
         InvalidParameter: ``d_min`` negative or not finite, or a bad damper.
@@ -158,11 +221,13 @@ class CollisionLimit(Limit):
         self.active = active
         self.damper = damper
         self.closest = math.inf  # least distance seen at a step's end while active (m)
+        # pairs farther than this are left to the broad phase (their rows cannot bind in a step)
+        self.cutoff = (self.d_min if damper is None else damper[0]) + CUTOFF_MARGIN_M
 
     def constraint(self, configuration: Configuration, dt: float) -> Constraint:
         """One row per pair: ``-J_d dq <= d - d_min`` (with the damper, the lesser of that and
         ``v_max dt (d - d_min) / (d_i - d_min)`` where ``d < d_i``)."""
-        d, J = self.collision.distances(configuration.q, jacobians=True)
+        d, J = self.collision.distances(configuration.q, jacobians=True, cutoff=self.cutoff)
         assert J is not None
         h = d - self.d_min
         if self.damper is not None:
@@ -172,7 +237,7 @@ class CollisionLimit(Limit):
 
     def margin(self, end: Configuration) -> np.ndarray:
         """Exact ``d - d_min`` at ``end`` (m)."""
-        d, _ = self.collision.distances(end.q)
+        d, _ = self.collision.distances(end.q, cutoff=self.cutoff)
         self.closest = min(self.closest, float(d.min()))
         return d - self.d_min
 

@@ -107,6 +107,7 @@ class QpIK(LimitStack, ExactCheck):
         self._q_shape = (boom.nq,)
         # the standard problem's compiled step (set by vertical(); None for custom problems)
         self._fused: FusedVertical | None = None
+        self._extra: tuple[Limit, ...] = ()  # limits beyond the compiled kernels' (vertical())
 
     @classmethod
     def vertical(
@@ -138,8 +139,8 @@ class QpIK(LimitStack, ExactCheck):
             fused: Form each step's QP with the compiled kernels of
                 :mod:`breaker.kinematics.fused_step` (the same QP as the task and limit
                 objects give, several times faster); False for the general code alone.
-            extra_limits: Further limits (a collision distance); with any, every step runs the
-                general code (the compiled kernels know only the standard limits).
+            extra_limits: Further limits (a collision distance); a step with any of them active
+                runs the general code (the compiled kernels know only the standard limits).
 
         Raises:
             UnknownName: The solver is not installed.
@@ -159,7 +160,11 @@ class QpIK(LimitStack, ExactCheck):
         limits += extra_limits
         ik = cls(boom, [position, axis, posture], limits, solver=solver)
         ik.position, ik.axis, ik.posture, ik.floor = position, axis, posture, floor
-        ik._fused = FusedVertical.make(ik) if fused and not extra_limits else None
+        if fused:  # the compiled kernels for the cycles when every extra limit is off (a hook of h18auto)
+            ik.limits = limits[: len(limits) - len(extra_limits)]
+            ik._fused = FusedVertical.make(ik)
+            ik.limits = limits
+        ik._extra = tuple(extra_limits)
         return ik
 
     # ------------------------------------------------------------------ one control cycle
@@ -186,7 +191,7 @@ class QpIK(LimitStack, ExactCheck):
                 raise TaskError("target", target, "only with a PositionTask set (QpIK.vertical)")
             self.position.set_target(target)
         fused = self._fused
-        if fused is not None and fused.usable():
+        if fused is not None and fused.usable() and not any(lim.active for lim in self._extra):
             # the standard problem: formed by one compiled kernel (breaker.kinematics.fused_step)
             q0 = np.array(q, dtype=float)
             if q0.shape != self._q_shape:

@@ -17,6 +17,8 @@ from breaker.runs.autopilot_collision import TravelGuard
 
 #: The one cell of a point site.
 POINT_CELL = 11
+#: The monitor's distances are exact below this (m); beyond, a lower bound (the broad phase).
+MONITOR_CUTOFF_M = 1.0
 
 
 class Monitor:
@@ -39,8 +41,8 @@ class Monitor:
             if guard.limit.active:
                 count[0] += 1
                 if count[0] % self.every == 0:
-                    d, _ = guard.model.distances(sim.truth.q)
-                    self.closest = min(self.closest, float(d.min()))
+                    d, _ = guard.model.min_distance(sim.truth.q, cutoff=MONITOR_CUTOFF_M)
+                    self.closest = min(self.closest, d)
             if inner is not None:
                 inner()
 
