@@ -102,7 +102,11 @@ class CollisionModel:
             o.geometry.computeLocalAABB()
             lo.append(np.asarray(o.geometry.aabb_local.min_, dtype=float))
             hi.append(np.asarray(o.geometry.aabb_local.max_, dtype=float))
-        self._local_lo, self._local_hi = np.array(lo), np.array(hi)
+        self._local_lo = np.array(lo)
+        self._local_c, self._local_h = 0.5 * (np.array(lo) + np.array(hi)), 0.5 * (np.array(hi) - np.array(lo))
+        self._world_c, self._world_h = np.zeros_like(self._local_c), np.zeros_like(self._local_h)
+        self._n_boom = n_boom  # shapes 0..n_boom-1 move with the boom; the obstacles are fixed
+        self._static_boxes: bool | None = None
         self._first = np.array([p.first for p in geom.collisionPairs], dtype=int)
         self._second = np.array([p.second for p in geom.collisionPairs], dtype=int)
         self._joints = [o.parentJoint for o in objs]
@@ -163,16 +167,25 @@ class CollisionModel:
         return d, J
 
     def _bounds(self) -> np.ndarray:
-        """Per pair a lower bound of its distance (m): the gap between the shapes' world boxes."""
+        """Per pair a lower bound of its distance (m): the gap between the shapes' world boxes
+        (the obstacles' boxes are fixed: computed once)."""
         oMg = self.geom_data.oMg
-        R = np.array([m.rotation for m in oMg])  # (G, 3, 3)
-        t = np.array([m.translation for m in oMg])  # (G, 3)
-        c = 0.5 * (self._local_lo + self._local_hi)
-        h = 0.5 * (self._local_hi - self._local_lo)
-        wc = np.einsum("gij,gj->gi", R, c) + t
-        wh = np.einsum("gij,gj->gi", np.abs(R), h)
+        nb = self._n_boom
+        wc, wh = self._world_c, self._world_h
+        if self._static_boxes is None:
+            for g in range(len(self._local_lo)):
+                self._box_of(g, oMg[g])
+            self._static_boxes = True
+        else:
+            for g in range(nb):
+                self._box_of(g, oMg[g])
         gap = np.abs(wc[self._first] - wc[self._second]) - wh[self._first] - wh[self._second]
-        return np.asarray(np.linalg.norm(np.maximum(gap, 0.0), axis=1))
+        return np.asarray(np.sqrt(np.square(np.maximum(gap, 0.0)).sum(axis=1)))
+
+    def _box_of(self, g: int, m: pin.SE3) -> None:
+        R = m.rotation
+        self._world_c[g] = R @ self._local_c[g] + m.translation
+        self._world_h[g] = np.abs(R) @ self._local_h[g]
 
     def min_distance(self, q: np.ndarray, cutoff: float | None = None) -> tuple[float, tuple[str, str]]:
         """The least distance at ``q`` (m) and its pair's shape names (exact below ``cutoff``,
