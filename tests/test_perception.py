@@ -11,7 +11,7 @@ import pytest
 
 from breaker.errors import PerceptionError, SiteError
 from breaker.model.site import Site, default_site
-from breaker.perception import PointCloud, Tracker, perceive, read_ply, write_ply
+from breaker.perception import PerceptionConfig, PointCloud, Tracker, perceive, read_ply, write_ply
 from breaker.plants.sim.convex_rock import ConvexRock
 from breaker.plants.sim.depth_sensor import DepthSensor
 from breaker.plants.sim.pile import PileRock, random_pile
@@ -128,7 +128,7 @@ def test_detection_precision_recall_and_breaking_points_against_truth() -> None:
             matched.add(k)
             bp = det.breaking_point
             if bp is not None:
-                assert 0.0 <= rocks[k].top_z - bp.point_m[2] < 0.05  # near the true top
+                assert -3.0 * bp.point_sigma_m <= rocks[k].top_z - bp.point_m[2] < 0.05  # near the true top
                 assert abs(float(rocks[k].signed_distance(bp.point_m))) < 0.03  # on its surface
                 assert bp.face_tilt_rad <= 0.35 and bp.approach[2] < -0.9
                 assert 0.0 < bp.point_sigma_m < 0.02 and 0.0 < bp.approach_sigma_rad < 0.5
@@ -138,6 +138,75 @@ def test_detection_precision_recall_and_breaking_points_against_truth() -> None:
         missed += len(seen - carrying - matched)
     assert tp / (tp + fp) >= 0.9
     assert 1.0 - missed / exposed >= 0.9  # rocks carrying another are seen as one with it
+
+
+def _flat_faces(rock: ConvexRock, band: float, tilt: float, min_area: float) -> int:
+    """Truth: the rock's faces flatter than ``tilt`` (rad) reaching within ``band`` (m) of its
+    top with at least ``min_area`` (m^2)."""
+    out = 0
+    for f, n in zip(rock.faces, rock.normals, strict=True):
+        v = rock.vertices[list(f)]
+        if math.acos(max(-1.0, min(1.0, float(n[2])))) > tilt or v[:, 2].max() < rock.top_z - band:
+            continue
+        area = sum(0.5 * float(np.linalg.norm(np.cross(v[k] - v[0], v[k + 1] - v[0]))) for k in range(1, len(v) - 1))
+        out += area >= min_area
+    return out
+
+
+@cache
+def _fragments(seed: int) -> tuple[list[ConvexRock], PointCloud]:
+    """A pile whose too-big rocks were broken (2-4 pieces, as the autopilot's world breaks them),
+    the pieces that pass fallen through, the rest settled; and its scan."""
+    from breaker.plants.sim.pile import extents, passes_opening, settle, split_rock
+
+    site = _site()
+    rng = np.random.default_rng(100 + seed)
+    pieces: list[ConvexRock] = []
+    for p in random_pile(site, seed):
+        if not p.passes:
+            pieces += [f for f in split_rock(p.rock, rng, int(rng.integers(2, 5)))
+                       if not passes_opening(extents(f.vertices), site.opening_m)]
+    rocks = settle(pieces, site.grid_top_z_m)
+    return rocks, DepthSensor(site, seed).scan(rocks, 0.1)
+
+
+@pytest.mark.parametrize("fragments", [False, True], ids=["piles", "fragments"])
+def test_breaking_points_land_on_flat_faces_of_the_true_rocks(fragments: bool) -> None:
+    """Against truth, on whole piles and on fragments (small faces): the face under each breaking
+    point (the true rock's face nearest it) is flatter than the limit for >= 90 % of the points
+    (precision), and >= 70 % of the too-big rocks that truly have a flat face near their top
+    (at least the smallest fit's disc) get a breaking point (recall); the point lies on the true
+    surface (median error under 5 mm) and every candidate is flat enough by its own estimate."""
+    cfg = PerceptionConfig()
+    site = _site()
+    flat_ok = chosen = flat_rocks = flat_found = 0
+    errors: list[float] = []
+    for seed in range(16):
+        rocks, cloud = _fragments(seed) if fragments else ([p.rock for p in _scan(seed)[0]], _scan(seed)[1])
+        if not rocks:
+            continue
+        for det in perceive(cloud, site, cfg).too_big:
+            k, d = _match(det.top_m, rocks)
+            if d > 0.03:
+                continue
+            rock = rocks[k]
+            has_flat = _flat_faces(rock, cfg.top_band_m, cfg.max_face_tilt_rad, math.pi * cfg.min_face_radius_m**2) > 0
+            flat_rocks += has_flat
+            bp = det.breaking_point
+            if bp is None:
+                continue
+            assert det.candidates[0] is bp
+            for c in det.candidates:
+                assert c.face_tilt_rad + 2.0 * c.approach_sigma_rad <= cfg.max_face_tilt_rad
+            flat_found += has_flat
+            chosen += 1
+            _, face = rock.plane_distance(bp.point_m)
+            flat_ok += rock.slope(face) <= cfg.max_face_tilt_rad
+            errors.append(abs(float(rock.signed_distance(bp.point_m))))
+    assert chosen >= 15 and flat_rocks >= 15
+    assert flat_ok / chosen >= 0.9, (flat_ok, chosen)
+    assert flat_found / flat_rocks >= 0.7, (flat_found, flat_rocks)
+    assert float(np.median(errors)) < 0.005
 
 
 def test_pass_classification_against_truth() -> None:

@@ -57,10 +57,13 @@ class RockDetection:
         extents_sigma_m: Standard uncertainty of each extent (m): the point spacing and noise.
         passes: Whether it passes the grid's openings (second largest extent below the opening).
         pass_margin_m: Second largest extent minus the opening (m): negative passes.
-        breaking_point: Where to hammer it, or None when no face near its top is flat enough.
+        breaking_point: Where to hammer it, or None when no face near its top is flat enough:
+            the first of ``candidates``.
         cell: The grid cell under its top, or None off the grid.
         points: Points it was measured from.
         surface_m: Those points (m), shape (points, 3), read-only: its seen surface.
+        candidates: Breaking points on distinct faces, the flattest first (the autopilot takes
+            the first one in the boom's workspace).
     """
 
     centroid_m: np.ndarray
@@ -73,6 +76,7 @@ class RockDetection:
     cell: int | None
     points: int
     surface_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False, compare=False)
+    candidates: tuple[BreakingPoint, ...] = field(default=(), repr=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -143,9 +147,11 @@ def _measure(p: np.ndarray, plane: Plane, site: Site, opening: float, noise: flo
     ext = (float(span.max()), float(span.min()), float(h.max()) + 0.5 * spacing)
     second = sorted(ext)[1]
     cell = site.cell_at(float(top[0]), float(top[1]))
+    radius = min(max(cfg.face_radius_fraction * second, cfg.min_face_radius_m), cfg.normal_radius_m)
+    points = _breaking_points(p, h, tree, plane, noise, radius, cfg)
     return RockDetection(
         p.mean(axis=0), top, ext, math.hypot(spacing, noise), second < opening, second - opening,
-        _breaking_point(p, h, tree, plane, noise, cfg), cell, len(p), _frozen(p),
+        points[0] if points else None, cell, len(p), _frozen(p), points,
     )
 
 
@@ -155,31 +161,52 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def _breaking_point(p: np.ndarray, h: np.ndarray, tree: cKDTree, plane: Plane, noise: float, cfg: PerceptionConfig) -> BreakingPoint | None:
-    """The flattest-enough surface point near the top, nearest the top's middle."""
+def _breaking_points(
+    p: np.ndarray, h: np.ndarray, tree: cKDTree, plane: Plane, noise: float, radius: float, cfg: PerceptionConfig,
+) -> tuple[BreakingPoint, ...]:
+    """Flat faces near the top, the flattest first, each a neighbourhood from the others.
+
+    A candidate is a surface point within ``cfg.top_band_m`` of the top. Its face is the plane
+    fitted to the points within ``radius`` (m) of it: a face if they lie on the plane within
+    the sensor's noise and ``cfg.face_roughness_m`` (a neighbourhood across an edge does not),
+    flat enough if its tilt plus two standard deviations is within ``cfg.max_face_tilt_rad``,
+    and free if no seen point over the face's footprint stands above the face (the chisel
+    would meet it first). Ranked by that tilt bound plus the candidate's distance below the
+    top and from the top's middle (a point in the middle of the top face, not on its rim).
+    """
     cand = np.flatnonzero(h >= h.max() - cfg.top_band_m)
     middle = p[cand, :2].mean(axis=0)
-    best: tuple[float, BreakingPoint] | None = None
+    rough = math.hypot(noise, cfg.face_roughness_m)
+    found: list[tuple[float, np.ndarray, BreakingPoint]] = []
     for i in cand:
-        nb = tree.query_ball_point(p[i], cfg.normal_radius_m)
-        if len(nb) < cfg.min_normal_points:
+        nb = tree.query_ball_point(p[i], radius)
+        k = len(nb)
+        if k < cfg.min_normal_points:
             continue
         q = p[nb]
         c = q.mean(axis=0)
         _, sv, vt = np.linalg.svd(q - c, full_matrices=False)
         n = vt[2] if vt[2] @ plane.normal > 0 else -vt[2]
+        rms = float(sv[2]) / math.sqrt(k)
+        if rms > rough:
+            continue  # not one plane: an edge or a corner
         tilt = math.acos(min(1.0, float(n @ plane.normal)))
-        if tilt > cfg.max_face_tilt_rad:
-            continue
-        rms = float(sv[2]) / math.sqrt(len(nb))
-        k = len(nb)
         spread = float(sv[:2].mean()) / math.sqrt(k)  # the neighbourhood's RMS radius in its plane
-        bp = BreakingPoint(
-            c, -n, tilt,
-            math.sqrt(rms**2 + noise**2 / k),
-            math.atan2(math.sqrt(rms**2 + noise**2) / math.sqrt(k), max(spread, 1e-6)),
-        )
-        score = float(np.linalg.norm(p[i, :2] - middle)) + float(h.max() - h[i])
-        if best is None or score < best[0]:
-            best = (score, bp)
-    return None if best is None else best[1]
+        sigma_dir = math.atan2(math.sqrt(rms**2 + noise**2) / math.sqrt(k), max(spread, 1e-6))
+        bound = tilt + 2.0 * sigma_dir
+        if bound > cfg.max_face_tilt_rad:
+            continue
+        over = tree.query_ball_point(c, 1.5 * radius)
+        if over and float(np.max((p[over] - c) @ n)) > 3.0 * rough + 0.01:
+            continue  # a seen point above the face within the chisel's reach
+        bp = BreakingPoint(c, -n, tilt, math.sqrt(rms**2 + noise**2 / k), sigma_dir)
+        offset = float(np.linalg.norm(p[i, :2] - middle)) + float(h.max() - h[i])
+        found.append((bound + offset / max(radius, 1e-6) * 0.05, c, bp))
+    found.sort(key=lambda f: f[0])
+    out: list[tuple[np.ndarray, BreakingPoint]] = []
+    for _, c, bp in found:
+        if all(float(np.linalg.norm(c - o)) >= radius for o, _ in out):
+            out.append((c, bp))
+            if len(out) >= cfg.max_candidates:
+                break
+    return tuple(bp for _, bp in out)

@@ -35,6 +35,7 @@ from breaker.errors import BreakerError, InvalidParameter, PerceptionError, Unre
 from breaker.model import Boom
 from breaker.model.site import Site
 from breaker.perception import (
+    BreakingPoint,
     PerceptionConfig,
     PointCloud,
     RockDetection,
@@ -161,13 +162,15 @@ class Proposal:
 
     Attributes:
         track: The rock's track number.
-        rock: Its detection in the latest scan (the breaking point is the target).
+        rock: Its detection in the latest scan.
+        point: The breaking point chosen on it (the target): its flattest face in reach.
         scene: The latest scan's perception.
         time_s: Simulated time of the scan (s).
     """
 
     track: int
     rock: RockDetection
+    point: BreakingPoint
     scene: Scene
     time_s: float
 
@@ -233,13 +236,15 @@ def point_site(site: Site, point: np.ndarray) -> Site:
 def _choose(
     scene_rocks: Sequence[tuple[int, RockDetection]], records: dict[int, RockRecord], cfg: AutopilotConfig,
     reach: Callable[[np.ndarray], str | None],
-) -> tuple[int, RockDetection] | None:
-    """The highest too-big rock with a certain breaking point in reach and attempts left; every
-    rock's record gets its reason (those below the choice: "waiting")."""
-    chosen: tuple[int, RockDetection] | None = None
+) -> tuple[int, RockDetection, BreakingPoint] | None:
+    """The highest too-big rock with a certain breaking point in reach and attempts left, and
+    that point (its flattest face in the workspace); every rock's record gets its reason (those
+    below the choice: "waiting")."""
+    chosen: tuple[int, RockDetection, BreakingPoint] | None = None
     for track, det in sorted(scene_rocks, key=lambda td: -float(td[1].top_m[2])):
         rec = records[track]
-        bp = det.breaking_point
+        points = det.candidates or (() if det.breaking_point is None else (det.breaking_point,))
+        certain = [bp for bp in points if bp.point_sigma_m <= cfg.max_point_sigma_m]
         rec.reason = ""
         if rec.declined:
             rec.reason = "skipped by the operator"
@@ -247,20 +252,24 @@ def _choose(
             rec.reason = "passes the grid"
         elif rec.attempts >= cfg.max_attempts:
             rec.reason = f"not broken in {rec.attempts} attempts"
-        elif bp is None:
+        elif not points:
             rec.reason = "no face near the top flat enough for the hammer"
-        elif bp.point_sigma_m > cfg.max_point_sigma_m:
-            rec.reason = f"breaking point uncertain ({bp.point_sigma_m:.3f} m > {cfg.max_point_sigma_m:g} m)"
+        elif not certain:
+            worst = min(bp.point_sigma_m for bp in points)
+            rec.reason = f"breaking point uncertain ({worst:.3f} m > {cfg.max_point_sigma_m:g} m)"
         elif chosen is not None:
             rec.reason = "waiting: another rock was chosen first"
         if rec.reason:
             continue
-        assert bp is not None
-        why = reach(bp.point_m)
-        if why is not None:
+        why = ""
+        for bp in certain:  # the flattest face first
+            out = reach(bp.point_m)
+            if out is None:
+                chosen = track, det, bp
+                break
+            why = why or out
+        else:
             rec.reason = f"out of reach: {why}"
-            continue
-        chosen = track, det
     return chosen
 
 
@@ -364,9 +373,9 @@ def run_autopilot(
         if choice is None:
             stop = "nothing left that can be broken"
             break
-        track, det = choice
+        track, det, bp = choice
         rec = records[track]
-        answer = _decide(gate, cfg, Proposal(track, det, scene, t))
+        answer = _decide(gate, cfg, Proposal(track, det, bp, scene, t))
         if answer == SKIP:
             rec.declined, rec.reason = True, "skipped by the operator"
             events.append((t, f"rock {track} skipped by the operator"))
@@ -374,8 +383,7 @@ def run_autopilot(
         if answer != APPROVE:
             stop = "stopped by the operator" if answer == STOP else answer
             break
-        assert det.breaking_point is not None
-        point = det.breaking_point.point_m
+        point = bp.point_m
         seq = sequences[tuple(float(v) for v in point)]
         rec.chosen_point_m = [round(float(v), 4) for v in point]
         rec.attempts += 1

@@ -103,6 +103,7 @@ class AutopilotRunner:
         self._scan: dict[str, Any] = {}
         self._decisions: list[dict[str, Any]] = []
         self._marks: list[DetectionMark] = []
+        self._target_point: np.ndarray | None = None
         self.result: AutopilotResult | None = None
         self.error: str | None = None
         self._view = None if preview is None else LiveView(
@@ -150,10 +151,9 @@ class AutopilotRunner:
             p = self._pending
             pending = None
             if p is not None and p.answer is None:
-                bp = p.proposal.rock.breaking_point
                 pending = {
                     "track": p.proposal.track, "ticket": p.ticket,
-                    "point_m": None if bp is None else [round(float(v), 4) for v in bp.point_m],
+                    "point_m": [round(float(v), 4) for v in p.proposal.point.point_m],
                     "extents_m": [round(float(v), 4) for v in p.proposal.rock.extents_m],
                     "top_m": [round(float(v), 4) for v in p.proposal.rock.top_m],
                 }
@@ -204,6 +204,7 @@ class AutopilotRunner:
 
     def _gate(self, proposal: Proposal) -> str:
         pending = _Pending(proposal, secrets.token_urlsafe(24))
+        self._target_point = np.asarray(proposal.point.point_m, float)
         self._redraw(proposal.track, "pending")
         with self._cond:
             self._pending, self._state = pending, "waiting for approval"
@@ -238,7 +239,7 @@ class AutopilotRunner:
         """The latest scan's marks again, ``track``'s with ``status``."""
         if self.preview is None:
             return
-        marks = [replace(m, status=status) if m.track == track else m for m in self._marks]
+        marks = [replace(m, status=status, point_m=self._target_point) if m.track == track else m for m in self._marks]
         try:
             show_detections(self.preview, marks)
         except BreakerError as err:
