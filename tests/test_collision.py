@@ -190,7 +190,7 @@ def test_broad_phase_bounds_never_exceed_the_distance_and_near_pairs_are_exact(x
     culled = 0
     for _ in range(12):
         q = np.array(site.standby_q) + rng.normal(0, 0.25, boom.nq)
-        exact, J = cm.distances(q, jacobians=True)
+        exact, _ = cm.distances(q)
         for cutoff in (0.2, 0.6):
             d, Jc = cm.distances(q, jacobians=True, cutoff=cutoff)
             left = np.ones(len(d), bool)
