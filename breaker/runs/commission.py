@@ -7,6 +7,9 @@ safe start pose (:func:`check_start_pose`), in this order:
    (:func:`~breaker.runs.commission_steps.measure_rest`);
 2. per valve and direction, overlap and flow gain by a spool ramp and spool steps
    (:func:`~breaker.runs.commission_steps.valve_test`);
+2b. per actuator, the oil columns' stiffness by a spool pulse out and back, the valve then shut:
+   the effective bulk modulus (oil, air, hoses) the catch after a break and the gains use
+   (:mod:`breaker.runs.commission_stiffness`);
 3. gravity, friction and the pressure sensor offsets by the identification of ``breaker
    identify`` (:mod:`breaker.identification`) on an excitation run closed loop on the model
    calibrated so far. A pressure sensor offset is separable only where the load is known: at rest
@@ -48,6 +51,7 @@ from breaker.runs.commission_steps import (
     RestMeasurement,
     measure_rest,
 )
+from breaker.runs.commission_stiffness import StiffnessResult, StiffnessSettings, stiffness_test
 from breaker.runs.commission_valve import ValveMeasurement, valve_test
 from breaker.signals import Command, SensorSample
 
@@ -111,13 +115,15 @@ class CommissionResult:
 
     Attributes:
         nominal: The boom as its URDF said before commissioning.
-        calibrated_valves: The nominal URDF with the measured valves (the excitation's model).
+        calibrated_valves: The nominal URDF with the measured valves and the measured effective
+            bulk modulus (the excitation's model).
         rest: The rest measurement.
         valves: Every valve side measured, actuator order, extend then retract.
         identification: The identification result (bodies, friction, force offsets).
         force_offset_std: Standard deviation of each identified force offset (N; N m).
         rest_friction: Per actuator, the rest force minus offset minus identified gravity
             force: what static friction (and trapped oil) holds at rest (N; N m).
+        stiffness: The oil-column test (None: not run).
     """
 
     nominal: Boom
@@ -127,6 +133,7 @@ class CommissionResult:
     identification: IdentificationResult
     force_offset_std: np.ndarray
     rest_friction: np.ndarray
+    stiffness: StiffnessResult | None = None
 
     @property
     def force_offset(self) -> np.ndarray:
@@ -216,12 +223,21 @@ def with_valves(nominal: Boom, valves: tuple[ValveMeasurement, ...]) -> Boom:
     return Boom(replace(calibrated.description, path=nominal.description.path))
 
 
+def with_modulus(boom: Boom, modulus: float) -> Boom:
+    """``boom`` with ``bulk_modulus`` (Pa) written into its ``<breaker:hydraulics>``."""
+    from breaker.runs.commission_report import modulus_urdf
+
+    calibrated = Boom.from_xml(modulus_urdf(boom.description.xml, modulus))
+    return Boom(replace(calibrated.description, path=boom.description.path))
+
+
 def commission(
     plant: Plant,
     nominal: Boom,
     grid_top_z_m: float,
     settings: CommissionSettings | None = None,
     progress: Callable[[str], None] | None = None,
+    stiffness_settings: StiffnessSettings | None = None,
 ) -> CommissionResult:
     """Run the whole commissioning on ``plant``; the valves are neutral afterwards, however it ends.
 
@@ -231,6 +247,7 @@ def commission(
         grid_top_z_m: Height of the grid top in the base frame (m), from the site.
         settings: The bounds and durations.
         progress: Called with the name of each step as it starts.
+        stiffness_settings: The oil-column test's bounds.
 
     Raises:
         UnsafeStartPose: The boom is not in a safe start pose.
@@ -247,8 +264,10 @@ def commission(
         say("rest")
         rest = measure_rest(drv, settings)
         valves: list[ValveMeasurement] = []
+        sides: list[int] = []
         for k, name in enumerate(nominal.actuator_names):
             side = first_side(nominal, np.asarray(drv.sample.q, float), k, settings)
+            sides.append(side)
             for sign in (side, -side):
                 say(f"valve {name} {'extend' if sign > 0 else 'retract'}")
                 m = valve_test(drv, k, sign, settings)
@@ -256,6 +275,11 @@ def commission(
                 valves.append(m)
         valves.sort(key=lambda m: (nominal.actuator_names.index(m.actuator), m.direction != "extend"))
         calibrated = with_valves(nominal, tuple(valves))
+        say("oil columns")
+        overlaps = tuple((valves[2 * k].overlap, valves[2 * k + 1].overlap) for k in range(len(nominal.actuators)))
+        stiffness = stiffness_test(drv, calibrated, tuple(sides), overlaps, stiffness_settings)
+        if stiffness.identified:
+            calibrated = with_modulus(calibrated, stiffness.modulus)
         say("excitation")
         log = _run_excitation(drv, calibrated, settings)
     finally:
@@ -273,7 +297,7 @@ def commission(
     f_rest = nominal.piston_forces(rest.p1[None, :], rest.p2[None, :])[0]
     offsets = np.array([f.offset for f in result.friction])
     return CommissionResult(
-        nominal, calibrated, rest, tuple(valves), result, offset_std, f_rest - offsets - g_force
+        nominal, calibrated, rest, tuple(valves), result, offset_std, f_rest - offsets - g_force, stiffness
     )
 
 

@@ -6,6 +6,8 @@ The calibrated URDF is the nominal file with only what commissioning measured ch
   replaced by the two), ``nominal_flow`` the geometric mean of the two sides' measured flows,
   ``flow_gain_extend`` / ``flow_gain_retract`` each side's flow over it; edited in the text, so
   every comment and all formatting stay;
+* ``<breaker:hydraulics bulk_modulus>``: the effective modulus of the oil-column test
+  (:mod:`breaker.runs.commission_stiffness`), when any actuator gave it;
 * the moving bodies' ``<inertial>`` and the friction's ``coulomb`` and ``viscous``, by
   :func:`breaker.identification.urdf_with_inertials` (comments kept).
 
@@ -74,6 +76,18 @@ def valves_urdf(xml: str, valves: tuple[ValveMeasurement, ...]) -> str:
     return out
 
 
+def modulus_urdf(xml: str, modulus: float) -> str:
+    """The URDF text with ``bulk_modulus`` (Pa) set in its ``<breaker:hydraulics>``.
+
+    Raises:
+        ModelError: The text has no ``<breaker:hydraulics .../>``.
+    """
+    tag = re.search(r"<breaker:hydraulics\b[^>]*/>", xml, flags=re.S)
+    if tag is None:
+        raise ModelError("breaker:hydraulics", None, "no <breaker:hydraulics .../> to calibrate")
+    return xml[: tag.start()] + _set_attr(tag.group(0), "bulk_modulus", modulus) + xml[tag.end():]
+
+
 def calibrated_urdf(result: CommissionResult) -> str:
     """The calibrated URDF text: measured valves, identified inertials and friction."""
     ident = result.identification
@@ -117,6 +131,19 @@ def report_data(result: CommissionResult) -> dict[str, Any]:
         )
     ]
     ident = result.identification
+    st = result.stiffness
+    columns = None if st is None else {
+        "modulus_pa": st.modulus, "modulus_nominal_pa": st.nominal_modulus, "identified": st.identified,
+        "model_omega_rad_s": list(st.model_omega),
+        "actuators": [
+            {"actuator": m.actuator, "modulus_pa": m.modulus if m.used else None,
+             "modulus_std_pa": m.modulus_std if m.used else None,
+             "stiffness": None if m.fit is None else m.fit.stiffness, "r2": None if m.fit is None else m.fit.r2,
+             "stroke_range": None if m.fit is None else m.fit.stroke_range,
+             "omega_rad_s": m.omega if math.isfinite(m.omega) else None, "weight": m.weight, "note": m.note}
+            for m in st.actuators
+        ],
+    }
     return {
         "boom": nominal.name,
         "rest": {"q_rad": result.rest.q.tolist(), "p1_pa": result.rest.p1.tolist(), "p2_pa": result.rest.p2.tolist(),
@@ -125,6 +152,7 @@ def report_data(result: CommissionResult) -> dict[str, Any]:
         "bodies": bodies,
         "friction": friction,
         "sensor_offsets": offsets,
+        "oil_columns": columns,
         "identification": {"rows": ident.rows, "condition_number": ident.condition_number,
                            "residual_rms": ident.residual_rms.tolist(), "skipped": list(ident.skipped)},
     }
@@ -156,6 +184,19 @@ def report_text(data: dict[str, Any]) -> str:
             f"{o['actuator']:<18}{o['force_offset']:>11.4g}{o['force_offset_std']:>9.2g}{0.0:>9.3g}"
             f"{o['p1_offset_pa']:>11.4g}{o['rest_friction']:>15.4g}"
         )
+    col = data.get("oil_columns")
+    if col is not None:
+        lines += ["", f"oil columns: effective bulk modulus {col['modulus_pa']:.4g} Pa (nominal {col['modulus_nominal_pa']:.4g}"
+                  f"{'' if col['identified'] else ', kept: nothing usable'})",
+                  f"{'actuator':<18}{'modulus Pa':>12}{'std':>10}{'k_h':>12}{'r2':>6}{'omega':>8}{'C_zz share':>11}  note"]
+        for m in col["actuators"]:
+            mod = "-" if m["modulus_pa"] is None else f"{m['modulus_pa']:.4g}"
+            sd = "-" if m["modulus_std_pa"] is None else f"{m['modulus_std_pa']:.2g}"
+            om = "-" if m["omega_rad_s"] is None else f"{m['omega_rad_s']:.3g}"
+            kh = "-" if m["stiffness"] is None else f"{m['stiffness']:.4g}"
+            r2 = "-" if m["r2"] is None else f"{m['r2']:.3f}"
+            lines.append(f"{m['actuator']:<18}{mod:>12}{sd:>10}{kh:>12}{r2:>6}{om:>8}{m['weight']:>11.3f}  {m['note']}")
+        lines.append("model column modes (rad/s): " + ", ".join(f"{w:.3g}" for w in col["model_omega_rad_s"]))
     ident = data["identification"]
     lines += ["", f"identification: {ident['rows']} rows, condition number {ident['condition_number']:.4g}"]
     return "\n".join(lines)
