@@ -91,6 +91,15 @@ def test_valve_overlaps_and_flow_gains_match_the_plant(index: int) -> None:
 
 
 @pytest.mark.parametrize("index", RUNS)
+def test_the_effective_bulk_modulus_matches_the_plant(index: int) -> None:
+    """Through the drawn sensors (offsets, noise, 14-18 bit encoders, delay): the plant's oil."""
+    _, plant, result = drawn_run(index)
+    assert result.stiffness is not None and result.stiffness.identified
+    assert result.stiffness.modulus == pytest.approx(plant.hydraulics.bulk_modulus, rel=0.04)
+    assert Boom.from_xml(calibrated_urdf(result)).hydraulics.bulk_modulus == pytest.approx(result.stiffness.modulus, rel=1e-5)
+
+
+@pytest.mark.parametrize("index", RUNS)
 def test_gravity_and_sensor_offsets_give_the_measured_holding_forces(index: int) -> None:
     """What the force estimate sees: pressures (with their offsets) against the model's gravity."""
     drawn, plant, result = drawn_run(index)
@@ -121,9 +130,14 @@ def test_the_calibrated_urdf_changes_only_what_was_measured() -> None:
     def attrs(xml: str, tag: str) -> list[dict[str, str]]:
         return [dict(re.findall(r'(\w+)="([^"]*)"', t)) for t in re.findall(rf"<{tag}\b[^>]*>", xml, flags=re.S)]
 
-    for tag in ("breaker:stroke", "breaker:bore", "breaker:eye", "limit", "breaker:position_control", "breaker:hydraulics",
+    for tag in ("breaker:stroke", "breaker:bore", "breaker:eye", "limit", "breaker:position_control",
                 "breaker:chambers", "joint", "axis"):
         assert attrs(text, tag) == attrs(old, tag), tag
+    new_h, old_h = attrs(text, "breaker:hydraulics")[0], attrs(old, "breaker:hydraulics")[0]
+    assert result.stiffness is not None and result.stiffness.identified
+    assert float(new_h.pop("bulk_modulus")) == pytest.approx(result.stiffness.modulus, rel=1e-5)
+    old_h.pop("bulk_modulus")
+    assert new_h == old_h
     cal = Boom.from_xml(text)
     for m in result.valves:
         v = cal.hydraulics.actuator(m.actuator).valve
