@@ -158,7 +158,22 @@
          loop gain above the nominal). With these gains feedforward from the model's flow
          overdrives the slew on negative moves (with the relay): it makes the error no smaller
          (thesis: "slightly negative effect"). Rejected reading (issue 19): both overlaps
-         narrower than compensated hunts at rest, which feedforward cannot smooth. -->
+         narrower than compensated hunts at rest, which feedforward cannot smooth.
+         Static Y at target 11 (0.3 cm here, issue 19 asks 3): the thesis quotes a static figure
+         only for target 35 ("We can see from Fig. 4.7 that the Y-axis has a steady-state error of
+         about 3 cm") and, over all targets, a maximum ("the maximum Cartesian steady-state error
+         was about 3 centimeters", sec. 5); Fig. 4.5 (target 11) is an image with no number in the
+         text. Every slew mechanism at hand acts in slew angle: dead zone, gear play, friction,
+         and leakage creep (which needs a load, and the slew axis is vertical: the boom's
+         unbalance puts no torque on it on a level base). An angle error d shows on Y as x d,
+         x = 1.0 m at 11 and 2.0 m at 35 (cells (1, -1.25) and (2, 0.75)), so at the same angle 11
+         shows half of 35's figure; 3 cm at 11 needs 30 mrad there, 15 mrad at 35. The only thing
+         that differs between the two is the last move's direction (standby at slew 0: 11 is
+         reached slewing negative, 35 positive): 3 cm at both would need the negative side's
+         uncompensated dead zone twice the positive's, against the thesis ("the negative openings
+         seem to track position well during motion"; "most of the poor performance ... the
+         positive opening") and against the oscillation reading above (the negative side's relay).
+         Not changed: no physically justified value gives ~3 cm at both radii. -->
     <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.226"
                    overlap_retract="0.172" bandwidth="40" damping="0.8"
                    flow_gain_extend="1.4" flow_gain_retract="1.3" notch_extend="0.02"/>
