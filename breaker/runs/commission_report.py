@@ -134,13 +134,15 @@ def report_data(result: CommissionResult) -> dict[str, Any]:
     st = result.stiffness
     columns = None if st is None else {
         "modulus_pa": st.modulus, "modulus_nominal_pa": st.nominal_modulus, "identified": st.identified,
+        "response_delay_s": st.response_delay_s if math.isfinite(st.response_delay_s) else None,
         "model_omega_rad_s": list(st.model_omega),
         "actuators": [
             {"actuator": m.actuator, "modulus_pa": m.modulus if m.used else None,
              "modulus_std_pa": m.modulus_std if m.used else None,
              "stiffness": None if m.fit is None else m.fit.stiffness, "r2": None if m.fit is None else m.fit.r2,
              "stroke_range": None if m.fit is None else m.fit.stroke_range,
-             "omega_rad_s": m.omega if math.isfinite(m.omega) else None, "weight": m.weight, "note": m.note}
+             "omega_rad_s": m.omega if math.isfinite(m.omega) else None, "weight": m.weight, "note": m.note,
+             "response_delay_s": m.delay_s if math.isfinite(m.delay_s) else None}
             for m in st.actuators
         ],
     }
@@ -188,15 +190,19 @@ def report_text(data: dict[str, Any]) -> str:
     if col is not None:
         lines += ["", f"oil columns: effective bulk modulus {col['modulus_pa']:.4g} Pa (nominal {col['modulus_nominal_pa']:.4g}"
                   f"{'' if col['identified'] else ', kept: nothing usable'})",
-                  f"{'actuator':<18}{'modulus Pa':>12}{'std':>10}{'k_h':>12}{'r2':>6}{'omega':>8}{'C_zz share':>11}  note"]
+                  f"{'actuator':<18}{'modulus Pa':>12}{'std':>10}{'k_h':>12}{'r2':>6}{'omega':>8}{'C_zz share':>11}"
+                  f"{'delay s':>9}  note"]
         for m in col["actuators"]:
             mod = "-" if m["modulus_pa"] is None else f"{m['modulus_pa']:.4g}"
             sd = "-" if m["modulus_std_pa"] is None else f"{m['modulus_std_pa']:.2g}"
             om = "-" if m["omega_rad_s"] is None else f"{m['omega_rad_s']:.3g}"
             kh = "-" if m["stiffness"] is None else f"{m['stiffness']:.4g}"
             r2 = "-" if m["r2"] is None else f"{m['r2']:.3f}"
-            lines.append(f"{m['actuator']:<18}{mod:>12}{sd:>10}{kh:>12}{r2:>6}{om:>8}{m['weight']:>11.3f}  {m['note']}")
+            dl = "-" if m["response_delay_s"] is None else f"{m['response_delay_s']:.3f}"
+            lines.append(f"{m['actuator']:<18}{mod:>12}{sd:>10}{kh:>12}{r2:>6}{om:>8}{m['weight']:>11.3f}{dl:>9}  {m['note']}")
         lines.append("model column modes (rad/s): " + ", ".join(f"{w:.3g}" for w in col["model_omega_rad_s"]))
+        if col["response_delay_s"] is not None:
+            lines.append(f"response delay (command path, valve opening and sensors; median): {col['response_delay_s']:.3f} s")
     ident = data["identification"]
     lines += ["", f"identification: {ident['rows']} rows, condition number {ident['condition_number']:.4g}"]
     return "\n".join(lines)

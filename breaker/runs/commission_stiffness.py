@@ -23,6 +23,12 @@ makes the model's ``C_zz`` (what the catch after a break feeds forward and the l
 equal the measured one. The ringing's frequency is reported beside the model's closed-form
 column modes (:func:`~breaker.control.stability.break_release`) as a check.
 
+The first pulse also gives the response delay (:func:`response_delay`): whole control periods
+from the command to the first force sample beyond the rest's spread, the command path's transport
+delay, the valve's opening and the sensors' delay together. It is reported, not written: the
+three are not separable from the sensors' side, and the URDF's ``command_delay`` is the path's
+alone.
+
 An actuator whose stroke hardly moved (less than ``stiffness_min_counts`` encoder counts) or whose
 fit explains too little of the force (``stiffness_min_r2``) is not used; one whose modulus lies
 outside ``[bulk_min_pa, bulk_max_pa]`` (a negative slope among them) is refused
@@ -54,6 +60,8 @@ class StiffnessSettings:
         skip_s: Time after the spool is commanded shut that the fit leaves out (s): command and
             sensor delays and the spool's travel back into its overlap.
         ring_s: Length of the fitted window after each pulse (s).
+        baseline_s: Neutral time before the first pulse whose force spread the response delay
+            is read against (s).
         min_counts: Least stroke range over the window, in encoder counts of the joint, for a fit.
         min_r2: Least share of the hydraulic force's variance the fit must explain.
         bulk_min_pa: Lowest plausible effective modulus (Pa): oil with much air in long hoses.
@@ -66,6 +74,7 @@ class StiffnessSettings:
     pulse_s: float = 0.2
     skip_s: float = 0.12
     ring_s: float = 1.0
+    baseline_s: float = 0.2
     min_counts: float = 8.0
     min_r2: float = 0.8
     bulk_min_pa: float = 1.0e8
@@ -73,7 +82,7 @@ class StiffnessSettings:
     encoder_rad: float = 3.8e-4
 
     def __post_init__(self) -> None:
-        for name in ("pulse_s", "skip_s", "ring_s", "min_counts", "bulk_min_pa", "encoder_rad"):
+        for name in ("pulse_s", "skip_s", "ring_s", "baseline_s", "min_counts", "bulk_min_pa", "encoder_rad"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise InvalidParameter(name, v, "finite and positive")
@@ -173,6 +182,7 @@ class StiffnessMeasurement:
         omega: The ringing's frequency (rad/s), nan when it did not ring.
         weight: Its share of the tool's vertical compliance at the test posture.
         note: Why it was not used, or "".
+        delay_s: The pulse's :func:`response_delay` (s): command path, valve and sensors.
     """
 
     actuator: str
@@ -182,6 +192,7 @@ class StiffnessMeasurement:
     omega: float
     weight: float
     note: str
+    delay_s: float = float("nan")
 
     @property
     def used(self) -> bool:
@@ -207,6 +218,14 @@ class StiffnessResult:
     actuators: tuple[StiffnessMeasurement, ...]
     model_omega: tuple[float, ...]
 
+    @property
+    def response_delay_s(self) -> float:
+        """The median of the actuators' response delays (s); nan if none answered. One
+        actuator's force can move early with another joint's coupled ringing (x88_540r's tilt
+        answered 70 ms after its command whatever the command delay): the median is the figure."""
+        d = [m.delay_s for m in self.actuators if math.isfinite(m.delay_s)]
+        return float(np.median(d)) if d else float("nan")
+
 
 def _vertical_shares(boom: Boom, q: np.ndarray) -> np.ndarray:
     """Each actuator's share of the tool's vertical column compliance at ``q`` (sums to 1)."""
@@ -224,25 +243,28 @@ def _force(boom: Boom, k: int, s: SensorSample) -> float:
 
 def pulse_test(
     drv: Driver, boom: Boom, k: int, sign: int, overlaps: tuple[float, float], settings: StiffnessSettings,
-) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], float]:
+) -> tuple[list[tuple[np.ndarray, np.ndarray, np.ndarray]], float, float]:
     """Pulse valve ``k`` out (``sign``) and back, each followed by a shut-valve window.
 
     ``overlaps`` are the measured (extend, retract) overlaps. Returns the windows (time, stroke,
-    force) and the ringing frequency of the first (rad/s, nan if none).
+    force), the ringing frequency of the first (rad/s, nan if none) and the first pulse's
+    :func:`response_delay` (s).
 
     Raises:
         CommissioningError: The guard stopped the boom (the valves are then neutral).
     """
     dt = drv.plant.control_period
     wait_rest(drv, drv.guard.settings)
+    rest = np.array([_force(boom, k, r) for r in drv.hold(settings.baseline_s)])
     windows = []
-    omega = float("nan")
+    omega = delay = float("nan")
     for side in (sign, -sign):
         spool = np.zeros(drv.n)
         spool[k] = side * (overlaps[0 if side > 0 else 1] + settings.pulse_open)
-        for _ in range(max(1, round(settings.pulse_s / dt))):
-            drv.cycle(spool)
-        drv.hold(settings.skip_s)
+        answer = [drv.cycle(spool) for _ in range(max(1, round(settings.pulse_s / dt)))]
+        answer += drv.hold(settings.skip_s)
+        if side == sign:
+            delay = response_delay(rest, np.array([_force(boom, k, r) for r in answer]), dt)
         rows = drv.hold(settings.ring_s)
         t = np.array([r.time for r in rows])
         c = np.array([boom.strokes(np.asarray(r.q, float))[k] for r in rows])
@@ -250,7 +272,24 @@ def pulse_test(
         windows.append((t, c, f))
         if not math.isfinite(omega):
             omega = ringing_frequency(t, c)
-    return windows, omega
+    return windows, omega, delay
+
+
+def response_delay(rest: np.ndarray, answer: np.ndarray, dt: float) -> float:
+    """Time (s) from the first pulse command to the first force sample beyond the rest's
+    trend (the line through the rest samples, extended) by more than six standard deviations
+    of the rest about it and 5 % of the answer's swing: whole control periods ``dt`` of the
+    command path, the valve's opening and the sensors together; nan if none."""
+    rest = np.asarray(rest, float)
+    n = len(rest)
+    i = np.arange(n, dtype=float)
+    slope, icpt = np.polyfit(i, rest, 1) if n > 2 else (0.0, float(np.mean(rest)))
+    spread = float(np.std(rest - (slope * i + icpt)))
+    trend = slope * (n + np.arange(len(answer), dtype=float)) + icpt
+    dev = np.abs(np.asarray(answer, float) - trend)
+    limit = max(6.0 * spread, 0.05 * float(dev.max(initial=0.0)))
+    hit = np.flatnonzero(dev > limit)
+    return float(hit[0] * dt) if hit.size else float("nan")
 
 
 def stiffness_test(
@@ -277,7 +316,7 @@ def stiffness_test(
     out = []
     for k, name in enumerate(boom.actuator_names):
         drv.step_name = f"oil columns {name}"
-        windows, omega = pulse_test(drv, boom, k, sides[k], overlaps[k], st)
+        windows, omega, delay = pulse_test(drv, boom, k, sides[k], overlaps[k], st)
         fit = fit_column(windows)
         c_mid = float(np.mean(np.concatenate([w[1] for w in windows])))
         strokes = boom.strokes(q0).copy()
@@ -295,7 +334,7 @@ def stiffness_test(
             modulus, modulus_std = fit.stiffness / geometric, fit.stiffness_std / geometric
             if not st.bulk_min_pa <= modulus <= st.bulk_max_pa:
                 raise ImplausibleValue(f"{name} effective bulk modulus (Pa)", modulus, st.bulk_min_pa, st.bulk_max_pa)
-        out.append(StiffnessMeasurement(name, fit, modulus, modulus_std, omega, float(shares[k]), note))
+        out.append(StiffnessMeasurement(name, fit, modulus, modulus_std, omega, float(shares[k]), note, delay))
     return combine(boom, tuple(out), q0)
 
 
