@@ -276,7 +276,7 @@ def thesis_slew_tests() -> tuple[Boom, tuple]:  # type: ignore[type-arg]
     settings = CommissionSettings()
     sim = Simulator(plant, SimConfig(grid_top_z=site().grid_top_z_m), q0=start_pose(nominal()), seed=1)
     with sim:
-        drv = Driver(sim, Guard(nominal(), settings, site().grid_top_z_m))
+        drv = Driver(sim, Guard(nominal(), settings, site().grid_top_z_m), nominal())
         side = first_side(nominal(), np.asarray(drv.sample.q, float), 0, settings)
         return plant, tuple(valve_test(drv, 0, sign, settings) for sign in (side, -side))
 

@@ -112,7 +112,7 @@ def _measure(plant: Boom, stiffness: StiffnessSettings | None = None, cfg: SimCo
     grid = _site().grid_top_z_m
     sim = Simulator(plant, cfg or SimConfig(grid_top_z=grid), q0=start_pose(model, cs), seed=3)
     with sim:
-        drv = Driver(sim, Guard(model, cs, grid))
+        drv = Driver(sim, Guard(model, cs, grid), model)
         q = np.asarray(drv.sample.q, float)
         sides = tuple(first_side(model, q, k, cs) for k in range(len(model.actuators)))
         ov = tuple((a.valve.overlap_extend, a.valve.overlap_retract) for a in plant.hydraulics.actuators)

@@ -259,7 +259,7 @@ def commission(
     guard = Guard(nominal, settings, grid_top_z_m)
     first = plant.read()
     check_start_pose(nominal, np.asarray(first.q, float), settings, grid_top_z_m)
-    drv = Driver(plant, guard)
+    drv = Driver(plant, guard, nominal)
     try:
         say("rest")
         rest = measure_rest(drv, settings)

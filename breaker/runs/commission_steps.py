@@ -182,12 +182,16 @@ class Driver:
     Args:
         plant: The simulator or the machine.
         guard: The bounds.
+        nominal: The boom's URDF as it stands, the only model the tests may read.
     """
 
-    def __init__(self, plant: Plant, guard: Guard):
+    def __init__(self, plant: Plant, guard: Guard, nominal: Boom):
         self.plant = plant
         self.guard = guard
-        self.n = len(plant.boom.actuators)
+        #: the boom as its URDF states it: every test reads the model from here, never from the
+        #: plant (a simulator's ``plant.boom`` is its truth, which a real machine does not have)
+        self.boom = nominal
+        self.n = len(nominal.actuators)
         self.step_name = "start"
         self.sample = plant.read()
 

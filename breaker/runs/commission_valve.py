@@ -128,7 +128,7 @@ class _Travel:
     """The test's travel: ``sign`` x the stroke from its start, scaled to the joint angle of a motor."""
 
     def __init__(self, drv: Driver, k: int, sign: int, start: SensorSample, settings: CommissionSettings):
-        boom = drv.plant.boom
+        boom = drv.boom
         actuator = boom.actuators[k]
         self.boom, self.k, self.sign = boom, k, sign
         self.scale = 1.0 / actuator.gear_ratio if isinstance(actuator, RotaryMotor) else 1.0
@@ -153,7 +153,7 @@ def valve_test(drv: Driver, k: int, sign: int, settings: CommissionSettings) -> 
         CommissioningError: The joint never moves up to ``ramp_max``, the test leaves its bounds
             (its travel budget among them), or the fit is degenerate (the valves are then neutral).
     """
-    boom = drv.plant.boom
+    boom = drv.boom
     hyd = boom.hydraulics
     valve = hyd.actuators[k].valve
     name = boom.actuator_names[k]
@@ -325,5 +325,5 @@ def _return_to_start(
         if p + min(v, 0.0) * _STOP_S <= 0.0:
             break
         if t > t_max:
-            raise drv.abort(f"{drv.plant.boom.actuator_names[k]} did not return to the test's start")
+            raise drv.abort(f"{drv.boom.actuator_names[k]} did not return to the test's start")
     wait_rest(drv, settings)
