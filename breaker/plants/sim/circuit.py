@@ -31,9 +31,10 @@ Per actuator (cylinder, or motor with its shaft as the "stroke"):
   corrected to the real one and the linear compression ``-B dV / V`` to ``-B ln(1 + dV / V)``.
 
 ``Circuit.forces`` runs before the multibody step (strokes, rates and pressures in; actuator
-forces, their implicit slopes and the pressure steps out), ``Circuit.settle`` after it. The
-arithmetic runs on Python floats: for a handful of actuators it is several times faster than
-numpy, and the fast integrator's speed is the simulator's.
+forces, their implicit slopes and the pressure steps out), ``Circuit.settle`` after it. These
+Python kernels are the reference; the integrators run the same arithmetic compiled
+(:mod:`~breaker.plants.sim.circuit_kernels`, on :attr:`Circuit.K`, :attr:`Circuit.R` and the
+work array :attr:`Circuit.W`, whose rows the circuit's state attributes are views of).
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ from scipy.linalg import expm
 
 from breaker.model import Boom, Cylinder
 from breaker.model.hydraulics import Hydraulics
+from breaker.plants.sim import circuit_kernels as kern
 from breaker.plants.sim.config import SimConfig
 from breaker.plants.sim.counterbalance import read_counterbalance
 
@@ -99,11 +101,7 @@ class Circuit:
         self.valves: list[tuple[float, ...]] = []
         self.spools: list[tuple[float, float, float, float, float, float]] = []
         self.is_cyl: list[bool] = []
-        self.lash: list[float] = [0.0] * m
-        """Per motor with backlash: shaft angle over the gear minus the joint's (shaft rad)."""
         self.lash_width: list[float] = []
-        self.free: list[bool] = [False] * m
-        """Per actuator: the motor shaft is inside its gear play (no torque on the joint)."""
         for act, ah in zip(boom.actuators, hyd.actuators, strict=True):
             cyl = isinstance(act, Cylinder)
             self.is_cyl.append(cyl)
@@ -157,21 +155,31 @@ class Circuit:
             )
             for cb in (read_counterbalance(boom) if cfg.counterbalance else [None] * m)
         ]
-        self.cbv_open: list[float] = [0.0] * m
-        """Per actuator: its counterbalance valve's opening in [0, 1] (0 without one)."""
-        self._ga, self._gb, self._da, self._db = [0.0] * m, [0.0] * m, [0.0] * m, [0.0] * m
-        self._vol_a, self._vol_b = [0.0] * m, [0.0] * m
-        zero = [0.0] * m
-        self.g: list[float] = list(zero)
-        self.dd: list[float] = list(zero)
-        self.tau: list[float] = [0.0] * boom.nq
-        self.armature: list[float] = [0.0] * boom.nq
-        self.strokes: list[float] = list(zero)
-        self._jac: list[float] = list(zero)
-        self.pump: list[float] = [0.0, 0.0]
+        self._krows = joint_stroke_rows(boom) if diagonal else [(0, False, 0.0, 1.0, 0.0, 0.0)] * m
+        self.K = np.zeros(kern.N_K)
+        """The compiled kernels' scalars (``circuit_kernels.K_*``)."""
+        self.K[[kern.K_H, kern.K_TH, kern.K_PS, kern.K_PT, kern.K_PR, kern.K_KR, kern.K_QP, kern.K_D0SQ, kern.K_BULK]] = (
+            h, THETA, self.ps, self.pt, self.pr, self.kr, self.qp, self.d0sq, self.bulk
+        )
+        self.K[[kern.K_LASH_ON, kern.K_CBV_ON, kern.K_N, kern.K_M]] = (
+            any(w > 0.0 for w in self.lash_width), any(r is not None for r in self.cbv_rows), boom.nq, m
+        )
+        self.R = kern.pack_rows(self.rows, self._krows, self.lash_width, self.spools, self.cbv_rows, self.valves, self.is_cyl)
+        """The compiled kernels' per-actuator constants (columns ``circuit_kernels.R_*``)."""
+        self.W = np.zeros((len(kern.W_ROWS), m))
+        """The kernels' work array: per actuator the outputs, the state and the scratch (rows
+        ``circuit_kernels.W_ROWS``); the attributes below are views of its rows."""
+        (self.g, self.dd, self._ga, self._gb, self._da, self._db, self._vol_a, self._vol_b, self._jac,
+         self.strokes, self.lash, self.cbv_open, self.free) = self.W[: kern.W_FREE + 1]  # fmt: skip
+        # lash: per motor with backlash, shaft angle over the gear minus the joint's (shaft rad);
+        # cbv_open: per actuator, its counterbalance valve's opening in [0, 1] (0 without one);
+        # free: per actuator, 1 while the motor shaft is inside its gear play (no joint torque)
+        self.pump = self.W[kern.W_PUMP_Q : kern.W_PUMP_W + 1, 0]
         """Of the last ``forces`` call: the flow the supply edges ask at the supply pressure
-        (m^3/s) and its sum of flow times pressure drop (m^3/s Pa) (plants/sim/thermal.py)."""
-        self._krows = joint_stroke_rows(boom) if diagonal else []
+        (m^3/s) and its sum of flow times pressure drop (m^3/s Pa) (plants/sim/thermal.py); a
+        view of column 0 of the work rows ``pump_q``, ``pump_w``."""
+        self.tau = np.zeros(boom.nq)
+        self.armature = np.zeros(boom.nq)
         self.forces = self._forces_kernel(diagonal)
         self.settle = self._settle_kernel(diagonal)
 
@@ -205,7 +213,7 @@ class Circuit:
         cs, jac = self.strokes, self._jac
         sqrt, cos, sin = math.sqrt, math.cos, math.sin
         span = range(m)
-        krows = self._krows if diagonal else [(0, False, 0.0, 1.0, 0.0, 0.0)] * m
+        krows = self._krows
         rows_k: list[tuple[Any, ...]] = [(*r, *kr) for r, kr in zip(rows, krows, strict=True)]  # one unpack per actuator
         ibulk = 1.0 / bulk
         lash, lash_w, free = self.lash, self.lash_width, self.free
@@ -397,7 +405,7 @@ class Circuit:
         cs, jac = self.strokes, self._jac
         sqrt, cos = math.sqrt, math.cos
         log1p = math.log1p
-        krows = self._krows if diagonal else [(0, False, 0.0, 1.0, 0.0, 0.0)] * m
+        krows = self._krows
         prows: list[tuple[Any, ...]] = [(r[0], r[1], cyl, *kr) for r, cyl, kr in zip(self.rows, self.is_cyl, krows, strict=True)]
         srows = self.spools
         ga_, gb_, da_, db_, vol_a, vol_b = self._ga, self._gb, self._da, self._db, self._vol_a, self._vol_b

@@ -30,6 +30,7 @@ import pinocchio as pin
 
 from breaker.model import Boom
 from breaker.plants.sim.circuit import THETA, Circuit
+from breaker.plants.sim.circuit_kernels import fast_forces, fast_settle, forces, settle
 from breaker.plants.sim.environment import Environment
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -42,6 +43,9 @@ _SOLVE = getattr(getattr(np.linalg, "_umath_linalg", None), "solve1", None) or (
 class State:
     """The simulator's integrated state (mutated in place by the integrators).
 
+    All of it lives in one buffer :attr:`buf` (the compiled kernels take it whole); the
+    attributes are views of it, written in place (assigning :attr:`u` copies into the buffer).
+
     Attributes:
         q: Joint positions (rad).
         v: Joint velocities (rad/s).
@@ -52,15 +56,27 @@ class State:
         steps: Physics steps taken.
     """
 
-    __slots__ = ("p", "q", "steps", "u", "v", "x", "xd")
+    __slots__ = ("_u", "buf", "p", "q", "steps", "v", "x", "xd")
 
     def __init__(self, q: np.ndarray, v: np.ndarray, p: np.ndarray):
-        m = len(p) // 2
-        self.q, self.v, self.p = q, v, p
-        self.x = np.zeros(m)
-        self.xd = np.zeros(m)
-        self.u = np.zeros(m)
+        n, m = len(q), len(p) // 2
+        self.buf = np.zeros(2 * n + 5 * m)
+        b = self.buf
+        self.q, self.v, self.p = b[:n], b[n : 2 * n], b[2 * n : 2 * n + 2 * m]
+        self.x, self.xd, self._u = b[2 * n + 2 * m : 2 * n + 3 * m], b[2 * n + 3 * m : 2 * n + 4 * m], b[2 * n + 4 * m :]
+        self.q[:] = q
+        self.v[:] = v
+        self.p[:] = p
         self.steps = 0
+
+    @property
+    def u(self) -> np.ndarray:
+        """Spool set-points (a view of the buffer)."""
+        return self._u
+
+    @u.setter
+    def u(self, value: np.ndarray) -> None:
+        self._u[:] = value
 
 
 class _Base:
@@ -102,8 +118,9 @@ class GeneralIntegrator(_Base):
         qm = q + (0.5 * h) * v  # position Verlet: forces and Jacobians at the half step
         c_mid, jc = stroke_map(qm, self._kdata)
         cd = jc @ v
-        circuit.forces(s.x.tolist(), p.tolist(), c_mid.tolist(), cd.tolist(), c.tolist())
-        dd = np.array(circuit.dd)
+        K, R, W = circuit.K, circuit.R, circuit.W
+        forces(K, R, W, s.x, p, c_mid, cd, c, circuit.tau, circuit.armature, False)
+        dd = circuit.dd
         a = pin.aba(model, data, qm, v, jc.T @ np.array(circuit.g), _WORLD)
         oMi = data.oMi[self.tool_joint]  # kinematics of q_mid from ABA's forward pass
         tool = oMi.act(self.tool_local)
@@ -132,11 +149,7 @@ class GeneralIntegrator(_Base):
         q += h * (v + th * dv)
         v += dv
         c_new = self.boom.strokes_closed_form(q, self._kdata)
-        pl, xl, xdl = p.tolist(), s.x.tolist(), s.xd.tolist()
-        circuit.settle(pl, xl, xdl, s.u.tolist(), (jc @ dv).tolist(), (c_new - c).tolist(), (c_new - c_pred).tolist())
-        p[:] = pl
-        s.x[:] = xl
-        s.xd[:] = xdl
+        settle(K, R, W, p, s.x, s.xd, s.u, jc @ dv, c_new - c, c_new - c_pred, False)
         env.account(h)
         env.t += h
         s.steps += 1
@@ -152,56 +165,34 @@ class FastIntegrator(_Base):
 
     def __init__(self, boom: Boom, model: pin.Model, circuit: Circuit, env: Environment, q: np.ndarray):
         super().__init__(boom, model, circuit, env)
-        circuit.strokes[:] = boom.strokes_closed_form(q).tolist()  # the strokes at the current q
-        self._armature = model.armature  # a view: writes reach the model
+        circuit.strokes[:] = boom.strokes_closed_form(q)  # the strokes at the current q
+        self._armature = model.armature  # a view: the kernel's writes reach the model
+        self._qm = np.zeros(model.nv)
+        self._scratch = np.zeros(2 * model.nv)
 
     def run(self, s: State, steps: int) -> None:
-        """Advance ``steps`` physics steps."""
+        """Advance ``steps`` physics steps (two compiled kernels and one ABA call each)."""
         h = self.h
-        th = THETA
         model, data, env, circuit = self.model, self.data, self.env, self.circuit
-        arm = self._armature
-        n = model.nv
-        q, v = s.q, s.v
-        p = s.p.tolist()
-        x = s.x.tolist()
-        xd = s.xd.tolist()
-        u = s.u.tolist()
+        K, R, W, Z = circuit.K, circuit.R, circuit.W, s.buf
+        arm, qm, tau, scratch = self._armature, self._qm, circuit.tau, self._scratch
+        v = s.v
         tj, tl = self.tool_joint, self.tool_local
-        forces, settle = circuit.forces, circuit.settle
-        tau, armd = circuit.tau, circuit.armature
         engage = env.engage_z
-        vn = [0.0] * n
         accounting = bool(env.rocks)
         for _ in range(steps):
-            vv = v.tolist()
-            qm = q + (0.5 * h) * v  # position Verlet: forces and Jacobians at the half step
-            forces(x, p, qm.tolist(), vv, vv)  # also the joint torques and armature
-            arm[:] = armd
-            tau_in = np.array(tau)
-            acc = pin.aba(model, data, qm, v, tau_in, _WORLD)
+            fast_forces(K, R, W, Z, qm, tau, arm)  # qm = q + h/2 v, the joint torques and armature there
+            acc = pin.aba(model, data, qm, v, tau, _WORLD)
             tool = data.oMi[tj].act(tl)
             if env.hammer or env.ext_on or tool[2] < engage:  # Environment.active inlined
-                acc = self._environment(qm, v, tau_in, acc, tool)
+                acc = self._environment(qm, v, tau, acc, tool)
             else:
                 env.no_contact()
-            dvl = acc.tolist()
-            qv = q.tolist()
-            for i in range(n):
-                dvi = h * dvl[i]
-                dvl[i] = dvi
-                qv[i] += h * (vv[i] + th * dvi)
-                vn[i] = vv[i] + dvi
-            q[:] = qv
-            v[:] = vn
-            settle(p, x, xd, u, dvl, qv, vv)
+            fast_settle(K, R, W, Z, acc, scratch)  # position Verlet, then the circuit's settle
             if accounting or env.hammer:
                 env.account(h)
             env.t += h
             s.steps += 1
-        s.p[:] = p
-        s.x[:] = x
-        s.xd[:] = xd
 
     def _environment(
         self, q: np.ndarray, v: np.ndarray, tau_in: np.ndarray, acc: np.ndarray, tool: np.ndarray
