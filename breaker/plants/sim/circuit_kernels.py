@@ -8,9 +8,8 @@ kernels read tuples of floats; these read the same constants packed in arrays (l
 :func:`pack_rows`) and write the same work arrays (:data:`W_ROWS`, the circuit's state lives
 there: its lists are views of these rows).
 
-Fused steps for the fast integrator (:func:`fast_forces`, :func:`fast_settle`) also do its
-half-step position and its Verlet update, so a physics step costs two kernel calls and one
-ABA call. Kernels are compiled once and cached on disk (``cache=True``).
+The integrators' fused steps around them are in :mod:`~breaker.plants.sim.step_kernels`.
+Kernels are compiled once and cached on disk (``cache=True``).
 """
 
 from __future__ import annotations
@@ -313,45 +312,3 @@ def settle(
             xn, xdn = uk, 0.0
         xd[k] = xdn
         x[k] = 1.0 if xn > 1.0 else (-1.0 if xn < -1.0 else xn)
-
-
-@numba.njit(cache=True)
-def fast_forces(
-    K: np.ndarray, R: np.ndarray, W: np.ndarray, Z: np.ndarray, qm: np.ndarray, tau: np.ndarray, arm: np.ndarray
-) -> None:  # pragma: no cover - compiled
-    """The fast step before ABA: ``qm = q + h/2 v`` and the forces there (into ``tau``, ``arm``).
-
-    ``Z`` is the simulator's state buffer (:class:`~breaker.plants.sim.integrator.State`):
-    ``q, v`` (n each), ``p`` (2m), ``x, xd, u`` (m each).
-    """
-    n = tau.shape[0]
-    m = R.shape[0]
-    hh = 0.5 * K[K_H]
-    for i in range(n):
-        qm[i] = Z[i] + hh * Z[n + i]
-    o = 2 * n
-    v = Z[n:o]
-    forces(K, R, W, Z[o + 2 * m:o + 3 * m], Z[o:o + 2 * m], qm, v, v, tau, arm, True)
-
-
-@numba.njit(cache=True)
-def fast_settle(K: np.ndarray, R: np.ndarray, W: np.ndarray, Z: np.ndarray, acc: np.ndarray, scratch: np.ndarray) -> None:  # pragma: no cover - compiled
-    """The fast step after ABA: ``dv = h acc``, ``q += h (v + dv / 2)``, ``v += dv``, then ``settle``.
-
-    ``scratch`` holds 2 n floats (the velocity change and the velocities at the step's start).
-    """
-    n = acc.shape[0]
-    m = R.shape[0]
-    h = K[K_H]
-    th = K[K_TH]
-    dv = scratch[:n]
-    v0 = scratch[n:2 * n]
-    for i in range(n):
-        dvi = h * acc[i]
-        vi = Z[n + i]
-        dv[i] = dvi
-        v0[i] = vi
-        Z[i] += h * (vi + th * dvi)
-        Z[n + i] = vi + dvi
-    o = 2 * n
-    settle(K, R, W, Z[o:o + 2 * m], Z[o + 2 * m:o + 3 * m], Z[o + 3 * m:o + 4 * m], Z[o + 4 * m:o + 5 * m], dv, Z[:n], v0, True)

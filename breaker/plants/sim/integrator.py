@@ -25,19 +25,26 @@ and a dense solve); tests check that the two agree.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
 from breaker.model import Boom
 from breaker.plants.sim.circuit import THETA, Circuit
-from breaker.plants.sim.circuit_kernels import fast_forces, fast_settle, forces, settle
 from breaker.plants.sim.environment import Environment
+from breaker.plants.sim.step_kernels import (
+    fast_forces,
+    fast_settle,
+    general_layout,
+    general_post,
+    general_pre,
+    general_settle,
+    stroke_map_rows,
+)
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _WORLD = pin.Convention.WORLD  # ABA that also leaves the joint placements oMi in data
-# numpy.linalg.solve's kernel for one right-hand side (a private module of numpy's; the public
-# function where it is missing)
-_SOLVE = getattr(getattr(np.linalg, "_umath_linalg", None), "solve1", None) or (lambda a, b, signature: np.linalg.solve(a, b))
 
 
 class State:
@@ -95,7 +102,12 @@ class _Base:
 
 
 class GeneralIntegrator(_Base):
-    """The matrix step for any boom: CRBA and a dense solve of ``M + h/2 J_c^T D J_c``."""
+    """The matrix step for any boom: CRBA and a dense solve of ``M + h/2 J_c^T D J_c``.
+
+    Compiled around Pinocchio's calls (:func:`~breaker.plants.sim.step_kernels.general_pre`,
+    ABA and CRBA, :func:`~breaker.plants.sim.step_kernels.general_post`); the stroke map is
+    inline where every actuator has a closed form, the model's own otherwise.
+    """
 
     def __init__(self, boom: Boom, model: pin.Model, circuit: Circuit, env: Environment):
         super().__init__(boom, model, circuit, env)
@@ -103,6 +115,12 @@ class GeneralIntegrator(_Base):
         # CRBA fills the whole symmetric M (Pinocchio >= 3) or only its upper triangle
         mass = pin.crba(model, self.data, boom.neutral())
         self._mass_full = bool(np.array_equal(mass, mass.T))
+        n, m = model.nv, circuit.m
+        self._sm, self._inline = stroke_map_rows(boom)
+        layout = general_layout(n, m)
+        self._g = np.zeros(sum(size for _, size in layout.values()))
+        self._part = {name: self._g[o : o + size] for name, (o, size) in layout.items()}
+        self._part["jc"] = self._part["jc"].reshape(m, n)
 
     def run(self, s: State, steps: int) -> None:
         """Advance ``steps`` physics steps."""
@@ -112,44 +130,43 @@ class GeneralIntegrator(_Base):
     def _step(self, s: State) -> None:
         h, th = self.h, THETA
         model, data, env, circuit = self.model, self.data, self.env, self.circuit
-        q, v, p = s.q, s.v, s.p
-        stroke_map = self.boom.strokes_and_jacobian  # the model's stroke map
-        c = stroke_map(q, self._kdata)[0]  # at q_n: the chamber volumes
-        qm = q + (0.5 * h) * v  # position Verlet: forces and Jacobians at the half step
-        c_mid, jc = stroke_map(qm, self._kdata)
-        cd = jc @ v
-        K, R, W = circuit.K, circuit.R, circuit.W
-        forces(K, R, W, s.x, p, c_mid, cd, c, circuit.tau, circuit.armature, False)
-        dd = circuit.dd
-        a = pin.aba(model, data, qm, v, jc.T @ np.array(circuit.g), _WORLD)
+        K, R, W, Z, G, SM, inline, part = circuit.K, circuit.R, circuit.W, s.buf, self._g, self._sm, self._inline, self._part
+        q, v = s.q, s.v
+        qm = part["qm"]
+        if not inline:  # the model's stroke map
+            np.add(q, (0.5 * h) * v, out=qm)  # position Verlet: forces and Jacobians at the half step
+            part["c"][:] = self.boom.strokes_and_jacobian(q, self._kdata)[0]  # at q_n: the chamber volumes
+            c_mid, jc = self.boom.strokes_and_jacobian(qm, self._kdata)
+            part["cm"][:] = c_mid
+            part["jc"][:] = jc
+        general_pre(K, R, W, Z, G, SM, inline)
+        a = pin.aba(model, data, qm, v, part["tau"], _WORLD)
         oMi = data.oMi[self.tool_joint]  # kinematics of q_mid from ABA's forward pass
         tool = oMi.act(self.tool_local)
-        w = jc.T * dd @ jc
-        rhs = -th * h * (w @ a)
         mass = pin.crba(model, data, qm)
         if not self._mass_full:
             mass = np.triu(mass) + np.triu(mass, 1).T
+        contact = 0
         if env.active(float(tool[2])):
             jt = pin.computeFrameJacobian(model, self._jdata, qm, self._tool_frame, _LWA)[:3]
             jz = jt[2]
             vxy = (float(jt[0] @ v), float(jt[1] @ v)) if env.needs_velocity else (0.0, 0.0)
             fx, fy, fz, kz, cz = env.tip_force(tool, float(jz @ v), oMi, h, vxy)
-            rhs = rhs + jt.T @ np.array([fx, fy, fz])
+            part["fenv"][:] = jt.T @ np.array([fx, fy, fz])
+            contact = 1
             if kz > 0.0 or cz > 0.0:
-                jn = jz if env.normal is None else np.array(env.normal) @ jt  # the implicit contact direction
-                dz = cz + th * h * kz
-                rhs = rhs - th * h * dz * (jn @ a) * jn
-                w = w + dz * np.outer(jn, jn)
+                part["jn"][:] = jz if env.normal is None else np.array(env.normal) @ jt  # the implicit contact direction
+                part["dz"][0] = cz + th * h * kz
+                contact = 2
         else:
             env.no_contact()
-        # numpy.linalg.solve's kernel without its wrapper: a singular matrix gives NaN, which
-        # the simulator reports as a divergence (PlantFault)
-        dv = h * a + _SOLVE(mass + th * h * w, h * rhs, signature="dd->d")
-        c_pred = c + h * (jc @ (v + th * dv))
-        q += h * (v + th * dv)
-        v += dv
-        c_new = self.boom.strokes_closed_form(q, self._kdata)
-        settle(K, R, W, p, s.x, s.xd, s.u, jc @ dv, c_new - c, c_new - c_pred, False)
+        try:
+            general_post(K, R, W, Z, G, SM, a, np.ascontiguousarray(mass), contact, inline)
+        except np.linalg.LinAlgError:  # a singular step: reported as a divergence (PlantFault)
+            q[:] = math.nan
+        if not inline:
+            part["cn"][:] = self.boom.strokes_closed_form(q, self._kdata)
+            general_settle(K, R, W, Z, G)
         env.account(h)
         env.t += h
         s.steps += 1
