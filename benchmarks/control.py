@@ -8,7 +8,9 @@ target 23 -> standby); the simulator's own time is not counted. The default sequ
 IK in the loop, its fused step) runs alternately with the same QP IK on its general code
 (``fused=False``, the state before issue 16's fused kernels) and the closed-form IK as baselines. Its parts and the raw
 Pinocchio calls are timed beside it in the same process. Target (issue 16): median <= 100 us,
-99th percentile <= 300 us with the QP IK.
+99th percentile <= 300 us with the QP IK. On a shared machine the plain percentiles mostly
+measure the load; the least CPU time of each cycle over the (identical) runs is printed beside
+them as the code's own tail.
 """
 
 from __future__ import annotations
@@ -86,6 +88,15 @@ def bench(name: str, target: int = 23, runs: int = 3) -> None:
         for c, ct in results:
             print(f"  {label:<24}{c.size:>7}{np.median(c):>10.1f}{np.percentile(c, 99):>9.1f}"
                   f"{np.median(ct):>11.1f}{np.percentile(ct, 99):>9.1f}")
+    # the runs repeat the same cycles (same seed): a cycle's least CPU time over the runs is its
+    # own cost without the preemptions and cache evictions of a shared machine (its tail is the
+    # code's own, not the load's)
+    print(f"  {'least CPU of each cycle over the runs':<40}{'median':>8}{'p99':>8}{'p99.9':>8}{'max':>8}")
+    for label, results in rows.items():
+        if len({ct.size for _, ct in results}) == 1:
+            least = np.min(np.stack([ct for _, ct in results]), axis=0)
+            print(f"  {label:<40}{np.median(least):>8.1f}{np.percentile(least, 99):>8.1f}"
+                  f"{np.percentile(least, 99.9):>8.1f}{least.max():>8.0f}")
     qp = [float(np.median(ct)) for _, ct in rows["QP IK (default)"]]
     gen = [float(np.median(ct)) for _, ct in rows["QP IK, general code"]]
     cf = [float(np.median(ct)) for _, ct in rows["closed form (baseline)"]]

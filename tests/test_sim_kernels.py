@@ -118,3 +118,26 @@ def test_the_fast_step_kernels_equal_the_python_verlet_step() -> None:
         np.testing.assert_allclose(z[n : 2 * n], s["v"] + dv, rtol=1e-15, atol=1e-15)
         np.testing.assert_allclose(z[2 * n : 2 * n + 2 * m], pl, rtol=1e-12, atol=1e-6)
         np.testing.assert_allclose(z[2 * n + 2 * m : 2 * n + 4 * m], xl + xdl, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["ql_twin", "x88_540r"])
+def test_the_general_steps_inline_stroke_map_equals_the_models(name: str) -> None:
+    """The general step with its compiled stroke map (law of cosines, gears, four-bars) against
+    the same step on the model's own stroke map (``Boom.strokes_and_jacobian``): one moving run."""
+    from breaker.plants.sim import Simulator
+    from breaker.signals import Command
+
+    boom = breaker.load_boom(name)
+    sims = [Simulator(boom, SimConfig(fast_path=False), seed=3) for _ in range(2)]
+    sims[1]._integrator._inline = False  # type: ignore[union-attr]
+    assert sims[0]._integrator._inline  # type: ignore[union-attr]
+    u = np.resize([0.5, -0.4, 0.3, -0.6, 0.2], len(boom.actuators))
+    for sim in sims:
+        for k in range(60):
+            sim.write(Command(u * np.cos(0.1 * k), enable=True))
+            sim.advance()
+    a, b = (sim.truth for sim in sims)
+    assert float(np.abs(a.q - boom.neutral()).max()) > 0.01  # it moved
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.p1, b.p1, rtol=1e-9, atol=1.0)
+    np.testing.assert_allclose(a.p2, b.p2, rtol=1e-9, atol=1.0)

@@ -167,6 +167,9 @@ class StateUpdate(ActuatorSpace):
         self._tool_axis_column = unit[0] if unit else -1
         m = pin.crba(self.model, self.data, self.neutral())
         self._crba_full = bool(np.allclose(m, m.T))
+        # Pinocchio (>= 3) hands back G and M as fresh arrays, not views of its data: no copies
+        g = pin.computeGeneralizedGravity(self.model, self.data, self.neutral())
+        fresh = bool(m.flags.owndata and g.flags.owndata)
         # the compiled update (strokes by the law of cosines) where every actuator allows it
         self._state_laws = stroke_laws(self.actuators) if self.nq > 1 else None
         self._state_fast = self._crba_full and self._tool_axis_column >= 0
@@ -184,7 +187,8 @@ class StateUpdate(ActuatorSpace):
             self._state_table = np.vstack([self._state_laws, par])
             if self._state_fast:  # what the compiled update reads, in one attribute
                 self._state_args = (
-                    self.model, self.data, self.tool_frame, self._state_shape, self._state_table, *self._state_views
+                    self.model, self.data, self.tool_frame, self._state_shape, self._state_table, *self._state_views,
+                    fresh,
                 )
             q = self.neutral()
             j6 = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame, _WORLD)
@@ -211,14 +215,15 @@ class StateUpdate(ActuatorSpace):
         if laws is not None and args is not None:
             # one compiled call for J_task, the strokes, J_c and the pitch (same formulas); the
             # fields are views of two fresh arrays (out, T) and two copies
-            model, data, frame, shape, table, pos, rot, axis, j_tool, j_task, strokes, j_c = args
+            model, data, frame, shape, table, pos, rot, axis, j_tool, j_task, strokes, j_c, fresh = args
             j6 = _jacobian(model, data, q, frame, _WORLD)
             T = _placement(model, data, frame).homogeneous
             out = _empty(shape)
             pitch = _state_kernel(j6, T, q, table, out)
+            g, mass = _gravity(model, data, q), _crba(model, data, q)
             return _new_tuple(BoomState, (
                 q.copy(), T[pos], T[rot], T[axis], pitch, out[j_tool], out[j_task],
-                _gravity(model, data, q).copy(), _crba(model, data, q).copy(),
+                g if fresh else g.copy(), mass if fresh else mass.copy(),
                 out[strokes] if strokes is not None else out[4 + len(laws) :].ravel()[: len(laws)], out[j_c],
             ))  # fmt: skip
         model, data = self.model, self.data

@@ -7,6 +7,7 @@ implements small private hooks (``_read``, ``_write``, ``_advance``, ``_close``)
 from __future__ import annotations
 
 import logging
+import math
 from abc import ABC, abstractmethod
 from types import TracebackType
 
@@ -17,6 +18,7 @@ from breaker.model import Boom
 from breaker.signals import Command, SensorSample
 
 log = logging.getLogger(__name__)
+_minimum, _maximum = np.minimum, np.maximum  # np.clip without its wrapper (finite values: the same)
 
 
 class Plant(ABC):
@@ -71,9 +73,10 @@ class Plant(ABC):
             raise PlantError(
                 f"command spool must have shape ({n},) (one per actuator), got {spool.shape}"
             )
-        if not np.all(np.isfinite(spool)):
-            raise PlantError(f"command spool must be finite, got {spool.tolist()}")
-        clipped = Command(np.clip(spool, -1.0, 1.0), bool(command.hammer_on), bool(command.enable))
+        values = spool.tolist()  # checks on Python floats: a few us less per cycle than numpy's
+        if not all(map(math.isfinite, values)):
+            raise PlantError(f"command spool must be finite, got {values}")
+        clipped = Command(_minimum(_maximum(spool, -1.0), 1.0), bool(command.hammer_on), bool(command.enable))
         self._last_command = clipped
         self._write(clipped)
 

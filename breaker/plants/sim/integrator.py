@@ -30,6 +30,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from breaker.errors import InvalidParameter
 from breaker.model import Boom
 from breaker.plants.sim.circuit import THETA, Circuit
 from breaker.plants.sim.environment import Environment
@@ -139,7 +140,8 @@ class GeneralIntegrator(_Base):
             c_mid, jc = self.boom.strokes_and_jacobian(qm, self._kdata)
             part["cm"][:] = c_mid
             part["jc"][:] = jc
-        general_pre(K, R, W, Z, G, SM, inline)
+        if not general_pre(K, R, W, Z, G, SM, inline):
+            raise InvalidParameter("joint angles", q.tolist(), "angles at which every linkage closes")
         a = pin.aba(model, data, qm, v, part["tau"], _WORLD)
         oMi = data.oMi[self.tool_joint]  # kinematics of q_mid from ABA's forward pass
         tool = oMi.act(self.tool_local)

@@ -255,11 +255,11 @@ class Simulator(Plant):
             self._state.u = np.zeros(self.nm)
             self.environment.hammer = False
             return
-        spool = np.array(command.spool, dtype=float)
+        spool = command.spool
         if self.command_delay_cycles:  # transport delay of the command path
-            self._pending.append(spool)
+            self._pending.append(np.array(spool, dtype=float))
             spool = self._pending.popleft()
-        self._state.u = spool
+        self._state.u = spool  # (copied into the state buffer)
         self.environment.hammer = bool(command.hammer_on)
 
     def _advance(self) -> None:
