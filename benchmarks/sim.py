@@ -19,11 +19,15 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 from _chains import chain_boom
+from _timing import interleaved_us
 
 import breaker
 from breaker.model import boom_names
 from breaker.model.resources import urdf_dir
 from breaker.plants.sim import Rock, SimConfig, Simulator
+from breaker.plants.sim import circuit_kernels as kern
+from breaker.plants.sim.circuit import Circuit
+from breaker.plants.sim.integrator import FastIntegrator
 from breaker.signals import Command
 
 SIM_TIME = 60.0
@@ -77,6 +81,7 @@ def main() -> None:
         f"{'boom':<11} {'path':<8} {'step ms':>7} {'steps':>6} {'wall s':>7} {'x real time':>11} "
         f"{'(CPU)':>7} {'ABA wall s':>10} {'ABA share':>9}"
     )
+    print("targets (issue 16): >= 100x real time (CPU) on the fast and the general path, >= 40x on rock")
     print(header)
     # the shipped booms (the real-boom physics off) and the thesis plant (hoses, notches,
     # per-direction gains, backlash, command delay on)
@@ -98,6 +103,54 @@ def main() -> None:
             )
 
 
+def _time_circuit(c: Circuit, fast: bool, forces_in: list[np.ndarray], settle_in: list[np.ndarray]) -> dict[str, float]:
+    """us per call of forces + settle, compiled and Python, interleaved (the state copied per call)."""
+    p, x, xd, u, a, b, d = settle_in
+
+    def compiled() -> None:
+        kern.forces(c.K, c.R, c.W, *forces_in, c.tau, c.armature, fast)
+        kern.settle(c.K, c.R, c.W, p.copy(), x.copy(), xd.copy(), u, a, b, d, fast)
+
+    lists = [v.tolist() for v in forces_in]
+
+    def python() -> None:
+        c.forces(*lists)
+        c.settle(p.tolist(), x.tolist(), xd.tolist(), u.tolist(), a.tolist(), b.tolist(), d.tolist())
+
+    return interleaved_us({"compiled": compiled, "python": python}, batches=60)
+
+
+def circuit_kernels() -> None:
+    """The circuit's step (forces, then settle) compiled beside its Python reference kernels
+    (``Circuit.forces``/``Circuit.settle``) on the state of a moving run, interleaved in the same
+    process. (The reference now reads and writes the array-backed work rows, which makes it
+    slower than the list-based code main ran before the compiled kernels: about 8 us there.)"""
+    print("circuit step (forces + settle), us per physics step: compiled beside the Python reference")
+    print(f"{'boom':<11} {'path':<8} {'compiled':>8} {'Python':>8} {'ratio':>6}")
+    for name in ("x88_540r", "thesis_boom", "ql_twin"):
+        boom = breaker.Boom.from_urdf(urdf_dir() / ("plants" if name == "thesis_boom" else "") / f"{name}.urdf")
+        for fast in (True, False):
+            sim = Simulator(boom, config=SimConfig(fast_path=fast), seed=1)
+            if fast and not isinstance(sim._integrator, FastIntegrator):
+                continue
+            u = np.resize([0.4, -0.3, 0.5, -0.2, 0.3], len(boom.actuators))
+            for _ in range(20):
+                sim.write(Command(u, enable=True))
+                sim.advance()
+            c, st, m = sim.circuit, sim._state, sim.circuit.m
+            if fast:
+                forces_in = [st.x.copy(), st.p.copy(), st.q.copy(), st.v.copy(), st.v.copy()]
+                settle_in = [st.p, st.x, st.xd, st.u.copy(), np.zeros(boom.nq), st.q.copy(), st.v.copy()]
+            else:
+                c_mid, jc = boom.strokes_and_jacobian(st.q)
+                forces_in = [st.x.copy(), st.p.copy(), c_mid, jc @ st.v, boom.strokes_closed_form(st.q)]
+                settle_in = [st.p, st.x, st.xd, st.u.copy(), np.zeros(m), np.zeros(m), np.zeros(m)]
+            t = _time_circuit(c, fast, forces_in, settle_in)
+            label = "fast" if fast else "general"
+            print(f"{name:<11} {label:<8} {t['compiled']:8.2f} {t['python']:8.2f} {t['compiled'] / t['python']:6.2f}")
+            sim.close()
+
+
 def growth() -> None:
     """The real-time factor (CPU) on chain booms of 4 to 10 joints (motors only, so both paths
     apply), 10 s of closed-valve simulation each, median of REPEATS."""
@@ -117,4 +170,5 @@ def growth() -> None:
 
 if __name__ == "__main__":
     main()
+    circuit_kernels()
     growth()

@@ -12,9 +12,8 @@ from hypothesis import strategies as st
 
 import breaker
 from breaker.model.resources import urdf_dir
-from breaker.plants.sim import SimConfig
+from breaker.plants.sim import SimConfig, step_kernels
 from breaker.plants.sim import circuit_kernels as kern
-from breaker.plants.sim import step_kernels
 from breaker.plants.sim.circuit import Circuit
 
 CASES = [("plants/thesis_boom", True), ("plants/thesis_boom", False), ("x88_540r", True), ("ql_twin", False)]

@@ -196,8 +196,8 @@ class Circuit:
         cb = [v / self.bulk + r[17] for v, r in zip(vb, self.rows, strict=True)]
         return ca, cb
 
-    # The kernels are closures over the constants and work lists: no attribute look-ups in the
-    # simulator's inner loop (a method reading ~20 attributes per call was ~15 % slower).
+    # The reference kernels are closures over the constants and the work rows (the compiled ones
+    # in circuit_kernels.py are what the integrators call; tests/test_sim_kernels.py compares them).
     def _forces_kernel(self, diagonal: bool) -> Callable[[list[float], list[float], list[float], list[float], list[float]], None]:
         m = self.m
         h = self.h

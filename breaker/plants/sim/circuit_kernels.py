@@ -15,6 +15,7 @@ Kernels are compiled once and cached on disk (``cache=True``).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numba
 import numpy as np
@@ -40,10 +41,10 @@ W_ROWS = (
 
 
 def pack_rows(
-    rows: list[tuple[float, ...]], krows: list[tuple[int, bool, float, float, float, float]],
-    lash_width: list[float], spools: list[tuple[float, ...]],
-    cbv_rows: list[tuple[bool, float, float, float, float, float] | None], valves: list[tuple[float, ...]],
-    is_cyl: list[bool],
+    rows: Sequence[tuple[float, ...]], krows: Sequence[tuple[int, bool, float, float, float, float]],
+    lash_width: Sequence[float], spools: Sequence[tuple[float, ...]],
+    cbv_rows: Sequence[tuple[bool, float, float, float, float, float] | None], valves: Sequence[tuple[float, ...]],
+    is_cyl: Sequence[bool],
 ) -> np.ndarray:
     """The circuit's per-actuator constants as one array (columns ``R_*``)."""
     out = np.zeros((len(rows), N_R))

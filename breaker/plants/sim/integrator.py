@@ -20,7 +20,8 @@ diagonal (every cylinder spans exactly its joint): ``D`` is a joint-space diagon
 Pinocchio as joint armature, so one ABA call solves the step; a tool contact adds a rank-one
 term along the contact direction (Z, or a convex rock's face normal; Sherman-Morrison, two more
 ABA calls). :class:`GeneralIntegrator` serves any boom (CRBA
-and a dense solve); tests check that the two agree.
+and a dense solve); tests check that the two agree. The arithmetic between Pinocchio's calls is
+compiled (:mod:`~breaker.plants.sim.step_kernels`, :mod:`~breaker.plants.sim.circuit_kernels`).
 """
 
 from __future__ import annotations
@@ -179,7 +180,9 @@ class FastIntegrator(_Base):
 
     ``h/2 J_c^T D J_c`` is diagonal in joint space and is handed to ABA as a joint armature: one
     ABA call then returns ``(M + h/2 D)^-1 (tau - C v - G)``, the whole linearly implicit
-    velocity step. With four actuators, plain floats are faster than numpy arrays.
+    velocity step. The step is two compiled kernels around that ABA call
+    (:func:`~breaker.plants.sim.step_kernels.fast_forces`,
+    :func:`~breaker.plants.sim.step_kernels.fast_settle`).
     """
 
     def __init__(self, boom: Boom, model: pin.Model, circuit: Circuit, env: Environment, q: np.ndarray):
