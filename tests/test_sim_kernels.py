@@ -74,6 +74,7 @@ def test_compiled_kernels_equal_the_python_reference(pair: tuple[breaker.Boom, C
     np.testing.assert_allclose(com.W[:rows], ref.W[:rows], rtol=1e-12, atol=1e-300)
     np.testing.assert_allclose(com.tau, ref.tau, rtol=1e-12, atol=1e-9 * (1.0 + np.abs(ref.tau).max()))
     np.testing.assert_allclose(com.armature, ref.armature, rtol=1e-12)
+    np.testing.assert_allclose(com.pump, ref.pump, rtol=1e-12, atol=1e-300)  # the thermal model's pump figures
     # settle: the velocity change, the exact stroke change and the correction the pressures missed
     if diagonal:
         a, b, d = s["dv"], s["q"] + 0.0025 * (s["v"] + 0.5 * s["dv"]), s["v"]

@@ -11,6 +11,10 @@ frames, the model's own (:meth:`~breaker.model.Boom.strokes_and_jacobian`) betwe
 The state buffer ``Z`` (:class:`~breaker.plants.sim.integrator.State`) holds ``q, v`` (n each),
 ``p`` (2m), ``x, xd, u`` (m each); the general step's work buffer ``G`` is laid out by
 :func:`general_layout`.
+
+numba's disk cache (``cache=True``) keys each kernel on its own file only: these kernels inline
+:func:`~breaker.plants.sim.circuit_kernels.forces` and ``settle``, so after editing
+``circuit_kernels.py`` delete ``__pycache__/step_kernels.*.nb[ic]`` (or the old circuit runs on).
 """
 
 from __future__ import annotations
