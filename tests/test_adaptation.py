@@ -82,7 +82,7 @@ def test_without_gain_adaptation_a_flow_gain_error_biases_the_sample_by_the_clos
     ``(|u| - 1.15 x) / (1 - 1.15 x)``; the bias grows with the opening (the reason only small
     openings feed the overlap, and the flow gain is learnt beside it)."""
     prior, truth, opening = 0.2, 0.23, 0.08
-    ad = OverlapAdaptation(_valves(prior, prior), DT, AdaptationSettings(significance=0.0))
+    ad = OverlapAdaptation(_valves(prior, prior), DT, AdaptationSettings(significance=0.0, gain_min_opening=1.0))
     u = truth + (1.0 - truth) * opening
     _drive(ad, [u], truth, 1.15, 60.0)
     x_read = 1.15 * opening
@@ -257,3 +257,100 @@ def test_on_the_simulator_a_wider_weaker_wrist_valve_is_learnt_and_the_tilt_fall
     assert adapted["completed"] and adapted["false_contacts"] == 0 and adapted["false_breaks"] == 0
     assert adapted["max_tool_tilt_deg"] < fixed["max_tool_tilt_deg"]
     assert adapted["max_cartesian_error_m"] < fixed["max_cartesian_error_m"]
+
+
+def _free_then_held(ad: OverlapAdaptation, overlap: float, u: float, free_s: float, held_s: float,
+                    contact_at: float | None) -> None:
+    """The stroke answers ``u`` through the exact orifice law for ``free_s``, then a rock holds it
+    still with the spool still open for ``held_s``; contact is reported at ``contact_at`` (s)."""
+    c = 0.0
+    for k in range(round((free_s + held_s) / DT)):
+        t = k * DT
+        if contact_at is not None and t >= contact_at and not ad.in_contact:
+            ad.set_contact(t, True)
+        if t < free_s:
+            x = max(abs(u) - overlap, 0.0) / (1.0 - overlap)
+            c += math.copysign(1.0, u) * QN * x * math.sqrt((SUPPLY - P_IN) / DPN) / AREA * DT
+        ad.update(t, np.array([c]), np.array([u]), np.array([P_IN]), np.array([P_IN]))
+
+
+def test_a_tool_held_by_a_rock_widens_the_overlap_unless_contact_freezes_the_learning():
+    """A valve exactly as its URDF (overlap 0.2), the spool at 0.22 (open 0.025 beyond it): while
+    the stroke moves, the estimate stays on 0.2 (the orifice law's own answer). A rock then holds
+    the stroke still with the spool open: unfrozen, the stand-stills read as an overlap of at least
+    0.22 and the estimate leaves 0.2 upwards; with the contact reported 0.15 s after the stop
+    (within ``contact_lookback_s``), the windows of the stop are undone, nothing after is learnt,
+    and the estimate is the free motion's, as an adaptation that never saw the stop."""
+    prior, u = 0.2, 0.22
+    settings_ = AdaptationSettings(significance=0.0, still_step=0.5, contact_lookback_s=0.2)
+    free_only = OverlapAdaptation(_valves(prior, prior), DT, settings_)
+    _free_then_held(free_only, prior, u, 2.0, 0.0, None)
+    assert free_only.overlap_pos[0] == pytest.approx(prior, abs=2e-3)
+    unfrozen = OverlapAdaptation(_valves(prior, prior), DT, settings_)
+    _free_then_held(unfrozen, prior, u, 2.0, 1.0, None)
+    assert unfrozen.overlap_pos[0] > prior + 0.01  # the rock reads as overlap
+    frozen = OverlapAdaptation(_valves(prior, prior), DT, settings_)
+    _free_then_held(frozen, prior, u, 2.0, 1.0, contact_at=2.15)
+    assert frozen.in_contact
+    assert frozen.overlap_pos[0] == pytest.approx(free_only.overlap_pos[0], abs=1e-12)
+    assert frozen.samples[0, 0] == free_only.samples[0, 0]
+    assert frozen.undone >= 1
+    # and the compensation uses what the free motion taught: a spool at the URDF's deadband end
+    v = QN * 0.1 * math.sqrt((SUPPLY - P_IN) / DPN) / AREA
+    assert frozen.valves.spool(np.array([v]), np.array([P_IN]), np.array([P_IN]))[0] == pytest.approx(
+        prior + (1.0 - prior) * 0.1, abs=3e-3)
+
+
+def test_in_contact_the_actuator_loop_compensates_with_the_urdf_values():
+    """Gains and an overlap learnt in free motion (a valve 0.05 wider and with 0.7 of the URDF's
+    flow gain): out of contact the spool follows the estimates; in contact (the hammering) the
+    actuator loop's spool equals that of a loop with the URDF's compensation and no adaptation,
+    cycle for cycle; after the contact the learnt values again."""
+    from breaker.control.actuator_controller import ActuatorController
+    from breaker.control.filtered_p import FilteredPGains
+
+    prior = 0.2
+    cfg = AdaptationSettings(significance=0.0, gain_significance=0.0, contact_urdf_overlaps=True, **GAINS)
+    ad = OverlapAdaptation(_valves(prior, prior), DT, cfg)
+    truth_o, truth_g = prior + 0.05, 0.7
+    _drive(ad, [truth_o + (1 - truth_o) * 0.04, -(truth_o + (1 - truth_o) * 0.04),
+                truth_o + (1 - truth_o) * 0.3, -(truth_o + (1 - truth_o) * 0.3)], truth_o, truth_g, 60.0)
+    assert ad.gain_pos[0] == pytest.approx(truth_g, rel=0.05)
+    gains = FilteredPGains((2.0,), (0.05,))
+    adapted = ActuatorController(gains, ad.valves, DT, adaptation=ad)
+    urdf = ActuatorController(gains, _valves(prior, prior), DT)
+    p = np.array([P_IN])
+    errors = [0.004, 0.01, -0.006, 0.002]
+    learnt = [adapted.step(np.array([e]), np.zeros(1), p, p, t=i * DT)[0] for i, e in enumerate(errors)]
+    reference = [urdf.step(np.array([e]), np.zeros(1), p, p)[0] for e in errors]
+    assert not np.allclose(learnt, reference, atol=1e-3)  # the estimates differ from the URDF
+    for i, e in enumerate(errors):
+        got = adapted.step(np.array([e]), np.zeros(1), p, p, t=1.0 + i * DT, contact=True)[0]
+        want = urdf.step(np.array([e]), np.zeros(1), p, p)[0]
+        assert got == pytest.approx(want, abs=1e-12)
+    assert ad.in_contact
+    adapted.step(np.array([errors[0]]), np.zeros(1), p, p, t=2.0)
+    assert not ad.in_contact  # the learnt values again: the inverse model with the estimates
+    v = np.array([0.01])
+    o, g = ad.overlap_pos[0], ad.gain_pos[0]
+    x_open = v[0] * AREA / (g * QN * math.sqrt((SUPPLY - P_IN) / DPN))
+    assert ad.valves.spool(v, p, p)[0] == pytest.approx(o + (1.0 - o) * x_open, abs=1e-9)
+
+
+def test_the_sequence_stops_the_learning_from_the_first_force_rise_to_the_end_of_the_hammering():
+    """The phases' rule: a move learns and is free; the approach learns until its force first
+    rose, then is in contact; the hammering is in contact; the stop after it neither."""
+    from types import SimpleNamespace
+
+    from breaker.control.sequence.phase import Phase as P
+    from breaker.control.sequence.phases import valve_learning
+
+    def ask(phase: P, began: bool) -> tuple[bool, bool]:
+        return valve_learning(SimpleNamespace(phase=phase, work=SimpleNamespace(contact_began=began)))  # type: ignore[arg-type]
+
+    assert ask(P.MOVE, False) == (True, False)
+    assert ask(P.APPROACH, False) == (True, False)
+    assert ask(P.APPROACH, True) == (False, True)
+    assert ask(P.HAMMER, False) == (False, True)
+    assert ask(P.STOP, False) == (False, False)
+    assert ask(P.RETRACT, True) == (True, False)

@@ -74,6 +74,7 @@ class ActuatorController:
         self.pressure_feedback = pressure_feedback
         self.adaptation = adaptation
         self._adapting = False
+        self._ref = np.zeros(len(gains.gain))
 
     def reset(self) -> None:
         """Zero the filter state."""
@@ -98,6 +99,7 @@ class ActuatorController:
         state: BoomState | None = None,
         adapt: bool = False,
         t: float = 0.0,
+        contact: bool = False,
     ) -> np.ndarray:
         """One control cycle.
 
@@ -112,6 +114,9 @@ class ActuatorController:
             adapt: Feed the overlap adaptation this cycle (free motion: the strokes answer the
                 spools, nothing else holds them).
             t: The cycle's time (s), for the adaptation's log.
+            contact: The tool is in contact (from the first force rise): the adaptation undoes
+                its last windows at the start and compensates with the contact's values
+                (:meth:`OverlapAdaptation.set_contact`); ``adapt`` is ignored while it holds.
 
         Returns:
             Spool set-points (fraction of travel).
@@ -119,11 +124,15 @@ class ActuatorController:
         e = np.asarray(stroke_error, float)
         ad = self.adaptation
         if ad is not None:
+            if contact != ad.in_contact:
+                ad.set_contact(t, contact)
+            adapt = adapt and not contact
             if adapt and self._adapting and state is not None and p1 is not None and p2 is not None:
-                ad.update(t, state.strokes, self.spool, p1, p2)  # the strokes answer last cycle's spool
+                ad.update(t, state.strokes, self.spool, p1, p2, self._ref)  # the strokes answer last cycle's spool
             elif not adapt and self._adapting:
                 ad.reset_windows()
             self._adapting = adapt
+            self._ref = np.asarray(stroke_velocity_ref, float)  # the spool set now answers this reference
         if integrate and self.integral_gain > 0.0:
             lim = self.integral_limit
             self.integral = np.clip(self.integral + self.integral_gain * e * self.dt, -lim, lim)

@@ -28,11 +28,21 @@ every move of more than ``log_step`` (overlap) or ``gain_log_step`` (relative ga
 compensation takes an estimate only once it differs from the URDF's by more than ``significance``
 (overlap) or ``gain_significance`` (relative gain), the estimates' own scatter on a valve that
 matches its URDF: a valve as its URDF says is compensated exactly as without the adaptation.
+
+In contact the strokes answer the rock, not only the valves: a tool held by a rock with its spool
+open reads as a wide overlap. The caller says when contact begins (:meth:`OverlapAdaptation.set_contact`,
+the first rise of the force, before the detector declares it): the windows accepted within
+``contact_lookback_s`` before are undone (the force rises after the tool already met the rock),
+learning stops until free motion resumes, and the compensation takes the URDF's flow gains
+(``contact_urdf_gains``) and, with ``contact_urdf_overlaps``, its overlaps for the contact: the
+force loop was tuned on them, and gains learnt in free motion (meter-out governed, overrunning
+loads) do not describe a valve pressing against a rock.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,7 +91,20 @@ class AdaptationSettings:
             0 for the first-order step alone. Off by default: 0.5 learnt a wider wrist deadband
             within the first move (mc_compact campaign run 27: max error 8.0 -> 3.3 cm, tilt 2.9 ->
             1.0 deg) but the contact's and the slew gear's stand-stills read as overlap too, and
-            it turned 5 of 20 mc_compact breaks into false slips (1).
+            it turned 5 of 20 mc_compact breaks into false slips (1) while the learning ran on
+            into the contact. Paused from the first force rise (``contact_lookback_s``), weighed
+            only while the stroke's reference moves, the URDF's gains in contact: still 2 of 20
+            runs incomplete on mc_compact and on x88_540r (one ``no_contact``, one ``slipped``:
+            an overlap learnt at the settle's stand-still makes the approach hunt, the force
+            estimate peaks, an air contact) and the feed-force error's p95 0.40 -> 0.59
+            (mc_compact), so it stays off (1).
+        contact_lookback_s: When contact begins, the windows accepted within this time before
+            are undone (s).
+        contact_urdf_gains: In contact the compensation uses the URDF's flow gains (the learnt
+            ones again after it).
+        contact_urdf_overlaps: In contact the compensation uses the URDF's overlaps too. Off:
+            the overlap matters to the force loop (the issue's 0.01 wider valve: 38 % feed-force
+            error); on, with the learning on, 8 of 20 mc_compact runs ended incomplete (5 slips).
 
     Raises:
         InvalidParameter: A setting out of range (its name is the field).
@@ -102,6 +125,9 @@ class AdaptationSettings:
     gain_significance: float = 0.05
     gain_log_step: float = 0.05
     still_step: float = 0.0
+    contact_lookback_s: float = 0.2
+    contact_urdf_gains: bool = True
+    contact_urdf_overlaps: bool = False
 
     def __post_init__(self) -> None:
         for name in ("window_s", "time_constant_s", "min_dp_pa", "log_step"):
@@ -112,6 +138,12 @@ class AdaptationSettings:
             raise InvalidParameter("hold_s", self.hold_s, "finite and non-negative (s)")
         if not (isinstance(self.significance, int | float) and 0.0 <= self.significance < self.bound):
             raise InvalidParameter("significance", self.significance, f"in [0, bound = {self.bound:g})")
+        if not (isinstance(self.contact_lookback_s, int | float) and math.isfinite(self.contact_lookback_s)
+                and self.contact_lookback_s >= 0.0):
+            raise InvalidParameter("contact_lookback_s", self.contact_lookback_s, "finite and non-negative (s)")
+        for name in ("contact_urdf_gains", "contact_urdf_overlaps"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidParameter(name, getattr(self, name), "a bool")
         if not (isinstance(self.still_step, int | float) and 0.0 <= self.still_step <= 1.0):
             raise InvalidParameter("still_step", self.still_step, "in [0, 1]")
         for name in ("bound", "max_opening", "still_fraction"):
@@ -150,6 +182,8 @@ class OverlapAdaptation:
         gain_samples: Accepted flow-gain windows, same shape.
         events: Logged changes of the overlaps: (time s, actuator index, side +1/-1, old, new).
         gain_events: Logged changes of the flow gains, the same tuples.
+        in_contact: Contact began (:meth:`set_contact`): no learning, the contact's values.
+        undone: Windows undone at the starts of contact, in all.
     """
 
     def __init__(self, valves: DeadbandCompensation, dt: float, settings: AdaptationSettings | None = None):
@@ -183,8 +217,14 @@ class OverlapAdaptation:
         self._since = np.zeros(n, dtype=int)  # cycles on that side
         self._c0 = np.zeros(n)
         self._u_sum = np.zeros(n)
+        self._r_sum = np.zeros(n)
         self._dp_sum = np.zeros(n)
         self._count = np.zeros(n, dtype=int)
+        self.in_contact = False
+        self.undone = 0
+        # the accepted windows of the last ``contact_lookback_s``, to undo at a contact:
+        # (time s, kind "o"/"g", actuator, side index, the estimate before)
+        self._recent: deque[tuple[float, str, int, int, float]] = deque()
 
     def compensated(self, k: int) -> tuple[float, float]:
         """The overlaps actuator ``k``'s compensation uses (positive, negative side): each
@@ -215,14 +255,61 @@ class OverlapAdaptation:
         self._since[:] = 0
         self._count[:] = 0
 
-    def update(self, t: float, strokes: np.ndarray, spool: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> None:
+    def set_contact(self, t: float, contact: bool) -> None:
+        """Contact begins (``contact`` True) or ends at ``t`` (s).
+
+        At its start the windows accepted within ``contact_lookback_s`` before ``t`` are undone
+        (latest first), the open ones forgotten, and the compensation takes the contact's values
+        (the URDF's flow gains, and overlaps with ``contact_urdf_overlaps``); at its end the
+        estimates again (each once significant). :meth:`update` learns nothing in contact.
+        """
+        if contact == self.in_contact:
+            return
+        self.in_contact = contact
+        s = self.settings
+        if contact:
+            self.reset_windows()
+            while self._recent and self._recent[-1][0] > t - s.contact_lookback_s:
+                _, kind, k, j, old = self._recent.pop()
+                if kind == "o":
+                    (self.overlap_pos if j == 0 else self.overlap_neg)[k] = old
+                    self.samples[k, j] -= 1
+                else:
+                    (self.gain_pos if j == 0 else self.gain_neg)[k] = old
+                    self.gain_samples[k, j] -= 1
+                self.undone += 1
+            self._recent.clear()
+        for k in range(len(self.valves.valves)):
+            urdf_o = contact and s.contact_urdf_overlaps
+            urdf_g = contact and s.contact_urdf_gains
+            o = (float(self.prior_pos[k]), float(self.prior_neg[k])) if urdf_o else self.compensated(k)
+            g = (float(self.gain_prior_pos[k]), float(self.gain_prior_neg[k])) if urdf_g else self.compensated_gains(k)
+            self.valves.set_overlap(k, *o)
+            self.valves.set_flow_gain(k, *g)
+
+    def _remember(self, t: float, kind: str, k: int, j: int, old: float) -> None:
+        """Keep an accepted window for :meth:`set_contact` to undo, forgetting the old ones."""
+        recent, horizon = self._recent, t - self.settings.contact_lookback_s
+        recent.append((t, kind, k, j, old))
+        while recent[0][0] <= horizon:
+            recent.popleft()
+
+    def update(self, t: float, strokes: np.ndarray, spool: np.ndarray, p1: np.ndarray, p2: np.ndarray,
+               reference_speed: np.ndarray | None = None) -> None:
         """One cycle of free motion: measured strokes (m, rad), the spool commanded at the previous
-        cycle (the one the strokes answered), and the measured chamber pressures (Pa)."""
+        cycle (the one the strokes answered), and the measured chamber pressures (Pa). Nothing
+        in contact (:meth:`set_contact`). ``reference_speed``, the strokes' reference speeds
+        (m/s, rad/s): a window without motion weighs ``still_step`` only while its reference
+        moves along the open side (held still, friction or a load also hold a stroke with the
+        spool open); None for always."""
+        if self.in_contact:
+            return
         v = self.valves
         # plain floats: this runs every control cycle, and numpy scalar indexing costs more
         c = np.asarray(strokes, float).tolist()
         u = np.asarray(spool, float).tolist()
         p1, p2 = np.asarray(p1, float).tolist(), np.asarray(p2, float).tolist()
+        r = None if reference_speed is None else np.asarray(reference_speed, float).tolist()
         for k in range(len(u)):
             side = 1.0 if u[k] > 0.0 else (-1.0 if u[k] < 0.0 else 0.0)
             if side != self._side[k]:
@@ -231,20 +318,22 @@ class OverlapAdaptation:
             if side == 0.0 or self._since[k] <= self._hold:
                 continue
             if self._count[k] == 0:
-                self._c0[k], self._u_sum[k], self._dp_sum[k] = c[k], 0.0, 0.0
+                self._c0[k], self._u_sum[k], self._dp_sum[k], self._r_sum[k] = c[k], 0.0, 0.0, 0.0
             else:
                 self._u_sum[k] += abs(float(u[k]))
+                self._r_sum[k] += side * r[k] if r is not None else math.inf
                 p_in = float(p1[k] if side > 0.0 else p2[k])
                 self._dp_sum[k] += v.supply_pa - p_in
             self._count[k] += 1
             if self._count[k] > self._window:
                 n = self._window
-                self._sample(t, k, side, (c[k] - self._c0[k]) / (n * self.dt), self._u_sum[k] / n, self._dp_sum[k] / n)
-                self._c0[k], self._u_sum[k], self._dp_sum[k], self._count[k] = c[k], 0.0, 0.0, 1
+                self._sample(t, k, side, (c[k] - self._c0[k]) / (n * self.dt), self._u_sum[k] / n, self._dp_sum[k] / n,
+                             self._r_sum[k] / n)
+                self._c0[k], self._u_sum[k], self._dp_sum[k], self._r_sum[k], self._count[k] = c[k], 0.0, 0.0, 0.0, 1
 
-    def _sample(self, t: float, k: int, side: float, speed: float, u_abs: float, dp: float) -> None:
+    def _sample(self, t: float, k: int, side: float, speed: float, u_abs: float, dp: float, ref: float) -> None:
         """One window of actuator ``k`` with side ``side`` open: its mean stroke speed, mean
-        spool magnitude and mean meter-in drop."""
+        spool magnitude, mean meter-in drop and mean reference speed along the open side."""
         s, spec = self.settings, self.valves.valves[k]
         if dp < s.min_dp_pa:
             return
@@ -269,8 +358,9 @@ class OverlapAdaptation:
         prior = (self.prior_pos if pos else self.prior_neg)[k]
         lo, hi = max(prior - s.bound, 0.0), min(prior + s.bound, 0.95)
         step = self._step(int(self.samples[k, j]))
-        if x == 0.0:  # no motion beyond the estimate: the overlap is at least the spool
-            step = max(step, s.still_step)
+        if x == 0.0 and ref >= s.still_fraction * float(self._vmax[k]):
+            step = max(step, s.still_step)  # no motion beyond the estimate, asked to move: the overlap is at least the spool
+        self._remember(t, "o", k, j, float(est[k]))
         est[k] = min(max(est[k] + step * (sample - est[k]), lo), hi)
         self.samples[k, j] += 1
         self.valves.set_overlap(k, *self.compensated(k))
@@ -287,6 +377,7 @@ class OverlapAdaptation:
         gains = self.gain_pos if pos else self.gain_neg
         prior = float((self.gain_prior_pos if pos else self.gain_prior_neg)[k])
         lo, hi = prior / s.gain_ratio_bound, prior * s.gain_ratio_bound
+        self._remember(t, "g", k, j, float(gains[k]))
         gains[k] = min(max(gains[k] + self._step(int(self.gain_samples[k, j])) * (sample - gains[k]), lo), hi)
         self.gain_samples[k, j] += 1
         self.valves.set_flow_gain(k, *self.compensated_gains(k))

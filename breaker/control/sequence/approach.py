@@ -71,6 +71,7 @@ class Approach:
         work.held_samples = 0
         work.moving_t = t
         work.stuck_said = False
+        work.contact_began = False
         work.z_stop = ctx.site.floor_z_m
         refs.impedance_on = True
         ctx.parts.impedance.reset()
@@ -108,6 +109,8 @@ class Approach:
         detector = ctx.parts.detector
         relative = ctx.detection_force - _drift(ctx)
         rise = detector.update(relative)
+        if rise or relative >= detector.off_threshold:
+            work.contact_began = True  # the valves' adaptation stops here (phases.valve_learning)
         down = -ctx.tool_vz
         if work.descent_v > 0.0 and down >= cfg.contact_stop_ratio * work.descent_v:
             work.moving_t = t

@@ -24,7 +24,7 @@ from breaker.control.sequence.context import SequenceContext
 from breaker.control.sequence.free_air import log_adaptation
 from breaker.control.sequence.operator import Operator
 from breaker.control.sequence.phase import Phase
-from breaker.control.sequence.phases import ADAPTING, INTEGRATING, PHASES, enter
+from breaker.control.sequence.phases import INTEGRATING, PHASES, enter, valve_learning
 from breaker.control.sequence.result import CycleLog, TargetResult
 from breaker.errors import BreakerError, ControlError, UnreachableTarget
 from breaker.kinematics.closed_form import VERTICAL_PITCH
@@ -302,8 +302,9 @@ class BreakingSequence:
             released = ctx.hammer_on and ctx.work.feed_established and raw_z < self.config.damping_release_fraction * self.site.feed_force_n
             held = not damper.muted and not ctx.hammer_on and refs.cart_traj is None
             damper.muted = not (released or held)
+        adapt, contact = valve_learning(ctx)
         spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=integrate, state=state,
-                                   adapt=ctx.phase in ADAPTING, t=t)
+                                   adapt=adapt, t=t, contact=contact)
         log_adaptation(ctx)
         if not all(map(math.isfinite, spool.tolist())):
             self._fault("non-finite valve command")

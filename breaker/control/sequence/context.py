@@ -99,6 +99,8 @@ class Work:
         gravity_checked: The gravity check of this standby visit is done.
         adaptation_logged: Entries of the overlap adaptation's log already made events.
         gain_adaptation_logged: Entries of the flow-gain adaptation's log already made events.
+        contact_began: In this descent the force estimate rose above the detector's release
+            level (before the detector declares contact): the valves' adaptation stops learning.
         ramp_from: Force the reference ramps from at contact (N).
         feed_established: The feed force has been reached once.
         contact_z: Measured tool height at the detected contact (m): the nominal of the hammering.
@@ -134,6 +136,7 @@ class Work:
     gravity_checked: bool = False
     adaptation_logged: int = 0
     gain_adaptation_logged: int = 0
+    contact_began: bool = False
     ramp_from: float = 0.0
     feed_established: bool = False
     contact_z: float = 0.0

@@ -341,6 +341,19 @@ ADAPTING: frozenset[Phase] = frozenset({
 })
 
 
+#: The phases with the tool on the rock: the valves' compensation takes the contact's values
+#: (:meth:`breaker.control.adaptation.OverlapAdaptation.set_contact`).
+IN_CONTACT: frozenset[Phase] = frozenset({Phase.HAMMER})
+
+
+def valve_learning(ctx: SequenceContext) -> tuple[bool, bool]:
+    """Whether the overlap adaptation learns this cycle, and whether the tool is in contact: from
+    the approach's first force rise (:attr:`SequenceWork.contact_began`) to the end of the
+    hammering, the rock and not the valve holds the tool."""
+    contact = ctx.phase in IN_CONTACT or (ctx.phase is Phase.APPROACH and ctx.work.contact_began)
+    return ctx.phase in ADAPTING and not contact, contact
+
+
 def enter(ctx: SequenceContext, t: float, phase: Phase) -> None:
     """Make ``phase`` current at ``t`` (s) and run its entry."""
     ctx.set_phase(t, phase)
