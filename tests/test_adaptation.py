@@ -282,7 +282,7 @@ def test_a_tool_held_by_a_rock_widens_the_overlap_unless_contact_freezes_the_lea
     (within ``contact_lookback_s``), the windows of the stop are undone, nothing after is learnt,
     and the estimate is the free motion's, as an adaptation that never saw the stop."""
     prior, u = 0.2, 0.22
-    settings_ = AdaptationSettings(significance=0.0, still_step=0.5, contact_lookback_s=0.2)
+    settings_ = AdaptationSettings(significance=0.0, still_step=0.5, contact_freeze=True, contact_lookback_s=0.2)
     free_only = OverlapAdaptation(_valves(prior, prior), DT, settings_)
     _free_then_held(free_only, prior, u, 2.0, 0.0, None)
     assert free_only.overlap_pos[0] == pytest.approx(prior, abs=2e-3)
@@ -310,7 +310,8 @@ def test_in_contact_the_actuator_loop_compensates_with_the_urdf_values():
     from breaker.control.filtered_p import FilteredPGains
 
     prior = 0.2
-    cfg = AdaptationSettings(significance=0.0, gain_significance=0.0, contact_urdf_overlaps=True, **GAINS)
+    cfg = AdaptationSettings(significance=0.0, gain_significance=0.0, contact_freeze=True, contact_urdf_overlaps=True,
+                             **GAINS)
     ad = OverlapAdaptation(_valves(prior, prior), DT, cfg)
     truth_o, truth_g = prior + 0.05, 0.7
     _drive(ad, [truth_o + (1 - truth_o) * 0.04, -(truth_o + (1 - truth_o) * 0.04),

@@ -116,7 +116,8 @@ class ActuatorController:
             t: The cycle's time (s), for the adaptation's log.
             contact: The tool is in contact (from the first force rise): the adaptation undoes
                 its last windows at the start and compensates with the contact's values
-                (:meth:`OverlapAdaptation.set_contact`); ``adapt`` is ignored while it holds.
+                (:meth:`OverlapAdaptation.set_contact`); with its ``contact_freeze``, ``adapt`` is
+                ignored while it holds.
 
         Returns:
             Spool set-points (fraction of travel).
@@ -126,7 +127,7 @@ class ActuatorController:
         if ad is not None:
             if contact != ad.in_contact:
                 ad.set_contact(t, contact)
-            adapt = adapt and not contact
+            adapt = adapt and not (contact and ad.settings.contact_freeze)
             if adapt and self._adapting and state is not None and p1 is not None and p2 is not None:
                 ad.update(t, state.strokes, self.spool, p1, p2, self._ref)  # the strokes answer last cycle's spool
             elif not adapt and self._adapting:

@@ -31,9 +31,9 @@ matches its URDF: a valve as its URDF says is compensated exactly as without the
 
 In contact the strokes answer the rock, not only the valves: a tool held by a rock with its spool
 open reads as a wide overlap. The caller says when contact begins (:meth:`OverlapAdaptation.set_contact`,
-the first rise of the force, before the detector declares it): the windows accepted within
-``contact_lookback_s`` before are undone (the force rises after the tool already met the rock),
-learning stops until free motion resumes, and the compensation takes the URDF's flow gains
+the first rise of the force, before the detector declares it): with ``contact_freeze`` the windows
+accepted within ``contact_lookback_s`` before are undone (the force rises after the tool already
+met the rock) and learning stops until free motion resumes; the compensation takes the URDF's flow gains
 (``contact_urdf_gains``) and, with ``contact_urdf_overlaps``, its overlaps for the contact: the
 force loop was tuned on them, and gains learnt in free motion (meter-out governed, overrunning
 loads) do not describe a valve pressing against a rock.
@@ -98,6 +98,13 @@ class AdaptationSettings:
             an overlap learnt at the settle's stand-still makes the approach hunt, the force
             estimate peaks, an air contact) and the feed-force error's p95 0.40 -> 0.59
             (mc_compact), so it stays off (1).
+        contact_freeze: From the start of contact (:meth:`OverlapAdaptation.set_contact`) learn
+            nothing, and undo the windows of the last ``contact_lookback_s``. Off by default: with
+            the overlap-only defaults it left the nominal demo unchanged but on the campaign
+            (seed 0, first 10 runs) mc_compact lost 2 breaks to ``no_feed`` and the feed-force
+            error's p95 went 0.43 -> 0.73 (x88_540r 0.40 -> 0.63): the overlap the old
+            learning took from the contact's onset (spool at the deadband's edge against the
+            rock) is what the force loop needs.
         contact_lookback_s: When contact begins, the windows accepted within this time before
             are undone (s).
         contact_urdf_gains: In contact the compensation uses the URDF's flow gains (the learnt
@@ -125,6 +132,7 @@ class AdaptationSettings:
     gain_significance: float = 0.05
     gain_log_step: float = 0.05
     still_step: float = 0.0
+    contact_freeze: bool = False
     contact_lookback_s: float = 0.2
     contact_urdf_gains: bool = True
     contact_urdf_overlaps: bool = False
@@ -141,7 +149,7 @@ class AdaptationSettings:
         if not (isinstance(self.contact_lookback_s, int | float) and math.isfinite(self.contact_lookback_s)
                 and self.contact_lookback_s >= 0.0):
             raise InvalidParameter("contact_lookback_s", self.contact_lookback_s, "finite and non-negative (s)")
-        for name in ("contact_urdf_gains", "contact_urdf_overlaps"):
+        for name in ("contact_freeze", "contact_urdf_gains", "contact_urdf_overlaps"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidParameter(name, getattr(self, name), "a bool")
         if not (isinstance(self.still_step, int | float) and 0.0 <= self.still_step <= 1.0):
@@ -182,7 +190,8 @@ class OverlapAdaptation:
         gain_samples: Accepted flow-gain windows, same shape.
         events: Logged changes of the overlaps: (time s, actuator index, side +1/-1, old, new).
         gain_events: Logged changes of the flow gains, the same tuples.
-        in_contact: Contact began (:meth:`set_contact`): no learning, the contact's values.
+        in_contact: Contact began (:meth:`set_contact`): the contact's values (no learning with
+            ``contact_freeze``).
         undone: Windows undone at the starts of contact, in all.
     """
 
@@ -258,16 +267,17 @@ class OverlapAdaptation:
     def set_contact(self, t: float, contact: bool) -> None:
         """Contact begins (``contact`` True) or ends at ``t`` (s).
 
-        At its start the windows accepted within ``contact_lookback_s`` before ``t`` are undone
-        (latest first), the open ones forgotten, and the compensation takes the contact's values
-        (the URDF's flow gains, and overlaps with ``contact_urdf_overlaps``); at its end the
-        estimates again (each once significant). :meth:`update` learns nothing in contact.
+        At its start, with ``contact_freeze``, the windows accepted within ``contact_lookback_s``
+        before ``t`` are undone (latest first), the open ones forgotten, and :meth:`update`
+        learns nothing until its end; the compensation takes the contact's values (the URDF's
+        flow gains with ``contact_urdf_gains``, overlaps with ``contact_urdf_overlaps``), at its
+        end the estimates again (each once significant).
         """
         if contact == self.in_contact:
             return
         self.in_contact = contact
         s = self.settings
-        if contact:
+        if contact and s.contact_freeze:
             self.reset_windows()
             while self._recent and self._recent[-1][0] > t - s.contact_lookback_s:
                 _, kind, k, j, old = self._recent.pop()
@@ -302,7 +312,7 @@ class OverlapAdaptation:
         (m/s, rad/s): a window without motion weighs ``still_step`` only while its reference
         moves along the open side (held still, friction or a load also hold a stroke with the
         spool open); None for always."""
-        if self.in_contact:
+        if self.in_contact and self.settings.contact_freeze:
             return
         v = self.valves
         # plain floats: this runs every control cycle, and numpy scalar indexing costs more
