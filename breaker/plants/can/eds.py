@@ -40,11 +40,28 @@ EVENT_DRIVEN = 255
 SCALINGS: dict[int, tuple[int, str, int | None, float]] = {
     0x6004: (0x6001, "per_turn", 0x2001, 1.0),  # encoder position value, counts per revolution
     0x2200: (0x2300, "per_unit", None, 1.0),  # spool set-points, counts per full travel
-    0x2210: (0x2300, "per_unit", None, 1.0),  # spool actual positions
+    0x2210: (0x2301, "per_unit", None, 1.0),  # spool actual positions (2300h when no 2301h)
     0x2410: (0x2400, "unit", 0x2401, 1.0),  # chamber pressures, Pa per count
     0x2420: (0x2404, "unit", None, 1.0),  # line pressures, Pa per count
     0x2421: (0x2405, "unit", 0x2406, 1e-3),  # oil temperature, mK per count
+    0x2430: (0x2431, "per_turn", 0x2432, 1.0),  # angle inputs of an analog node, counts per revolution
 }
+#: A resolution object a device may lack, and the one that then stands for it.
+_RESOLUTION_FALLBACK = {0x2301: 0x2300}
+
+
+def scaling_spec(od: ObjectDictionary, index: int) -> tuple[int, str, int | None, float] | None:
+    """:data:`SCALINGS` of a mapped object as this dictionary has it (None: no resolution object)."""
+    spec = SCALINGS.get(index)
+    if spec is None:
+        return None
+    res = spec[0] if spec[0] in od else _RESOLUTION_FALLBACK.get(spec[0], spec[0])
+    return (res, *spec[1:]) if res in od else None  # type: ignore[return-value]
+
+
+def resolution_value(kind: str, scale: float, factor: float) -> float:
+    """The resolution object's value giving a DBC ``scale`` (kinds as in :data:`SCALINGS`)."""
+    return 2 * math.pi / scale if kind == "per_turn" else 1.0 / scale if kind == "per_unit" else scale / factor
 
 
 @dataclass(frozen=True)
@@ -232,8 +249,8 @@ def scaling_of(od: ObjectDictionary, index: int, value_of: dict[int, float] | No
         value_of: Current values of the resolution objects by index (the EDS defaults for
             those not given).
     """
-    spec = SCALINGS.get(index)
-    if spec is None or spec[0] not in od:
+    spec = scaling_spec(od, index)
+    if spec is None:
         return None
     res_index, kind, zero_index, factor = spec
     vals = value_of or {}
@@ -259,13 +276,12 @@ def resolution_settings(dev: DeviceNode, layouts: tuple[PdoLayout, ...]) -> list
     out: dict[int, Setting] = {}
     for lay in layouts:
         for e in lay.entries:
-            spec = SCALINGS.get(e.index)
-            if e.signal is None or spec is None or spec[0] not in dev.od:
+            spec = scaling_spec(dev.od, e.index)
+            if e.signal is None or spec is None:
                 continue
             res_index, kind, zero_index, factor = spec
             s = e.signal
-            scale = float(s.scale)
-            res = 2 * math.pi / scale if kind == "per_turn" else 1.0 / scale if kind == "per_unit" else scale / factor
+            res = resolution_value(kind, float(s.scale), factor)
             out.setdefault(res_index, Setting(res_index, 0, round(res), _entry(dev.od, res_index, 0).name))
             if zero_index is not None and zero_index in dev.od:
                 var = _entry(dev.od, zero_index, 0)
