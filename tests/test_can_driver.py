@@ -159,8 +159,8 @@ def test_realtime_paces_the_cycle(tmp_path: Path) -> None:
     [
         # CANopen devices (EDS files): the first SDO of the configuration goes unanswered
         ("x88_540r", r"node ValveNode \(0x10\) does not answer SDO \(object 1000h"),
-        # only the encoders have EDS files: they are configured first
-        ("ql_twin", r"node EncoderSlew \(0x21\) does not answer SDO \(object 1000h"),
+        # a boom's own DBC: its valve node's EDS is derived from it (urdf/eds_derived.toml)
+        ("ql_twin", r"node ValveNode \(0x10\) does not answer SDO \(object 1000h"),
     ],
 )
 def test_no_node_fails_at_startup_and_closes_the_bus(name: str, said: str) -> None:

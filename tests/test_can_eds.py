@@ -35,9 +35,10 @@ def _value(text: str, node_id: int) -> int:
     return int(text, 0)
 
 
-#: Every shipped DBC; the other booms' own carry the encoders' EDS (their valve and analog
-#: nodes differ from the shared EDS files and have none yet: no SDO configuration for them).
+#: Every shipped DBC; the other booms' own carry the encoders' EDS and their own valve and
+#: analog EDS files (derived from them, tests/test_can_eds_derived.py).
 DBCS = sorted(ROOT.glob("*.dbc"))
+DEVICES = {"ValveNode", "EncoderSlew", "EncoderLift", "EncoderTilt", "EncoderBreaker", "AnalogNode"}
 
 
 def _nodes(dbc: Path = DBC) -> dict[str, tuple[int, Path]]:
@@ -50,9 +51,10 @@ def _nodes(dbc: Path = DBC) -> dict[str, tuple[int, Path]]:
     return out
 
 
-def test_every_device_node_names_an_eds_that_exists() -> None:
-    nodes = _nodes()
-    assert set(nodes) == {"ValveNode", "EncoderSlew", "EncoderLift", "EncoderTilt", "EncoderBreaker", "AnalogNode"}
+@pytest.mark.parametrize("dbc", DBCS, ids=lambda p: p.stem)
+def test_every_device_node_names_an_eds_that_exists(dbc: Path) -> None:
+    nodes = _nodes(dbc)
+    assert set(nodes) == DEVICES
     for _, path in nodes.values():
         cp = _eds(path)
         # identity, heartbeat producer and the DeviceInfo the identity must match
@@ -62,10 +64,13 @@ def test_every_device_node_names_an_eds_that_exists() -> None:
         assert int(cp["1018sub2"]["DefaultValue"], 0) == int(cp["DeviceInfo"]["ProductNumber"], 0)
 
 
-@pytest.mark.parametrize("dbc", DBCS, ids=lambda p: p.stem)
-def test_every_dbc_gives_its_encoders_an_eds(dbc: Path) -> None:
-    encoders = {n for n in _nodes(dbc) if n.startswith("Encoder")}
-    assert encoders == {"EncoderSlew", "EncoderLift", "EncoderTilt", "EncoderBreaker"}
+def test_the_own_dbcs_name_their_own_valve_and_analog_eds() -> None:
+    for dbc in DBCS:
+        nodes = _nodes(dbc)
+        for name, suffix in (("ValveNode", "valve"), ("AnalogNode", "analog")):
+            own = ROOT / f"{dbc.stem}_{suffix}.eds"
+            assert nodes[name][1] == (ROOT / f"breaker_{suffix}.eds" if dbc == DBC else own)
+            assert _eds(nodes[name][1])["FileInfo"]["FileName"] == nodes[name][1].name
 
 
 @pytest.mark.parametrize("dbc", DBCS, ids=lambda p: p.stem)
@@ -98,8 +103,14 @@ def test_dbc_and_eds_agree_on_cob_ids_lengths_and_scaling(dbc: Path) -> None:
             for (index, _sub, _), s in zip(real, signals, strict=True):
                 if index == 0x6004:  # CiA 406 position value: counts per revolution in 6001h
                     assert s.scale == pytest.approx(2 * math.pi / int(cp["6001"]["DefaultValue"], 0), rel=1e-12)
+                elif index == 0x2210 and cp.has_section("2301"):  # spool actuals at their own resolution
+                    assert s.scale == pytest.approx(1 / int(cp["2301"]["DefaultValue"], 0), rel=1e-12)
                 elif index in (0x2200, 0x2210):
                     assert s.scale == pytest.approx(1 / int(cp["2300"]["DefaultValue"], 0), rel=1e-12)
+                elif index == 0x2420:
+                    assert s.scale == int(cp["2404"]["DefaultValue"], 0)
+                elif index == 0x2430:  # angle inputs: counts per revolution
+                    assert s.scale == pytest.approx(2 * math.pi / int(cp["2431"]["DefaultValue"], 0), rel=1e-12)
                 elif index == 0x2410:
                     assert s.scale == int(cp["2400"]["DefaultValue"], 0)
                     assert s.offset == int(cp["2401"]["DefaultValue"], 0)
@@ -133,19 +144,27 @@ def _copy(tmp_path: Path) -> Path:
 
 
 @pytest.mark.parametrize(
-    ("eds", "old", "new", "said"),
+    ("boom", "eds", "old", "new", "said"),
     [
-        ("breaker_encoder.eds", "DefaultValue=0x60040018", "DefaultValue=0x60040010", "1A00h sub 1"),
-        ("breaker_encoder.eds", "DefaultValue=16777216", "DefaultValue=8192", "resolution of 6004h"),
-        ("breaker_analog.eds", "DefaultValue=$NODEID+0x380", "DefaultValue=$NODEID+0x390", "1802h"),
-        ("breaker_valve.eds", "DefaultValue=0x2210040C", "DefaultValue=0x2210040B", "1A00h sub 4"),
+        ("x88_540r", "breaker_encoder.eds", "DefaultValue=0x60040018", "DefaultValue=0x60040010", r"EncoderSlew \(0x21\), 1A00h sub 1"),
+        ("x88_540r", "breaker_encoder.eds", "DefaultValue=16777216", "DefaultValue=8192", "resolution of 6004h"),
+        ("x88_540r", "breaker_analog.eds", "DefaultValue=$NODEID+0x380", "DefaultValue=$NODEID+0x390", r"AnalogNode \(0x30\), 1802h"),
+        ("x88_540r", "breaker_valve.eds", "DefaultValue=0x2210040C", "DefaultValue=0x2210040B", r"ValveNode \(0x10\), 1A00h sub 4"),
+        # the own EDS files of the other booms: a fifth spool one bit short, a fourth pressure
+        # frame on another COB-ID, the spool actuals' own resolution, the roll angle's resolution
+        ("ql_twin", "ql_twin_valve.eds", "DefaultValue=0x2210050A", "DefaultValue=0x22100509", r"ValveNode \(0x10\), 1A00h sub 5"),
+        ("ql_twin", "ql_twin_analog.eds", "DefaultValue=$NODEID+0x480", "DefaultValue=$NODEID+0x490", r"AnalogNode \(0x30\), 1803h"),
+        ("pc_pedestal", "pc_pedestal_valve.eds", "DefaultValue=10000", "DefaultValue=2000", r"ValveNode \(0x10\), resolution of 2210h"),
+        ("rs_sidetilt", "rs_sidetilt_analog.eds", "DefaultValue=1048576", "DefaultValue=524288", r"AnalogNode \(0x30\), resolution of 2430h"),
+        ("rs_sidetilt", "rs_sidetilt_valve.eds", "DefaultValue=0x22010408", "DefaultValue=0x22010407", r"ValveNode \(0x10\), 1600h sub 9"),
     ],
 )
-def test_a_disagreeing_eds_is_refused_naming_node_and_object(tmp_path: Path, eds: str, old: str, new: str, said: str) -> None:
+def test_a_disagreeing_eds_is_refused_naming_node_and_object(tmp_path: Path, boom: str, eds: str, old: str, new: str, said: str) -> None:
     d = _copy(tmp_path)
     text = (d / eds).read_text()
-    assert old in text
+    assert text.count(old) == 1
     (d / eds).write_text(text.replace(old, new, 1))
-    db = CanDatabase.from_file(d / "breaker_canopen.dbc", load_boom("x88_540r"))
+    dbc = "breaker_canopen.dbc" if eds.startswith("breaker_") else eds.split("_", 2)[0] + "_" + eds.split("_", 2)[1] + ".dbc"
+    db = CanDatabase.from_file(d / dbc, load_boom(boom))
     with pytest.raises(ModelError, match=said):
         device_nodes(db)
