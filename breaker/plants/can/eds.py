@@ -56,7 +56,7 @@ def scaling_spec(od: ObjectDictionary, index: int) -> tuple[int, str, int | None
     if spec is None:
         return None
     res = spec[0] if spec[0] in od else _RESOLUTION_FALLBACK.get(spec[0], spec[0])
-    return (res, *spec[1:]) if res in od else None  # type: ignore[return-value]
+    return (res, *spec[1:]) if res in od else None
 
 
 def resolution_value(kind: str, scale: float, factor: float) -> float:

@@ -103,6 +103,13 @@ def _template_roles(cp: configparser.ConfigParser, tdb: Database, node: str, nod
     return by_msg, by_kind
 
 
+def _load(path: Path) -> Database:
+    db = cantools.database.load_file(str(path))
+    if not isinstance(db, Database):
+        raise ModelError("DBC", str(path), "a CAN database", str(path))
+    return db
+
+
 def _index(section: str) -> int:
     """The object index of an EDS section (``"1A00sub3"`` -> 0x1A00), -1 for the info sections."""
     try:
@@ -128,25 +135,25 @@ def derive_eds(dbc: Path, node: str, template: Path, template_dbc: Path, product
     Raises:
         ModelError: A signal's role has no object in the template nor in :data:`NEW_ARRAYS`.
     """
-    db, tdb = cantools.database.load_file(str(dbc)), cantools.database.load_file(str(template_dbc))
-    node_id = int(db.get_node_by_name(node).dbc.attributes["NodeId"].value)  # type: ignore[union-attr]
+    db, tdb = _load(dbc), _load(template_dbc)
+    node_id = int(db.get_node_by_name(node).dbc.attributes["NodeId"].value)
     text = template.read_text()
     cp = _read(text)
     by_msg, by_kind = _template_roles(cp, tdb, node, node_id)
     sections: dict[str, dict[str, str]] = {s: dict(cp[s]) for s in cp.sections()}
     pdo_sections = [s for s in sections if 0x1400 <= _index(s) < 0x1C00]
     comm_style = {k: dict(sections[k]) for k in ("1800", "1800sub0", "1800sub1", "1800sub2", "1A00", "1A00sub1")}
-    for s in pdo_sections:
-        del sections[s]
+    for name in pdo_sections:
+        del sections[name]
     # ---- map every PDO of the boom's DBC
     counts: dict[int, int] = {}
-    subs: dict[int, dict[int, str]] = {}  # array index -> sub -> element name source
     mapped: set[int] = set()
     new_pdos: list[tuple[int, Message, list[int]]] = []
-    period = tdb.get_message_by_name("SYNC").cycle_time
+    period = tdb.get_message_by_name("SYNC").cycle_time or 10
     scales: dict[int, tuple[float, float]] = {}
     for comm, m in _pdos(db, node, node_id):
-        entries, start = [], 0
+        entries: list[int] = []
+        start = 0
         for s in sorted(m.signals, key=lambda x: x.start):
             entries += [0x00010001] * (s.start - start)
             role, receive = _role(s), comm < 0x1800
@@ -186,11 +193,11 @@ def derive_eds(dbc: Path, node: str, template: Path, template_dbc: Path, product
             sections[f"{key}sub{k:X}"] = kept.get(k) or {**first, "ParameterName": first["ParameterName"].rsplit(" ", 1)[0] + f" {k}"}
     if 0x2200 in scales and 0x2210 in scales and scales[0x2200][0] != scales[0x2210][0]:
         sections[f"{SPOOL_ACTUAL_RESOLUTION[0]:04X}"] = _section(SPOOL_ACTUAL_RESOLUTION[1], 7, 6, "rw", "0", False)
-    for key in [s for s in sections if len(s) == 4 and s.startswith("2")]:
-        mappable = any(v.get("PDOMapping") == "1" for k, v in sections.items() if k.startswith(key))
+    for key in [name for name in sections if len(name) == 4 and name.startswith("2")]:
+        mappable = any(v.get("PDOMapping") == "1" for name, v in sections.items() if name.startswith(key))
         if mappable and int(key, 16) not in mapped:
-            for k in [k for k in sections if k.startswith(key)]:
-                del sections[k]
+            for name in [name for name in sections if name.startswith(key)]:
+                del sections[name]
     # ---- the resolution objects from the DBC's scales
     for mapped_index, sc in scales.items():
         if mapped_index not in SCALINGS:
@@ -204,7 +211,7 @@ def derive_eds(dbc: Path, node: str, template: Path, template_dbc: Path, product
             z["DefaultValue"] = repr(sc[1] / factor) if z["DataType"] == "0x0008" else str(round(sc[1] / factor))
     # ---- the PDOs
     pdo: dict[str, dict[str, str]] = {}
-    for comm, m, entries in new_pdos:
+    for comm, m, _ in new_pdos:
         receive, n = comm < 0x1800, comm % 0x100 + 1
         word = "Receive" if receive else "Transmit"
         base = 0x200 if receive else 0x180
@@ -247,8 +254,8 @@ def _write(sections: dict[str, dict[str, str]], pdo: dict[str, dict[str, str]], 
     order = head + [k for k in sections if k[:4] in ("1000", "1001", "1018")]
     order += ["OptionalObjects"] + [k for k in sections if k[:4].isalnum() and k[0] == "1" and k not in order]
     body = [k for k in pdo if k[:2] in ("14", "18")] + [k for k in pdo if k[:2] in ("16", "1A")]
-    rest = ["ManufacturerObjects"] + sorted((k for k in sections if k not in order and k != "ManufacturerObjects"),
-                                            key=lambda k: (k[:4], int(k[7:], 16) if "sub" in k else -1))
+    rest = ["ManufacturerObjects", *sorted((k for k in sections if k not in order and k != "ManufacturerObjects"),
+                                           key=lambda k: (k[:4], int(k[7:], 16) if "sub" in k else -1))]
     all_sections = {**sections, **pdo}
     for k in order + body + rest:
         if k in all_sections:
