@@ -12,10 +12,11 @@ from breaker.cli.demo import THESIS_TARGETS
 from breaker.cli.run import boom_and_site
 from breaker.control.filtered_p import THESIS_GAIN, THESIS_TAU
 from breaker.control.gain_design import DesignRules, GainDesign, design_gains
+from breaker.control.impedance_design import ImpedanceRules, coupled_damping, design_impedance
 from breaker.control.sequence import PoseSolver
-from breaker.control.sequence.assembly import assemble
+from breaker.control.sequence.assembly import SequenceParts, assemble
 from breaker.control.sequence.config import SequenceConfig
-from breaker.control.stability import break_release, coupled_poles
+from breaker.control.stability import break_release
 from breaker.errors import BreakerError, ModelError
 from breaker.kinematics.closed_form import VERTICAL_PITCH
 from breaker.model import DEFAULT_BOOM, Boom, boom_names, urdf_path
@@ -87,6 +88,31 @@ def release_line(boom: Boom, site: Site, ik: PoseSolver) -> str:
     )
 
 
+def impedance_lines(parts: SequenceParts, cfg: SequenceConfig) -> str:
+    """The Z impedance's coupled poles over the rock's stiffness range, as configured and as
+    :func:`design_impedance` would set it (``SequenceConfig.impedance_design``)."""
+    z, il = parts.impedance_z, parts.inner_loop
+    rules = ImpedanceRules()
+    rock = cfg.environment_stiffness * np.geomspace(*rules.stiffness_range, rules.samples)
+    zeta, decay = coupled_damping(z, il, rock, cfg.environment_damping)
+    lines = [
+        f"impedance Z: position loop along Z K_z {il.gain:.3f} 1/s (tau {il.tau:.4f} s, force low-pass {1e3 * il.force_lag:.0f} ms), "
+        f"oil columns {il.compliance * 1e9:.2f} mm/MN at the grid centre; rock {rock[0]:.3g}..{rock[-1]:.3g} N/m"
+    ]
+    lines.append(
+        f"  configured: m_d {z.mass:.4g} kg, b_d {z.damping:.4g} N s/m, k_d {z.stiffness:.4g} N/m -> coupled poles' "
+        f"damping ratio >= {zeta:.2f}, slowest decay {decay:.3g} 1/s{' (UNSTABLE)' if decay <= 0.0 else ''}"
+    )
+    for label, r in (("designed", rules), ("designed, k_d raised", ImpedanceRules(raise_stiffness=True))):
+        d = design_impedance(il, cfg.impedance_stiffness, cfg.environment_stiffness, cfg.dt, cfg.environment_damping, r)
+        lines.append(
+            f"  {label}: w {d.natural_frequency:.3g} rad/s, zeta {d.design_damping:.2f} -> m_d {d.impedance.mass:.4g} kg, "
+            f"b_d {d.impedance.damping:.4g} N s/m, k_d {d.impedance.stiffness:.4g} N/m; damping ratio >= {d.damping_ratio:.2f} "
+            f"(stiff-rock bound {d.bound:.2f}), slowest decay {d.slowest_decay:.3g} 1/s"
+        )
+    return "\n".join(lines)
+
+
 def run(args: argparse.Namespace) -> int:
     """Print the design (and write it)."""
     rules = DesignRules(gain_margin=args.gain_margin, phase_margin_deg=args.phase_margin)
@@ -113,15 +139,9 @@ def run(args: argparse.Namespace) -> int:
             for c, k, t in zip(design.channels, THESIS_GAIN, THESIS_TAU, strict=True)
         )
         print(f"thesis Table 4.1 (omega_h,min 8.976 rad/s measured): {ratio}")
-    parts = assemble(boom, site, SequenceConfig(gains=design.gains))
-    z = parts.impedance_z
-    poles = coupled_poles(z, parts.environment, parts.inner_loop)
-    print(
-        f"impedance Z: oil columns {parts.tool_compliance_z * 1e9:.2f} mm/MN at the grid centre, rock "
-        f"{parts.environment.stiffness:.3g} N/m -> m_d {z.mass:.4g} kg, b_d {z.damping:.4g} N s/m, "
-        f"k_d {z.stiffness:.4g} N/m; coupled poles' slowest decay {-max(p.real for p in poles):.3g} 1/s "
-        f"(damping ratio >= {min(-p.real / abs(p) for p in poles if abs(p) > 0):.2f})"
-    )
+    cfg = SequenceConfig(gains=design.gains, check_stability=False)
+    parts = assemble(boom, site, cfg)
+    print(impedance_lines(parts, cfg))
     print(release_line(boom, site, parts.ik))
     if args.write:
         path = Path(args.boom) if args.boom not in boom_names() else urdf_path(args.boom)

@@ -57,11 +57,15 @@ class InnerLoop:
         gain: Filtered-P loop gain K (1/s).
         tau: Filter time constant (s).
         compliance: Compliance of the position-controlled boom at the tool (m/N), the S_P P term.
+        force_lag: Time constant of the low-pass on the force the admittance is fed (s); 0 for
+            none. The oil columns' compliance sees the force itself, the admittance the filtered
+            force: ``Y = G_P Z_T^-1 / (T_f s + 1) + S_P c_h``.
     """
 
     gain: float
     tau: float
     compliance: float = 0.0
+    force_lag: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.gain) and self.gain > 0.0):
@@ -70,6 +74,8 @@ class InnerLoop:
             raise InvalidParameter("tau", self.tau, "finite and positive (s)")
         if not (math.isfinite(self.compliance) and self.compliance >= 0.0):
             raise InvalidParameter("compliance", self.compliance, "finite and non-negative (m/N)")
+        if not (math.isfinite(self.force_lag) and self.force_lag >= 0.0):
+            raise InvalidParameter("force_lag", self.force_lag, "finite and non-negative (s)")
 
     def closed_loop(self) -> tuple[np.ndarray, np.ndarray]:
         """G_P = K / (tau s^2 + s + K): (num, den), lowest power first."""
@@ -91,9 +97,10 @@ def realised_admittance(impedance: TargetImpedance, inner: InnerLoop | None = No
         return za_num[::-1], za_den[::-1]
     g_num, g_den = inner.closed_loop()
     s_num, _ = inner.sensitivity()
-    # G_P Z^-1 + S_P c_h, both over g_den (= s_den)
-    num = P.polyadd(P.polymul(g_num, za_num), inner.compliance * P.polymul(s_num, za_den))
-    den = P.polymul(g_den, za_den)
+    # G_P Z^-1 / (T_f s + 1) + S_P c_h, both over g_den (= s_den) z_den (T_f s + 1)
+    lag = np.array([1.0, inner.force_lag])
+    num = P.polyadd(P.polymul(g_num, za_num), inner.compliance * P.polymul(P.polymul(s_num, za_den), lag))
+    den = P.polymul(P.polymul(g_den, za_den), lag)
     return np.trim_zeros(num, "b")[::-1], np.trim_zeros(den, "b")[::-1]
 
 
@@ -108,6 +115,28 @@ def coupled_poles(impedance: TargetImpedance, environment: Environment, inner: I
         char = P.polyadd(den[::-1], P.polymul(environment.poly(), num[::-1]))
     char = np.trim_zeros(char, "b")
     return np.asarray(P.polyroots(char))
+
+
+def damping_ratio(poles: np.ndarray) -> float:
+    """The smallest damping ratio ``-Re p / |p|`` of ``poles`` (1; negative when unstable)."""
+    p = np.asarray(poles)
+    p = p[np.abs(p) > 0.0]
+    return float(np.min(-p.real / np.abs(p))) if p.size else 1.0
+
+
+def task_gain(j_task: np.ndarray, j_c: np.ndarray, gains: Sequence[float], axis: int = 2) -> float:
+    """The position loop's gain (1/s) along one task axis (0..3: x, y, z, pitch).
+
+    Each actuator drives its stroke error at its own gain, ``c_dot = K c_err``; a task error
+    ``e`` along ``axis`` is the joint error ``J_task^+ e``, so the task rate along the axis is
+    ``e_a^T J_task J_c^+ diag(K) J_c J_task^+ e_a`` (``J_c^+`` shares a joint's rate among the
+    cylinders that drive it). Equal gains give that gain.
+    """
+    e = np.zeros(j_task.shape[0])
+    e[axis] = 1.0
+    q_err = np.linalg.pinv(j_task) @ e
+    rate = j_task @ (np.linalg.pinv(j_c) @ (np.asarray(gains, float) * (j_c @ q_err)))
+    return float(rate[axis])
 
 
 def is_stable(poles: np.ndarray, margin: float = 0.0) -> bool:

@@ -23,10 +23,17 @@ from breaker.control.evidence import ForceTare, FreeAirBaseline, VerticalSpeed
 from breaker.control.filtered_p import FilteredPGains, gains_from_boom
 from breaker.control.force_estimator import ForceEstimator
 from breaker.control.impedance import ImpedanceFilter, TargetImpedance
+from breaker.control.impedance_design import design_impedance
 from breaker.control.pressure_feedback import feedback_for
 from breaker.control.qp_pose_solver import QpPoseSolver
 from breaker.control.sequence.config import SequenceConfig
-from breaker.control.stability import Environment, InnerLoop, check_stable, tool_compliance
+from breaker.control.stability import (
+    Environment,
+    InnerLoop,
+    check_stable,
+    task_gain,
+    tool_compliance,
+)
 from breaker.errors import ModelError
 from breaker.kinematics.closed_form import VERTICAL_PITCH, ClosedFormIK
 from breaker.model import Boom
@@ -160,13 +167,29 @@ def assemble(
     q_centre = ik.solve(centre, VERTICAL_PITCH, float(site.standby_q[0]), True)
     compliance_z = float(tool_compliance(boom, q_centre)[2, 2])
     k_series = 1.0 / (1.0 / cfg.environment_stiffness + compliance_z)
-    impedance_z = TargetImpedance.design(
-        cfg.impedance_stiffness, cfg.impedance_frequency, cfg.impedance_damping_ratio, k_series, cfg.environment_damping
+    # the position loop along Z: the actuators' gains seen at the tool's vertical axis
+    s_centre = boom.state(q_centre)
+    inner_loop = InnerLoop(
+        task_gain(s_centre.J_task, s_centre.J_c, gains.gain, 2), max(gains.tau), compliance_z,
+        1.0 / (2.0 * math.pi * cfg.force_cutoff_hz),
     )
-    inner_loop = InnerLoop(min(gains.gain), max(gains.tau), compliance_z)
+    if cfg.impedance_design is None:
+        impedance_z = TargetImpedance.design(
+            cfg.impedance_stiffness, cfg.impedance_frequency, cfg.impedance_damping_ratio, k_series, cfg.environment_damping
+        )
+    else:
+        impedance_z = design_impedance(
+            inner_loop, cfg.impedance_stiffness, cfg.environment_stiffness, cfg.dt, cfg.environment_damping, cfg.impedance_design
+        ).impedance
     environment = Environment(0.0, cfg.environment_damping, cfg.environment_stiffness)
     if cfg.check_stability:
-        check_stable(impedance_z, environment, inner_loop)
+        # the designed impedance is checked against the Z loop it was designed for; the configured
+        # one still against the slowest channel's gain (the slew's, which does not act on Z): with
+        # the Z loop's own gain the coupled poles of today's configured impedance sit at or past
+        # the imaginary axis on most booms (``breaker tune`` prints them), yet the simulated
+        # plant regulates it, so that model would refuse a working configuration (issue 14)
+        legacy = InnerLoop(min(gains.gain), max(gains.tau), compliance_z)
+        check_stable(impedance_z, environment, inner_loop if cfg.impedance_design is not None else legacy)
     on = cfg.contact_on_fraction * site.feed_force_n
     damping = feedback_for(boom, gains.gain, max(gains.tau), cfg.dt) if cfg.pressure_feedback else None
     return SequenceParts(

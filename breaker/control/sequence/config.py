@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from breaker.control.adaptation import AdaptationSettings
 from breaker.control.filtered_p import FilteredPGains
+from breaker.control.impedance_design import ImpedanceRules
 from breaker.errors import InvalidParameter
 
 
@@ -34,6 +35,10 @@ class SequenceConfig:
             compliance at the tool it sets the design's k_e, and it is the stability check's
             environment.
         environment_damping: Expected environment damping (N s/m).
+        impedance_design: Design the Z impedance's natural frequency and damping ratio (and with
+            ``raise_stiffness`` k_d) for well-damped coupled poles over the rock's stiffness range
+            (:func:`breaker.control.impedance_design.design_impedance`); None keeps
+            ``impedance_frequency`` and ``impedance_damping_ratio``.
         force_cutoff_hz: Low-pass corner of the force estimate (Hz).
         detection_cutoff_hz: Low-pass corner of the estimate the contact detector sees (Hz),
             faster than the regulation's to keep the detection delay short.
@@ -299,6 +304,7 @@ class SequenceConfig:
     adaptation: AdaptationSettings | None = field(default_factory=AdaptationSettings)
     air_check_s: float = 1.0
     air_threshold_growth: float = 1.25
+    impedance_design: ImpedanceRules | None = None
 
     def __post_init__(self) -> None:
         positive = (
