@@ -13,7 +13,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import Phase, given, settings
+from hypothesis import Phase, assume, given, settings
 from hypothesis import strategies as st
 
 from breaker.control.adaptation import AdaptationSettings, OverlapAdaptation
@@ -60,7 +60,14 @@ def test_overlap_and_flow_gain_converge_to_the_plants(prior, delta, opening, wid
     """Whatever the plant's overlap within the bound of the URDF's and its flow gain within the
     ratio bound, spools that open it by a small and by a larger amount both ways make both
     estimates converge to the plant's, and the compensation then puts the spool exactly where
-    the plant's deadband ends plus the opening the demand needs at the plant's gain."""
+    the plant's deadband ends plus the opening the demand needs at the plant's gain.
+
+    The small openings must read as small: a window whose flow shows at least
+    ``gain_min_opening`` at the gain estimate feeds the gain, so a small opening times a large
+    plant gain past that line leaves the overlap unlearnt (found by hypothesis: opening 0.06 at
+    gain 1.5 reads 0.09 > 0.08; the gain then converges to a wrong 0.84). That is the method's
+    identifiability limit, kept out of this property and said in the settings' docs."""
+    assume(opening * gain < 0.9 * GAINS["gain_min_opening"])
     truth = prior + delta
     valves = _valves(prior, prior)
     ad = OverlapAdaptation(valves, DT, AdaptationSettings(significance=0.0, gain_significance=0.0, **GAINS))

@@ -75,7 +75,9 @@ class AdaptationSettings:
             ``n`` accepted windows (1).
         gain_min_opening: Windows whose flow shows an opening of at least this (at the gain
             estimate) feed the flow-gain estimate, the others the overlap (1); ``1`` for no
-            flow-gain adaptation. Off by default (with ``prior_windows`` 30 the defaults give
+            flow-gain adaptation. The small openings must stay below it at the plant's gain: a
+            plant gain 1.5x the model's with openings of 0.06 puts every window on the gain,
+            the overlap is never learnt and the gain settles wrong (0.84). Off by default (with ``prior_windows`` 30 the defaults give
             the overlap-only adaptation of before, demo unchanged): 0.08 with ``prior_windows``
             5 halves the thesis plant's error but the gains learnt in free motion (meter-out
             governed, overrunning loads) then shape the hammer phase's force loop too: ql_twin's
