@@ -147,8 +147,15 @@ def test_a_cookie_from_login_is_httponly_strict_and_new(machine: Machine) -> Non
 def test_bodies_and_strings_are_limited_and_bad_values_are_4xx(machine: Machine) -> None:
     op = machine.operator
     h = {**op.headers, "Content-Type": "application/json"}
-    big = op.client.post("/api/stop", content=b'{"reason": "' + b"x" * (20 << 20) + b'"}', headers=h)
-    assert big.status_code == 413
+    # a declared length over the limit is refused before a byte of the body is read: the 413
+    # goes out while the client is still sending 20 MiB, so over TCP the client may see the
+    # connection closed instead of the reply (a race of the transport, found by CI); either is
+    # the refusal, and the server goes on answering
+    try:
+        big = op.client.post("/api/stop", content=b'{"reason": "' + b"x" * (20 << 20) + b'"}', headers=h)
+        assert big.status_code == 413
+    except (httpx.RemoteProtocolError, httpx.WriteError, httpx.ReadError):
+        pass
     mib = op.post("stop", {"reason": "x" * (1 << 20)})
     assert mib.status_code == 413
     chunked = op.client.post("/api/stop", content=iter([b"x" * 1024] * 2048), headers=h)  # no length
