@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 
 
 class BreakerError(Exception):
@@ -362,3 +363,58 @@ class NodeMismatch(PlantFault):
 
 def _shown(value: object) -> str:
     return f"0x{value:X}" if isinstance(value, int) and not isinstance(value, bool) and value > 9 else str(value)
+
+
+def require_number(
+    name: str,
+    value: object,
+    ok: Callable[[float], bool] = lambda v: True,
+    allowed: str = "a finite number",
+    error: Callable[[str, object, str], BreakerError] = InvalidParameter,
+) -> float:
+    """Return ``value`` as a float if it is a finite real number for which ``ok`` holds.
+
+    The one field check of the settings dataclasses: a bool is not a number, NaN and infinities
+    are refused before ``ok`` sees them.
+
+    Args:
+        name: The field, as the user wrote it (e.g. ``"settle_s"``).
+        value: What was given.
+        ok: The field's range, on the finite value.
+        allowed: That range in words, with the unit (e.g. ``"finite and positive (s)"``).
+        error: Builds the exception from ``(name, value, allowed)``; :class:`InvalidParameter` by
+            default, a layer's own error where it has one.
+
+    Raises:
+        BreakerError: ``error(name, value, allowed)`` when the value is not allowed.
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or not ok(value):
+        raise error(name, value, allowed)
+    return float(value)
+
+
+def require_count(
+    name: str,
+    value: object,
+    minimum: int = 1,
+    error: Callable[[str, object, str], BreakerError] = InvalidParameter,
+) -> int:
+    """Return ``value`` if it is an integer (not a bool) of at least ``minimum``.
+
+    Raises:
+        BreakerError: ``error(name, value, "an integer >= minimum")`` otherwise.
+    """
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise error(name, value, f"an integer >= {minimum}")
+    return value
+
+
+def require_flag(name: str, value: object, error: Callable[[str, object, str], BreakerError] = InvalidParameter) -> bool:
+    """Return ``value`` if it is a bool (``1`` or ``"yes"`` are refused, not read as true).
+
+    Raises:
+        BreakerError: ``error(name, value, "a bool")`` otherwise.
+    """
+    if not isinstance(value, bool):
+        raise error(name, value, "a bool")
+    return value

@@ -20,7 +20,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-from breaker.errors import IdentificationError, ModelError
+from breaker.errors import (
+    IdentificationError,
+    ModelError,
+    require_count,
+    require_flag,
+    require_number,
+)
 from breaker.identification.log import ExperimentLog
 from breaker.model import Boom
 
@@ -52,14 +58,18 @@ class FilterSettings:
     min_pressure_pa: float = 1.0e5
 
     def __post_init__(self) -> None:
-        if not self.cutoff_hz > 0.0:
-            raise IdentificationError("option 'cutoff_hz'", f"must be positive (Hz), got {self.cutoff_hz!r}")
-        if not 1 <= self.order <= 10:
-            raise IdentificationError("option 'order'", f"must be in 1..10, got {self.order!r}")
-        if not self.trim_s >= 0.0:
-            raise IdentificationError("option 'trim_s'", f"must be >= 0 (s), got {self.trim_s!r}")
-        if not self.gap_factor > 1.0:
-            raise IdentificationError("option 'gap_factor'", f"must be > 1, got {self.gap_factor!r}")
+        def refuse(name: str, value: object, allowed: str) -> IdentificationError:
+            return IdentificationError(f"option '{name}'", f"must be {allowed}, got {value!r}")
+
+        require_number("cutoff_hz", self.cutoff_hz, lambda v: v > 0.0, "positive (Hz)", refuse)
+        require_count("order", self.order, 1, refuse)
+        if self.order > 10:
+            raise refuse("order", self.order, "in 1..10")
+        require_number("trim_s", self.trim_s, lambda v: v >= 0.0, ">= 0 (s)", refuse)
+        require_number("gap_factor", self.gap_factor, lambda v: v > 1.0, "> 1", refuse)
+        require_number("guard_periods", self.guard_periods, lambda v: v >= 0.0, ">= 0 (periods)", refuse)
+        require_number("min_pressure_pa", self.min_pressure_pa, lambda v: v >= 0.0, ">= 0 (Pa)", refuse)
+        require_flag("decimate", self.decimate, refuse)
 
 
 @dataclass(frozen=True)

@@ -6,14 +6,13 @@ they come from the URDF and the site file.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from breaker.control.adaptation import AdaptationSettings
 from breaker.control.filtered_p import FilteredPGains
 from breaker.control.impedance_design import ImpedanceRules
-from breaker.errors import InvalidParameter
+from breaker.errors import InvalidParameter, require_count
+from breaker.errors import require_number as _check
 
 
 @dataclass(frozen=True)
@@ -340,14 +339,10 @@ class SequenceConfig:
             raise InvalidParameter(
                 "hammer_pause_fraction", self.hammer_pause_fraction, f"below hammer_on_fraction = {self.hammer_on_fraction:g}"
             )
-        for name in ("max_reapproaches", "max_air_contacts"):
-            m = getattr(self, name)
-            if isinstance(m, bool) or not isinstance(m, int) or m < 0:
-                raise InvalidParameter(name, m, "an integer >= 0")
+        for name in ("max_reapproaches", "max_air_contacts", "slip_retries"):
+            require_count(name, getattr(self, name), minimum=0)
         for name in ("contact_on_samples", "contact_off_samples", "path_check_samples", "plan_check_samples"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise InvalidParameter(name, v, "an integer >= 1")
+            require_count(name, getattr(self, name))
         if self.travel_time_s is not None:
             _check("travel_time_s", self.travel_time_s, lambda v: v > 0.0, "None or finite and positive (s)")
         for name in ("slip_lateral_m", "slip_lost_s", "slip_tilt_ratio", "slip_tilt_s", "slip_recent_m", "slip_window_s"):
@@ -355,11 +350,3 @@ class SequenceConfig:
         _check("air_check_s", self.air_check_s, lambda v: v > 0.0, "finite and positive (s)")
         _check("air_threshold_growth", self.air_threshold_growth, lambda v: v >= 1.0, "at least 1")
         _check("slip_shift_m", self.slip_shift_m, lambda v: v >= 0.0, "finite and non-negative (m)")
-        if isinstance(self.slip_retries, bool) or not isinstance(self.slip_retries, int) or self.slip_retries < 0:
-            raise InvalidParameter("slip_retries", self.slip_retries, "an integer >= 0")
-
-
-def _check(name: str, value: object, ok: Callable[[float], bool], allowed: str) -> None:
-    """Raise :class:`InvalidParameter` for ``name`` unless ``value`` is a finite number with ``ok``."""
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or not ok(value):
-        raise InvalidParameter(name, value, allowed)
