@@ -72,12 +72,7 @@ def test_a_tool_axis_that_never_points_down_is_named(tmp_path: Path, capsys: pyt
 
 def test_a_dbc_signal_too_narrow_for_a_joint_range_is_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     text = _text().replace('<limit lower="-3.46" upper="-1.659"', '<limit lower="-0.05" upper="1.25"')
-    # the breaker cylinder must still produce the new range: let the check reach the DBC by
-    # testing the database directly when the boom itself refuses
-    try:
-        Boom.from_xml(text)
-    except ModelError:
-        pytest.skip("covered by tests/test_can_database.py")
+    Boom.from_xml(text)  # the model takes the range: the refusal below is the DBC's, not the URDF's
     err = _refused(capsys, ["check", str(_write(tmp_path, text))])
     assert "EncoderBreakerPosition" in err and "joint 'breaker'" in err
 

@@ -22,9 +22,9 @@ from breaker.control.sequence.catch import (
     early_break,
     stored_compression,
 )
-from breaker.control.stability import tool_compliance
 from breaker.errors import InvalidParameter
 from breaker.model import load_boom
+from breaker.model.resources import boom_names
 from breaker.model.site import default_site
 from breaker.plants.sim import Rock
 from breaker.runs.report import build_report
@@ -60,12 +60,36 @@ def test_released_needs_both_the_level_and_the_rate():
     assert not slow.released(7000.0, feed, 0.8, 6.0)
 
 
-def test_stored_compression_is_the_compliance_column_times_the_force():
-    q = np.asarray(SITE.standby_q, float)
-    d = stored_compression(BOOM, q, 35000.0)
-    assert d == pytest.approx(35000.0 * tool_compliance(BOOM, q)[:, 2])
+@pytest.mark.parametrize("name", boom_names())
+def test_stored_compression_against_the_simulators_static_deflection(name: str) -> None:
+    """The columns' deflection on all four task axes (x, y, z, pitch) against the simulator (an
+    independent engine: its own chambers, valves closed, no friction) holding the same upward
+    tool force: the mean of the undamped ringing about the new equilibrium, mapped to the task
+    axes through the task Jacobian (a first-order map, the deflection being millimetres)."""
+    from breaker.plants.sim import SimConfig, Simulator
+    from breaker.signals import Command
+
+    boom, site = load_boom(name), default_site(name)
+    q = np.asarray(site.standby_q, float)
+    force = 2.0e4
+    # both chambers pre-loaded so that neither reaches tank pressure and the columns act as springs
+    cfg = SimConfig(friction=False, leakage=False, ideal_sensors=True, hold_low_pressure=60e5)
+    with Simulator(boom, cfg, q0=q) as sim:
+        hold = Command(np.zeros(len(boom.actuators)))
+        q0 = sim.truth.q.copy()
+        track = []
+        # the force ramps on over 2 s (slower than the columns' modes): a step would ring the
+        # chamber held at the floor pressure back down to it, and its make-up valve would pump up
+        for k in range(400):
+            sim.set_tool_force(np.array([0.0, 0.0, force * min(1.0, k / 200.0)]))
+            sim.write(hold)
+            sim.advance()
+            track.append(sim.truth.q.copy())
+    moved = boom.state(q0).J_task @ (np.mean(track[250:], axis=0) - q0)
+    d = stored_compression(boom, q, force)
     assert d[2] > 0.0  # released, the tool goes down: the catch lifts
-    assert np.all(stored_compression(BOOM, q, -5.0) == 0.0)  # no load held, nothing stored
+    assert moved == pytest.approx(d, rel=0.04, abs=0.03 * float(np.max(np.abs(d))))
+    assert np.all(stored_compression(boom, q, -5.0) == 0.0)  # no load held, nothing stored
 
 
 def test_catch_rate_drives_the_slowest_actuator_at_full_opening():
