@@ -42,6 +42,29 @@ def test_compiled_state_equals_general_and_references(name: str) -> None:
         assert not np.shares_memory(s.J_task, s2.J_task) and not np.shares_memory(s.q, q)
 
 
-def test_reference_boom_takes_the_compiled_path() -> None:
-    b = breaker.load_boom("x88_540r")
-    assert b._state_laws is not None
+@pytest.mark.parametrize("name", BOOMS)
+def test_every_shipped_boom_takes_the_compiled_path(name: str) -> None:
+    b = breaker.load_boom(name)
+    assert b._state_laws is not None and b._state_args is not None
+
+
+def test_a_linkage_that_cannot_close_raises_on_the_compiled_path() -> None:
+    """The compiled update hands a four-bar beyond its closing range to the general path, which
+    raises (the sweep also covers angles where it closes, where both paths agree)."""
+    from breaker.errors import InvalidParameter
+
+    b = breaker.load_boom("ql_twin")
+    joint = b._linked[0][1]
+    raised = 0
+    for angle in np.linspace(-6.0, 6.0, 49):
+        q = b.neutral()
+        q[joint] = angle
+        try:
+            g = general_state(b, q)
+        except InvalidParameter:
+            with pytest.raises(InvalidParameter):
+                b.state(q)
+            raised += 1
+        else:
+            np.testing.assert_array_equal(b.state(q).strokes, g.strokes)
+    assert 0 < raised < 49

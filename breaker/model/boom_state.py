@@ -103,6 +103,85 @@ def law_strokes(
             jc[k, col] = laws[k, 2]
 
 
+SM_TRI, SM_MOTOR, SM_OTHER, SM_FOUR_BAR = 0.0, 1.0, 2.0, 3.0
+N_SM = 12
+
+
+def stroke_map_rows(boom: ActuatorSpace) -> tuple[np.ndarray, bool]:
+    """Per actuator (kind, joint, constants) of the model's closed-form stroke map, one source
+    of the constants: the law of cosines (offset, k, ab of ``Boom._tri``), a gear
+    (``Boom._mot_gears``) or a four-bar linkage (``Boom._linked``: base eye, rocker pivot, pin
+    radius and angle, rocker, coupler, dz, branch); and whether every actuator has one (otherwise
+    the model's stroke map runs between the kernels)."""
+    rows = np.zeros((len(boom.actuators), N_SM))
+    rows[:, 0] = SM_OTHER
+    for law in boom._tri:
+        rows[law.row, :5] = (SM_TRI, law.col, law.offset, law.k, law.ab)
+    for k, i, gear in boom._mot_gears:
+        rows[k, :3] = (SM_MOTOR, i, gear)
+    for k, i, fb in boom._linked:
+        rows[k] = (SM_FOUR_BAR, i, *fb.base, *fb.pivot, fb.pin_radius, fb.pin_angle, fb.rocker, fb.coupler, fb.dz, fb.branch)
+    return rows, bool(np.all(rows[:, 0] != SM_OTHER))
+
+
+@numba.njit(cache=True)
+def _four_bar(r: np.ndarray, theta: float) -> tuple[float, float]:  # pragma: no cover - compiled
+    """:meth:`~breaker.model.linkage.FourBar.length_and_derivative` (the same statements) from a
+    :func:`stroke_map_rows` row; NaN where the linkage cannot close or sits at a toggle point."""
+    ex0, ey0, bx, by, rp, delta, l1, l2, dz, branch = r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11]
+    a = theta + delta
+    dx, dy = rp * math.cos(a), rp * math.sin(a)
+    ex, ey = dx - bx, dy - by
+    d2 = ex * ex + ey * ey
+    d = math.sqrt(d2)
+    a = (l1 * l1 - l2 * l2 + d2) / (2.0 * d)
+    h2 = l1 * l1 - a * a
+    if h2 < 0.0:
+        return math.nan, math.nan
+    h = branch * math.sqrt(h2)
+    cx, cy = bx + (a * ex - h * ey) / d, by + (a * ey + h * ex) / d
+    r1x, r1y = cx - bx, cy - by
+    r2x, r2y = cx - dx, cy - dy
+    rhs = r2x * -dy + r2y * dx
+    det = r1x * r2y - r1y * r2x
+    if abs(det) < 1e-12 * l1 * l2:
+        return math.nan, math.nan
+    dcx = -r1y * rhs / det
+    dcy = r1x * rhs / det
+    px, py = cx - ex0, cy - ey0
+    c = math.sqrt(px * px + py * py + dz * dz)
+    return c, (px * dcx + py * dcy) / c
+
+
+@numba.njit(cache=True)
+def strokes_kernel(SM: np.ndarray, q: np.ndarray, c: np.ndarray, jc: np.ndarray, with_jacobian: bool) -> bool:  # pragma: no cover - compiled
+    """Strokes ``c`` (m or rad) at ``q`` (rad) and, ``with_jacobian``, the entries of J_c it
+    knows (the rest left as they are) from :func:`stroke_map_rows`: the law of cosines, the gears
+    and the four-bars (``cosine_strokes``, ``Boom.strokes_and_jacobian``, the same statements);
+    False where a linkage cannot close (NaN strokes)."""
+    ok = True
+    for k in range(SM.shape[0]):
+        i = int(SM[k, 1])
+        kind = SM[k, 0]
+        if kind == SM_TRI:
+            angle = q[i] + SM[k, 2]
+            ck = math.sqrt(SM[k, 3] - 2.0 * SM[k, 4] * math.cos(angle))
+            c[k] = ck
+            if with_jacobian:
+                jc[k, i] = SM[k, 4] * math.sin(angle) / ck
+        elif kind == SM_FOUR_BAR:
+            ck, dk = _four_bar(SM[k], q[i])
+            ok = ok and ck == ck
+            c[k] = ck
+            if with_jacobian:
+                jc[k, i] = dk
+        else:
+            c[k] = SM[k, 2] * q[i]
+            if with_jacobian:
+                jc[k, i] = SM[k, 2]
+    return ok
+
+
 @numba.njit(cache=True)
 def _state_kernel(
     j6: np.ndarray,
@@ -113,11 +192,13 @@ def _state_kernel(
 ) -> float:  # pragma: no cover - compiled (tested through Boom.state)
     """J_task (rows 0-3), J_c (rows 4 to 4 + m) and the strokes (the rows after, flat) into
     ``out`` (a fresh (4 + m + r, n) array from the caller: a kernel returning an array it
-    allocated costs a Python call to box it); returns the pitch (rad). ``table``: the rows of
-    :func:`stroke_laws`, then the pitch joint's column, the tool axis' column of ``T`` and the
-    pitch's reference (rad)."""
+    allocated costs a Python call to box it); returns the pitch (rad), NaN where a linkage cannot
+    close. ``table``: the rows of :func:`stroke_map_rows`, then the pitch joint's column, the tool
+    axis' column of ``T`` (-1: the axis ``R a`` of the local axis ``a`` in the row's columns 3-5,
+    written into ``T``'s last row, which the caller does not hand out) and the pitch's reference
+    (rad)."""
     n, m = q.size, table.shape[0] - 1
-    laws = table[:m]
+    sm = table[:m]
     col, ax, ref = int(table[m, 0]), int(table[m, 1]), table[m, 2]
     n0, n1, n2 = j6[3, col], j6[4, col], j6[5, col]
     for j in range(n):
@@ -125,8 +206,19 @@ def _state_kernel(
         out[1, j] = j6[1, j]
         out[2, j] = j6[2, j]
         out[3, j] = n0 * j6[3, j] + n1 * j6[4, j] + n2 * j6[5, j]
-    law_strokes(laws, q, out[4 + m :].ravel()[:m], out[4 : 4 + m])
-    pitch: float = math.atan2(T[2, ax], n0 * T[1, ax] - n1 * T[0, ax]) - 0.5 * math.pi
+    jc = out[4 : 4 + m]
+    jc[:, :] = 0.0
+    if not strokes_kernel(sm, q, out[4 + m :].ravel()[:m], jc, True):
+        return math.nan
+    if ax >= 0:
+        a0, a1, a2 = T[0, ax], T[1, ax], T[2, ax]
+    else:
+        l0, l1, l2 = table[m, 3], table[m, 4], table[m, 5]
+        a0 = T[0, 0] * l0 + T[0, 1] * l1 + T[0, 2] * l2
+        a1 = T[1, 0] * l0 + T[1, 1] * l1 + T[1, 2] * l2
+        a2 = T[2, 0] * l0 + T[2, 1] * l1 + T[2, 2] * l2
+        T[3, 0], T[3, 1], T[3, 2] = a0, a1, a2
+    pitch: float = math.atan2(a2, n0 * a1 - n1 * a0) - 0.5 * math.pi
     pitch += _TWO_PI * round((ref - pitch) / _TWO_PI)
     return pitch
 
@@ -170,20 +262,24 @@ class StateUpdate(ActuatorSpace):
         # Pinocchio (>= 3) hands back G and M as fresh arrays, not views of its data: no copies
         g = pin.computeGeneralizedGravity(self.model, self.data, self.neutral())
         fresh = bool(m.flags.owndata and g.flags.owndata)
-        # the compiled update (strokes by the law of cosines) where every actuator allows it
-        self._state_laws = stroke_laws(self.actuators) if self.nq > 1 else None
-        self._state_fast = self._crba_full and self._tool_axis_column >= 0
+        # the compiled update where every actuator has a closed-form stroke map (the law of
+        # cosines, a gear, a four-bar linkage)
+        rows, closed = stroke_map_rows(self)
+        self._state_laws = rows if closed and self.nq > 1 else None
+        self._state_fast = self._crba_full
         n, k = self.nq, len(self.actuators)
+        col = self._tool_axis_column
         # its output: J_task, J_c, then the strokes in one row (or, beyond n actuators, flat)
         self._state_shape = (4 + k + -(-k // n), n)
         row = 4 + k if k <= n else -1
         self._state_views = (  # indices of the fields in T and in the output
-            (slice(None, 3), 3), (slice(None, 3), slice(None, 3)), (slice(None, 3), self._tool_axis_column),
+            (slice(None, 3), 3), (slice(None, 3), slice(None, 3)), (slice(None, 3), col) if col >= 0 else (3, slice(None, 3)),
             slice(None, 3), slice(None, 4), (row, slice(None, k)) if row >= 0 else None, slice(4, 4 + k),
         )  # fmt: skip
         self._state_args: tuple[Any, ...] | None = None
         if self._state_laws is not None:
-            par = [self._pitch_col, max(self._tool_axis_column, 0), 0.0, 0.0, 0.0]
+            par = np.zeros((1, N_SM))
+            par[0, :6] = (self._pitch_col, col, 0.0, *local)
             self._state_table = np.vstack([self._state_laws, par])
             if self._state_fast:  # what the compiled update reads, in one attribute
                 self._state_args = (
@@ -220,12 +316,13 @@ class StateUpdate(ActuatorSpace):
             T = _placement(model, data, frame).homogeneous
             out = _empty(shape)
             pitch = _state_kernel(j6, T, q, table, out)
-            g, mass = _gravity(model, data, q), _crba(model, data, q)
-            return _new_tuple(BoomState, (
-                q.copy(), T[pos], T[rot], T[axis], pitch, out[j_tool], out[j_task],
-                g if fresh else g.copy(), mass if fresh else mass.copy(),
-                out[strokes] if strokes is not None else out[4 + len(laws) :].ravel()[: len(laws)], out[j_c],
-            ))  # fmt: skip
+            if pitch == pitch:  # (NaN: a linkage that cannot close; the general path raises)
+                g, mass = _gravity(model, data, q), _crba(model, data, q)
+                return _new_tuple(BoomState, (
+                    q.copy(), T[pos], T[rot], T[axis], pitch, out[j_tool], out[j_task],
+                    g if fresh else g.copy(), mass if fresh else mass.copy(),
+                    out[strokes] if strokes is not None else out[4 + len(laws) :].ravel()[: len(laws)], out[j_c],
+                ))  # fmt: skip
         model, data = self.model, self.data
         j6 = pin.computeFrameJacobian(model, data, q, self.tool_frame, _WORLD)
         if self.nq == 1:  # Pinocchio hands back a flat (6,) array when n = 1

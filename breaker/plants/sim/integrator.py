@@ -33,6 +33,7 @@ import pinocchio as pin
 
 from breaker.errors import InvalidParameter
 from breaker.model import Boom
+from breaker.model.boom_state import stroke_map_rows
 from breaker.plants.sim.circuit import THETA, Circuit
 from breaker.plants.sim.environment import Environment
 from breaker.plants.sim.step_kernels import (
@@ -42,7 +43,6 @@ from breaker.plants.sim.step_kernels import (
     general_post,
     general_pre,
     general_settle,
-    stroke_map_rows,
 )
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED

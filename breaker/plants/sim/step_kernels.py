@@ -4,9 +4,10 @@ Each kernel does, in the same order and with the same arithmetic, what the step 
 :mod:`~breaker.plants.sim.integrator` documents; Pinocchio's calls (ABA, CRBA, the contact
 Jacobian) stay between them. The fast step (diagonal ``J_c``) is :func:`fast_forces`, ABA,
 :func:`fast_settle`. The general step is :func:`general_pre`, ABA and CRBA (and the tool
-contact, in Python, when active), :func:`general_post`; its stroke map is the law of cosines
-and the gears inline (:func:`stroke_map_rows`) or, for linkages and cylinders between any two
-frames, the model's own (:meth:`~breaker.model.Boom.strokes_and_jacobian`) between the kernels.
+contact, in Python, when active), :func:`general_post`; its stroke map is the law of cosines,
+the gears and the four-bars inline (:func:`~breaker.model.boom_state.strokes_kernel`, shared
+with ``Boom.state``) or, for cylinders between any two frames, the model's own
+(:meth:`~breaker.model.Boom.strokes_and_jacobian`) between the kernels.
 
 The state buffer ``Z`` (:class:`~breaker.plants.sim.integrator.State`) holds ``q, v`` (n each),
 ``p`` (2m), ``x, xd, u`` (m each); the general step's work buffer ``G`` is laid out by
@@ -19,33 +20,11 @@ numba's disk cache (``cache=True``) keys each kernel on its own file only: these
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 
-from breaker.model import Boom
+from breaker.model.boom_state import strokes_kernel
 from breaker.plants.sim.circuit_kernels import K_H, K_N, K_TH, W_DD, W_G, forces, settle
-
-SM_TRI, SM_MOTOR, SM_OTHER, SM_FOUR_BAR = 0.0, 1.0, 2.0, 3.0
-N_SM = 12
-
-
-def stroke_map_rows(boom: Boom) -> tuple[np.ndarray, bool]:
-    """Per actuator (kind, joint, constants) of the model's closed-form stroke map, one source
-    of the constants: the law of cosines (offset, k, ab of ``Boom._tri``), a gear
-    (``Boom._mot_gears``) or a four-bar linkage (``Boom._linked``: base eye, rocker pivot, pin
-    radius and angle, rocker, coupler, dz, branch); and whether every actuator has one (otherwise
-    the model's stroke map runs between the kernels)."""
-    rows = np.zeros((len(boom.actuators), N_SM))
-    rows[:, 0] = SM_OTHER
-    for law in boom._tri:
-        rows[law.row, :5] = (SM_TRI, law.col, law.offset, law.k, law.ab)
-    for k, i, gear in boom._mot_gears:
-        rows[k, :3] = (SM_MOTOR, i, gear)
-    for k, i, fb in boom._linked:
-        rows[k] = (SM_FOUR_BAR, i, *fb.base, *fb.pivot, fb.pin_radius, fb.pin_angle, fb.rocker, fb.coupler, fb.dz, fb.branch)
-    return rows, bool(np.all(rows[:, 0] != SM_OTHER))
 
 
 def general_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
@@ -57,62 +36,6 @@ def general_layout(n: int, m: int) -> dict[str, tuple[int, int]]:
         out[name] = (o, size)
         o += size
     return out
-
-
-@numba.njit(cache=True)
-def _four_bar(r: np.ndarray, theta: float) -> tuple[float, float]:  # pragma: no cover - compiled
-    """:meth:`~breaker.model.linkage.FourBar.length_and_derivative` (the same statements) from a
-    :func:`stroke_map_rows` row; NaN where the linkage cannot close or sits at a toggle point."""
-    ex0, ey0, bx, by, rp, delta, l1, l2, dz, branch = r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11]
-    a = theta + delta
-    dx, dy = rp * math.cos(a), rp * math.sin(a)
-    ex, ey = dx - bx, dy - by
-    d2 = ex * ex + ey * ey
-    d = math.sqrt(d2)
-    a = (l1 * l1 - l2 * l2 + d2) / (2.0 * d)
-    h2 = l1 * l1 - a * a
-    if h2 < 0.0:
-        return math.nan, math.nan
-    h = branch * math.sqrt(h2)
-    cx, cy = bx + (a * ex - h * ey) / d, by + (a * ey + h * ex) / d
-    r1x, r1y = cx - bx, cy - by
-    r2x, r2y = cx - dx, cy - dy
-    rhs = r2x * -dy + r2y * dx
-    det = r1x * r2y - r1y * r2x
-    if abs(det) < 1e-12 * l1 * l2:
-        return math.nan, math.nan
-    dcx = -r1y * rhs / det
-    dcy = r1x * rhs / det
-    px, py = cx - ex0, cy - ey0
-    c = math.sqrt(px * px + py * py + dz * dz)
-    return c, (px * dcx + py * dcy) / c
-
-
-@numba.njit(cache=True)
-def _strokes(SM: np.ndarray, q: np.ndarray, c: np.ndarray, jc: np.ndarray, with_jacobian: bool) -> bool:  # pragma: no cover - compiled
-    """The law of cosines, the gears and the four-bars (``cosine_strokes``,
-    ``Boom.strokes_and_jacobian``); False where a linkage cannot close (NaN strokes)."""
-    ok = True
-    for k in range(SM.shape[0]):
-        i = int(SM[k, 1])
-        kind = SM[k, 0]
-        if kind == SM_TRI:
-            angle = q[i] + SM[k, 2]
-            ck = math.sqrt(SM[k, 3] - 2.0 * SM[k, 4] * math.cos(angle))
-            c[k] = ck
-            if with_jacobian:
-                jc[k, i] = SM[k, 4] * math.sin(angle) / ck
-        elif kind == SM_FOUR_BAR:
-            ck, dk = _four_bar(SM[k], q[i])
-            ok = ok and ck == ck
-            c[k] = ck
-            if with_jacobian:
-                jc[k, i] = dk
-        else:
-            c[k] = SM[k, 2] * q[i]
-            if with_jacobian:
-                jc[k, i] = SM[k, 2]
-    return ok
 
 
 @numba.njit(cache=True)
@@ -179,7 +102,7 @@ def general_pre(
         for i in range(n):
             qm[i] = q[i] + hh * v[i]
         jc[:, :] = 0.0
-        if not (_strokes(SM, q, c, jc, False) and _strokes(SM, qm, cm, jc, True)):
+        if not (strokes_kernel(SM, q, c, jc, False) and strokes_kernel(SM, qm, cm, jc, True)):
             return False
     for k in range(m):
         s = 0.0
@@ -283,7 +206,7 @@ def general_post(
         q[i] += h * t[i]
         v[i] += dv[i]
     if inline:
-        _strokes(SM, q, cn, jc, False)  # (NaN where a linkage cannot close: a divergence)
+        strokes_kernel(SM, q, cn, jc, False)  # (NaN where a linkage cannot close: a divergence)
         general_settle(K, R, W, Z, G)
 
 
