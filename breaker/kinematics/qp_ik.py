@@ -172,6 +172,11 @@ class QpIK(LimitStack, ExactCheck):
         """The kinematics at ``q`` that the tasks and limits read."""
         return Configuration(self.boom, q, self.stroke_map, self._data)
 
+    def _pose(self, q: np.ndarray) -> Configuration:
+        """The tool pose at ``q`` for the convergence checks: the kinematics without the
+        Jacobians (the same forward pass, the same numbers)."""
+        return Configuration(self.boom, q, self.stroke_map, self._data, jacobians=False)
+
     def step(self, q: np.ndarray, dt: float, target: np.ndarray | None = None) -> IkStep:
         """One control cycle: the joint step over ``dt`` toward the tasks' targets.
 
@@ -390,11 +395,11 @@ class QpIK(LimitStack, ExactCheck):
         best = math.inf
         stall = 0
         it = 0
-        config = self.configuration(q)
+        config = None
         for it in range(1, max_iterations + 1):  # noqa: B007 - reported below
             res = self.step(q, dt)
             q = res.q_next
-            config = self.configuration(q)
+            config = self._pose(q)
             err = self.position.error(config)
             axis_err = self.axis.error(config) if self.axis is not None else 0.0
             if err < tolerance and axis_err < VERTICAL_TOLERANCE and np.linalg.norm(res.dq) < 1e-7:
@@ -405,6 +410,8 @@ class QpIK(LimitStack, ExactCheck):
                 stall += 1
                 if stall > 20:
                     break
+        if config is None:
+            config = self._pose(q)
         err = self.position.error(config)
         axis_err = self.axis.error(config) if self.axis is not None else 0.0
         reached = err < tolerance and axis_err < VERTICAL_TOLERANCE
