@@ -155,7 +155,7 @@ class Circuit:
             )
             for cb in (read_counterbalance(boom) if cfg.counterbalance else [None] * m)
         ]
-        self._krows = joint_stroke_rows(boom) if diagonal else [(0, False, 0.0, 1.0, 0.0, 0.0)] * m
+        self._krows = kern.joint_stroke_rows(boom) if diagonal else [(0, False, 0.0, 1.0, 0.0, 0.0)] * m
         self.K = np.zeros(kern.N_K)
         """The compiled kernels' scalars (``circuit_kernels.K_*``)."""
         self.K[[kern.K_H, kern.K_TH, kern.K_PS, kern.K_PT, kern.K_PR, kern.K_KR, kern.K_QP, kern.K_D0SQ, kern.K_BULK]] = (
@@ -489,18 +489,3 @@ class Circuit:
 
         return settle
 
-
-def joint_stroke_rows(boom: Boom) -> list[tuple[int, bool, float, float, float, float]]:
-    """Per actuator (joint index, is a cylinder, gear, k0, k1, offset) of ``c = gear q`` (motors)
-    or ``c = sqrt(k0 - k1 cos(q + offset))`` (cylinders spanning exactly their joint).
-
-    The constants are the model's own (``Boom._tri``, ``Boom._mot_gears``, which
-    :meth:`Boom.strokes_and_jacobian` uses): one source of the law of cosines. The kernel
-    evaluates it inline, as a call per actuator and step would cost several per cent.
-    """
-    rows: list[tuple[int, bool, float, float, float, float]] = [(0, False, 0.0, 1.0, 0.0, 0.0)] * len(boom.actuators)
-    for k, i, off, kk, ab in boom._tri:
-        rows[k] = (i, True, 0.0, kk, 2.0 * ab, off)
-    for k, i, gear in boom._mot_gears:
-        rows[k] = (i, False, gear, 1.0, 0.0, 0.0)
-    return rows

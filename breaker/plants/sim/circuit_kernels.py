@@ -20,6 +20,8 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
+from breaker.model import Boom
+
 # scalars K[...]
 K_H, K_TH, K_PS, K_PT, K_PR, K_KR, K_QP, K_D0SQ, K_BULK, K_LASH_ON, K_CBV_ON, K_N, K_M = range(13)
 N_K = 13
@@ -38,6 +40,22 @@ W_ROWS = (
  W_SSA, W_SSB, W_PUMP_Q, W_PUMP_W) = range(len(W_ROWS))  # fmt: skip
 # pump_q, pump_w: column 0 only, of the last forces call: the flow the supply edges ask at the
 # supply pressure (m^3/s) and its sum of flow times pressure drop (m^3/s Pa) (Circuit.pump)
+
+
+def joint_stroke_rows(boom: Boom) -> list[tuple[int, bool, float, float, float, float]]:
+    """Per actuator (joint index, is a cylinder, gear, k0, k1, offset) of ``c = gear q`` (motors)
+    or ``c = sqrt(k0 - k1 cos(q + offset))`` (cylinders spanning exactly their joint).
+
+    The constants are the model's own (``Boom._tri``, ``Boom._mot_gears``, which
+    :meth:`Boom.strokes_and_jacobian` uses): one source of the law of cosines. The kernel
+    evaluates it inline, as a call per actuator and step would cost several per cent.
+    """
+    rows: list[tuple[int, bool, float, float, float, float]] = [(0, False, 0.0, 1.0, 0.0, 0.0)] * len(boom.actuators)
+    for k, i, off, kk, ab in boom._tri:
+        rows[k] = (i, True, 0.0, kk, 2.0 * ab, off)
+    for k, i, gear in boom._mot_gears:
+        rows[k] = (i, False, gear, 1.0, 0.0, 0.0)
+    return rows
 
 
 def pack_rows(
