@@ -34,21 +34,26 @@ from breaker.runs.scenario import default_rock
 W = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def run_cycles(boom: breaker.Boom, site: Site, target: int, ik: PoseSolver | None) -> tuple[np.ndarray, np.ndarray, list, BreakingSequence]:
-    """Wall and CPU time (us) of every cycle of one closed-loop run, the samples in contact."""
+def run_cycles(boom: breaker.Boom, site: Site, target: int, ik: PoseSolver | None) -> tuple[np.ndarray, np.ndarray, list, BreakingSequence, list[str]]:
+    """Wall and CPU time (us) of every cycle of one closed-loop run, the samples in contact, the
+    sequence and each cycle's phase ("a -> b" where the cycle entered a phase)."""
     seq = BreakingSequence(boom, site, record=False, ik=ik)
     seq.start(target)
     cycle = []
     cpu = []
     samples = []
+    phases = []
     with Simulator(boom, rocks=[default_rock(site, target)], q0=site.rest_q, seed=1) as sim:
         for _ in range(40000):
             s = sim.read()
+            before = seq.phase.value
             t0 = time.perf_counter()
             c0 = time.thread_time()
             cmd = seq.step(s)
             cpu.append(time.thread_time() - c0)
             cycle.append(time.perf_counter() - t0)
+            after = seq.phase.value
+            phases.append(after if after == before else f"{before} -> {after}")
             if seq.phase.value in ("approach", "hammering"):
                 samples.append(s)
             sim.write(cmd)
@@ -56,7 +61,7 @@ def run_cycles(boom: breaker.Boom, site: Site, target: int, ik: PoseSolver | Non
             res = seq.result
             if res is not None and res.standby_at is not None:
                 break
-    return 1e6 * np.array(cycle), 1e6 * np.array(cpu), samples, seq
+    return 1e6 * np.array(cycle), 1e6 * np.array(cpu), samples, seq, phases
 
 
 def bench(name: str, target: int = 23, runs: int = 3) -> None:
@@ -73,12 +78,12 @@ def bench(name: str, target: int = 23, runs: int = 3) -> None:
     assert isinstance(default, QpPoseSolver)
     floor = None if default.qp.floor is None else default.qp.floor.z_min
     for _ in range(runs):
-        c, ct, samples, seq = run_cycles(boom, site, target, None)
+        c, ct, samples, seq, phases = run_cycles(boom, site, target, None)
         rows["QP IK (default)"].append((c, ct))
         general = QpPoseSolver(boom, default.q_start, default.dt, floor, seed=default.seed, fused=False)
-        c, ct, _, _ = run_cycles(boom, site, target, general)
+        c, ct, *_ = run_cycles(boom, site, target, general)
         rows["QP IK, general code"].append((c, ct))
-        c, ct, _, _ = run_cycles(boom, site, target, ClosedFormIK(boom))
+        c, ct, *_ = run_cycles(boom, site, target, ClosedFormIK(boom))
         rows["closed form (baseline)"].append((c, ct))
     assert seq is not None
     print(f"{name}: full control cycle (BreakingSequence.step), {runs} alternating runs rest -> target {target} -> standby")
@@ -97,6 +102,15 @@ def bench(name: str, target: int = 23, runs: int = 3) -> None:
             least = np.min(np.stack([ct for _, ct in results]), axis=0)
             print(f"  {label:<40}{np.median(least):>8.1f}{np.percentile(least, 99):>8.1f}"
                   f"{np.percentile(least, 99.9):>8.1f}{least.max():>8.0f}")
+    # the worst cycles of the default: the phase entries that plan a move
+    default_runs = rows["QP IK (default)"]
+    if len({ct.size for _, ct in default_runs}) == 1:
+        least = np.min(np.stack([ct for _, ct in default_runs]), axis=0)
+        worst = np.argsort(least)[::-1][:5]
+        print(f"  max cycle (least CPU over the runs) {least.max():.0f} us; the five worst: "
+              + ", ".join(f"{least[k]:.0f} us ({phases[k]})" for k in worst))
+        entries = [k for k, ph in enumerate(phases) if "->" in ph]
+        print("  phase entries: " + ", ".join(f"{phases[k]} {least[k]:.0f} us" for k in entries))
     qp = [float(np.median(ct)) for _, ct in rows["QP IK (default)"]]
     gen = [float(np.median(ct)) for _, ct in rows["QP IK, general code"]]
     cf = [float(np.median(ct)) for _, ct in rows["closed form (baseline)"]]

@@ -5,7 +5,8 @@ of simulated time with every spool commanded to neutral, sensors on (and, for in
 tool held on a rock with the hammer on: the contact path); beside it, in the same
 process, the raw Pinocchio ABA calls that the same number of physics steps need. Medians of a
 few repeats; the real-time factor from wall time and, beside it, from CPU time (less sensitive to
-other processes on a shared machine). Then the growth with the joints (chain booms of 4 to 10
+other processes on a shared machine; its median and its best repeat, the least inflated by the
+load). Then the growth with the joints (chain booms of 4 to 10
 joints). Run: ``.venv/bin/python benchmarks/sim.py``.
 """
 
@@ -36,8 +37,9 @@ REPEATS = 3
 
 def run_sim(
     boom: breaker.Boom, config: SimConfig, seconds: float, on_rock: bool = False
-) -> tuple[float, float, int]:
-    """Wall and CPU time (s) of ``seconds`` of closed-valve simulation, and the steps taken.
+) -> tuple[float, float, int, bool]:
+    """Wall and CPU time (s) of ``seconds`` of closed-valve simulation, the steps taken and
+    whether the fast path ran (a boom whose ``J_c`` is not diagonal takes the general one).
 
     With ``on_rock`` the tool is pushed onto an unbreakable rock with the hammer on (the
     contact path of every step).
@@ -58,8 +60,9 @@ def run_sim(
         sim.advance()
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     steps = round(sim.time / sim.physics_step)
+    fast_taken = isinstance(sim._integrator, FastIntegrator)
     sim.close()
-    return wall, cpu, steps
+    return wall, cpu, steps, fast_taken
 
 
 def run_aba(boom: breaker.Boom, steps: int) -> float:
@@ -79,10 +82,11 @@ def main() -> None:
     print(f"hydraulic simulator, {SIM_TIME:.0f} s closed-valve scenario, median of {REPEATS}")
     header = (
         f"{'boom':<11} {'path':<8} {'step ms':>7} {'steps':>6} {'wall s':>7} {'x real time':>11} "
-        f"{'(CPU)':>7} {'ABA wall s':>10} {'ABA share':>9}"
+        f"{'(CPU)':>7} {'(CPU best)':>10} {'ABA wall s':>10} {'ABA share':>9}"
     )
     print("targets (issue 16): >= 100x real time (CPU) on the fast and the general path, >= 40x on rock")
     print(header)
+    print("(* the boom's J_c is not diagonal: the general path ran)")
     # the shipped booms (the real-boom physics off) and the thesis plant (hoses, notches,
     # per-direction gains, backlash, command delay on)
     plants = {name: urdf_dir() / f"{name}.urdf" for name in boom_names()}
@@ -95,11 +99,14 @@ def main() -> None:
             runs = [run_sim(boom, config, seconds, on_rock) for _ in range(REPEATS)]
             wall = statistics.median(r[0] for r in runs) * SIM_TIME / seconds
             cpu = statistics.median(r[1] for r in runs) * SIM_TIME / seconds
+            best = min(r[1] for r in runs) * SIM_TIME / seconds  # the least load-inflated repeat
             steps = round(runs[0][2] * SIM_TIME / seconds)
             aba = statistics.median(run_aba(boom, steps) for _ in range(REPEATS))
+            if fast and not runs[0][3]:
+                label += "*"
             print(
                 f"{name:<11} {label:<8} {config.physics_step * 1e3:7.2f} {steps:6d} {wall:7.3f} "
-                f"{SIM_TIME / wall:11.1f} {SIM_TIME / cpu:7.1f} {aba:10.3f} {aba / wall:9.1%}"
+                f"{SIM_TIME / wall:11.1f} {SIM_TIME / cpu:7.1f} {SIM_TIME / best:10.1f} {aba:10.3f} {aba / wall:9.1%}"
             )
 
 
