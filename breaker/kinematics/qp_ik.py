@@ -410,10 +410,10 @@ class QpIK(LimitStack, ExactCheck):
                 stall += 1
                 if stall > 20:
                     break
-        if config is None:
+        if config is None:  # no step taken (otherwise the errors are the last step's)
             config = self._pose(q)
-        err = self.position.error(config)
-        axis_err = self.axis.error(config) if self.axis is not None else 0.0
+            err = self.position.error(config)
+            axis_err = self.axis.error(config) if self.axis is not None else 0.0
         reached = err < tolerance and axis_err < VERTICAL_TOLERANCE
         result = IkResult(q, reached, err, axis_err, it, config.tool_position.copy())
         if raise_unreachable and not reached:

@@ -72,5 +72,5 @@ class AxisTask(Task):
 
     def error(self, configuration: Configuration) -> float:
         """Angle between the tool axis and the commanded direction (rad)."""
-        c = float(np.clip(configuration.tool_axis @ self.axis, -1.0, 1.0))
-        return math.acos(c)
+        c = float(configuration.tool_axis.dot(self.axis))
+        return math.acos(1.0 if c > 1.0 else (-1.0 if c < -1.0 else c))  # (np.clip's result, NaN kept)
