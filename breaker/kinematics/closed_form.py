@@ -370,7 +370,7 @@ class ClosedFormIK:
                     p.tolist(),
                     f"joint {name!r} would be at {q[i]:.4f} rad, outside [{lo[i]:.4f}, {hi[i]:.4f}]",
                 )
-        c = boom.strokes(q)
+        c = boom.strokes_closed_form(q)  # (the eye frames' strokes to rounding, a tenth of the cost)
         for k, act in enumerate(boom.actuators):
             if not act.lower - 1e-9 <= c[k] <= act.upper + 1e-9:
                 raise UnreachableTarget(
