@@ -125,54 +125,61 @@ class GeneralIntegrator(_Base):
         self._part["jc"] = self._part["jc"].reshape(m, n)
 
     def run(self, s: State, steps: int) -> None:
-        """Advance ``steps`` physics steps."""
-        for _ in range(steps):
-            self._step(s)
-
-    def _step(self, s: State) -> None:
-        h, th = self.h, THETA
+        """Advance ``steps`` physics steps (the step's constants hoisted out of the loop)."""
+        h = self.h
         model, data, env, circuit = self.model, self.data, self.env, self.circuit
         K, R, W, Z, G, SM, inline, part = circuit.K, circuit.R, circuit.W, s.buf, self._g, self._sm, self._inline, self._part
         q, v = s.q, s.v
-        qm = part["qm"]
-        if not inline:  # the model's stroke map
-            np.add(q, (0.5 * h) * v, out=qm)  # position Verlet: forces and Jacobians at the half step
-            part["c"][:] = self.boom.strokes_and_jacobian(q, self._kdata)[0]  # at q_n: the chamber volumes
-            c_mid, jc = self.boom.strokes_and_jacobian(qm, self._kdata)
-            part["cm"][:] = c_mid
-            part["jc"][:] = jc
-        if not general_pre(K, R, W, Z, G, SM, inline):
-            raise InvalidParameter("joint angles", q.tolist(), "angles at which every linkage closes")
-        a = pin.aba(model, data, qm, v, part["tau"], _WORLD)
-        oMi = data.oMi[self.tool_joint]  # kinematics of q_mid from ABA's forward pass
-        tool = oMi.act(self.tool_local)
-        mass = pin.crba(model, data, qm)
-        if not self._mass_full:
-            mass = np.triu(mass) + np.triu(mass, 1).T
-        contact = 0
-        if env.active(float(tool[2])):
-            jt = pin.computeFrameJacobian(model, self._jdata, qm, self._tool_frame, _LWA)[:3]
-            jz = jt[2]
-            vxy = (float(jt[0] @ v), float(jt[1] @ v)) if env.needs_velocity else (0.0, 0.0)
-            fx, fy, fz, kz, cz = env.tip_force(tool, float(jz @ v), oMi, h, vxy)
-            part["fenv"][:] = jt.T @ np.array([fx, fy, fz])
-            contact = 1
-            if kz > 0.0 or cz > 0.0:
-                part["jn"][:] = jz if env.normal is None else np.array(env.normal) @ jt  # the implicit contact direction
-                part["dz"][0] = cz + th * h * kz
-                contact = 2
-        else:
-            env.no_contact()
-        try:
-            general_post(K, R, W, Z, G, SM, a, np.ascontiguousarray(mass), contact, inline)
-        except np.linalg.LinAlgError:  # a singular step: reported as a divergence (PlantFault)
-            q[:] = math.nan
-        if not inline:
-            part["cn"][:] = self.boom.strokes_closed_form(q, self._kdata)
-            general_settle(K, R, W, Z, G)
-        env.account(h)
-        env.t += h
-        s.steps += 1
+        qm, tau = part["qm"], part["tau"]
+        tj, tl = self.tool_joint, self.tool_local
+        full = self._mass_full
+        accounting = bool(env.rocks)
+        for _ in range(steps):
+            if not inline:  # the model's stroke map
+                np.add(q, (0.5 * h) * v, out=qm)  # position Verlet: forces and Jacobians at the half step
+                part["c"][:] = self.boom.strokes_and_jacobian(q, self._kdata)[0]  # at q_n: the chamber volumes
+                c_mid, jc = self.boom.strokes_and_jacobian(qm, self._kdata)
+                part["cm"][:] = c_mid
+                part["jc"][:] = jc
+            if not general_pre(K, R, W, Z, G, SM, inline):
+                raise InvalidParameter("joint angles", q.tolist(), "angles at which every linkage closes")
+            a = pin.aba(model, data, qm, v, tau, _WORLD)
+            oMi = data.oMi[tj]  # kinematics of q_mid from ABA's forward pass
+            tool = oMi.act(tl)
+            mass = pin.crba(model, data, qm)
+            if not full:
+                mass = np.triu(mass) + np.triu(mass, 1).T
+            if env.hammer or env.ext_on or tool[2] < env.engage_z:  # Environment.active inlined
+                contact = self._contact(qm, v, tool, oMi)
+            else:
+                env.no_contact()
+                contact = 0
+            try:
+                general_post(K, R, W, Z, G, SM, a, np.ascontiguousarray(mass), contact, inline)
+            except np.linalg.LinAlgError:  # a singular step: reported as a divergence (PlantFault)
+                q[:] = math.nan
+            if not inline:
+                part["cn"][:] = self.boom.strokes_closed_form(q, self._kdata)
+                general_settle(K, R, W, Z, G)
+            if accounting or env.hammer:  # (nothing to account otherwise)
+                env.account(h)
+            env.t += h
+            s.steps += 1
+
+    def _contact(self, qm: np.ndarray, v: np.ndarray, tool: np.ndarray, oMi: pin.SE3) -> int:
+        """The tool-tip force of a general step into the work buffer: 1 the joint torques
+        ``G["fenv"]``; 2 also the implicit contact term ``G["dz"]`` along ``G["jn"]``."""
+        h, env, part = self.h, self.env, self._part
+        jt = pin.computeFrameJacobian(self.model, self._jdata, qm, self._tool_frame, _LWA)[:3]
+        jz = jt[2]
+        vxy = (float(jt[0] @ v), float(jt[1] @ v)) if env.needs_velocity else (0.0, 0.0)
+        fx, fy, fz, kz, cz = env.tip_force(tool, float(jz @ v), oMi, h, vxy)
+        part["fenv"][:] = jt.T @ np.array([fx, fy, fz])
+        if kz > 0.0 or cz > 0.0:
+            part["jn"][:] = jz if env.normal is None else np.array(env.normal) @ jt  # the implicit contact direction
+            part["dz"][0] = cz + THETA * h * kz
+            return 2
+        return 1
 
 
 class FastIntegrator(_Base):
