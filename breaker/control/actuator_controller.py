@@ -6,6 +6,13 @@ saturated. The integral term (off unless ``integral_gain`` > 0) runs only while 
 (``integrate``) and holds its value otherwise (no reset between phases: the hand-over is
 bumpless), its output clamped per actuator to ``integral_limit``: it works off the static error an
 overlap larger than the compensation assumes leaves (a small demand that stays in the deadband).
+
+A second, faster adaptation (``motion_adaptation``, off unless given) learns only during the large
+moves (the caller's ``motion``) and compensates only there, with a compensation of its own: the
+valves' flow gains and the overlaps a moving reference proves, learnt within the first move, so
+a wrist whose valve is slower than its URDF does not lag the move. The settle, the descent and the
+contact keep the slow adaptation's compensation (``adaptation``): the contact and slip evidence
+and the force loop see the valves as before.
 """
 
 from __future__ import annotations
@@ -37,6 +44,9 @@ class ActuatorController:
         adaptation: Online estimate of the valves' overlaps that adapts ``valves``
             (:mod:`breaker.control.adaptation`), fed while the caller says so (``adapt``);
             None for none.
+        motion_adaptation: An adaptation with a compensation of its own (its ``valves``, not
+            ``valves``), fed and used only on the cycles the caller marks ``motion``; None for
+            none.
     """
 
     def __init__(
@@ -50,6 +60,7 @@ class ActuatorController:
         integral_limit: float | np.ndarray = 0.0,
         pressure_feedback: PressureFeedback | None = None,
         adaptation: OverlapAdaptation | None = None,
+        motion_adaptation: OverlapAdaptation | None = None,
     ):
         if len(gains.gain) != len(valves.valves):
             raise InvalidParameter("gains", gains.gain, f"one per valve ({len(valves.valves)})")
@@ -73,7 +84,14 @@ class ActuatorController:
         self.spool = np.zeros(len(gains.gain))
         self.pressure_feedback = pressure_feedback
         self.adaptation = adaptation
+        shared = motion_adaptation is not None and (
+            motion_adaptation.valves is valves or (adaptation is not None and motion_adaptation.valves is adaptation.valves)
+        )
+        if shared:
+            raise InvalidParameter("motion_adaptation", "shares a compensation", "a compensation of its own")
+        self.motion_adaptation = motion_adaptation
         self._adapting = False
+        self._motion_adapting = False
         self._ref = np.zeros(len(gains.gain))
 
     def reset(self) -> None:
@@ -100,6 +118,7 @@ class ActuatorController:
         adapt: bool = False,
         t: float = 0.0,
         contact: bool = False,
+        motion: bool = False,
     ) -> np.ndarray:
         """One control cycle.
 
@@ -118,6 +137,9 @@ class ActuatorController:
                 its last windows at the start and compensates with the contact's values
                 (:meth:`OverlapAdaptation.set_contact`); with its ``contact_freeze``, ``adapt`` is
                 ignored while it holds.
+            motion: A large move (the tool travels between poses, nothing but the valves and the
+                boom's own load answers the spools): the motion adaptation learns (with
+                ``adapt``) and its compensation gives the spools.
 
         Returns:
             Spool set-points (fraction of travel).
@@ -133,7 +155,16 @@ class ActuatorController:
             elif not adapt and self._adapting:
                 ad.reset_windows()
             self._adapting = adapt
-            self._ref = np.asarray(stroke_velocity_ref, float)  # the spool set now answers this reference
+        ma = self.motion_adaptation
+        moving = ma is not None and motion
+        if ma is not None:
+            learn = adapt and motion and not contact
+            if learn and self._motion_adapting and state is not None and p1 is not None and p2 is not None:
+                ma.update(t, state.strokes, self.spool, p1, p2, self._ref)
+            elif not learn and self._motion_adapting:
+                ma.reset_windows()
+            self._motion_adapting = learn
+        self._ref = np.asarray(stroke_velocity_ref, float)  # the spool set now answers this reference
         if integrate and self.integral_gain > 0.0:
             lim = self.integral_limit
             self.integral = np.clip(self.integral + self.integral_gain * e * self.dt, -lim, lim)
@@ -141,5 +172,6 @@ class ActuatorController:
         if self.pressure_feedback is not None and state is not None and p1 is not None and p2 is not None:
             v = v + self.pressure_feedback.step(state, p1, p2)
         self.velocity_demand = v
-        self.spool = self.valves.spool(v, p1, p2)
+        comp = ma.valves if moving and ma is not None else self.valves
+        self.spool = comp.spool(v, p1, p2)
         return self.spool

@@ -115,6 +115,14 @@ class DeadbandCompensation:
         self._op_list, self._on_list = self._op.tolist(), self._on.tolist()
         self._ap_list, self._an_list = self._ap.tolist(), self._an.tolist()
 
+    def copy(self) -> DeadbandCompensation:
+        """A compensation of the same valves and settings with the URDF's overlaps and flow gains
+        (the online estimates written into this one are not carried over)."""
+        return DeadbandCompensation(
+            self.valves, self.supply_pa, self.tank_pa, self.pressure_scaling, self.min_dp_pa, self.spool_limit,
+            self.threshold,
+        )
+
     def set_overlap(self, k: int, overlap_pos: float, overlap_neg: float) -> None:
         """Compensate actuator ``k``'s valve with these overlaps from now on (fraction of travel;
         an online estimate, :mod:`breaker.control.adaptation`); its spec stays the URDF's.

@@ -201,6 +201,8 @@ def assemble(
             integral_limit=cfg.integral_limit_fraction * np.minimum(*valves.max_velocity()),
             pressure_feedback=damping,
             adaptation=None if cfg.adaptation is None else OverlapAdaptation(valves, cfg.dt, cfg.adaptation),
+            motion_adaptation=None if cfg.motion_adaptation is None
+            else OverlapAdaptation(valves.copy(), cfg.dt, cfg.motion_adaptation),
         ),
         estimator=ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz),
         detection=DetectionFilter(cfg.detection_cutoff_hz, cfg.dt),

@@ -22,6 +22,7 @@ from breaker.control.sequence.assembly import PoseSolver, assemble
 from breaker.control.sequence.config import SequenceConfig
 from breaker.control.sequence.context import SequenceContext
 from breaker.control.sequence.free_air import log_adaptation
+from breaker.control.sequence.motion import LARGE_MOVES
 from breaker.control.sequence.operator import Operator
 from breaker.control.sequence.phase import Phase
 from breaker.control.sequence.phases import INTEGRATING, PHASES, enter, valve_learning
@@ -304,7 +305,7 @@ class BreakingSequence:
             damper.muted = not (released or held)
         adapt, contact = valve_learning(ctx)
         spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=integrate, state=state,
-                                   adapt=adapt, t=t, contact=contact)
+                                   adapt=adapt, t=t, contact=contact, motion=ctx.phase in LARGE_MOVES)
         log_adaptation(ctx)
         if not all(map(math.isfinite, spool.tolist())):
             self._fault("non-finite valve command")

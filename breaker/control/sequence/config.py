@@ -207,6 +207,10 @@ class SequenceConfig:
         adaptation: Learn the valves' overlaps online from how the strokes answer the spools in
             free motion and compensate with the estimates (:mod:`breaker.control.adaptation`);
             None keeps the URDF's overlaps.
+        motion_adaptation: A second, fast learning of the valves' overlaps and flow gains that
+            learns and compensates only in the large moves (``motion.LARGE_MOVES``: unfold, move
+            above, retract, return, fold) with a compensation of its own; the settle, the descent
+            and the contact keep ``adaptation``'s. None for none.
         damping_release_fraction: The stored feed counts as released (a break) when the
             unfiltered force estimate falls below this fraction of the feed force, once the feed
             was established: it starts the damper (1).
@@ -301,6 +305,7 @@ class SequenceConfig:
     damping_release_fraction: float = 0.5
     hammer_on_percussion_ratio: float = 1.0
     adaptation: AdaptationSettings | None = field(default_factory=AdaptationSettings)
+    motion_adaptation: AdaptationSettings | None = None
     air_check_s: float = 1.0
     air_threshold_growth: float = 1.25
     impedance_design: ImpedanceRules | None = None

@@ -11,9 +11,16 @@ import numpy as np
 from breaker.control.deadband import DeadbandCompensation
 from breaker.control.sequence.assembly import PoseSolver
 from breaker.control.sequence.config import SequenceConfig
+from breaker.control.sequence.phase import Phase
 from breaker.control.trajectory import Quintic, quintic_duration
 from breaker.model import Boom
 from breaker.model.task_inverse import task_joint_rates
+
+#: The large moves between poses, where the motion adaptation (``SequenceConfig.motion_adaptation``)
+#: learns and compensates: the tool travels in free air, only the valves and the boom's own load
+#: answer the spools. Not the settle, the descent or the contact, where the valves' compensation
+#: shapes the contact and slip evidence and the force loop.
+LARGE_MOVES: frozenset[Phase] = frozenset({Phase.UNFOLD, Phase.MOVE, Phase.RETRACT, Phase.RETURN, Phase.FOLD})
 
 #: The ends of a path are not sampled (speeds vanish there): first and last fraction checked.
 _PATH_ENDS = (0.02, 0.98)
