@@ -9,6 +9,7 @@ the code under test), optionally after a stand-still of ``play_s`` at each rever
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -20,6 +21,7 @@ from breaker.control.actuator_controller import ActuatorController
 from breaker.control.adaptation import AdaptationSettings, OverlapAdaptation
 from breaker.control.deadband import DeadbandCompensation, ValveSpec
 from breaker.control.filtered_p import FilteredPGains
+from breaker.control.sequence.config import MOTION_LEARNING
 from breaker.control.sequence.motion import LARGE_MOVES
 from breaker.control.sequence.phase import Phase
 from breaker.control.sequence.phases import ADAPTING, IN_CONTACT
@@ -30,8 +32,8 @@ QN, DPN, AREA, SUPPLY = 1.6667e-3, 3.5e6, 0.012, 2.0e7
 P_IN = 8.0e6  # meter-in chamber pressure (Pa): drop 12 MPa
 GAINS = (2.0,)
 TAUS = (0.05,)
-#: The motion adaptation's settings as shipped (fast start, gain learning, still windows).
-MOTION = {"gain_min_opening": 0.08, "prior_windows": 5.0, "still_step": 0.5, "hold_s": 0.5}
+#: The motion adaptation's settings as shipped (fast start, gain learning, still windows, hold).
+MOTION = {f.name: getattr(MOTION_LEARNING, f.name) for f in dataclasses.fields(MOTION_LEARNING)}
 
 
 def _valves(overlap: float, gain: float = 1.0) -> DeadbandCompensation:

@@ -14,6 +14,22 @@ from breaker.control.impedance_design import ImpedanceRules
 from breaker.errors import InvalidParameter, require_count
 from breaker.errors import require_number as _check
 
+#: The motion adaptation's learning, for ``SequenceConfig.motion_adaptation`` (off by default):
+#: flow gains per valve and direction, a fast start (the URDF weighs 5 windows), a stand-still
+#: beyond the estimate weighing at least 0.5 while the reference moves, windows only 0.5 s after
+#: the spool took its side (a reversal's stand-still, gear play or static friction, reads as
+#: overlap with the slow learning's 0.1 s: the thesis plant's slew then learnt 0.03 too wide and
+#: limit-cycled through its move). Campaign seed 0 against main (x88_540r runs 0-19 /
+#: mc_compact runs 0-29): p95 max error 0.109 -> 0.095 / 0.083 -> 0.060 m, tilt 2.91 -> 1.61 /
+#: 2.55 -> 1.46 deg, completed 17 -> 18 / 28 -> 29, no false outcome; but static error 0.0076 ->
+#: 0.0114 m and feed-force overshoot 0.17 -> 0.33 on x88_540r (the thesis plant's slew relays in
+#: the settle after the hand-over of the
+#: compensation) and the nominal demo's x88_540r cell 31 lunge 0.0287 -> 0.0300 m. With
+#: ``significance`` 0.02 and ``gain_significance`` 0.1 the nominal demo stays as without it
+#: (x88_540r, mc_compact, pc_pedestal rows identical but for 0.0001 m) but most of the gain is
+#: lost (x88 runs 0-9: tilt 2.09 deg, static 0.023 m, overshoot 0.026 m).
+MOTION_LEARNING = AdaptationSettings(hold_s=0.5, prior_windows=5.0, gain_min_opening=0.08, still_step=0.5)
+
 
 @dataclass(frozen=True)
 class SequenceConfig:
@@ -210,7 +226,9 @@ class SequenceConfig:
         motion_adaptation: A second, fast learning of the valves' overlaps and flow gains that
             learns and compensates only in the large moves (``motion.LARGE_MOVES``: unfold, move
             above, retract, return, fold) with a compensation of its own; the settle, the descent
-            and the contact keep ``adaptation``'s. None for none.
+            and the contact keep ``adaptation``'s. None for none (the default);
+            :data:`MOTION_LEARNING` learns the move's wrist lag within the first move (its
+            measurements are there).
         damping_release_fraction: The stored feed counts as released (a break) when the
             unfiltered force estimate falls below this fraction of the feed force, once the feed
             was established: it starts the damper (1).
