@@ -124,7 +124,7 @@ def test_a_spanning_cylinder_leaving_its_limits_off_mid_range_is_named() -> None
     b = Boom.from_xml(_spanning(float(c.min()) - 1e-3, float(c.max()) + 1e-3))  # loading accepts it
     c_box = np.array([b.strokes(q)[k] for q in box_samples(b)])
     assert c_box.min() < c.min() - 1e-3 or c_box.max() > c.max() + 1e-3  # independent of the check
-    with pytest.raises(ModelError, match=r"actuator 'tilt_cylinder'.*% of the joint box") as err:
+    with pytest.raises(ModelError, match=r"actuator .tilt_cylinder.*exact range.*% of the joint box") as err:
         check_strokes_over_box(b, box_samples(b))
     assert "\n" not in str(err.value)
 

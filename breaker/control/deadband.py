@@ -101,6 +101,9 @@ class DeadbandCompensation:
         self.min_dp_pa = float(min_dp_pa)
         self.spool_limit = float(spool_limit)
         self.threshold = float(threshold)
+        #: Actuator index groups fed by one valve section (``Hydraulics.valve_groups``): each
+        #: member gets the group's one set-point. Set by :func:`compensation_for`.
+        self.shared: tuple[tuple[int, ...], ...] = ()
         v = self.valves
         # each side's full-opening flow at the nominal drop (nominal_flow * 1.0 is nominal_flow
         # exactly: a valve without per-side gains gives the same numbers as before)
@@ -200,6 +203,10 @@ class DeadbandCompensation:
             if threshold > 0.0 and mag <= threshold:
                 u = 0.0
             out.append(min(max(u, -lim), lim))
+        for group in self.shared:  # one valve section, one spool: the members' mean (issue 14)
+            u = sum(out[k] for k in group) / len(group)
+            for k in group:
+                out[k] = u
         return np.array(out)
 
 
@@ -239,6 +246,8 @@ def compensation_for(
                 v.flow_gain_retract,
             )
         )
-    return DeadbandCompensation(
+    comp = DeadbandCompensation(
         specs, h.supply_pressure, h.tank_pressure, pressure_scaling, spool_limit=spool_limit, threshold=threshold
     )
+    comp.shared = h.valve_groups()
+    return comp

@@ -15,6 +15,7 @@ import numpy as np
 
 from breaker.errors import ModelError
 from breaker.model.actuator_xml import ActuatorReader, ActuatorSpec, EyeSpec
+from breaker.model.structure import check_structure
 from breaker.model.xml_reader import MOVABLE as _MOVABLE
 from breaker.model.xml_reader import NAMESPACE
 from breaker.model.xml_reader import NS as _NS
@@ -117,6 +118,7 @@ def read_description(source: str | Path, *, is_xml: bool = False) -> BoomDescrip
         raise ModelError("xml", str(err), "is not well-formed XML", path) from err
     if root.tag != "robot":
         raise ModelError("root element", root.tag, "must be <robot>", path)
+    check_structure(root, path)
     return _Reader(root, text, path).read()
 
 

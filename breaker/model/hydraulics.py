@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 from breaker.errors import ModelError
 from breaker.model.description import BoomDescription
+from breaker.model.shared_valve import areas as member_areas
+from breaker.model.shared_valve import share_valve, valve_owners
 
 
 @dataclass(frozen=True)
@@ -272,6 +274,9 @@ class Hydraulics:
         hammer: The hammer.
         command_delay: Transport delay of the command path, controller to spool set-point
             (s): bus frames, the valve electronics' cycle, the pilot stage's dead time.
+        shared_valves: Groups of actuator names fed by one valve section (one spool), the
+            valve's owner first; each member's ``valve`` is its share of that one valve
+            (:func:`share_valve`). Empty when every actuator has its own.
     """
 
     supply_pressure: float
@@ -282,6 +287,12 @@ class Hydraulics:
     actuators: tuple[ActuatorHydraulics, ...]
     hammer: HammerParams
     command_delay: float = 0.0
+    shared_valves: tuple[tuple[str, ...], ...] = ()
+
+    def valve_groups(self) -> tuple[tuple[int, ...], ...]:
+        """:attr:`shared_valves` as actuator indices (in :attr:`actuators`' order)."""
+        names = [a.name for a in self.actuators]
+        return tuple(tuple(names.index(n) for n in group) for group in self.shared_valves)
 
     def __post_init__(self) -> None:
         for name in ("supply_pressure", "relief_pressure", "pump_flow", "bulk_modulus"):
@@ -403,11 +414,18 @@ def read_hydraulics(description: BoomDescription) -> Hydraulics:
         )
     except ModelError as err:
         raise _rethrow(err, err.element, path) from None
+    owners = valve_owners(description)
+    by_name = {a.name: a for a in description.actuators}
     actuators = []
     for spec in description.actuators:
         where = f"actuator '{spec.name}'"
         parts: dict[str, dict[str, str]] = {}
+        owner = by_name[owners.get(spec.name, spec.name)]
+        if spec.name in owners:
+            parts["valve"] = owner.extra["valve"]
         for tag in ("valve", "chambers", "friction"):
+            if tag in parts:
+                continue
             if tag not in spec.extra:
                 raise ModelError(
                     f"{where} breaker:{tag}", None, f"<breaker:{tag} .../> is missing", path
@@ -474,6 +492,11 @@ def read_hydraulics(description: BoomDescription) -> Hydraulics:
                 if spec.kind != "motor":
                     raise ModelError(e, spec.kind, "backlash is modelled for motors (gear trains) only", path)
                 backlash = _number(spec.extra["backlash"], "angle", e, path)
+            members = [owner.name, *(m for m, o in owners.items() if o == owner.name)]
+            if len(members) > 1:
+                areas = [member_areas(by_name[m]) for m in members]
+                a1, a2 = member_areas(spec)
+                valve = share_valve(valve, a1, a2, sum(a[0] for a in areas), sum(a[1] for a in areas))
             act_hyd = ActuatorHydraulics(spec.name, valve, chambers, friction, hose, backlash)
         except ModelError as err:
             element = err.element if err.element.startswith(where) else f"{where} {err.element}"
@@ -489,6 +512,9 @@ def read_hydraulics(description: BoomDescription) -> Hydraulics:
             tuple(actuators),
             hammer,
             _number(h, "command_delay", el, path, 0.0),
+            tuple(
+                (o, *(m for m, o2 in owners.items() if o2 == o)) for o in dict.fromkeys(owners.values())
+            ),
         )
     except ModelError as err:
         raise _rethrow(err, err.element, path) from None

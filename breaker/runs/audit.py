@@ -29,6 +29,7 @@ from breaker.model import Boom, Cylinder
 from breaker.model.actuator import forces_for_torques
 from breaker.model.hydraulics import Hydraulics
 from breaker.model.site import Site
+from breaker.model.stroke_bound import stroke_bound
 from breaker.plants.can import CanDatabase
 from breaker.runs.report import REPORT_TARGETS
 
@@ -39,10 +40,15 @@ BORE_RANGE_M = (0.02, 1.0)
 BOX_SAMPLES = 1024
 #: Largest angle (rad) of the tool axis from vertical accepted as "the hammer can hang vertical".
 VERTICAL_TOL_RAD = 1e-3
+#: Stroke past a limit tolerated (m, or rad of shaft).
+STROKE_TOLERANCE = 1e-6
 #: A joint velocity limit this many times what the valves give at the best posture is refused
 #: (a typo or a valve of another boom); one merely above it is reported (the reference boom's
 #: lift limit, 0.2 rad/s, is 8 % above its pump's 120 l/min through the lift cylinder).
 VELOCITY_FACTOR = 2.0
+#: A joint velocity limit under this share of what the valves give at the slowest posture is
+#: refused (the sequence would take minutes per move; a slip of units or digits).
+SLOW_FACTOR = 0.01
 
 
 @dataclass(frozen=True)
@@ -171,28 +177,37 @@ def check_vertical(boom: Boom, qs: np.ndarray) -> np.ndarray:
 
 
 def check_strokes_over_box(boom: Boom, qs: np.ndarray) -> None:
-    """Every actuator's stroke stays inside its limits everywhere in the joint box.
+    """Every actuator's stroke stays inside its limits everywhere in the joint box: exactly
+    (:func:`breaker.model.stroke_bound.stroke_bound`: closed forms for motors, cylinders on
+    their joint and linkages, a proved branch and bound for cylinders spanning several joints),
+    not on samples.
 
-    A cylinder spanning several joints (eyes not on its joint's parent and child) depends on
-    other joints too, so the whole box is sampled, not one joint at a time.
+    Args:
+        boom: The boom.
+        qs: Joint-box samples (rad): only for the share of the box past the limits in the message.
 
     Raises:
         ModelError: An actuator leaves its stroke limits, naming it, the worst stroke, a joint
             configuration where that happens and the share of the samples that do.
     """
-    c = np.array([boom.strokes(q) for q in qs])
+    tol = STROKE_TOLERANCE
+    c: np.ndarray | None = None
     for k, act in enumerate(boom.actuators):
-        tol = 1e-6
+        b = stroke_bound(boom, k)
+        low, high = b.lowest < act.lower - tol, b.highest > act.upper + tol
+        if not (low or high):
+            continue
+        if c is None:
+            c = np.array([boom.strokes(q) for q in qs])
         out = (c[:, k] < act.lower - tol) | (c[:, k] > act.upper + tol)
-        if out.any():
-            over = np.maximum(act.lower - c[:, k], c[:, k] - act.upper)
-            i = int(np.argmax(over))
-            raise ModelError(
-                f"actuator '{act.name}'",
-                round(float(c[i, k]), 4),
-                f"stroke leaves [{act.lower:.4g}, {act.upper:.4g}] in {100.0 * out.mean():.1f} % of the "
-                f"joint box, worst at q = {np.round(qs[i], 3).tolist()} rad",
-            )
+        worst, q = (b.lowest, b.q_lowest) if (act.lower - b.lowest) >= (b.highest - act.upper) else (b.highest, b.q_highest)
+        raise ModelError(
+            f"actuator '{act.name}'",
+            round(float(worst), 4),
+            f"stroke leaves [{act.lower:.4g}, {act.upper:.4g}] in the joint box (exact range "
+            f"[{b.lowest:.4f}, {b.highest:.4f}]; {100.0 * out.mean():.1f} % of the joint box samples), "
+            f"worst at q = {np.round(np.array(q), 3).tolist()} rad",
+        )
 
 
 def joint_speed_capacity(boom: Boom, q: np.ndarray) -> np.ndarray:
@@ -243,6 +258,14 @@ def check_velocity_limits(boom: Boom, qs: np.ndarray) -> np.ndarray:
                 float(boom.v_max[i]),
                 f"rad/s is over {VELOCITY_FACTOR:g} x what the valves give anywhere in the joint box "
                 f"(at most {best:.4g} rad/s from the valve and pump flow over the cylinder areas)",
+            )
+        worst = float(cap[:, i].min())
+        if boom.v_max[i] < SLOW_FACTOR * worst:
+            raise ModelError(
+                f"joint '{name}' <limit velocity>",
+                float(boom.v_max[i]),
+                f"rad/s is under {SLOW_FACTOR:g} x what the valves give at the slowest posture "
+                f"({worst:.4g} rad/s): the boom could not move through its workspace (units?)",
             )
     return np.asarray((cap < boom.v_max).mean(axis=0))
 
