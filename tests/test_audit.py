@@ -55,7 +55,9 @@ def test_a_file_in_millimetres_gets_a_hint_at_units(tmp_path: Path, capsys: pyte
     text = re.sub(r'\b(xyz|diameter|min|max|length)="([^"]+)"', milli, _text())
     text = re.sub(r'(<box size)="([^"]+)"', milli, text)
     err = _refused(capsys, ["check", str(_write(tmp_path, text))])
-    assert "tool 'tool_tip'" in err and "millimetres" in err
+    # named at the first offset of a thousand times a boom's size (before any layer reads it),
+    # else at the tool tip's reach
+    assert ("<origin>" in err or "tool 'tool_tip'" in err) and "millimetres" in err
 
 
 def test_a_missing_friction_element_is_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -63,8 +63,11 @@ def _where(owner: str, el: ET.Element) -> str:
 def _check_origin(owner: str, el: ET.Element, path: str | None) -> None:
     for attr in ("xyz", "rpy"):
         raw = el.get(attr)
-        if raw is not None and _numbers(raw, 3) is None:
+        values = _numbers(raw, 3) if raw is not None else [0.0]
+        if values is None:
             raise ModelError(_where(owner, el), raw, f"attribute '{attr}' must be three finite numbers (m, rad)", path)
+        if attr == "xyz" and math.hypot(*values) > MAX_SHAPE_M:
+            raise ModelError(_where(owner, el), raw, f"offset is implausibly large for a boom (over {MAX_SHAPE_M:g} m: a file in millimetres?)", path)
 
 
 def _check_geometry(owner: str, el: ET.Element, path: str | None) -> None:

@@ -18,6 +18,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from breaker.control.filtered_p import FilteredPGains, gains_from_boom
+from breaker.control.gain_design import DesignRules, design_gains
 from breaker.control.sequence.assembly import default_ik
 from breaker.control.sequence.config import SequenceConfig
 from breaker.control.stability import BreakRelease, break_release
@@ -49,6 +50,15 @@ VELOCITY_FACTOR = 2.0
 #: A joint velocity limit under this share of what the valves give at the slowest posture is
 #: refused (the sequence would take minutes per move; a slip of units or digits).
 SLOW_FACTOR = 0.01
+#: A URDF gain under this share of the designed one is refused (:func:`check_gains`).
+GAIN_FLOOR = 0.01
+#: The URDF filter time constant's accepted range, as factors on the designed one.
+TAU_RANGE = (0.1, 10.0)
+#: Largest internal leakage at the supply pressure, as a share of the valve's nominal flow.
+LEAKAGE_SHARE = 0.1
+#: A stroke limit this many times the longest (or under 1 / this times the shortest) length the
+#: joint box needs is refused (a slip of units).
+STROKE_LIMIT_FACTOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -194,6 +204,12 @@ def check_strokes_over_box(boom: Boom, qs: np.ndarray) -> None:
     c: np.ndarray | None = None
     for k, act in enumerate(boom.actuators):
         b = stroke_bound(boom, k)
+        if act.kind == "cylinder" and (act.upper > STROKE_LIMIT_FACTOR * b.highest or act.lower < b.lowest / STROKE_LIMIT_FACTOR):
+            raise ModelError(
+                f"actuator '{act.name}' breaker:stroke",
+                (act.lower, act.upper),
+                f"implausible for the joint box, which needs [{b.lowest:.4g}, {b.highest:.4g}] m (a slip of units?)",
+            )
         low, high = b.lowest < act.lower - tol, b.highest > act.upper + tol
         if not (low or high):
             continue
@@ -208,6 +224,50 @@ def check_strokes_over_box(boom: Boom, qs: np.ndarray) -> None:
             f"[{b.lowest:.4f}, {b.highest:.4f}]; {100.0 * out.mean():.1f} % of the joint box samples), "
             f"worst at q = {np.round(np.array(q), 3).tolist()} rad",
         )
+
+
+def check_gains(boom: Boom, gains: FilteredPGains) -> None:
+    """The URDF's position-control gains against the design from the same URDF
+    (:func:`breaker.control.gain_design.design_gains`): a gain at or past the design's gain
+    margin times the designed one puts the loop at its stability limit; one a hundred times
+    below, or a filter ten times off, is a slip of digits or units.
+
+    Raises:
+        ModelError: Naming the actuator's ``<breaker:position_control>`` and the designed value.
+    """
+    design = design_gains(boom)
+    margin = DesignRules().gain_margin
+    for ch, k, tau in zip(design.channels, gains.gain, gains.tau, strict=True):
+        el = f"actuator '{ch.actuator}' breaker:position_control"
+        if k >= margin * ch.gain or k < GAIN_FLOOR * ch.gain:
+            raise ModelError(
+                el, float(k), f"gain (1/s) must lie in [{GAIN_FLOOR * ch.gain:.4g}, {margin * ch.gain:.4g}): the design from "
+                f"this URDF is {ch.gain:.4g} with gain margin {margin:g} (`breaker tune` writes it)",
+            )
+        if not TAU_RANGE[0] * ch.tau <= tau <= TAU_RANGE[1] * ch.tau:
+            raise ModelError(
+                el, float(tau), f"tau (s) must lie within x{TAU_RANGE[0]:g}..x{TAU_RANGE[1]:g} of the designed "
+                f"2 / omega_h,min = {ch.tau:.4g} s (`breaker tune` writes it)",
+            )
+
+
+def check_leakage(boom: Boom, hydraulics: Hydraulics) -> None:
+    """Each chamber's internal leakage at the supply pressure is a small share of its valve's flow.
+
+    Raises:
+        ModelError: A leakage coefficient passing more than :data:`LEAKAGE_SHARE` of the valve's
+            nominal flow at the supply pressure (a slip of units: m^3/(s Pa)).
+    """
+    dp = hydraulics.supply_pressure - hydraulics.tank_pressure
+    for act in hydraulics.actuators:
+        flow = act.chambers.leakage * dp
+        if flow > LEAKAGE_SHARE * act.valve.nominal_flow:
+            raise ModelError(
+                f"actuator '{act.name}' breaker:chambers",
+                act.chambers.leakage,
+                f"leakage (m^3/(s Pa)) passes {flow * 6e4:.3g} l/min at the supply pressure, over "
+                f"{100 * LEAKAGE_SHARE:g} % of the valve's {act.valve.nominal_flow * 6e4:.3g} l/min",
+            )
 
 
 def joint_speed_capacity(boom: Boom, q: np.ndarray) -> np.ndarray:
@@ -396,6 +456,8 @@ def audit(boom: Boom, site: Site | None = None) -> Audit:
     hydraulics = boom.hydraulics
     can = CanDatabase.for_boom(boom)
     gains = gains_from_boom(boom)
+    check_gains(boom, gains)
+    check_leakage(boom, hydraulics)
     qs = box_samples(boom)
     reach = check_sizes(boom, qs)
     check_strokes_over_box(boom, qs)
