@@ -12,6 +12,7 @@ from breaker.cli.demo import THESIS_TARGETS
 from breaker.cli.run import boom_and_site
 from breaker.control.filtered_p import THESIS_GAIN, THESIS_TAU
 from breaker.control.gain_design import DesignRules, GainDesign, design_gains
+from breaker.control.impedance import TargetImpedance
 from breaker.control.impedance_design import ImpedanceRules, coupled_damping, design_impedance
 from breaker.control.sequence import PoseSolver
 from breaker.control.sequence.assembly import SequenceParts, assemble
@@ -32,6 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("boom", nargs="?", default=DEFAULT_BOOM, help="shipped boom name or URDF path")
     parser.add_argument("--site", metavar="FILE", help="site TOML for the impedance check; the shipped site by default")
     parser.add_argument("--write", action="store_true", help="write the gains into the URDF's <breaker:position_control>")
+    parser.add_argument(
+        "--impedance", choices=("configured", "designed"), default="configured",
+        help="which Z impedance --write puts in <breaker:impedance>: the sequence's configured one (default) "
+        "or the damping-ratio design (SequenceConfig.impedance_design)",
+    )
     parser.add_argument("--gain-margin", type=float, default=DesignRules.gain_margin, help="required gain margin (1)")
     parser.add_argument("--phase-margin", type=float, default=DesignRules.phase_margin_deg, help="required phase margin (deg)")
 
@@ -63,6 +69,22 @@ def write_gains(path: Path, design: GainDesign) -> str:
             )
         text = text[: m.start(1)] + new + text[m.end(1) :]
     return text
+
+
+def write_impedance(text: str, impedance: TargetImpedance, axis: str = "z") -> str:
+    """``text`` (a URDF) with its ``<breaker:impedance axis=...>`` set to ``impedance`` (full
+    precision: the controller reads back exactly what it would design), added before
+    ``</robot>`` when absent."""
+    line = (
+        f'<breaker:impedance axis="{axis}" mass="{impedance.mass!r}" damping="{impedance.damping!r}" '
+        f'stiffness="{impedance.stiffness!r}"/>'
+    )
+    pattern = rf'<breaker:impedance\s+axis="{axis}"[^>]*/>'
+    if re.search(pattern, text):
+        return re.sub(pattern, line, text, count=1)
+    end = text.rindex("</robot>")
+    comment = "<!-- designed by `breaker tune`: the Z admittance against this boom's Z loop and oil columns -->"
+    return text[:end] + f"  {comment}\n  {line}\n" + text[end:]
 
 
 def release_line(boom: Boom, site: Site, ik: PoseSolver) -> str:
@@ -146,9 +168,20 @@ def run(args: argparse.Namespace) -> int:
     if args.write:
         path = Path(args.boom) if args.boom not in boom_names() else urdf_path(args.boom)
         text = write_gains(path, design)
+        text = re.sub(r'\s*(<!-- designed by `breaker tune`: the Z admittance[^>]*-->\s*)?<breaker:impedance\s+axis="z"[^>]*/>', "", text)
+        if args.impedance == "designed":
+            z = design_impedance(
+                parts.inner_loop, cfg.impedance_stiffness, cfg.environment_stiffness, cfg.dt, cfg.environment_damping, ImpedanceRules()
+            ).impedance
+        else:  # what the sequence assembles for this boom without the element
+            z = assemble(Boom.from_xml(text), site, cfg).impedance_z
+        text = write_impedance(text, z)
         Boom.from_xml(text)  # still a valid boom
         path.write_text(text)
-        print(f"wrote <breaker:position_control> of {len(design.channels)} actuators into {path}")
+        print(
+            f"wrote <breaker:position_control> of {len(design.channels)} actuators and <breaker:impedance axis=\"z\"> "
+            f"(m_d {z.mass:.4g} kg, b_d {z.damping:.4g} N s/m, k_d {z.stiffness:.4g} N/m) into {path}"
+        )
     return 0
 
 

@@ -32,7 +32,7 @@ _SINGLETONS: dict[str, tuple[str, ...]] = {
 }
 
 #: Top-level extension elements of which a boom has at most one.
-_TOP_SINGLETONS = ("hydraulics", "hammer", "can", "thermal", "plant", "impedance")
+_TOP_SINGLETONS = ("hydraulics", "hammer", "can", "thermal", "plant")
 
 #: Largest plausible size of a link's shape (m): a boom is tens of metres at most (a file in
 #: millimetres has shapes a thousand times too large).

@@ -29,6 +29,7 @@ from breaker.kinematics.workspace import vertical_reach_test
 from breaker.model import Boom, Cylinder
 from breaker.model.actuator import forces_for_torques
 from breaker.model.hydraulics import Hydraulics
+from breaker.model.impedance_params import read_impedance
 from breaker.model.site import Site
 from breaker.model.stroke_bound import stroke_bound
 from breaker.plants.can import CanDatabase
@@ -454,6 +455,7 @@ def audit(boom: Boom, site: Site | None = None) -> Audit:
             than the cylinders can push.
     """
     hydraulics = boom.hydraulics
+    read_impedance(boom.description)  # the sequence's admittance, when the URDF gives it
     can = CanDatabase.for_boom(boom)
     gains = gains_from_boom(boom)
     check_gains(boom, gains)

@@ -37,6 +37,7 @@ from breaker.control.stability import (
 from breaker.errors import ModelError
 from breaker.kinematics.closed_form import VERTICAL_PITCH, ClosedFormIK
 from breaker.model import Boom
+from breaker.model.impedance_params import read_impedance
 from breaker.model.site import Site
 
 _log = logging.getLogger(__name__)
@@ -173,7 +174,10 @@ def assemble(
         task_gain(s_centre.J_task, s_centre.J_c, gains.gain, 2), max(gains.tau), compliance_z,
         1.0 / (2.0 * math.pi * cfg.force_cutoff_hz),
     )
-    if cfg.impedance_design is None:
+    given = {a: TargetImpedance(z.mass, z.damping, z.stiffness) for a, z in read_impedance(boom.description).items()}
+    if cfg.impedance_design is None and "z" in given:  # the URDF's <breaker:impedance axis="z">
+        impedance_z = given["z"]
+    elif cfg.impedance_design is None:
         impedance_z = TargetImpedance.design(
             cfg.impedance_stiffness, cfg.impedance_frequency, cfg.impedance_damping_ratio, k_series, cfg.environment_damping
         )
@@ -217,7 +221,7 @@ def assemble(
         inner_loop=inner_loop,
         environment=environment,
         impedance=ImpedanceFilter(
-            [None, None, impedance_z], cfg.dt,
+            [given.get("x"), given.get("y"), impedance_z], cfg.dt,
             integral=[0.0, 0.0, cfg.feed_integral_ratio * impedance_z.damping / impedance_z.mass],
             integral_limit=cfg.feed_integral_limit_fraction * site.feed_force_n,
         ),
