@@ -64,9 +64,10 @@ def _angles_on_circle(center: tuple[float, float], radius: float, other: tuple[f
     """Points where circle (center, radius) meets circle (other, other_radius)."""
     dx, dy = other[0] - center[0], other[1] - center[1]
     d = math.hypot(dx, dy)
-    if d < 1e-15 or d > radius + other_radius or d < abs(radius - other_radius):
+    eps = 1e-9 * (radius + other_radius)
+    if d < 1e-15 or d > radius + other_radius + eps or d < abs(radius - other_radius) - eps:
         return []
-    a = (radius * radius - other_radius * other_radius + d * d) / (2.0 * d)
+    a = (radius * radius - other_radius * other_radius + d * d) / (2.0 * d)  # tangent circles: h = 0
     h = math.sqrt(max(0.0, radius * radius - a * a))
     mx, my = center[0] + a * dx / d, center[1] + a * dy / d
     return [(mx - h * dy / d, my + h * dx / d), (mx + h * dy / d, my - h * dx / d)]
@@ -96,9 +97,16 @@ def four_bar_critical_angles(fb: FourBar) -> list[float]:
                         rx, ry = fb.rod_eye(t)
                     except Exception:  # noqa: BLE001 - an angle where it does not close is no extreme
                         continue
-                    if math.hypot(rx - cx, ry - cy) < 1e-9 * max(1.0, fb.rocker):
+                    if math.hypot(rx - cx, ry - cy) < 1e-6 * max(1.0, fb.rocker):
                         thetas.append(t)
     return thetas
+
+
+def four_bar_range(fb: FourBar) -> tuple[float, float]:
+    """Shortest and longest cylinder length (m) of a four-bar over its joint range: at the ends
+    and the closed-form critical angles (:func:`four_bar_critical_angles`)."""
+    c = [fb.length(t) for t in (fb.theta_lower, fb.theta_upper, *four_bar_critical_angles(fb))]
+    return min(c), max(c)
 
 
 def _one_joint(boom: Boom, k: int, candidates: list[float]) -> StrokeBound:
