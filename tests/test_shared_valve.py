@@ -115,6 +115,7 @@ def test_the_simulator_moves_a_shared_valve_twin_like_the_two_valve_one() -> Non
     (q_a, p1_a, p2_a), (q_b, p1_b, p2_b) = runs
     np.testing.assert_allclose(q_b, q_a, atol=1e-9)
     np.testing.assert_allclose(p1_b, p1_a, rtol=1e-7)
+    np.testing.assert_allclose(p2_b, p2_a, rtol=1e-7)
 
 
 def test_check_passes_a_shared_valve_boom(tmp_path: Path) -> None:

@@ -15,7 +15,12 @@ from hypothesis import strategies as st
 import breaker
 from breaker.errors import BreakerError
 from breaker.model.linkage import FourBar
-from breaker.model.stroke_bound import TOLERANCE, four_bar_critical_angles, four_bar_range, stroke_bounds
+from breaker.model.stroke_bound import (
+    TOLERANCE,
+    four_bar_critical_angles,
+    four_bar_range,
+    stroke_bounds,
+)
 from tests.conftest import BOOMS
 from tests.test_audit import _spanning
 

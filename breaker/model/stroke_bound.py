@@ -95,7 +95,7 @@ def four_bar_critical_angles(fb: FourBar) -> list[float]:
                 if fb.theta_lower < t < fb.theta_upper:
                     try:
                         rx, ry = fb.rod_eye(t)
-                    except Exception:  # noqa: BLE001 - an angle where it does not close is no extreme
+                    except Exception:
                         continue
                     if math.hypot(rx - cx, ry - cy) < 1e-6 * max(1.0, fb.rocker):
                         thetas.append(t)
@@ -175,7 +175,7 @@ def _branch_and_bound(boom: Boom, k: int, cyl: Cylinder) -> StrokeBound:
         heap: list[tuple[float, int, np.ndarray, np.ndarray]] = []
         count = 0
 
-        def push(centre: np.ndarray, h: np.ndarray) -> None:
+        def push(centre: np.ndarray, h: np.ndarray, sign: float = sign, heap: list[tuple[float, int, np.ndarray, np.ndarray]] = heap) -> None:
             nonlocal count, best_lo, best_hi
             c, g, q = evaluate(centre)
             if c < best_lo[0]:
