@@ -89,7 +89,7 @@ def _check(path: Path, capfd: pytest.CaptureFixture[str], what: str) -> str | No
 
 
 @pytest.mark.parametrize("name", BOOMS)
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=8, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(index=st.integers(0, 10_000), op=st.sampled_from(_OPS), pick=st.integers(0, 10))
 def test_a_mutated_boom_is_refused_in_one_line_or_passes(
     name: str, index: int, op: str, pick: int, tmp_path_factory: pytest.TempPathFactory, capfd: pytest.CaptureFixture[str]

@@ -50,7 +50,7 @@ def _closing_interval(fb: FourBar, grid: np.ndarray) -> tuple[float, float] | No
     return float(grid[best[0] + 2]), float(grid[best[1] - 3])
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(ex=_pos, ey=_pos, bx=_pos, by=_pos, r=_len, delta=st.floats(-math.pi, math.pi), l1=_len, l2=_len,
        dz=st.floats(0.0, 0.2), branch=st.sampled_from([-1.0, 1.0]))
 def test_four_bar_range_is_the_dense_samples_range(
