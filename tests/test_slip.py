@@ -23,25 +23,39 @@ LIMITS = SlipLimits(lateral_m=0.04, lost_s=0.2, tilt_ratio=0.5, tilt_s=0.1, min_
                     window_s=0.3)
 
 
-def watch_over(track: list[tuple[float, float, float, float, bool, bool]]) -> tuple[SlipWatch, str | None]:
-    """Feed ``(t, x, fx, fz, dropped, falling)`` samples (tool at (x, 0, 0), the rock pushing back
-    unless dropped) after a contact at the origin; the first slip's reason."""
+def watch_over(
+    track: list[tuple[float, float, float, float, bool, bool]], slope: float = 0.0
+) -> tuple[SlipWatch, str | None]:
+    """Feed ``(t, x, fx, fz, dropped, falling)`` samples (tool at (x, 0, -slope |x|): on a face
+    of that slope, the rock pushing back unless dropped) after a contact at the origin; the
+    first slip's reason."""
     w = SlipWatch()
     w.start(np.zeros(3))
     for t, x, fx, fz, dropped, falling in track:
         force = np.array([fx, 0.0, fz, 0.0])
-        reason = w.update(t, np.array([x, 0.0, 0.0]), force, not dropped, dropped, falling, LIMITS)
+        reason = w.update(t, np.array([x, 0.0, -slope * abs(x)]), force, not dropped, dropped, falling, LIMITS)
         if reason is not None:
             return w, reason
     return w, None
 
 
-def test_sliding_sideways_on_the_rock_is_a_slip_and_a_small_drift_is_not() -> None:
+def test_sliding_down_a_face_is_a_slip_and_a_small_or_level_drift_is_not() -> None:
     ts = np.arange(0.0, 1.0, 0.01)
-    _, reason = watch_over([(t, 0.06 * t, 0.0, FEED, False, False) for t in ts])
+    # 6 cm down a face of slope 0.3 (17 deg) with the rock pushing back
+    _, reason = watch_over([(t, 0.06 * t, 0.0, FEED, False, False) for t in ts], slope=0.3)
     assert reason is not None and "slid" in reason
-    _, reason = watch_over([(t, 0.03 * t, 0.0, FEED, False, False) for t in ts])
+    _, reason = watch_over([(t, 0.03 * t, 0.0, FEED, False, False) for t in ts], slope=0.3)
     assert reason is None
+    # the same 6 cm at the contact's height (a boom drifting over a flat top that holds the
+    # feed: thesis plant, x88_540r campaign run 95) and on a face flatter than slide_slope
+    assert watch_over([(t, 0.06 * t, 0.0, FEED, False, False) for t in ts])[1] is None
+    assert watch_over([(t, 0.06 * t, 0.0, FEED, False, False) for t in ts], slope=0.5 * LIMITS.slide_slope)[1] is None
+
+
+def test_slip_limits_are_validated() -> None:
+    for name, bad in (("lateral_m", 0.0), ("slide_slope", -0.1), ("lost_s", float("nan"))):
+        with pytest.raises(InvalidParameter):
+            dataclasses.replace(LIMITS, **{name: bad})
 
 
 def test_the_sideways_fall_after_a_break_is_no_slip() -> None:
@@ -96,16 +110,22 @@ def test_a_force_gone_without_the_tool_going_down_is_a_slip_after_its_time() -> 
 
 def test_a_lasting_tilt_of_the_force_is_a_slip_and_a_brief_or_light_one_is_not() -> None:
     fx = 0.6 * FEED  # 31 deg
-    _, reason = watch_over([(0.01 * k, 0.0, fx, FEED, False, False) for k in range(12)])
+    # with the tool sliding along the force and down the face (2 mm per sample, slope 0.3)
+    _, reason = watch_over([(0.01 * k, 0.002 * k, fx, FEED, False, False) for k in range(12)], slope=0.3)
     assert reason is not None and "tilted 31 deg" in reason
-    brief = [(0.01 * k, 0.0, fx if k < 5 else 0.0, FEED, False, False) for k in range(30)]
-    assert watch_over(brief)[1] is None
+    # the same estimate with the tool still, or moving against it, or level: the estimate's
+    # sideways part alone (a wrong model on a flat rock, mc_compact campaign run 38) is no slip
+    assert watch_over([(0.01 * k, 0.0, fx, FEED, False, False) for k in range(30)])[1] is None
+    assert watch_over([(0.01 * k, -0.001 * k, fx, FEED, False, False) for k in range(30)], slope=0.3)[1] is None
+    assert watch_over([(0.01 * k, 0.001 * k, fx, FEED, False, False) for k in range(30)])[1] is None
+    brief = [(0.01 * k, 0.002 * k, fx if k < 5 else 0.0, FEED, False, False) for k in range(15)]
+    assert watch_over(brief, slope=0.3)[1] is None
     light = [(0.01 * k, 0.0, 0.6 * 3000.0, 3000.0, False, False) for k in range(30)]  # below the contact force
     assert watch_over(light)[1] is None
 
 
 def test_the_re_approach_moves_against_the_slide_within_the_cell_and_is_bounded() -> None:
-    w, _ = watch_over([(0.01 * k, 0.001 * k, 0.0, FEED, False, False) for k in range(50)])  # slid towards +x
+    w, _ = watch_over([(0.01 * k, 0.001 * k, 0.0, FEED, False, False) for k in range(50)], slope=0.3)  # slid towards +x
     assert w.plan_retry(2, 0.1, 0.25)
     assert np.allclose(w.shift, [-0.1, 0.0])
     cell = np.array([3.0, 1.0, 0.6, -np.pi])
@@ -114,7 +134,7 @@ def test_the_re_approach_moves_against_the_slide_within_the_cell_and_is_bounded(
     assert np.allclose(w.approach_point(cell), [2.9, 1.0, 0.6, -np.pi])
     for _ in range(2):
         w.start(np.zeros(3))
-        w.update(0.0, np.array([0.05, 0.0, 0.0]), np.array([0.0, 0.0, FEED]), True, False, False, LIMITS)
+        w.update(0.0, np.array([0.05, 0.0, -0.02]), np.array([0.0, 0.0, FEED]), True, False, False, LIMITS)
         retry = w.plan_retry(2, 0.1, 0.25)
     assert not retry and w.slips == 3
     assert np.linalg.norm(w.shift) <= 0.25 + 1e-12
@@ -219,13 +239,13 @@ def test_a_slide_back_the_other_way_halves_the_re_approach_step() -> None:
     w = SlipWatch()
     for x_contact, slide in ((0.0, -0.05), (0.1, +0.05)):
         w.start(np.array([x_contact, 0.0, 0.0]))
-        w.update(0.0, np.array([x_contact + slide, 0.0, 0.0]), np.array([0.0, 0.0, FEED]), True, False, False, LIMITS)
+        w.update(0.0, np.array([x_contact + slide, 0.0, -0.02]), np.array([0.0, 0.0, FEED]), True, False, False, LIMITS)
         assert w.plan_retry(5, 0.1, 0.25)
     assert 0.0 < w.shift[0] < 0.1 and w.shift[0] == pytest.approx(0.05)
     # the same direction again keeps stepping (the top is further on)
     w = SlipWatch()
     for x_contact in (0.0, 0.1):
         w.start(np.array([x_contact, 0.0, 0.0]))
-        w.update(0.0, np.array([x_contact - 0.05, 0.0, 0.0]), np.array([0.0, 0.0, FEED]), True, False, False, LIMITS)
+        w.update(0.0, np.array([x_contact - 0.05, 0.0, -0.02]), np.array([0.0, 0.0, FEED]), True, False, False, LIMITS)
         w.plan_retry(5, 0.1, 0.25)
     assert w.shift[0] == pytest.approx(0.2)

@@ -6,8 +6,12 @@ tilts away from the vertical) and slides once that push exceeds what friction ho
 hammer runs on a contact, :class:`SlipWatch` declares a slip on any of:
 
 * the measured tool tip has moved more than ``slip_lateral_m`` sideways from where contact was
-  declared while the rock still pushes back at the feed force (it slides on the rock; the
-  sideways part of the fall after a true break comes with the force gone and does not count),
+  declared while the rock still pushes back at the feed force, and down along the way by at
+  least ``slide_slope`` times that (it slides down a face of the rock; the sideways part of the
+  fall after a true break comes with the force gone and does not count). A tool that moves
+  sideways at its height has a flat top under it that holds the feed: the boom drifts across the
+  rock (a slew in its valve overlap, the thesis plant), nothing slides off; where the drift
+  reaches the rock's edge the force drops after the sideways motion, a slide off (below),
 * the force estimate drops below the break threshold with the tool going down (what reads as a
   break) after the tool moved more than ``slip_recent_m`` sideways over ``slip_window_s`` with
   the rock still pushing back, ending 0.1 s before the drop (it slid off an edge; a tool on a
@@ -28,7 +32,10 @@ hammer runs on a contact, :class:`SlipWatch` declares a slip on any of:
   and the feed presses it back),
 * the estimated force, above the contact threshold, is tilted from the vertical by more than
   ``slip_tilt_ratio`` (horizontal over vertical) for ``slip_tilt_s``: the tool sits on a face
-  that steep, which a steel tool on rock (friction 0.4-0.7) does not hold once it is pushed.
+  that steep, which a steel tool on rock (friction 0.4-0.7) does not hold once it is pushed;
+  with the tool moved as such a slide moves it, along the force and down the face (``recent_m``
+  sideways, ``slide_slope`` down): the estimate's sideways part alone is what a wrong model
+  fakes.
 
 On a slip the sequence stops the hammer, lifts the tool straight up to the travel height and
 re-approaches, shifted by ``slip_shift_m`` against the slide (towards the rock's higher part),
@@ -50,6 +57,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from breaker.errors import InvalidParameter
+
 
 @dataclass(frozen=True)
 class SlipLimits:
@@ -68,6 +77,9 @@ class SlipLimits:
         window_s: That window (s).
         lag_s: The time before the drop left out (s): the detection's delay, in which a break's
             fall already moves the tool.
+        slide_slope: The sideways motion of ``lateral_m`` is a slide only with the tool gone down
+            by at least this fraction of it since the contact (1; 0.1: a face of 6 deg): the
+            tool slides down a face, a tool drifting sideways over a flat top does not go down.
         turn_ratio: Change of the estimated force's horizontal-over-vertical ratio (a vector, x
             and y) from its value over the first ``window_s`` of established pushing, averaged
             over the ``lag_s`` before the left-out delay, that makes a drop a slide off (1).
@@ -82,6 +94,17 @@ class SlipLimits:
     window_s: float = 0.3
     lag_s: float = 0.1
     turn_ratio: float = 0.15
+    slide_slope: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("lateral_m", "lost_s", "tilt_ratio", "tilt_s", "recent_m", "window_s", "lag_s", "turn_ratio"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise InvalidParameter(f"SlipLimits.{name}", v, "finite and positive")
+        for name in ("min_force_n", "slide_slope"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise InvalidParameter(f"SlipLimits.{name}", v, "finite and non-negative")
 
 
 class SlipWatch:
@@ -106,6 +129,7 @@ class SlipWatch:
         self.slid = False
         self.break_like_t: float | None = None
         self._xy0 = np.zeros(2)
+        self._z0 = 0.0
         self._recent: deque[tuple[float, float, float, float, float]] = deque()
         self._base: np.ndarray | None = None
         self._base_rows: list[np.ndarray] = []
@@ -120,6 +144,7 @@ class SlipWatch:
     def start(self, tool: np.ndarray) -> None:
         """Contact declared with the tool tip at ``tool`` (m): watch from here."""
         self._xy0 = np.array(tool[:2], dtype=float)
+        self._z0 = float(tool[2])
         self.break_like_t = None
         self._recent.clear()
         self._base = None
@@ -154,8 +179,8 @@ class SlipWatch:
         """
         d = self.lateral(tool)
         dist = math.hypot(float(d[0]), float(d[1]))
-        if pushing and dist > limits.lateral_m:
-            return self._slip(d, f"the tool slid {dist:.3f} m sideways on the rock")
+        if pushing and dist > limits.lateral_m and self._z0 - float(tool[2]) >= limits.slide_slope * dist:
+            return self._slip(d, f"the tool slid {dist:.3f} m sideways and {self._z0 - float(tool[2]):.3f} m down on the rock")
         recent = self._recent
         fz_now = float(force[2])
         if pushing:
@@ -200,10 +225,20 @@ class SlipWatch:
             return None
         if self._tilt_since is None:
             self._tilt_since = t
-        if t - self._tilt_since >= limits.tilt_s:
+        if t - self._tilt_since >= limits.tilt_s and self._slid_along(d, dist, float(tool[2]), fxy, limits):
             # the rock pushes the tool outwards: the slide goes along the horizontal force
             return self._slip(fxy, f"the force tilted {math.degrees(math.atan2(side, fz)):.0f} deg from vertical")
         return None
+
+    def _slid_along(self, d: np.ndarray, dist: float, z: float, fxy: np.ndarray, limits: SlipLimits) -> bool:
+        """Whether the tool moved with a tilted force as a slide down a face does: at least
+        ``recent_m`` sideways from the contact point, along the force's horizontal part, and down
+        by ``slide_slope`` times that. The estimate's sideways part is only as good as the model
+        (wrong masses, a far reach near a joint limit read 20-30 deg on a flat rock pushing
+        straight up: mc_compact campaign run 38); the tool's motion is measured."""
+        n = float(np.linalg.norm(fxy))
+        along = float(d @ fxy) / n if n > 0.0 else 0.0
+        return along >= limits.recent_m and self._z0 - z >= limits.slide_slope * dist
 
     def _baseline(self, t: float, ratio: np.ndarray, limits: SlipLimits) -> None:
         """The force direction of the established contact: the mean ratio over its first window."""

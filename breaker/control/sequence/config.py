@@ -160,6 +160,10 @@ class SequenceConfig:
             when every joint is within this of the pose (rad).
         joint_limit_margin_rad: An IK solution may exceed the joint limits by this much (rad)
             before the reference counts as unreachable.
+        retract_limit_margin_rad: The goals of the moves planned after a contact (the retract,
+            the move over a re-approach point: :mod:`breaker.control.sequence.retract`) are kept
+            this far inside the joint limits (rad): not on the boundary, where the position
+            loop's overshoot would reach the end stop.
         travel_time_s: Fixed time of flight of the moves between standby and above a cell (s),
             like the thesis' 15 s and 20 s; None computes it from the distance, the site's
             travel speed, the acceleration limit, the joint velocity limits and the valves'
@@ -327,6 +331,7 @@ class SequenceConfig:
     air_check_s: float = 1.0
     air_threshold_growth: float = 1.25
     impedance_design: ImpedanceRules | None = None
+    retract_limit_margin_rad: float = 0.01
 
     def __post_init__(self) -> None:
         positive = (
@@ -340,7 +345,8 @@ class SequenceConfig:
         for name in positive:
             _check(name, getattr(self, name), lambda v: v > 0.0, "finite and positive")
         for name in ("feedforward", "environment_damping", "integral_gain", "precontact_margin_m", "precontact_band_m",
-                     "ik_floor_offset_m", "joint_limit_margin_rad", "hammer_on_percussion_ratio", "contact_spread_factor"):
+                     "ik_floor_offset_m", "joint_limit_margin_rad", "hammer_on_percussion_ratio", "contact_spread_factor",
+                     "retract_limit_margin_rad"):
             _check(name, getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
         for name in ("baseline_significance", "contact_force_fraction", "contact_on_fraction", "contact_release_ratio", "contact_off_fraction", "feed_established_fraction",
                      "hammer_on_fraction", "hammer_pause_fraction", "damping_release_fraction", "break_force_fraction"):

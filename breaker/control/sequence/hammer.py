@@ -216,7 +216,8 @@ class Hammer:
                 count, limit = work.reapproaches, cfg.max_reapproaches
             if res is not None:
                 (res.air_contacts if air else res.withdrawn_contacts).append(work.contact_t0)
-                res.contact_at = None
+                if work.claim_pending:  # this contact set it; an earlier one that stood keeps it
+                    res.contact_at = None
             if count > limit:
                 return self._stop(ctx, "no_hold", text + f" {count} times")
             ctx.event(text + ", approach resumed")
@@ -249,8 +250,11 @@ class Hammer:
         cfg, slip = ctx.config, ctx.work.slip
         if ctx.result is not None:
             ctx.result.slips = slip.slips
-        if slip.plan_retry(cfg.slip_retries, cfg.slip_shift_m, 0.5 * ctx.site.cell_pitch_m):
-            ctx.work.stop_reason = f"slip: {reason}; re-approach {slip.slips} of {cfg.slip_retries}"
+        # the last retry's slide read as a break (the tool fell with the force): one more descent
+        # looks whether the rock is still there (none down to the floor: broken, approach.py)
+        retries = cfg.slip_retries + (1 if slip.break_like_t is not None and slip.slips == cfg.slip_retries + 1 else 0)
+        if slip.plan_retry(retries, cfg.slip_shift_m, 0.5 * ctx.site.cell_pitch_m):
+            ctx.work.stop_reason = f"slip: {reason}; re-approach {slip.slips} of {retries}"
             return Phase.STOP
         return Hammer._stop(ctx, "slipped", f"slip: {reason} ({slip.slips} times)")
 

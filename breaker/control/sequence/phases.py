@@ -20,6 +20,7 @@ from breaker.control.sequence.free_air import check_gravity, fix_tare
 from breaker.control.sequence.hammer import Hammer
 from breaker.control.sequence.phase import Phase
 from breaker.control.sequence.result import TargetResult
+from breaker.control.sequence.retract import Retract
 from breaker.control.slip import SlipWatch
 from breaker.kinematics.closed_form import VERTICAL_PITCH
 from breaker.model import BoomState
@@ -228,40 +229,6 @@ class Stop(_Still):
             return None
         catch.clear()
         return Phase.RETRACT
-
-
-class Retract:
-    """Back up to the travel point above the cell."""
-
-    phase = Phase.RETRACT
-    successors = (Phase.RETURN, Phase.SETTLE)
-
-    def enter(self, ctx: SequenceContext, t: float) -> None:
-        """Hammer and impedance off; plan the move up (straight up after a slip)."""
-        ctx.hammer_on = False
-        ctx.refs.impedance_on = False
-        ctx.force_ref = 0.0
-        ctx.cartesian_move(t, ctx.work.slip.retract_goal(ctx.work.cell_x, ctx.refs.x0), fixed_time=False)
-
-    def step(self, ctx: SequenceContext, t: float, state: BoomState) -> Phase | None:
-        """Follow the move; return to standby at its end, or after a slip, move over the
-        re-approach point and settle there."""
-        ctx.follow_cartesian(t, state)
-        if not ctx.cartesian_done(t):
-            return None
-        slip = ctx.work.slip
-        if not slip.pending:
-            return Phase.RETURN
-        if not slip.moving_over:
-            slip.moving_over = True
-            ctx.cartesian_move(t, slip.approach_point(ctx.work.cell_x), fixed_time=False)
-            return None
-        slip.pending = slip.moving_over = False
-        ctx.parts.detector.reset()
-        ctx.parts.tare.start()
-        ctx.parts.noise.start()
-        ctx.event(f"re-approach {slip.shift[0]:+.3f} {slip.shift[1]:+.3f} m from the cell centre")
-        return Phase.SETTLE
 
 
 class Return:
