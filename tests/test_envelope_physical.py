@@ -73,7 +73,7 @@ def _check(rock: Rock | ConvexRock, site: Site, cell: tuple[float, float]) -> No
 
 
 @pytest.mark.parametrize("path", SITES, ids=[p.stem for p in SITES])
-@pytest.mark.parametrize("shape", ["flat", "convex"])
+@pytest.mark.parametrize("shape", ["flat", "convex", "mixed"])
 @settings(max_examples=12, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), index=st.integers(0, 10_000))
 def test_default_envelope_draws_physical_rocks_on_every_site(path, shape, seed, index):

@@ -91,8 +91,9 @@ ROCK_UNITS = (
     ("rock.center_offset_m", "rock.center_offset_opening"),
     ("rock.radius_pitch", "rock.radius_opening"),
 )
-#: The rock shapes of ``[rock] shape``: the flat disc without sides, or a convex polyhedron.
-ROCK_SHAPES = ("flat", "convex")
+#: The rock shapes of ``[rock] shape``: the flat disc without sides, a convex polyhedron, or a
+#: share ``[rock] convex_share`` of the runs convex (the others flat).
+ROCK_SHAPES = ("flat", "convex", "mixed")
 #: A convex rock is at least this tall above the grid top (m).
 MIN_ROCK_HEIGHT_M = 0.05
 SECTIONS = ("plant", "sensors", "rock", "scenario")
@@ -108,7 +109,9 @@ class Envelope:
         source: Where it was read from (for reproduction commands), or None.
         real_plants: Plant names of ``urdf/plants/`` the base of a run's plant is drawn among
             (with the controller's URDF), where they reconstruct the controller's boom.
-        rock_shape: One of :data:`ROCK_SHAPES`.
+        rock_shape: One of :data:`ROCK_SHAPES`: ``"mixed"`` draws a convex rock in a share
+            ``convex_share`` of the runs, a flat disc in the others.
+        convex_share: With ``"mixed"``, the probability of a convex rock (1), in [0, 1].
     """
 
     ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
@@ -116,10 +119,14 @@ class Envelope:
     source: str | None = None
     real_plants: tuple[str, ...] = ()
     rock_shape: str = "flat"
+    convex_share: float = 0.5
 
     def __post_init__(self) -> None:
         if self.rock_shape not in ROCK_SHAPES:
             raise InvalidParameter("rock.shape", self.rock_shape, " or ".join(f'"{v}"' for v in ROCK_SHAPES))
+        share = self.convex_share
+        if isinstance(share, bool) or not isinstance(share, int | float) or not 0.0 <= share <= 1.0:
+            raise InvalidParameter("rock.convex_share", share, "a number in [0, 1] (share of runs with a convex rock)")
         for name, rng in self.ranges.items():
             section, _, key = name.partition(".")
             _check_range(section, key, rng)
@@ -144,7 +151,7 @@ def _check_range(section: str, key: str, value: object) -> tuple[float, float]:
     if (section, key) not in SPEC_KEYS:
         raise UnknownName(
             "campaign spec key", name,
-            [f"{s}.{k}" for s, k in SPEC_KEYS] + ["plant.real_plants", "rock.shape", "scenario.targets"],
+            [f"{s}.{k}" for s, k in SPEC_KEYS] + ["plant.real_plants", "rock.shape", "rock.convex_share", "scenario.targets"],
         )
     if (
         not isinstance(value, list | tuple)
@@ -173,6 +180,7 @@ def parse_spec(data: dict[str, Any], source: str | None = None) -> Envelope:
     targets: str | tuple[int, ...] = "reachable"
     real_plants: Any = ()
     rock_shape: Any = "flat"
+    convex_share: Any = 0.5
     for section, table in data.items():
         if section not in SECTIONS:
             raise UnknownName("campaign spec section", section, SECTIONS)
@@ -190,8 +198,13 @@ def parse_spec(data: dict[str, Any], source: str | None = None) -> Envelope:
             if (section, key) == ("rock", "shape"):
                 rock_shape = value
                 continue
+            if (section, key) == ("rock", "convex_share"):
+                convex_share = value
+                continue
             ranges[f"{section}.{key}"] = _check_range(section, key, value)
-    return Envelope(ranges, targets, source, real_plants, rock_shape)
+    if "convex_share" in data.get("rock", {}) and rock_shape != "mixed":
+        raise InvalidParameter("rock.convex_share", convex_share, 'only with rock.shape = "mixed"')
+    return Envelope(ranges, targets, source, real_plants, rock_shape, convex_share)
 
 
 def load_spec(path: str | Path | None) -> Envelope:
@@ -237,6 +250,21 @@ def physics_rng(seed: int, index: int) -> np.random.Generator:
 def shape_rng(seed: int, index: int) -> np.random.Generator:
     """The separate generator of run ``index``'s rock shape (``rock.shape = "convex"``)."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 2]))
+
+
+def pick_rng(seed: int, index: int) -> np.random.Generator:
+    """The separate generator of run ``index``'s choice of rock shape (``rock.shape = "mixed"``):
+    the convex runs of a mixed campaign are those of the convex one, row for row, the flat ones
+    those of the flat one."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 5]))
+
+
+def run_shape(envelope: Envelope, seed: int, index: int) -> str:
+    """The rock shape of run ``index``: the envelope's, or for ``"mixed"`` convex in a share
+    ``convex_share`` of the runs (:func:`pick_rng`)."""
+    if envelope.rock_shape != "mixed":
+        return envelope.rock_shape
+    return "convex" if float(pick_rng(seed, index).random()) < envelope.convex_share else "flat"
 
 
 def size_rng(seed: int, index: int) -> np.random.Generator:
@@ -300,8 +328,9 @@ def shaped_rock(
     (the cell centre, m), a polyhedron whose outline leaves the vertical through it outside is
     moved towards it (the same shape) until the vertical meets it: the rock lies over the cell.
     """
-    values["rock.shape"] = float(ROCK_SHAPES.index(envelope.rock_shape))
-    if envelope.rock_shape == "flat":
+    shape = run_shape(envelope, seed, index)
+    values["rock.shape"] = float(ROCK_SHAPES.index(shape))
+    if shape == "flat":
         return disc
     d = Drawer(envelope, shape_rng(seed, index))
     friction = d.draw("rock.friction", "rock.friction", ROCK_FRICTION)
