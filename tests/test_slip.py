@@ -249,3 +249,18 @@ def test_a_slide_back_the_other_way_halves_the_re_approach_step() -> None:
         w.update(0.0, np.array([x_contact - 0.05, 0.0, -0.02]), np.array([0.0, 0.0, FEED]), True, False, False, LIMITS)
         w.plan_retry(5, 0.1, 0.25)
     assert w.shift[0] == pytest.approx(0.2)
+
+
+def test_a_break_like_slide_is_remembered_through_an_air_contact_until_the_rock_holds_the_tool() -> None:
+    # slid 1.5 cm in 0.3 s, then the force went and the tool fell: kept as a possible break
+    still = [(0.01 * k, 0.0, 0.0, FEED, False, False) for k in range(50)]
+    slide = [(0.5 + 0.01 * k, 0.0005 * k, 0.0, FEED, False, False) for k in range(41)]
+    w, reason = watch_over([*still, *slide, (0.91, 0.021, 0.0, 0.0, True, True)])
+    assert reason is not None and w.break_like_t == pytest.approx(0.91)
+    # the re-approach's air contact (detected, withdrawn before any hammering): still kept, so a
+    # descent to the floor then reports the break (x88_540r campaign run 10)
+    w.start(np.array([0.1, 0.0, 0.3]))
+    assert w.break_like_t == pytest.approx(0.91)
+    # a contact the rock holds (the watch runs while hammering): the rock is there, no break
+    w.update(2.0, np.array([0.1, 0.0, 0.3]), np.array([0.0, 0.0, FEED, 0.0]), True, False, False, LIMITS)
+    assert w.break_like_t is None

@@ -46,7 +46,7 @@ bisection, instead of going back to the point already tried).
 A slip judged on a drop that read as a break (the tool fell as the force went) is kept as
 :attr:`SlipWatch.break_like_t`: when the re-approach then finds no rock down to the floor, the
 rock is gone, and the drop was its break after all (a rock the tool slid off is still there);
-the next contact clears it.
+the next contact the rock holds (the hammer running) clears it, an air contact does not.
 """
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ class SlipWatch:
         shift: Horizontal shift of the re-approach point from the cell's travel point (m).
         reason: Words for the last slip.
         break_like_t: Time of the last slip's drop when the tool fell with the force, as in a
-            break (s), until the next contact; None otherwise.
+            break (s), until the rock holds the tool again (the next hammering); None otherwise.
     """
 
     def __init__(self) -> None:
@@ -130,6 +130,7 @@ class SlipWatch:
         self.break_like_t: float | None = None
         self._xy0 = np.zeros(2)
         self._z0 = 0.0
+        self._held = False
         self._recent: deque[tuple[float, float, float, float, float]] = deque()
         self._base: np.ndarray | None = None
         self._base_rows: list[np.ndarray] = []
@@ -145,7 +146,7 @@ class SlipWatch:
         """Contact declared with the tool tip at ``tool`` (m): watch from here."""
         self._xy0 = np.array(tool[:2], dtype=float)
         self._z0 = float(tool[2])
-        self.break_like_t = None
+        self._held = False
         self._recent.clear()
         self._base = None
         self._base_rows = []
@@ -177,6 +178,12 @@ class SlipWatch:
             limits: The thresholds.
             lifted: The tool is above the height the rock held it at (a bounce, no slip).
         """
+        if not self._held:
+            # the rock holds the tool (the hammer runs): the last slide's drop was no break. Not
+            # at the detection: an air contact withdrawn before the re-approach reaches the floor
+            # (thesis plant, x88_540r campaign run 10) says nothing about the rock
+            self._held = True
+            self.break_like_t = None
         d = self.lateral(tool)
         dist = math.hypot(float(d[0]), float(d[1]))
         if pushing and dist > limits.lateral_m and self._z0 - float(tool[2]) >= limits.slide_slope * dist:
