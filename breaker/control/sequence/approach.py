@@ -69,7 +69,10 @@ class Approach:
         refs.cart_traj = None
         work.descent_v = 0.0
         work.held_samples = 0
-        work.moving_t = t
+        # not yet seen following the descent: a force rise before the tool has moved at all (the
+        # estimate jumping as the valves open at the descent's start, thesis plant re-approaches
+        # at the travel height) declares contact only above ``contact_force_fraction`` of the feed
+        work.moving_t = -math.inf
         work.stuck_said = False
         work.contact_began = False
         work.z_stop = ctx.site.floor_z_m
@@ -125,8 +128,9 @@ class Approach:
                 return Phase.HAMMER
             if not work.stuck_said:
                 work.stuck_said = True
-                ctx.event(f"force estimate {relative:.0f} N with the tool stopped {t - work.moving_t:.1f} s "
-                          "before it: stuck in free air, not a contact (more spool)")
+                still = "since the descent began" if math.isinf(work.moving_t) else f"{t - work.moving_t:.1f} s before it"
+                ctx.event(f"force estimate {relative:.0f} N with the tool stopped {still}: stuck in free air, "
+                          "not a contact (more spool)")
         if refs.x0[2] <= work.z_stop + _AT_STOP_M and work.descent_v < _STOPPED_M_S:
             dropped_t = work.slip.break_like_t
             if dropped_t is not None and ctx.result is not None:
