@@ -7,6 +7,9 @@ simulator's truth: the controller's outcome must be the truth's, and every conta
   the tool 5 mm in the break's last 0.3 s); the re-approach's first force rise came at the travel
   height, before the tool had moved (the valves opening), an air contact that cleared the
   break-like slide, so the descent to the floor ended ``no_contact`` instead of ``broken``.
+* x88_540r run 5: the first detection was the rock, but the force did not build up (the
+  regulation backed the tool off it) and the contact was withdrawn as an air contact; declared
+  again at the same height 2 s later, the detection time must stay the first one's.
 * mc_compact run 38 (far cell 63): the retract and the re-approach after a slip needed the tilt
   joint past its limit (a fault), and the slips themselves were the force estimate's sideways
   part on a flat rock pushing straight up (the model's masses off, the far reach).
@@ -57,3 +60,13 @@ def test_a_reachable_rock_ends_as_the_truth_says(boom: str, index: int) -> None:
     report = _check_against_truth(run)
     assert not run.sequence.faults, run.sequence.faults
     assert report["completed"], report["outcome"]
+
+
+def test_a_contact_withdrawn_for_a_slack_force_and_found_again_there_keeps_its_detection_time() -> None:
+    run, _ = _campaign_run("x88_540r", 5)
+    report = _check_against_truth(run)
+    res = run.sequence.result
+    assert res is not None and res.air_contacts  # the case: a withdrawn first detection
+    assert run.first_contact_time is not None and res.contact_at is not None
+    assert abs(res.contact_at - run.first_contact_time) <= 0.1
+    assert report["completed"]

@@ -117,6 +117,9 @@ class Work:
             the measured tool height then (m).
         claim_pending: The detected contact is the target's first claim, made at ``rise_t`` once
             the rock held the feed (a detection in free air just above the rock is not claimed).
+        slack_contact: The last contact of this target withdrawn because the force did not build
+            up with the tool not going down (time s, tool height m), or None: a contact declared
+            again at that height was the rock from the first detection (:mod:`~breaker.control.sequence.hammer`).
     """
 
     cell_x: np.ndarray = field(default_factory=lambda: np.zeros(4))
@@ -149,6 +152,7 @@ class Work:
     release: ReleaseWatch = field(default_factory=lambda: ReleaseWatch(0.01))
     catch: Catch = field(default_factory=Catch)
     feed_compliance: float = 0.0
+    slack_contact: tuple[float, float] | None = None
 
 
 class SequenceContext:

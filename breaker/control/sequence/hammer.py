@@ -51,6 +51,11 @@ class Hammer:
         work.claim_pending = ctx.result is not None and ctx.result.contact_at is None
         if ctx.result is not None and ctx.result.contact_at is None:
             ctx.result.contact_at = t
+            # the same height as a contact withdrawn for a force that did not build up (the tool
+            # held where it stood: the regulation backed off the rock): that detection was the rock
+            slack = work.slack_contact
+            if slack is not None and abs(slack[1] - float(state.tool_position[2])) <= ctx.config.reapproach_drop_m:
+                ctx.result.contact_at = slack[0]
         refs.x0 = refs.x0.copy()
         refs.x0[2] = work.contact_z = work.held_z = float(state.tool_position[2])
         refs.xd0 = np.zeros(4)
@@ -214,6 +219,7 @@ class Hammer:
             else:
                 work.reapproaches += 1
                 count, limit = work.reapproaches, cfg.max_reapproaches
+            work.slack_contact = None if drop > cfg.reapproach_drop_m else (work.contact_t0, work.contact_z)
             if res is not None:
                 (res.air_contacts if air else res.withdrawn_contacts).append(work.contact_t0)
                 if work.claim_pending:  # this contact set it; an earlier one that stood keeps it

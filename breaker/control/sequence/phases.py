@@ -144,6 +144,7 @@ class MoveAbove:
         ctx.work.cell_x = plan_target(ctx, target)
         ctx.work.reapproaches = 0
         ctx.work.air_contacts = 0
+        ctx.work.slack_contact = None
         ctx.parts.detector.reset()
         ctx.parts.tare.start()
         ctx.parts.noise.start()

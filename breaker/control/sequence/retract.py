@@ -147,6 +147,7 @@ class Retract:
             self._move(ctx, t, slip.approach_point(cell_x), "re-approach")
             return None
         slip.pending = slip.moving_over = False
+        ctx.work.slack_contact = None  # another point of the rock
         ctx.parts.detector.reset()
         ctx.parts.tare.start()
         ctx.parts.noise.start()
