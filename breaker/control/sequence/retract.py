@@ -68,7 +68,7 @@ def clamp_goal(ctx: SequenceContext, start: np.ndarray, goal: np.ndarray) -> np.
             lo = mid
         else:
             hi = mid
-    out = start + lo * (goal - start)
+    out: np.ndarray = start + lo * (goal - start)
     out[3] = pitch
     return out
 
@@ -99,7 +99,7 @@ def feasible_shift(ctx: SequenceContext, cell_x: np.ndarray, shift: np.ndarray) 
             lo = mid
         else:
             hi = mid
-    return lo * shift
+    return np.asarray(lo * shift, float)
 
 
 class Retract:
