@@ -264,3 +264,25 @@ def test_a_break_like_slide_is_remembered_through_an_air_contact_until_the_rock_
     # a contact the rock holds (the watch runs while hammering): the rock is there, no break
     w.update(2.0, np.array([0.1, 0.0, 0.3]), np.array([0.0, 0.0, FEED, 0.0]), True, False, False, LIMITS)
     assert w.break_like_t is None
+
+
+def test_a_sideways_slide_that_falls_as_a_break_does_is_kept_break_like() -> None:
+    # 5 cm sideways and down within the break detection's delay (the force still read as pushing),
+    # the tool falling: a slip to re-approach, kept as a possible break (x88_540r run 23)
+    w = SlipWatch()
+    w.start(np.zeros(3))
+    reason = None
+    for k in range(10):
+        t = 0.01 * k
+        reason = w.update(t, np.array([0.005 * k, 0.0, -0.004 * k]), np.array([0.0, 0.0, FEED, 0.0]), True, False, True, LIMITS)
+        if reason is not None:
+            break
+    assert reason is not None and w.break_like_t == pytest.approx(t)
+    # the same slide with the tool not falling (down a face at its pace): no break-like mark
+    w = SlipWatch()
+    w.start(np.zeros(3))
+    for k in range(10):
+        reason = w.update(0.01 * k, np.array([0.005 * k, 0.0, -0.004 * k]), np.array([0.0, 0.0, FEED, 0.0]), True, False, False, LIMITS)
+        if reason is not None:
+            break
+    assert reason is not None and w.break_like_t is None

@@ -187,6 +187,10 @@ class SlipWatch:
         d = self.lateral(tool)
         dist = math.hypot(float(d[0]), float(d[1]))
         if pushing and dist > limits.lateral_m and self._z0 - float(tool[2]) >= limits.slide_slope * dist:
+            if falling:
+                # going down as a break's fall does, the filtered force still reading the load:
+                # the re-approach tells (x88_540r campaign run 23: the break's lunge, 4 cm sideways)
+                self.break_like_t = t
             return self._slip(d, f"the tool slid {dist:.3f} m sideways and {self._z0 - float(tool[2]):.3f} m down on the rock")
         recent = self._recent
         fz_now = float(force[2])
