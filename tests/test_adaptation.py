@@ -345,9 +345,10 @@ def test_in_contact_the_actuator_loop_compensates_with_the_urdf_values():
     assert ad.valves.spool(v, p, p)[0] == pytest.approx(o + (1.0 - o) * x_open, abs=1e-9)
 
 
-def test_the_sequence_stops_the_learning_from_the_first_force_rise_to_the_end_of_the_hammering():
-    """The phases' rule: a move learns and is free; the approach learns until its force first
-    rose, then is in contact; the hammering is in contact; the stop after it neither."""
+def test_the_sequence_marks_contact_from_the_first_force_rise_to_the_end_of_the_hammering():
+    """The phases' rule: a move learns and is free; the approach learns, and is in contact from
+    its first force rise (the adaptation's opt-in ``contact_freeze`` stops the learning there);
+    the hammering is in contact and does not learn; the stop after it neither."""
     from types import SimpleNamespace
 
     from breaker.control.sequence.phase import Phase as P
@@ -358,7 +359,7 @@ def test_the_sequence_stops_the_learning_from_the_first_force_rise_to_the_end_of
 
     assert ask(P.MOVE, False) == (True, False)
     assert ask(P.APPROACH, False) == (True, False)
-    assert ask(P.APPROACH, True) == (False, True)
+    assert ask(P.APPROACH, True) == (True, True)
     assert ask(P.HAMMER, False) == (False, True)
     assert ask(P.STOP, False) == (False, False)
     assert ask(P.RETRACT, True) == (True, False)

@@ -317,9 +317,14 @@ IN_CONTACT: frozenset[Phase] = frozenset({Phase.HAMMER})
 def valve_learning(ctx: SequenceContext) -> tuple[bool, bool]:
     """Whether the overlap adaptation learns this cycle, and whether the tool is in contact: from
     the approach's first force rise (:attr:`SequenceWork.contact_began`) to the end of the
-    hammering, the rock and not the valve holds the tool."""
+    hammering, the rock and not the valve holds the tool.
+
+    The approach keeps learning after the first force rise (the adaptation's ``contact_freeze``
+    stops it, opt-in): the overlap learnt at the contact's onset is what the force loop holds
+    the feed with. Stopping it there by default (last session, unmeasured on the campaign) turned
+    x88 default-envelope runs 10 and 24 (seed 0) from broken into ``no_contact`` / ``slipped``."""
     contact = ctx.phase in IN_CONTACT or (ctx.phase is Phase.APPROACH and ctx.work.contact_began)
-    return ctx.phase in ADAPTING and not contact, contact
+    return ctx.phase in ADAPTING, contact
 
 
 def enter(ctx: SequenceContext, t: float, phase: Phase) -> None:
