@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 from breaker.cli._args import non_negative
 from breaker.cli.perceive import _count
@@ -72,12 +73,19 @@ def run(args: argparse.Namespace) -> int:
 def _campaign(args: argparse.Namespace, boom: Boom, site: Site, cfg: AutopilotConfig) -> int:
     envelope = load_spec(None)
     tasks = [AutopilotTask(i, args.seed, boom.description.xml, site, envelope, cfg) for i in range(args.campaign)]
-    result = run_campaign(tasks, workers=args.workers, runner=run_autopilot_task, progress=False)
+    on_row = None
+    if args.report:
+        report = Path(args.report)
+
+        def on_row(rows: list[dict[str, Any]]) -> None:  # a checkpoint after every pile
+            report.write_text(json.dumps({"figures": aggregate(rows), "rows": rows}, indent=1, default=str))
+
+    result = run_campaign(tasks, workers=args.workers, runner=run_autopilot_task, progress=False, on_row=on_row)
     figures = aggregate(result.rows)
     print(f"{boom.name} on {site.name}: {figures['runs']} piles (seed {args.seed}), {figures['errors']} errors; "
           f"cleared {figures['cleared']} ({figures['clearance_rate']:.3f}); {figures['rocks_broken']} rocks broken in "
           f"{figures['attempts']} attempts, {figures['rocks_per_hour']:.1f} rocks/h simulated; blank firing "
-          f"{figures['blank_firing_s']:.2f} s; collisions {figures['collisions']}"
+          f"{figures['blank_firing_s']:.2f} s; collisions {figures['collisions']}, safe holds {figures['safe_holds']}"
           + ("" if cfg.min_distance_m is None else f", closer than {cfg.min_distance_m:g} m: {figures['closer_than_distance']} "
              f"(least {figures['least_distance_m']})")
           + f"; stops {figures['stops']}; {result.wall_s:.0f} s wall on {result.engine}")

@@ -114,6 +114,9 @@ class CollisionModel:
         self.evaluated = self.culled = 0
         #: The pairs evaluated exactly by the latest :meth:`distances`.
         self.last_evaluated: list[int] = []
+        # the latest narrow phase: (q, cutoff) -> distances, evaluated pairs, their nearest points
+        # (a step's end point is the next step's start: its distances are asked twice)
+        self._memo: tuple[bytes, float | None, np.ndarray, list[int], list[tuple[np.ndarray, np.ndarray, np.ndarray]]] | None = None
 
     def distances(
         self, q: np.ndarray, jacobians: bool = False, cutoff: float | None = None
@@ -129,39 +132,52 @@ class CollisionModel:
         """
         model, data, geom, gdata = self.model, self.data, self.geom, self.geom_data
         q = np.asarray(q, dtype=float)
-        if jacobians:
+        key = q.tobytes()
+        memo = self._memo
+        if memo is not None and memo[0] == key and memo[1] == cutoff:
+            # the same configuration as the latest narrow phase: its answer (exactly the same)
+            _, _, d_memo, near, points = memo
+            d = d_memo.copy()
+            self.last_evaluated = list(near)
+            if not jacobians:
+                return d, None
             pin.computeJointJacobians(model, data, q)
         else:
-            pin.forwardKinematics(model, data, q)
-        pin.updateGeometryPlacements(model, data, geom, gdata)
-        n = len(self.pairs)
-        if cutoff is None:
-            pin.computeDistances(geom, gdata)
-            near: list[int] = list(range(n))
-            d = np.array([r.min_distance for r in gdata.distanceResults])
-            results = list(gdata.distanceResults)
-        else:
-            d = self._bounds()
-            near = np.flatnonzero(d < cutoff).tolist()
-            results = [None] * n
+            if jacobians:
+                pin.computeJointJacobians(model, data, q)
+            else:
+                pin.forwardKinematics(model, data, q)
+            pin.updateGeometryPlacements(model, data, geom, gdata)
+            n = len(self.pairs)
+            if cutoff is None:
+                pin.computeDistances(geom, gdata)
+                near = list(range(n))
+                d = np.array([r.min_distance for r in gdata.distanceResults])
+                results = list(gdata.distanceResults)
+            else:
+                d = self._bounds()
+                near = np.flatnonzero(d < cutoff).tolist()
+                results = [pin.computeDistance(geom, gdata, k) for k in near]
+                for k, res in zip(near, results, strict=True):
+                    d[k] = res.min_distance
+                self.culled += n - len(near)
+                results = [None] * n if not near else _spread(near, results, n)
+            self.evaluated += len(near)
+            self.last_evaluated = list(near)
+            points = []
             for k in near:
-                res = pin.computeDistance(geom, gdata, k)
-                results[k] = res
-                d[k] = res.min_distance
-            self.culled += n - len(near)
-        self.evaluated += len(near)
-        self.last_evaluated = list(near)
-        if not jacobians:
-            return d, None
-        J = np.zeros((n, model.nv))
+                res = results[k]
+                assert res is not None
+                points.append((np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2()), np.array(res.normal)))
+            self._memo = (key, cutoff, d.copy(), list(near), points)
+            if not jacobians:
+                return d, None
+        J = np.zeros((len(self.pairs), model.nv))
         joint_jac: dict[int, np.ndarray] = {}
-        for k in near:
-            res = results[k]
-            assert res is not None
-            pa, pb = np.asarray(res.getNearestPoint1()), np.asarray(res.getNearestPoint2())
+        for k, (pa, pb, normal) in zip(near, points, strict=True):
             diff = pa - pb
             nrm = float(np.linalg.norm(diff))
-            u = diff / nrm if nrm > 1e-9 else -np.asarray(res.normal)  # coal's normal points from 1 to 2
+            u = diff / nrm if nrm > 1e-9 else -normal  # coal's normal points from 1 to 2
             J[k] = u @ self._point_jacobian(self._joints[self._first[k]], pa, joint_jac)
             J[k] -= u @ self._point_jacobian(self._joints[self._second[k]], pb, joint_jac)
         return d, J
@@ -172,20 +188,14 @@ class CollisionModel:
         oMg = self.geom_data.oMg
         nb = self._n_boom
         wc, wh = self._world_c, self._world_h
-        if self._static_boxes is None:
-            for g in range(len(self._local_lo)):
-                self._box_of(g, oMg[g])
-            self._static_boxes = True
-        else:
-            for g in range(nb):
-                self._box_of(g, oMg[g])
+        shapes = len(self._local_lo) if self._static_boxes is None else nb
+        self._static_boxes = True
+        R = np.array([oMg[g].rotation for g in range(shapes)])
+        t = np.array([oMg[g].translation for g in range(shapes)])
+        wc[:shapes] = np.einsum("gij,gj->gi", R, self._local_c[:shapes]) + t
+        wh[:shapes] = np.einsum("gij,gj->gi", np.abs(R), self._local_h[:shapes])
         gap = np.abs(wc[self._first] - wc[self._second]) - wh[self._first] - wh[self._second]
         return np.asarray(np.sqrt(np.square(np.maximum(gap, 0.0)).sum(axis=1)))
-
-    def _box_of(self, g: int, m: pin.SE3) -> None:
-        R = m.rotation
-        self._world_c[g] = R @ self._local_c[g] + m.translation
-        self._world_h[g] = np.abs(R) @ self._local_h[g]
 
     def min_distance(self, q: np.ndarray, cutoff: float | None = None) -> tuple[float, tuple[str, str]]:
         """The least distance at ``q`` (m) and its pair's shape names (exact below ``cutoff``,
@@ -258,6 +268,14 @@ class CollisionLimit(Limit):
 def _coal() -> Any:
     """The coal module (installed with Pinocchio; untyped: used through Any)."""
     return importlib.import_module("coal")
+
+
+def _spread(near: list[int], results: list[Any], n: int) -> list[Any]:
+    """``results`` (one per index of ``near``) at their indices of a list of ``n``."""
+    out: list[Any] = [None] * n
+    for k, res in zip(near, results, strict=True):
+        out[k] = res
+    return out
 
 
 def _skew(r: np.ndarray) -> np.ndarray:

@@ -61,17 +61,19 @@ def split_by_peaks(points: np.ndarray, heights: np.ndarray, radius_m: float, pro
 
     for i in order:
         i = int(i)
-        done = [j for j in neighbours[i] if parent[j] >= 0]
-        roots = {root(j) for j in done}
-        if not roots:
+        nb = np.asarray(neighbours[i], dtype=int)
+        cand = nb[parent[nb] >= 0]
+        if not cand.size:
             parent[i], top[i] = i, i
             continue
+        roots = {root(j) for j in cand.tolist()}
         tall = sorted(roots, key=lambda r: -heights[top[r]])
         keep = tall[0]
         for r in tall[1:]:
             if dip(i, int(top[keep]), int(top[r])) < prominence_m:
                 parent[r] = keep
-        near = min(done, key=lambda j: float(np.sum((points[j] - points[i]) ** 2)))
+        # the nearest done neighbour (the first of equals, as ``min`` would give)
+        near = int(cand[int(np.argmin(np.square(points[cand] - points[i]).sum(axis=1)))])
         parent[i] = root(near)
     labels = np.array([root(i) for i in range(n)])
     return [np.flatnonzero(labels == k) for k in np.unique(labels)]

@@ -7,9 +7,11 @@ controller's URDF from the envelope (:func:`~breaker.runs.perturb.perturb_urdf`,
 session's figures (:func:`~breaker.runs.autopilot.summary`); :func:`aggregate` sums a table:
 clearance rate, rocks per hour of simulated time, blank firing, collisions.
 
-A *collision* is a run whose true least distance in free travel went below zero (the boom
-touched the grid frame or the pile), or that ended in the safe hold; with a minimum distance set
-a run that came closer than it is counted too (``closer_than_distance``).
+A *collision* is a run whose true least distance in free travel went below zero: the boom
+touched the grid frame or the pile (a true contact). A run that ended in the safe hold is
+counted apart (``safe_hold``: the sequence stopped itself, e.g. on a tracking error; nothing
+touched), and so is a run that came closer than the configured minimum distance
+(``closer_than_distance``); the least distance itself is reported per run and over the campaign.
 """
 
 from __future__ import annotations
@@ -71,7 +73,8 @@ def run_autopilot_task(task: AutopilotTask) -> dict[str, Any]:
         return row
     row.update(summary(res))
     d = res.min_distance_m
-    row["collision"] = res.stop_reason.startswith("safe hold") or (d is not None and d < 0.0)
+    row["collision"] = d is not None and d < 0.0
+    row["safe_hold"] = res.stop_reason.startswith("safe hold")
     row["closer_than_distance"] = d is not None and task.config.min_distance_m is not None and d < task.config.min_distance_m
     row["error"] = ""
     return row
@@ -93,6 +96,7 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "attempts": sum(r["motions"] for r in ok),
         "blank_firing_s": sum(r["blank_firing_s"] for r in ok),
         "collisions": sum(bool(r["collision"]) for r in ok),
+        "safe_holds": sum(bool(r.get("safe_hold")) for r in ok),
         "closer_than_distance": sum(bool(r["closer_than_distance"]) for r in ok),
         "least_distance_m": min(dists) if dists else None,
         "unusable_scans": sum(r["unusable_scans"] for r in ok),
