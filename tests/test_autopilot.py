@@ -11,14 +11,22 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from breaker.cli import main
+from breaker.control.sequence import BreakingSequence
 from breaker.errors import InvalidParameter
-from breaker.model import load_boom
+from breaker.model import Boom, load_boom
 from breaker.model.site import default_site
 from breaker.perception import PointCloud
-from breaker.plants.sim import ConvexRock, SimTruth
+from breaker.plants.plant import Plant
+from breaker.plants.sim import ConvexRock, SimConfig, SimTruth, Simulator
 from breaker.plants.sim.depth_sensor import DepthSensor
 from breaker.plants.sim.pile import random_pile, settle, shifted, split_rock
-from breaker.runs.autopilot import AutopilotConfig, PileWorld, run_autopilot, session_report
+from breaker.runs.autopilot import (
+    AutopilotConfig,
+    AutopilotResult,
+    PileWorld,
+    run_autopilot,
+    session_report,
+)
 
 
 @pytest.fixture(scope="module")
@@ -207,3 +215,74 @@ def test_campaign_rows_and_figures(x88) -> None:
     assert fig["clearance_rate"] == 0.5 and fig["rocks_per_hour"] == 4.0 and fig["errors"] == 1
     assert fig["collisions"] == 1 and fig["least_distance_m"] == -0.01 and fig["blank_firing_s"] == 0.75
     assert fig["stops"] == {"grid clear": 1, "safe hold": 1}
+
+
+def _result(stop: str, d: float | None) -> AutopilotResult:
+    return AutopilotResult({}, [], stop, 10.0, 1, 1, 0, 0.0, 0, 0, 0, 0, d, np.zeros(4))
+
+
+def test_a_safe_hold_is_not_a_collision_only_a_true_contact_is() -> None:
+    """The counter: a collision is a true least distance below zero; a safe hold (a tracking error,
+    nothing touched) and coming closer than the distance are counted apart."""
+    from breaker.runs.autopilot_campaign import contact_flags
+
+    hold = contact_flags(_result("safe hold: tracking error 0.501 m above 0.5 m", 0.23), 0.1)
+    assert hold == {"collision": False, "safe_hold": True, "closer_than_distance": False}
+    touch = contact_flags(_result("nothing left that can be broken", -0.004), 0.1)
+    assert touch == {"collision": True, "safe_hold": False, "closer_than_distance": True}
+    near = contact_flags(_result("grid clear", 0.05), 0.1)
+    assert near == {"collision": False, "safe_hold": False, "closer_than_distance": True}
+    unmeasured = contact_flags(_result("grid clear", None), None)
+    assert not any(unmeasured.values())
+
+
+# ---------------------------------------------------------------- the plant it is given
+class _Remote(Plant):
+    """A plant that is not a simulator (as the CAN driver): it only forwards reads, writes and
+    advances to one it hides."""
+
+    def __init__(self, inner: Simulator):
+        super().__init__(inner.boom, inner.control_period)
+        self.inner = inner
+
+    def _read(self):
+        return self.inner.read()
+
+    def _write(self, command):
+        self.inner.write(command)
+
+    def _advance(self):
+        self.inner.advance()
+
+
+@pytest.mark.parametrize("remote", [False, True])
+def test_the_autopilot_drives_the_plant_it_is_given(x88, remote: bool) -> None:
+    """The attempts run on the given plant, which stays open and goes on from where the last one
+    ended: its clock advanced by the attempts' time, the boom where the result says. A simulator
+    is given the world's rocks (it had none); a plant without truth (CAN) gives no truth figures."""
+    boom, site = x88
+    rock = _box(2.25, 0.25, 0.7, 0.6, 0.35, break_time=1.0)
+    q0 = np.asarray(BreakingSequence(boom, site).standby_q, float)
+    # the remote plant's rocks are its own (a real machine's are real); the simulator has none yet
+    sim = Simulator(Boom(boom.description), SimConfig(grid_top_z=site.grid_top_z_m), rocks=[rock] if remote else [],
+                    seed=4, q0=q0)
+    plant = _Remote(sim) if remote else sim
+    cfg = AutopilotConfig(max_motions=1, fragments=(1, 1))
+    world = PileWorld([rock], site, 0, cfg)
+    seen: list[object] = []
+    res = run_autopilot(boom, site, world, DepthSensor(site, seed=1), config=cfg, plant=plant,
+                        on_attempt=lambda p, seq: seen.append(p))
+    assert seen == [plant] and res.motions == 1 and not plant.closed
+    if not remote:  # the simulator holds the world as it is after the attempt
+        assert [r.rock for r in sim.truth.rocks] == world.rocks
+    attempt_s = res.time_s - res.scans * DepthSensor(site).period_s
+    assert sim.time == pytest.approx(attempt_s, abs=1e-6)
+    hit = sim.truth.first_contact_time is not None
+    assert hit  # the tool met the rock the world put in the simulator
+    if remote:
+        np.testing.assert_allclose(res.final_q, sim.read().q)
+        assert res.broken == 0 and res.blank_firing_s == 0.0  # no truth on such a plant
+    else:
+        np.testing.assert_array_equal(res.final_q, sim.truth.q)
+        assert res.broken == 1 and next(iter(res.rocks.values())).broken
+    sim.close()

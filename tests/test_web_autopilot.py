@@ -49,8 +49,9 @@ class Served:
         plant, backend = simulated_machine(self.boom, self.site, cells=(), seed=PILE)
         self.session = Session(plant, backend, self.site, speed=1.0)
         self.session.start_loop()
+        # the autopilot drives the session's plant (its rocks become the pile's)
         self.runner = AutopilotRunner(self.boom, self.site, rocks, DepthSensor(self.site, seed=PILE),
-                                      preview=self.preview, seed=PILE, speed=speed)
+                                      preview=self.preview, seed=PILE, speed=speed, session=self.session)
         self.audit = tmp_path / "audit.log"
         self.server = OperatorServer(self.session, port=0, meshcat_url=self.preview.url, audit_path=self.audit,
                                      heartbeat_timeout_s=30.0, autopilot=self.runner)

@@ -44,8 +44,9 @@ from breaker.perception import (
     Tracker,
     perceive,
 )
-from breaker.plants.sim import ConvexRock, Simulator
-from breaker.runs.autopilot_attempt import POINT_CELL, Monitor, attempt
+from breaker.plants.plant import Plant
+from breaker.plants.sim import ConvexRock, SimConfig, Simulator
+from breaker.runs.autopilot_attempt import POINT_CELL, AttemptHook, Executor, Monitor, PlantExecutor
 from breaker.runs.autopilot_collision import TravelGuard
 from breaker.runs.autopilot_report import session_report, summary
 from breaker.runs.autopilot_world import PileWorld
@@ -284,10 +285,12 @@ def run_autopilot(
     sequence_config: SequenceConfig | None = None,
     ik: Callable[[Site], PoseSolver] | None = None,
     plant_boom: Boom | None = None,
-    on_attempt: Callable[[Simulator, BreakingSequence], Callable[[], None] | None] | None = None,
+    on_attempt: AttemptHook | None = None,
     gate: Callable[[Proposal], str] | None = None,
     on_scan: Callable[[PointCloud, Scene | None, Sequence[Track]], None] | None = None,
     stop_event: threading.Event | None = None,
+    plant: Plant | None = None,
+    executor: Executor | None = None,
 ) -> AutopilotResult:
     """Clear a pile with the autopilot, the boom starting at standby.
 
@@ -301,8 +304,9 @@ def run_autopilot(
         sequence_config: The breaking sequence's settings; by default the defaults without
             re-approaches after a slip (``slip_retries=0``: the autopilot scans again instead).
         ik: Builds the sequence's IK for a point site (the default IK when None).
-        plant_boom: The boom the simulator is built from (the controller's by default).
-        on_attempt: Called with each attempt's simulator and sequence before it runs; may
+        plant_boom: Without ``plant`` and ``executor``: the boom the simulator of the pile is
+            built from (the controller's by default).
+        on_attempt: Called with the plant and each attempt's sequence before it runs; may
             return a per-cycle hook (collision monitoring).
         gate: The operator's decision on each chosen target before the boom moves: ``"approve"``,
             ``"skip"`` (the rock is not proposed again) or ``"stop"``. Without one every target is
@@ -310,15 +314,47 @@ def run_autopilot(
         on_scan: Called with every scan, its perception (None when refused) and the live tracks.
         stop_event: Set from any thread, it ends the attempt under way at the next cycle (the
             boom holds where it is: valves neutral, hammer off) and the session.
+        plant: The plant the attempts drive (a simulator of the pile or the CAN driver), open,
+            the boom at standby; it is not closed here. Without it (and without ``executor``)
+            a simulator of the world's rocks from ``plant_boom`` is made, driven and closed.
+        executor: Runs the attempts instead (the operator page's session,
+            :class:`~breaker.runs.autopilot_attempt.Executor`).
+
+    Truth figures (broken rocks, blank firing, grid impacts, what the world does after an
+    attempt) need a simulated plant; on another they stay 0 and the world as it is.
     """
     cfg = config or AutopilotConfig()
     # after a slip the autopilot scans again (the rock may have slid) instead of re-approaching blind
     seq_cfg = sequence_config or replace(SequenceConfig(), slip_retries=0)
     world = rocks if isinstance(rocks, PileWorld) else PileWorld(rocks, site, seed, cfg)
+    q = np.asarray(BreakingSequence(boom, site, config=seq_cfg).standby_q, float).copy()
+    own: Simulator | None = None
+    if executor is None:
+        if plant is None:
+            # the plant gets a model instance of its own (a shared Pinocchio Data would couple them)
+            own = plant = Simulator(
+                Boom((plant_boom or boom).description), SimConfig(grid_top_z=site.grid_top_z_m),
+                rocks=world.rocks, seed=seed, q0=q, control_period=seq_cfg.dt,
+            )
+        executor = PlantExecutor(plant)
+    try:
+        return _session(boom, site, world, sensor, cfg, seq_cfg, ik, executor, on_attempt, gate, on_scan, stop_event, q)
+    finally:
+        if own is not None:
+            own.close()
+
+
+def _session(
+    boom: Boom, site: Site, world: PileWorld, sensor: Scanner, cfg: AutopilotConfig, seq_cfg: SequenceConfig,
+    ik: Callable[[Site], PoseSolver] | None, executor: Executor, on_attempt: AttemptHook | None,
+    gate: Callable[[Proposal], str] | None, on_scan: Callable[[PointCloud, Scene | None, Sequence[Track]], None] | None,
+    stop_event: threading.Event | None, q: np.ndarray,
+) -> AutopilotResult:
+    """The scan -> choose -> break loop of :func:`run_autopilot`."""
+    executor.set_rocks(world.rocks)  # a simulated plant holds the world's rocks
     tracker = Tracker(gate_m=0.5 * site.cell_pitch_m)
     records: dict[int, RockRecord] = {}
     events: list[tuple[float, str]] = []
-    q = np.asarray(BreakingSequence(boom, site, config=seq_cfg).standby_q, float).copy()
     t = 0.0
     motions = scans = unusable = grid_impacts = broken = 0
     blank = 0.0
@@ -390,22 +426,24 @@ def run_autopilot(
         motions += 1
         events.append((t, f"motion {motions}: rock {track} at {rec.chosen_point_m}"))
         monitor = Monitor(guard, cfg.monitor_every, on_attempt)
-        final = attempt(boom if plant_boom is None else plant_boom, site, seq, world.rocks, q, seed * 1000 + motions,
-                         cfg.run_time_limit_s, monitor, plant_boom is None, stop_event)
+        end = executor(seq, cfg.run_time_limit_s, monitor, stop_event)
         if monitor.closest < math.inf:
             min_dist = monitor.closest if min_dist is None else min(min_dist, monitor.closest)
-        t += final.time
-        rec.time_s += final.time
+        t += end.duration_s
+        rec.time_s += end.duration_s
         res = seq.result
         rec.outcome = None if res is None else res.outcome
-        hit = [s for s in final.rocks if s.first_contact_time is not None]
-        rec.broken = any(s.broken for s in hit)
-        blank += final.blank_firing_time
-        grid_impacts += final.grid_impacts
-        q = np.asarray(final.q, float).copy()
+        blank += end.blank_firing_s
+        grid_impacts += end.grid_impacts
+        q = np.asarray(end.q, float).copy()
         if rec.outcome == "broken":
             tracker.drop(track)  # what lies there now are fragments: new rocks, new tracks
-        nb, fell = world.after(final, point)
+        nb = fell = 0
+        if end.truth is not None:  # the world after the attempt (simulator truth)
+            hit = [s for s in end.truth.rocks if s.first_contact_time is not None]
+            rec.broken = any(s.broken for s in hit)
+            nb, fell = world.after(end.truth, point)
+            executor.set_rocks(world.rocks)  # fresh rocks for the next attempt
         broken += nb
         events.append((t, f"attempt {motions} ended: {rec.outcome}; {nb} broken, {fell} fragments fell through"))
         if stop_event is not None and stop_event.is_set():

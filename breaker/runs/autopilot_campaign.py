@@ -24,7 +24,7 @@ from breaker.model import Boom
 from breaker.model.site import Site
 from breaker.plants.sim.depth_sensor import DepthSensor
 from breaker.plants.sim.pile import random_pile
-from breaker.runs.autopilot import AutopilotConfig, run_autopilot, summary
+from breaker.runs.autopilot import AutopilotConfig, AutopilotResult, run_autopilot, summary
 from breaker.runs.envelope import Drawer, Envelope, run_rng
 from breaker.runs.perturb import perturb_urdf
 
@@ -72,12 +72,21 @@ def run_autopilot_task(task: AutopilotTask) -> dict[str, Any]:
         row["error"] = f"{type(err).__name__}: {err}".replace("\n", " ")
         return row
     row.update(summary(res))
-    d = res.min_distance_m
-    row["collision"] = d is not None and d < 0.0
-    row["safe_hold"] = res.stop_reason.startswith("safe hold")
-    row["closer_than_distance"] = d is not None and task.config.min_distance_m is not None and d < task.config.min_distance_m
+    row.update(contact_flags(res, task.config.min_distance_m))
     row["error"] = ""
     return row
+
+
+def contact_flags(result: AutopilotResult, min_distance_m: float | None) -> dict[str, bool]:
+    """A run's ``collision`` (a true contact in free travel: least distance < 0), ``safe_hold``
+    (it ended in the sequence's safe hold, touching or not) and ``closer_than_distance`` (it
+    came closer than ``min_distance_m`` (m))."""
+    d = result.min_distance_m
+    return {
+        "collision": d is not None and d < 0.0,
+        "safe_hold": result.stop_reason.startswith("safe hold"),
+        "closer_than_distance": d is not None and min_distance_m is not None and d < min_distance_m,
+    }
 
 
 def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:

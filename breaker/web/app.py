@@ -192,6 +192,18 @@ def create_app(
         audit.write(_client(request), action, "ok")
         return {"ok": True}
 
+    async def confirmed_action(
+        request: Request, confirmed: bool, action: str, subject: str, fn: Callable[[], None]
+    ) -> dict[str, Any]:
+        """A command that moves the boom (its body already through :func:`write`): refused
+        (428, audited) unless ``confirmed``; the heartbeat clock starts with the motion; then
+        done as :func:`act`. ``subject`` names what moves in the refusal ("a start")."""
+        if not confirmed:
+            audit.write(_client(request), action, "refused: not confirmed")
+            raise RequestRefused(428, f"{subject} moves the boom: confirm it (\"confirmed\": true)")
+        presence.beat()
+        return await act(request, action, fn)
+
     @app.get("/login", include_in_schema=False)
     def login(request: Request, token: str = "") -> Response:
         try:
@@ -269,12 +281,9 @@ def create_app(
     @app.post("/api/start")
     async def start(request: Request) -> dict[str, Any]:
         body: StartRequest = await write(request, "start", StartRequest)
-        action = f"start on cell {body.cell}"
-        if not body.confirmed:
-            audit.write(_client(request), action, "refused: not confirmed")
-            raise RequestRefused(428, "a start moves the boom: confirm it (\"confirmed\": true)")
-        presence.beat()  # the heartbeat clock starts with the motion
-        result = await act(request, action, lambda: session.request_start(body.cell))
+        result = await confirmed_action(
+            request, body.confirmed, f"start on cell {body.cell}", "a start", lambda: session.request_start(body.cell)
+        )
         return {**result, "cell": body.cell}
 
     @app.post("/api/stop")
@@ -288,11 +297,7 @@ def create_app(
 
     async def move(request: Request, action: str, fn: Callable[[], None]) -> dict[str, Any]:
         body: MoveRequest = await write(request, action, MoveRequest)
-        if not body.confirmed:
-            audit.write(_client(request), action, "refused: not confirmed")
-            raise RequestRefused(428, f"{action} moves the boom: confirm it (\"confirmed\": true)")
-        presence.beat()
-        return await act(request, action, fn)
+        return await confirmed_action(request, body.confirmed, action, action, fn)
 
     @app.post("/api/resume")
     async def resume(request: Request) -> dict[str, Any]:
@@ -309,7 +314,7 @@ def create_app(
         return {"ok": True}
 
     if autopilot is not None:
-        _autopilot_routes(app, autopilot, reader, write, act, presence, audit)
+        _autopilot_routes(app, autopilot, reader, write, act, confirmed_action)
     if not meshcat_url:
         return Guard(app, policy)
     frame_src = " ".join(sorted(policy.origins))  # the view under this server's other loopback name
@@ -336,7 +341,7 @@ def _autopilot_routes(
     app: FastAPI, autopilot: AutopilotRunner, reader: Callable[[Request], str],
     write: Callable[[Request, str, type[_Body]], Awaitable[Any]],
     act: Callable[[Request, str, Callable[[], None]], Awaitable[dict[str, Any]]],
-    presence: Presence, audit: AuditLog,
+    confirmed_action: Callable[[Request, bool, str, str, Callable[[], None]], Awaitable[dict[str, Any]]],
 ) -> None:
     """The autopilot's routes: its state, approve and skip (both through :meth:`Sessions.check_write`)."""
 
@@ -348,12 +353,10 @@ def _autopilot_routes(
     @app.post("/api/autopilot/approve")
     async def approve(request: Request) -> dict[str, Any]:
         body: DecisionRequest = await write(request, "autopilot approve", DecisionRequest)
-        action = f"autopilot approve rock {body.track}"
-        if not body.confirmed:
-            audit.write(_client(request), action, "refused: not confirmed")
-            raise RequestRefused(428, "an approved target moves the boom: confirm it (\"confirmed\": true)")
-        presence.beat()  # the heartbeat clock starts with the motion
-        result = await act(request, action, lambda: autopilot.decide(body.track, body.ticket, "approve"))
+        result = await confirmed_action(
+            request, body.confirmed, f"autopilot approve rock {body.track}", "an approved target",
+            lambda: autopilot.decide(body.track, body.ticket, "approve"),
+        )
         return {**result, "track": body.track}
 
     @app.post("/api/autopilot/skip")

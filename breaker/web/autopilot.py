@@ -8,8 +8,11 @@ decision* with a one-time ticket, and the boom does not move until the page appr
 a replayed request finds no decision to make and is refused. STOP ends the attempt under way
 at the next control cycle (valves neutral, hammer off) and the autopilot with it.
 
-The runner drives its own simulator of the pile (the autopilot's world,
-:class:`~breaker.runs.autopilot.PileWorld`), not the session's plant.
+Given the operator session, the runner drives the session's plant (the simulator or the CAN
+driver) through the session's control loop (:meth:`~breaker.web.session.Session.run_attempt`):
+one machine, one loop, one STOP. A simulated session plant is given the autopilot world's rocks
+(:class:`~breaker.runs.autopilot.PileWorld`: the pile and what breaks and slides do to it).
+Without a session it drives a simulator of the pile of its own.
 """
 
 from __future__ import annotations
@@ -30,7 +33,8 @@ from breaker.control.sequence import BreakingSequence
 from breaker.errors import BreakerError, InvalidParameter, SessionError
 from breaker.model import Boom, Site
 from breaker.perception import PointCloud, Scene, Track
-from breaker.plants.sim import ConvexRock, Simulator
+from breaker.plants.plant import Plant
+from breaker.plants.sim import ConvexRock
 from breaker.runs.autopilot import (
     APPROVE,
     SKIP,
@@ -43,9 +47,11 @@ from breaker.runs.autopilot import (
     run_autopilot,
     session_report,
 )
+from breaker.runs.autopilot_attempt import plant_q
 from breaker.viz import Preview
 from breaker.viz.perception_view import DetectionMark, show_cloud, show_detections
 from breaker.web.live_view import LiveView
+from breaker.web.session_attempts import AttemptServing
 
 log = logging.getLogger(__name__)
 
@@ -73,7 +79,10 @@ class AutopilotRunner:
         config: Autopilot settings; approval is always required here.
         preview: The 3-D view to draw scans, detections and the boom into, or None.
         seed: Seed of the simulator runs, fragments and slides.
-        speed: Simulated seconds per wall second during attempts; 0 as fast as possible.
+        speed: Without a session: simulated seconds per wall second during attempts; 0 as
+            fast as possible (a session paces its own loop).
+        session: The operator session whose plant the attempts drive, or None for a simulator
+            of the pile of the runner's own.
     """
 
     def __init__(
@@ -87,12 +96,14 @@ class AutopilotRunner:
         preview: Preview | None = None,
         seed: int = 0,
         speed: float = 0.0,
+        session: AttemptServing | None = None,
     ):
         if not (np.isfinite(speed) and speed >= 0.0):
             raise InvalidParameter("AutopilotRunner.speed", speed, "a finite number >= 0 (0: as fast as possible)")
         self.boom, self.site, self.sensor, self.seed, self.speed = boom, site, sensor, seed, float(speed)
         self.config = replace(AutopilotConfig() if config is None else config, require_approval=True)
         self.rocks = rocks
+        self.session = session
         self.preview = preview
         self._cond = threading.Condition()
         self._stop = threading.Event()
@@ -194,6 +205,7 @@ class AutopilotRunner:
             self.result = run_autopilot(
                 self.boom, self.site, self.rocks, self.sensor, seed=self.seed, config=self.config,
                 gate=self._gate, on_scan=self._on_scan, on_attempt=self._on_attempt, stop_event=self._stop,
+                executor=None if self.session is None else self.session.executor(),
             )
             self._state = "stopped" if self._stop.is_set() else "done"
         except BreakerError as err:  # the autopilot's own refusals: the page shows them
@@ -245,21 +257,22 @@ class AutopilotRunner:
         except BreakerError as err:
             log.warning("3-D view: %s", err)
 
-    def _on_attempt(self, sim: Simulator, seq: BreakingSequence) -> Callable[[], None]:
+    def _on_attempt(self, plant: Plant, seq: BreakingSequence) -> Callable[[], None]:
         self._moving = True
         track = next((d["track"] for d in reversed(self._decisions) if d["answer"] == APPROVE), None)
         self._redraw(track, "target")  # the approved target drawn as such
         count = [0]
-        wall0, sim0 = time.monotonic(), sim.time
+        wall0, plant0 = time.monotonic(), plant.read().time
+        own = self.session is None  # a session paces its own loop
 
         def hook() -> None:
             count[0] += 1
             if count[0] % VIEW_EVERY:
                 return
             if self._view is not None:
-                self._view.offer(sim.truth.q, None)
-            if self.speed > 0.0:  # pacing: simulated time no faster than speed x wall time
-                ahead = (sim.time - sim0) / self.speed - (time.monotonic() - wall0)
+                self._view.offer(plant_q(plant), None)
+            if own and self.speed > 0.0:  # pacing: simulated time no faster than speed x wall time
+                ahead = (plant.read().time - plant0) / self.speed - (time.monotonic() - wall0)
                 if ahead > 0.0:
                     self._stop.wait(min(ahead, 0.5))
 

@@ -26,9 +26,11 @@ from breaker.model import Site
 from breaker.plants.loop import run_loop
 from breaker.plants.pacing import Pacer
 from breaker.plants.plant import Plant
+from breaker.runs.autopilot_attempt import attempt_done
 from breaker.signals import Command, SensorSample
 from breaker.viz import Preview
 from breaker.web.live_view import LiveView
+from breaker.web.session_attempts import AttemptServing, _Attempt
 
 log = logging.getLogger(__name__)
 
@@ -69,7 +71,7 @@ class Status:
     cycles: int = 0
 
 
-class Session:
+class Session(AttemptServing):
     """Runs one sequence against one plant in a background thread, for the operator page.
 
     A context manager: leaving it stops the loop, drives the plant's safe state and closes the
@@ -117,6 +119,7 @@ class Session:
         self._hold = False
         self._view: LiveView | None = None
         self._reachability = {int(k): v for k, v in backend.reachability().items()}
+        self._attempt: _Attempt | None = None
 
     # ------------------------------------------------------------------ lifecycle
     def start_loop(self) -> None:
@@ -304,7 +307,8 @@ class Session:
     def _pace_speed(self) -> float:
         """The pacing speed: as configured; "as fast as possible" only while the boom works
         (idle, it runs at real time rather than spin)."""
-        return self.speed if (self.speed > 0.0 or (self.backend.busy and not self._hold)) else 1.0
+        busy = self.backend.busy or self._attempt is not None
+        return self.speed if (self.speed > 0.0 or (busy and not self._hold)) else 1.0
 
     def _serve_requests(self, t: float) -> None:
         while True:
@@ -345,10 +349,15 @@ class _SessionCycle:
         if s._stop_flag.is_set() and not s._hold:
             s._stop_flag.clear()
             s.backend.stop(s._stop_reason)
+            if s._attempt is not None:
+                s._attempt.seq.stop(s._stop_reason)
             s.plant.safe_stop(s._stop_reason)
             s._hold = True
             s._event(sample.time, "operator", f"stop: {s._stop_reason}")
         s._serve_requests(sample.time)
+        job = s._attempt
+        if job is not None:
+            return self._attempt_step(job, sample)
         try:
             # in the hold the sequence still sees every sample (it holds too and stays
             # consistent), but only neutral commands reach the valves
@@ -363,10 +372,30 @@ class _SessionCycle:
                 s._status.fault = reason
             return self.neutral
 
+    def _attempt_step(self, job: _Attempt, sample: SensorSample) -> Command:
+        """A cycle of an autopilot attempt: its sequence's command, or its end."""
+        s = self.s
+        if s._hold or job.cycles <= 0 or attempt_done(job.seq):
+            s._end_attempt()
+            return self.neutral
+        job.cycles -= 1
+        try:
+            return job.seq.step(sample)
+        except BreakerError as err:
+            reason = f"autopilot sequence fault: {err}"
+            s.plant.safe_stop(reason)
+            s._hold = True
+            s._event(sample.time, "fault", reason)
+            s._end_attempt(err)
+            return self.neutral
+
     def after(self, sample: SensorSample, command: Command) -> None:
         """Events, status and preview after the command went out."""
         s = self.s
-        state = str(s.backend.phase)
+        job = s._attempt
+        if job is not None and job.hook is not None:
+            job.hook()
+        state = str(s.backend.phase if job is None else job.seq.phase)
         if state != self.last_state:
             s._event(sample.time, "state", state)
             self.last_state = state
@@ -389,7 +418,7 @@ class _SessionCycle:
             st.time = sample.time
             st.state = state
             st.target = s.backend.target
-            st.busy = s.backend.busy and not s._hold
+            st.busy = (s.backend.busy or job is not None) and not s._hold
             st.hammer_on = bool(sample.hammer_on)
             st.force = None if force is None else [float(f) for f in force]
             st.fault = sample.fault or (st.fault if s._hold else None)

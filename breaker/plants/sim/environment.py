@@ -101,25 +101,15 @@ class Environment:
         self._feed_alpha = h / (h + 1.0 / hammer.blow_frequency)  # one blow period low-pass
         self._perc = hammer.percussive_force
         self._axis_joint = tool_axis_joint
-        self.rocks: list[_RockRuntime] = []
-        for rock in rocks:
-            lo, hi = rock.break_range
-            bt = lo if hi == lo else float(rng.uniform(lo, hi))
-            thr = hammer.min_feed_force if rock.min_feed_force is None else rock.min_feed_force
-            self.rocks.append(_RockRuntime(rock, bt, thr, tip_radius))
+        self._min_feed, self._tip_radius = hammer.min_feed_force, tip_radius
         self._grid_z = cfg.grid_top_z
-        floor = cfg.grid_top_z if cfg.grid else -math.inf
-        tops = [r.rock.top_z + (tip_radius if r.surface is not None else 0.0) for r in self.rocks]
-        self.engage_z = max([floor, *tops]) + ENGAGE_MARGIN
-        self.normal: tuple[float, float, float] | None = None
-        self.needs_velocity = any(r.surface is not None for r in self.rocks)
-        self._names = [f"rock {i}" for i in range(len(self.rocks))]
+        self.contact: str | None = None
+        self.set_rocks(rocks, rng)
         self.grid_contact = False
         self.grid_armed = True
         self.grid_impacts = 0
         self.blank = 0.0
         self.first_contact: float | None = None
-        self.contact: str | None = None
         self.tool_force = np.zeros(3)
         self.hammer = False
         self.t = 0.0
@@ -127,6 +117,25 @@ class Environment:
         self.f_ext_xyz = (0.0, 0.0, 0.0)
         self.f_ext_fn: Callable[[float], Sequence[float]] | None = None
         self.ext_on = False
+
+    def set_rocks(self, rocks: Sequence[Rock | ConvexRock], rng: np.random.Generator) -> None:
+        """Put these rocks on the grid in place of the present ones (fresh, unhammered; break
+        times drawn from ``rng`` in rock order); the tip must be off every rock."""
+        cfg, tip_radius = self.config, self._tip_radius
+        self.rocks = []
+        for rock in rocks:
+            lo, hi = rock.break_range
+            bt = lo if hi == lo else float(rng.uniform(lo, hi))
+            thr = self._min_feed if rock.min_feed_force is None else rock.min_feed_force
+            self.rocks.append(_RockRuntime(rock, bt, thr, tip_radius))
+        floor = cfg.grid_top_z if cfg.grid else -math.inf
+        tops = [r.rock.top_z + (tip_radius if r.surface is not None else 0.0) for r in self.rocks]
+        self.engage_z = max([floor, *tops]) + ENGAGE_MARGIN
+        self.normal: tuple[float, float, float] | None = None
+        self.needs_velocity = any(r.surface is not None for r in self.rocks)
+        self._names = [f"rock {i}" for i in range(len(self.rocks))]
+        if self.contact is not None and self.contact.startswith("rock"):
+            self.contact = None
 
     # ------------------------------------------------------------------ the injected force
     def set_tool_force(self, force: np.ndarray | Sequence[float] | None) -> None:

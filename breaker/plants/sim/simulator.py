@@ -204,6 +204,12 @@ class Simulator(Plant):
         """The fixed integration step (s)."""
         return self.circuit.h
 
+    def set_rocks(self, rocks: Sequence[Rock | ConvexRock]) -> None:
+        """Replace the rocks on the grid (a world that changed between two runs: fragments,
+        slid rocks); the boom, its circuit and the clock go on. The tool must be off every rock."""
+        self.environment.set_rocks(rocks, self._rng)
+        self._truth_cache = None
+
     @property
     def truth(self) -> SimTruth:
         """Ground truth now (a snapshot; the same object until the simulator changes)."""
