@@ -49,11 +49,11 @@ class _Dropping:
     def period_s(self) -> float:
         return self.sensor.period_s
 
-    def scan(self, rocks, time_s=0.0):
+    def scan(self, rocks, time_s=0.0, occluders=()):
         self.calls += 1
         if self.calls <= self.bad:
             return PointCloud(np.zeros((0, 3)), 32000, time_s, self.sensor.position)
-        return self.sensor.scan(rocks, time_s)
+        return self.sensor.scan(rocks, time_s, occluders)
 
 
 # ---------------------------------------------------------------- the world: fragments and settling
@@ -286,3 +286,47 @@ def test_the_autopilot_drives_the_plant_it_is_given(x88, remote: bool) -> None:
         np.testing.assert_array_equal(res.final_q, sim.truth.q)
         assert res.broken == 1 and next(iter(res.rocks.values())).broken
     sim.close()
+
+
+# ---------------------------------------------------------------- the boom as an occluder
+def test_the_boom_occludes_the_sensor_and_a_hidden_rock_is_not_cleared(x88) -> None:
+    """A link held between the sensor and a rock: the sensor sees the link instead of the rock
+    (checked ray by ray against the link's own hull), its points are no rock to perception, and a
+    scan that shows nothing too big while the boom hides part of the grid does not clear it."""
+    from breaker.runs.autopilot_occlusion import BoomOcclusion
+
+    boom, site = x88
+    occ = BoomOcclusion(boom, site)
+    sensor = DepthSensor(site, seed=0)
+    grid = np.array([*site.grid_center_m, site.grid_top_z_m])
+    # a slab-shaped "link" half-way along the line of sight to the grid centre
+    mid = 0.5 * (sensor.position + grid)
+    slab = _box(float(mid[0]), float(mid[1]), 0.8, 0.8, 0.1, z0=float(mid[2]))
+    rock = _box(float(grid[0]), float(grid[1]), 0.6, 0.6, 0.4, z0=site.grid_top_z_m)
+    hits = sensor.cast([rock], occluders=[slab])
+    free = sensor.cast([rock])
+    behind = slab.ray_cast(np.broadcast_to(sensor.position, hits.directions.shape), hits.directions) < np.inf
+    assert behind.sum() > 50 and np.all(hits.labels[behind] == -2)  # every ray through the link stops on it
+    assert np.array_equal(hits.labels[~behind], free.labels[~behind])  # the others see as before
+    assert (free.labels[behind] == 1).sum() > 0 and (hits.labels == 1).sum() < (free.labels == 1).sum()
+    cloud = sensor.scan([rock], 0.2, occluders=[slab])
+    seen = occ.without_boom(cloud, [slab])
+    assert len(seen.points) < len(cloud.points) and np.all(slab.signed_distance(seen.points) > 0.0)
+    # the boom at standby hides too little of the grid to hold a rock too big to pass; the slab more
+    assert not occ.may_hide_a_rock(occ.hulls(np.asarray(site.standby_q, float)))[0]
+    hides, area = occ.may_hide_a_rock([slab])
+    assert hides and area >= site.opening_m**2
+
+
+def test_a_grid_the_boom_hides_is_not_reported_clear(x88, monkeypatch) -> None:
+    """The boom hiding part of the grid: an empty scan ends "not cleared", never "grid clear"."""
+    from breaker.runs import autopilot_occlusion
+
+    boom, site = x88
+    grid = np.array([*site.grid_center_m, site.grid_top_z_m])
+    sensor = DepthSensor(site, seed=0)
+    mid = 0.5 * (sensor.position + grid)
+    slab = _box(float(mid[0]), float(mid[1]), 0.8, 0.8, 0.1, z0=float(mid[2]))
+    monkeypatch.setattr(autopilot_occlusion.BoomOcclusion, "hulls", lambda self, q: [slab])
+    res = run_autopilot(boom, site, [], sensor)
+    assert res.motions == 0 and res.stop_reason.startswith("not cleared: the boom hides")

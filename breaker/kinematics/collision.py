@@ -197,6 +197,27 @@ class CollisionModel:
         gap = np.abs(wc[self._first] - wc[self._second]) - wh[self._first] - wh[self._second]
         return np.asarray(np.sqrt(np.square(np.maximum(gap, 0.0)).sum(axis=1)))
 
+    def boom_points(self, q: np.ndarray, ring: int = 16) -> list[np.ndarray]:
+        """Each boom shape at ``q`` as points whose convex hull it is (base frame, m): a box's
+        corners, a cylinder's two end circles (``ring`` points each, the hull inscribed), else
+        the corners of its local bounding box. For the depth sensor (the boom as an occluder)."""
+        coal = _coal()
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        pin.updateGeometryPlacements(self.model, self.data, self.geom, self.geom_data)
+        out = []
+        for g in range(self._n_boom):
+            shape = self.geom.geometryObjects[g].geometry
+            if isinstance(shape, coal.Cylinder):
+                a = np.linspace(0.0, 2.0 * math.pi, ring, endpoint=False)
+                circle = np.column_stack([shape.radius * np.cos(a), shape.radius * np.sin(a)])
+                local = np.vstack([np.column_stack([circle, np.full(ring, z)]) for z in (-shape.halfLength, shape.halfLength)])
+            else:  # a box's bounding box is the box
+                lo, hi = self._local_lo[g], 2.0 * self._local_c[g] - self._local_lo[g]
+                local = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            m = self.geom_data.oMg[g]
+            out.append(local @ np.asarray(m.rotation).T + np.asarray(m.translation))
+        return out
+
     def min_distance(self, q: np.ndarray, cutoff: float | None = None) -> tuple[float, tuple[str, str]]:
         """The least distance at ``q`` (m) and its pair's shape names (exact below ``cutoff``,
         see :meth:`distances`)."""

@@ -48,6 +48,7 @@ from breaker.plants.plant import Plant
 from breaker.plants.sim import ConvexRock, SimConfig, Simulator
 from breaker.runs.autopilot_attempt import POINT_CELL, AttemptHook, Executor, Monitor, PlantExecutor
 from breaker.runs.autopilot_collision import TravelGuard
+from breaker.runs.autopilot_occlusion import BoomOcclusion
 from breaker.runs.autopilot_report import session_report, summary
 from breaker.runs.autopilot_world import PileWorld
 
@@ -66,8 +67,8 @@ class Scanner(Protocol):
         """Time between scans (s)."""
         ...
 
-    def scan(self, rocks: Sequence[ConvexRock], time_s: float = 0.0) -> PointCloud:
-        """One scan."""
+    def scan(self, rocks: Sequence[ConvexRock], time_s: float = 0.0, occluders: Sequence[ConvexRock] = ()) -> PointCloud:
+        """One scan of the rocks behind the occluders (the boom's links)."""
         ...
 
 
@@ -352,6 +353,7 @@ def _session(
 ) -> AutopilotResult:
     """The scan -> choose -> break loop of :func:`run_autopilot`."""
     executor.set_rocks(world.rocks)  # a simulated plant holds the world's rocks
+    occlusion = BoomOcclusion(boom, site)
     tracker = Tracker(gate_m=0.5 * site.cell_pitch_m)
     records: dict[int, RockRecord] = {}
     events: list[tuple[float, str]] = []
@@ -369,9 +371,12 @@ def _session(
             break
         t += sensor.period_s
         scans += 1
-        cloud = sensor.scan(world.rocks, t)
+        # the boom where it stands occludes the view (rendered from the controller's model at
+        # the measured posture) and its points are removed before perception
+        links = occlusion.hulls(executor.q())
+        cloud = sensor.scan(world.rocks, t, occluders=links)
         try:
-            scene = perceive(cloud, site, cfg.perception)
+            scene = perceive(occlusion.without_boom(cloud, links), site, cfg.perception)
         except PerceptionError as err:
             if on_scan is not None:
                 on_scan(cloud, None, [])
@@ -393,7 +398,11 @@ def _session(
             on_scan(cloud, scene, tracks)
         events.append((t, f"scan: {len(scene.rocks)} rocks, {len(scene.too_big)} too big"))
         if not scene.too_big:
-            stop = "grid clear"
+            hides, area = occlusion.may_hide_a_rock(links)
+            # what the boom hides is unknown: not cleared (the scans are taken from standby,
+            # where the attempts end; the boom is elsewhere only before the first)
+            stop = "grid clear" if not hides else (
+                f"not cleared: the boom hides {area:.2f} m^2 of the grid from the sensor (re-scan from standby)")
             break
         if motions >= cfg.max_motions:
             stop = f"{motions} attempts made: the limit"

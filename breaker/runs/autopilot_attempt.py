@@ -68,6 +68,10 @@ class Executor(Protocol):
         """The world's rocks changed."""
         ...
 
+    def q(self) -> np.ndarray:
+        """The boom's joint positions now (rad)."""
+        ...
+
     def __call__(
         self, seq: BreakingSequence, limit_s: float, on_attempt: AttemptHook | None, stop_event: threading.Event | None,
     ) -> AttemptEnd:
@@ -132,6 +136,10 @@ class PlantExecutor:
         """The world changed between attempts (fragments, slides): a simulator gets the new rocks."""
         if isinstance(self.plant, Simulator):
             self.plant.set_rocks(rocks)
+
+    def q(self) -> np.ndarray:
+        """The boom's joint positions now (rad) (:func:`plant_q`)."""
+        return plant_q(self.plant)
 
     def __call__(
         self, seq: BreakingSequence, limit_s: float, on_attempt: AttemptHook | None, stop_event: threading.Event | None,

@@ -13,11 +13,13 @@ from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from breaker.control.sequence import BreakingSequence, Operator
 from breaker.errors import BreakerError, SessionError
 from breaker.plants.plant import Plant
 from breaker.plants.sim import ConvexRock, SimTruth, Simulator
-from breaker.runs.autopilot_attempt import POINT_CELL, AttemptEnd, AttemptHook, attempt_end
+from breaker.runs.autopilot_attempt import POINT_CELL, AttemptEnd, AttemptHook, attempt_end, plant_q
 
 if TYPE_CHECKING:
     from breaker.runs.autopilot_attempt import Executor
@@ -90,6 +92,12 @@ class AttemptServing:
             except BreakerError as err:
                 raise SessionError(f"autopilot attempt: {err}") from err
 
+    def plant_q(self, timeout: float = 30.0) -> np.ndarray:
+        """The boom's joint positions now (rad), read in the loop thread."""
+        out: list[np.ndarray] = []
+        self._call(lambda: out.append(plant_q(self.plant)), "autopilot posture", timeout)
+        return out[0]
+
     def set_rocks(self, rocks: list[ConvexRock], timeout: float = 30.0) -> None:
         """A simulated plant gets the autopilot world's rocks (nothing on another plant)."""
         plant = self.plant
@@ -125,6 +133,9 @@ class _SessionExecutor:
 
     def set_rocks(self, rocks: list[ConvexRock]) -> None:
         self.session.set_rocks(rocks)
+
+    def q(self) -> np.ndarray:
+        return np.asarray(self.session.plant_q(), float)
 
     def __call__(
         self, seq: BreakingSequence, limit_s: float, on_attempt: AttemptHook | None, stop_event: threading.Event | None,

@@ -9,8 +9,9 @@ range noise ``range_noise_m`` along each ray, and each ray independently lost wi
 The scene: the grid's bars as their top surfaces (the plane ``grid.top_z_m``; a bar's centre
 lines lie on the cell edges, ``grid.bar_width_m`` wide, inside the grid's outline; rays through
 the openings see nothing: the crusher below is out of range), and convex rocks
-(:meth:`~breaker.plants.sim.convex_rock.ConvexRock.ray_cast`). The bars' sides and the boom's
-links are not rendered yet. All rays of a scan are cast at once (numpy).
+(:meth:`~breaker.plants.sim.convex_rock.ConvexRock.ray_cast`), and occluders in front of them
+(the boom's links, as convex hulls: label -2; a real sensor sees the boom too). The bars' sides
+are not rendered yet. All rays of a scan are cast at once (numpy).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ class RayHits:
         origins: Ray origin (the sensor), shape (3,) (m).
         directions: Unit ray directions, shape (R, 3).
         ranges: Distance to the first hit (m), inf for none, shape (R,).
-        labels: -1 no hit, 0 grid bar, k >= 1 rock ``k - 1``, shape (R,).
+        labels: -1 no hit, 0 grid bar, k >= 1 rock ``k - 1``, -2 an occluder, shape (R,).
     """
 
     origins: np.ndarray
@@ -72,13 +73,13 @@ class DepthSensor:
         """Time between scans (s)."""
         return 1.0 / float(self.site.sensor_rate_hz)  # type: ignore[arg-type]
 
-    def cast(self, rocks: Sequence[ConvexRock]) -> RayHits:
-        """Cast every ray into the grid and ``rocks``, without noise or dropout."""
+    def cast(self, rocks: Sequence[ConvexRock], occluders: Sequence[ConvexRock] = ()) -> RayHits:
+        """Cast every ray into the grid, ``rocks`` and ``occluders`` (label -2), without noise or dropout."""
         d = self.directions
         o = np.broadcast_to(self.position, d.shape)
         best = self._grid_ranges(d)
         labels = np.where(np.isfinite(best), 0, -1)
-        for k, rock in enumerate(rocks):
+        for k, rock in [*enumerate(rocks), *((-3, occ) for occ in occluders)]:
             c = rock.center
             r = float(np.linalg.norm(rock.vertices - c, axis=1).max())
             rel = c - self.position
@@ -92,13 +93,16 @@ class DepthSensor:
         far = best > float(self.site.sensor_max_range_m)  # type: ignore[arg-type]
         return RayHits(self.position, d, np.where(far, np.inf, best), np.where(far, -1, labels))
 
-    def scan(self, rocks: Sequence[ConvexRock], time_s: float = 0.0) -> PointCloud:
+    def scan(self, rocks: Sequence[ConvexRock], time_s: float = 0.0, occluders: Sequence[ConvexRock] = ()) -> PointCloud:
         """One scan: the hits with range noise and dropouts, as a point cloud (base frame)."""
-        return self.scan_labelled(rocks, time_s)[0]
+        return self.scan_labelled(rocks, time_s, occluders)[0]
 
-    def scan_labelled(self, rocks: Sequence[ConvexRock], time_s: float = 0.0) -> tuple[PointCloud, np.ndarray]:
-        """One scan and, per returned point, what it hit (0 bar, k >= 1 rock ``k - 1``): the truth."""
-        hits = self.cast(rocks)
+    def scan_labelled(
+        self, rocks: Sequence[ConvexRock], time_s: float = 0.0, occluders: Sequence[ConvexRock] = ()
+    ) -> tuple[PointCloud, np.ndarray]:
+        """One scan and, per returned point, what it hit (0 bar, k >= 1 rock ``k - 1``, -2 an
+        occluder): the truth."""
+        hits = self.cast(rocks, occluders)
         keep = np.isfinite(hits.ranges)
         keep &= self.rng.random(len(keep)) >= float(self.site.sensor_dropout_probability)  # type: ignore[arg-type]
         noise = self.rng.normal(0.0, float(self.site.sensor_range_noise_m), len(keep))  # type: ignore[arg-type]
