@@ -38,6 +38,10 @@ class _Attempt:
 
 
 
+#: How long a refused handover waits for the autopilot's stop event to say it was a STOP (s).
+STOP_GRACE_S = 1.0
+
+
 class AttemptServing:
     """The session's autopilot side: an :class:`~breaker.runs.autopilot_attempt.Executor`
     (:meth:`run_attempt`, :meth:`set_rocks`) on the session's plant."""
@@ -75,12 +79,20 @@ class AttemptServing:
         (:class:`~breaker.runs.autopilot_attempt.Executor`, with :meth:`set_rocks`).
 
         Raises:
-            SessionError: The loop is not running, the boom is busy or in the hold, or the
-                attempt faulted (the loop left the plant safe).
+            SessionError: The loop is not running, the boom is busy or in the hold (but for a
+                STOP of this attempt: then it ends at once, unstarted), or the attempt faulted
+                (the loop left the plant safe).
         """
         hook = on_attempt(self.plant, seq) if on_attempt is not None else None
         job = _Attempt(seq, max(1, round(limit_s / seq.config.dt)), hook)
-        self._call(lambda: self._do_attempt(job), "autopilot attempt", timeout)
+        try:
+            self._call(lambda: self._do_attempt(job), "autopilot attempt", timeout)
+        except SessionError:
+            # a STOP between the approval and the handover: the attempt never starts (the page's
+            # STOP holds the session first, then stops the autopilot: its event follows at once)
+            if not (self._hold and stop_event is not None and stop_event.wait(STOP_GRACE_S)):
+                raise
+            return AttemptEnd(0.0, self.plant_q(), None)
         while True:
             try:
                 return job.done.result(timeout=0.1)
