@@ -11,14 +11,22 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from breaker.cli import main
+from breaker.control.sequence import BreakingSequence
 from breaker.errors import InvalidParameter
-from breaker.model import load_boom
+from breaker.model import Boom, load_boom
 from breaker.model.site import default_site
 from breaker.perception import PointCloud
-from breaker.plants.sim import ConvexRock, SimTruth
+from breaker.plants.plant import Plant
+from breaker.plants.sim import ConvexRock, SimConfig, SimTruth, Simulator
 from breaker.plants.sim.depth_sensor import DepthSensor
 from breaker.plants.sim.pile import random_pile, settle, shifted, split_rock
-from breaker.runs.autopilot import AutopilotConfig, PileWorld, run_autopilot, session_report
+from breaker.runs.autopilot import (
+    AutopilotConfig,
+    AutopilotResult,
+    PileWorld,
+    run_autopilot,
+    session_report,
+)
 
 
 @pytest.fixture(scope="module")
@@ -41,11 +49,11 @@ class _Dropping:
     def period_s(self) -> float:
         return self.sensor.period_s
 
-    def scan(self, rocks, time_s=0.0):
+    def scan(self, rocks, time_s=0.0, occluders=()):
         self.calls += 1
         if self.calls <= self.bad:
             return PointCloud(np.zeros((0, 3)), 32000, time_s, self.sensor.position)
-        return self.sensor.scan(rocks, time_s)
+        return self.sensor.scan(rocks, time_s, occluders)
 
 
 # ---------------------------------------------------------------- the world: fragments and settling
@@ -207,3 +215,118 @@ def test_campaign_rows_and_figures(x88) -> None:
     assert fig["clearance_rate"] == 0.5 and fig["rocks_per_hour"] == 4.0 and fig["errors"] == 1
     assert fig["collisions"] == 1 and fig["least_distance_m"] == -0.01 and fig["blank_firing_s"] == 0.75
     assert fig["stops"] == {"grid clear": 1, "safe hold": 1}
+
+
+def _result(stop: str, d: float | None) -> AutopilotResult:
+    return AutopilotResult({}, [], stop, 10.0, 1, 1, 0, 0.0, 0, 0, 0, 0, d, np.zeros(4))
+
+
+def test_a_safe_hold_is_not_a_collision_only_a_true_contact_is() -> None:
+    """The counter: a collision is a true least distance below zero; a safe hold (a tracking error,
+    nothing touched) and coming closer than the distance are counted apart."""
+    from breaker.runs.autopilot_campaign import contact_flags
+
+    hold = contact_flags(_result("safe hold: tracking error 0.501 m above 0.5 m", 0.23), 0.1)
+    assert hold == {"collision": False, "safe_hold": True, "closer_than_distance": False}
+    touch = contact_flags(_result("nothing left that can be broken", -0.004), 0.1)
+    assert touch == {"collision": True, "safe_hold": False, "closer_than_distance": True}
+    near = contact_flags(_result("grid clear", 0.05), 0.1)
+    assert near == {"collision": False, "safe_hold": False, "closer_than_distance": True}
+    unmeasured = contact_flags(_result("grid clear", None), None)
+    assert not any(unmeasured.values())
+
+
+# ---------------------------------------------------------------- the plant it is given
+class _Remote(Plant):
+    """A plant that is not a simulator (as the CAN driver): it only forwards reads, writes and
+    advances to one it hides."""
+
+    def __init__(self, inner: Simulator):
+        super().__init__(inner.boom, inner.control_period)
+        self.inner = inner
+
+    def _read(self):
+        return self.inner.read()
+
+    def _write(self, command):
+        self.inner.write(command)
+
+    def _advance(self):
+        self.inner.advance()
+
+
+@pytest.mark.parametrize("remote", [False, True])
+def test_the_autopilot_drives_the_plant_it_is_given(x88, remote: bool) -> None:
+    """The attempts run on the given plant, which stays open and goes on from where the last one
+    ended: its clock advanced by the attempts' time, the boom where the result says. A simulator
+    is given the world's rocks (it had none); a plant without truth (CAN) gives no truth figures."""
+    boom, site = x88
+    rock = _box(2.25, 0.25, 0.7, 0.6, 0.35, break_time=1.0)
+    q0 = np.asarray(BreakingSequence(boom, site).standby_q, float)
+    # the remote plant's rocks are its own (a real machine's are real); the simulator has none yet
+    sim = Simulator(Boom(boom.description), SimConfig(grid_top_z=site.grid_top_z_m), rocks=[rock] if remote else [],
+                    seed=4, q0=q0)
+    plant = _Remote(sim) if remote else sim
+    cfg = AutopilotConfig(max_motions=1, fragments=(1, 1))
+    world = PileWorld([rock], site, 0, cfg)
+    seen: list[object] = []
+    res = run_autopilot(boom, site, world, DepthSensor(site, seed=1), config=cfg, plant=plant,
+                        on_attempt=lambda p, seq: seen.append(p))
+    assert seen == [plant] and res.motions == 1 and not plant.closed
+    if not remote:  # the simulator holds the world as it is after the attempt
+        assert [r.rock for r in sim.truth.rocks] == world.rocks
+    attempt_s = res.time_s - res.scans * DepthSensor(site).period_s
+    assert sim.time == pytest.approx(attempt_s, abs=1e-6)
+    hit = sim.truth.first_contact_time is not None
+    assert hit  # the tool met the rock the world put in the simulator
+    if remote:
+        np.testing.assert_allclose(res.final_q, sim.read().q)
+        assert res.broken == 0 and res.blank_firing_s == 0.0  # no truth on such a plant
+    else:
+        np.testing.assert_array_equal(res.final_q, sim.truth.q)
+        assert res.broken == 1 and next(iter(res.rocks.values())).broken
+    sim.close()
+
+
+# ---------------------------------------------------------------- the boom as an occluder
+def test_the_boom_occludes_the_sensor_and_a_hidden_rock_is_not_cleared(x88) -> None:
+    """A link held between the sensor and a rock: the sensor sees the link instead of the rock
+    (checked ray by ray against the link's own hull), its points are no rock to perception, and a
+    scan that shows nothing too big while the boom hides part of the grid does not clear it."""
+    from breaker.runs.autopilot_occlusion import BoomOcclusion
+
+    boom, site = x88
+    occ = BoomOcclusion(boom, site)
+    sensor = DepthSensor(site, seed=0)
+    grid = np.array([*site.grid_center_m, site.grid_top_z_m])
+    # a slab-shaped "link" half-way along the line of sight to the grid centre
+    mid = 0.5 * (sensor.position + grid)
+    slab = _box(float(mid[0]), float(mid[1]), 0.8, 0.8, 0.1, z0=float(mid[2]))
+    rock = _box(float(grid[0]), float(grid[1]), 0.6, 0.6, 0.4, z0=site.grid_top_z_m)
+    hits = sensor.cast([rock], occluders=[slab])
+    free = sensor.cast([rock])
+    behind = slab.ray_cast(np.broadcast_to(sensor.position, hits.directions.shape), hits.directions) < np.inf
+    assert behind.sum() > 50 and np.all(hits.labels[behind] == -2)  # every ray through the link stops on it
+    assert np.array_equal(hits.labels[~behind], free.labels[~behind])  # the others see as before
+    assert (free.labels[behind] == 1).sum() > 0 and (hits.labels == 1).sum() < (free.labels == 1).sum()
+    cloud = sensor.scan([rock], 0.2, occluders=[slab])
+    seen = occ.without_boom(cloud, [slab])
+    assert len(seen.points) < len(cloud.points) and np.all(slab.signed_distance(seen.points) > 0.0)
+    # the boom at standby hides too little of the grid to hold a rock too big to pass; the slab more
+    assert not occ.may_hide_a_rock(occ.hulls(np.asarray(site.standby_q, float)))[0]
+    hides, area = occ.may_hide_a_rock([slab])
+    assert hides and area >= site.opening_m**2
+
+
+def test_a_grid_the_boom_hides_is_not_reported_clear(x88, monkeypatch) -> None:
+    """The boom hiding part of the grid: an empty scan ends "not cleared", never "grid clear"."""
+    from breaker.runs import autopilot_occlusion
+
+    boom, site = x88
+    grid = np.array([*site.grid_center_m, site.grid_top_z_m])
+    sensor = DepthSensor(site, seed=0)
+    mid = 0.5 * (sensor.position + grid)
+    slab = _box(float(mid[0]), float(mid[1]), 0.8, 0.8, 0.1, z0=float(mid[2]))
+    monkeypatch.setattr(autopilot_occlusion.BoomOcclusion, "hulls", lambda self, q: [slab])
+    res = run_autopilot(boom, site, [], sensor)
+    assert res.motions == 0 and res.stop_reason.startswith("not cleared: the boom hides")
