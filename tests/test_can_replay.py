@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -78,3 +80,61 @@ def test_replay_past_the_end_and_empty_log(tmp_path: Path) -> None:
     empty.write_text("date Mon Dec 14 00:00:00.000 am 2026\nbase hex  timestamps absolute\n")
     with pytest.raises(PlantError):
         LogReplayPlant(boom, empty)
+
+
+class _LateNode(VirtualBoomNode):
+    """Answers the SYNCs numbered in ``late`` only after ``delay_s`` (a node descheduled under
+    load) and says when it has answered each SYNC."""
+
+    def __init__(self, *args: object, late: set[int], delay_s: float, **kwargs: object):
+        self.late, self.delay_s = late, delay_s
+        self.answered_sync = threading.Condition()
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+
+    def _answer(self, s: object, counter: int) -> None:
+        if self.syncs in self.late:
+            time.sleep(self.delay_s)
+        super()._answer(s, counter)  # type: ignore[arg-type]
+        with self.answered_sync:
+            self.answered_sync.notify_all()
+
+
+def test_answers_after_the_reply_timeout_replay_as_the_controller_read_them(tmp_path: Path) -> None:
+    """A node's answers that come after the driver stopped waiting, while the controller is
+    still computing its command, count from the command on, live and in the replay alike
+    (the live sample is the one the cycle's checks judged; the log puts them after the command):
+    a lock-step run's log replays it exactly whatever the timing."""
+    boom = breaker.load_boom("mc_compact")
+    path = tmp_path / "run.blf"
+    cfg = CanConfig(channel=channel(), realtime=False, log_path=str(path), reply_timeout_s=0.1)
+    late = {10, 20, 21, 30}  # SYNC numbers (1 = the first); two in a row stay within stale_cycles
+    ctrl = HoldController(_goal(boom))
+    samples = []
+    with _LateNode(ScriptedPlant(boom), config=cfg, late=late, delay_s=0.25) as node, CanPlant(boom, cfg) as plant:
+        for _ in range(40):
+            sample = plant.read()
+            samples.append(sample)
+            if node.syncs in late:
+                with node.answered_sync:  # the late answers come in before the command goes out
+                    node.answered_sync.wait(5.0)
+            plant.write(ctrl.step(sample))
+            plant.advance()
+        assert plant.fault is None
+        assert plant.late_frames >= len(late)  # the case happened (each late SYNC's answers held back)
+    ctrl = HoldController(_goal(boom))
+    with LogReplayPlant(boom, path) as replay:
+        again = run_loop(replay, ctrl, len(samples))
+    stale = 0
+    for k, (a, b) in enumerate(zip(samples, again.samples, strict=True)):
+        assert a.time == b.time, k
+        np.testing.assert_array_equal(a.q, b.q, err_msg=f"cycle {k}")
+        np.testing.assert_array_equal(a.p1, b.p1, err_msg=f"cycle {k}")
+        np.testing.assert_array_equal(a.p2, b.p2, err_msg=f"cycle {k}")
+        assert a.extra.keys() == b.extra.keys() and all(
+            a.extra[x] == b.extra[x] or (np.isnan(a.extra[x]) and np.isnan(b.extra[x])) for x in a.extra
+        ), k
+        assert a.fault == b.fault, k
+        stale += k and np.array_equal(a.q, samples[k - 1].q)
+    # the boom moves every cycle: the first cycle of each run of late SYNCs reads the answers it
+    # read the cycle before
+    assert stale >= len({k for k in late if k - 1 not in late})

@@ -52,15 +52,10 @@ def test_sequence_over_can_gives_the_direct_report_and_replays(tmp_path: Path, n
             assert b[key] == pytest.approx(a[key], abs=tol), key
 
     # offline: the recorded frames through a fresh sequence (force estimator, contact
-    # detection, state machine) reproduce every decision of the live run. Known open defect
-    # (issue 17): once in a few full-suite runs one live run's forces part from its replay from
-    # some cycle on (pc_pedestal and ql_twin seen, never alone); the live run is then repeated
-    # once with a new log, and that one must replay exactly
+    # detection, state machine) reproduce every decision of the live run, exactly, whatever the
+    # timing (answers that come after the driver stopped waiting count from the command on, in
+    # the live run as in its log)
     seq = _replay(boom, site, log, live)
-    if not np.array_equal(np.array(seq.log.force), np.array(live.sequence.log.force)):
-        log = tmp_path / "run_again.blf"
-        live = run_target(boom, site, TARGET, seed=1, can=True, can_log=str(log))
-        seq = _replay(boom, site, log, live)
     assert seq.result == live.sequence.result
     assert seq.events == live.sequence.events
     np.testing.assert_array_equal(np.array(seq.log.force), np.array(live.sequence.log.force))

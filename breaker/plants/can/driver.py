@@ -110,6 +110,12 @@ class CanPlant(Plant):
         self.bus = bus if bus is not None else open_bus(self.config, self.config.bitrate or self.database.bitrate)
         self.watchdog = self._new_watchdog()
         self._cond = threading.Condition()
+        self._cycle_closed = False
+        self._late: list[can.Message] = []
+        self._cut: SensorSample | None = None
+        self._last_wall = 0.0
+        #: Frames that came in after their cycle's checks and counted from its command on.
+        self.late_frames = 0
         self._sync_counter = 0
         self._cycle_start = 0.0
         self._t0 = time.monotonic()
@@ -158,19 +164,48 @@ class CanPlant(Plant):
     # ------------------------------------------------------------ reception (Notifier thread)
     def _on_message(self, msg: can.Message) -> None:
         with self._cond:
-            try:
-                if self.traffic is not None:
-                    self._log(msg)
-                if not msg.is_extended_id and self.devices.handles(msg.arbitration_id):
-                    self.watchdog.frames += 1
-                    self.devices.feed(msg.arbitration_id, bytes(msg.data), msg.timestamp)
-                    return
-                self.watchdog.on_frame(msg)
-            except Exception as err:  # never let the reception thread die on one frame
-                log.exception("CAN reception failed on %s", msg)
-                self.watchdog.ignored["internal"] += 1
-                self.watchdog.trip(f"CAN reception failed: {err}")
+            if self._cycle_closed and not (not msg.is_extended_id and self.devices.handles(msg.arbitration_id)):
+                # the cycle's checks ran and the controller reads what they judged: a frame
+                # coming in now (a late answer, a trailing periodic frame) counts from the
+                # cycle's command on, live and in the log alike
+                self._late.append(msg)
+                return
+            self._take(msg)
             self._cond.notify_all()
+
+    def _take(self, msg: can.Message) -> None:
+        """Log and decode one received frame (holding ``_cond``)."""
+        try:
+            if self.traffic is not None:
+                self._log(msg)
+            if not msg.is_extended_id and self.devices.handles(msg.arbitration_id):
+                self.watchdog.frames += 1
+                self.devices.feed(msg.arbitration_id, bytes(msg.data), msg.timestamp)
+                return
+            self.watchdog.on_frame(msg)
+        except Exception as err:  # never let the reception thread die on one frame
+            log.exception("CAN reception failed on %s", msg)
+            self.watchdog.ignored["internal"] += 1
+            self.watchdog.trip(f"CAN reception failed: {err}")
+
+    def _close_cycle(self) -> None:
+        """End the cycle's reception (holding ``_cond``, after ``end_cycle``): until its first
+        command frame, what came in is held back, so the sample the controller reads is the one
+        the checks judged, and the log cuts the cycle where the replay does (at the command)."""
+        self._cycle_closed = True
+        self._cut = None
+
+    def _reopen(self) -> None:
+        """The cycle's first command went out (holding ``_cond``), or its next SYNC goes out:
+        the frames held back are taken now, after it in the log, as the replay takes them."""
+        if not self._cycle_closed:
+            return
+        self._cut = self.watchdog.sample()
+        self._cycle_closed = False
+        late, self._late = self._late, []
+        for msg in late:
+            self._take(msg)
+        self.late_frames += len(late)
 
     # ------------------------------------------------------------ transmission
     def _send(self, name_or_id: str | int, values: Mapping[str, float], counter: int | None = None) -> None:
@@ -191,6 +226,8 @@ class CanPlant(Plant):
             self.sent += 1
             if self.traffic is not None:
                 self._log(msg)
+            if m.frame_id == self.database.command.frame_id:
+                self._reopen()
 
     def _send_raw(self, can_id: int, data: bytes) -> None:
         """Send one frame of the CANopen stack's (SDO, NMT, SYNC, EMCY), logged like every other."""
@@ -210,7 +247,10 @@ class CanPlant(Plant):
         """Record one frame (holding ``_cond``): wall-clock stamped in real time, else in bus time."""
         assert self.traffic is not None
         if self.config.realtime:
-            self.traffic.on_message_received(msg)
+            # wall clock, never backwards in the file (a frame held back past the command keeps
+            # its place after it)
+            self._last_wall = max(self._last_wall, float(msg.timestamp))
+            self.traffic.on_message_received(msg, timestamp=self._last_wall)
             return
         cycle = self.watchdog.cycle
         if not msg.is_rx and msg.arbitration_id == self.database.sync.frame_id and not msg.is_extended_id:
@@ -259,6 +299,8 @@ class CanPlant(Plant):
         """Send the next SYNC and start a cycle."""
         self._sync_counter = self._sync_counter % 240 + 1
         with self._cond:
+            self._reopen()
+            self._cut = None
             self.watchdog.begin_cycle(self._sync_counter)
         self._cycle_start = time.monotonic()
         if self._sync_producer is not None:
@@ -282,6 +324,7 @@ class CanPlant(Plant):
                     break
                 self._cond.wait(left)
             self.watchdog.end_cycle()
+            self._close_cycle()
             faulted = self.watchdog.fault is not None
         # whichever thread latched it (reception, a failed send, the checks), once per fault
         if faulted and not self._safe_entered:
@@ -311,6 +354,7 @@ class CanPlant(Plant):
                     self._cond.wait(max(0.0, retry - time.monotonic()))
                 if self.watchdog.complete():
                     self.watchdog.end_cycle()
+                    self._close_cycle()
                     break
                 if time.monotonic() >= deadline:
                     fresh = self.watchdog.freshness()
@@ -403,7 +447,9 @@ class CanPlant(Plant):
     # ------------------------------------------------------------ Plant hooks
     def _read(self) -> SensorSample:
         with self._cond:
-            return self.watchdog.sample()
+            # after the cycle's first command (a safe-state command before the read): what was
+            # judged then, not the frames taken since
+            return self._cut if self._cut is not None else self.watchdog.sample()
 
     def _write(self, command: Command) -> None:
         self._send_command(command)
