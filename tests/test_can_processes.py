@@ -9,11 +9,12 @@ sides' traffic logs agree frame for frame.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from can_processes import Procs
+from can_processes import Proc, Procs
 
 from breaker.model import load_boom
 from breaker.plants.can import CanDatabase, read_log
@@ -140,19 +141,26 @@ def test_killed_controller_gives_the_node_safe_state_within_three_cycles(procs: 
 def test_restarted_node_is_recovered_through_nmt(procs: Procs) -> None:
     procs.bus()
     first = procs.node("node1")
-    # 30 s: a restarted sim-node takes 10-20 s to import on a loaded 2-core machine
-    _drive(procs, "ctrl", "--cycles", "3000", "--recover")
+    # bounded by events, not by a cycle budget: a restarted sim-node takes 10-40 s to import on a
+    # loaded machine; the controller runs until it has driven the recovered node for 200 cycles
+    # (60000 cycles, 10 min, only as the outer bound). Overruns and the new node's SYNC-lost
+    # watchdog are not this test's subject (test_killed_* and test_can_driver hold them): under
+    # load they would end the run on another fault than the one under test.
+    _drive(procs, "ctrl", "--cycles", "60000", "--recover", "--overrun-limit", "100")
     ctrl = procs.all[-1]
     ctrl.wait_for('"cycle": 100')
     first.kill()
     ctrl.wait_for('"event": "fault"')
-    second = procs.node("node2")
-    ctrl.wait_for('"event": "recovered"')
-    assert ctrl.finish(120.0) == 0
+    second = procs.node("node2", "--sync-timeout", "100")
+    recovered = ctrl.wait_for('"event": "recovered"')
+    at = json.loads(recovered.split("drive event ", 1)[1])["cycle"]
+    _wait_cycles(ctrl, at + 200)
+    assert ctrl.stop() == 0, "\n".join(ctrl.lines()[-10:])  # SIGTERM: a clean end, the fault recovered
     second.stop()
     ev = ctrl.events("drive event ")
     fault = next(e for e in ev if e["event"] == "fault")
-    assert fault["cycle"] - fault["last_complete"] <= 3
+    assert "missing for 3 cycles" in fault["reason"], fault
+    assert fault["cycle"] - fault["last_complete"] <= 3  # in the controller's own cycles
     commands = [e["command"] for e in second.events("sim-node event ") if e["event"] == "nmt"]
     assert commands[:2] == ["reset communication", "start"]
     assert second.json_line("; end ")["fault"] is None
@@ -161,3 +169,10 @@ def test_restarted_node_is_recovered_through_nmt(procs: Procs) -> None:
     enabled = [DB.decode(status.frame_id, f.data).values["ValveEnabled"]
                for f in read_log(procs.tmp / "node2.blf") if f.arbitration_id == status.frame_id and not f.is_rx]
     assert enabled and enabled[-1] == 1
+
+
+def _wait_cycles(ctrl: Proc, cycle: int, timeout_s: float = 120.0) -> None:
+    """Until the controller reports a cycle event at or past ``cycle`` (its plant cycle is at
+    least its loop count, so this is a bound from below), bounded by ``timeout_s``."""
+    k = (cycle + 99) // 100 * 100
+    ctrl.wait_for(f'"event": "cycle", "cycle": {k}}}', timeout_s=timeout_s)

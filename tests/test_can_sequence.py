@@ -94,8 +94,11 @@ def test_fault_while_hammering_stops_the_hammer(fault: str, reason: str) -> None
     seq = BreakingSequence(boom, site)
     seq.start(TARGET)
     rock = default_rock(site, TARGET, break_time=60.0)  # long enough to hammer when the fault hits
-    # generous: lock-step returns as soon as the node answers; only dead nodes wait it out
-    cfg = CanConfig(channel=channel(), realtime=False, reply_timeout_s=0.3)
+    # generous: lock-step returns as soon as the node answers; only dead nodes wait it out. Under
+    # load a live node's answer that misses the wait arrives in the next cycle, and the dead
+    # sensors' fault then reads "stale" instead of "missing": the bound is an event wait (the
+    # answers), long enough for a descheduled node, short enough for the dead ones' 4 cycles
+    cfg = CanConfig(channel=channel(), realtime=False, reply_timeout_s=1.5)
     sim = Simulator(boom, rocks=[rock], seed=2, q0=site.rest_q, control_period=seq.config.dt)
     injected = None
     hammering = 0
