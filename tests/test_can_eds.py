@@ -13,7 +13,7 @@ import cantools
 import pytest
 
 from breaker.errors import ModelError
-from breaker.model import load_boom
+from breaker.model import boom_names, load_boom
 from breaker.plants.can import CanDatabase
 from breaker.plants.can.eds import device_nodes, expected_settings
 
@@ -35,9 +35,10 @@ def _value(text: str, node_id: int) -> int:
     return int(text, 0)
 
 
-#: Every shipped DBC; the other booms' own carry the encoders' EDS and their own valve and
-#: analog EDS files (derived from them, tests/test_can_eds_derived.py).
-DBCS = sorted(ROOT.glob("*.dbc"))
+#: Every shipped DBC, and the DBC of every shipped boom; the other booms' own carry the
+#: encoders' EDS and their own valve and analog EDS files (derived from them,
+#: tests/test_can_eds_derived.py).
+DBCS = sorted(set(ROOT.glob("*.dbc")) | {Path(CanDatabase.for_boom(load_boom(n)).path).resolve() for n in boom_names()})
 DEVICES = {"ValveNode", "EncoderSlew", "EncoderLift", "EncoderTilt", "EncoderBreaker", "AnalogNode"}
 
 
@@ -120,6 +121,28 @@ def test_dbc_and_eds_agree_on_cob_ids_lengths_and_scaling(dbc: Path) -> None:
     # every process-data message of the DBC is some device's PDO
     pdo_like = {m.name for m in db.messages if 0x180 <= m.frame_id < 0x580 and m.senders[0] in nodes}
     assert pdo_like <= seen, pdo_like - seen
+
+
+@pytest.mark.parametrize("name", boom_names())
+def test_every_boom_has_the_nmt_command_and_the_heartbeats_of_its_devices(name: str) -> None:
+    """The controller is the NMT master of every boom (CiA 301 NMT command, 0x000, two bytes:
+    command and node) and consumes a heartbeat of each device node; the valve node consumes
+    the controller's."""
+    path = Path(CanDatabase.for_boom(load_boom(name)).path).resolve()
+    assert path in DBCS
+    db = cantools.database.load_file(str(path))
+    by_id = {m.frame_id: m for m in db.messages}
+    nmt = by_id[0x000]
+    assert nmt.senders == ["Controller"] and nmt.length == 2
+    assert [(s.start, s.length) for s in sorted(nmt.signals, key=lambda s: s.start)] == [(0, 8), (8, 8)]
+    for n in db.nodes:
+        if n.name == "Controller":
+            continue
+        nid = int(n.dbc.attributes["NodeId"].value)
+        hb = by_id[0x700 + nid]
+        assert hb.senders == [n.name] and hb.length == 1 and hb.cycle_time, (name, n.name)
+    ctrl = int(db.get_node_by_name("Controller").dbc.attributes["NodeId"].value)
+    assert by_id[0x700 + ctrl].senders == ["Controller"]
 
 
 def test_the_module_accepts_the_shipped_files_and_plans_the_configuration() -> None:

@@ -173,8 +173,8 @@ def test_another_product_on_an_own_node_is_refused(tmp_path: Path, caplog: pytes
                 seen.append(msg.arbitration_id)
         finally:
             spy.shutdown()
-        # a DBC without NMT (ql_twin, rs_sidetilt) has nodes operational from power-on: they
-        # stay so, but are never sent a SYNC or a valve command
+        # the nodes stay pre-operational (a DBC without NMT would have them operational from
+        # power-on: they would stay so, but are never sent a SYNC or a valve command)
         has_nmt = any(m.frame_id == 0 for m in cantools.database.load_file(str(ROOT / f"{name}.dbc")).messages)
         assert node.nmt.state == (nmt.PRE_OPERATIONAL if has_nmt else nmt.OPERATIONAL)
         assert not node.applied.enable

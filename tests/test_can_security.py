@@ -10,12 +10,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import Any
 
 import can
 import numpy as np
+import pytest
 from can_support import ScriptedPlant, channel, no_open_buses  # noqa: F401
 
 import breaker
+from breaker.model import boom_names
 from breaker.plants.can import CanConfig, CanDatabase, CanPlant, VirtualBoomNode, nmt
 from breaker.signals import Command
 
@@ -51,16 +54,17 @@ def _until(cond: Callable[[], bool], polls: int = 200) -> bool:
 
 
 @contextmanager
-def _bus(with_controller: bool = True) -> Iterator[tuple[VirtualBoomNode, CanPlant | None, can.BusABC]]:
+def _bus(with_controller: bool = True, boom: breaker.Boom = BOOM, database: CanDatabase = DB,
+         ) -> Iterator[tuple[VirtualBoomNode, CanPlant | None, can.BusABC]]:
     ch = channel()
     cfg = CanConfig(channel=ch, realtime=False, reply_timeout_s=0.3)
     attacker = can.Bus(interface="virtual", channel=ch)
     try:
-        with VirtualBoomNode(ScriptedPlant(BOOM), database=DB, config=cfg) as node:
+        with VirtualBoomNode(ScriptedPlant(boom), database=database, config=cfg) as node:
             if not with_controller:
                 yield node, None, attacker
                 return
-            with CanPlant(BOOM, cfg, database=DB) as plant:
+            with CanPlant(boom, cfg, database=database) as plant:
                 yield node, plant, attacker
     finally:
         attacker.shutdown()
@@ -158,3 +162,62 @@ def test_a_second_session_request_latches_the_safe_state() -> None:
         _cycle(plant)
         assert node.fault is not None and "while session" in node.fault
         assert not node.applied.enable
+
+
+@pytest.mark.parametrize("name", boom_names())
+def test_every_boom_takes_valve_commands_only_from_its_controller(name: str) -> None:
+    """On every shipped boom: a command frame with an old alive counter is refused and not
+    applied; a corrupted one (one bit flipped: its CRC fails) and a second enabling sender latch
+    the safe state, which the controller hears; an enable request from another node id than
+    the controller's is refused with the safe state too. The reference is what the valve node
+    applies."""
+    boom = breaker.load_boom(name)
+    db = CanDatabase.for_boom(boom)
+    assert db.enable_request is not None, "every boom's valve node binds its commands to a session"
+    n = len(boom.actuators)
+    hold = Command(np.zeros(n), enable=True)
+
+    def frame(plant: CanPlant, counter: int, flip: bool = False) -> can.Message:
+        values = {s: 0.5 for s in db.spool_signals}
+        values[str(db.enable_signal)] = 1.0
+        values[str(db.hammer_signal)] = 1.0
+        data = bytearray(db.encode(db.command, values, counter, key=plant.session))
+        if flip:
+            data[0] ^= 0x01
+        return can.Message(arbitration_id=db.command.frame_id, data=data, is_extended_id=False)
+
+    def bus() -> Any:
+        return _bus(boom=boom, database=db)
+
+    with bus() as (node, plant, attacker):  # an old counter: refused, not applied
+        assert plant is not None
+        for _ in range(3):
+            _cycle(plant, hold)
+        old = (plant._sync_counter - 3) & 0x0F
+        _cycle(plant, hold, between=lambda: attacker.send(frame(plant, old)))
+        assert _until(lambda: node.guard.refused["stale_counter"] == 1)
+        _cycle(plant, hold)
+        assert node.fault is None and node.applied.enable and not node.applied.hammer_on
+        assert not np.any(node.applied.spool)
+    for kind in ("corrupted", "second sender"):
+        with bus() as (node, plant, attacker):
+            assert plant is not None
+            for _ in range(3):
+                _cycle(plant, hold)
+            bad = frame(plant, plant._sync_counter & 0x0F, flip=kind == "corrupted")
+            _cycle(plant, hold, between=lambda bad=bad: attacker.send(bad))  # type: ignore[misc]
+            _cycle(plant, hold)
+            assert node.fault is not None, kind
+            assert ("bad CRC" if kind == "corrupted" else "second sender") in node.fault
+            assert not node.applied.enable and not node.applied.hammer_on and not np.any(node.applied.spool)
+            assert _until(lambda: plant.fault is not None)  # the node's EMCY reached the controller
+    with bus() as (node, plant, attacker):  # a session request from another node
+        assert plant is not None and db.enable_request is not None
+        _cycle(plant, hold)
+        roles = {b.role: b.signal for b in db.bindings if b.message == db.enable_request.name}
+        other = db.node_ids.get("Controller", 1) % 127 + 1
+        req = can.Message(arbitration_id=db.enable_request.frame_id, is_extended_id=False,
+                          data=db.encode(db.enable_request, {roles["session"]: 7, roles["controller_id"]: other}))
+        _cycle(plant, hold, between=lambda: attacker.send(req))
+        _cycle(plant, hold)
+        assert node.fault is not None and not node.applied.enable
