@@ -227,7 +227,9 @@ def test_random_frame_loss(tmp_path: Path) -> None:
     row; then exactly that cycle latches the fault. (Seed 1 first loses one three times in a row
     in cycle 223, the loss starting after the SDO configuration; before that about half of all
     cycles lose a frame.)"""
-    run = _run(tmp_path, lambda r: None, at=0, cycles=300, drop_rate=0.1, seed=1, reply_timeout_s=0.05)
+    # the wait bounds a lost frame's cycle; 0.2 s so that a live node's answer delayed by load
+    # (seen at load 30 with 0.05 s) still counts in its own cycle, as the expected fault assumes
+    run = _run(tmp_path, lambda r: None, at=0, cycles=300, drop_rate=0.1, seed=1, reply_timeout_s=0.2)
     bus = run.node_bus
     assert 0.07 < len(bus.dropped) / (len(bus.dropped) + len(bus.delivered)) < 0.13
     expected = _expected_first_loss_fault(bus, stale=run.plant.config.stale_cycles)
@@ -275,3 +277,24 @@ def test_corrupt_command_trips_the_valve_node(tmp_path: Path) -> None:
     assert run.node.error_code == ERROR_PROTOCOL
     assert f"error code 0x{ERROR_PROTOCOL:04X}" in str(run.plant.fault)
     _check_safe_and_logged(run, within=2)
+
+
+def test_a_heartbeat_leaving_operational_is_a_fault_and_the_toggle_bit_is_not(tmp_path: Path) -> None:
+    """The heartbeat consumer (python-canopen's NMT master per node): a node reporting stopped
+    latches the safe state at once, naming node and state; bit 7 (the node-guarding toggle,
+    CiA 301) is masked, so an operational heartbeat with it set is healthy."""
+    hb = DB.message("HeartbeatEncoderTilt")
+
+    def toggled(r: Run) -> None:
+        r.node_bus.send_garbage(hb.frame_id, bytes([0x80 | 5]))
+
+    run = _run(tmp_path, toggled, cycles=30)
+    assert run.plant.fault is None
+    assert run.plant.watchdog.heartbeat_consumers["HeartbeatEncoderTilt"].state == "OPERATIONAL"
+
+    def stopped(r: Run) -> None:
+        r.node_bus.send_garbage(hb.frame_id, bytes([0x80 | 4]))
+
+    run = _run(tmp_path, stopped)
+    assert "HeartbeatEncoderTilt (0x723): node in NMT state 4 (stopped)" in str(run.plant.fault)
+    _check_safe_and_logged(run, within=1)

@@ -8,7 +8,7 @@ started again by the controller. Only an operational node sends process data and
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from canopen.nmt import NmtBase
 
 #: NMT states as the heartbeat reports them (CiA 301).
 BOOT_UP = 0
@@ -39,31 +39,39 @@ def state_name(state: int) -> str:
     return STATE_NAMES.get(int(state), f"state {int(state)}")
 
 
-@dataclass
 class NmtStateMachine:
-    """The NMT state of one device (here: every node the simulator plays, together).
+    """The NMT state of one device (here: every node the simulator plays, together), on
+    python-canopen's NMT state machine (its command-to-state table, CiA 301).
+
+    A reset (node or communication) goes through canopen's initialising state to the boot-up:
+    the device is pre-operational again and the caller boots it (boot-up heartbeat). Unknown
+    specifiers are ignored, as CiA 301 asks (canopen's table also holds the CiA 320 sleep and
+    standby commands, which these devices do not implement).
+
+    Args:
+        state: The state to start in (after the boot-up: pre-operational).
 
     Attributes:
-        state: The current state (after the boot-up: pre-operational).
         resets: How many reset commands were obeyed.
     """
 
-    state: int = PRE_OPERATIONAL
-    resets: int = 0
+    def __init__(self, state: int = PRE_OPERATIONAL):
+        self._nmt = NmtBase(0)
+        self._nmt._state = int(state)  # canopen keeps the state here; set at power-on only
+        self.resets = 0
+
+    @property
+    def state(self) -> int:
+        """The current NMT state (as the heartbeat reports it)."""
+        return int(self._nmt._state)
 
     def command(self, specifier: int) -> bool:
-        """Obey one NMT command; whether it reset the node (the caller then boots again).
-
-        Unknown specifiers are ignored, as CiA 301 asks.
-        """
-        if specifier == START:
-            self.state = OPERATIONAL
-        elif specifier == STOP:
-            self.state = STOPPED
-        elif specifier == ENTER_PRE_OPERATIONAL:
-            self.state = PRE_OPERATIONAL
-        elif specifier in (RESET_NODE, RESET_COMMUNICATION):
-            self.state = PRE_OPERATIONAL
+        """Obey one NMT command; whether it reset the node (the caller then boots again)."""
+        if specifier not in COMMAND_NAMES:
+            return False
+        self._nmt.send_command(specifier)
+        if self._nmt._state == BOOT_UP:  # initialising: the boot-up ends pre-operational
+            self._nmt._state = PRE_OPERATIONAL
             self.resets += 1
             return True
         return False

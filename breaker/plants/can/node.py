@@ -17,6 +17,9 @@ bus that crosses processes runs on its own clock too (``sync_timeout_cycles``): 
 every SYNC period that SYNC keeps coming (SYNC lost: safe state), and sends the heartbeats at
 their period when no SYNC clocks them, so a controller that starts later hears the node.
 
+The NMT state machine is python-canopen's (:class:`~breaker.plants.can.nmt.NmtStateMachine`), and so
+is the valve node's EMCY producer where the DBC's EMCY is the CiA 301 frame.
+
 Where the DBC names EDS files, the devices are canopen LocalNodes (:attr:`devices`,
 :mod:`breaker.plants.can.local_devices`): SDO servers whose object dictionaries set the heartbeat
 periods, the heartbeat consumer time, which TPDOs go out and how often, and the resolutions.
@@ -33,6 +36,7 @@ from typing import Any
 
 import can
 import numpy as np
+from canopen.emcy import EmcyProducer
 
 from breaker.errors import InvalidParameter, MalformedFrame
 from breaker.plants.can import nmt
@@ -40,7 +44,7 @@ from breaker.plants.can.config import CanConfig
 from breaker.plants.can.database import CanDatabase
 from breaker.plants.can.driver import open_bus
 from breaker.plants.can.guard import CommandGuard, Verdict
-from breaker.plants.can.local_devices import LocalDevices
+from breaker.plants.can.local_devices import BusNetwork, LocalDevices
 from breaker.plants.can.log import TrafficLog
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
@@ -150,6 +154,12 @@ class VirtualBoomNode:
         self._timer: threading.Thread | None = None
         #: The devices' object dictionaries and SDO servers (empty without EDS files).
         self.devices = LocalDevices(self.db, self._send_raw)
+        # the valve node's EMCY from python-canopen's producer where the frame is CiA 301's
+        # (8 bytes: code, error register, vendor data); a DBC with another one is encoded here
+        self._emcy_producer: EmcyProducer | None = None
+        if self._emcy_valve is not None and self._emcy_valve.length == 8:
+            self._emcy_producer = EmcyProducer(self._emcy_valve.frame_id)
+            self._emcy_producer.network = BusNetwork(self._send_raw)
         self._boot()
         self.notifier = can.Notifier(self.bus, [self._on_message], timeout=0.05)
         if sync_timeout_cycles is not None:
@@ -271,7 +281,10 @@ class VirtualBoomNode:
             log.warning("virtual boom node: safe state: %s", reason)
             self.applied = Command.neutral(len(self.plant.boom.actuators))
             self._event("safe", reason=reason, code=f"0x{code:04X}")
-            if self._emcy_valve is not None:
+            if self._emcy_producer is not None and self._emcy_valve is not None:
+                if self._emcy_valve.name not in self.silent:
+                    self._emcy_producer.send(code)
+            elif self._emcy_valve is not None:
                 code_sig = next(
                     b.signal for b in self.db.bindings if b.message == self._emcy_valve.name and b.role == "emcy_code"
                 )

@@ -5,6 +5,9 @@ each cycle it checks freshness, alive counters, heartbeats, node status and plau
 latches the first fault with its reason. It has no thread and no bus of its own, so the live
 driver and the offline log replay share it and judge a run identically.
 
+Heartbeats (CiA 301 frames, 0x700 + node id) are parsed by python-canopen's NMT master per node
+(:attr:`Watchdog.heartbeat_consumers`); the consumer time is counted in SYNC cycles.
+
 Cycle bookkeeping: cycle ``k`` starts when SYNC ``k`` is sent. Every frame due on SYNC carries
 the low four bits of the SYNC counter it answers, so the watchdog knows which cycle a value
 belongs to even when it arrives late; a value is fresh in cycle ``k`` when it answers SYNC
@@ -13,6 +16,7 @@ belongs to even when it arrives late; a value is fresh in cycle ``k`` when it an
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import time
@@ -23,6 +27,7 @@ from dataclasses import dataclass
 import can
 import numpy as np
 from canopen.emcy import EmcyConsumer
+from canopen.nmt import NmtMaster
 
 from breaker.errors import MalformedFrame
 from breaker.plants.can import nmt
@@ -90,6 +95,17 @@ class Watchdog:
         self.emcy: dict[str, EmcyConsumer] = {}
         #: Heartbeats that announced a boot-up (a node restarted) since start-up.
         self.booted: set[str] = set()
+        #: The heartbeat consumer: python-canopen's NMT master view of each node whose heartbeat
+        #: is the CiA 301 frame (0x700 + node id, one byte), by heartbeat message name; it parses
+        #: the state (toggle bit masked) and keeps the node's NMT state and last time stamp. The
+        #: consumer time is judged here in SYNC cycles (:meth:`end_cycle`), never by a timer, so a
+        #: lock-step run and its replay judge it alike.
+        self.heartbeat_consumers: dict[str, NmtMaster] = {}
+        for m in database.heartbeats:
+            if 0x701 <= m.frame_id <= 0x77F and m.length == 1 and not m.is_extended_frame:
+                master = NmtMaster(m.frame_id - 0x700)
+                master.add_heartbeat_callback(functools.partial(self._heartbeat_state, m.name))
+                self.heartbeat_consumers[m.name] = master
         self._values: dict[str, dict[str, float]] = {}
         self._value_cycle: dict[str, int] = {}
         self._rx_cycle: dict[str, int] = {}
@@ -163,15 +179,11 @@ class Watchdog:
         self._rx_cycle[name] = cycle
         self._rx_time[name] = float(msg.timestamp)
         if name in self._heartbeats:
-            state = int(next(iter(d.values.values())))
-            self.nmt_states[name] = state
-            if state == nmt.BOOT_UP:  # a node (re)booted: it announces itself once (1017h may be 0)
-                self.booted.add(name)
-            if self.started and state != nmt.OPERATIONAL:
-                self.trip(
-                    f"{name} (0x{d.message.frame_id:03X}): node in NMT state {state} ({nmt.state_name(state)}), "
-                    f"not operational ({nmt.OPERATIONAL})"
-                )
+            hb = self.heartbeat_consumers.get(name)
+            if hb is not None and len(msg.data) == 1:
+                hb.on_heartbeat(msg.arbitration_id, bytes(msg.data), msg.timestamp)  # type: ignore[no-untyped-call]
+            else:
+                self._heartbeat_state(name, int(next(iter(d.values.values()))))
             return
         if name in self._emcy:
             if len(msg.data) == 8:  # CiA 301 EMCY: python-canopen's consumer parses it
@@ -193,6 +205,18 @@ class Watchdog:
         if answered >= self._value_cycle.get(name, -(1 << 30)):
             self._values[name] = dict(d.values)
             self._value_cycle[name] = answered
+
+    def _heartbeat_state(self, name: str, state: int) -> None:
+        """A heartbeat reported this NMT state (CiA 301)."""
+        self.nmt_states[name] = state
+        if state == nmt.BOOT_UP:  # a node (re)booted: it announces itself once (1017h may be 0)
+            self.booted.add(name)
+        if self.started and state != nmt.OPERATIONAL:
+            frame_id = self.db.message(name).frame_id
+            self.trip(
+                f"{name} (0x{frame_id:03X}): node in NMT state {state} ({nmt.state_name(state)}), "
+                f"not operational ({nmt.OPERATIONAL})"
+            )
 
     def _malformed(self, frame_id: int, kind: str) -> None:
         """A malformed frame under one of the boom's identifiers: latches a fault when they repeat."""
