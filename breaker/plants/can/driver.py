@@ -12,7 +12,12 @@ wall clock; lock-step (``realtime=False``) runs as fast as the nodes answer and 
 bus time, SYNC ``k`` at ``k`` periods and each further frame of the cycle one frame's bit time
 (at the bit rate) after the one before, so every tool sees the DBC's SYNC period. The log's
 side file ``<log>.json`` says which (:func:`~breaker.plants.can.log.log_clock`). Reception runs on a python-can
-``Notifier`` thread and never blocks the control loop. Any watchdog fault drives the safe state
+``Notifier`` thread and never blocks the control loop. The cycle's cut is where the log
+and its replay (:class:`~breaker.plants.can.replay.LogReplayPlant`) put it: the sample
+:meth:`read` returns is the one the cycle's checks judged when the wait ended, and a frame that
+comes in after that (an answer late under load, a trailing periodic frame) is held back and taken,
+and logged, right after the cycle's first command, so a lock-step run replays exactly whatever
+the timing. Any watchdog fault drives the safe state
 at once (neutral spools, valves disabled, hammer off), latches, and is reported in
 ``SensorSample.fault``; commands are ignored from then on.
 
