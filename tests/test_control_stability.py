@@ -1,5 +1,6 @@
 """Coupled stability: against the Routh-Hurwitz criterion and the thesis' characteristic equation."""
 
+import itertools
 import math
 
 import numpy as np
@@ -195,3 +196,69 @@ def test_break_release_swing_against_the_simulator():
                 sim.advance()
                 far = max(far, float(np.linalg.norm(sim.truth.tool_position - x0)))
         assert far == pytest.approx(release.swing_m, rel=0.1), (name, far, release.swing_m)
+
+
+def _state_space_poles(imp, inner, ke):
+    """Eigenvalues of the contact loop built from its differential equations, not from the
+    transfer functions: valve-integrated position ``x_v`` (``x_v' = u + D F``), the filtered P
+    (``tau u' + u = K (x_m - x)``, the admittance output ``x_m`` its reference), the admittance
+    (``m x_m'' + b x_m' + k x_m = F_f``), the force low-pass (``T_f F_f' + F_f = F``), the tool
+    ``x = x_v + c_h F`` on a spring ``F = -k_e x``."""
+    m, b, k = imp.mass, imp.damping, imp.stiffness
+    K, tau, c, d, tf = inner.gain, inner.tau, inner.compliance, inner.flow_damping, inner.force_lag
+    # x = x_v / (1 + c k_e), F = -k_e x: both linear in x_v
+    gx = 1.0 / (1.0 + c * ke)
+    gf = -ke * gx
+    # state: x_v, u, x_m, x_m', F_f
+    a = np.zeros((5, 5))
+    a[0, 0], a[0, 1] = d * gf, 1.0
+    a[1, 0], a[1, 1], a[1, 2] = -K * gx / tau, -1.0 / tau, K / tau
+    a[2, 3] = 1.0
+    a[3, 2], a[3, 3], a[3, 4] = -k / m, -b / m, 1.0 / m
+    a[4, 0], a[4, 4] = gf / tf, -1.0 / tf
+    return np.linalg.eigvals(a)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    w=st.floats(1.0, 15.0),
+    zeta=st.floats(0.3, 2.0),
+    K=st.floats(0.3, 4.0),
+    tau=st.floats(0.05, 0.4),
+    kh=st.floats(3e6, 1e8),
+    ke=st.floats(1e6, 1e8),
+    d=st.floats(0.0, 1e-6),
+    tf=st.floats(0.01, 0.1),
+)
+def test_flow_damping_matches_the_linearised_equations(w, zeta, K, tau, kh, ke, d, tf):
+    """With the valves' flow-pressure damping the coupled poles are the eigenvalues of the
+    contact loop's linearised equations (an independent derivation)."""
+    imp = TargetImpedance.design(1e6, w, zeta, env_stiffness=1.0 / (1.0 / ke + 1.0 / kh))
+    inner = InnerLoop(K, tau, compliance=1.0 / kh, force_lag=tf, flow_damping=d)
+    poles = np.sort_complex(coupled_poles(imp, Environment(stiffness=ke), inner))
+    ref = np.sort_complex(_state_space_poles(imp, inner, ke))
+    assert poles.shape == ref.shape
+    scale = max(1.0, float(np.max(np.abs(ref))))
+    assert np.max(np.abs(poles - ref)) < 1e-6 * scale
+
+
+def test_flow_damping_damps_the_contact_loop():
+    """A loop on the edge of stability (the Z gain with the force filter's lag, no damping)
+    gains damping from the valves' yield, monotonically over a range (energy drained by a
+    damper in series with the oil columns), and the undamped model is the old one."""
+    from breaker.control.stability import damping_ratio
+
+    kh, ke = 1.0 / 3.3e-8, 3e7
+    imp = TargetImpedance.design(1e6, 4.0, 1.0, env_stiffness=1.0 / (1.0 / ke + 1.0 / kh))
+    base = InnerLoop(2.0, 0.2228, compliance=1.0 / kh, force_lag=1.0 / (2 * math.pi * 5.0))
+    env = Environment(stiffness=ke)
+    old = InnerLoop(base.gain, base.tau, base.compliance, base.force_lag)
+    assert np.allclose(np.sort_complex(coupled_poles(imp, env, base)), np.sort_complex(coupled_poles(imp, env, old)))
+    ratios = [damping_ratio(coupled_poles(imp, env, InnerLoop(2.0, 0.2228, 1.0 / kh, base.force_lag, d)))
+              for d in (0.0, 1e-8, 3e-8, 1e-7)]
+    assert all(b > a for a, b in itertools.pairwise(ratios))
+
+
+def test_flow_damping_must_be_non_negative():
+    with pytest.raises(InvalidParameter, match="flow_damping"):
+        InnerLoop(1.0, 0.2, flow_damping=-1e-9)

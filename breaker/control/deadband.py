@@ -114,6 +114,21 @@ class DeadbandCompensation:
         self._qp_list, self._qm_list, self._dpn_list = self._qp.tolist(), self._qm.tolist(), self._dpn.tolist()
         self._op_list, self._on_list = self._op.tolist(), self._on.tolist()
         self._ap_list, self._an_list = self._ap.tolist(), self._an.tolist()
+        self._fp = self._fn = [0.0] * len(v)
+
+    def set_fade(self, fade_pos: Sequence[float], fade_neg: Sequence[float]) -> None:
+        """Per actuator and side, openings below this fraction of the full opening get that side's
+        overlap in proportion, not whole (0: whole, the default): a small demand on a faded side
+        leaves the spool inside the overlap (a hook of :mod:`breaker.control.sequence.hammer`,
+        which fades the side that would relieve the feed force).
+
+        Raises:
+            InvalidParameter: Not one value in [0, 1) per actuator and side.
+        """
+        for name, f in (("fade_pos", fade_pos), ("fade_neg", fade_neg)):
+            if len(f) != len(self.valves) or not all(0.0 <= float(v) < 1.0 for v in f):
+                raise InvalidParameter(name, list(f), f"one value in [0, 1) per actuator ({len(self.valves)})")
+        self._fp, self._fn = [float(v) for v in fade_pos], [float(v) for v in fade_neg]
 
     def set_overlap(self, k: int, overlap_pos: float, overlap_neg: float) -> None:
         """Compensate actuator ``k``'s valve with these overlaps from now on (fraction of travel;
@@ -182,11 +197,13 @@ class DeadbandCompensation:
             p1: Measured piston-side pressures (Pa), for the pressure-drop scaling.
             p2: Measured rod-side pressures (Pa).
         """
-        op, on, lim, threshold = self._op_list, self._on_list, self.spool_limit, self.threshold
+        op, on, lim, threshold, fp, fn = self._op_list, self._on_list, self.spool_limit, self.threshold, self._fp, self._fn
         out = []
         for k, x in enumerate(self._openings(velocity, p1, p2)):
             mag = abs(x)
-            ov = op[k] if x >= 0.0 else on[k]
+            ov, fade = (op[k], fp[k]) if x >= 0.0 else (on[k], fn[k])
+            if mag < fade:
+                ov *= mag / fade
             sign = 1.0 if x > 0.0 else (-1.0 if x < 0.0 else (0.0 if x == 0.0 else x))  # np.sign (NaN stays)
             u = sign * (ov + (1.0 - ov) * mag)
             if threshold > 0.0 and mag <= threshold:

@@ -6,6 +6,14 @@ The ideal coupled characteristic polynomial is ``m_d s^2 + (b_d + b_e) s + (k_d 
 on a velocity-source actuator, ``G_P = K / (tau s^2 + s + K)``, and the position-controlled
 plant's own compliance ``c_h`` (m/N) at the tool, the realised admittance is
 ``Y = G_P Z_T^-1 + S_P c_h`` and the coupled poles are the roots of ``den(Y) + Z_E num(Y)``.
+
+The valves are not ideal velocity sources under load: a load pressure lowers the meter-in drop
+(``Q = K_v x sqrt(dp)``: ``dQ/dp = -Q / (2 dp)``, the flow-pressure coefficient) and the pistons
+leak, so a force ``F`` on the tool lets the position-controlled boom yield at ``D F`` (m/s,
+``D`` in m/(N s), :attr:`InnerLoop.flow_damping`). With ``s x_v = C (x_ref - x) + D F`` and
+``x = x_v + c_h F``, ``x = G_P x_ref + S_P (c_h + D / s) F``: the realised admittance gets
+``(tau s + 1)(c_h s + D) / (tau s^2 + s + K)`` in place of ``S_P c_h``, a damper in series with
+the oil columns that drains the force loop's energy.
 """
 
 from __future__ import annotations
@@ -60,12 +68,17 @@ class InnerLoop:
         force_lag: Time constant of the low-pass on the force the admittance is fed (s); 0 for
             none. The oil columns' compliance sees the force itself, the admittance the filtered
             force: ``Y = G_P Z_T^-1 / (T_f s + 1) + S_P c_h``.
+        flow_damping: The position-controlled boom's yield rate per unit tool force (m/(N s)):
+            the valves' flow-pressure coefficient and the pistons' leakage seen at the tool
+            (per actuator ``(K_c + C_L) / A^2``, mapped to the tool like the compliance); 0 for
+            ideal velocity sources.
     """
 
     gain: float
     tau: float
     compliance: float = 0.0
     force_lag: float = 0.0
+    flow_damping: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.gain) and self.gain > 0.0):
@@ -76,6 +89,8 @@ class InnerLoop:
             raise InvalidParameter("compliance", self.compliance, "finite and non-negative (m/N)")
         if not (math.isfinite(self.force_lag) and self.force_lag >= 0.0):
             raise InvalidParameter("force_lag", self.force_lag, "finite and non-negative (s)")
+        if not (math.isfinite(self.flow_damping) and self.flow_damping >= 0.0):
+            raise InvalidParameter("flow_damping", self.flow_damping, "finite and non-negative (m/(N s))")
 
     def closed_loop(self) -> tuple[np.ndarray, np.ndarray]:
         """G_P = K / (tau s^2 + s + K): (num, den), lowest power first."""
@@ -97,9 +112,15 @@ def realised_admittance(impedance: TargetImpedance, inner: InnerLoop | None = No
         return za_num[::-1], za_den[::-1]
     g_num, g_den = inner.closed_loop()
     s_num, _ = inner.sensitivity()
-    # G_P Z^-1 / (T_f s + 1) + S_P c_h, both over g_den (= s_den) z_den (T_f s + 1)
+    # G_P Z^-1 / (T_f s + 1) + S_P (c_h + D / s), both over g_den (= s_den) z_den (T_f s + 1);
+    # S_P (c_h + D / s) = (tau s + 1)(c_h s + D) / g_den
     lag = np.array([1.0, inner.force_lag])
-    num = P.polyadd(P.polymul(g_num, za_num), inner.compliance * P.polymul(P.polymul(s_num, za_den), lag))
+    if inner.flow_damping == 0.0:
+        yielding = inner.compliance * P.polymul(P.polymul(s_num, za_den), lag)
+    else:
+        d, c, tau = inner.flow_damping, inner.compliance, inner.tau
+        yielding = P.polymul(P.polymul(np.array([d, c + tau * d, tau * c]), za_den), lag)
+    num = P.polyadd(P.polymul(g_num, za_num), yielding)
     den = P.polymul(P.polymul(g_den, za_den), lag)
     return np.trim_zeros(num, "b")[::-1], np.trim_zeros(den, "b")[::-1]
 

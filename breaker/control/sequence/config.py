@@ -168,6 +168,15 @@ class SequenceConfig:
             compensation holds the spools still under load: measured on (0.25 / 0.75 / 2.0) the
             nominal demo's feed error falls (ql_twin cell 35 0.110 -> 0.013), on perturbed plants
             the force collapses at the ramp's end on some draws (see the h13force report).
+        feed_overlap_fade: While the hammer phase regulates the feed force, valve openings below
+            this fraction of the full opening get the overlap compensation in proportion
+            (:attr:`~breaker.control.deadband.DeadbandCompensation.fade`): a small demand leaves
+            the spool inside the overlap instead of at its edge, so a demand that changes sign
+            under load (the ramp's end, a blow) opens neither side of a valve whose real overlap
+            is narrower than the URDF's; 0 for the whole overlap from any demand (1). The
+            relieving side gets the whole overlap back while the force estimate is above
+            ``1 + feed_relief_band`` times the feed, until it is below the feed again.
+        feed_relief_band: That band, over the feed force (1).
         feed_integral_limit_fraction: Bound of that integrator, over the feed force (1): its
             reference shift is at most this fraction of the feed over ``k_d``.
         stop_s: Dwell after the break before retracting (s).
@@ -278,6 +287,8 @@ class SequenceConfig:
     force_ramp_s: float = 0.6
     feed_integral_ratio: float = 0.0
     feed_integral_limit_fraction: float = 1.0
+    feed_overlap_fade: float = 0.0
+    feed_relief_band: float = 0.1
     feed_feedforward_fraction: float = 0.0
     feed_ramp_feedback: float = 0.0
     stop_s: float = 0.5
@@ -325,6 +336,8 @@ class SequenceConfig:
         _check("feed_integral_ratio", self.feed_integral_ratio, lambda v: 0.0 <= v < 1.0, "in [0, 1)")
         _check("feed_feedforward_fraction", self.feed_feedforward_fraction, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         _check("feed_ramp_feedback", self.feed_ramp_feedback, lambda v: v >= 0.0, "finite and non-negative")
+        _check("feed_overlap_fade", self.feed_overlap_fade, lambda v: 0.0 <= v < 1.0, "in [0, 1) (fraction of the full opening)")
+        _check("feed_relief_band", self.feed_relief_band, lambda v: v >= 0.0, "finite and non-negative")
         _check("feed_integral_limit_fraction", self.feed_integral_limit_fraction, lambda v: v > 0.0, "finite and positive")
         _check("integral_limit_fraction", self.integral_limit_fraction, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         _check("catch_speed_fraction", self.catch_speed_fraction, lambda v: 0.0 <= v <= 4.0, "in [0, 4]")

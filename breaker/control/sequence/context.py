@@ -20,7 +20,7 @@ from breaker.control.sequence.config import SequenceConfig
 from breaker.control.sequence.motion import cartesian_duration, joint_duration
 from breaker.control.sequence.phase import Phase
 from breaker.control.sequence.result import TargetResult
-from breaker.control.slip import SlipWatch
+from breaker.control.slip import SlipLimits, SlipWatch
 from breaker.control.trajectory import Quintic
 from breaker.errors import UnreachableTarget
 from breaker.kinematics.closed_form import VERTICAL_PITCH
@@ -117,6 +117,10 @@ class Work:
             the measured tool height then (m).
         claim_pending: The detected contact is the target's first claim, made at ``rise_t`` once
             the rock held the feed (a detection in free air just above the rock is not claimed).
+        slip_limits: The slip evidence's thresholds (``SequenceConfig.slip_*`` and the feed
+            force), built once when the hammer phase starts; None before.
+        relief_held: The hammer phase holds the valves' relieving sides inside the overlap
+            (``SequenceConfig.feed_overlap_fade``).
     """
 
     cell_x: np.ndarray = field(default_factory=lambda: np.zeros(4))
@@ -149,6 +153,8 @@ class Work:
     release: ReleaseWatch = field(default_factory=lambda: ReleaseWatch(0.01))
     catch: Catch = field(default_factory=Catch)
     feed_compliance: float = 0.0
+    slip_limits: SlipLimits | None = None
+    relief_held: bool = False
 
 
 class SequenceContext:
@@ -198,9 +204,12 @@ class SequenceContext:
 
     # ------------------------------------------------------------------ bookkeeping
     def set_phase(self, t: float, phase: Phase) -> None:
-        """Make ``phase`` current from time ``t`` (s); a change is an event."""
+        """Make ``phase`` current from time ``t`` (s); a change is an event. Every phase but the
+        hammer's has the valves' whole overlap compensation (the hammer sets its fade on entry)."""
         if phase is not self.phase:
             self.events.append((t, f"phase {phase.value}"))
+            n = len(self.parts.valves.valves)
+            self.parts.valves.set_fade([0.0] * n, [0.0] * n)
         self.phase = phase
         self.phase_t0 = t
 

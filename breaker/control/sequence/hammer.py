@@ -26,6 +26,34 @@ def _ramp_fed(ctx: SequenceContext) -> bool:
     return ctx.config.feed_feedforward_fraction > 0.0 or ctx.config.feed_ramp_feedback > 0.0
 
 
+def relief_sides(state: BoomState, j_task_inv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per actuator, whether its positive / negative stroke direction relieves a downward feed
+    force at ``state``: the stroke rates ``J_c W (0, 0, -1, 0)`` move the tool down (``W`` the
+    task Jacobian's right inverse, shape (n, 4)), the opposite sides lift it. An actuator that
+    hardly moves the tool down (below a tenth of the largest rate) has neither."""
+    press = state.J_c @ (j_task_inv @ np.array([0.0, 0.0, -1.0, 0.0]))
+    pressing = np.abs(press) >= 0.1 * float(np.max(np.abs(press)))
+    return pressing & (press < 0.0), pressing & (press > 0.0)
+
+
+def _fade_relief(ctx: SequenceContext, state: BoomState, hold: bool) -> None:
+    """Fade the overlap compensation on the side of each valve that would relieve the feed
+    force (``feed_overlap_fade``, :func:`relief_sides`) while ``hold``: a demand that turns that
+    way under load (the ramp's end, a blow) leaves the spool inside the overlap instead of at the
+    URDF's edge, which on a valve whose real overlap is narrower is an opening that lets the feed
+    go. The pressing side keeps the whole compensation, and so does the relief side without
+    ``hold`` (the force above the feed band: relief is wanted). The whole compensation comes
+    back with the next phase (:meth:`SequenceContext.set_phase`)."""
+    fade = ctx.config.feed_overlap_fade
+    if fade <= 0.0:
+        return
+    pos, neg = relief_sides(state, ctx.refs.J_task_inv)
+    if not hold:
+        pos = neg = np.zeros_like(pos)
+    ctx.parts.valves.set_fade(np.where(pos, fade, 0.0).tolist(), np.where(neg, fade, 0.0).tolist())
+    ctx.work.relief_held = hold
+
+
 class Hammer:
     """Contact: the force reference ramps to the feed force with the hammer off; the hammer runs
     only while the rock holds the feed, until the break.
@@ -59,6 +87,10 @@ class Hammer:
         work.gate_t0 = None
         work.ramp_from = max(float(ctx.force[2]), 0.0)
         work.feed_compliance = float(tool_compliance(ctx.boom, state.q)[2, 2])
+        cfg = ctx.config
+        _fade_relief(ctx, state, True)
+        work.slip_limits = SlipLimits(cfg.slip_lateral_m, cfg.slip_lost_s, cfg.slip_tilt_ratio, cfg.slip_tilt_s,
+                                      cfg.contact_on_fraction * ctx.site.feed_force_n, cfg.slip_recent_m, cfg.slip_window_s)
         if _ramp_fed(ctx):
             # the admittance starts from the tool where it met the rock: what it made of the
             # impact in the approach (a reference above the tool) would pull the tool off the rock
@@ -105,6 +137,9 @@ class Hammer:
             ctx.impedance_reference(state, ctx.force_ref, integrate=near)
         fz = float(ctx.force[2])
         z = float(state.tool_position[2])
+        # the relief side opens only with the force above the feed band, closes again below the feed
+        if (work.relief_held and fz > (1.0 + cfg.feed_relief_band) * feed) or (not work.relief_held and fz < feed):
+            _fade_relief(ctx, state, not work.relief_held)
         raw = float(ctx.parts.estimator.raw[2] - ctx.parts.tare.offset[2])
         work.release.update(raw)
         if fz >= cfg.hammer_on_fraction * feed and -ctx.tool_vz < cfg.break_speed_m_s:
@@ -140,9 +175,8 @@ class Hammer:
         early = work.feed_established and square and early_break(drop, -ctx.tool_vz, released, give, cfg.break_speed_m_s)
         lost = fast < limit or early
         pushing = fast >= (cfg.feed_established_fraction * feed if work.feed_established else ctx.parts.detector.on_threshold)
-        limits = SlipLimits(cfg.slip_lateral_m, cfg.slip_lost_s, cfg.slip_tilt_ratio, cfg.slip_tilt_s,
-                            cfg.contact_on_fraction * feed, cfg.slip_recent_m, cfg.slip_window_s)
-        slipped = work.slip.update(t, state.tool_position, ctx.force, pushing, lost, falling, limits,
+        assert work.slip_limits is not None, "the hammer phase was entered"
+        slipped = work.slip.update(t, state.tool_position, ctx.force, pushing, lost, falling, work.slip_limits,
                                    lifted=-drop > cfg.break_drop_m)
         if slipped is not None:
             return self._slipped(ctx, slipped)
