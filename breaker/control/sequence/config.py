@@ -167,15 +167,27 @@ class SequenceConfig:
             Off by default (all three 0: main's hammer phase) until the position loop's overlap
             compensation holds the spools still under load: measured on (0.25 / 0.75 / 2.0) the
             nominal demo's feed error falls (ql_twin cell 35 0.110 -> 0.013), on perturbed plants
-            the force collapses at the ramp's end on some draws (see the h13force report).
+            the force collapses at the ramp's end on some draws (``feed_overlap_fade`` holds it).
         feed_overlap_fade: While the hammer phase regulates the feed force, valve openings below
-            this fraction of the full opening get the overlap compensation in proportion
-            (:attr:`~breaker.control.deadband.DeadbandCompensation.fade`): a small demand leaves
-            the spool inside the overlap instead of at its edge, so a demand that changes sign
-            under load (the ramp's end, a blow) opens neither side of a valve whose real overlap
-            is narrower than the URDF's; 0 for the whole overlap from any demand (1). The
-            relieving side gets the whole overlap back while the force estimate is above
-            ``1 + feed_relief_band`` times the feed, until it is below the feed again.
+            this fraction of the full opening get the overlap compensation in proportion on the
+            side of each valve that would relieve the feed (the side whose stroke lifts the tool,
+            :func:`~breaker.control.sequence.hammer.relief_sides`;
+            :meth:`~breaker.control.deadband.DeadbandCompensation.set_fade`): a demand that turns
+            that way under load (the ramp's end, a blow) leaves the spool inside the overlap
+            instead of at the URDF's edge, an opening that lets the feed go where the real
+            overlap is narrower. The pressing side keeps the whole overlap; the relieving side
+            gets it back while the force estimate is above ``1 + feed_relief_band`` times the
+            feed, until it is below the feed again; 0 (the default) for the whole overlap from
+            any demand (1). Off by default: measured with the three settings above at 0.25 /
+            0.75 / 2.0 and a fade of 0.05 (40-run campaigns, seed 0): p95 feed-force error x88
+            0.58 -> 0.31, mc_compact 0.73 -> 0.39, completed 33 -> 37 / 36 -> 38 of 40, hammer
+            drift p95 0.20 -> 0.12 / 0.10 -> 0.02 m, the demo's force misses gone (ql_twin 35
+            0.110 -> 0.012, rs_sidetilt 11 0.101 -> 0.032); but a false break on x88 run 38 (a
+            flank rock the tool slides off after two slips; main ends it ``no_contact``),
+            first-contact force p95 0.92 -> 1.17 / 0.94 -> 1.27 x feed, lunge p95 0.050 ->
+            0.059 / 0.031 -> 0.034 m (the full feed stores more oil compression: ql_twin 35's
+            lunge 0.0274 -> 0.0302 m), and on the thesis plant actuators that hold the pitch
+            against the pressing direction keep the force low (x88 run 31 error 0.40).
         feed_relief_band: That band, over the feed force (1).
         feed_integral_limit_fraction: Bound of that integrator, over the feed force (1): its
             reference shift is at most this fraction of the feed over ``k_d``.
