@@ -20,7 +20,7 @@ from breaker.control.sequence.config import SequenceConfig
 from breaker.control.sequence.motion import cartesian_duration, joint_duration
 from breaker.control.sequence.phase import Phase
 from breaker.control.sequence.result import TargetResult
-from breaker.control.slip import SlipWatch
+from breaker.control.slip import SlipLimits, SlipWatch
 from breaker.control.trajectory import Quintic
 from breaker.errors import UnreachableTarget
 from breaker.kinematics.closed_form import VERTICAL_PITCH
@@ -120,6 +120,10 @@ class Work:
         slack_contact: The last contact of this target withdrawn because the force did not build
             up with the tool not going down (time s, tool height m), or None: a contact declared
             again at that height was the rock from the first detection (:mod:`~breaker.control.sequence.hammer`).
+        slip_limits: The slip evidence's thresholds (``SequenceConfig.slip_*`` and the feed
+            force), built once when the hammer phase starts; None before.
+        relief_held: The hammer phase holds the valves' relieving sides inside the overlap
+            (``SequenceConfig.feed_overlap_fade``).
     """
 
     cell_x: np.ndarray = field(default_factory=lambda: np.zeros(4))
@@ -153,6 +157,8 @@ class Work:
     catch: Catch = field(default_factory=Catch)
     feed_compliance: float = 0.0
     slack_contact: tuple[float, float] | None = None
+    slip_limits: SlipLimits | None = None
+    relief_held: bool = False
 
 
 class SequenceContext:
@@ -202,9 +208,12 @@ class SequenceContext:
 
     # ------------------------------------------------------------------ bookkeeping
     def set_phase(self, t: float, phase: Phase) -> None:
-        """Make ``phase`` current from time ``t`` (s); a change is an event."""
+        """Make ``phase`` current from time ``t`` (s); a change is an event. Every phase but the
+        hammer's has the valves' whole overlap compensation (the hammer sets its fade on entry)."""
         if phase is not self.phase:
             self.events.append((t, f"phase {phase.value}"))
+            n = len(self.parts.valves.valves)
+            self.parts.valves.set_fade([0.0] * n, [0.0] * n)
         self.phase = phase
         self.phase_t0 = t
 
