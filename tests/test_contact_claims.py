@@ -30,16 +30,25 @@ def test_a_drop_judged_a_slide_off_is_remembered_as_break_like_until_the_next_co
     slide = [(0.5 + 0.01 * k, 0.0005 * k, 0.0, FEED, False, False) for k in range(41)]
     reason = _feed(w, [*still, *slide, (0.91, 0.021, 0.0, 0.0, True, True)])
     assert reason is not None and w.break_like_t == pytest.approx(0.91)
-    w.start(np.array([0.1, 0.0, 0.0]))  # the re-approach touched a rock: it is still there
-    assert w.break_like_t is None
+    w.start(np.array([0.1, 0.0, 0.0]))  # the re-approach declared a contact: an air contact keeps it
+    assert w.break_like_t == pytest.approx(0.91)
+    w.update(1.5, np.array([0.1, 0.0, 0.0]), np.array([0.0, 0.0, FEED, 0.0]), True, False, False, LIMITS)
+    assert w.break_like_t is None  # the rock holds the tool (the hammer runs): it is still there
 
 
 def test_a_slip_without_a_fall_is_not_break_like() -> None:
     w = SlipWatch()
     w.start(np.zeros(3))
-    ts = np.arange(0.0, 1.0, 0.01)
-    reason = _feed(w, [(t, 0.06 * t, 0.0, FEED, False, False) for t in ts])  # slid 4 cm on the rock
+    reason = None
+    for t in np.arange(0.0, 1.0, 0.01):  # slid 4 cm down a face of 8.5 deg, the force held
+        tool = np.array([0.06 * t, 0.0, -0.15 * 0.06 * t])
+        reason = w.update(t, tool, np.array([0.0, 0.0, FEED, 0.0]), True, False, False, LIMITS)
+        if reason is not None:
+            break
     assert reason is not None and w.break_like_t is None
+    flat = SlipWatch()  # the same drift over a flat top (a slew in its overlap): no slide at all
+    flat.start(np.zeros(3))
+    assert _feed(flat, [(t, 0.06 * t, 0.0, FEED, False, False) for t in np.arange(0.0, 1.0, 0.01)]) is None
     w2 = SlipWatch()
     w2.start(np.zeros(3))
     gone = [(0.01 * k, 0.0, 0.0, FEED, False, False) for k in range(20)]

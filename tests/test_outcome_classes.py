@@ -21,7 +21,8 @@ import numpy as np
 import pytest
 
 from breaker.cli.run import boom_and_site
-from breaker.control.sequence import BreakingSequence
+from breaker.control.adaptation import AdaptationSettings
+from breaker.control.sequence import BreakingSequence, SequenceConfig
 from breaker.model import Boom
 from breaker.runs.campaign import _controller_boom, draw_run, make_tasks
 from breaker.runs.envelope import load_spec
@@ -29,14 +30,14 @@ from breaker.runs.report import build_report
 from breaker.runs.scenario import RunRecord, run_target
 
 
-def _campaign_run(boom_name: str, index: int) -> tuple[RunRecord, dict[str, float]]:
+def _campaign_run(boom_name: str, index: int, config: SequenceConfig | None = None) -> tuple[RunRecord, dict[str, float]]:
     boom, site = boom_and_site(boom_name, None)
     targets = [c for c, why in sorted(BreakingSequence(boom, site, record=False).reachability().items()) if why is None]
     task = make_tasks(boom.description.xml, site, load_spec(None), targets, 1, 0, indices=[index])[0]
     controller = _controller_boom(task.boom_xml)
     drawn = draw_run(task, controller)
     run = run_target(controller, site, drawn.target, seed=drawn.sim_seed, sim_config=drawn.sim_config, rock=drawn.rock,
-                     plant_boom=Boom.from_xml(drawn.plant_xml), sensor_filter=drawn.sensors)
+                     plant_boom=Boom.from_xml(drawn.plant_xml), sensor_filter=drawn.sensors, config=config)
     return run, drawn.values
 
 
@@ -63,7 +64,10 @@ def test_a_reachable_rock_ends_as_the_truth_says(boom: str, index: int) -> None:
 
 
 def test_a_contact_withdrawn_for_a_slack_force_and_found_again_there_keeps_its_detection_time() -> None:
-    run, _ = _campaign_run("x88_540r", 5)
+    # the valves' learning frozen at the first force rise (opt-in contact_freeze; the default
+    # until this session) holds the force slack on this plant: the case of a withdrawn detection
+    freeze = SequenceConfig(adaptation=AdaptationSettings(contact_freeze=True))
+    run, _ = _campaign_run("x88_540r", 5, freeze)
     report = _check_against_truth(run)
     res = run.sequence.result
     assert res is not None and res.air_contacts  # the case: a withdrawn first detection
