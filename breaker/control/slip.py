@@ -57,7 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from breaker.errors import InvalidParameter
+from breaker.errors import require_number
 
 
 @dataclass(frozen=True)
@@ -98,13 +98,9 @@ class SlipLimits:
 
     def __post_init__(self) -> None:
         for name in ("lateral_m", "lost_s", "tilt_ratio", "tilt_s", "recent_m", "window_s", "lag_s", "turn_ratio"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0.0):
-                raise InvalidParameter(f"SlipLimits.{name}", v, "finite and positive")
+            require_number(f"SlipLimits.{name}", getattr(self, name), lambda v: v > 0.0, "finite and positive")
         for name in ("min_force_n", "slide_slope"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0.0):
-                raise InvalidParameter(f"SlipLimits.{name}", v, "finite and non-negative")
+            require_number(f"SlipLimits.{name}", getattr(self, name), lambda v: v >= 0.0, "finite and non-negative")
 
 
 class SlipWatch:

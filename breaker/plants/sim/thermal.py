@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from breaker.errors import InvalidParameter, ModelError
+from breaker.errors import InvalidParameter, ModelError, require_number
 from breaker.model import Boom
 from breaker.model.description import BoomDescription
 from breaker.model.hydraulics import Hydraulics
@@ -90,13 +90,9 @@ class ThermalParams:
 
     def __post_init__(self) -> None:
         for name in ("oil_volume", "oil_density", "oil_specific_heat", "ambient_temperature", "initial_temperature"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0.0):
-                raise InvalidParameter(name, v, "a positive finite number (SI units)")
+            require_number(name, getattr(self, name), lambda v: v > 0.0, "a positive finite number (SI units)")
         for name in ("tank_conductance", "cooler_conductance", "hammer_pressure", "hammer_flow"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0.0):
-                raise InvalidParameter(name, v, "a finite number >= 0 (SI units)")
+            require_number(name, getattr(self, name), lambda v: v >= 0.0, "a finite number >= 0 (SI units)")
         if self.tank_conductance + self.cooler_conductance <= 0.0:
             raise InvalidParameter("tank_conductance + cooler_conductance", 0.0, "> 0 W/K (the oil must lose heat)")
         if not 0.0 < self.pump_efficiency <= 1.0:
