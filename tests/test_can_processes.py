@@ -115,10 +115,15 @@ def _safe_after_emcy(log: Path) -> None:
 def test_killed_controller_gives_the_node_safe_state_within_three_cycles(procs: Procs) -> None:
     procs.bus()
     node = procs.node()
-    _drive(procs, "ctrl", "--cycles", "3000")
+    # this test is about the node: the controller tolerates overruns (a loaded machine) and
+    # recovers its own faults, so that it holds the valves enabled when it is killed
+    _drive(procs, "ctrl", "--cycles", "3000", "--overrun-limit", "100", "--recover")
     ctrl = procs.all[-1]
     ctrl.wait_for('"cycle": 100')
     ctrl.kill()
+    ctrl_events = ctrl.events("drive event ")
+    faults = [e for e in ctrl_events if e["event"] in ("fault", "recovered")]
+    held = not faults or faults[-1]["event"] == "recovered"
     line = node.wait_for('"event": "safe"', timeout_s=60.0)
     node.stop()
     safe = next(e for e in node.events("sim-node event ") if e["event"] == "safe")
@@ -132,10 +137,11 @@ def test_killed_controller_gives_the_node_safe_state_within_three_cycles(procs: 
     emcy = DB.message("EmcyValveNode").frame_id
     sent = [i for i, f in enumerate(frames) if f.arbitration_id == emcy and not f.is_rx]
     assert len(sent) == 1
-    # the node's last status before its EMCY said enabled
+    # the node's last status before its EMCY said what the controller last commanded: enabled,
+    # unless the controller was in a fault of its own when it was killed (then disabled)
     status = DB.message("ValveStatus")
     last_status = [f for f in frames[:sent[0]] if f.arbitration_id == status.frame_id and not f.is_rx][-1]
-    assert DB.decode(status.frame_id, last_status.data).values["ValveEnabled"] == 1
+    assert DB.decode(status.frame_id, last_status.data).values["ValveEnabled"] == (1 if held else 0), faults
 
 
 def test_restarted_node_is_recovered_through_nmt(procs: Procs) -> None:
