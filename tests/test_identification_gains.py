@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 
 import breaker
-from breaker.control.filtered_p import THESIS_GAIN, THESIS_TAU, gains_from_boom
+from breaker.control.filtered_p import gains_from_boom
+from breaker.control.gain_design import DesignRules, design_gains, margins
 from breaker.errors import BreakerError, IdentificationError, InvalidParameter
 from breaker.identification.excitation import FourierTrajectory
 from breaker.identification.experiment import ExcitationController, tracking_gains
 from breaker.identification.force_check import check_force_estimates
+from breaker.model.task_inverse import task_right_inverse
 from breaker.plants.sim import SimConfig
 from tests.conftest import urdf_file
 
@@ -46,21 +48,28 @@ def test_a_bad_gain_scale_is_refused(reference_boom: breaker.Boom, scale: float)
         tracking_gains(reference_boom, scale)
 
 
-def test_tracking_gains_on_every_boom(boom: breaker.Boom) -> None:
-    """One gain per actuator; thesis Table 4.1 by joint on a four-joint boom, the boom's own gains
-    otherwise; ``gain_scale`` multiplies either, and never the time constants."""
+def test_tracking_gains_keep_the_design_margins_on_every_boom(boom: breaker.Boom) -> None:
+    """Each channel's loop ``K / (s (tau s + 1)) H_h H_v e^{-s T_d}`` with the tracking gains, at
+    that channel's own lowest hydraulic frequency, meets the design rules' gain and phase margins
+    (:func:`margins`, a closed form of the loop); thesis Table 4.1 (or twice it), tuned on the
+    thesis boom, would not on a boom with a lower frequency. ``gain_scale`` multiplies the gains
+    (and so divides the gain margin), never the time constants."""
+    rules = DesignRules()
+    design = design_gains(boom, rules)
     base = tracking_gains(boom)
     assert len(base.gain) == len(boom.actuators) == len(base.tau)
-    if boom.nq == len(THESIS_GAIN):
-        joint = [a.index for a in boom.actuators]
-        assert base.gain == pytest.approx([2.0 * THESIS_GAIN[i] for i in joint])
-        assert base.tau == pytest.approx([THESIS_TAU[i] for i in joint])
-    else:
-        own = gains_from_boom(boom)
-        assert base.gain == pytest.approx(own.gain) and base.tau == pytest.approx(own.tau)
+    h = boom.hydraulics
+    for k, ch in enumerate(design.channels):
+        valve = h.actuators[k].valve
+        args = (base.tau[k], ch.omega_h_min, ch.zeta_h, valve.bandwidth, valve.damping, 1.5 * rules.dt)
+        gm, pm, _ = margins(base.gain[k], *args)
+        assert gm >= 0.98 * rules.gain_margin, (ch.actuator, gm)  # the URDF's gains are rounded
+        assert pm >= rules.phase_margin_deg - 1.0, (ch.actuator, pm)
+        assert 2.0 - 1e-3 <= base.tau[k] * design.omega_h_min <= 3.0 + 1e-3, (ch.actuator, base.tau[k])  # Eq. 4.1 (rounded)
+        gm_scaled, _, _ = margins(0.7 * base.gain[k], *args)
+        assert gm_scaled == pytest.approx(gm / 0.7, rel=1e-3)
     scaled = tracking_gains(boom, 0.7)
-    ratio = 0.7 if boom.nq != len(THESIS_GAIN) else 0.35  # 0.7 on the table against the default 2
-    assert np.asarray(scaled.gain) == pytest.approx(ratio * np.asarray(base.gain))
+    assert np.asarray(scaled.gain) == pytest.approx(0.7 * np.asarray(base.gain))
     assert scaled.tau == pytest.approx(base.tau)
     q0 = 0.5 * (boom.q_lower + boom.q_upper)
     still = FourierTrajectory(20.0, q0, np.zeros((boom.nq, 1)), np.zeros((boom.nq, 1)))
@@ -68,9 +77,20 @@ def test_tracking_gains_on_every_boom(boom: breaker.Boom) -> None:
     assert ctrl.actuator.filter.gains.gain == pytest.approx(scaled.gain)
 
 
+def friction_bound(boom: breaker.Boom, q: np.ndarray) -> np.ndarray:
+    """The largest error Eq. 3.3 can make on a held boom from seal and motor friction alone (N, N m
+    per task axis): each actuator's static friction, of either sign, mapped through
+    ``J_task^-T J_c^T`` (the estimator's own map, which knows no friction)."""
+    s = boom.state(q)
+    j_inv = task_right_inverse(boom, s) if s.J_task.shape[0] != s.J_task.shape[1] else np.linalg.inv(s.J_task)
+    static = np.array([a.friction.static for a in boom.hydraulics.actuators])
+    return np.asarray(np.abs(j_inv.T @ s.J_c.T) @ static)
+
+
 def test_force_check_holds_a_boom_of_any_actuator_count(boom: breaker.Boom) -> None:
-    """Every boom, five actuators too (twin lift cylinders, a side-tilt), is held and its estimate
-    compared; the model is the plant, so the estimate meets the applied force."""
+    """Every boom, five actuators too (twin lift cylinders, a side-tilt), is held with its own
+    gains and its estimate compared; the model is the plant, so what is left is the friction the
+    stiction holds, within its closed-form bound on each axis."""
     name = boom.name
     q = 0.5 * (boom.q_lower + boom.q_upper)
     force = np.array([0.0, 0.0, 5000.0])
@@ -79,7 +99,9 @@ def test_force_check_holds_a_boom_of_any_actuator_count(boom: breaker.Boom) -> N
     except BreakerError as err:  # pragma: no cover - the failure names what broke
         pytest.fail(f"force check refused {name}: {err}")
     assert out.samples == 50
-    assert out.rms_norm["model"] < 0.1 * float(np.linalg.norm(force))
+    bound = friction_bound(boom, q)
+    rms = np.asarray(out.rms["model"])
+    assert rms.shape == (3,) and np.all(rms <= bound[:3] + 1.0), (rms, bound)
 
 
 def test_the_sequence_takes_gain_scale_on_a_boom_with_urdf_gains() -> None:

@@ -17,7 +17,7 @@ import numpy as np
 
 from breaker.control import ActuatorController, FilteredPGains
 from breaker.control.deadband import compensation_for
-from breaker.control.filtered_p import THESIS_GAIN, THESIS_TAU, gains_from_boom
+from breaker.control.filtered_p import gains_from_boom
 from breaker.errors import IdentificationError, PlantError
 from breaker.identification.excitation import FourierTrajectory
 from breaker.identification.log import ExperimentLog
@@ -26,28 +26,21 @@ from breaker.plants.loop import NeutralController, StopReason, run_loop
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
 
-#: The factor on thesis Table 4.1 for excitation tracking (twice the table's gains).
-THESIS_TABLE_SCALE = 2.0
-
-
 def tracking_gains(boom: Boom, gain_scale: float | None = None) -> FilteredPGains:
-    """The filtered-P gains an identification run tracks with, one per actuator.
+    """The filtered-P gains an identification run tracks and holds with, one per actuator.
 
-    A boom with the thesis' four joints takes Table 4.1 by joint (several actuators on a joint
-    share its entry) times ``gain_scale`` (:data:`THESIS_TABLE_SCALE` when None); any other boom
-    takes its own gains (:func:`~breaker.control.filtered_p.gains_from_boom`: its URDF's, designed
-    from it where absent) times ``gain_scale`` (1 when None).
+    The boom's own gains (:func:`~breaker.control.filtered_p.gains_from_boom`: its URDF's,
+    designed from its hydraulics where absent, so within the design rules' margins at its own
+    lowest hydraulic frequency) times ``gain_scale`` (1 when None). Thesis Table 4.1 belongs to
+    the thesis' boom and its experiment only (:mod:`breaker.runs.thesis_experiment`): on another
+    boom, with a lower natural frequency, its gains (and twice them) lose the margins.
 
     Raises:
         IdentificationError: ``gain_scale`` is not finite and positive.
     """
     if gain_scale is not None and not (np.isfinite(gain_scale) and gain_scale > 0.0):
         raise IdentificationError("option 'gain_scale'", f"must be finite and positive, got {gain_scale!r}")
-    if boom.nq != len(THESIS_GAIN):
-        return gains_from_boom(boom, 1.0 if gain_scale is None else float(gain_scale))
-    scale = THESIS_TABLE_SCALE if gain_scale is None else float(gain_scale)
-    joint = [a.index for a in boom.actuators]  # several actuators on a joint take its entry
-    return FilteredPGains(tuple(scale * THESIS_GAIN[i] for i in joint), tuple(THESIS_TAU[i] for i in joint))
+    return gains_from_boom(boom, 1.0 if gain_scale is None else float(gain_scale))
 
 
 class ExcitationController:
@@ -59,8 +52,7 @@ class ExcitationController:
         periods: Number of periods to run.
         lead_in: Duration of the blend from the first sample's posture to ``q(0)`` (s).
         dt: Control period (s).
-        gain_scale: Factor on the tracking gains (:func:`tracking_gains`); None for its default
-            (2 on thesis Table 4.1, 1 on a boom's own gains).
+        gain_scale: Factor on the boom's own tracking gains (:func:`tracking_gains`); None for 1.
     """
 
     def __init__(

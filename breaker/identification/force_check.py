@@ -72,8 +72,8 @@ def check_force_estimates(
         settle_s: Time to settle after the force is applied (s).
         hold_s: Time compared (s).
         seed: Seed of the simulator's sensor noise.
-        gain_scale: Factor on the holding gains (:func:`~breaker.identification.experiment.tracking_gains`,
-            the boom's own for a boom outside thesis Table 4.1, any number of actuators).
+        gain_scale: Factor on the holding gains (:func:`~breaker.identification.experiment.tracking_gains`:
+            the boom's own, any number of actuators).
     """
     from breaker.identification.experiment import tracking_gains
 
