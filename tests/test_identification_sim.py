@@ -59,10 +59,6 @@ def test_the_excitation_run_stays_inside_the_limits_on_the_simulator(name: str) 
     [
         pytest.param(n, marks=pytest.mark.xfail(strict=True, reason="issue 14, open: tilt viscous friction 35 % off (16188 against 12000 N s/m)"))
         if n == "pc_pedestal"
-        else pytest.param(n, marks=pytest.mark.xfail(
-            strict=True, reason="issue 14, open: tilt viscous friction 17 % off (7019 against 6000 N s/m; 27 % before the centred excitation)"
-        ))
-        if n == "ql_twin"
         else pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=(
             "side-tilt gravity 7.1 % off (38 % while the excitation's centre left the roll at +0.09 of"
             " +-0.30 rad; centred by excitation._center): its torques are near the pressure-noise torque"

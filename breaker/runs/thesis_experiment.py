@@ -16,15 +16,16 @@ The controller is built from the public parts (:class:`~breaker.control.Actuator
 IK) and closed with :func:`breaker.plants.run_loop` on a :class:`~breaker.plants.sim.Simulator`
 of the *plant* boom; the controller knows only the *model* boom.
 
-What the figures need, found by experiment on ``urdf/plants/thesis_boom.urdf`` (its comments
-give each value's reasoning): the 17 cm error and feedforward being no better than P need the
-real slew valve to pass 1.3-1.4 times the model's flow (P lag ``v / (g K)`` against the
-feedforward lead ``(g - 1) v / (g K)``, with the negative side's relay adding to the lead); the
-3 cm static error on Y at target 35 the positive side's 0.006 of travel of uncompensated
-overlap; the lag on positive openings that and a short notch. The tool below its reference in
-the approach comes from feedforward over-driving the overrunning lowering sections (lift
-retract, tilt extend), whose meter-out edges see the load pressure while the model rates them
-at 35 bar; with P alone the tool lags above it going down and below it coming up.
+What was fitted and what is held out (review B1): ``urdf/plants/thesis_boom.urdf`` is fitted on
+target 35 alone (:data:`FITTED_FIGURES`): the slew's positive flow gain on its 17 cm (P), its
+positive overlap on its 3 cm on Y (P), the lowering gains of the lift and tilt on its 10 cm with
+feedforward (the overrunning sections' meter-out edges see the load pressure while the model
+rates them at 35 bar). Targets 11, 31, 15, 23 and the shape claims (lag on positive slew
+openings, the slew valve oscillating while moving, no hunting at rest, feedforward no better than
+P) are held out: tests/test_thesis_experiment.py checks them and names the misses. The nominal
+model driven the same way already gives 13-20 cm and the 10.7 cm overshoot with P (Table 4.1's
+lag on these times of flight), so those two figures hardly discriminate; the static error, the
+lag's asymmetry and the valve at rest do (the nominal model: 0.1 cm, none, hunting).
 Tried and not needed for these figures: the 30 ms command delay and the hose compliance (each
 changes the table by millimetres; the hose is kept for the measured 9 rad/s), slew backlash
 (0 or 3 mrad: the same table), a lift lowering gain of 1.6 to 2.0 alone (overshoot 6.5 to 7 cm
@@ -70,12 +71,22 @@ from breaker.plants import run_loop
 from breaker.plants.sim import SimConfig, Simulator
 from breaker.signals import Command, SensorSample
 
-#: The thesis' reported figures on the real boom (sec. 4.2 and 5) (m).
+#: The thesis' reported figures on the real boom (sec. 4.2 and 5) (m). The text gives maxima
+#: over its five targets ("up to 17 cm", "maximum ... steady-state error about 3 cm", overshoots
+#: "up to 10 cm"), and the 3 cm on Y for target 35 (Fig. 4.7); no number for another target.
 THESIS_FIGURES = {
     "max_cartesian_error_m": 0.17,
     "static_error_y_m": 0.03,
     "approach_overshoot_m": 0.10,
 }
+#: The figures ``urdf/plants/thesis_boom.urdf`` was fitted on, as (target, feedforward, figure):
+#: target 35 alone, one figure per fitted value (the URDF's comments). Every other row and
+#: figure of the protocol is held out: it validates the plant, these only pin its calibration.
+FITTED_FIGURES = frozenset({
+    (35, False, "max_cartesian_error_m"),
+    (35, False, "static_error_y_m"),
+    (35, True, "approach_overshoot_m"),
+})
 #: Times of flight standby -> above the target (s), thesis sec. 4.2; other targets take 20 s.
 TRAVEL_TIMES = {11: 15.0, 35: 20.0}
 APPROACH_TIME_S = 10.0
@@ -345,21 +356,27 @@ def figures(run: ThesisRun, model: Boom) -> dict[str, float]:
 
 
 def format_table(runs: list[ThesisRun]) -> str:
-    """The simulated figures beside the thesis', one row per run."""
+    """The simulated figures beside the thesis', one row per run.
+
+    The last column says which of the row's three figures ``thesis_boom`` was fitted on
+    (:data:`FITTED_FIGURES`); the others are held out (validation).
+    """
     head = (
         f"{'target':>6} {'ff':>3} {'plant':<19} {'max err m':>9} {'(thesis)':>8} {'static Y m':>10} {'(thesis)':>8} "
         f"{'oversh m':>8} {'(thesis)':>8} {'lag+ rad':>8} {'lag- rad':>8} {'moving rev/s':>12} {'at rest':>7} "
-        f"{'rest pk Y m':>11} {'slew rms':>8}"
+        f"{'rest pk Y m':>11} {'slew rms':>8}  fitted on (thesis_boom; others held out)"
     )
     th = THESIS_FIGURES
+    short = {"max_cartesian_error_m": "max err", "static_error_y_m": "static Y", "approach_overshoot_m": "oversh"}
     lines = [head]
     for r in runs:
         f = r.figures
+        fitted = [short[k] for k in th if (r.target, r.feedforward, k) in FITTED_FIGURES]
         lines.append(
             f"{r.target:>6} {'on' if r.feedforward else 'off':>3} {r.plant:<19} {f['max_cartesian_error_m']:9.3f} "
             f"{th['max_cartesian_error_m']:8.2f} {f['static_error_y_m']:10.3f} {th['static_error_y_m']:8.2f} "
             f"{f['approach_overshoot_m']:8.3f} {th['approach_overshoot_m']:8.2f} {f['slew_lag_positive_rad']:8.3f} "
             f"{f['slew_lag_negative_rad']:8.3f} {f['slew_moving_reversals_per_s']:12.2f} {f['slew_rest_reversals_per_s']:7.2f} "
-            f"{f['rest_peak_error_y_m']:11.3f} {f['slew_valve_rms']:8.3f}"
+            f"{f['rest_peak_error_y_m']:11.3f} {f['slew_valve_rms']:8.3f}  {', '.join(fitted) if fitted else 'none'}"
         )
     return "\n".join(lines)

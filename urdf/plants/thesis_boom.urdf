@@ -6,12 +6,21 @@
   nominal model lacks, each value argued in a comment beside it. The controller is never given
   this file; campaigns judge controllers on it.
 
-  Figures it reproduces with the thesis protocol (Table 4.1 gains unscaled, no pressure feedback):
-  max Cartesian error about 17 cm, static error on Y about 3 cm at target 35, the tool up to
-  about 10 cm below its reference on Z in the approach and return (P: lagging on the way up;
-  with feedforward: ahead on the way down), lag on positive slew openings, the slew valve's
-  signal oscillating around zero during negative slew moves (fewer reversals with feedforward),
-  no hunting at rest, and feedforward no better than P. See urdf/README.md, "Plants".
+  What was fitted, and on what (review B1): the thesis gives three numbers for its protocol
+  (Table 4.1 gains unscaled, no pressure feedback): a maximum Cartesian error "up to 17 cm", a
+  static error on Y of "about 3 cm" read from Fig. 4.7 (target 35), and approach overshoots "up
+  to 10 cm" on Z. Three values here are fitted, on target 35 alone, one figure each:
+    slew overlap_extend 0.224 (-> static Y at 35, P),  slew flow_gain_extend 0.9 (-> max error at
+    35, P), lift flow_gain_retract 1.9 and tilt flow_gain_extend 1.4 (-> overshoot at 35 with
+    feedforward; with P the protocol gives ~10.7 cm on the nominal model already).
+  The hoses are fitted to the thesis' measured 0.7 s period (sec. 4.2) at target 31. Everything
+  else is set from the thesis' words or hydraulics references (comments beside each value).
+  Held out, i.e. validation (tests/test_thesis_experiment.py, `breaker thesis-experiment`):
+  targets 11, 31, 15 and 23 (each at most 17 cm / 3 cm / 10 cm, within 30 %), the lag on positive
+  slew openings, the slew valve oscillating around zero during the moves at Table 4.1 gains, no
+  hunting at rest, and feedforward no better than P. Misses (2026-12-15): target 11's maximum
+  error (P 0.237 m, +39 %), and feedforward no better than P holds at 15 and 23 only (at 35 it
+  is 8 % better); see urdf/README.md, "Plants".
 
   Original header of x88_540r.urdf:
   Reference pedestal rock breaker boom of the class studied by Hulttinen (2017), "X88-540R".
@@ -139,10 +148,11 @@
          positive opening". Feedforward acts only while the reference moves, so the oscillation
          it smoothed is one during motion, and the static error at rest (untouched by it) is a
          shut valve: the two coexist when the sides differ. So:
-         overlap_extend 0.226 against the model's 0.22: 0.006 of travel uncompensated, a dead
-         zone of e = (0.006 / 0.78) Q_n / (D K N) = 0.0101 rad of slew (K = 0.5 1/s, D = 1.6e-4 /
-         2 pi m^3/rad, N = 100): positive openings lag, and the slew comes to rest at its edge
-         (3 cm on Y at target 35, whose last move is positive);
+         overlap_extend wider than the model's 0.22 (value below): 0.004 of travel uncompensated,
+         a dead zone of e = (0.004 / 0.78) Q_n / (D K N) = 0.0067 rad of slew (K = 0.5 1/s,
+         D = 1.6e-4 / 2 pi m^3/rad, N = 100), widened by the notch's small flow beyond it: positive
+         openings lag, and the slew comes to rest at its edge (3 cm on Y at target 35, whose last
+         move is positive);
          overlap_retract 0.172 against 0.18: the negative side overcompensated by 0.008, so any
          negative demand opens the real valve (a relay of that height): negative moves track
          well, and where the reference is slow the slew runs ahead, the demand flips to the
@@ -151,13 +161,21 @@
          openings, no hunting at rest: the valve stays shut there). Feedforward keeps the demand
          one-signed for most of a move (fewer reversals);
          a short metering notch on the positive side (notch_extend 0.02: the flow near the
-         overlap grows quadratically, the lag grows at small openings); flow gains 1.4 and 1.3
-         over the model's nominal flow: the identified flow model did not match the real valve
-         (sec. 4, Fig. 4.3), and with Table 4.1's low slew gain (0.5 1/s) the real slew tracked
-         far better than the model's valve allows (the 17 cm maximum error needs an effective
-         loop gain above the nominal). With these gains feedforward from the model's flow
-         overdrives the slew on negative moves (with the relay): it makes the error no smaller
-         (thesis: "slightly negative effect"). Rejected reading (issue 19): both overlaps
+         overlap grows quadratically, the lag grows at small openings; from the thesis' reading,
+         not fitted to a number);
+         flow_gain_extend 0.9, flow_gain_retract 1 (FITTED on target 35's 17 cm with P, the
+         direction from the thesis: with feedforward alone "the models of spool flow ... don't
+         match with reality what comes to positive control signals of the rotation motor", which
+         "cannot follow the desired velocity", sec. 4.1, Fig. 4.3: less flow than modelled on the
+         positive side; the negative openings "track position well", so no change there). Target
+         35 alone fixes it: 0.8 / 0.9 / 1.0 / 1.4 give 0.178 / 0.171 / 0.166 / 0.153 m there
+         (overlap_extend 0.226; 0.167 m at the fitted 0.224).
+         The previous plant took 1.4 / 1.3 (more flow than modelled, against Fig. 4.3's
+         direction) to bring target 11's error to 17 cm and to make feedforward no better than P:
+         fitted on what should validate it. With 0.9 target 11 gives 0.237 m with P (held out,
+         misses 30 %) and feedforward is better than P at 35, 11 and 31.
+         overlap_extend 0.224 FITTED on the 3 cm at 35 once the flow gain is set (0.223 / 0.224 /
+         0.226 give 2.6 / 3.0 / 3.6 cm there). Rejected reading (issue 19): both overlaps
          narrower than compensated hunts at rest, which feedforward cannot smooth.
          Static Y at target 11 (0.3 cm here, issue 19 asks 3): the thesis quotes a static figure
          only for target 35 ("We can see from Fig. 4.7 that the Y-axis has a steady-state error of
@@ -174,9 +192,9 @@
          seem to track position well during motion"; "most of the poor performance ... the
          positive opening") and against the oscillation reading above (the negative side's relay).
          Not changed: no physically justified value gives ~3 cm at both radii. -->
-    <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.226"
+    <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.224"
                    overlap_retract="0.172" bandwidth="40" damping="0.8"
-                   flow_gain_extend="1.4" flow_gain_retract="1.3" notch_extend="0.02"/>
+                   flow_gain_extend="0.9" notch_extend="0.02"/>
     <!-- Port volume: 1.5 l of motor, valve block and steel pipe at the oil's modulus; the rest of
          the nominal 4.5 l is the hose through the slew ring (below). -->
     <breaker:chambers dead_volume="1.5e-3" leakage="1e-13"/>
@@ -211,7 +229,10 @@
          notch opens at 0.185 against the model's 0.20 and passes 1.9 times the nominal flow.
          Together with the tilt (below) this is what lets velocity feedforward drive the tool
          up to 10 cm below its reference during the approach (thesis: "position overshoots of
-         up to 10 centimeters occurred on the Z-axis"); with P alone the tool lags above it. -->
+         up to 10 centimeters occurred on the Z-axis"); with P alone the tool lags above it.
+         FITTED, with the tilt's 1.4 below, on target 35's overshoot with feedforward (lift 1.0 /
+         1.5 / 1.9 give 8.1 / 9.5 / 10.2 cm there; the physical reading, sqrt(120 bar / 35 bar) =
+         1.85 for the orifice's load drop, only bounds it). -->
     <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.20"
                    overlap_retract="0.185" bandwidth="40" damping="0.8" flow_gain_retract="1.9"/>
     <breaker:chambers dead_volume="1.2e-3" leakage="1e-13"/>
@@ -240,7 +261,8 @@
     <!-- hydraulics of this actuator (README.md, "Hydraulics"); friction in N, m/s -->
     <!-- The tilt valve's extend side (the arm folding down, an overrunning load like the lift's
          lowering): opens at 0.19 against the model's 0.21 and passes 1.4 times the nominal flow.
-         The thesis names a flow-model mismatch of the tilt too (Fig. 4.3, sec. 4.1). -->
+         The thesis names a flow-model mismatch of the tilt too (Fig. 4.3, sec. 4.1). FITTED with
+         the lift's lowering gain on target 35's overshoot with feedforward (1.0 gives 9.2 cm). -->
     <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.19"
                    overlap_retract="0.19" bandwidth="40" damping="0.8" flow_gain_extend="1.4"/>
     <breaker:chambers dead_volume="1.2e-3" leakage="1e-13"/>
