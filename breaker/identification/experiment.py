@@ -26,6 +26,7 @@ from breaker.plants.loop import NeutralController, StopReason, run_loop
 from breaker.plants.plant import Plant
 from breaker.signals import Command, SensorSample
 
+
 def tracking_gains(boom: Boom, gain_scale: float | None = None) -> FilteredPGains:
     """The filtered-P gains an identification run tracks and holds with, one per actuator.
 
