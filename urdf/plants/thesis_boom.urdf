@@ -194,7 +194,7 @@
          Not changed: no physically justified value gives ~3 cm at both radii. -->
     <breaker:valve nominal_flow="1.6667e-3" nominal_pressure_drop="3.5e6" overlap_extend="0.224"
                    overlap_retract="0.172" bandwidth="40" damping="0.8"
-                   flow_gain_extend="0.9" notch_extend="0.02"/>
+                   flow_gain_extend="0.9" flow_gain_retract="1.0" notch_extend="0.02"/>
     <!-- Port volume: 1.5 l of motor, valve block and steel pipe at the oil's modulus; the rest of
          the nominal 4.5 l is the hose through the slew ring (below). -->
     <breaker:chambers dead_volume="1.5e-3" leakage="1e-13"/>
