@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import breaker
-from breaker.errors import BreakerError, SiteError, UnknownName
+from breaker.errors import BreakerError, SiteError, UnknownName, UnreachableTarget
 from breaker.model import boom_names
 from breaker.model.site import Site, default_site, load_site, site_names, sites_dir
 
@@ -123,10 +123,37 @@ def test_heights() -> None:
     assert site.cell_target(35, 0.4)[2] == 0.4
 
 
-def test_reference_values_in_range() -> None:
-    site = default_site("x88_540r")
-    assert 25e3 <= site.feed_force_n <= 50e3
-    assert site.hammer_time_limit_s == pytest.approx(30.0, rel=0.5)
+@pytest.mark.parametrize("name", [n for n in BOOMS if breaker.load_boom(n).nq == 4])
+def test_the_boom_can_push_the_sites_feed_force_over_every_cell(name: str) -> None:
+    """The site's feed force breaks rock (at least the URDF's ``min_feed_force``) and the boom can
+    push it at every reachable cell's rock top, vertical hammer: static equilibrium (virtual work) gives the
+    joint torques ``G - J^T F`` for the rock's reaction ``F = (0, 0, F_feed)`` on the tool, the
+    actuator forces ``f`` with ``J_c^T f`` equal to them (least squares over several actuators of a
+    joint), each within the supply pressure's ``p_s A1 - p_t A2`` pushing and ``p_t A1 - p_s A2``
+    pulling (the closed form of the chambers)."""
+    from breaker.kinematics import VERTICAL_PITCH, ClosedFormIK
+
+    boom = breaker.load_boom(name)
+    site = default_site(name)
+    h = boom.hydraulics
+    assert site.feed_force_n >= h.hammer.min_feed_force, (site.feed_force_n, h.hammer.min_feed_force)
+    push = h.supply_pressure * boom.area_1 - h.tank_pressure * boom.area_2
+    pull = h.tank_pressure * boom.area_1 - h.supply_pressure * boom.area_2
+    ik = ClosedFormIK(boom)
+    force = np.array([0.0, 0.0, site.feed_force_n])
+    reached = []
+    for cell in site.cell_numbers():
+        try:
+            q = ik.solve(site.cell_target(cell, site.rock_top_z_m), VERTICAL_PITCH, 0.0)
+        except UnreachableTarget:
+            continue  # a corner cell out of a vertical hammer's reach
+        reached.append(cell)
+        st_ = boom.state(q)
+        tau = st_.gravity - st_.J_task[:3].T @ force
+        f = np.linalg.lstsq(st_.J_c.T, tau, rcond=None)[0]
+        assert np.allclose(st_.J_c.T @ f, tau, rtol=1e-9, atol=1e-6 * float(np.max(np.abs(tau))))
+        assert np.all(f <= push) and np.all(f >= pull), (cell, f, push, pull)
+    assert {11, 15, 23, 31, 35} <= set(reached)  # the thesis' targets, the demo's
 
 
 @pytest.mark.parametrize("name", BOOMS)
