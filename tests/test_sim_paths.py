@@ -8,7 +8,6 @@ the stroke kinematics, so they must agree to rounding over random states and com
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
@@ -64,9 +63,9 @@ _FALLING = {"q": [0.5, 0.109375, 0.25, 0.84375, 0.5, 0.5], "v": [0.0] * 6, "p": 
             "spool2": [0.0] * 7, "hammer": False, "force": [0.0, 0.0, 0.0], "rock_depth": None}
 
 
-# found by hypothesis: ql_twin at 2 bar with its breaker joint high and the tilt low falls 0.74 rad
-# past the breaker joint's lower limit within 16 cycles, through its cylinder's end stop, to where
-# its H-link cannot close (a plant bug, pre-existing: test_a_falling_boom_stays_inside_its_end_stops)
+# found by hypothesis: ql_twin at 2 bar with its breaker joint high and the tilt low starts with the
+# tool 1.28 m inside the grid; the grid's spring throws the hammer through its cylinder's end stop to
+# where its H-link cannot close (analysed in test_a_falling_boom_stays_inside_its_end_stops)
 _THROUGH_THE_STOP = {**_FALLING, "q": [0.5, 0.109375, 0.125, 0.75, 0.5, 0.5]}
 
 
@@ -117,11 +116,33 @@ def test_fast_and_general_paths_agree_with_the_real_boom_physics_on(sc: dict[str
     assert_paths_agree(run(boom, sc, fast=True), run(boom, sc, fast=False))
 
 
-@pytest.mark.xfail(strict=True, reason="plant bug found by hypothesis: ql_twin at 2 bar passes its breaker "
-                   "cylinder's end stop (0.82 m) and leaves the H-link's closing range; not yet analysed")
 def test_a_falling_boom_stays_inside_its_end_stops() -> None:
+    """ql_twin at 2 bar onto its oil (valves shut) stays inside its end stops.
+
+    Analysed (review B11; was a strict xfail "passes its end stop ... not yet analysed"): the
+    hypothesis draw starts the tool 1.28 m *inside* the grid (its top at z = 0), so the grid's
+    contact spring, not the fall, threw the hammer at 72 rad/s within one cycle (the same at
+    5 us steps and at 50 bar: neither the integrator nor the oil) through the breaker cylinder's
+    end stop (0.82 m) and past its H-link's toggle (the stroke's minimum, 0.778 m at -3.92 rad,
+    4 cm of stroke beyond the stop), where a stroke-space stop turns the joint further and the
+    link leaves its closing range. The end stop is not at fault; with the grid out of reach the
+    boom settles on its oil within millimetres. Left for the simulator's owner: refusing (or
+    naming) an initial state inside the grid.
+    """
     boom = breaker.load_boom("ql_twin")
-    q, *_ = run(boom, _THROUGH_THE_STOP, fast=False)
+    m = len(boom.actuators)
+    q0 = boom.q_lower + np.asarray(_THROUGH_THE_STOP["q"])[: boom.nq] * (boom.q_upper - boom.q_lower)
+    assert boom.tool_position(q0)[2] < SimConfig().grid_top_z - 1.0  # the draw's start: inside the grid
+    tank = np.full(m, 2.0e5)
+    sim = Simulator(boom, SimConfig(ideal_sensors=True, grid_top_z=-50.0), q0=q0, v0=np.zeros(boom.nq), initial_pressures=(tank, tank))
+    qs = []
+    with sim:
+        sim.write(Command(np.zeros(m), enable=True))
+        for _ in range(16):
+            sim.advance()
+            qs.append(np.array(sim.truth.q))
+    q = np.array(qs)
     lower = boom.model.lowerPositionLimit
     assert np.all(q >= lower - 0.1)  # an end stop just past the joint limit holds the fall
+    assert np.max(np.abs(q - q0)) < 0.02  # shut valves: it sinks onto its oil, it does not fall
 
