@@ -138,9 +138,15 @@ def test_a_plant_with_a_known_modulus_is_recovered_within_4_percent(scale: float
 
 
 def test_the_thesis_slew_hose_gives_the_modulus_of_its_port_capacitances() -> None:
+    """The hose's port capacitances in closed form, measured on the thesis plant without its slew
+    gear play (the columns alone: within 1 %); with the play (3 mrad) in series the motor turns
+    some of the swing without loading its columns, so the measure reads softer (5-7 % here: 4.8 %
+    on the plant before its 35-only refit, 6.6 % after), never stiffer."""
     model = breaker.load_boom("x88_540r")
-    plant = Boom.from_xml((Path(breaker.__file__).resolve().parents[1] / "urdf" / "plants" / "thesis_boom.urdf").read_text())
-    result = _measure(plant)
+    xml = (Path(breaker.__file__).resolve().parents[1] / "urdf" / "plants" / "thesis_boom.urdf").read_text()
+    play = '<breaker:backlash angle="0.003"/>'
+    assert play in xml
+    plant = Boom.from_xml(xml.replace(play, ""))
     k = model.actuator_names.index("slew_motor")
     act = plant.hydraulics.actuators[k]
     assert act.hose is not None
@@ -151,7 +157,9 @@ def test_the_thesis_slew_hose_gives_the_modulus_of_its_port_capacitances() -> No
     k_true = d * d * (1.0 / ca + 1.0 / cb)
     mch = model.hydraulics.actuators[k].chambers
     expected = k_true / (d * d * (1.0 / mch.dead_volume_a + 1.0 / mch.dead_volume_b))
-    assert result.actuators[k].modulus == pytest.approx(expected, rel=0.05)
+    assert _measure(plant).actuators[k].modulus == pytest.approx(expected, rel=0.01)
+    with_play = _measure(Boom.from_xml(xml)).actuators[k].modulus
+    assert 0.9 * expected < with_play < expected, with_play
 
 
 def test_a_modulus_out_of_physics_is_refused_with_its_bound() -> None:
