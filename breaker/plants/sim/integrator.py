@@ -133,7 +133,11 @@ class GeneralIntegrator(_Base):
         qm, tau = part["qm"], part["tau"]
         tj, tl = self.tool_joint, self.tool_local
         full = self._mass_full
-        accounting = bool(env.rocks)
+        oMis = data.oMi  # (a reference: ABA refills it)
+        # hammer, injected force and rocks change between periods only (Environment.active inlined)
+        forced = env.hammer or env.ext_on
+        engage = env.engage_z
+        accounting = bool(env.rocks) or env.hammer  # (nothing to account otherwise)
         for _ in range(steps):
             if not inline:  # the model's stroke map
                 np.add(q, (0.5 * h) * v, out=qm)  # position Verlet: forces and Jacobians at the half step
@@ -144,12 +148,12 @@ class GeneralIntegrator(_Base):
             if not general_pre(K, R, W, Z, G, SM, inline):
                 raise InvalidParameter("joint angles", q.tolist(), "angles at which every linkage closes")
             a = pin.aba(model, data, qm, v, tau, _WORLD)
-            oMi = data.oMi[tj]  # kinematics of q_mid from ABA's forward pass
+            oMi = oMis[tj]  # kinematics of q_mid from ABA's forward pass
             tool = oMi.act(tl)
             mass = pin.crba(model, data, qm)
             if not full:
                 mass = np.triu(mass) + np.triu(mass, 1).T
-            if env.hammer or env.ext_on or tool[2] < env.engage_z:  # Environment.active inlined
+            if forced or tool[2] < engage:
                 contact = self._contact(qm, v, tool, oMi)
             else:
                 env.no_contact()
@@ -161,7 +165,7 @@ class GeneralIntegrator(_Base):
             if not inline:
                 part["cn"][:] = self.boom.strokes_closed_form(q, self._kdata)
                 general_settle(K, R, W, Z, G)
-            if accounting or env.hammer:  # (nothing to account otherwise)
+            if accounting:
                 env.account(h)
             env.t += h
             s.steps += 1
@@ -208,17 +212,20 @@ class FastIntegrator(_Base):
         v = s.v
         tj, tl = self.tool_joint, self.tool_local
         engage = env.engage_z
-        accounting = bool(env.rocks)
+        oMis = data.oMi  # (a reference: ABA refills it)
+        # hammer, injected force and rocks change between periods only (Environment.active inlined)
+        forced = env.hammer or env.ext_on
+        accounting = bool(env.rocks) or env.hammer
         for _ in range(steps):
             fast_forces(K, R, W, Z, qm, tau, arm)  # qm = q + h/2 v, the joint torques and armature there
             acc = pin.aba(model, data, qm, v, tau, _WORLD)
-            tool = data.oMi[tj].act(tl)
-            if env.hammer or env.ext_on or tool[2] < engage:  # Environment.active inlined
+            tool = oMis[tj].act(tl)
+            if forced or tool[2] < engage:
                 acc = self._environment(qm, v, tau, acc, tool)
             else:
                 env.no_contact()
             fast_settle(K, R, W, Z, acc, scratch)  # position Verlet, then the circuit's settle
-            if accounting or env.hammer:
+            if accounting:
                 env.account(h)
             env.t += h
             s.steps += 1

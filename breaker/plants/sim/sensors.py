@@ -36,6 +36,9 @@ class Sensors:
         self._offset = rng.normal(0.0, config.pressure_offset, 2 * m) if config.pressure_offset > 0 else np.zeros(2 * m)
         self._keys = [f"spool_{name}" for name in spool_names]
         self._ps = supply_pressure
+        self._ideal = bool(config.ideal_sensors)
+        self._res = config.encoder_resolution
+        self._sigma = config.pressure_noise
         self._pt = tank_pressure
         seq = getattr(rng.bit_generator, "seed_seq", None)
         # spawning leaves the simulator's own stream untouched
@@ -48,26 +51,31 @@ class Sensors:
         """The sample at time ``t`` (s) of the true joints ``q`` (rad), pressures ``p`` (Pa, A
         chambers then B) and spool positions; ``hydraulic``: the true pump line and hammer inlet
         pressures (Pa) and oil temperature (K)."""
-        cfg = self.config
         m = self._m
-        if cfg.ideal_sensors:
+        if self._ideal:
             qs = q.copy()
             ps = p.copy()
         else:
-            res = cfg.encoder_resolution
-            qs = np.rint(q / res) * res if res > 0 else q.copy()  # (np.round at 0 decimals, without its wrapper)
+            res = self._res
+            if res > 0:  # np.rint(q / res) * res, in place (np.round at 0 decimals, without its wrapper)
+                qs = q / res
+                np.rint(qs, out=qs)
+                qs *= res
+            else:
+                qs = q.copy()
             ps = p + self._offset
-            if cfg.pressure_noise > 0:
-                ps = ps + self._rng.normal(0.0, cfg.pressure_noise, 2 * m)
-        extra = {"supply_pressure_pa": self._ps, "tank_pressure_pa": self._pt}
-        if hydraulic is not None:
+            if self._sigma > 0:
+                ps += self._rng.normal(0.0, self._sigma, 2 * m)
+        if hydraulic is None:
+            extra = {"supply_pressure_pa": self._ps, "tank_pressure_pa": self._pt}
+        else:
             supply, hammer, temperature = hydraulic
             tank = self._pt
-            if not cfg.ideal_sensors and cfg.pressure_noise > 0:
-                supply, tank, hammer = np.array([supply, tank, hammer]) + self._aux.normal(0.0, cfg.pressure_noise, 3)
-            extra.update(supply_pressure_pa=float(supply), tank_pressure_pa=float(tank),
-                         hammer_pressure_pa=float(hammer), oil_temperature_k=float(temperature))
+            if not self._ideal and self._sigma > 0:
+                ns, nt, nh = self._aux.normal(0.0, self._sigma, 3).tolist()
+                supply, tank, hammer = supply + ns, tank + nt, hammer + nh
+            extra = {"supply_pressure_pa": float(supply), "tank_pressure_pa": float(tank),
+                     "hammer_pressure_pa": float(hammer), "oil_temperature_k": float(temperature)}
         extra.update(zip(self._keys, spool.tolist(), strict=True))
-        return SensorSample(
-            time=t, q=qs, p1=ps[:m].copy(), p2=ps[m:].copy(), hammer_on=hammer_on, fault=fault, extra=extra,
-        )
+        # p1, p2: views of the sample's own pressure array (fresh each sample)
+        return SensorSample(time=t, q=qs, p1=ps[:m], p2=ps[m:], hammer_on=hammer_on, fault=fault, extra=extra)

@@ -31,6 +31,7 @@ import pinocchio as pin
 from breaker.errors import InvalidParameter, PlantFault
 from breaker.model import Boom, Cylinder, RotaryMotor
 from breaker.model.actuator import forces_for_torques
+from breaker.model.boom_state import stroke_map_rows
 from breaker.model.hydraulics import Hydraulics, read_hydraulics
 from breaker.plants.plant import Plant
 from breaker.plants.sim.circuit import Circuit
@@ -41,6 +42,7 @@ from breaker.plants.sim.environment import Environment
 from breaker.plants.sim.integrator import FastIntegrator, GeneralIntegrator, State
 from breaker.plants.sim.rock import Rock
 from breaker.plants.sim.sensors import Sensors
+from breaker.plants.sim.step_kernels import period_end
 from breaker.plants.sim.thermal import OilThermal
 from breaker.plants.sim.truth import SimTruth, frozen
 from breaker.signals import Command, SensorSample
@@ -151,6 +153,14 @@ class Simulator(Plant):
         else:
             self._integrator = GeneralIntegrator(boom, self.model, self.circuit, env)
         self.data = self._integrator.data
+        # the end of a period compiled (step_kernels.period_end) where the stroke map is inline
+        sm, inline = stroke_map_rows(boom)
+        self._end_rates, self._end_f = np.zeros(self.nm), np.zeros(self.nm)
+        self._end = (
+            (sm, self._state.buf, np.zeros(self.nm), np.zeros((self.nm, n)), self._end_rates, self._end_f,
+             self.thermal._a1, self.thermal._a2)
+            if inline else None
+        )
         self._sample = self._take_sample()
 
     def _initial_pressures(self, q: np.ndarray, mode: str | tuple[Sequence[float], Sequence[float]]) -> np.ndarray:
@@ -279,6 +289,12 @@ class Simulator(Plant):
             mechanism = str(err)
         else:
             mechanism = ""
+        end = period_end(*self._end) if self._end is not None and not mechanism else -1
+        if end == 0:  # finite; the stroke rates and piston forces compiled (bitwise those below)
+            piston_power = float(np.dot(self._end_f, self._end_rates))
+            self.thermal.advance_power(self.control_period, piston_power, env.hammer, *self.circuit.pump)
+            self._sample = self._take_sample()
+            return
         if not (all(map(math.isfinite, s.q.tolist())) and all(map(math.isfinite, s.p.tolist()))):
             why = f"a joint left its mechanism's range: {mechanism}" if mechanism else "non-finite state"
             self._fault = f"simulation diverged at t = {env.t:.4f} s ({why})"

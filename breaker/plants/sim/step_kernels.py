@@ -20,6 +20,8 @@ numba's disk cache (``cache=True``) keys each kernel on its own file only: these
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -228,3 +230,33 @@ def general_settle(K: np.ndarray, R: np.ndarray, W: np.ndarray, Z: np.ndarray, G
         cp[k] = cn[k] - cp[k]  # now the correction
     o = 2 * n
     settle(K, R, W, Z[o : o + 2 * m], Z[o + 2 * m : o + 3 * m], Z[o + 3 * m : o + 4 * m], Z[o + 4 * m : o + 5 * m], dc, db, cp, False)
+
+
+@numba.njit(cache=True)
+def period_end(
+    SM: np.ndarray, Z: np.ndarray, c: np.ndarray, jc: np.ndarray, rates: np.ndarray, f: np.ndarray,
+    a1: np.ndarray, a2: np.ndarray,
+) -> int:  # pragma: no cover - compiled
+    """The end of a control period: 1 where ``q`` or ``p`` is not finite; 2 where a linkage
+    cannot close at ``q``; else 0 with the stroke rates ``J_c v`` (the inline stroke map; ``jc``
+    zero off the entries it knows) in ``rates`` and the piston forces ``a1 p_A - a2 p_B`` (N) in
+    ``f``, the same arithmetic as ``Boom.strokes_and_jacobian(q)[1] @ v`` (one joint per
+    actuator: the sum is its one product) and the thermal model's forces."""
+    m = SM.shape[0]
+    n = jc.shape[1]
+    o = 2 * n
+    for i in range(n):
+        if not math.isfinite(Z[i]):
+            return 1
+    for k in range(2 * m):
+        if not math.isfinite(Z[o + k]):
+            return 1
+    if not strokes_kernel(SM, Z[:n], c, jc, True):
+        return 2
+    for k in range(m):
+        s = 0.0
+        for i in range(n):
+            s += jc[k, i] * Z[n + i]
+        rates[k] = s
+        f[k] = a1[k] * Z[o + k] - a2[k] * Z[o + m + k]
+    return 0

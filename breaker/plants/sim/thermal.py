@@ -224,9 +224,12 @@ class OilThermal:
             hammer_on: Whether the hammer runs.
         """
         m = self._a1.size
+        return self._losses(float(np.dot(self._a1 * p[:m] - self._a2 * p[m:], stroke_rates)), hammer_on)
+
+    def _losses(self, mech: float, hammer_on: bool) -> float:
+        """:meth:`power_losses` from the piston power ``mech`` (W)."""
         prm = self.params
         shaft = self.supply_pressure * self._qp / prm.pump_efficiency
-        mech = float(np.dot(self._a1 * p[:m] - self._a2 * p[m:], stroke_rates))
         blow = 0.0
         if hammer_on:
             blow = prm.hammer_efficiency * min(prm.hammer_pressure, self.supply_pressure) * prm.hammer_flow
@@ -248,4 +251,13 @@ class OilThermal:
         """
         self.supply_pressure = line_pressure(self._ps, self._qp, demand, weighted_drop)
         self.losses = self.power_losses(p, stroke_rates, hammer_on)
+        self.temperature = step_temperature(self.temperature, dt, self.losses, self.params)
+
+    def advance_power(
+        self, dt: float, piston_power: float, hammer_on: bool, demand: float = 0.0, weighted_drop: float = 0.0
+    ) -> None:
+        """:meth:`advance` given the pistons' power ``sum(f * stroke rate)`` (W) in place of the
+        pressures and stroke rates (the simulator's compiled path computes it)."""
+        self.supply_pressure = line_pressure(self._ps, self._qp, demand, weighted_drop)
+        self.losses = self._losses(piston_power, hammer_on)
         self.temperature = step_temperature(self.temperature, dt, self.losses, self.params)
