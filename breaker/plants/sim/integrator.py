@@ -39,8 +39,10 @@ from breaker.plants.sim.environment import Environment
 from breaker.plants.sim.step_kernels import (
     fast_forces,
     fast_settle,
+    fast_settle_forces,
     general_layout,
     general_post,
+    general_post_pre,
     general_pre,
     general_settle,
 )
@@ -138,14 +140,19 @@ class GeneralIntegrator(_Base):
         forced = env.hammer or env.ext_on
         engage = env.engage_z
         accounting = bool(env.rocks) or env.hammer  # (nothing to account otherwise)
-        for _ in range(steps):
+        if steps <= 0:
+            return
+        # inline stroke map: the next step's general_pre fused into this step's general_post
+        ok = general_pre(K, R, W, Z, G, SM, True) if inline else True
+        for i in range(steps):
             if not inline:  # the model's stroke map
                 np.add(q, (0.5 * h) * v, out=qm)  # position Verlet: forces and Jacobians at the half step
                 part["c"][:] = self.boom.strokes_and_jacobian(q, self._kdata)[0]  # at q_n: the chamber volumes
                 c_mid, jc = self.boom.strokes_and_jacobian(qm, self._kdata)
                 part["cm"][:] = c_mid
                 part["jc"][:] = jc
-            if not general_pre(K, R, W, Z, G, SM, inline):
+                ok = general_pre(K, R, W, Z, G, SM, False)
+            if not ok:
                 raise InvalidParameter("joint angles", q.tolist(), "angles at which every linkage closes")
             a = pin.aba(model, data, qm, v, tau, _WORLD)
             oMi = oMis[tj]  # kinematics of q_mid from ABA's forward pass
@@ -158,10 +165,16 @@ class GeneralIntegrator(_Base):
             else:
                 env.no_contact()
                 contact = 0
+            more = inline and i + 1 < steps
             try:
-                general_post(K, R, W, Z, G, SM, a, np.ascontiguousarray(mass), contact, inline)
+                if more:
+                    ok = general_post_pre(K, R, W, Z, G, SM, a, np.ascontiguousarray(mass), contact)
+                else:
+                    general_post(K, R, W, Z, G, SM, a, np.ascontiguousarray(mass), contact, inline)
             except np.linalg.LinAlgError:  # a singular step: reported as a divergence (PlantFault)
                 q[:] = math.nan
+                if more:
+                    ok = general_pre(K, R, W, Z, G, SM, True)
             if not inline:
                 part["cn"][:] = self.boom.strokes_closed_form(q, self._kdata)
                 general_settle(K, R, W, Z, G)
@@ -216,15 +229,20 @@ class FastIntegrator(_Base):
         # hammer, injected force and rocks change between periods only (Environment.active inlined)
         forced = env.hammer or env.ext_on
         accounting = bool(env.rocks) or env.hammer
-        for _ in range(steps):
-            fast_forces(K, R, W, Z, qm, tau, arm)  # qm = q + h/2 v, the joint torques and armature there
+        if steps <= 0:
+            return
+        fast_forces(K, R, W, Z, qm, tau, arm)  # qm = q + h/2 v, the joint torques and armature there
+        for i in range(steps):
             acc = pin.aba(model, data, qm, v, tau, _WORLD)
             tool = oMis[tj].act(tl)
             if forced or tool[2] < engage:
                 acc = self._environment(qm, v, tau, acc, tool)
             else:
                 env.no_contact()
-            fast_settle(K, R, W, Z, acc, scratch)  # position Verlet, then the circuit's settle
+            if i + 1 < steps:  # position Verlet, the circuit's settle, then the next step's fast_forces
+                fast_settle_forces(K, R, W, Z, acc, scratch, qm, tau, arm)
+            else:
+                fast_settle(K, R, W, Z, acc, scratch)
             if accounting:
                 env.account(h)
             env.t += h

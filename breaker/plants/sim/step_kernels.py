@@ -260,3 +260,25 @@ def period_end(
         rates[k] = s
         f[k] = a1[k] * Z[o + k] - a2[k] * Z[o + m + k]
     return 0
+
+
+@numba.njit(cache=True)
+def general_post_pre(
+    K: np.ndarray, R: np.ndarray, W: np.ndarray, Z: np.ndarray, G: np.ndarray, SM: np.ndarray,
+    a: np.ndarray, mass: np.ndarray, contact: int,
+) -> bool:  # pragma: no cover - compiled
+    """:func:`general_post` of one step (the inline stroke map) then :func:`general_pre` of the
+    next, in one call (nothing of Python's runs between them; a ``LinAlgError`` leaves the next
+    step's ``general_pre`` undone)."""
+    general_post(K, R, W, Z, G, SM, a, mass, contact, True)
+    return general_pre(K, R, W, Z, G, SM, True)
+
+
+@numba.njit(cache=True)
+def fast_settle_forces(
+    K: np.ndarray, R: np.ndarray, W: np.ndarray, Z: np.ndarray, acc: np.ndarray, scratch: np.ndarray,
+    qm: np.ndarray, tau: np.ndarray, arm: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """:func:`fast_settle` of one step then :func:`fast_forces` of the next, in one call."""
+    fast_settle(K, R, W, Z, acc, scratch)
+    fast_forces(K, R, W, Z, qm, tau, arm)
