@@ -68,11 +68,13 @@ def bench(name: str, boom: Boom | None = None) -> None:
     print(
         f"{name:<12}{t_state:>12.2f}{t_fast:>12.2f}{t_state / t_fast:>8.2f}"
         f"{t_eyes:>12.2f}{t_state / t_eyes:>8.2f}{t_general:>10.2f}{t_general / t_fast:>8.2f}"
+        f"{'  <= 3 ' + ('met' if t_state / t_fast <= 3.0 else 'NOT MET')}"
         f"{'' if laws is not None else '   (no compiled path)'}"
     )
 
 
 def main() -> None:
+    print("Boom.state beside the raw Pinocchio calls it makes; target (issue 16): ratio (raw (fast)) <= 3")
     print(
         f"{'boom':<12}{'Boom.state':>12}{'raw (fast)':>12}{'ratio':>8}{'raw (eyes)':>12}{'ratio':>8}"
         f"{'general':>10}{'ratio':>8}   us, median; general: Boom.state without its compiled kernel"

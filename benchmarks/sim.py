@@ -82,7 +82,7 @@ def main() -> None:
     print(f"hydraulic simulator, {SIM_TIME:.0f} s closed-valve scenario, median of {REPEATS}")
     header = (
         f"{'boom':<11} {'path':<8} {'step ms':>7} {'steps':>6} {'wall s':>7} {'x real time':>11} "
-        f"{'(CPU)':>7} {'(CPU best)':>10} {'ABA wall s':>10} {'ABA share':>9}"
+        f"{'(CPU)':>7} {'(CPU best)':>10} {'ABA wall s':>10} {'ABA share':>9}  target (CPU median)"
     )
     print("targets (issue 16): >= 100x real time (CPU) on the fast and the general path, >= 40x on rock")
     print(header)
@@ -104,9 +104,12 @@ def main() -> None:
             aba = statistics.median(run_aba(boom, steps) for _ in range(REPEATS))
             if fast and not runs[0][3]:
                 label += "*"
+            target = 40.0 if on_rock else 100.0
+            verdict = "met" if SIM_TIME / cpu >= target else "NOT MET"
             print(
                 f"{name:<11} {label:<8} {config.physics_step * 1e3:7.2f} {steps:6d} {wall:7.3f} "
                 f"{SIM_TIME / wall:11.1f} {SIM_TIME / cpu:7.1f} {SIM_TIME / best:10.1f} {aba:10.3f} {aba / wall:9.1%}"
+                f"  >= {target:.0f} {verdict}"
             )
 
 

@@ -146,3 +146,34 @@ def test_a_falling_boom_stays_inside_its_end_stops() -> None:
     assert np.all(q >= lower - 0.1)  # an end stop just past the joint limit holds the fall
     assert np.max(np.abs(q - q0)) < 0.02  # shut valves: it sinks onto its oil, it does not fall
 
+
+
+@pytest.mark.parametrize("name", ["ql_twin", "x88_540r"])
+def test_compiled_period_end_is_the_thermal_model_on_the_model_stroke_map(name: str) -> None:
+    """The simulator's compiled end of a control period (``step_kernels.period_end``) feeds the
+    oil's heat balance exactly (bitwise) what ``OilThermal.advance`` computes from the model's own
+    stroke map (``Boom.strokes_and_jacobian``, the eye frames' linkage code on ql_twin's four-bar)
+    and the chamber pressures, period after period of a moving run with the hammer on and off."""
+    from breaker.plants.sim.thermal import OilThermal
+
+    boom = breaker.load_boom(name)
+    sim = Simulator(boom, seed=2)
+    assert sim._end is not None  # the compiled end runs on this boom
+    ref = OilThermal(boom, sim.hydraulics)
+    m = len(boom.actuators)
+    rng = np.random.default_rng(4)
+    amp, w = rng.uniform(-0.7, 0.7, m), rng.uniform(1.0, 4.0, m)
+    moved = 0.0
+    for k in range(120):
+        hammer = (k // 30) % 2 == 1
+        sim.write(Command(amp * np.sin(w * k * sim.control_period), hammer_on=hammer, enable=True))
+        ref.temperature = sim.thermal.temperature
+        sim.advance()
+        s = sim._state
+        rates = boom.strokes_and_jacobian(s.q)[1] @ s.v
+        moved += float(np.abs(rates).sum())
+        ref.advance(sim.control_period, s.p, rates, hammer, *sim.circuit.pump)
+        assert (ref.losses, ref.supply_pressure, ref.temperature) == (
+            sim.thermal.losses, sim.thermal.supply_pressure, sim.thermal.temperature
+        )
+    assert moved > 0.1  # the pistons moved: the piston power was not zero
