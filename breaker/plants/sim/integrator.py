@@ -39,7 +39,9 @@ from breaker.plants.sim.environment import Environment
 from breaker.plants.sim.step_kernels import (
     fast_forces,
     fast_settle,
+    fast_free_step,
     fast_settle_forces,
+    general_free_step,
     general_layout,
     general_post,
     general_post_pre,
@@ -103,6 +105,39 @@ class _Base:
         self.tool_joint = int(frame.parentJoint)
         self._tool_frame = int(boom.tool_frame)
         self.tool_local = np.array(frame.placement.translation)
+        self._probe = _tool_probe(model, self.data, self.tool_joint, self.tool_local)
+
+    def _probe_args(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The compiled contact pre-check's arguments this period (the engage height written in),
+        or None where the tool placement is not a live view."""
+        if self._probe is None:
+            return None
+        self._probe[2][3] = self.env.engage_z + PROBE_SLACK
+        return self._probe
+
+
+#: The compiled pre-check leaves a step to Python's exact test (``SE3.act``, then the tool height
+#: against ``Environment.engage_z``) within this height above the engage height (m): far above
+#: any rounding difference of the two, so the contact decisions are Python's own.
+PROBE_SLACK = 1e-6
+
+
+def _tool_probe(
+    model: pin.Model, data: pin.Data, joint: int, local: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Views of ABA's placement of the tool's joint (translation, rotation: ABA refills them)
+    and the pre-check's constants (tool point in the joint, engage height + slack); None
+    where Pinocchio hands out copies (then every step takes the exact test)."""
+    placement = data.oMi[joint]
+    t, r = placement.translation, placement.rotation
+    probe = np.zeros(4)
+    probe[:3] = local
+    q0 = pin.neutral(model)
+    for q in (q0, q0 + 0.1):
+        pin.forwardKinematics(model, data, q)
+        if not np.allclose(t + r @ local, data.oMi[joint].act(local), rtol=0.0, atol=1e-12):
+            return None
+    return t, r, probe
 
 
 class GeneralIntegrator(_Base):
@@ -139,6 +174,7 @@ class GeneralIntegrator(_Base):
         # hammer, injected force and rocks change between periods only (Environment.active inlined)
         forced = env.hammer or env.ext_on
         engage = env.engage_z
+        probe = None if forced else self._probe_args()  # (forced: every step evaluates the contact)
         accounting = bool(env.rocks) or env.hammer  # (nothing to account otherwise)
         if steps <= 0:
             return
@@ -155,22 +191,30 @@ class GeneralIntegrator(_Base):
             if not ok:
                 raise InvalidParameter("joint angles", q.tolist(), "angles at which every linkage closes")
             a = pin.aba(model, data, qm, v, tau, _WORLD)
-            oMi = oMis[tj]  # kinematics of q_mid from ABA's forward pass
-            tool = oMi.act(tl)
             mass = pin.crba(model, data, qm)
             if not full:
                 mass = np.triu(mass) + np.triu(mass, 1).T
-            if forced or tool[2] < engage:
-                contact = self._contact(qm, v, tool, oMi)
-            else:
-                env.no_contact()
-                contact = 0
+            mass = np.ascontiguousarray(mass)
             more = inline and i + 1 < steps
+            done = -1
             try:
-                if more:
-                    ok = general_post_pre(K, R, W, Z, G, SM, a, np.ascontiguousarray(mass), contact)
+                if probe is not None:  # the step without contact compiled whole, where the tool is high
+                    done = general_free_step(K, R, W, Z, G, SM, a, mass, inline, more, *probe)
+                if done < 0:
+                    oMi = oMis[tj]  # kinematics of q_mid from ABA's forward pass
+                    tool = oMi.act(tl)
+                    if forced or tool[2] < engage:
+                        contact = self._contact(qm, v, tool, oMi)
+                    else:
+                        env.no_contact()
+                        contact = 0
+                    if more:
+                        ok = general_post_pre(K, R, W, Z, G, SM, a, mass, contact)
+                    else:
+                        general_post(K, R, W, Z, G, SM, a, mass, contact, inline)
                 else:
-                    general_post(K, R, W, Z, G, SM, a, np.ascontiguousarray(mass), contact, inline)
+                    env.no_contact()
+                    ok = done == 1
             except np.linalg.LinAlgError:  # a singular step: reported as a divergence (PlantFault)
                 q[:] = math.nan
                 if more:
@@ -228,21 +272,28 @@ class FastIntegrator(_Base):
         oMis = data.oMi  # (a reference: ABA refills it)
         # hammer, injected force and rocks change between periods only (Environment.active inlined)
         forced = env.hammer or env.ext_on
+        probe = None if forced else self._probe_args()  # (forced: every step evaluates the contact)
         accounting = bool(env.rocks) or env.hammer
         if steps <= 0:
             return
         fast_forces(K, R, W, Z, qm, tau, arm)  # qm = q + h/2 v, the joint torques and armature there
         for i in range(steps):
             acc = pin.aba(model, data, qm, v, tau, _WORLD)
-            tool = oMis[tj].act(tl)
-            if forced or tool[2] < engage:
-                acc = self._environment(qm, v, tau, acc, tool)
-            else:
+            more = i + 1 < steps
+            # the step without contact compiled whole where the tool is high (position Verlet, the
+            # circuit's settle, the next step's fast_forces); else the exact contact test first
+            if probe is not None and fast_free_step(K, R, W, Z, acc, scratch, qm, tau, arm, more, *probe):
                 env.no_contact()
-            if i + 1 < steps:  # position Verlet, the circuit's settle, then the next step's fast_forces
-                fast_settle_forces(K, R, W, Z, acc, scratch, qm, tau, arm)
             else:
-                fast_settle(K, R, W, Z, acc, scratch)
+                tool = oMis[tj].act(tl)
+                if forced or tool[2] < engage:
+                    acc = self._environment(qm, v, tau, acc, tool)
+                else:
+                    env.no_contact()
+                if more:
+                    fast_settle_forces(K, R, W, Z, acc, scratch, qm, tau, arm)
+                else:
+                    fast_settle(K, R, W, Z, acc, scratch)
             if accounting:
                 env.account(h)
             env.t += h

@@ -282,3 +282,43 @@ def fast_settle_forces(
     """:func:`fast_settle` of one step then :func:`fast_forces` of the next, in one call."""
     fast_settle(K, R, W, Z, acc, scratch)
     fast_forces(K, R, W, Z, qm, tau, arm)
+
+
+@numba.njit(cache=True)
+def tool_high(t: np.ndarray, r: np.ndarray, probe: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """Whether the tool point ``probe[:3]`` (in its joint's frame, placed by ``t``, ``r``) is at
+    least ``probe[3]`` high (m): False for NaN."""
+    z = t[2] + (r[2, 0] * probe[0] + r[2, 1] * probe[1] + r[2, 2] * probe[2])
+    return z >= probe[3]
+
+
+@numba.njit(cache=True)
+def general_free_step(
+    K: np.ndarray, R: np.ndarray, W: np.ndarray, Z: np.ndarray, G: np.ndarray, SM: np.ndarray,
+    a: np.ndarray, mass: np.ndarray, inline: bool, more: bool, t: np.ndarray, r: np.ndarray, probe: np.ndarray,
+) -> int:  # pragma: no cover - compiled
+    """A general step's end where the tool is high (:func:`tool_high`): no contact, then
+    :func:`general_post` and, with ``more``, the next step's :func:`general_pre` (1, or 0 where
+    its linkage cannot close); -1 and nothing done where the tool is not high (Python then takes
+    the exact contact test)."""
+    if not tool_high(t, r, probe):
+        return -1
+    general_post(K, R, W, Z, G, SM, a, mass, 0, inline)
+    if more:
+        return 1 if general_pre(K, R, W, Z, G, SM, True) else 0
+    return 1
+
+
+@numba.njit(cache=True)
+def fast_free_step(
+    K: np.ndarray, R: np.ndarray, W: np.ndarray, Z: np.ndarray, acc: np.ndarray, scratch: np.ndarray,
+    qm: np.ndarray, tau: np.ndarray, arm: np.ndarray, more: bool, t: np.ndarray, r: np.ndarray, probe: np.ndarray,
+) -> bool:  # pragma: no cover - compiled
+    """A fast step's end where the tool is high (:func:`tool_high`): :func:`fast_settle` and,
+    with ``more``, the next step's :func:`fast_forces`; False and nothing done otherwise."""
+    if not tool_high(t, r, probe):
+        return False
+    fast_settle(K, R, W, Z, acc, scratch)
+    if more:
+        fast_forces(K, R, W, Z, qm, tau, arm)
+    return True
