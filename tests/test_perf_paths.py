@@ -67,6 +67,6 @@ def test_compiled_free_step_leaves_the_trajectory_bitwise(name: str, fast: bool)
     boom = breaker.load_boom(name)
     with_probe = _trajectory(boom, fast, probe=True)
     assert np.array_equal(with_probe, _trajectory(boom, fast, probe=False))
-    first, low, high = with_probe[-3:]
-    x, y, z = boom.tool_position(boom.neutral())
+    first, _, high = with_probe[-3:]
+    z = boom.tool_position(boom.neutral())[2]
     assert first > 0.0 and high > z + 0.05  # the tool touched the rock and rose past its engage height

@@ -38,8 +38,8 @@ from breaker.plants.sim.circuit import THETA, Circuit
 from breaker.plants.sim.environment import Environment
 from breaker.plants.sim.step_kernels import (
     fast_forces,
-    fast_settle,
     fast_free_step,
+    fast_settle,
     fast_settle_forces,
     general_free_step,
     general_layout,
