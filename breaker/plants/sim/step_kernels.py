@@ -288,8 +288,8 @@ def fast_settle_forces(
 def tool_high(t: np.ndarray, r: np.ndarray, probe: np.ndarray) -> bool:  # pragma: no cover - compiled
     """Whether the tool point ``probe[:3]`` (in its joint's frame, placed by ``t``, ``r``) is at
     least ``probe[3]`` high (m): False for NaN."""
-    z: float = t[2] + (r[2, 0] * probe[0] + r[2, 1] * probe[1] + r[2, 2] * probe[2])
-    return z >= probe[3]
+    z = t[2] + (r[2, 0] * probe[0] + r[2, 1] * probe[1] + r[2, 2] * probe[2])
+    return bool(z >= probe[3])
 
 
 @numba.njit(cache=True)
