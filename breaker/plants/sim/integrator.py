@@ -250,7 +250,8 @@ class FastIntegrator(_Base):
     ABA call then returns ``(M + h/2 D)^-1 (tau - C v - G)``, the whole linearly implicit
     velocity step. The step is two compiled kernels around that ABA call
     (:func:`~breaker.plants.sim.step_kernels.fast_forces`,
-    :func:`~breaker.plants.sim.step_kernels.fast_settle`).
+    :func:`~breaker.plants.sim.step_kernels.fast_settle`; fused across steps, see
+    :mod:`~breaker.plants.sim.step_kernels`).
     """
 
     def __init__(self, boom: Boom, model: pin.Model, circuit: Circuit, env: Environment, q: np.ndarray):

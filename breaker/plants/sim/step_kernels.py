@@ -9,6 +9,14 @@ the gears and the four-bars inline (:func:`~breaker.model.boom_state.strokes_ker
 with ``Boom.state``) or, for cylinders between any two frames, the model's own
 (:meth:`~breaker.model.Boom.strokes_and_jacobian`) between the kernels.
 
+Within a control period the Python between two steps' kernels is only bookkeeping, so each
+step's last kernel also runs the next step's first (:func:`fast_settle_forces`,
+:func:`general_post_pre`); where the tool is high above every surface (:func:`tool_high`, on
+live views of ABA's placement of the tool's joint) the whole rest of a step is one call
+(:func:`fast_free_step`, :func:`general_free_step`); the end of a period (finiteness, stroke
+rates, piston forces for the oil's heat balance) is :func:`period_end`. Each does the same
+arithmetic in the same order as the separate calls: the trajectories are bitwise the same.
+
 The state buffer ``Z`` (:class:`~breaker.plants.sim.integrator.State`) holds ``q, v`` (n each),
 ``p`` (2m), ``x, xd, u`` (m each); the general step's work buffer ``G`` is laid out by
 :func:`general_layout`.
