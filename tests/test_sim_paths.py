@@ -8,6 +8,7 @@ the stroke kinematics, so they must agree to rounding over random states and com
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
