@@ -10,6 +10,7 @@ import numpy as np
 
 from breaker.cli.demo import THESIS_TARGETS
 from breaker.cli.run import boom_and_site
+from breaker.control.feed import design_feed
 from breaker.control.filtered_p import THESIS_GAIN, THESIS_TAU
 from breaker.control.gain_design import DesignRules, GainDesign, design_gains
 from breaker.control.impedance import TargetImpedance
@@ -93,6 +94,7 @@ def release_line(boom: Boom, site: Site, ik: PoseSolver) -> str:
     bound = REPORT_TARGETS["max_cartesian_error_m"][1]
     limit = float(bound) if isinstance(bound, float) else 0.05
     cells = []
+    poses: dict[int, np.ndarray] = {}
     for cell in THESIS_TARGETS:
         if cell not in site.cell_numbers():
             continue
@@ -102,12 +104,23 @@ def release_line(boom: Boom, site: Site, ik: PoseSolver) -> str:
         except BreakerError:
             cells.append(f"{cell} unreachable")
             continue
+        poses[cell] = q
         r = break_release(boom, q, site.feed_force_n)
         cells.append(f"{cell} {100 * r.swing_m:.2f}{'!' if r.swing_m > limit else ''} cm at {1e3 * r.swing_s:.0f} ms")
-    return (
+    line = (
         f"break release at the feed force {site.feed_force_n / 1e3:g} kN, undamped oil columns: tool swing "
         + "; ".join(cells) + f" (max Cartesian error target {100 * limit:g} cm; ! beyond it)"
     )
+    if not poses:
+        return line
+    d = design_feed(boom, poses, site.feed_force_n, limit)
+    minimum = boom.hydraulics.hammer.min_feed_force
+    if d.limited_by is None:
+        return line + f"\nfeed force {site.feed_force_n / 1e3:g} kN: its release stays within {100 * limit:g} cm on these cells"
+    why = "; below the hammer's minimum, so that minimum (the bound is not met)" if d.below_minimum else ""
+    return line + (f"\ndesigned feed force {d.feed_n / 1e3:.1f} kN (the site asks {site.feed_force_n / 1e3:g} kN): the largest "
+                   f"whose release stays within {100 * limit:g} cm, set by cell {d.limited_by}; hammer minimum "
+                   f"{minimum / 1e3:g} kN{why}")
 
 
 def impedance_lines(parts: SequenceParts, cfg: SequenceConfig) -> str:

@@ -208,7 +208,7 @@ def assemble(
             motion_adaptation=None if cfg.motion_adaptation is None
             else OverlapAdaptation(valves.copy(), cfg.dt, cfg.motion_adaptation),
         ),
-        estimator=ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz),
+        estimator=ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz, notch_width=cfg.force_notch_width),
         detection=DetectionFilter(cfg.detection_cutoff_hz, cfg.dt),
         detector=ContactDetector(on, cfg.contact_release_ratio * on, cfg.contact_on_samples, cfg.contact_off_samples),
         tare=ForceTare(4, window=max(1, round(cfg.tare_window_s / cfg.dt))),

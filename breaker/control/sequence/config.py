@@ -55,6 +55,9 @@ class SequenceConfig:
             (:func:`breaker.control.impedance_design.design_impedance`); None keeps
             ``impedance_frequency`` and ``impedance_damping_ratio``.
         force_cutoff_hz: Low-pass corner of the force estimate (Hz).
+        force_notch_width: With a value, the force estimate also passes a notch at the boom's
+            blow frequency (``<breaker:hammer blow_frequency>``), this its damping ratio
+            (:func:`~breaker.control.force_estimator.blow_notch`); None for none (1).
         detection_cutoff_hz: Low-pass corner of the estimate the contact detector sees (Hz),
             faster than the regulation's to keep the detection delay short.
         contact_on_fraction: Contact is declared above this fraction of the feed force (1), or
@@ -211,6 +214,15 @@ class SequenceConfig:
         feed_relief_band: That band, over the feed force (1).
         feed_integral_limit_fraction: Bound of that integrator, over the feed force (1): its
             reference shift is at most this fraction of the feed over ``k_d``.
+        feed_integral_band: That integrator runs (after the ramp) while the force estimate is
+            within this fraction of the feed force of the reference (1); None for the feed band
+            ``1 - feed_established_fraction``. A wider band also takes a force held short by
+            a valve overlap wider than the URDF's (the spool at the URDF's edge, no flow):
+            measured in the issue-13 notes.
+        feed_integral_rise_s: ... and only while the force estimate would not reach the
+            reference by itself within this long at its rate over the last blow period
+            (:class:`~breaker.control.feed.FeedGate`: anti-windup, the spool already through the
+            real overlap) (s); None for no such condition.
         stop_s: Dwell after the break before retracting (s).
         joint_speed_fraction: Fraction of the joint velocity limits used by planned motions (1).
         cartesian_accel_m_s2: Acceleration limit of Cartesian moves (m/s^2).
@@ -279,6 +291,7 @@ class SequenceConfig:
     environment_stiffness: float = 3.0e7
     environment_damping: float = 0.0
     force_cutoff_hz: float = 5.0
+    force_notch_width: float | None = None
     detection_cutoff_hz: float = 12.0
     contact_on_fraction: float = 0.15
     contact_spread_factor: float = 4.0
@@ -325,6 +338,8 @@ class SequenceConfig:
     force_ramp_s: float = 0.6
     feed_integral_ratio: float = 0.0
     feed_integral_limit_fraction: float = 1.0
+    feed_integral_band: float | None = None
+    feed_integral_rise_s: float | None = None
     feed_overlap_fade: float = 0.0
     feed_relief_band: float = 0.1
     feed_feedforward_fraction: float = 0.0
@@ -379,6 +394,12 @@ class SequenceConfig:
         _check("feed_ramp_feedback", self.feed_ramp_feedback, lambda v: v >= 0.0, "finite and non-negative")
         _check("feed_overlap_fade", self.feed_overlap_fade, lambda v: 0.0 <= v < 1.0, "in [0, 1) (fraction of the full opening)")
         _check("feed_relief_band", self.feed_relief_band, lambda v: v >= 0.0, "finite and non-negative")
+        if self.feed_integral_band is not None:
+            _check("feed_integral_band", self.feed_integral_band, lambda v: 0.0 < v <= 1.0, "None or in (0, 1] (of the feed)")
+        if self.force_notch_width is not None:
+            _check("force_notch_width", self.force_notch_width, lambda v: v > 0.0, "None or finite and positive (1)")
+        if self.feed_integral_rise_s is not None:
+            _check("feed_integral_rise_s", self.feed_integral_rise_s, lambda v: v > 0.0, "None or finite and positive (s)")
         _check("feed_integral_limit_fraction", self.feed_integral_limit_fraction, lambda v: v > 0.0, "finite and positive")
         _check("integral_limit_fraction", self.integral_limit_fraction, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         _check("catch_speed_fraction", self.catch_speed_fraction, lambda v: 0.0 <= v <= 4.0, "in [0, 4]")

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from breaker.control.feed import FeedGate
 from breaker.control.sequence.assembly import SequenceParts
 from breaker.control.sequence.catch import Catch, ReleaseWatch
 from breaker.control.sequence.config import SequenceConfig
@@ -124,6 +125,8 @@ class Work:
             force), built once when the hammer phase starts; None before.
         relief_held: The hammer phase holds the valves' relieving sides inside the overlap
             (``SequenceConfig.feed_overlap_fade``).
+        feed_gate: The feed force's progress, which gates its integral action
+            (``SequenceConfig.feed_integral_rise_s``); None without.
     """
 
     cell_x: np.ndarray = field(default_factory=lambda: np.zeros(4))
@@ -159,6 +162,7 @@ class Work:
     slack_contact: tuple[float, float] | None = None
     slip_limits: SlipLimits | None = None
     relief_held: bool = False
+    feed_gate: FeedGate | None = None
 
 
 class SequenceContext:

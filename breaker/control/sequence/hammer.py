@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from breaker.control.evidence import tool_falling
+from breaker.control.feed import FeedGate
 from breaker.control.sequence.approach import raise_threshold
 from breaker.control.sequence.catch import ReleaseWatch, catch_rate, early_break, stored_compression
 from breaker.control.sequence.context import SequenceContext
@@ -102,6 +103,8 @@ class Hammer:
             ctx.parts.impedance.reset()
             ctx.refs.x_mod_prev = 0.0
         work.feed_established = False
+        rise = cfg.feed_integral_rise_s
+        work.feed_gate = None if rise is None else FeedGate(cfg.dt, ctx.boom.hydraulics.hammer.blow_frequency, rise)
         work.hammer_started = False
         work.gate_reached = False
         work.rise_t, work.rise_z = t, work.contact_z
@@ -138,7 +141,12 @@ class Hammer:
             ctx.solve(ctx.x_ref(), ctx.refs.xd0, state)
         else:  # (without the ramp's flow, main's admittance through the ramp)
             ctx.refs.xd0[2] = 0.0
-            near = u >= 1.0 and  abs(float(ctx.force[2]) - ctx.force_ref) <= (1.0 - cfg.feed_established_fraction) * feed
+            band = 1.0 - cfg.feed_established_fraction if cfg.feed_integral_band is None else cfg.feed_integral_band
+            near = u >= 1.0 and abs(float(ctx.force[2]) - ctx.force_ref) <= band * feed
+            gate = ctx.work.feed_gate
+            if gate is not None:
+                gate.update(float(ctx.force[2]))
+                near = near and gate.integrate(ctx.force_ref)
             ctx.impedance_reference(state, ctx.force_ref, integrate=near)
         fz = float(ctx.force[2])
         z = float(state.tool_position[2])
