@@ -217,8 +217,14 @@ class SequenceConfig:
         feed_integral_band: That integrator runs (after the ramp) while the force estimate is
             within this fraction of the feed force of the reference (1); None for the feed band
             ``1 - feed_established_fraction``. A wider band also takes a force held short by
-            a valve overlap wider than the URDF's (the spool at the URDF's edge, no flow):
-            measured in the issue-13 notes.
+            a valve overlap wider than the URDF's (the spools at the URDF's edges, no flow: x88
+            campaign row 24 holds 22 of 35 kN with the reference 14 mm below the tool); the
+            narrow band freezes the integrator where it left the band (wound down, it holds the
+            force above the band: row 16 with the feed variant, 46 kN). Off by default: measured
+            (20 x88 runs, seed 0) the wide band (0.75, ratio 0.25) leaves the p95 force error at
+            0.43 and raises the overshoot 0.19 -> 0.59; on the feed variant 0.23 -> 0.19 but
+            overshoot 0.31 -> 0.40: once a spool gets through its real overlap the force
+            overshoots by what the reference wound past it.
         feed_integral_rise_s: ... and only while the force estimate would not reach the
             reference by itself within this long at its rate over the last blow period
             (:class:`~breaker.control.feed.FeedGate`: anti-windup, the spool already through the
