@@ -57,7 +57,11 @@ class SequenceConfig:
         force_cutoff_hz: Low-pass corner of the force estimate (Hz).
         force_notch_width: With a value, the force estimate also passes a notch at the boom's
             blow frequency (``<breaker:hammer blow_frequency>``), this its damping ratio
-            (:func:`~breaker.control.force_estimator.blow_notch`); None for none (1).
+            (:func:`~breaker.control.force_estimator.blow_notch`); None for none (1). Off by
+            default: at 0.5 (20 runs, seed 0) the p95 force-estimate error is 0.094 -> 0.102 on
+            x88_540r and 0.119 -> 0.130 on mc_compact, the force overshoot 0.19 -> 0.22 / 0.34
+            -> 0.36: the estimate's error under load is its bias (seal friction, the model's
+            masses), not the blows' ripple, and the notch's phase slows the force loop.
         detection_cutoff_hz: Low-pass corner of the estimate the contact detector sees (Hz),
             faster than the regulation's to keep the detection delay short.
         contact_on_fraction: Contact is declared above this fraction of the feed force (1), or
