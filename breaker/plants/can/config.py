@@ -6,7 +6,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from breaker.errors import InvalidParameter
+import can
+
+from breaker.errors import InvalidParameter, PlantError
 
 
 @dataclass(frozen=True)
@@ -115,3 +117,20 @@ class CanConfig:
             raise InvalidParameter("pressure_noise_pa", self.pressure_noise_pa, "a noise > 0 Pa or None")
         if self.bitrate is not None and self.bitrate <= 0:
             raise InvalidParameter("bitrate", self.bitrate, "a positive bit rate (bit/s) or None (the DBC's)")
+
+
+def open_bus(config: CanConfig, bitrate: int) -> can.BusABC:
+    """A python-can bus for the configuration.
+
+    Raises:
+        PlantError: python-can cannot open the interface (python-can's error is chained).
+    """
+    kwargs: dict[str, Any] = dict(config.bus_kwargs)
+    if config.interface not in ("virtual", "socketcan"):
+        kwargs.setdefault("bitrate", bitrate)
+    try:
+        return can.Bus(interface=config.interface, channel=config.channel, **kwargs)
+    except (can.CanError, ImportError, ValueError, OSError) as err:
+        raise PlantError(
+            f"cannot open CAN interface {config.interface!r} channel {config.channel!r}: {err}"
+        ) from err

@@ -41,18 +41,17 @@ import logging
 import secrets
 import threading
 import time
-from collections import deque
 from collections.abc import Mapping
-from typing import Any
 
 import can
 
-from breaker.errors import PlantError, PlantFault
+from breaker.errors import PlantFault
 from breaker.model import Boom
 from breaker.plants.can import nmt
-from breaker.plants.can.config import CanConfig
+from breaker.plants.can.config import CanConfig, open_bus
 from breaker.plants.can.database import CanDatabase
-from breaker.plants.can.log import TrafficLog
+from breaker.plants.can.log import LogStamps, TrafficLog
+from breaker.plants.can.realtime import CyclePacer
 from breaker.plants.can.remote_devices import RemoteDevices
 from breaker.plants.can.services import MasterServices
 from breaker.plants.can.watchdog import Freshness, Watchdog
@@ -63,23 +62,6 @@ log = logging.getLogger(__name__)
 
 #: CiA 301 emergency code the controller sends when it latches a fault (generic communication).
 EMCY_COMMUNICATION = 0x8100
-
-
-def open_bus(config: CanConfig, bitrate: int) -> can.BusABC:
-    """A python-can bus for the configuration.
-
-    Raises:
-        PlantError: python-can cannot open the interface (python-can's error is chained).
-    """
-    kwargs: dict[str, Any] = dict(config.bus_kwargs)
-    if config.interface not in ("virtual", "socketcan"):
-        kwargs.setdefault("bitrate", bitrate)
-    try:
-        return can.Bus(interface=config.interface, channel=config.channel, **kwargs)
-    except (can.CanError, ImportError, ValueError, OSError) as err:
-        raise PlantError(
-            f"cannot open CAN interface {config.interface!r} channel {config.channel!r}: {err}"
-        ) from err
 
 
 class CanPlant(Plant):
@@ -118,29 +100,26 @@ class CanPlant(Plant):
         self._cycle_closed = False
         self._late: list[can.Message] = []
         self._cut: SensorSample | None = None
-        self._last_wall = 0.0
         #: Frames that came in after their cycle's checks and counted from its command on.
         self.late_frames = 0
         self._sync_counter = 0
         self._cycle_start = 0.0
-        self._t0 = time.monotonic()
         self._faulted_sent = False
         self._safe_entered = False
         self.traffic: TrafficLog | None = None
         self.notifier: can.Notifier | None = None
         self.sent = 0
-        #: Real time: how late each cycle's SYNC went out against its schedule (s).
-        self.lateness: list[float] = []
-        #: Real time: cycles whose SYNC went out more than one period late (skipped slots).
-        self.overruns = 0
-        self._overrun_cycles: deque[int] = deque()
+        #: Real time: the cycle's slots on the monotonic clock and the overrun policy.
+        self.pacer = CyclePacer(self.control_period, self.config.overrun_limit, self.config.overrun_window)
         #: Faults recovered from by :meth:`recover`: (fault, cycle of the recovery).
         self.recoveries: list[tuple[str, int]] = []
-        self._bus_time = 0.0
         #: The session opened with the valve node (keys the command's CRC), or None.
         self.session: int | None = None
         bits = self.config.bitrate or self.database.bitrate
-        self._frame_s = {m.frame_id: (47 + 8 * m.length) / bits for m in self.database.db.messages}
+        self._stamps = LogStamps(
+            "wall" if self.config.realtime else "bus", self.database.period,
+            {m.frame_id: (47 + 8 * m.length) / bits for m in self.database.db.messages}, self.database.sync.frame_id,
+        )
         #: The nodes as CANopen devices (canopen RemoteNodes; empty without EDS files).
         self.devices = RemoteDevices(self.database, self._send_raw, timeout_s=self.config.sdo_timeout_s)
         #: python-canopen's NMT master, SYNC and EMCY producers, on our bus and log.
@@ -163,7 +142,7 @@ class CanPlant(Plant):
     def _new_watchdog(self) -> Watchdog:
         wd = Watchdog(self.database, self.config)
         if not self.config.realtime:
-            wd.log_clock = lambda: self._bus_time
+            wd.log_clock = lambda: self._stamps.bus_time
         return wd
 
     # ------------------------------------------------------------ reception (Notifier thread)
@@ -249,23 +228,9 @@ class CanPlant(Plant):
                 self._log(msg)
 
     def _log(self, msg: can.Message) -> None:
-        """Record one frame (holding ``_cond``): wall-clock stamped in real time, else in bus time."""
+        """Record one frame (holding ``_cond``), stamped in the run's clock (:class:`LogStamps`)."""
         assert self.traffic is not None
-        if self.config.realtime:
-            # wall clock, never backwards in the file (a frame held back past the command keeps
-            # its place after it)
-            self._last_wall = max(self._last_wall, float(msg.timestamp))
-            self.traffic.on_message_received(msg, timestamp=self._last_wall)
-            return
-        cycle = self.watchdog.cycle
-        if not msg.is_rx and msg.arbitration_id == self.database.sync.frame_id and not msg.is_extended_id:
-            t = (cycle + 1) * self.control_period
-        else:
-            t = self._bus_time + self._frame_s.get(msg.arbitration_id, 111 / 250_000)
-        # never past the next SYNC, never backwards
-        t = max(self._bus_time, min(t, (cycle + 2) * self.control_period - 1e-6))
-        self._bus_time = t
-        self.traffic.on_message_received(msg, timestamp=t)
+        self.traffic.on_message_received(msg, timestamp=self._stamps.stamp(msg, self.watchdog.cycle))
 
     def _heartbeat(self) -> None:
         """The controller's heartbeat (CiA 301) at its period, sent from the cycle itself: a
@@ -371,7 +336,7 @@ class CanPlant(Plant):
                     )
             if self.config.realtime:
                 time.sleep(max(0.0, self._cycle_start + self.control_period - time.monotonic()))
-        self._t0 = self._cycle_start - self.watchdog.cycle * self.control_period
+        self.pacer.anchor(self._cycle_start, self.watchdog.cycle)
         with self._cond:
             self.watchdog.started = True
             self.watchdog.booted.clear()
@@ -466,36 +431,12 @@ class CanPlant(Plant):
         self._wait_replies(self.config.reply_timeout_s)
 
     def _pace(self) -> None:
-        """Wait for the next cycle's slot on the monotonic clock; the overrun policy.
-
-        A SYNC more than one period late (an overrun) does not try to catch up: the slots
-        missed are skipped (the schedule moves on by whole periods, so no burst of SYNCs), the
-        overrun is counted, and more than ``overrun_limit`` of them within ``overrun_window``
-        cycles latch a fault (safe state).
-        """
-        period = self.control_period
-        target = self._t0 + (self.watchdog.cycle + 1) * period
-        delay = target - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        late = time.monotonic() - target
-        self.lateness.append(late)
-        if late <= period:
-            return
-        skipped = int(late // period)
-        self._t0 += skipped * period
-        self.overruns += 1
-        c = self.watchdog.cycle
-        self._overrun_cycles.append(c)
-        while self._overrun_cycles and c - self._overrun_cycles[0] >= self.config.overrun_window:
-            self._overrun_cycles.popleft()
-        if len(self._overrun_cycles) > self.config.overrun_limit:
+        """Wait for the next cycle's slot; more overruns than the policy allows latch a fault
+        (:class:`~breaker.plants.can.realtime.CyclePacer`: missed slots skipped, never caught up)."""
+        fault = self.pacer.wait(self.watchdog.cycle)
+        if fault is not None:
             with self._cond:
-                self.watchdog.trip(
-                    f"control cycle overran its period {len(self._overrun_cycles)} times within "
-                    f"{self.config.overrun_window} cycles (limit {self.config.overrun_limit}); "
-                    f"last {late * 1e3:.1f} ms late"
-                )
+                self.watchdog.trip(fault)
 
     def _release(self) -> None:
         if self.watchdog.started and self.database.nmt is not None:
@@ -515,6 +456,16 @@ class CanPlant(Plant):
         self._release()
 
     # ------------------------------------------------------------ extras
+    @property
+    def lateness(self) -> list[float]:
+        """Real time: how late each cycle's SYNC went out against its schedule (s)."""
+        return self.pacer.lateness
+
+    @property
+    def overruns(self) -> int:
+        """Real time: cycles whose SYNC went out more than one period late (skipped slots)."""
+        return self.pacer.overruns
+
     @property
     def fault(self) -> str | None:
         """The latched fault, or None."""

@@ -90,6 +90,47 @@ class TrafficLog(can.Listener):
             self._writer.stop()
 
 
+class LogStamps:
+    """The time each frame of a run is logged at, in the run's clock (:data:`CLOCKS`).
+
+    ``"wall"``: the frame's own wall-clock stamp, never before the one logged last (a frame
+    held back past a later one keeps its place after it). ``"bus"``: SYNC ``k`` (the SYNC of
+    cycle ``k - 1`` going out) at ``k`` periods, each further frame one frame's bit time after
+    the one before, never past the next SYNC, never backwards.
+
+    Args:
+        clock: ``"wall"`` or ``"bus"``.
+        period_s: The SYNC period (s).
+        frame_s: Bit time of each frame identifier on the wire (s).
+        sync_id: The SYNC frame's identifier.
+
+    Attributes:
+        bus_time: The bus-time stamp given last (s).
+    """
+
+    def __init__(self, clock: str, period_s: float, frame_s: dict[int, float], sync_id: int):
+        if clock not in CLOCKS:
+            raise PlantError(f"CAN log clock {clock!r}: one of {', '.join(CLOCKS)}")
+        self.clock = clock
+        self.period_s = period_s
+        self.frame_s = frame_s
+        self.sync_id = sync_id
+        self.bus_time = 0.0
+        self._last_wall = 0.0
+
+    def stamp(self, msg: can.Message, cycle: int) -> float:
+        """The log time of ``msg`` (s), received or sent in cycle ``cycle``."""
+        if self.clock == "wall":
+            self._last_wall = max(self._last_wall, float(msg.timestamp))
+            return self._last_wall
+        if not msg.is_rx and msg.arbitration_id == self.sync_id and not msg.is_extended_id:
+            t = (cycle + 1) * self.period_s
+        else:
+            t = self.bus_time + self.frame_s.get(msg.arbitration_id, 111 / 250_000)
+        self.bus_time = max(self.bus_time, min(t, (cycle + 2) * self.period_s - 1e-6))
+        return self.bus_time
+
+
 def _clock_path(path: str) -> str:
     return path + ".json"
 

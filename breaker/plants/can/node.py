@@ -40,9 +40,8 @@ from canopen.emcy import EmcyProducer
 
 from breaker.errors import InvalidParameter, MalformedFrame
 from breaker.plants.can import nmt
-from breaker.plants.can.config import CanConfig
+from breaker.plants.can.config import CanConfig, open_bus
 from breaker.plants.can.database import CanDatabase
-from breaker.plants.can.driver import open_bus
 from breaker.plants.can.guard import CommandGuard, Verdict
 from breaker.plants.can.local_devices import BusNetwork, LocalDevices
 from breaker.plants.can.log import TrafficLog
