@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +44,27 @@ class Proc:
                 break
             time.sleep(0.05)
         raise AssertionError(f"{self.name}: no line with {text!r}; output:\n" + "\n".join(self.lines()[-30:]))
+
+    def wait_event(
+        self, prefix: str, pred: Callable[[dict[str, Any]], bool], after: int = 0, timeout_s: float = START_S
+    ) -> dict[str, Any]:
+        """The first event (a JSON line after ``prefix``) at output line ``after`` or later for
+        which ``pred`` holds; fails after ``timeout_s`` or if the process ends."""
+        polls = int(timeout_s / 0.05)
+        for _ in range(polls):
+            for line in self.lines()[after:]:
+                if prefix not in line:
+                    continue
+                try:
+                    ev = json.loads(line.split(prefix, 1)[1])
+                except ValueError:  # a line still being written: read again at the next poll
+                    continue
+                if pred(ev):
+                    return ev
+            if self.p.poll() is not None:
+                break
+            time.sleep(0.05)
+        raise AssertionError(f"{self.name}: no such {prefix!r} event; output:\n" + "\n".join(self.lines()[-30:]))
 
     def events(self, prefix: str) -> list[dict[str, Any]]:
         return [json.loads(line.split(prefix, 1)[1]) for line in self.lines() if prefix in line]

@@ -13,7 +13,9 @@ Without ``--target`` the controller holds the boom still (valves enabled, spools
 it, the rock-breaking sequence serves that cell. ``--recover`` lets a fault (a node lost) be
 recovered through NMT once every node's heartbeat is back; the valves are enabled again only
 by the controller's next command. The end prints one JSON line ``drive: report {...}``:
-cycles, lateness p50/p99/max (ms), overruns, faults and recoveries.
+cycles, lateness p50/p99/max (ms), overruns, faults and recoveries; ``--report`` writes it with,
+for a ``--target``, the controller's record of the run (``record``: its half of the run's report,
+:mod:`breaker.runs.split_run`).
 """
 
 from __future__ import annotations
@@ -111,7 +113,9 @@ def drive(args: argparse.Namespace, realtime: bool) -> dict[str, Any]:
     cfg = CanConfig(
         interface=args.interface, channel=args.channel, bitrate=args.bitrate, realtime=realtime,
         overrun_limit=args.overrun_limit, log_path=args.can_log,
-        reply_timeout_s=0.5 if not realtime else 0.05, startup_timeout_s=5.0,
+        # lock-step: the cycle waits for the answers (a node late under load is no lost node);
+        # real time: the wait also ends at 0.9 of the period
+        reply_timeout_s=2.0 if not realtime else 0.05, startup_timeout_s=5.0,
     )
     refused: list[str] = []
     with serving("drive", args.priority if realtime else 0, args.cpu, pin=realtime, refused=refused) as done:
@@ -158,17 +162,22 @@ def _loop(
             "faults": faults, "fault": plant.fault, "scheduler_refused": refused,
         }
     if sequence is not None:
+        from breaker.runs.split_run import controller_record
+
         res = sequence.result
         report["outcome"] = None if res is None else res.outcome
         report["standby_reached"] = res is not None and res.standby_at is not None
         report["events"] = [str(e) for e in sequence.events][:50]
+        # the controller's half of the run's report (the truth is the nodes'): sim-node's
+        # --controller-report joins it with the simulator's truth (breaker.runs.split_run)
+        report["record"] = controller_record(sequence, _finished(sequence, Phase.HOLD))
     return report
 
 
 def run(args: argparse.Namespace) -> int:
     """Drive until the cycle budget, the sequence's end or a signal; print the report line."""
     report = drive(args, realtime=not args.lock_step)
-    line = json.dumps(report)
+    line = json.dumps({k: v for k, v in report.items() if k != "record"})
     print(f"drive: report {line}", flush=True)
     if args.report:
         with open(args.report, "w", encoding="utf-8") as f:

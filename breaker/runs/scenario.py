@@ -132,8 +132,16 @@ def run_target(
         )
         result.raise_error()
         final = sim.truth
-    truths = result.truths
-    timed_out = not finished()
+    return record_from_truths(boom, site, int(target), sequence, result.truths, final, timed_out=not finished())
+
+
+def record_from_truths(
+    boom: Boom, site: Site, target: int, sequence: BreakingSequence, truths: list[SimTruth], final: SimTruth,
+    timed_out: bool = False,
+) -> RunRecord:
+    """The record of a run from the controller after it and the simulator's truth of every
+    cycle (right after each read: ``truths[k].time`` is the time of the controller's sample
+    ``k``) and at the end."""
     return RunRecord(
         boom, site, int(target), sequence,
         np.array([t.time for t in truths]),

@@ -346,7 +346,7 @@ class CanPlant(Plant):
     def recover(self) -> bool:
         """Bring the nodes back after a latched fault, through NMT; whether the fault is cleared.
 
-        Only when every node's heartbeat is back, or every node announced its boot-up since
+        Only when every node's heartbeat came again since the fault, or every node announced its boot-up since
         the last attempt (a restarted node announces itself; it may send no further heartbeat
         until it is configured): the
         nodes are reset (which clears a safe state they latched) and started, and the fault is
@@ -361,7 +361,9 @@ class CanPlant(Plant):
             if self.watchdog.fault is None:
                 return True
             booted = self.watchdog.booted >= set(m.name for m in self.database.heartbeats)
-            if not (self.watchdog.alive() or booted):
+            # a heartbeat heard since the fault: a node just lost is not reset while its last
+            # heartbeat is still within the consumer time
+            if not (self.watchdog.alive(since=self.watchdog.fault_cycle or 0) or booted):
                 return False
             old = self.watchdog
             fault = str(old.fault)

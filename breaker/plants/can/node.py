@@ -31,7 +31,7 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import can
@@ -57,6 +57,8 @@ ERROR_PROTOCOL = 0x8200
 ERROR_DEVICE = 0x5000
 #: SYNC lost (no SYNC for ``sync_timeout_cycles`` periods): CiA 301 "communication, generic".
 ERROR_SYNC_LOST = 0x8100
+#: The node's own clock reports itself (a ``"clock"`` event) every this many of its ticks.
+CLOCK_EVENT_TICKS = 100
 
 
 class VirtualBoomNode:
@@ -83,7 +85,10 @@ class VirtualBoomNode:
         silent: Messages no longer sent (a dead device).
         fault: The node's latched fault, or None.
         events: What the node did, in order: dicts with ``event`` (``"nmt"``, ``"safe"``,
-            ``"boot"``), the SYNC count and the timer ticks since the last SYNC.
+            ``"boot"``, ``"session"``, ``"refused"``; with its own clock ``"clock"`` every
+            :data:`CLOCK_EVENT_TICKS` ticks: its ticks, NMT state, valves enabled, fault), the
+            SYNC count and the timer ticks since the last SYNC. ``"safe"`` says whether the
+            valves were enabled when the trip disabled them (``enabled``).
 
     Raises:
         InvalidParameter: ``sync_timeout_cycles`` is not a positive integer.
@@ -144,6 +149,8 @@ class VirtualBoomNode:
         self.nmt = nmt.NmtStateMachine(nmt.PRE_OPERATIONAL if self.db.nmt is not None else nmt.OPERATIONAL)
         self._own_ids = set(self.db.node_ids.values()) - {self.db.node_ids.get("Controller", -1)}
         self.events: list[dict[str, Any]] = []
+        #: Called with every sample answered, right after the read (on the reception thread).
+        self.on_sample: Callable[[SensorSample], None] | None = None
         self.sync_timeout_cycles = sync_timeout_cycles
         self.ticks = 0
         self._ticks_since_sync = 0
@@ -278,8 +285,9 @@ class VirtualBoomNode:
             self.fault = reason
             self.error_code = code
             log.warning("virtual boom node: safe state: %s", reason)
+            enabled = bool(self.applied.enable)
             self.applied = Command.neutral(len(self.plant.boom.actuators))
-            self._event("safe", reason=reason, code=f"0x{code:04X}")
+            self._event("safe", reason=reason, code=f"0x{code:04X}", enabled=enabled)
             if self._emcy_producer is not None and self._emcy_valve is not None:
                 if self._emcy_valve.name not in self.silent:
                     self._emcy_producer.send(code)
@@ -333,6 +341,8 @@ class VirtualBoomNode:
             self.plant.write(self.applied)
             self.plant.advance()
         self.sample = self.plant.read()
+        if self.on_sample is not None:
+            self.on_sample(self.sample)
         if self.sample.fault is not None:
             self._trip(f"plant fault: {self.sample.fault}", ERROR_DEVICE)
         self._prev_low = counter & 0x0F
@@ -359,6 +369,9 @@ class VirtualBoomNode:
                     self._trip(f"SYNC lost: none for {self._ticks_since_sync} node cycles (limit {limit})",
                                ERROR_SYNC_LOST)
                 self._timed_heartbeats()
+                if self.ticks % CLOCK_EVENT_TICKS == 0:
+                    self._event("clock", ticks=self.ticks, state=nmt.state_name(self.nmt.state),
+                                enabled=bool(self.applied.enable), fault=self.fault)
 
     def _timed_heartbeats(self) -> None:
         """While SYNC comes, the heartbeats follow it (every so many SYNCs, as in lock-step);
