@@ -18,9 +18,7 @@ every SYNC period that SYNC keeps coming (SYNC lost: safe state), and sends the 
 their period when no SYNC clocks them, so a controller that starts later hears the node.
 
 The NMT state machine is python-canopen's (:class:`~breaker.plants.can.nmt.NmtStateMachine`), and so
-is the valve node's EMCY producer where the DBC's EMCY is the CiA 301 frame.
-
-Where the DBC names EDS files, the devices are canopen LocalNodes (:attr:`devices`,
+is the valve node's EMCY producer where the DBC's EMCY is the CiA 301 frame. Where the DBC names EDS files, the devices are canopen LocalNodes (:attr:`devices`,
 :mod:`breaker.plants.can.local_devices`): SDO servers whose object dictionaries set the heartbeat
 periods, the heartbeat consumer time, which TPDOs go out and how often, and the resolutions.
 """
@@ -149,8 +147,7 @@ class VirtualBoomNode:
         self.nmt = nmt.NmtStateMachine(nmt.PRE_OPERATIONAL if self.db.nmt is not None else nmt.OPERATIONAL)
         self._own_ids = set(self.db.node_ids.values()) - {self.db.node_ids.get("Controller", -1)}
         self.events: list[dict[str, Any]] = []
-        #: Called with every sample answered, right after the read (on the reception thread).
-        self.on_sample: Callable[[SensorSample], None] | None = None
+        self.on_sample: Callable[[SensorSample], None] | None = None  #: with every sample answered (reception thread)
         self.sync_timeout_cycles = sync_timeout_cycles
         self.ticks = 0
         self._ticks_since_sync = 0
