@@ -9,6 +9,7 @@ sides' traffic logs agree frame for frame.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -96,6 +97,22 @@ def _drive(procs: Procs, name: str, *extra: str) -> Proc:
 TOLERANT = ("--cycles", "60000", "--overrun-limit", "100", "--recover")
 
 
+def _kill_when_held(ctrl: Proc, victim: Proc, timeout_s: float = 120.0) -> int:
+    """Kill ``victim`` once the controller holds no fault of its own (under load it may have
+    latched one and be recovering it); the number of the controller's output lines before the
+    kill, after which the kill's fault is printed."""
+    for _ in range(int(timeout_s / 0.05)):
+        ev = [e for e in ctrl.events(DEV) if e["event"] in ("fault", "recovered")]
+        if not ev or ev[-1]["event"] == "recovered":
+            break
+        time.sleep(0.05)
+    else:
+        raise AssertionError("the controller never recovered its own fault:\n" + "\n".join(ctrl.lines()[-30:]))
+    after = len(ctrl.lines())
+    victim.kill()
+    return after
+
+
 def test_killed_node_gives_the_controller_safe_state_within_three_cycles(procs: Procs) -> None:
     procs.bus()
     node = procs.node()
@@ -103,8 +120,7 @@ def test_killed_node_gives_the_controller_safe_state_within_three_cycles(procs: 
     ctrl.wait_for('"started"')
     node.wait_for('"state": "operational"')
     ctrl.wait_for('"cycle": 100')
-    after = len(ctrl.lines())
-    node.kill()
+    after = _kill_when_held(ctrl, node)
     at = max(e["cycle"] for e in ctrl.events(DEV) if e["event"] == "cycle")
     # 300 of the controller's own cycles after the kill (its loop count; bounded in time by START_S)
     _wait_cycles(ctrl, at + 300)
@@ -188,7 +204,7 @@ def test_restarted_node_is_recovered_through_nmt(procs: Procs) -> None:
     # another fault than the one under test.
     ctrl = _drive(procs, "ctrl", *TOLERANT)
     ctrl.wait_for('"cycle": 100')
-    first.kill()
+    after = _kill_when_held(ctrl, first)
     second = procs.node("node2", "--sync-timeout", "100")
     start = second.wait_event(EV, lambda e: e["event"] == "nmt" and e["command"] == "start")
     # the node's own word: 200 SYNCs after the controller started it, following it, valves enabled
@@ -196,11 +212,12 @@ def test_restarted_node_is_recovered_through_nmt(procs: Procs) -> None:
                       timeout_s=600.0)
     ctrl.stop()
     second.stop()
-    report = ctrl.json_line("drive: report ")
-    fault = report["faults"][0]
+    # the kill's fault: the first after it (under load the controller may have had its own before)
+    fault = ctrl.wait_event(DEV, lambda e: e["event"] == "fault", after=after)
     assert "missing for 3 cycles" in fault["reason"], fault
     assert fault["cycle"] - fault["last_complete"] <= 3  # in the controller's own cycles
-    assert any("missing for 3 cycles" in f["reason"] and "recovered" in f for f in report["faults"]), report["faults"]
+    report = ctrl.json_line("drive: report ")
+    assert any(f["cycle"] == fault["cycle"] and "recovered" in f for f in report["faults"]), report["faults"]
     commands = [e["command"] for e in second.events(EV) if e["event"] == "nmt"]
     assert commands[:2] == ["reset communication", "start"]
 
