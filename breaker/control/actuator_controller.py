@@ -21,6 +21,7 @@ import numpy as np
 
 from breaker.control.adaptation import OverlapAdaptation
 from breaker.control.deadband import DeadbandCompensation
+from breaker.control.deadband_park import StrokePark
 from breaker.control.filtered_p import FilteredP, FilteredPGains
 from breaker.control.pressure_feedback import PressureFeedback
 from breaker.errors import InvalidParameter
@@ -47,6 +48,9 @@ class ActuatorController:
         motion_adaptation: An adaptation with a compensation of its own (its ``valves``, not
             ``valves``), fed and used only on the cycles the caller marks ``motion``; None for
             none.
+        park_release, park_window, sweep_rate, sweep_limit: The rest loop's park and sweep
+            (:class:`~breaker.control.deadband_park.StrokePark`), on the cycles given a
+            ``park_band``.
     """
 
     def __init__(
@@ -61,6 +65,10 @@ class ActuatorController:
         pressure_feedback: PressureFeedback | None = None,
         adaptation: OverlapAdaptation | None = None,
         motion_adaptation: OverlapAdaptation | None = None,
+        park_release: float = 2.0,
+        park_window: int = 10,
+        sweep_rate: float = 0.0,
+        sweep_limit: float = 0.0,
     ):
         if len(gains.gain) != len(valves.valves):
             raise InvalidParameter("gains", gains.gain, f"one per valve ({len(valves.valves)})")
@@ -93,10 +101,14 @@ class ActuatorController:
         self._adapting = False
         self._motion_adapting = False
         self._ref = np.zeros(len(gains.gain))
+        #: The rest loop's park and sweep (:mod:`breaker.control.deadband_park`), on the cycles
+        #: given a ``park_band``.
+        self.park = StrokePark(len(gains.gain), dt, park_release, park_window, sweep_rate, sweep_limit)
 
     def reset(self) -> None:
         """Zero the filter state."""
         self.filter.reset()
+        self.park.clear()
         self.integral[:] = 0.0
         self.velocity_demand[:] = 0.0
         self.spool[:] = 0.0
@@ -119,6 +131,7 @@ class ActuatorController:
         t: float = 0.0,
         contact: bool = False,
         motion: bool = False,
+        park_band: np.ndarray | None = None,
     ) -> np.ndarray:
         """One control cycle.
 
@@ -140,6 +153,11 @@ class ActuatorController:
             motion: A large move (the tool travels between poses, nothing but the valves and the
                 boom's own load answers the spools): the motion adaptation learns (with
                 ``adapt``) and its compensation gives the spools.
+            park_band: Per stroke, the rest loop's band (m, rad; 0 for never parked): a stroke
+                within it is parked, one standing outside it swept (:mod:`breaker.control.deadband_park`);
+                the integral is held meanwhile, and dropped where it pushes against its stroke's
+                error (it wound up on the other side's overlap). None: the normal loop (nothing
+                parked, no push).
 
         Returns:
             Spool set-points (fraction of travel).
@@ -165,13 +183,30 @@ class ActuatorController:
                 ma.reset_windows()
             self._motion_adapting = learn
         self._ref = np.asarray(stroke_velocity_ref, float)  # the spool set now answers this reference
-        if integrate and self.integral_gain > 0.0:
-            lim = self.integral_limit
-            self.integral = np.clip(self.integral + self.integral_gain * e * self.dt, -lim, lim)
-        v = self.filter.step(e) + self.feedforward * np.asarray(stroke_velocity_ref, float) + self.integral
+        park = self.park
+        if park_band is not None:
+            park.step(e, park_band, self.valves.shared)
+            # the sweep does the integral's work at rest (it is held); an integral against the
+            # error wound up on the other side's overlap
+            self.integral = np.where(self.integral * e < 0.0, 0.0, self.integral)
+        else:
+            if park.active:
+                park.clear()
+            if integrate and self.integral_gain > 0.0:
+                lim = self.integral_limit
+                self.integral = np.clip(self.integral + self.integral_gain * e * self.dt, -lim, lim)
+        # the integral is the rest loop's (the slow compensation's uncovered overlap): a large move
+        # has the motion adaptation's compensation, and the integral waits for the next rest
+        v = self.filter.step(e) + self.feedforward * np.asarray(stroke_velocity_ref, float)
+        if not moving:
+            v = v + self.integral
         if self.pressure_feedback is not None and state is not None and p1 is not None and p2 is not None:
             v = v + self.pressure_feedback.step(state, p1, p2)
         self.velocity_demand = v
         comp = ma.valves if moving and ma is not None else self.valves
         self.spool = comp.spool(v, p1, p2)
+        if park_band is not None:
+            self.spool = park.apply(self.spool, comp.spool_limit)
+            for group in self.valves.shared:  # one valve section, one spool
+                self.spool[list(group)] = float(np.mean(self.spool[list(group)]))
         return self.spool

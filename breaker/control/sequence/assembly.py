@@ -207,6 +207,8 @@ def assemble(
             adaptation=None if cfg.adaptation is None else OverlapAdaptation(valves, cfg.dt, cfg.adaptation),
             motion_adaptation=None if cfg.motion_adaptation is None
             else OverlapAdaptation(valves.copy(), cfg.dt, cfg.motion_adaptation),
+            park_release=cfg.settle_park_release, park_window=max(1, round(cfg.settle_move_window_s / cfg.dt)),
+            sweep_rate=cfg.settle_sweep_rate, sweep_limit=cfg.settle_sweep_limit,
         ),
         estimator=ForceEstimator(boom, cfg.dt, cfg.force_cutoff_hz),
         detection=DetectionFilter(cfg.detection_cutoff_hz, cfg.dt),

@@ -27,6 +27,7 @@ from breaker.control.sequence.operator import Operator
 from breaker.control.sequence.phase import Phase
 from breaker.control.sequence.phases import INTEGRATING, PHASES, enter, valve_learning
 from breaker.control.sequence.result import CycleLog, TargetResult
+from breaker.control.sequence.settle import park_band
 from breaker.errors import BreakerError, ControlError, UnreachableTarget
 from breaker.kinematics.closed_form import VERTICAL_PITCH
 from breaker.kinematics.site_poses import resolve_poses
@@ -304,8 +305,16 @@ class BreakingSequence:
             held = not damper.muted and not ctx.hammer_on and refs.cart_traj is None
             damper.muted = not (released or held)
         adapt, contact = valve_learning(ctx)
+        cfg = self.config
+        park = (park_band(state, cfg.settle_tolerance_m, cfg.settle_park_fraction)
+                if ctx.phase is Phase.SETTLE and cfg.settle_park_fraction > 0.0 else None)
+        if park is not None:
+            # the compensation stays as it is while the sweep finds the valve's edge: an estimate
+            # stepping past its significance mid-sweep would add its step to the push (a kick)
+            adapt = False
         spool = self.actuator.step(state.J_c @ e_q, state.J_c @ refs.qd_ref, p1, p2, integrate=integrate, state=state,
-                                   adapt=adapt, t=t, contact=contact, motion=ctx.phase in LARGE_MOVES)
+                                   adapt=adapt, t=t, contact=contact, motion=ctx.phase in LARGE_MOVES,
+                                   park_band=park)
         log_adaptation(ctx)
         if not all(map(math.isfinite, spool.tolist())):
             self._fault("non-finite valve command")

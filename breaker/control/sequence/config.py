@@ -173,6 +173,20 @@ class SequenceConfig:
         settle_tolerance_m: The dwell goes on past ``settle_s`` while the measured tool error is
             larger than this (m) ...
         settle_max_s: ... up to this long in all (s), at least ``settle_s``.
+        settle_park_fraction: In the settle, park each stroke that comes within its share of this
+            fraction of ``settle_tolerance_m`` (valve shut, integral held;
+            :mod:`breaker.control.sequence.settle`): a learnt overlap a little off either way
+            cannot limit-cycle the stroke about the travel point. 0 for never (the default) (1).
+        settle_park_release: A parked stroke drives again once its error leaves this many park
+            bands (> 1) (1).
+        settle_sweep_rate: In the settle, a stroke standing outside its park band has its spool
+            pushed towards its error at this rate (fraction of travel per s) instead of the
+            integral's growth: it crosses a dead zone the compensation leaves of ``d`` within
+            ``d / rate`` whatever the error (:mod:`breaker.control.deadband_park`).
+        settle_sweep_limit: The largest push (fraction of travel): the overlap uncertainty
+            the sweep covers.
+        settle_move_window_s: A stroke counts as coming closer when its error shrank by half a
+            band within this time (s).
         force_ramp_s: Ramp time of the force reference to the feed force (s).
         feed_integral_ratio: Integral action on the feed-force error while the hammer phase
             regulates it, ``w_i`` over the Z impedance's ``b_d / m_d`` (below 1: stable against
@@ -322,6 +336,11 @@ class SequenceConfig:
     settle_s: float = 2.0
     settle_tolerance_m: float = 0.004
     settle_max_s: float = 6.0
+    settle_park_fraction: float = 0.0
+    settle_park_release: float = 2.0
+    settle_sweep_rate: float = 0.03
+    settle_sweep_limit: float = 0.08
+    settle_move_window_s: float = 0.1
     force_ramp_s: float = 0.6
     feed_integral_ratio: float = 0.0
     feed_integral_limit_fraction: float = 1.0
@@ -386,6 +405,11 @@ class SequenceConfig:
         _check("speed_cutoff_hz", self.speed_cutoff_hz, lambda v: 0.0 < v < 0.5 / self.dt, "positive, below Nyquist (Hz)")
         if self.tare_window_s > self.settle_s:
             raise InvalidParameter("tare_window_s", self.tare_window_s, f"at most settle_s = {self.settle_s:g} s")
+        _check("settle_park_fraction", self.settle_park_fraction, lambda v: 0.0 <= v < 1.0, "in [0, 1)")
+        _check("settle_park_release", self.settle_park_release, lambda v: v > 1.0, "above 1")
+        _check("settle_sweep_rate", self.settle_sweep_rate, lambda v: v >= 0.0, "finite and non-negative (per s)")
+        _check("settle_sweep_limit", self.settle_sweep_limit, lambda v: 0.0 <= v < 1.0, "in [0, 1) (fraction of travel)")
+        _check("settle_move_window_s", self.settle_move_window_s, lambda v: v >= self.dt, f"at least dt = {self.dt:g} s")
         _check("joint_speed_fraction", self.joint_speed_fraction, lambda v: 0.0 < v <= 1.0, "in (0, 1]")
         if not (isinstance(self.settle_max_s, int | float) and self.settle_max_s >= self.settle_s):
             raise InvalidParameter("settle_max_s", self.settle_max_s, f"at least settle_s = {self.settle_s:g} s")
