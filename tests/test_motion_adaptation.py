@@ -213,3 +213,31 @@ def test_the_large_moves_are_free_air_phases_the_adaptation_learns_in():
     assert Phase.SETTLE not in LARGE_MOVES and Phase.APPROACH not in LARGE_MOVES and Phase.HAMMER not in LARGE_MOVES
 
 
+
+
+def test_the_rest_loops_integral_waits_out_the_large_moves():
+    """The integral belongs to the rest loop (the slow compensation's uncovered overlap): in a large
+    move the velocity demand is the filtered P and the feedforward alone, the same as a loop
+    without an integral; outside it the held integral adds again, unchanged by the move."""
+    def pair() -> tuple[ActuatorController, ActuatorController]:
+        with_i = ActuatorController(FilteredPGains(GAINS, TAUS), _valves(0.2), DT, integral_gain=5.0, integral_limit=1.0,
+                                    motion_adaptation=OverlapAdaptation(_valves(0.2), DT, MOTION_LEARNING))
+        without = ActuatorController(FilteredPGains(GAINS, TAUS), _valves(0.2), DT,
+                                     motion_adaptation=OverlapAdaptation(_valves(0.2), DT, MOTION_LEARNING))
+        return with_i, without
+    loop, plain = pair()
+    e = np.array([0.01])
+    for _ in range(50):  # wind the integral at rest (the same filter history in both)
+        loop.step(e, np.zeros(1), integrate=True)
+        plain.step(e, np.zeros(1), integrate=True)
+    held = loop.integral.copy()
+    assert held[0] > 0.0
+    for k in range(30):
+        ref = np.array([0.02 * math.sin(0.3 * k)])
+        loop.step(e, ref, motion=True)
+        plain.step(e, ref, motion=True)
+        assert loop.velocity_demand[0] == plain.velocity_demand[0]
+    assert loop.integral[0] == held[0]
+    loop.step(e, np.zeros(1))
+    plain.step(e, np.zeros(1))
+    assert loop.velocity_demand[0] == pytest.approx(plain.velocity_demand[0] + held[0], rel=1e-12, abs=1e-15)

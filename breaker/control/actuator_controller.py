@@ -12,7 +12,13 @@ moves (the caller's ``motion``) and compensates only there, with a compensation 
 valves' flow gains and the overlaps a moving reference proves, learnt within the first move, so
 a wrist whose valve is slower than its URDF does not lag the move. The settle, the descent and the
 contact keep the slow adaptation's compensation (``adaptation``): the contact and slip evidence
-and the force loop see the valves as before.
+and the force loop see the valves as before. The integral term is the rest loop's (the overlap
+the slow compensation leaves uncovered): in the large moves it waits, held.
+
+In the settle the caller may give a park band per stroke (``park_band``): the strokes within it
+get a neutral spool, the others a sweep instead of the integral
+(:mod:`breaker.control.deadband_park`), so that an overlap learnt a little too wide or too narrow
+cannot limit-cycle the stroke at rest.
 """
 
 from __future__ import annotations

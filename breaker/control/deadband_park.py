@@ -68,15 +68,7 @@ class StrokePark:
         self.parked = np.zeros(n, dtype=bool)
         self.push = np.zeros(n)
         self._past: deque[np.ndarray] = deque(maxlen=window)
-        self._free = np.zeros(n, dtype=bool)
-        self._held = np.zeros(n, dtype=int)
         self.active = False
-
-    @property
-    def settled(self) -> bool:
-        """Every stroke with a band has been parked for ``window`` cycles (at rest, not passing
-        through its band)."""
-        return self.active and bool(np.all(self._held >= self._past.maxlen))
 
     def clear(self) -> None:
         """Nothing parked, no push, the motion history forgotten (outside the rest phases)."""
@@ -88,7 +80,6 @@ class StrokePark:
         """Nothing parked and no push (the motion history kept): the loop drives again."""
         self.parked[:] = False
         self.push[:] = 0.0
-        self._held[:] = 0
 
     def standing(self, error: np.ndarray, band: np.ndarray) -> np.ndarray:
         """Per stroke, whether it stands off its reference: outside its band (m, rad) and its
@@ -114,8 +105,6 @@ class StrokePark:
             if not all(parked[k] for k in group):
                 parked[list(group)] = False
         self.parked[:] = parked
-        self._free = b <= 0.0
-        self._held = np.where(parked | self._free, self._held + 1, 0)
         stands = ~parked & self.standing(e, b)
         push = np.where(parked | (self.push * e < 0.0), 0.0, self.push)
         grown = np.clip(push + np.sign(e) * self.sweep_rate * self.dt, -self.sweep_limit, self.sweep_limit)

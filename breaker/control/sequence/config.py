@@ -24,7 +24,10 @@ from breaker.errors import require_number as _check
 #: 2.55 -> 1.46 deg, completed 17 -> 18 / 28 -> 29, no false outcome; but static error 0.0076 ->
 #: 0.0114 m and feed-force overshoot 0.17 -> 0.33 on x88_540r (the thesis plant's slew relays in
 #: the settle after the hand-over of the
-#: compensation) and the nominal demo's x88_540r cell 31 lunge 0.0287 -> 0.0300 m. With
+#: compensation: the slow one's overlap of the side the last move ends on is 0.02 narrower or
+#: 0.01 wider than the plant's, a dead zone the integral winds through and kicks past, or a relay
+#: it reverses only once unwound; ``settle_park_fraction`` mends it) and the nominal demo's
+#: x88_540r cell 31 lunge 0.0287 -> 0.0300 m. With
 #: ``significance`` 0.02 and ``gain_significance`` 0.1 the nominal demo stays as without it
 #: (x88_540r, mc_compact, pc_pedestal rows identical but for 0.0001 m) but most of the gain is
 #: lost (x88 runs 0-9: tilt 2.09 deg, static 0.023 m, overshoot 0.026 m).
@@ -177,6 +180,16 @@ class SequenceConfig:
             fraction of ``settle_tolerance_m`` (valve shut, integral held;
             :mod:`breaker.control.sequence.settle`): a learnt overlap a little off either way
             cannot limit-cycle the stroke about the travel point. 0 for never (the default) (1).
+            Off by default: campaign seed 0, runs 0-19, 0.5 with :data:`MOTION_LEARNING` against
+            main without it (x88_540r / mc_compact p95): static error 0.0082 -> 0.0041 /
+            0.0058 -> 0.0041 m, max error 0.108 -> 0.095 / 0.086 -> 0.054 m, tilt 2.91 -> 1.61 /
+            2.44 -> 1.47 deg, approach overshoot 0.020 -> 0.014 / 0.013 -> 0.007 m, feed-force
+            error 0.43 -> 0.33 / 0.40 -> 0.33, 20/20 and no false outcome in all; but feed-force
+            overshoot 0.19 -> 0.27 (x88_540r, past its 0.25) and break lunge 0.026 -> 0.030 m
+            (mc_compact), and the nominal demo's static error 0.0003-0.0021 -> 0.0012-0.0045 m
+            (the band is a floor) and rs_sidetilt 11's feed-force error 0.101 -> 0.111. Without
+            the motion learning it halves the static error too (0.0039 / 0.0038 m) with the same
+            costs in the hammer phase.
         settle_park_release: A parked stroke drives again once its error leaves this many park
             bands (> 1) (1).
         settle_sweep_rate: In the settle, a stroke standing outside its park band has its spool
