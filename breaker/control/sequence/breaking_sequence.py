@@ -25,7 +25,7 @@ from breaker.control.sequence.free_air import log_adaptation
 from breaker.control.sequence.motion import LARGE_MOVES
 from breaker.control.sequence.operator import Operator
 from breaker.control.sequence.phase import Phase
-from breaker.control.sequence.phases import INTEGRATING, PHASES, enter, valve_learning
+from breaker.control.sequence.phases import INTEGRATING, PARKING, PHASES, enter, valve_learning
 from breaker.control.sequence.result import CycleLog, TargetResult
 from breaker.control.sequence.settle import park_band
 from breaker.errors import BreakerError, ControlError, UnreachableTarget
@@ -307,7 +307,7 @@ class BreakingSequence:
         adapt, contact = valve_learning(ctx)
         cfg = self.config
         park = (park_band(state, cfg.settle_tolerance_m, cfg.settle_park_fraction)
-                if ctx.phase is Phase.SETTLE and cfg.settle_park_fraction > 0.0 else None)
+                if ctx.phase in PARKING and cfg.settle_park_fraction > 0.0 else None)
         if park is not None:
             # the compensation stays as it is while the sweep finds the valve's edge: an estimate
             # stepping past its significance mid-sweep would add its step to the push (a kick)

@@ -300,6 +300,11 @@ PHASES: Mapping[Phase, PhaseHandler] = {
 INTEGRATING: frozenset[Phase] = frozenset({Phase.SETTLE, Phase.APPROACH})
 
 
+#: The phases in which the rest loop may park its strokes (``SequenceConfig.settle_park_fraction``,
+#: :mod:`breaker.control.sequence.settle`): the dwell above the cell, where the reference holds.
+PARKING: frozenset[Phase] = frozenset({Phase.SETTLE})
+
+
 #: The phases in which the valves' overlap adaptation learns (:mod:`breaker.control.adaptation`):
 #: the moves, where only the valves and the boom's own load answer the spools. Not in contact
 #: (a rock holding the tool with the spool open would read as a wide overlap), nor at standby
