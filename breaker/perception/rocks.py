@@ -6,6 +6,14 @@
 grid's openings, and a :class:`BreakingPoint` near its top on a face flat enough for the hammer,
 with uncertainties.
 
+What a scan shows of a rock is its surface facing the sensor: the far flank is hidden, so the seen
+footprint is a lower bound of the true one. An upper bound is the seen surface with its shadow
+(each seen point carried along its ray down to the grid plane): a convex rock lying in the open
+lies inside it. A rock *passes* only when that upper bound passes the opening and nothing it
+touches (another rock, points too few to be one) can hide more of it; it is *too big* when the
+seen part alone cannot pass; in between its size is *unsure* (``size_sure`` False): it is not
+said to pass, so it is not left on the grid as cleared.
+
 An unusable scan (no points, too few rays returned, too few points on the grid plane: a sensor
 dropout) raises :class:`~breaker.errors.PerceptionError`, so no detection, and nothing that could
 start a motion, comes out of it. An empty grid gives a :class:`Scene` with no detections.
@@ -14,7 +22,7 @@ start a motion, comes out of it. An empty grid gives a :class:`Scene` with no de
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -55,8 +63,10 @@ class RockDetection:
         top_m: Its highest point (m), shape (3,).
         extents_m: Footprint length and width along its principal axes, height above the grid (m).
         extents_sigma_m: Standard uncertainty of each extent (m): the point spacing and noise.
-        passes: Whether it passes the grid's openings (second largest extent below the opening).
-        pass_margin_m: Second largest extent minus the opening (m): negative passes.
+        passes: Whether it certainly passes the grid's openings: the second largest extent of its
+            upper bound (``extents_max_m``) below the opening, and nothing beside it that could
+            hide more of it (see the module docstring).
+        pass_margin_m: Second largest seen extent minus the opening (m).
         breaking_point: Where to hammer it, or None when no face near its top is flat enough:
             the first of ``candidates``.
         cell: The grid cell under its top, or None off the grid.
@@ -64,6 +74,8 @@ class RockDetection:
         surface_m: Those points (m), shape (points, 3), read-only: its seen surface.
         candidates: Breaking points on distinct faces, the flattest first (the autopilot takes
             the first one in the boom's workspace).
+        extents_max_m: Upper bound of the extents (m): the seen surface with its shadow on the grid.
+        size_note: Why its size is unsure ("" when it surely passes or surely does not).
     """
 
     centroid_m: np.ndarray
@@ -77,6 +89,13 @@ class RockDetection:
     points: int
     surface_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), repr=False, compare=False)
     candidates: tuple[BreakingPoint, ...] = field(default=(), repr=False, compare=False)
+    extents_max_m: tuple[float, float, float] | None = None
+    size_note: str = ""
+
+    @property
+    def size_sure(self) -> bool:
+        """Whether it surely passes or surely does not (its seen part alone is too big)."""
+        return not self.size_note
 
 
 @dataclass(frozen=True)
@@ -95,7 +114,7 @@ class Scene:
 
     @property
     def too_big(self) -> tuple[RockDetection, ...]:
-        """The rocks that cannot pass the grid: the ones to break."""
+        """The rocks not sure to pass the grid: the ones to break (the unsure ones included)."""
         return tuple(r for r in self.rocks if not r.passes)
 
 
@@ -131,8 +150,75 @@ def perceive(cloud: PointCloud, site: Site, config: PerceptionConfig | None = No
     ]
     groups.sort(key=len, reverse=True)
     noise = float(site.sensor_range_noise_m or 0.0)
-    rocks = tuple(_measure(above[g], plane, site, opening, noise, cfg) for g in groups)
-    return Scene(cloud.time_s, plane, rocks)
+    rocks = [_measure(above[g], plane, site, opening, noise, cfg) for g in groups]
+    rocks = _bound_sizes(rocks, above, groups, plane, cloud.sensor_position_m, opening, cfg)
+    return Scene(cloud.time_s, plane, tuple(rocks))
+
+
+def shadow(points: np.ndarray, plane: Plane, sensor_m: np.ndarray) -> np.ndarray | None:
+    """Each point carried along its ray from the sensor down to the plane (m), or None when
+    the sensor is not above the plane (no ray comes down to it)."""
+    d = points - sensor_m
+    down = d @ plane.normal
+    if float(plane.height(sensor_m[None, :])[0]) <= 0.0 or np.any(down >= 0.0):
+        return None
+    t = -plane.height(points) / down
+    return np.asarray(points + np.maximum(t, 0.0)[:, None] * d)
+
+
+def _bound_sizes(
+    rocks: list[RockDetection], above: np.ndarray, groups: list[np.ndarray], plane: Plane, sensor_m: np.ndarray,
+    opening: float, cfg: PerceptionConfig,
+) -> list[RockDetection]:
+    """Each rock with its size's upper bound and whether it surely passes (the module docstring)."""
+    shadows = [shadow(r.surface_m, plane, sensor_m) for r in rocks]
+    used = np.zeros(len(above), dtype=bool)
+    for g in groups:
+        used[g] = True
+    stray = above[~used]  # points above the grid in no rock: a rock mostly hidden, or noise
+    rays = [None if sh is None else _rays(r.surface_m, sh) for r, sh in zip(rocks, shadows, strict=True)]
+    out = []
+    for k, (r, sh) in enumerate(zip(rocks, shadows, strict=True)):
+        second = sorted(r.extents_m)[1]
+        if sh is None:
+            out.append(replace(r, passes=False, size_note="" if second >= opening else "no sensor position: size unbounded"))
+            continue
+        fp = np.vstack([r.surface_m, sh])
+        xy = fp[:, :2] - fp[:, :2].mean(axis=0)
+        _, vecs = np.linalg.eigh(xy.T @ xy)
+        span = np.ptp(xy @ vecs, axis=0) + (r.extents_m[0] - _seen_span(r.surface_m))
+        ext_max = (float(span.max()), float(span.min()), r.extents_m[2])
+        big = sorted(ext_max)[1]
+        note = ""
+        if second < opening:
+            tree = cKDTree(r.surface_m)
+            front = [j for j, ray in enumerate(rays) if j != k and ray is not None and _near(tree, ray, cfg.cluster_radius_m)]
+            if big >= opening:
+                note = f"seen {second:.3f} m, up to {big:.3f} m with its hidden side (opening {opening:.3f} m)"
+            elif front:
+                note = f"{len(front)} other rock(s) in front of it may hide part of it"
+            elif len(stray) and _near(cKDTree(stray), _rays(r.surface_m, sh), cfg.cluster_radius_m):
+                note = "points too few to be a rock behind it (a rock mostly hidden)"
+        out.append(replace(r, passes=second < opening and not note, extents_max_m=ext_max, size_note=note))
+    return out
+
+
+def _rays(points: np.ndarray, shadows: np.ndarray, samples: int = 6) -> np.ndarray:
+    """Points along each ray segment from a seen point to its shadow (m), the seen points excluded."""
+    f = np.linspace(0.0, 1.0, samples + 1)[1:]
+    return np.asarray((points[None, :, :] + f[:, None, None] * (shadows - points)[None, :, :]).reshape(-1, 3))
+
+
+def _near(tree: cKDTree, points: np.ndarray, radius_m: float) -> bool:
+    """Whether any of ``points`` lies within ``radius_m`` (m) of the tree's points."""
+    return bool(np.isfinite(tree.query(points, distance_upper_bound=radius_m)[0]).any())
+
+
+def _seen_span(p: np.ndarray) -> float:
+    """The largest footprint span of points along their principal axis (m), no edge allowance."""
+    xy = p[:, :2] - p[:, :2].mean(axis=0)
+    _, vecs = np.linalg.eigh(xy.T @ xy)
+    return float(np.ptp(xy @ vecs, axis=0).max())
 
 
 def _measure(p: np.ndarray, plane: Plane, site: Site, opening: float, noise: float, cfg: PerceptionConfig) -> RockDetection:

@@ -19,6 +19,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from breaker.control.sequence import BreakingSequence, Phase
+from breaker.kinematics.collision import CollisionModel
 from breaker.plants.loop import run_loop
 from breaker.plants.plant import Plant
 from breaker.plants.sim import ConvexRock, SimTruth, Simulator
@@ -94,12 +95,20 @@ def plant_q(plant: Plant) -> np.ndarray:
 
 class Monitor:
     """The per-cycle hook of an attempt: the travel guard's phase switch, the least distance
-    in free travel every ``every`` cycles (true on a simulator, at the measured joints
-    elsewhere), and the caller's hook."""
+    in free travel every ``every`` cycles, and the caller's hook.
 
-    def __init__(self, guard: TravelGuard | None, every: int, user: AttemptHook | None):
+    The distance is the truth's when ``truth`` is given (the plant's own boom and the true
+    rocks, at the true joints: a simulator), else the guard's estimate (the controller's boom
+    and the seen pile) at the measured joints.
+    """
+
+    def __init__(self, guard: TravelGuard | None, every: int, user: AttemptHook | None,
+                 truth: CollisionModel | None = None):
         self.guard, self.every, self.user = guard, every, user
+        self.truth = truth
         self.closest = math.inf
+        #: The pair of the least distance (boom shape, obstacle) and the phase it was met in.
+        self.closest_at: tuple[str, str, str] | None = None
 
     def __call__(self, plant: Plant, seq: BreakingSequence) -> Callable[[], None] | None:
         inner = self.user(plant, seq) if self.user is not None else None
@@ -113,8 +122,10 @@ class Monitor:
             if guard.limit.active:
                 count[0] += 1
                 if count[0] % self.every == 0:
-                    d, _ = guard.model.min_distance(plant_q(plant), cutoff=MONITOR_CUTOFF_M)
-                    self.closest = min(self.closest, d)
+                    model = self.truth if self.truth is not None else guard.model
+                    d, pair = model.min_distance(plant_q(plant), cutoff=MONITOR_CUTOFF_M)
+                    if d < self.closest:
+                        self.closest, self.closest_at = d, (*pair, str(seq.phase))
             if inner is not None:
                 inner()
 

@@ -1,8 +1,10 @@
 """The autopilot's collision avoidance: the boom kept a distance from the grid frame and the pile.
 
 The obstacles are what the autopilot knows: the grid frame from the site and each rock of the
-latest scan as the convex hull of its seen surface and that surface's shadow on the grid plane
-(the unseen underside filled down to the grid). The sequence's QP IK gets a
+latest scan as the convex hull of its seen surface and that surface's shadows on the grid plane,
+straight down and along the sensor's rays (:func:`~breaker.perception.rocks.shadow`): the unseen
+underside and far flank filled down to the grid, so a convex rock seen in the open lies inside
+its hull (the planner's obstacle is never smaller than the rock). The sequence's QP IK gets a
 :class:`~breaker.kinematics.collision.CollisionLimit` (the configured distance plus an allowance
 for tracking and perception errors), switched on in free travel (the move above the target and
 the return to standby) and off near the rock (settle, approach, hammering, retract), where the
@@ -24,6 +26,8 @@ from breaker.kinematics.collision import CollisionLimit, CollisionModel
 from breaker.model import Boom
 from breaker.model.site import Site
 from breaker.perception import RockDetection
+from breaker.perception.plane import Plane
+from breaker.perception.rocks import shadow
 
 #: Phases of free travel, in which the collision limit is on.
 TRAVEL = (Phase.MOVE, Phase.RETURN)
@@ -33,15 +37,19 @@ DAMPER_RANGE_M = 0.3
 HULL_POINTS = 400
 
 
-def rock_hulls(rocks: Sequence[RockDetection], grid_z: float) -> list[np.ndarray]:
-    """Each seen rock as points: its surface and the surface's shadow on the grid plane (m)."""
+def rock_hulls(rocks: Sequence[RockDetection], grid_z: float, sensor_m: np.ndarray | None = None) -> list[np.ndarray]:
+    """Each seen rock as points: its surface and the surface's shadows on the grid plane (m),
+    straight down and, with the sensor's position ``sensor_m`` (m), along its rays."""
+    plane = Plane(np.array([0.0, 0.0, 1.0]), grid_z, 0, 0.0)
     out = []
     for r in rocks:
         p = r.surface_m
         if len(p) > HULL_POINTS:
             p = p[:: math.ceil(len(p) / HULL_POINTS)]
         if len(p) >= 3:
-            out.append(np.vstack([p, np.column_stack([p[:, :2], np.full(len(p), grid_z)])]))
+            parts = [p, np.column_stack([p[:, :2], np.full(len(p), grid_z)])]
+            along = None if sensor_m is None else shadow(p, plane, np.asarray(sensor_m, float))
+            out.append(np.vstack(parts if along is None else [*parts, along]))
     return out
 
 
@@ -61,7 +69,8 @@ class TravelGuard:
     """
 
     def __init__(self, boom: Boom, site: Site, rocks: Sequence[RockDetection], distance_m: float, allowance_m: float):
-        self.model = CollisionModel(boom, site, rock_hulls(rocks, site.grid_top_z_m))
+        sensor = np.asarray(site.sensor_position_m, float) if site.has_sensor else None
+        self.model = CollisionModel(boom, site, rock_hulls(rocks, site.grid_top_z_m, sensor))
         keep = distance_m + allowance_m
         self.limit = CollisionLimit(self.model, keep, damper=(keep + DAMPER_RANGE_M, site.travel_speed_m_s))
         self.boom = boom
