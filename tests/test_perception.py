@@ -209,18 +209,50 @@ def test_breaking_points_land_on_flat_faces_of_the_true_rocks(fragments: bool) -
     assert float(np.median(errors)) < 0.005
 
 
-def test_pass_classification_against_truth() -> None:
-    agree = total = 0
-    for seed in SEEDS:
-        pile, cloud, _ = _scan(seed)
-        rocks = [p.rock for p in pile]
-        stacked = {p.resting_on for p in pile} | {k for k, p in enumerate(pile) if p.resting_on is not None}
-        for det in perceive(cloud, _site()).rocks:
-            k, d = _match(det.top_m, rocks)
-            if d < 0.03 and k not in stacked and abs(sorted(pile[k].extents_m)[1] - _site().opening_m) > 0.05:
-                total += 1
-                agree += det.passes == pile[k].passes
-    assert total >= 10 and agree / total >= 0.9
+def _labelled_detections(rocks: list[ConvexRock], seed: int):
+    """Each detection of a scan of ``rocks`` with the true rock most of its points are on (by
+    the sensor's labels) and whether it is that rock alone (all its points on it, and no other
+    detection on it)."""
+    cloud, labels = DepthSensor(_site(), seed).scan_labelled(rocks)
+    label_of = {p.tobytes(): int(k) for p, k in zip(cloud.points, labels, strict=True)}
+    found = []
+    for det in perceive(cloud, _site()).rocks:
+        own = np.array([label_of[p.tobytes()] for p in det.surface_m])
+        found.append((det, own, int(np.bincount(own[own > 0]).argmax()) if np.any(own > 0) else 0))
+    for det, own, k in found:
+        if k:
+            alone = bool(np.all(own == k)) and sum(j == k for _, _, j in found) == 1
+            yield det, rocks[k - 1], alone
+
+
+def test_pass_is_said_only_of_rocks_that_pass_the_grid() -> None:
+    """Against the truth (whole piles and piles of fragments): no rock said to pass is too big;
+    a rock seen whole with nothing in front lies inside its size's upper bound; and some rocks that pass
+    are said to (perception is not merely unsure of everything)."""
+    from breaker.plants.sim.pile import extents, passes_opening, settle, split_rock
+
+    op = _site().opening_m
+    wrong = said = passing = bounded = whole = 0
+    for seed in range(16):
+        rocks = [p.rock for p in random_pile(_site(), seed)]
+        if seed % 2:
+            rng = np.random.default_rng(seed)
+            rocks = settle([f for r in rocks for f in split_rock(r, rng, 3)], _site().grid_top_z_m)
+        for det, rock, alone in _labelled_detections(rocks, seed):
+            truth = extents(rock.vertices)
+            ok = passes_opening(truth, op)
+            passing += ok
+            said += det.passes
+            wrong += det.passes and not ok
+            assert det.passes or not det.size_sure or sorted(det.extents_m)[1] >= op
+            # the bound is claimed for a rock in the open: seen whole, nothing in front of it
+            in_open = alone and sorted(det.extents_m)[1] < op and "front" not in det.size_note and "few" not in det.size_note
+            if in_open and det.extents_max_m is not None:
+                whole += 1
+                bounded += sorted(det.extents_max_m)[1] >= sorted(truth)[1] - det.extents_sigma_m
+    assert wrong == 0
+    assert passing >= 30 and said >= 0.1 * passing, (said, passing)
+    assert whole >= 8 and bounded == whole, (bounded, whole)
 
 
 def test_empty_grid_gives_no_rocks() -> None:

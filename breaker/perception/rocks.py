@@ -151,7 +151,8 @@ def perceive(cloud: PointCloud, site: Site, config: PerceptionConfig | None = No
     groups.sort(key=len, reverse=True)
     noise = float(site.sensor_range_noise_m or 0.0)
     rocks = [_measure(above[g], plane, site, opening, noise, cfg) for g in groups]
-    rocks = _bound_sizes(rocks, above, groups, plane, cloud.sensor_position_m, opening, cfg)
+    low = pts[(h > 0.5 * cfg.plane_threshold_m) & (h <= cfg.rock_height_m)]  # a flank's foot, or a bar's noise
+    rocks = _bound_sizes(rocks, above, groups, low, plane, cloud.sensor_position_m, opening, cfg)
     return Scene(cloud.time_s, plane, tuple(rocks))
 
 
@@ -167,23 +168,29 @@ def shadow(points: np.ndarray, plane: Plane, sensor_m: np.ndarray) -> np.ndarray
 
 
 def _bound_sizes(
-    rocks: list[RockDetection], above: np.ndarray, groups: list[np.ndarray], plane: Plane, sensor_m: np.ndarray,
-    opening: float, cfg: PerceptionConfig,
+    rocks: list[RockDetection], above: np.ndarray, groups: list[np.ndarray], low: np.ndarray, plane: Plane,
+    sensor_m: np.ndarray, opening: float, cfg: PerceptionConfig,
 ) -> list[RockDetection]:
-    """Each rock with its size's upper bound and whether it surely passes (the module docstring)."""
+    """Each rock with its size's upper bound and whether it surely passes (the module docstring).
+
+    The bound holds the rock's points, the points too low to be a rock's (``low``) beside it (a
+    flank's foot near the grid), and the shadows of both; it passes the opening only by two
+    standard uncertainties of an extent."""
     shadows = [shadow(r.surface_m, plane, sensor_m) for r in rocks]
     used = np.zeros(len(above), dtype=bool)
     for g in groups:
         used[g] = True
     stray = above[~used]  # points above the grid in no rock: a rock mostly hidden, or noise
-    rays = [None if sh is None else _rays(r.surface_m, sh) for r, sh in zip(rocks, shadows, strict=True)]
+    rays = [None if sh is None else _rays(r.surface_m, sh, cfg.cluster_radius_m) for r, sh in zip(rocks, shadows, strict=True)]
     out = []
     for k, (r, sh) in enumerate(zip(rocks, shadows, strict=True)):
         second = sorted(r.extents_m)[1]
         if sh is None:
             out.append(replace(r, passes=False, size_note="" if second >= opening else "no sensor position: size unbounded"))
             continue
-        fp = np.vstack([r.surface_m, sh])
+        foot = low[_within(r.surface_m, low, cfg.cluster_radius_m)] if len(low) else low
+        fsh = shadow(foot, plane, sensor_m) if len(foot) else None
+        fp = np.vstack([r.surface_m, sh, *(() if fsh is None else (foot, fsh))])
         xy = fp[:, :2] - fp[:, :2].mean(axis=0)
         _, vecs = np.linalg.eigh(xy.T @ xy)
         span = np.ptp(xy @ vecs, axis=0) + (r.extents_m[0] - _seen_span(r.surface_m))
@@ -192,21 +199,38 @@ def _bound_sizes(
         note = ""
         if second < opening:
             tree = cKDTree(r.surface_m)
-            front = [j for j, ray in enumerate(rays) if j != k and ray is not None and _near(tree, ray, cfg.cluster_radius_m)]
-            if big >= opening:
-                note = f"seen {second:.3f} m, up to {big:.3f} m with its hidden side (opening {opening:.3f} m)"
-            elif front:
+            front = [j for j, ray in enumerate(rays) if j != k and ray is not None and _overlap(r.surface_m, ray, cfg.cluster_radius_m)
+                     and _near(tree, ray, cfg.cluster_radius_m)]
+            if front:
                 note = f"{len(front)} other rock(s) in front of it may hide part of it"
-            elif len(stray) and _near(cKDTree(stray), _rays(r.surface_m, sh), cfg.cluster_radius_m):
-                note = "points too few to be a rock behind it (a rock mostly hidden)"
+            elif len(stray) and (_near(cKDTree(stray), _rays(r.surface_m, sh, cfg.cluster_radius_m), cfg.cluster_radius_m)
+                                 or _near(tree, stray, cfg.cluster_radius_m)):
+                note = "beside points too few to be a rock (a rock mostly hidden)"
+            elif big >= opening:
+                note = f"seen {second:.3f} m, up to {big:.3f} m with its hidden side (opening {opening:.3f} m)"
+            elif big + 2.0 * r.extents_sigma_m >= opening:
+                note = (f"seen {second:.3f} m, up to {big:.3f} m with its hidden side, within two uncertainties "
+                        f"({r.extents_sigma_m:.3f} m) of the opening ({opening:.3f} m)")
         out.append(replace(r, passes=second < opening and not note, extents_max_m=ext_max, size_note=note))
     return out
 
 
-def _rays(points: np.ndarray, shadows: np.ndarray, samples: int = 6) -> np.ndarray:
-    """Points along each ray segment from a seen point to its shadow (m), the seen points excluded."""
-    f = np.linspace(0.0, 1.0, samples + 1)[1:]
+def _rays(points: np.ndarray, shadows: np.ndarray, spacing_m: float) -> np.ndarray:
+    """Points along each ray segment from a seen point to its shadow, at most ``spacing_m`` (m)
+    apart, the seen points excluded (m)."""
+    longest = float(np.max(np.linalg.norm(shadows - points, axis=1), initial=0.0))
+    f = np.linspace(0.0, 1.0, max(2, math.ceil(longest / spacing_m)) + 1)[1:]
     return np.asarray((points[None, :, :] + f[:, None, None] * (shadows - points)[None, :, :]).reshape(-1, 3))
+
+
+def _within(a: np.ndarray, b: np.ndarray, radius_m: float) -> np.ndarray:
+    """Which of ``b`` lie within ``radius_m`` (m) of a point of ``a`` in plan (a mask)."""
+    return np.asarray(np.isfinite(cKDTree(a[:, :2]).query(b[:, :2], distance_upper_bound=radius_m)[0]))
+
+
+def _overlap(a: np.ndarray, b: np.ndarray, margin_m: float) -> bool:
+    """Whether the bounding boxes of two point sets come within ``margin_m`` (m) (a cheap first test)."""
+    return bool(np.all(a.min(axis=0) - margin_m <= b.max(axis=0)) and np.all(b.min(axis=0) - margin_m <= a.max(axis=0)))
 
 
 def _near(tree: cKDTree, points: np.ndarray, radius_m: float) -> bool:
