@@ -316,3 +316,21 @@ def test_cli_perceive_writes_cloud_and_detections(tmp_path, capsys) -> None:
     assert main(["perceive", "--site", str(tmp_path / "none.toml"), "--out", str(tmp_path)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("breaker perceive: error:")
+
+
+def test_a_flat_rock_whose_far_flank_is_hidden_is_not_said_to_pass() -> None:
+    """A frustum too big to pass (base 0.6 x 0.5 m, flanks steeper than the sensor's rays): its
+    seen part is under the opening (the far flank is hidden), yet it must not be said to pass."""
+    site = _site()
+    x, y = site.grid_center_m[0], site.grid_center_m[1] - 0.4
+    base = [[x + sx * 0.3, y + sy * 0.25, site.grid_top_z_m] for sx in (-1, 1) for sy in (-1, 1)]
+    top = [[x + sx * 0.25, y + sy * 0.05, site.grid_top_z_m + 0.25] for sx in (-1, 1) for sy in (-1, 1)]
+    rock = ConvexRock.from_points(np.array(base + top))
+    from breaker.plants.sim.pile import extents, passes_opening
+
+    assert not passes_opening(extents(rock.vertices), site.opening_m)
+    for seed in range(3):
+        (det,) = perceive(DepthSensor(site, seed).scan([rock]), site).rocks
+        assert sorted(det.extents_m)[1] < site.opening_m  # what is seen would pass
+        assert not det.passes and not det.size_sure
+        assert det.extents_max_m is not None and sorted(det.extents_max_m)[1] >= site.opening_m

@@ -61,18 +61,17 @@ def choose(
             rec.reason = f"breaking point uncertain ({worst:.3f} m > {cfg.max_point_sigma_m:g} m)"
         elif chosen is not None:
             rec.reason = "waiting: another rock was chosen first"
-        if rec.reason:
-            continue
-        why = ""
-        for bp in certain:  # the flattest face first
-            out = reach(bp.point_m)
-            if out is None:
-                chosen = track, det, bp
-                break
-            why = why or out
-        else:
-            rec.reason = f"out of reach: {why}"
-        if rec.reason and not det.size_sure:
+        if not rec.reason:
+            why = ""
+            for bp in certain:  # the flattest face first
+                out = reach(bp.point_m)
+                if out is None:
+                    chosen = track, det, bp
+                    break
+                why = why or out
+            else:
+                rec.reason = f"out of reach: {why}"
+        if rec.reason and not det.passes and not det.size_sure:
             rec.reason = f"{rec.reason} (size unsure: {det.size_note})"
     return chosen
 
