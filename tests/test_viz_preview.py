@@ -45,8 +45,27 @@ def _q_in_limits(boom: Boom, u: list[float]) -> np.ndarray:
 
 
 def _yourdfpy_link(robot: yourdfpy.URDF, q: np.ndarray, link: str) -> np.ndarray:
-    robot.update_cfg(dict(zip(robot.actuated_joint_names, q, strict=True)))
-    return np.asarray(robot.get_transform(frame_to=link, frame_from=robot.base_link))
+    """The link's world transform from yourdfpy's parse of the URDF, chained here joint by joint
+    (Rodrigues' formula), without yourdfpy's scene graph: its transform cache once handed back a
+    neighbouring configuration's pose (3.5e-9 m off) while hypothesis shrank an example."""
+    angle = dict(zip(robot.actuated_joint_names, q, strict=True))
+    by_child = {j.child: j for j in robot.joint_map.values()}
+    chain = []
+    while link in by_child:
+        chain.append(by_child[link])
+        link = by_child[link].parent
+    t = np.eye(4)
+    for joint in reversed(chain):
+        motion = np.eye(4)
+        x = float(angle.get(joint.name, 0.0))
+        if joint.type in ("revolute", "continuous"):
+            k = np.asarray(joint.axis, dtype=float) / np.linalg.norm(joint.axis)
+            kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+            motion[:3, :3] = np.eye(3) + np.sin(x) * kx + (1.0 - np.cos(x)) * kx @ kx
+        elif joint.type == "prismatic":
+            motion[:3, 3] = x * np.asarray(joint.axis, dtype=float)
+        t = t @ np.asarray(joint.origin, dtype=float) @ motion
+    return t
 
 
 unit = st.lists(st.floats(0.0, 1.0), min_size=MAX_JOINTS, max_size=MAX_JOINTS)
