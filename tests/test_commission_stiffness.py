@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import Phase, given, settings
+from hypothesis import Phase, example, given, settings
 from hypothesis import strategies as st
 
 import breaker
@@ -61,6 +61,7 @@ def _ring(bulk: float, mass: float, a1: float, a2: float, v1: float, v2: float, 
 
 
 @settings(max_examples=15, deadline=None, phases=(Phase.explicit, Phase.generate))
+@example(bulk=2.0e8, omega=44.53544918873528, bore=0.08, volume=0.006792705246408897, seed=73)  # CI's find
 @given(
     bulk=st.floats(2.0e8, 2.0e9), omega=st.floats(15.0, 60.0), bore=st.floats(0.08, 0.2),
     volume=st.floats(1.0e-3, 8.0e-3), seed=st.integers(0, 100),
@@ -73,7 +74,12 @@ def test_the_column_fit_recovers_the_modulus_and_the_ringing_has_the_hydraulic_f
     v1, v2 = volume, 0.8 * volume
     k_h = bulk * (a1 * a1 / v1 + a2 * a2 / v2)
     mass = k_h / omega**2  # the boom's load on this column, so that it rings at omega
-    t, x, f = _ring(bulk, mass, a1, a2, v1, v2, 2.0e-3 * omega, seed)  # about 2 mm of ringing
+    # about 2 mm of ringing, more where the column is soft: the ringing's force must stand 40 x
+    # above the transducers' 0.3 bar noise (the fit's error grows as that ratio falls: 3.6-7 % at
+    # 12 x, found by hypothesis at a soft 80 mm column; 1.6 % at most at 40 x over 26 seeds)
+    noise_force = 3.0e4 * math.hypot(a1, a2)
+    amplitude = max(2.0e-3, 40.0 * noise_force / k_h)
+    t, x, f = _ring(bulk, mass, a1, a2, v1, v2, amplitude * omega, seed)
     fit = fit_column([(t, x, f)])
     assert fit.stiffness == pytest.approx(k_h, rel=0.03)
     assert fit.r2 > 0.95
